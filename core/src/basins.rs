@@ -1,0 +1,120 @@
+//! Random cosine basins (MODEL.md §2): at each site a centre `e0` and half-width `D` drawn
+//! uniform in `[D_MIN, D_MAX]`, with `U = 1 - cos(pi (e - e0) / D)` while `|e - e0| <= D`.
+//!
+//! When a strain leaves its basin, a new half-width `D'` is drawn and the centre moves by
+//! `D + D'` in the direction of travel, repeatedly while still outside. `U` and its derivative
+//! are continuous across the jump (both basins have `U = 2`, `U' = 0` at the shared edge).
+//! Every jump is counted: it is the plastic activity.
+
+use rand::Rng;
+use std::f64::consts::PI;
+
+use crate::rng::SolverRng;
+
+pub const D_MIN: f64 = 0.5;
+pub const D_MAX: f64 = 1.0;
+
+/// Draws a half-width uniform in `[D_MIN, D_MAX)`.
+#[inline]
+pub fn draw_half_width(rng: &mut SolverRng) -> f64 {
+    D_MIN + (D_MAX - D_MIN) * rng.gen::<f64>()
+}
+
+/// Energy `1 - cos(pi x / d)` of a basin at offset `x = e - e0`.
+#[inline]
+pub fn energy(x: f64, d: f64) -> f64 {
+    1.0 - (PI * x / d).cos()
+}
+
+/// Force `-dU/de = -(pi / d) sin(pi x / d)` at offset `x = e - e0`. Outside the basin this is the
+/// periodic continuation, which matches the neighbouring basin's force to first order at the
+/// edge; the integrators use it only for intermediate stages, before the jump is committed.
+#[inline]
+pub fn force(x: f64, d: f64) -> f64 {
+    let w = PI / d;
+    -w * (w * x).sin()
+}
+
+/// Energy and force together (one `sin_cos`).
+#[inline]
+pub fn energy_and_force(x: f64, d: f64) -> (f64, f64) {
+    let w = PI / d;
+    let (s, c) = (w * x).sin_cos();
+    (1.0 - c, -w * s)
+}
+
+/// Moves the basin `(e0, d)` until `e` lies inside it; returns the number of jumps made.
+#[inline]
+pub fn relocate(e: f64, e0: &mut f64, d: &mut f64, rng: &mut SolverRng) -> u32 {
+    let mut jumps = 0;
+    while e - *e0 > *d {
+        let new_d = draw_half_width(rng);
+        *e0 += *d + new_d;
+        *d = new_d;
+        jumps += 1;
+    }
+    while e - *e0 < -*d {
+        let new_d = draw_half_width(rng);
+        *e0 -= *d + new_d;
+        *d = new_d;
+        jumps += 1;
+    }
+    jumps
+}
+
+/// The basins of one strain component over all sites (struct of arrays).
+#[derive(Debug, Clone)]
+pub struct BasinField {
+    pub e0: Vec<f64>,
+    pub d: Vec<f64>,
+}
+
+impl BasinField {
+    /// `n` basins centred at 0 with random half-widths.
+    pub fn new(n: usize, rng: &mut SolverRng) -> Self {
+        let d = (0..n).map(|_| draw_half_width(rng)).collect();
+        Self { e0: vec![0.0; n], d }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{solver_rng, Stream};
+
+    #[test]
+    fn energy_and_force_continuous_across_a_jump() {
+        let mut rng = solver_rng(7, Stream::Basins);
+        let (mut e0, mut d) = (0.0, 0.7);
+        let edge = 0.7;
+        let before = energy_and_force(edge - 1e-9 - e0, d);
+        let jumps = relocate(edge + 1e-9, &mut e0, &mut d, &mut rng);
+        assert_eq!(jumps, 1);
+        let after = energy_and_force(edge + 1e-9 - e0, d);
+        assert!((before.0 - after.0).abs() < 1e-8, "U jumps: {before:?} {after:?}");
+        assert!((before.1 - after.1).abs() < 1e-7, "U' jumps: {before:?} {after:?}");
+        assert!((D_MIN..=D_MAX).contains(&d));
+        assert!((e0 - (0.7 + d)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_large_step_crosses_several_basins_each_way() {
+        let mut rng = solver_rng(1, Stream::Basins);
+        let (mut e0, mut d) = (0.0, 0.5);
+        let n = relocate(5.0, &mut e0, &mut d, &mut rng);
+        assert!(n >= 3, "only {n} jumps for a step of 5");
+        assert!((5.0 - e0).abs() <= d);
+        let m = relocate(-5.0, &mut e0, &mut d, &mut rng);
+        assert!(m >= 5);
+        assert!((-5.0 - e0).abs() <= d);
+    }
+
+    #[test]
+    fn force_is_minus_the_derivative() {
+        for &(x, d) in &[(0.1, 0.5), (-0.4, 0.9), (0.7, 0.8)] {
+            let h = 1e-6;
+            let fd = -(energy(x + h, d) - energy(x - h, d)) / (2.0 * h);
+            assert!((fd - force(x, d)).abs() < 1e-7);
+        }
+    }
+}

@@ -1,0 +1,492 @@
+//! The lattice model (MODEL.md §2): volume `e1` and shear `e2` on the nodes and shear `e3` on the
+//! plaquette centres of a periodic `L x L` lattice, random cosine basins for `e2` and `e3`,
+//! `V = B/2 e1^2 + A(e1) U2(e2) + U3(e3)`, and overdamped dynamics projected onto compatible
+//! strains by [`Projector`]. The `k = 0` modes are the sample's uniform strains:
+//!
+//! ```text
+//! d<e1>/dt = <f1>  (p enters here),   d<e3>/dt = <f3>,
+//! strain control: d<e2>/dt = gd, stress = gd - <f2>;   stress control: d<e2>/dt = <f2> + sigma.
+//! ```
+
+use crate::basins::{self, BasinField};
+use crate::integrator::Integrator;
+use crate::params::{lattice_dt_bound, Drive, Dt, Material, ParamError, SystemSize};
+use crate::projection::Projector;
+use crate::rng::{solver_rng, SolverRng, Stream};
+
+/// Validated parameters of a lattice run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LatticeParams {
+    pub size: SystemSize,
+    pub material: Material,
+    pub drive: Drive,
+    pub dt: Dt,
+    pub integrator: Integrator,
+}
+
+impl LatticeParams {
+    pub fn new(
+        size: SystemSize,
+        material: Material,
+        drive: Drive,
+        dt: f64,
+        integrator: Integrator,
+    ) -> Result<Self, ParamError> {
+        let c = material.coupling;
+        let dt = Dt::new(dt, lattice_dt_bound(c.b, c.alpha))?;
+        Ok(Self { size, material, drive, dt, integrator })
+    }
+}
+
+/// Why a lattice step could not be taken.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    #[error("non-finite {field} at t = {t} (step {step}), site (i, j) = ({i}, {j})")]
+    NonFinite { field: &'static str, t: f64, step: u64, i: usize, j: usize },
+    #[error(
+        "unstable integration at t = {t} (step {step}): {field} at site ({i}, {j}) moved by {moved:.3} in one step, more than its basin half-width {d:.3}; lower dt"
+    )]
+    Overshoot { field: &'static str, t: f64, step: u64, i: usize, j: usize, moved: f64, d: f64 },
+}
+
+/// What one step measured.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepInfo {
+    /// Macroscopic stress (measured under strain control, imposed under stress control).
+    pub stress: f64,
+    /// Rate of the mean shear strain `d<e2>/dt`.
+    pub rate: f64,
+    /// Basin jumps during the step, both components.
+    pub jumps: u64,
+}
+
+/// The lattice and its state.
+pub struct Lattice {
+    params: LatticeParams,
+    /// Strain fields `e1, e2, e3`, row-major `L x L`.
+    pub e: [Vec<f64>; 3],
+    pub basins2: BasinField,
+    pub basins3: BasinField,
+    /// Basin jumps per site since the start (both components).
+    pub activity: Vec<u32>,
+    /// Time elapsed.
+    pub t: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Basin jumps since the start.
+    pub jumps: u64,
+    /// Means of `e1, e2, e3` after the last step.
+    pub means: [f64; 3],
+    rate: [Vec<f64>; 3],
+    rate2: [Vec<f64>; 3],
+    stage: [Vec<f64>; 3],
+    projector: Projector,
+    rng: SolverRng,
+}
+
+impl std::fmt::Debug for Lattice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Lattice").field("params", &self.params).field("t", &self.t).finish_non_exhaustive()
+    }
+}
+
+/// Writes the local forces of state `e` into `out` (without the pressure, which is uniform and
+/// enters through the mean).
+fn local_forces(m: &Material, e: &[Vec<f64>; 3], b2: &BasinField, b3: &BasinField, out: &mut [Vec<f64>; 3]) {
+    let c = m.coupling;
+    let [e1, e2, e3] = e;
+    let [o1, o2, o3] = out;
+    for s in 0..e1.len() {
+        let (u2, f2) = basins::energy_and_force(e2[s] - b2.e0[s], b2.d[s]);
+        let (amp, slope) = c.amplitude_and_slope(e1[s]);
+        o1[s] = -c.b * e1[s] + slope * u2;
+        o2[s] = amp * f2;
+        o3[s] = basins::force(e3[s] - b3.e0[s], b3.d[s]);
+    }
+}
+
+impl Lattice {
+    /// Starts from `e = 0`, `e0 = 0`, random half-widths drawn from `seed`.
+    pub fn new(params: LatticeParams, seed: u64) -> Self {
+        let n = params.size.sites();
+        let mut rng = solver_rng(seed, Stream::Basins);
+        let basins2 = BasinField::new(n, &mut rng);
+        let basins3 = BasinField::new(n, &mut rng);
+        let zeros = || [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        Self {
+            params,
+            e: zeros(),
+            basins2,
+            basins3,
+            activity: vec![0; n],
+            t: 0.0,
+            steps: 0,
+            jumps: 0,
+            means: [0.0; 3],
+            rate: zeros(),
+            rate2: zeros(),
+            stage: zeros(),
+            projector: Projector::new(params.size),
+            rng,
+        }
+    }
+
+    pub fn params(&self) -> &LatticeParams {
+        &self.params
+    }
+
+    /// Changes the drive (e.g. to stop straining); the time step bound does not depend on it.
+    pub fn set_drive(&mut self, drive: Drive) {
+        self.params.drive = drive;
+    }
+
+    pub fn size(&self) -> usize {
+        self.params.size.get()
+    }
+
+    /// Projected rates of `state` into `out`; returns the uniform rates and the stress, or an
+    /// error if any force was not finite.
+    fn projected_rates(
+        projector: &mut Projector,
+        params: &LatticeParams,
+        state: &[Vec<f64>; 3],
+        basins: (&BasinField, &BasinField),
+        out: &mut [Vec<f64>; 3],
+    ) -> Option<([f64; 3], f64)> {
+        local_forces(&params.material, state, basins.0, basins.1, out);
+        let [o1, o2, o3] = out;
+        let f = projector.project([o1, o2, o3]);
+        if f.iter().any(|m| !m.is_finite()) {
+            return None;
+        }
+        let p = params.material.p;
+        Some(match params.drive {
+            Drive::Strain { gd } => ([f[0] - p, gd, f[2]], gd - f[1]),
+            Drive::Stress { sigma } => ([f[0] - p, f[1] + sigma, f[2]], sigma),
+        })
+    }
+
+    fn locate_non_finite(&self) -> StepError {
+        let l = self.size();
+        for (c, name) in ["e1", "e2", "e3"].iter().enumerate() {
+            if let Some(s) = self.e[c].iter().position(|x| !x.is_finite()) {
+                return StepError::NonFinite { field: name, t: self.t, step: self.steps, i: s / l, j: s % l };
+            }
+        }
+        StepError::NonFinite { field: "force", t: self.t, step: self.steps, i: 0, j: 0 }
+    }
+
+    /// Advances one step of `dt`.
+    pub fn step(&mut self) -> Result<StepInfo, StepError> {
+        let dt = self.params.dt.get();
+        let basins = (&self.basins2, &self.basins3);
+        let (m1, s1) = Self::projected_rates(&mut self.projector, &self.params, &self.e, basins, &mut self.rate)
+            .ok_or_else(|| self.locate_non_finite())?;
+        let (mean_rate, stress) = match self.params.integrator {
+            Integrator::Euler => {
+                for (rate, m) in self.rate.iter_mut().zip(m1) {
+                    rate.iter_mut().for_each(|r| *r = dt * (*r + m));
+                }
+                (m1[1], s1)
+            }
+            Integrator::Heun => {
+                for ((stage, e), (rate, m)) in self.stage.iter_mut().zip(&self.e).zip(self.rate.iter().zip(m1)) {
+                    for ((st, e), r) in stage.iter_mut().zip(e).zip(rate) {
+                        *st = e + dt * (r + m);
+                    }
+                }
+                let basins = (&self.basins2, &self.basins3);
+                let (m2, s2) =
+                    Self::projected_rates(&mut self.projector, &self.params, &self.stage, basins, &mut self.rate2)
+                        .ok_or_else(|| self.locate_non_finite())?;
+                for c in 0..3 {
+                    let mean = 0.5 * dt * (m1[c] + m2[c]);
+                    for (r, r2) in self.rate[c].iter_mut().zip(&self.rate2[c]) {
+                        *r = 0.5 * dt * (*r + r2) + mean;
+                    }
+                }
+                (0.5 * (m1[1] + m2[1]), 0.5 * (s1 + s2))
+            }
+        };
+        let jumps = self.apply_increment()?;
+        self.t += dt;
+        self.steps += 1;
+        Ok(StepInfo { stress, rate: mean_rate, jumps })
+    }
+
+    /// `e += rate` (the increment is in `rate`), basins relocated, jumps counted, means updated.
+    fn apply_increment(&mut self) -> Result<u64, StepError> {
+        let n = self.e[0].len();
+        let mut jumps = 0u64;
+        let mut sums = [0.0; 3];
+        for s in 0..n {
+            self.e[0][s] += self.rate[0][s];
+            sums[0] += self.e[0][s];
+            let mut site_jumps = 0;
+            for (c, basin) in [(1, &mut self.basins2), (2, &mut self.basins3)] {
+                let de = self.rate[c][s];
+                let e = self.e[c][s] + de;
+                self.e[c][s] = e;
+                sums[c] += e;
+                let d = basin.d[s];
+                if de.abs() > d {
+                    let l = self.params.size.get();
+                    return Err(StepError::Overshoot {
+                        field: if c == 1 { "e2" } else { "e3" },
+                        t: self.t,
+                        step: self.steps,
+                        i: s / l,
+                        j: s % l,
+                        moved: de.abs(),
+                        d,
+                    });
+                }
+                let x = e - basin.e0[s];
+                if x > d || x < -d {
+                    site_jumps += basins::relocate(e, &mut basin.e0[s], &mut basin.d[s], &mut self.rng);
+                }
+            }
+            if site_jumps > 0 {
+                self.activity[s] += site_jumps;
+                jumps += u64::from(site_jumps);
+            }
+        }
+        let inv = 1.0 / n as f64;
+        self.means = sums.map(|x| x * inv);
+        self.jumps += jumps;
+        Ok(jumps)
+    }
+
+    /// Mean local energy per site, `<B/2 e1^2 + A(e1) U2(e2) + U3(e3)>` (no pressure work).
+    pub fn energy(&self) -> f64 {
+        let c = self.params.material.coupling;
+        let [e1, e2, e3] = &self.e;
+        let (b2, b3) = (&self.basins2, &self.basins3);
+        let total: f64 = (0..e1.len())
+            .map(|s| {
+                let u2 = basins::energy(e2[s] - b2.e0[s], b2.d[s]);
+                let u3 = basins::energy(e3[s] - b3.e0[s], b3.d[s]);
+                0.5 * c.b * e1[s] * e1[s] + c.amplitude(e1[s]) * u2 + u3
+            })
+            .sum();
+        total / e1.len() as f64
+    }
+
+    /// Local (unprojected) forces of the current state, for tests and diagnostics.
+    pub fn local_forces(&self) -> [Vec<f64>; 3] {
+        let n = self.e[0].len();
+        let mut out = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        local_forces(&self.params.material, &self.e, &self.basins2, &self.basins3, &mut out);
+        out
+    }
+
+    /// The imposed (strain control) or accumulated (stress control) mean shear strain.
+    pub fn strain(&self) -> f64 {
+        self.means[1]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::projection::reference;
+    use proptest::prelude::*;
+
+    fn lattice(l: i64, alpha: f64, b: f64, gd: f64, seed: u64) -> Lattice {
+        let m = Material::new(alpha, b, 0.0).unwrap();
+        let p = LatticeParams::new(SystemSize::new(l).unwrap(), m, Drive::strain(gd).unwrap(), 0.01, Integrator::Euler)
+            .unwrap();
+        Lattice::new(p, seed)
+    }
+
+    fn run_strain(lat: &mut Lattice, strain: f64) {
+        while lat.strain() < strain {
+            lat.step().unwrap();
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn lattice_forces_are_minus_the_gradient(seed in 0u64..1000, alpha in -1.0f64..1.0, b in 0.1f64..10.0,
+                                                 site in 0usize..16, comp in 0usize..3, amp in 0.0f64..0.4) {
+            let mut lat = lattice(4, alpha, b, 0.1, seed);
+            for c in 0..3 {
+                for (s, e) in lat.e[c].iter_mut().enumerate() {
+                    *e = amp * (((s * 7 + c * 3) % 11) as f64 / 11.0 - 0.5);
+                }
+            }
+            let f = lat.local_forces();
+            let h = 1e-6;
+            let n = 16.0;
+            let e0 = lat.e[comp][site];
+            lat.e[comp][site] = e0 + h;
+            let up = lat.energy();
+            lat.e[comp][site] = e0 - h;
+            let down = lat.energy();
+            lat.e[comp][site] = e0;
+            let fd = -(up - down) * n / (2.0 * h);
+            prop_assert!((fd - f[comp][site]).abs() < 1e-5 * (1.0 + fd.abs()), "comp {comp}: {} vs fd {fd}", f[comp][site]);
+        }
+    }
+
+    #[test]
+    fn the_rate_is_compatible_and_the_strain_stays_compatible() {
+        let mut lat = lattice(8, 0.3, 4.0, 0.1, 3);
+        run_strain(&mut lat, 0.5);
+        assert!(lat.jumps > 0, "no plastic events in 0.5 strain");
+        let r = reference::residual([&lat.e[0], &lat.e[1], &lat.e[2]], 8);
+        assert!(r < 1e-12, "strain residual {r:e}");
+        // The increment of one step, taken from the rate buffer after a step, is compatible.
+        lat.step().unwrap();
+        let r = reference::residual([&lat.rate[0], &lat.rate[1], &lat.rate[2]], 8);
+        assert!(r < 1e-12, "rate residual {r:e}");
+    }
+
+    #[test]
+    fn energy_never_increases_at_zero_rate() {
+        for integrator in [Integrator::Euler, Integrator::Heun] {
+            let mut lat = lattice(16, 0.4, 4.0, 0.1, 9);
+            run_strain(&mut lat, 1.0);
+            lat.set_drive(Drive::Strain { gd: 0.0 });
+            lat.params.integrator = integrator;
+            let mut last = lat.energy();
+            for step in 0..3000 {
+                lat.step().unwrap();
+                let e = lat.energy();
+                assert!(e <= last + 1e-12 * last.abs(), "{integrator:?}: energy rose at step {step}: {last} -> {e}");
+                last = e;
+            }
+        }
+    }
+
+    #[test]
+    fn alpha_zero_leaves_mean_volume_at_round_off() {
+        let mut lat = lattice(16, 0.0, 4.0, 0.1, 4);
+        let mut worst = 0.0f64;
+        while lat.strain() < 2.0 {
+            lat.step().unwrap();
+            worst = worst.max(lat.means[0].abs());
+        }
+        assert!(lat.jumps > 100, "only {} jumps", lat.jumps);
+        // Local e1 is not zero (the constraint couples it to plastic shear), its mean is.
+        let spread = lat.e[0].iter().map(|x| x.abs()).fold(0.0, f64::max);
+        assert!(spread > 1e-3, "local e1 should respond: {spread}");
+        assert!(worst < 1e-13, "mean e1 drifted to {worst:e}");
+    }
+
+    #[test]
+    fn dilates_in_flow_at_positive_alpha() {
+        let mut lat = lattice(32, 0.3, 4.0, 0.1, 5);
+        run_strain(&mut lat, 1.0);
+        let (mut e1, mut n) = (0.0, 0);
+        while lat.strain() < 2.0 {
+            lat.step().unwrap();
+            e1 += lat.means[0];
+            n += 1;
+        }
+        let e1 = e1 / n as f64;
+        assert!(e1 > 0.01, "<e1> = {e1}");
+        assert!(lat.e.iter().flatten().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn same_seed_same_bits() {
+        let mut a = lattice(16, 0.2, 4.0, 0.1, 77);
+        let mut b = lattice(16, 0.2, 4.0, 0.1, 77);
+        let mut c = lattice(16, 0.2, 4.0, 0.1, 78);
+        for _ in 0..500 {
+            a.step().unwrap();
+            b.step().unwrap();
+            c.step().unwrap();
+        }
+        assert_eq!(a.e, b.e);
+        assert_eq!(a.basins2.e0, b.basins2.e0);
+        assert_ne!(a.e, c.e);
+    }
+
+    #[test]
+    fn a_step_above_the_bound_is_caught_by_its_signature() {
+        // dt = 0.2 makes the stiff basin bottoms overshoot: refused up front, and caught at run
+        // time when forced past validation.
+        let m = Material::new(0.0, 4.0, 0.0).unwrap();
+        let size = SystemSize::new(16).unwrap();
+        assert!(LatticeParams::new(size, m, Drive::Strain { gd: 0.1 }, 0.2, Integrator::Euler).is_err());
+        let params = LatticeParams {
+            size,
+            material: m,
+            drive: Drive::Strain { gd: 0.1 },
+            dt: Dt::beyond_bound_for_measurement(0.2),
+            integrator: Integrator::Euler,
+        };
+        let mut lat = Lattice::new(params, 1);
+        let err = (0..10_000).find_map(|_| lat.step().err()).expect("instability must be detected");
+        assert!(matches!(err, StepError::Overshoot { .. }), "{err}");
+    }
+
+    /// Eshelby: at alpha = 0 with every stiffness equal (`D = 1`, `B = pi^2`), a small slip
+    /// `e0_2 = s` at one site relaxes to the compatible projection of the eigenstrain, whose e2
+    /// part is `s (1/2 + 2 X^2 Y^2 / (X^2 + Y^2)^2)` in Fourier space (X = qx, Y = qy): the lattice
+    /// kernel `-4 X^2 Y^2 / (X^2 + Y^2)^2` up to sign, normalisation and a local term.
+    #[test]
+    fn single_slip_gives_the_eshelby_quadrupole() {
+        let l = 32usize;
+        let pi2 = std::f64::consts::PI.powi(2);
+        let m = Material::new(0.0, pi2, 0.0).unwrap();
+        let params = LatticeParams::new(
+            SystemSize::new(l as i64).unwrap(),
+            m,
+            Drive::Strain { gd: 0.0 },
+            0.02,
+            Integrator::Euler,
+        )
+        .unwrap();
+        let mut lat = Lattice::new(params, 1);
+        lat.basins2.d.fill(1.0);
+        lat.basins3.d.fill(1.0);
+        let slip = 1e-3;
+        let origin = (l / 2) * l + l / 2;
+        lat.basins2.e0[origin] = slip;
+        for _ in 0..4000 {
+            lat.step().unwrap();
+        }
+        // Analytic response on the lattice, by direct DFT.
+        let mut spec = vec![rustfft::num_complex::Complex64::default(); l * l];
+        for ix in 0..l {
+            for iy in 0..l {
+                let c = crate::projection::constraint(l, ix, iy);
+                if c.inv_norm == 0.0 {
+                    continue;
+                }
+                let (x2, y2) = (c.a1 + c.a2, c.a1 - c.a2); // 2 qx^2, 2 qy^2
+                let kernel = 0.5 + 0.5 * x2 * y2 / (c.a1 * c.a1);
+                let phase = -2.0 * std::f64::consts::PI * ((ix + iy) * (l / 2) % l) as f64 / l as f64;
+                spec[ix * l + iy] = rustfft::num_complex::Complex64::from_polar(slip * kernel, phase);
+            }
+        }
+        let expect = reference::idft(&spec, l);
+        let worst = lat.e[1].iter().zip(&expect).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-3 * slip, "relaxed e2 differs from the kernel by {worst:e}");
+        // The far field is a cos(4 theta) quadrupole: same sign along both axes, opposite on the
+        // diagonals, and its cos 4 theta harmonic dominates on a ring.
+        let at = |dx: i64, dy: i64| lat.e[1][((l as i64 / 2 + dx) as usize) * l + (l as i64 / 2 + dy) as usize];
+        for r in [3, 4, 6] {
+            let (ax, ay, d1, d2) = (at(r, 0), at(0, r), at(r, r), at(r, -r));
+            assert!(ax * ay > 0.0 && d1 * d2 > 0.0 && ax * d1 < 0.0, "r={r}: {ax} {ay} {d1} {d2}");
+        }
+        let (mut c4, mut c2, mut s4) = (0.0, 0.0, 0.0);
+        for dx in -8i64..=8 {
+            for dy in -8i64..=8 {
+                let r = ((dx * dx + dy * dy) as f64).sqrt();
+                if !(4.0..=8.0).contains(&r) {
+                    continue;
+                }
+                let th = (dy as f64).atan2(dx as f64);
+                let v = at(dx, dy);
+                c4 += v * (4.0 * th).cos();
+                s4 += v * (4.0 * th).sin();
+                c2 += v * (2.0 * th).cos();
+            }
+        }
+        assert!(c4.abs() > 10.0 * s4.abs() && c4.abs() > 10.0 * c2.abs(), "c4 {c4} s4 {s4} c2 {c2}");
+    }
+}

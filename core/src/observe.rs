@@ -1,0 +1,56 @@
+//! Observers: what a run hands out while it goes, kept out of the step loop's concerns.
+//!
+//! A scene calls [`Observer::progress`] and [`Observer::series_row`] at decimated intervals and
+//! polls [`Observer::cancelled`] there; an implementation may forward to a channel, a file or a
+//! server. Nothing here does IO.
+
+/// Columns of the decimated time series, in row order.
+pub const SERIES_COLUMNS: [&str; 7] = ["t", "strain", "stress", "e1", "e3", "energy", "plastic_events"];
+
+/// One row of the time series: the state at time `t`, with `stress` averaged over the steps
+/// since the previous row and `plastic_events` the basin jumps since then.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct SeriesRow {
+    pub t: f64,
+    pub strain: f64,
+    pub stress: f64,
+    pub e1: f64,
+    pub e3: f64,
+    pub energy: f64,
+    pub plastic_events: u64,
+}
+
+impl SeriesRow {
+    /// The row as numbers, in [`SERIES_COLUMNS`] order.
+    pub fn values(&self) -> [f64; 7] {
+        [self.t, self.strain, self.stress, self.e1, self.e3, self.energy, self.plastic_events as f64]
+    }
+}
+
+/// How far a run has got.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Fraction of the planned steps done, in `[0, 1]`.
+    pub fraction: f64,
+    /// Name of the current phase (`"transient"`, `"window"`...).
+    pub phase: &'static str,
+    pub t: f64,
+    pub strain: f64,
+}
+
+/// Receives what a run reports while it goes.
+pub trait Observer {
+    fn progress(&mut self, _progress: &Progress) {}
+    fn series_row(&mut self, _row: &SeriesRow) {}
+    /// Polled at every progress report; `true` stops the run with [`crate::run::RunError::Cancelled`].
+    fn cancelled(&mut self) -> bool {
+        false
+    }
+}
+
+/// An observer that ignores everything.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Silent;
+
+impl Observer for Silent {}

@@ -1,0 +1,406 @@
+//! The St Venant projection (MODEL.md §2): the part of a force field `(f1, f2, f3)` that keeps
+//! the strains compatible, i.e. derivable from a displacement field.
+//!
+//! In Fourier space compatibility is `a . E = 0` with
+//! `a = (Q2, -(qx^2 - qy^2), 2 (1 - e^{-i kx}) (1 - e^{-i ky}))`, `|a|^2 = 2 Q2^2`, and the
+//! projected rate is `F - conj(a) (a . F) / |a|^2` for `k != 0`. The `k = 0` modes are returned as
+//! means for the caller to drive; the projected fields come back with zero mean.
+//!
+//! Layout: a field is `L x L` row-major, index `i * L + j`, `i` along x (axis 0). A real FFT runs
+//! along each row (y), the spectrum is transposed, and complex FFTs run along x. Plans and buffers
+//! are made once; [`Projector::project`] allocates nothing.
+
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::num_complex::Complex64;
+use rustfft::{Fft, FftPlanner};
+
+use crate::params::SystemSize;
+
+/// The compatibility vector `a` at wave vector `(kx, ky) = 2 pi (ix, iy) / L`, and `1 / |a|^2`
+/// (0 at `k = 0`).
+#[derive(Debug, Clone, Copy)]
+pub struct Constraint {
+    pub a1: f64,
+    pub a2: f64,
+    pub a3: Complex64,
+    pub inv_norm: f64,
+}
+
+/// Per-axis factors `1 - e^{-i k}` and `|1 - e^{-i k}|^2 = (2 sin(k/2))^2` for `k = 2 pi n / L`.
+#[derive(Debug, Clone)]
+struct AxisFactors {
+    c: Vec<Complex64>,
+    q2: Vec<f64>,
+}
+
+impl AxisFactors {
+    fn new(l: usize) -> Self {
+        let c: Vec<Complex64> = (0..l)
+            .map(|n| {
+                let k = 2.0 * PI * n as f64 / l as f64;
+                Complex64::new(1.0 - k.cos(), k.sin())
+            })
+            .collect();
+        let q2 = (0..l)
+            .map(|n| {
+                let s = 2.0 * (PI * n as f64 / l as f64).sin();
+                s * s
+            })
+            .collect();
+        Self { c, q2 }
+    }
+
+    #[inline]
+    fn constraint(&self, ix: usize, iy: usize) -> Constraint {
+        let (qx2, qy2) = (self.q2[ix], self.q2[iy]);
+        let q2 = qx2 + qy2;
+        let inv_norm = if q2 > 0.0 { 0.5 / (q2 * q2) } else { 0.0 };
+        Constraint { a1: q2, a2: -(qx2 - qy2), a3: 2.0 * self.c[ix] * self.c[iy], inv_norm }
+    }
+}
+
+/// The compatibility vector at wave-vector indices `(ix, iy)` of an `l x l` lattice.
+pub fn constraint(l: usize, ix: usize, iy: usize) -> Constraint {
+    AxisFactors::new(l).constraint(ix, iy)
+}
+
+/// Projects modes in place: `F -= conj(a) (a . F) / |a|^2`.
+#[inline]
+fn project_mode(c: &Constraint, f1: &mut Complex64, f2: &mut Complex64, f3: &mut Complex64) {
+    let s = (*f1 * c.a1 + *f2 * c.a2 + *f3 * c.a3) * c.inv_norm;
+    *f1 -= s * c.a1;
+    *f2 -= s * c.a2;
+    *f3 -= s * c.a3.conj();
+}
+
+/// FFT plans and buffers for projecting three `L x L` real fields.
+pub struct Projector {
+    l: usize,
+    /// Number of non-negative `ky` frequencies kept by the real FFT: `L/2 + 1`.
+    h: usize,
+    r2c: Arc<dyn RealToComplex<f64>>,
+    c2r: Arc<dyn ComplexToReal<f64>>,
+    fwd: Arc<dyn Fft<f64>>,
+    inv: Arc<dyn Fft<f64>>,
+    axis: AxisFactors,
+    /// Spectra in transposed layout `[iy * L + ix]`, one per field.
+    spectra: [Vec<Complex64>; 3],
+    /// Row-layout spectrum `[ix * H + iy]`, reused by every field.
+    rows: Vec<Complex64>,
+    scratch_real: Vec<Complex64>,
+    scratch_cplx: Vec<Complex64>,
+}
+
+impl std::fmt::Debug for Projector {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Projector").field("l", &self.l).finish_non_exhaustive()
+    }
+}
+
+impl Projector {
+    pub fn new(size: SystemSize) -> Self {
+        let l = size.get();
+        let h = l / 2 + 1;
+        let mut rplanner = RealFftPlanner::<f64>::new();
+        let r2c = rplanner.plan_fft_forward(l);
+        let c2r = rplanner.plan_fft_inverse(l);
+        let mut cplanner = FftPlanner::<f64>::new();
+        let fwd = cplanner.plan_fft_forward(l);
+        let inv = cplanner.plan_fft_inverse(l);
+        let scratch_real = vec![Complex64::default(); r2c.get_scratch_len().max(c2r.get_scratch_len())];
+        let scratch_cplx = vec![Complex64::default(); fwd.get_inplace_scratch_len().max(inv.get_inplace_scratch_len())];
+        let zeros = || vec![Complex64::default(); h * l];
+        Self {
+            l,
+            h,
+            r2c,
+            c2r,
+            fwd,
+            inv,
+            axis: AxisFactors::new(l),
+            spectra: [zeros(), zeros(), zeros()],
+            rows: zeros(),
+            scratch_real,
+            scratch_cplx,
+        }
+    }
+
+    /// Replaces each of the three fields by its compatible, zero-mean part and returns the three
+    /// means. Fields are `L x L`, row-major; their contents are used as scratch before being
+    /// overwritten.
+    ///
+    /// Panics if a field does not have `L^2` values.
+    pub fn project(&mut self, fields: [&mut [f64]; 3]) -> [f64; 3] {
+        let n = (self.l * self.l) as f64;
+        let [f1, f2, f3] = fields;
+        self.forward(0, f1);
+        self.forward(1, f2);
+        self.forward(2, f3);
+        let means = [self.spectra[0][0].re / n, self.spectra[1][0].re / n, self.spectra[2][0].re / n];
+        let [s1, s2, s3] = &mut self.spectra;
+        for iy in 0..self.h {
+            let base = iy * self.l;
+            for ix in 0..self.l {
+                let c = self.axis.constraint(ix, iy);
+                let m = base + ix;
+                project_mode(&c, &mut s1[m], &mut s2[m], &mut s3[m]);
+            }
+        }
+        for s in &mut self.spectra {
+            s[0] = Complex64::default();
+        }
+        self.inverse(0, f1);
+        self.inverse(1, f2);
+        self.inverse(2, f3);
+        means
+    }
+
+    /// Real field -> transposed 2D spectrum `spectra[c]`.
+    fn forward(&mut self, c: usize, field: &mut [f64]) {
+        let (l, h) = (self.l, self.h);
+        assert_eq!(field.len(), l * l, "field must have L^2 values");
+        for (row_in, row_out) in field.chunks_exact_mut(l).zip(self.rows.chunks_exact_mut(h)) {
+            self.r2c
+                .process_with_scratch(row_in, row_out, &mut self.scratch_real)
+                .expect("buffer sizes fixed at construction");
+        }
+        let spec = &mut self.spectra[c];
+        for ix in 0..l {
+            for iy in 0..h {
+                spec[iy * l + ix] = self.rows[ix * h + iy];
+            }
+        }
+        self.fwd.process_with_scratch(spec, &mut self.scratch_cplx);
+    }
+
+    /// Transposed 2D spectrum `spectra[c]` -> real field, normalised.
+    fn inverse(&mut self, c: usize, field: &mut [f64]) {
+        let (l, h) = (self.l, self.h);
+        let spec = &mut self.spectra[c];
+        self.inv.process_with_scratch(spec, &mut self.scratch_cplx);
+        let scale = 1.0 / (l * l) as f64;
+        for ix in 0..l {
+            for iy in 0..h {
+                self.rows[ix * h + iy] = spec[iy * l + ix] * scale;
+            }
+        }
+        for (row_in, row_out) in self.rows.chunks_exact_mut(h).zip(field.chunks_exact_mut(l)) {
+            // The DC and Nyquist bins of a real row are real; round-off is dropped here.
+            row_in[0].im = 0.0;
+            row_in[h - 1].im = 0.0;
+            self.c2r
+                .process_with_scratch(row_in, row_out, &mut self.scratch_real)
+                .expect("buffer sizes fixed at construction");
+        }
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod reference {
+    //! Slow twins, for tests only: a direct DFT and a projection mode by mode.
+    use super::*;
+
+    /// Direct 2D DFT `E[k] = sum_r e[r] exp(-i k.r)`, index `[ix * L + iy]`.
+    pub fn dft(field: &[f64], l: usize) -> Vec<Complex64> {
+        let mut out = vec![Complex64::default(); l * l];
+        for kx in 0..l {
+            for ky in 0..l {
+                let mut s = Complex64::default();
+                for x in 0..l {
+                    for y in 0..l {
+                        let ph = -2.0 * PI * ((kx * x + ky * y) % l) as f64 / l as f64;
+                        s += field[x * l + y] * Complex64::from_polar(1.0, ph);
+                    }
+                }
+                out[kx * l + ky] = s;
+            }
+        }
+        out
+    }
+
+    /// Inverse of [`dft`], real part.
+    pub fn idft(spec: &[Complex64], l: usize) -> Vec<f64> {
+        let mut out = vec![0.0; l * l];
+        for x in 0..l {
+            for y in 0..l {
+                let mut s = Complex64::default();
+                for kx in 0..l {
+                    for ky in 0..l {
+                        let ph = 2.0 * PI * ((kx * x + ky * y) % l) as f64 / l as f64;
+                        s += spec[kx * l + ky] * Complex64::from_polar(1.0, ph);
+                    }
+                }
+                out[x * l + y] = s.re / (l * l) as f64;
+            }
+        }
+        out
+    }
+
+    /// Projection by direct DFT, mode by mode, zero mean.
+    pub fn project(fields: [&[f64]; 3], l: usize) -> [Vec<f64>; 3] {
+        let mut s: Vec<Vec<Complex64>> = fields.iter().map(|f| dft(f, l)).collect();
+        for kx in 0..l {
+            for ky in 0..l {
+                let m = kx * l + ky;
+                let c = constraint(l, kx, ky);
+                let (mut a, mut b, mut d) = (s[0][m], s[1][m], s[2][m]);
+                project_mode(&c, &mut a, &mut b, &mut d);
+                s[0][m] = a;
+                s[1][m] = b;
+                s[2][m] = d;
+            }
+        }
+        for f in &mut s {
+            f[0] = Complex64::default();
+        }
+        [idft(&s[0], l), idft(&s[1], l), idft(&s[2], l)]
+    }
+
+    /// `max_k |a . E| / max_k |E|` of three fields: zero for compatible ones.
+    pub fn residual(fields: [&[f64]; 3], l: usize) -> f64 {
+        let s: Vec<Vec<Complex64>> = fields.iter().map(|f| dft(f, l)).collect();
+        let (mut worst, mut scale) = (0.0f64, 0.0f64);
+        for kx in 0..l {
+            for ky in 0..l {
+                let m = kx * l + ky;
+                let c = constraint(l, kx, ky);
+                let dot = s[0][m] * c.a1 + s[1][m] * c.a2 + s[2][m] * c.a3;
+                worst = worst.max(dot.norm());
+                scale = scale.max(s[0][m].norm()).max(s[1][m].norm()).max(s[2][m].norm());
+            }
+        }
+        worst / scale.max(f64::MIN_POSITIVE)
+    }
+
+    /// Strains of a displacement field: `u` on x-bonds at `(i + 1/2, j)`, `v` on y-bonds at
+    /// `(i, j + 1/2)`; `e1, e2` on nodes, `e3` at plaquette centres `(i + 1/2, j + 1/2)`.
+    pub fn compatible(u: &[f64], v: &[f64], l: usize) -> [Vec<f64>; 3] {
+        let at = |f: &[f64], i: usize, j: usize| f[(i % l) * l + (j % l)];
+        let mut e = [vec![0.0; l * l], vec![0.0; l * l], vec![0.0; l * l]];
+        for i in 0..l {
+            for j in 0..l {
+                let dxu = at(u, i, j) - at(u, i + l - 1, j);
+                let dyv = at(v, i, j) - at(v, i, j + l - 1);
+                let dxv = at(v, i + 1, j) - at(v, i, j);
+                let dyu = at(u, i, j + 1) - at(u, i, j);
+                e[0][i * l + j] = dxu + dyv;
+                e[1][i * l + j] = dxu - dyv;
+                e[2][i * l + j] = dxv + dyu;
+            }
+        }
+        e
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::reference::*;
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn random_fields(l: usize, seed: u64) -> [Vec<f64>; 3] {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut f = || (0..l * l).map(|_| rng.gen_range(-1.0..1.0)).collect::<Vec<f64>>();
+        [f(), f(), f()]
+    }
+
+    fn project(l: usize, f: &mut [Vec<f64>; 3]) -> [f64; 3] {
+        let mut p = Projector::new(SystemSize::new(l as i64).unwrap());
+        let [a, b, c] = f;
+        p.project([a, b, c])
+    }
+
+    fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn second_form_of_a_equals_the_first() {
+        let l = 16;
+        for ix in 0..l {
+            for iy in 0..l {
+                let (kx, ky) = (2.0 * PI * ix as f64 / l as f64, 2.0 * PI * iy as f64 / l as f64);
+                let (qx, qy) = (2.0 * (kx / 2.0).sin(), 2.0 * (ky / 2.0).sin());
+                let first = -2.0 * qx * qy * Complex64::from_polar(1.0, -(kx + ky) / 2.0);
+                let c = constraint(l, ix, iy);
+                assert!((c.a3 - first).norm() < 1e-12);
+                let norm = c.a1 * c.a1 + c.a2 * c.a2 + c.a3.norm_sqr();
+                assert!((norm - 2.0 * c.a1 * c.a1).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn projected_field_satisfies_the_constraint_to_round_off() {
+        for l in [4, 6, 8, 12] {
+            let mut f = random_fields(l, 11);
+            project(l, &mut f);
+            let r = residual([&f[0], &f[1], &f[2]], l);
+            assert!(r < 1e-13, "L={l}: residual {r:e}");
+        }
+    }
+
+    #[test]
+    fn fast_projection_matches_the_direct_one() {
+        for l in [4, 6, 8, 10] {
+            let f0 = random_fields(l, 5);
+            let expect = reference::project([&f0[0], &f0[1], &f0[2]], l);
+            let mut f = f0.clone();
+            let means = project(l, &mut f);
+            for c in 0..3 {
+                let d = max_diff(&f[c], &expect[c]);
+                assert!(d < 1e-12, "L={l} field {c}: {d:e}");
+                let m: f64 = f0[c].iter().sum::<f64>() / (l * l) as f64;
+                assert!((means[c] - m).abs() < 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn compatible_fields_are_left_unchanged() {
+        for l in [4, 8, 16, 32] {
+            let [u, v, _] = random_fields(l, 2);
+            let e = compatible(&u, &v, l);
+            assert!(residual([&e[0], &e[1], &e[2]], l) < 1e-13);
+            let mut f = e.clone();
+            let means = project(l, &mut f);
+            for c in 0..3 {
+                let m = e[c].iter().sum::<f64>() / (l * l) as f64;
+                let shifted: Vec<f64> = f[c].iter().map(|x| x + means[c]).collect();
+                let d = max_diff(&shifted, &e[c]);
+                assert!(d < 1e-13, "L={l} field {c}: changed by {d:e}");
+                assert!((means[c] - m).abs() < 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn projection_is_idempotent() {
+        let l = 16;
+        let mut f = random_fields(l, 3);
+        project(l, &mut f);
+        let once = f.clone();
+        project(l, &mut f);
+        for c in 0..3 {
+            assert!(max_diff(&f[c], &once[c]) < 1e-13);
+        }
+    }
+
+    #[test]
+    fn projection_is_orthogonal() {
+        // <Pf, g> = <f, Pg>: the projected flow is a gradient flow.
+        let l = 8;
+        let f = random_fields(l, 8);
+        let g = random_fields(l, 9);
+        let (mut pf, mut pg) = (f.clone(), g.clone());
+        project(l, &mut pf);
+        project(l, &mut pg);
+        let dot = |a: &[Vec<f64>; 3], b: &[Vec<f64>; 3]| -> f64 {
+            (0..3).map(|c| a[c].iter().zip(&b[c]).map(|(x, y)| x * y).sum::<f64>()).sum()
+        };
+        assert!((dot(&pf, &g) - dot(&f, &pg)).abs() < 1e-11);
+    }
+}

@@ -1,0 +1,35 @@
+//! `yieldsweep-worker`: runs points of the yieldsweep solver.
+//!
+//! `run POINT.json` runs one point offline and prints its result as JSON; the time series and
+//! maps can be written to files. (The leasing loop against a server lives beside it.)
+
+mod offline;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "yieldsweep-worker", version, about = "Runs points of the yieldsweep solver")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run one point offline from a JSON file and print the result as JSON on stdout.
+    Run(offline::RunArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(args) => offline::run(&args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
