@@ -27,6 +27,15 @@ pub enum Control {
     Stress,
 }
 
+/// What a point runs: the protocol and what it reports (MODEL.md §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
+pub enum SceneKind {
+    /// A transient, then an averaging window: means with errors, series, maps on request.
+    #[default]
+    SteadyState,
+}
+
 /// Maps a lattice point can return.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
@@ -53,6 +62,8 @@ impl MapKind {
 #[derive(Debug, Clone, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
 pub struct PointSpec {
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub scene: Option<SceneKind>,
     pub model: Option<ModelKind>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub seed: Option<u64>,
@@ -166,6 +177,7 @@ impl PointSpec {
         let model = self.model.ok_or_else(|| ParamError::new("model", "required: one of \"one_site\", \"lattice\""))?;
         let control = self.control.unwrap_or_default();
         let mut s = self.clone();
+        s.scene.get_or_insert_default();
         s.control = Some(control);
         s.seed.get_or_insert(SEED);
         s.alpha.get_or_insert(0.0);
