@@ -1,0 +1,65 @@
+//! The server's configuration: command-line flags, each also settable by an environment variable.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use clap::Parser;
+
+/// `yieldsweep-server`: the sweep service (REST API, SQLite, leases, local workers).
+#[derive(Debug, Clone, Parser)]
+#[command(name = "yieldsweep-server", version, about)]
+pub struct Config {
+    /// Address to listen on. Port 0 picks a free port (the URL printed at start names it).
+    #[arg(long, env = "YIELDSWEEP_BIND", default_value = "127.0.0.1:8080")]
+    pub bind: SocketAddr,
+
+    /// Directory of the SQLite database (`yieldsweep.db`), created if missing.
+    #[arg(long, env = "YIELDSWEEP_DATA_DIR", default_value = "data")]
+    pub data_dir: PathBuf,
+
+    /// Local worker processes to spawn (default: one per core; 0 for none, e.g. when workers run
+    /// elsewhere and connect to this server's URL).
+    #[arg(long, env = "YIELDSWEEP_WORKERS")]
+    pub workers: Option<usize>,
+
+    /// The worker executable (default: `yieldsweep-worker` next to this server's executable).
+    #[arg(long, env = "YIELDSWEEP_WORKER_BIN")]
+    pub worker_bin: Option<PathBuf>,
+
+    /// Most points one sweep may expand into.
+    #[arg(long, env = "YIELDSWEEP_MAX_POINTS", default_value_t = 10_000)]
+    pub max_points: usize,
+
+    /// How long a lease lasts without a heartbeat, in seconds (workers heartbeat at a third).
+    #[arg(long, env = "YIELDSWEEP_LEASE_SECONDS", default_value_t = 30.0)]
+    pub lease_seconds: f64,
+
+    /// Attempts a point gets (leases that expired, or retryable failures) before it fails for good.
+    #[arg(long, env = "YIELDSWEEP_MAX_ATTEMPTS", default_value_t = 3)]
+    pub max_attempts: i64,
+
+    /// Largest request body accepted, in MiB (a result carries its series and maps).
+    #[arg(long, env = "YIELDSWEEP_MAX_BODY_MIB", default_value_t = 256)]
+    pub max_body_mib: usize,
+}
+
+impl Config {
+    /// The configuration with every default, listening on `bind` with data in `data_dir` and no
+    /// local workers (what tests start from).
+    pub fn for_tests(data_dir: PathBuf) -> Self {
+        Config::parse_from(["yieldsweep-server", "--bind", "127.0.0.1:0", "--workers", "0"]).with_data_dir(data_dir)
+    }
+
+    fn with_data_dir(mut self, data_dir: PathBuf) -> Self {
+        self.data_dir = data_dir;
+        self
+    }
+
+    pub fn lease_ms(&self) -> i64 {
+        (self.lease_seconds * 1000.0).round() as i64
+    }
+
+    pub fn database_path(&self) -> PathBuf {
+        self.data_dir.join("yieldsweep.db")
+    }
+}

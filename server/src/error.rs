@@ -1,0 +1,64 @@
+//! The API's one error type: each variant maps to an HTTP status; 4xx bodies name the bad field,
+//! 5xx are logged and answered without internals.
+
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use serde_json::json;
+
+use crate::expand::SpecError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    /// A sweep spec or request body that cannot be accepted; nothing was written.
+    #[error("{0}")]
+    Invalid(#[from] SpecError),
+    #[error("{what} {id} not found")]
+    NotFound { what: &'static str, id: String },
+    /// A worker report under a lease that is not the point's current one.
+    #[error("{0}")]
+    ForeignLease(String),
+    /// A worker report under the point's lease after it expired.
+    #[error("{0}")]
+    ExpiredLease(String),
+    #[error(transparent)]
+    Internal(#[from] anyhow::Error),
+}
+
+impl From<sqlx::Error> for ApiError {
+    fn from(e: sqlx::Error) -> Self {
+        ApiError::Internal(e.into())
+    }
+}
+
+impl ApiError {
+    pub fn not_found(what: &'static str, id: impl ToString) -> Self {
+        ApiError::NotFound { what, id: id.to_string() }
+    }
+
+    fn status(&self) -> StatusCode {
+        match self {
+            ApiError::Invalid(e) if e.malformed => StatusCode::BAD_REQUEST,
+            ApiError::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            ApiError::NotFound { .. } => StatusCode::NOT_FOUND,
+            ApiError::ForeignLease(_) => StatusCode::CONFLICT,
+            ApiError::ExpiredLease(_) => StatusCode::GONE,
+            ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let status = self.status();
+        let body = match &self {
+            ApiError::Invalid(e) => json!({ "error": e.to_string(), "field": e.field, "allowed": e.allowed }),
+            ApiError::Internal(e) => {
+                tracing::error!(error = format!("{e:#}"), "internal error");
+                json!({ "error": "internal server error" })
+            }
+            other => json!({ "error": other.to_string() }),
+        };
+        (status, Json(body)).into_response()
+    }
+}

@@ -1,0 +1,460 @@
+//! Sweep specs: parsed from JSON, validated whole, and expanded into points.
+//!
+//! A sweep is `{"name", "scene", "base", "axes", "seeds"}`; each point is `base` ⊕ one
+//! combination of the axes ⊕ a seed ⊕ the scene. Every point is parsed into a
+//! [`PointSpec`] and validated by the core, so the server holds no parameter ranges of its own;
+//! an error names the path of the offending input (`base.alpha`, `axes.gd[2]`,
+//! `axes.gd.logspace`, `seeds`, `scene`).
+
+use serde_json::{Map, Value};
+use sha2::{Digest, Sha256};
+use yieldsweep_core::params::ParamError;
+use yieldsweep_core::spec::PointSpec;
+use yieldsweep_core::SOLVER_VERSION;
+
+const SWEEP_FIELDS: [&str; 5] = ["name", "scene", "base", "axes", "seeds"];
+
+/// Why a sweep spec was refused: the path of the bad input, what is wrong, what is allowed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct SpecError {
+    pub field: String,
+    pub reason: String,
+    pub allowed: Option<String>,
+    /// The body was not JSON at all (400 rather than 422).
+    pub malformed: bool,
+}
+
+impl SpecError {
+    fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        SpecError { field: field.into(), reason: reason.into(), allowed: None, malformed: false }
+    }
+
+    /// A bad query parameter.
+    pub fn query(field: &str, reason: impl Into<String>, allowed: &str) -> Self {
+        SpecError::new(field, reason).allowed(allowed)
+    }
+
+    fn allowed(mut self, allowed: impl Into<String>) -> Self {
+        self.allowed = Some(allowed.into());
+        self
+    }
+}
+
+/// One point of a sweep, ready to store.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedPoint {
+    /// The normalized spec (every default filled in).
+    pub spec: PointSpec,
+    /// Canonical JSON of `spec`: sorted keys, no whitespace.
+    pub canonical: String,
+    /// sha256 of the canonical JSON and the solver version, hex.
+    pub key: String,
+    pub seed: u64,
+}
+
+/// A validated, expanded sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    pub name: String,
+    pub points: Vec<PlannedPoint>,
+    /// Combinations that gave a point already in the sweep (counted once).
+    pub duplicates: usize,
+}
+
+/// One axis: its values, and how to name one of them in an error.
+struct Axis {
+    field: String,
+    values: Vec<Value>,
+    /// `Some("linspace")` when generated, so errors point at the generator.
+    generator: Option<&'static str>,
+}
+
+impl Axis {
+    fn path(&self, index: usize) -> String {
+        match self.generator {
+            Some(g) => format!("axes.{}.{g}", self.field),
+            None => format!("axes.{}[{index}]", self.field),
+        }
+    }
+}
+
+/// Parses a request body into JSON, naming the field nearest a syntax error (so a Python
+/// `NaN` or a stray quote is reported beside the key it follows).
+pub fn parse_body(body: &[u8]) -> Result<Value, SpecError> {
+    serde_json::from_slice(body).map_err(|e| {
+        let text = String::from_utf8_lossy(body);
+        let offset = byte_offset(&text, e.line(), e.column());
+        let field = last_key_before(&text[..offset]).unwrap_or_default();
+        SpecError { malformed: true, ..SpecError::new(field, format!("not valid JSON: {e}")) }
+            .allowed("JSON numbers are finite; strings are quoted")
+    })
+}
+
+fn byte_offset(text: &str, line: usize, column: usize) -> usize {
+    let start: usize = text.split_inclusive('\n').take(line.saturating_sub(1)).map(str::len).sum();
+    (start + column).min(text.len())
+}
+
+/// The last `"key":` in `text`.
+fn last_key_before(text: &str) -> Option<String> {
+    let colon = text.rfind(':')?;
+    let head = text[..colon].trim_end().strip_suffix('"')?;
+    let open = head.rfind('"')?;
+    Some(head[open + 1..].to_string())
+}
+
+/// Parses `{field: value}` as a point spec, to check one value's type and name in isolation.
+fn probe(field: &str, value: &Value, path: &str) -> Result<(), SpecError> {
+    let mut one = Map::new();
+    one.insert(field.to_string(), value.clone());
+    serde_json::from_value::<PointSpec>(Value::Object(one)).map(|_| ()).map_err(|e| {
+        let reason = e.to_string();
+        let allowed = reason.split_once("expected ").map_or_else(|| reason.clone(), |(_, a)| a.to_string());
+        SpecError::new(path, reason).allowed(allowed)
+    })
+}
+
+fn count_arg(field: &str, value: &Value, max: usize) -> Result<usize, SpecError> {
+    match value.as_u64() {
+        Some(n) if n >= 1 && n as usize <= max => Ok(n as usize),
+        _ => Err(SpecError::new(field, format!("must be an integer in [1, {max}], got {value}"))
+            .allowed(format!("an integer in [1, {max}]"))),
+    }
+}
+
+fn parse_axis(field: &str, value: &Value, max_points: usize) -> Result<Axis, SpecError> {
+    let path = format!("axes.{field}");
+    if field == "seed" {
+        return Err(SpecError::new(path, "seeds are not an axis").allowed("\"seeds\": N or [s1, s2, ...]"));
+    }
+    if field == "scene" {
+        return Err(SpecError::new(path, "the scene is set once, at the top level").allowed("top-level \"scene\""));
+    }
+    let allowed = "a non-empty list of values, {\"linspace\": [start, stop, count]} or {\"logspace\": [start_exp, stop_exp, count]}";
+    let axis = match value {
+        Value::Array(values) if values.is_empty() => {
+            return Err(SpecError::new(path, "empty axis").allowed(allowed));
+        }
+        Value::Array(values) => Axis { field: field.to_string(), values: values.clone(), generator: None },
+        Value::Object(m) if m.len() == 1 => {
+            let (kind, args) = m.iter().next().expect("one entry");
+            let generator = match kind.as_str() {
+                "linspace" => "linspace",
+                "logspace" => "logspace",
+                _ => return Err(SpecError::new(format!("{path}.{kind}"), "unknown axis generator").allowed(allowed)),
+            };
+            let gpath = format!("{path}.{generator}");
+            let args = args.as_array().filter(|a| a.len() == 3).ok_or_else(|| {
+                SpecError::new(&gpath, format!("expected [start, stop, count], got {args}")).allowed(allowed)
+            })?;
+            let number = |v: &Value| {
+                v.as_f64().ok_or_else(|| SpecError::new(&gpath, format!("{v} is not a number")).allowed(allowed))
+            };
+            let (a, b) = (number(&args[0])?, number(&args[1])?);
+            let n = count_arg(&gpath, &args[2], max_points)?;
+            let values = (0..n)
+                .map(|i| {
+                    let x = if n == 1 {
+                        a
+                    } else if i == n - 1 {
+                        b
+                    } else {
+                        a + (b - a) * i as f64 / (n - 1) as f64
+                    };
+                    if generator == "logspace" {
+                        10f64.powf(x)
+                    } else {
+                        x
+                    }
+                })
+                .map(json_number)
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|x| SpecError::new(&gpath, format!("generates {x}, not a finite number")).allowed(allowed))?;
+            Axis { field: field.to_string(), values, generator: Some(generator) }
+        }
+        _ => return Err(SpecError::new(path, format!("expected an axis, got {value}")).allowed(allowed)),
+    };
+    for (i, v) in axis.values.iter().enumerate() {
+        probe(field, v, &axis.path(i))?;
+    }
+    Ok(axis)
+}
+
+/// A generated value as JSON: integral values as integers, so they also fit integer fields (`L`).
+fn json_number(x: f64) -> Result<Value, f64> {
+    if x.fract() == 0.0 && x.abs() < 9.0e15 {
+        Ok(Value::from(x as i64))
+    } else {
+        serde_json::Number::from_f64(x).map(Value::Number).ok_or(x)
+    }
+}
+
+fn parse_seeds(value: &Value, max_points: usize) -> Result<Vec<u64>, SpecError> {
+    let allowed =
+        format!("an integer N in [1, {max_points}] (seeds 1..=N) or a non-empty list of distinct unsigned integers");
+    match value {
+        Value::Number(_) => Ok((1..=count_arg("seeds", value, max_points)? as u64).collect()),
+        Value::Array(list) if !list.is_empty() => {
+            let mut seeds = Vec::with_capacity(list.len());
+            for (i, v) in list.iter().enumerate() {
+                let s = v.as_u64().ok_or_else(|| {
+                    SpecError::new(format!("seeds[{i}]"), format!("{v} is not an unsigned integer")).allowed(&allowed)
+                })?;
+                if seeds.contains(&s) {
+                    return Err(SpecError::new(format!("seeds[{i}]"), format!("seed {s} repeated")).allowed(&allowed));
+                }
+                seeds.push(s);
+            }
+            Ok(seeds)
+        }
+        _ => Err(SpecError::new("seeds", format!("expected seeds, got {value}")).allowed(allowed)),
+    }
+}
+
+/// JSON with the keys of every object sorted and no whitespace: the form that is hashed.
+pub fn canonical_json(value: &Value) -> String {
+    // serde_json's map keeps insertion order only with its `preserve_order` feature; writing the
+    // keys ourselves keeps the key stable whichever way a dependency sets that feature.
+    fn write(v: &Value, out: &mut String) {
+        match v {
+            Value::Object(m) => {
+                let mut keys: Vec<&String> = m.keys().collect();
+                keys.sort();
+                out.push('{');
+                for (i, k) in keys.into_iter().enumerate() {
+                    if i > 0 {
+                        out.push(',');
+                    }
+                    out.push_str(&Value::String(k.clone()).to_string());
+                    out.push(':');
+                    write(&m[k], out);
+                }
+                out.push('}');
+            }
+            Value::Array(a) => {
+                out.push('[');
+                for (i, x) in a.iter().enumerate() {
+                    if i > 0 {
+                        out.push(',');
+                    }
+                    write(x, out);
+                }
+                out.push(']');
+            }
+            other => out.push_str(&other.to_string()),
+        }
+    }
+    let mut out = String::new();
+    write(value, &mut out);
+    out
+}
+
+/// The point's key: sha256 of its canonical JSON and the solver version.
+pub fn point_key(canonical: &str) -> String {
+    let mut h = Sha256::new();
+    h.update(canonical.as_bytes());
+    h.update(b"\n");
+    h.update(SOLVER_VERSION.as_bytes());
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// A normalized spec, ready to store.
+pub fn plan(spec: PointSpec) -> PlannedPoint {
+    let canonical = canonical_json(&serde_json::to_value(&spec).expect("a point spec serialises"));
+    let key = point_key(&canonical);
+    let seed = spec.seed.unwrap_or_default();
+    PlannedPoint { spec, canonical, key, seed }
+}
+
+/// Validates a whole sweep spec and expands it into its points (at most `max_points`).
+pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
+    let top = spec.as_object().ok_or_else(|| {
+        SpecError::new("", "a sweep spec is a JSON object").allowed(format!("fields {}", SWEEP_FIELDS.join(", ")))
+    })?;
+    if let Some(k) = top.keys().find(|k| !SWEEP_FIELDS.contains(&k.as_str())) {
+        return Err(SpecError::new(k.as_str(), "unknown field").allowed(format!("fields {}", SWEEP_FIELDS.join(", "))));
+    }
+    let name = match top.get("name") {
+        None => String::new(),
+        Some(Value::String(s)) => s.clone(),
+        Some(v) => return Err(SpecError::new("name", format!("expected a string, got {v}")).allowed("a string")),
+    };
+    let scene = top.get("scene").cloned();
+    if let Some(v) = &scene {
+        probe("scene", v, "scene")?;
+    }
+    let base = match top.get("base") {
+        None => Map::new(),
+        Some(Value::Object(m)) => m.clone(),
+        Some(v) => {
+            return Err(SpecError::new("base", format!("expected an object of point fields, got {v}"))
+                .allowed("an object of point fields (see the README's table)"));
+        }
+    };
+    for (k, v) in &base {
+        if k == "scene" {
+            return Err(
+                SpecError::new("base.scene", "the scene is set once, at the top level").allowed("top-level \"scene\"")
+            );
+        }
+        probe(k, v, &format!("base.{k}"))?;
+    }
+    let axes = match top.get("axes") {
+        None => Vec::new(),
+        Some(Value::Object(m)) => {
+            let mut axes = Vec::with_capacity(m.len());
+            for (k, v) in m {
+                if base.contains_key(k) {
+                    return Err(SpecError::new(format!("axes.{k}"), format!("also set in base.{k}"))
+                        .allowed("each field in base or in axes, not both"));
+                }
+                axes.push(parse_axis(k, v, max_points)?);
+            }
+            axes
+        }
+        Some(v) => {
+            return Err(SpecError::new("axes", format!("expected an object of axes, got {v}"))
+                .allowed("an object mapping point fields to axes"));
+        }
+    };
+    let seeds = match top.get("seeds") {
+        None => None,
+        Some(_) if base.contains_key("seed") => {
+            return Err(SpecError::new("seeds", "conflicts with base.seed").allowed("seeds or base.seed, not both"));
+        }
+        Some(v) => Some(parse_seeds(v, max_points)?),
+    };
+    let seed_count = seeds.as_ref().map_or(1, Vec::len);
+    let total = axes.iter().try_fold(seed_count, |n, a| n.checked_mul(a.values.len()));
+    match total {
+        Some(n) if n <= max_points => {}
+        _ => {
+            let shown = total.map_or_else(|| "more than 2^64".to_string(), |n| n.to_string());
+            let field = if seeds.is_some() && axes.iter().all(|a| a.values.len() == 1) { "seeds" } else { "axes" };
+            return Err(SpecError::new(field, format!("the sweep expands to {shown} points"))
+                .allowed(format!("at most {max_points} points per sweep")));
+        }
+    }
+    let total = total.expect("checked");
+    let mut points: Vec<PlannedPoint> = Vec::with_capacity(total);
+    let mut keys = std::collections::HashSet::with_capacity(total);
+    let mut duplicates = 0;
+    let mut index = vec![0usize; axes.len()];
+    for _ in 0..total / seed_count {
+        for s in 0..seed_count {
+            let mut obj = base.clone();
+            for (axis, &i) in axes.iter().zip(&index) {
+                obj.insert(axis.field.clone(), axis.values[i].clone());
+            }
+            if let Some(seeds) = &seeds {
+                obj.insert("seed".into(), Value::from(seeds[s]));
+            }
+            if let Some(scene) = &scene {
+                obj.insert("scene".into(), scene.clone());
+            }
+            let where_ = |e: ParamError| locate(e, &axes, &index, seeds.is_some());
+            let spec: PointSpec = serde_json::from_value(Value::Object(obj))
+                .map_err(|e| SpecError::new("base", e.to_string()).allowed("point fields (see the README's table)"))?;
+            let normalized = spec.normalized().map_err(where_)?;
+            normalized.validate().map_err(where_)?;
+            let planned = plan(normalized);
+            if keys.insert(planned.key.clone()) {
+                points.push(planned);
+            } else {
+                duplicates += 1;
+            }
+        }
+        // Advance the odometer, last axis fastest.
+        for (d, axis) in axes.iter().enumerate().rev() {
+            index[d] += 1;
+            if index[d] < axis.values.len() {
+                break;
+            }
+            index[d] = 0;
+        }
+    }
+    Ok(Sweep { name, points, duplicates })
+}
+
+/// Names the input a core validation error came from.
+fn locate(e: ParamError, axes: &[Axis], index: &[usize], has_seeds: bool) -> SpecError {
+    let field = match axes.iter().zip(index).find(|(a, _)| a.field == e.field) {
+        Some((axis, &i)) if axis.generator.is_some() => {
+            return SpecError::new(axis.path(i), format!("value {} (index {i}): {}", axis.values[i], e.reason))
+                .allowed(e.reason);
+        }
+        Some((axis, &i)) => axis.path(i),
+        None if e.field == "seed" && has_seeds => "seeds".to_string(),
+        None if e.field == "scene" => "scene".to_string(),
+        None => format!("base.{}", e.field),
+    };
+    SpecError::new(field, e.reason.clone()).allowed(e.reason)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn one_site() -> Value {
+        json!({ "model": "one_site", "window_strain": 20, "transient_strain": 5 })
+    }
+
+    #[test]
+    fn grid_times_seeds_in_order() {
+        let spec = json!({
+            "base": one_site(),
+            "axes": { "alpha": [0, 0.5], "gd": { "logspace": [-2, 0, 3] } },
+            "seeds": 2
+        });
+        let sweep = expand(&spec, 100).unwrap();
+        assert_eq!(sweep.points.len(), 12);
+        let first = &sweep.points[0].spec;
+        assert_eq!((first.alpha, first.gd, first.seed), (Some(0.0), Some(0.01), Some(1)));
+        let last = &sweep.points[11].spec;
+        assert_eq!((last.alpha, last.gd, last.seed), (Some(0.5), Some(1.0), Some(2)));
+    }
+
+    #[test]
+    fn linspace_hits_both_ends_and_fits_integer_fields() {
+        let spec = json!({ "base": { "model": "lattice", "window_strain": 0.1 }, "axes": { "L": { "linspace": [8, 16, 3] } } });
+        let ls: Vec<_> = expand(&spec, 100).unwrap().points.iter().map(|p| p.spec.l).collect();
+        assert_eq!(ls, [Some(8), Some(12), Some(16)]);
+    }
+
+    #[test]
+    fn key_ignores_spelling_of_defaults() {
+        let a = expand(&json!({ "base": { "model": "one_site" } }), 1).unwrap();
+        let b = expand(&json!({ "base": { "model": "one_site", "alpha": 0, "dt": 0.01, "seed": 1 } }), 1).unwrap();
+        assert_eq!(a.points[0].key, b.points[0].key);
+        let c = expand(&json!({ "base": { "model": "one_site", "alpha": 0.1 } }), 1).unwrap();
+        assert_ne!(a.points[0].key, c.points[0].key);
+    }
+
+    #[test]
+    fn errors_name_the_input() {
+        let field = |spec: Value| expand(&spec, 1000).unwrap_err().field;
+        assert_eq!(field(json!({ "base": { "model": "one_site", "alpha": 9 } })), "base.alpha");
+        assert_eq!(field(json!({ "base": one_site(), "axes": { "alpha": [0, 1, 7] } })), "axes.alpha[2]");
+        assert_eq!(
+            field(json!({ "base": one_site(), "axes": { "gd": { "logspace": [0, 3, 4] } } })),
+            "axes.gd.logspace"
+        );
+        assert_eq!(field(json!({ "base": one_site(), "seeds": [1, "x"] })), "seeds[1]");
+        assert_eq!(field(json!({ "base": one_site(), "scene": "flow" })), "scene");
+    }
+
+    #[test]
+    fn duplicates_collapse() {
+        let sweep = expand(&json!({ "base": one_site(), "axes": { "alpha": [0.1, 0.1, 0.2] } }), 10).unwrap();
+        assert_eq!((sweep.points.len(), sweep.duplicates), (2, 1));
+    }
+
+    #[test]
+    fn syntax_errors_name_the_nearest_key() {
+        let e = parse_body(br#"{"base": {"model": "one_site", "alpha": NaN}}"#).unwrap_err();
+        assert_eq!(e.field, "alpha");
+        assert!(e.malformed);
+    }
+}

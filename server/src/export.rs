@@ -1,0 +1,162 @@
+//! A sweep's results as a table, one row per point: CSV for papers and spreadsheets, JSON for
+//! programs. Columns: `point_id, status, attempts, reused`, then every parameter of the
+//! normalized point spec in its own column (`seed` among them; lists joined by `;`), then
+//! `solver_version, stationary`, each scalar observable `NAME` with its standard error
+//! `NAME_err`, and `warnings`, `error`. Empty cells are values that do not apply or are unknown.
+
+use axum::extract::{Path, State};
+use axum::http::header;
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::{Json, Router};
+use serde_json::{Map, Value};
+use yieldsweep_core::spec::PointSpec;
+
+use crate::error::ApiError;
+use crate::sweeps::{parse_id, summary};
+use crate::AppState;
+
+pub fn router() -> Router<AppState> {
+    Router::new()
+        .route("/api/sweeps/{id}/results.csv", get(csv_results))
+        .route("/api/sweeps/{id}/results.json", get(json_results))
+}
+
+/// Column names and rows of the table, in order.
+#[derive(Debug, Default)]
+pub struct Table {
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<Value>>,
+}
+
+/// Adds `names` to `columns` keeping each name's place relative to its neighbours, so keys that
+/// every spec serialises in declaration order stay in that order across models.
+fn merge_columns(columns: &mut Vec<String>, names: impl Iterator<Item = String>) {
+    let mut at = 0;
+    for name in names {
+        match columns.iter().position(|c| *c == name) {
+            Some(i) => at = i + 1,
+            None => {
+                columns.insert(at, name);
+                at += 1;
+            }
+        }
+    }
+}
+
+#[derive(Debug, sqlx::FromRow)]
+struct ResultRow {
+    id: i64,
+    status: String,
+    attempts: i64,
+    reused: bool,
+    spec_json: String,
+    solver_version: String,
+    result_json: Option<String>,
+    last_error: Option<String>,
+}
+
+pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
+    summary(&state.db.read, sweep_id).await?;
+    let rows: Vec<ResultRow> = sqlx::query_as(
+        "SELECT p.id, p.status, p.attempts, sp.reused, p.spec_json, p.solver_version, p.result_json, p.last_error
+         FROM sweep_points sp JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? ORDER BY sp.position",
+    )
+    .bind(sweep_id)
+    .fetch_all(&state.db.read)
+    .await?;
+    let mut params: Vec<String> = Vec::new();
+    let mut scalars: Vec<String> = Vec::new();
+    let mut parsed = Vec::with_capacity(rows.len());
+    for ResultRow { id, status, attempts, reused, spec_json, solver_version, result_json, last_error } in rows {
+        let spec: Map<String, Value> = serde_json::from_str(&spec_json).map_err(anyhow::Error::from)?;
+        // The stored spec is canonical (sorted keys); serialising the core's struct gives its
+        // field order, which is the order of the columns.
+        let point: PointSpec = serde_json::from_value(Value::Object(spec.clone())).map_err(anyhow::Error::from)?;
+        let text = serde_json::to_string(&point).map_err(anyhow::Error::from)?;
+        merge_columns(&mut params, ordered_keys(&text).into_iter());
+        let result: Value = match result_json {
+            Some(r) => serde_json::from_str(&r).map_err(anyhow::Error::from)?,
+            None => Value::Null,
+        };
+        let names =
+            result["scalars"].as_array().into_iter().flatten().filter_map(|s| s["name"].as_str().map(String::from));
+        merge_columns(&mut scalars, names);
+        parsed.push((id, status, attempts, reused, spec, solver_version, result, last_error));
+    }
+    let mut table = Table::default();
+    table.columns.extend(["point_id", "status", "attempts", "reused"].map(String::from));
+    table.columns.extend(params.iter().cloned());
+    table.columns.extend(["solver_version", "stationary"].map(String::from));
+    for s in &scalars {
+        table.columns.push(s.clone());
+        table.columns.push(format!("{s}_err"));
+    }
+    table.columns.extend(["warnings", "error"].map(String::from));
+    for (id, status, attempts, reused, spec, version, result, error) in parsed {
+        let mut row: Vec<Value> = vec![id.into(), status.into(), attempts.into(), reused.into()];
+        row.extend(params.iter().map(|p| spec.get(p).cloned().unwrap_or(Value::Null)));
+        row.push(version.into());
+        row.push(result["stationary"].clone());
+        for s in &scalars {
+            let found = result["scalars"].as_array().and_then(|a| a.iter().find(|x| x["name"] == s.as_str()));
+            row.push(found.map_or(Value::Null, |x| x["value"].clone()));
+            row.push(found.map_or(Value::Null, |x| x["error"].clone()));
+        }
+        let warnings: Vec<&str> =
+            result["warnings"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
+        row.push(if warnings.is_empty() { Value::Null } else { warnings.join("; ").into() });
+        row.push(error.map_or(Value::Null, Value::from));
+        table.rows.push(row);
+    }
+    Ok(table)
+}
+
+/// Top-level keys of a JSON object text, in the order they appear.
+fn ordered_keys(text: &str) -> Vec<String> {
+    struct Keys(Vec<String>);
+    impl<'de> serde::de::Visitor<'de> for Keys {
+        type Value = Vec<String>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(mut self, mut map: A) -> Result<Self::Value, A::Error> {
+            while let Some((k, _)) = map.next_entry::<String, serde::de::IgnoredAny>()? {
+                self.0.push(k);
+            }
+            Ok(self.0)
+        }
+    }
+    let mut de = serde_json::Deserializer::from_str(text);
+    serde::Deserializer::deserialize_map(&mut de, Keys(Vec::new())).unwrap_or_default()
+}
+
+/// A cell of the CSV: numbers in Rust's shortest round-trip form, lists joined by `;`.
+fn cell(v: &Value) -> String {
+    match v {
+        Value::Null => String::new(),
+        Value::String(s) => s.clone(),
+        Value::Array(a) => a.iter().map(cell).collect::<Vec<_>>().join(";"),
+        other => other.to_string(),
+    }
+}
+
+async fn csv_results(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
+    let id = parse_id("sweep", &id)?;
+    let table = table(&state, id).await?;
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(&table.columns).map_err(anyhow::Error::from)?;
+    for row in &table.rows {
+        w.write_record(row.iter().map(cell)).map_err(anyhow::Error::from)?;
+    }
+    let body = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], body).into_response())
+}
+
+async fn json_results(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Vec<Value>>, ApiError> {
+    let id = parse_id("sweep", &id)?;
+    let table = table(&state, id).await?;
+    let rows =
+        table.rows.into_iter().map(|row| Value::Object(table.columns.iter().cloned().zip(row).collect())).collect();
+    Ok(Json(rows))
+}

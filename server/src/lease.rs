@@ -1,0 +1,374 @@
+//! The worker protocol: lease a point, heartbeat with progress and partial series, then report
+//! a result or a failure, or release the point. Every report carries the lease id and is refused
+//! (409 for a lease that is not the point's current one, 410 for the current one once expired)
+//! without changing anything. Expired leases go back to the queue with `attempts + 1`, and fail
+//! for good after `max_attempts`.
+//!
+//! All of it runs on the single writer connection, so a read-then-write (who gets the next
+//! queued point?) is never interleaved with another.
+
+use std::time::Duration;
+
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use axum::routing::post;
+use axum::{Json, Router};
+use serde::Deserialize;
+use serde_json::{json, Value};
+use sqlx::{Sqlite, SqliteConnection, Transaction};
+use yieldsweep_core::observe::SeriesRow;
+use yieldsweep_core::outcome::Outcome;
+
+use crate::db::now_ms;
+use crate::error::ApiError;
+use crate::events::Event;
+use crate::expand::canonical_json;
+use crate::sweeps::{counts, parse_id};
+use crate::AppState;
+
+pub fn router() -> Router<AppState> {
+    Router::new()
+        .route("/api/worker/lease", post(lease))
+        .route("/api/worker/points/{id}/heartbeat", post(heartbeat))
+        .route("/api/worker/points/{id}/result", post(result))
+        .route("/api/worker/points/{id}/failure", post(failure))
+        .route("/api/worker/points/{id}/release", post(release))
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LeaseRequest {
+    /// Who asks (shown in the API; `host:pid` by default).
+    worker: String,
+    /// The worker's `SOLVER_VERSION`: it is only given points of that version.
+    solver_version: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Heartbeat {
+    lease_id: String,
+    progress: f64,
+    #[serde(default)]
+    phase: Option<String>,
+    /// Series rows produced since the previous heartbeat.
+    #[serde(default)]
+    series: Vec<SeriesRow>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ResultReport {
+    lease_id: String,
+    outcome: Outcome,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FailureReport {
+    lease_id: String,
+    reason: String,
+    /// The failure may pass on another try (the worker ran out of memory...): counts as an
+    /// attempt. Otherwise the point fails now (the solver is deterministic).
+    #[serde(default)]
+    retry: bool,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Release {
+    lease_id: String,
+}
+
+/// Returns expired leases to the queue (or fails them after `max_attempts`); returns the points
+/// changed, with their new status and attempts.
+pub async fn expire_leases(
+    conn: &mut SqliteConnection,
+    max_attempts: i64,
+) -> Result<Vec<(i64, String, i64)>, sqlx::Error> {
+    let now = now_ms();
+    let changed: Vec<(i64, String, i64)> = sqlx::query_as(
+        "UPDATE points SET
+             attempts = attempts + 1,
+             status = CASE WHEN attempts + 1 >= ?1 THEN 'failed' ELSE 'queued' END,
+             finished_at = CASE WHEN attempts + 1 >= ?1 THEN ?2 ELSE NULL END,
+             last_error = 'lease expired: worker ' || COALESCE(worker, '?') || ' stopped sending heartbeats',
+             lease_id = NULL, lease_expires_at = NULL, progress = 0, updated_at = ?2
+         WHERE status = 'leased' AND lease_expires_at < ?2
+         RETURNING id, status, attempts",
+    )
+    .bind(max_attempts)
+    .bind(now)
+    .fetch_all(&mut *conn)
+    .await?;
+    for (id, _, _) in &changed {
+        sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(id).execute(&mut *conn).await?;
+    }
+    Ok(changed)
+}
+
+/// Announces status changes, and the sweeps they finished.
+pub async fn announce(state: &AppState, changed: &[(i64, String, i64)]) -> Result<(), sqlx::Error> {
+    for (point_id, status, attempts) in changed {
+        let progress = if status == "done" { 1.0 } else { 0.0 };
+        state.events.send(Event::Point { point_id: *point_id, status: status.clone(), progress, attempts: *attempts });
+        if status == "queued" {
+            continue;
+        }
+        let sweeps: Vec<(i64, Option<i64>)> = sqlx::query_as(
+            "SELECT s.id, s.cancelled_at FROM sweep_points sp JOIN sweeps s ON s.id = sp.sweep_id WHERE sp.point_id = ?",
+        )
+        .bind(point_id)
+        .fetch_all(&state.db.read)
+        .await?;
+        for (sweep_id, cancelled_at) in sweeps {
+            if cancelled_at.is_none() && counts(&state.db.read, sweep_id).await?.finished() {
+                state.events.send(Event::Sweep { sweep_id, status: "done".into() });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Expires leases every quarter lease, so a dead worker's point is back in the queue within
+/// about 1.25 lease durations even when no worker asks for work.
+pub async fn expiry_loop(state: AppState) {
+    let period = Duration::from_millis((state.config.lease_ms() / 4).max(50) as u64);
+    loop {
+        tokio::time::sleep(period).await;
+        let changed = match state.db.write.acquire().await {
+            Ok(mut conn) => expire_leases(&mut conn, state.config.max_attempts).await,
+            Err(e) => Err(e),
+        };
+        match changed {
+            Ok(changed) => {
+                if !changed.is_empty() {
+                    tracing::warn!(points = ?changed, "leases expired");
+                }
+                if let Err(e) = announce(&state, &changed).await {
+                    tracing::error!(error = %e, "announcing expired leases");
+                }
+            }
+            Err(e) => tracing::error!(error = %e, "expiring leases"),
+        }
+    }
+}
+
+async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> Result<Response, ApiError> {
+    let lease_ms = state.config.lease_ms();
+    let mut tx = state.db.write.begin().await?;
+    let expired = expire_leases(&mut tx, state.config.max_attempts).await?;
+    let next: Option<(i64, String, i64)> = sqlx::query_as(
+        "SELECT id, spec_json, attempts FROM points WHERE status = 'queued' AND solver_version = ? ORDER BY id LIMIT 1",
+    )
+    .bind(&req.solver_version)
+    .fetch_optional(&mut *tx)
+    .await?;
+    let Some((point_id, spec, attempts)) = next else {
+        tx.commit().await?;
+        announce(&state, &expired).await?;
+        return Ok(StatusCode::NO_CONTENT.into_response());
+    };
+    let lease_id = uuid::Uuid::new_v4().to_string();
+    let now = now_ms();
+    sqlx::query(
+        "UPDATE points SET status = 'leased', lease_id = ?, worker = ?, lease_expires_at = ?, progress = 0,
+         phase = NULL, updated_at = ? WHERE id = ?",
+    )
+    .bind(&lease_id)
+    .bind(&req.worker)
+    .bind(now + lease_ms)
+    .bind(now)
+    .bind(point_id)
+    .execute(&mut *tx)
+    .await?;
+    tx.commit().await?;
+    announce(&state, &expired).await?;
+    state.events.send(Event::Point { point_id, status: "leased".into(), progress: 0.0, attempts });
+    tracing::info!(point_id, worker = req.worker, "leased");
+    let spec: Value = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
+    Ok(Json(json!({
+        "point_id": point_id,
+        "lease_id": lease_id,
+        "spec": spec,
+        "attempt": attempts + 1,
+        "lease_ms": lease_ms,
+        "heartbeat_ms": lease_ms / 3,
+    }))
+    .into_response())
+}
+
+/// Starts the transaction of a report on point `id` under `lease_id`, refusing a stale lease.
+async fn open_report<'a>(
+    state: &'a AppState,
+    id: &str,
+    lease_id: &str,
+) -> Result<(i64, Transaction<'a, Sqlite>), ApiError> {
+    let point_id = parse_id("point", id)?;
+    let mut tx = state.db.write.begin().await?;
+    check_lease(&mut tx, point_id, lease_id).await?;
+    Ok((point_id, tx))
+}
+
+/// Checks that `lease_id` is the point's current, unexpired lease.
+async fn check_lease(tx: &mut Transaction<'_, Sqlite>, point_id: i64, lease_id: &str) -> Result<(), ApiError> {
+    let row: Option<(String, Option<String>, Option<i64>)> =
+        sqlx::query_as("SELECT status, lease_id, lease_expires_at FROM points WHERE id = ?")
+            .bind(point_id)
+            .fetch_optional(&mut **tx)
+            .await?;
+    let (status, current, expires) = row.ok_or_else(|| ApiError::not_found("point", point_id))?;
+    if status != "leased" || current.as_deref() != Some(lease_id) {
+        return Err(ApiError::ForeignLease(format!(
+            "lease {lease_id} is not the current lease of point {point_id} (now {status}); report refused"
+        )));
+    }
+    if expires.is_none_or(|e| e < now_ms()) {
+        return Err(ApiError::ExpiredLease(format!("lease {lease_id} of point {point_id} expired; report refused")));
+    }
+    Ok(())
+}
+
+async fn heartbeat(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Json(hb): Json<Heartbeat>,
+) -> Result<Json<Value>, ApiError> {
+    let (point_id, mut tx) = open_report(&state, &id, &hb.lease_id).await?;
+    let progress = if hb.progress.is_finite() { hb.progress.clamp(0.0, 1.0) } else { 0.0 };
+    let now = now_ms();
+    let (attempts,): (i64,) = sqlx::query_as(
+        "UPDATE points SET progress = ?, phase = ?, lease_expires_at = ?, updated_at = ? WHERE id = ? RETURNING attempts",
+    )
+    .bind(progress)
+    .bind(&hb.phase)
+    .bind(now + state.config.lease_ms())
+    .bind(now)
+    .bind(point_id)
+    .fetch_one(&mut *tx)
+    .await?;
+    if !hb.series.is_empty() {
+        let (next,): (i64,) = sqlx::query_as("SELECT COALESCE(MAX(seq) + 1, 0) FROM partial_series WHERE point_id = ?")
+            .bind(point_id)
+            .fetch_one(&mut *tx)
+            .await?;
+        for (i, row) in hb.series.iter().enumerate() {
+            sqlx::query("INSERT INTO partial_series (point_id, seq, row_json) VALUES (?, ?, ?)")
+                .bind(point_id)
+                .bind(next + i as i64)
+                .bind(serde_json::to_string(row).map_err(anyhow::Error::from)?)
+                .execute(&mut *tx)
+                .await?;
+        }
+    }
+    tx.commit().await?;
+    state.events.send(Event::Point { point_id, status: "leased".into(), progress, attempts });
+    Ok(Json(json!({ "lease_ms": state.config.lease_ms() })))
+}
+
+async fn result(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Json(report): Json<ResultReport>,
+) -> Result<Json<Value>, ApiError> {
+    let (point_id, mut tx) = open_report(&state, &id, &report.lease_id).await?;
+    let outcome = report.outcome;
+    let (spec, version, attempts): (String, String, i64) =
+        sqlx::query_as("SELECT spec_json, solver_version, attempts FROM points WHERE id = ?")
+            .bind(point_id)
+            .fetch_one(&mut *tx)
+            .await?;
+    let reported = canonical_json(&serde_json::to_value(&outcome.spec).map_err(anyhow::Error::from)?);
+    if reported != spec || outcome.solver_version != version {
+        return Err(ApiError::ForeignLease(format!(
+            "the result is for another point or solver version ({} {reported}); report refused",
+            outcome.solver_version
+        )));
+    }
+    let summary = json!({
+        "solver_version": outcome.solver_version,
+        "seed": outcome.seed,
+        "scalars": outcome.scalars,
+        "stationary": outcome.stationary,
+        "warnings": outcome.warnings,
+        "steps": outcome.steps,
+        "maps": outcome.maps.iter().map(|m| &m.name).collect::<Vec<_>>(),
+    });
+    let now = now_ms();
+    sqlx::query(
+        "UPDATE points SET status = 'done', result_json = ?, series_json = ?, progress = 1, phase = NULL,
+         lease_id = NULL, lease_expires_at = NULL, last_error = NULL, finished_at = ?, updated_at = ? WHERE id = ?",
+    )
+    .bind(summary.to_string())
+    .bind(serde_json::to_string(&outcome.series).map_err(anyhow::Error::from)?)
+    .bind(now)
+    .bind(now)
+    .bind(point_id)
+    .execute(&mut *tx)
+    .await?;
+    sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *tx).await?;
+    for map in &outcome.maps {
+        sqlx::query("INSERT OR REPLACE INTO maps (point_id, name, l, npy) VALUES (?, ?, ?, ?)")
+            .bind(point_id)
+            .bind(&map.name)
+            .bind(map.l as i64)
+            .bind(yieldsweep_core::npy::encode(map))
+            .execute(&mut *tx)
+            .await?;
+    }
+    tx.commit().await?;
+    tracing::info!(point_id, "done");
+    announce(&state, &[(point_id, "done".into(), attempts)]).await?;
+    Ok(Json(json!({ "status": "done" })))
+}
+
+async fn failure(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Json(report): Json<FailureReport>,
+) -> Result<Json<Value>, ApiError> {
+    let (point_id, mut tx) = open_report(&state, &id, &report.lease_id).await?;
+    let now = now_ms();
+    let (status, attempts): (String, i64) = sqlx::query_as(
+        "UPDATE points SET attempts = attempts + 1,
+             status = CASE WHEN ?1 AND attempts + 1 < ?2 THEN 'queued' ELSE 'failed' END,
+             finished_at = CASE WHEN ?1 AND attempts + 1 < ?2 THEN NULL ELSE ?3 END,
+             last_error = ?4, lease_id = NULL, lease_expires_at = NULL, progress = 0, updated_at = ?3
+         WHERE id = ?5 RETURNING status, attempts",
+    )
+    .bind(report.retry)
+    .bind(state.config.max_attempts)
+    .bind(now)
+    .bind(&report.reason)
+    .bind(point_id)
+    .fetch_one(&mut *tx)
+    .await?;
+    sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *tx).await?;
+    tx.commit().await?;
+    tracing::warn!(point_id, reason = report.reason, status, "point failed");
+    announce(&state, &[(point_id, status.clone(), attempts)]).await?;
+    Ok(Json(json!({ "status": status })))
+}
+
+/// The worker gives the point back (it was told to stop): queued again, the attempt not counted.
+async fn release(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Json(report): Json<Release>,
+) -> Result<Json<Value>, ApiError> {
+    let (point_id, mut tx) = open_report(&state, &id, &report.lease_id).await?;
+    let (attempts,): (i64,) = sqlx::query_as(
+        "UPDATE points SET status = 'queued', lease_id = NULL, lease_expires_at = NULL, progress = 0, phase = NULL,
+         updated_at = ? WHERE id = ? RETURNING attempts",
+    )
+    .bind(now_ms())
+    .bind(point_id)
+    .fetch_one(&mut *tx)
+    .await?;
+    sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *tx).await?;
+    tx.commit().await?;
+    tracing::info!(point_id, "released");
+    announce(&state, &[(point_id, "queued".into(), attempts)]).await?;
+    Ok(Json(json!({ "status": "queued" })))
+}

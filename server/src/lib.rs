@@ -1,0 +1,106 @@
+//! The yieldsweep sweep service: an axum app over a SQLite database that accepts sweeps,
+//! expands them into points, leases the points to worker processes and serves the results.
+//!
+//! [`app`] builds the whole router from an [`AppState`], so tests drive it in-process;
+//! [`serve`] is what the binary runs: open the database, listen, spawn local workers.
+
+pub mod colormap;
+pub mod config;
+pub mod db;
+pub mod error;
+pub mod events;
+pub mod expand;
+pub mod export;
+pub mod lease;
+pub mod local_workers;
+pub mod points;
+pub mod sweeps;
+
+use std::sync::Arc;
+
+use anyhow::Context;
+use axum::extract::DefaultBodyLimit;
+use axum::response::Html;
+use axum::routing::get;
+use axum::Router;
+use tower_http::trace::TraceLayer;
+
+pub use config::Config;
+use db::Db;
+use events::Events;
+
+/// What every handler shares.
+#[derive(Debug, Clone)]
+pub struct AppState {
+    pub config: Arc<Config>,
+    pub db: Db,
+    pub events: Events,
+}
+
+impl AppState {
+    /// Opens the database in `config.data_dir` (creating it) and applies migrations.
+    pub async fn open(config: Config) -> anyhow::Result<AppState> {
+        std::fs::create_dir_all(&config.data_dir)
+            .with_context(|| format!("creating data directory {}", config.data_dir.display()))?;
+        let db = Db::open(&config.database_path()).await?;
+        Ok(AppState { config: Arc::new(config), db, events: Events::default() })
+    }
+}
+
+/// The whole HTTP app.
+pub fn app(state: AppState) -> Router {
+    let body_limit = state.config.max_body_mib * 1024 * 1024;
+    Router::new()
+        .route("/", get(index))
+        .route("/healthz", get(|| async { "ok" }))
+        .merge(sweeps::router())
+        .merge(export::router())
+        .merge(points::router())
+        .merge(lease::router())
+        .merge(events::router())
+        .layer(DefaultBodyLimit::max(body_limit))
+        .layer(TraceLayer::new_for_http())
+        .with_state(state)
+}
+
+/// Until the dashboard lands (`web/`), the root names the API.
+async fn index() -> Html<&'static str> {
+    Html(include_str!("index.html"))
+}
+
+/// Runs the service until SIGINT or SIGTERM: listens on `config.bind`, prints the URL on stdout,
+/// spawns local workers; on the signal, stops the workers first (they release their points over
+/// HTTP), then the server.
+pub async fn serve(config: Config) -> anyhow::Result<()> {
+    let worker_count = config.workers.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let worker_bin =
+        if worker_count > 0 { Some(local_workers::worker_binary(config.worker_bin.clone())?) } else { None };
+    let state = AppState::open(config).await?;
+    let listener = tokio::net::TcpListener::bind(state.config.bind)
+        .await
+        .with_context(|| format!("binding {}", state.config.bind))?;
+    let url = format!("http://{}", listener.local_addr()?);
+    println!(
+        "yieldsweep-server listening on {url} (dashboard and API; {worker_count} local workers; database {})",
+        state.config.database_path().display()
+    );
+    tokio::spawn(lease::expiry_loop(state.clone()));
+    let workers = worker_bin.map(|bin| local_workers::LocalWorkers::spawn(bin, url.clone(), worker_count));
+    let shutdown = async move {
+        shutdown_signal().await;
+        tracing::info!("shutting down: stopping local workers");
+        if let Some(w) = workers {
+            w.stop().await;
+        }
+    };
+    axum::serve(listener, app(state)).with_graceful_shutdown(shutdown).await?;
+    Ok(())
+}
+
+async fn shutdown_signal() {
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).expect("SIGTERM handler");
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
+}

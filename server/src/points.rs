@@ -1,0 +1,133 @@
+//! Points: their status and result, their time series (live while they run), their maps.
+
+use axum::extract::{Path, Query, State};
+use axum::http::header;
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::{Json, Router};
+use serde::Deserialize;
+use serde_json::{json, Value};
+use yieldsweep_core::observe::{SeriesRow, SERIES_COLUMNS};
+use yieldsweep_core::outcome::FieldMap;
+
+use crate::colormap;
+use crate::error::ApiError;
+use crate::sweeps::parse_id;
+use crate::AppState;
+
+pub fn router() -> Router<AppState> {
+    Router::new()
+        .route("/api/points/{id}", get(show))
+        .route("/api/points/{id}/series.csv", get(series_csv))
+        .route("/api/points/{id}/maps/{name}", get(map))
+}
+
+type PointRow = (
+    String,
+    String,
+    i64,
+    f64,
+    Option<String>,
+    Option<String>,
+    Option<String>,
+    Option<String>,
+    i64,
+    Option<i64>,
+    String,
+);
+
+async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Value>, ApiError> {
+    let id = parse_id("point", &id)?;
+    let row: Option<PointRow> = sqlx::query_as(
+        "SELECT key, status, attempts, progress, phase, worker, last_error, result_json, created_at, finished_at, spec_json
+         FROM points WHERE id = ?",
+    )
+    .bind(id)
+    .fetch_optional(&state.db.read)
+    .await?;
+    let (key, status, attempts, progress, phase, worker, last_error, result, created_at, finished_at, spec) =
+        row.ok_or_else(|| ApiError::not_found("point", id))?;
+    let sweeps: Vec<(i64,)> = sqlx::query_as("SELECT sweep_id FROM sweep_points WHERE point_id = ? ORDER BY sweep_id")
+        .bind(id)
+        .fetch_all(&state.db.read)
+        .await?;
+    let parse = |s: &str| serde_json::from_str::<Value>(s).map_err(anyhow::Error::from);
+    Ok(Json(json!({
+        "id": id, "key": key, "status": status, "attempts": attempts, "progress": progress, "phase": phase,
+        "worker": worker, "last_error": last_error, "created_at": created_at, "finished_at": finished_at,
+        "spec": parse(&spec)?,
+        "result": result.as_deref().map(parse).transpose()?,
+        "sweeps": sweeps.into_iter().map(|(s,)| s).collect::<Vec<_>>(),
+        "series_url": format!("/api/points/{id}/series.csv"),
+    })))
+}
+
+/// The series: the full one once done, the rows heartbeats brought so far while running.
+async fn series_csv(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
+    let id = parse_id("point", &id)?;
+    let stored: Option<(Option<String>,)> =
+        sqlx::query_as("SELECT series_json FROM points WHERE id = ?").bind(id).fetch_optional(&state.db.read).await?;
+    let (series,) = stored.ok_or_else(|| ApiError::not_found("point", id))?;
+    let rows: Vec<SeriesRow> = match series {
+        Some(s) => serde_json::from_str(&s).map_err(anyhow::Error::from)?,
+        None => {
+            let partial: Vec<(String,)> =
+                sqlx::query_as("SELECT row_json FROM partial_series WHERE point_id = ? ORDER BY seq")
+                    .bind(id)
+                    .fetch_all(&state.db.read)
+                    .await?;
+            partial.iter().map(|(r,)| serde_json::from_str(r)).collect::<Result<_, _>>().map_err(anyhow::Error::from)?
+        }
+    };
+    let mut text = SERIES_COLUMNS.join(",");
+    text.push('\n');
+    for row in rows {
+        let cells: Vec<String> = row.values().iter().map(f64::to_string).collect();
+        text.push_str(&cells.join(","));
+        text.push('\n');
+    }
+    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], text).into_response())
+}
+
+#[derive(Debug, Deserialize)]
+struct MapQuery {
+    /// `png` (default) or `npy`.
+    format: Option<String>,
+}
+
+/// `maps/NAME` (PNG, viridis), `maps/NAME?format=npy` or `maps/NAME.npy` (float64 `.npy`).
+async fn map(
+    State(state): State<AppState>,
+    Path((id, name)): Path<(String, String)>,
+    Query(q): Query<MapQuery>,
+) -> Result<Response, ApiError> {
+    let id = parse_id("point", &id)?;
+    let (name, format) = match name.strip_suffix(".npy") {
+        Some(stem) => (stem.to_string(), "npy".to_string()),
+        None => match name.strip_suffix(".png") {
+            Some(stem) => (stem.to_string(), "png".to_string()),
+            None => (name, q.format.unwrap_or_else(|| "png".into())),
+        },
+    };
+    let stored: Option<(i64, Vec<u8>)> = sqlx::query_as("SELECT l, npy FROM maps WHERE point_id = ? AND name = ?")
+        .bind(id)
+        .bind(&name)
+        .fetch_optional(&state.db.read)
+        .await?;
+    let (l, npy) = stored.ok_or_else(|| ApiError::not_found("map", format!("{name} of point {id}")))?;
+    match format.as_str() {
+        "npy" => Ok(([(header::CONTENT_TYPE, "application/octet-stream")], npy).into_response()),
+        "png" => {
+            let map = FieldMap { name, l: l as usize, values: decode_npy_values(&npy)? };
+            Ok(([(header::CONTENT_TYPE, "image/png")], colormap::png(&map)).into_response())
+        }
+        other => Err(crate::expand::SpecError::query("format", format!("unknown format {other:?}"), "png, npy").into()),
+    }
+}
+
+/// The float64 values of an `.npy` written by `yieldsweep_core::npy::encode`.
+fn decode_npy_values(npy: &[u8]) -> Result<Vec<f64>, ApiError> {
+    let header_len = npy.get(8..10).map(|b| u16::from_le_bytes([b[0], b[1]]) as usize);
+    let data = header_len.and_then(|h| npy.get(10 + h..)).ok_or_else(|| anyhow::anyhow!("stored map is not .npy"))?;
+    Ok(data.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect())
+}

@@ -1,0 +1,280 @@
+//! Sweeps: submitted, expanded into points (reusing identical points already stored), listed,
+//! summarised and cancelled.
+
+use axum::body::Bytes;
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use serde::Serialize;
+use serde_json::{json, Value};
+use sqlx::SqlitePool;
+use yieldsweep_core::SOLVER_VERSION;
+
+use crate::db::now_ms;
+use crate::error::ApiError;
+use crate::events::Event;
+use crate::expand::{expand, parse_body};
+use crate::AppState;
+
+pub fn router() -> Router<AppState> {
+    Router::new()
+        .route("/api/sweeps", post(create).get(list))
+        .route("/api/sweeps/{id}", get(show))
+        .route("/api/sweeps/{id}/cancel", post(cancel))
+        .route("/api/sweeps/{id}/points", get(points))
+}
+
+/// How many of a sweep's points are in each status, and how far it has got.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct Counts {
+    pub total: i64,
+    pub queued: i64,
+    pub leased: i64,
+    pub done: i64,
+    pub failed: i64,
+    pub cancelled: i64,
+    /// Fraction of the sweep's work done, counting running points by their progress.
+    pub progress: f64,
+}
+
+impl Counts {
+    /// No point of the sweep is waiting or running.
+    pub fn finished(&self) -> bool {
+        self.queued + self.leased == 0
+    }
+}
+
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    pub id: i64,
+    pub name: String,
+    pub created_at: i64,
+    pub cancelled_at: Option<i64>,
+    /// `queued`, `running`, `done` (no point left to run) or `cancelled`.
+    pub status: &'static str,
+    pub counts: Counts,
+    /// Points that were already done when the sweep was submitted (not rerun).
+    pub reused: i64,
+}
+
+pub async fn counts(pool: &SqlitePool, sweep_id: i64) -> Result<Counts, sqlx::Error> {
+    let rows: Vec<(String, i64, f64)> = sqlx::query_as(
+        "SELECT p.status, COUNT(*), COALESCE(SUM(p.progress), 0) FROM sweep_points sp
+         JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? GROUP BY p.status",
+    )
+    .bind(sweep_id)
+    .fetch_all(pool)
+    .await?;
+    let mut c = Counts::default();
+    let mut work = 0.0;
+    for (status, n, progress) in rows {
+        c.total += n;
+        match status.as_str() {
+            "queued" => c.queued = n,
+            "leased" => {
+                c.leased = n;
+                work += progress;
+            }
+            "done" => c.done = n,
+            "failed" => c.failed = n,
+            _ => c.cancelled = n,
+        }
+    }
+    work += (c.done + c.failed + c.cancelled) as f64;
+    c.progress = if c.total > 0 { work / c.total as f64 } else { 1.0 };
+    Ok(c)
+}
+
+pub async fn summary(pool: &SqlitePool, id: i64) -> Result<Summary, ApiError> {
+    let row: Option<(String, i64, Option<i64>, i64)> = sqlx::query_as(
+        "SELECT name, created_at, cancelled_at, (SELECT COUNT(*) FROM sweep_points WHERE sweep_id = s.id AND reused = 1)
+         FROM sweeps s WHERE id = ?",
+    )
+    .bind(id)
+    .fetch_optional(pool)
+    .await?;
+    let (name, created_at, cancelled_at, reused) = row.ok_or_else(|| ApiError::not_found("sweep", id))?;
+    let counts = counts(pool, id).await?;
+    let status = if cancelled_at.is_some() {
+        "cancelled"
+    } else if counts.finished() {
+        "done"
+    } else if counts.leased + counts.done + counts.failed > 0 {
+        "running"
+    } else {
+        "queued"
+    };
+    Ok(Summary { id, name, created_at, cancelled_at, status, counts, reused })
+}
+
+/// Parses `{id}` of a route, answering 404 for anything that is not an id.
+pub fn parse_id(what: &'static str, raw: &str) -> Result<i64, ApiError> {
+    raw.parse().map_err(|_| ApiError::not_found(what, raw))
+}
+
+async fn create(State(state): State<AppState>, body: Bytes) -> Result<(StatusCode, Json<Value>), ApiError> {
+    let spec = parse_body(&body)?;
+    let sweep = expand(&spec, state.config.max_points)?;
+    let now = now_ms();
+    let mut tx = state.db.write.begin().await?;
+    let (sweep_id,): (i64,) =
+        sqlx::query_as("INSERT INTO sweeps (name, spec_json, created_at) VALUES (?, ?, ?) RETURNING id")
+            .bind(&sweep.name)
+            .bind(spec.to_string())
+            .bind(now)
+            .fetch_one(&mut *tx)
+            .await?;
+    let (mut new, mut reused, mut running, mut requeued) = (0, 0, 0, 0);
+    for (position, p) in sweep.points.iter().enumerate() {
+        let existing: Option<(i64, String)> =
+            sqlx::query_as("SELECT id, status FROM points WHERE key = ?").bind(&p.key).fetch_optional(&mut *tx).await?;
+        let (point_id, was_done) = match existing {
+            None => {
+                let (id,): (i64,) = sqlx::query_as(
+                    "INSERT INTO points (key, spec_json, seed, solver_version, created_at, updated_at)
+                     VALUES (?, ?, ?, ?, ?, ?) RETURNING id",
+                )
+                .bind(&p.key)
+                .bind(&p.canonical)
+                .bind(p.seed as i64)
+                .bind(SOLVER_VERSION)
+                .bind(now)
+                .bind(now)
+                .fetch_one(&mut *tx)
+                .await?;
+                new += 1;
+                (id, false)
+            }
+            Some((id, status)) => match status.as_str() {
+                "done" => {
+                    reused += 1;
+                    (id, true)
+                }
+                "queued" | "leased" => {
+                    running += 1;
+                    (id, false)
+                }
+                _ => {
+                    // Failed or cancelled before: asked for again, it gets a fresh start.
+                    sqlx::query(
+                        "UPDATE points SET status = 'queued', attempts = 0, last_error = NULL, progress = 0,
+                         finished_at = NULL, updated_at = ? WHERE id = ?",
+                    )
+                    .bind(now)
+                    .bind(id)
+                    .execute(&mut *tx)
+                    .await?;
+                    requeued += 1;
+                    (id, false)
+                }
+            },
+        };
+        sqlx::query("INSERT INTO sweep_points (sweep_id, point_id, position, reused) VALUES (?, ?, ?, ?)")
+            .bind(sweep_id)
+            .bind(point_id)
+            .bind(position as i64)
+            .bind(was_done)
+            .execute(&mut *tx)
+            .await?;
+    }
+    tx.commit().await?;
+    tracing::info!(sweep_id, points = sweep.points.len(), new, reused, "sweep submitted");
+    if new + running + requeued == 0 {
+        state.events.send(Event::Sweep { sweep_id, status: "done".into() });
+    }
+    let body = json!({
+        "id": sweep_id,
+        "name": sweep.name,
+        "points": sweep.points.len(),
+        "new": new,
+        "reused": reused,
+        "already_running": running,
+        "requeued": requeued,
+        "duplicates_collapsed": sweep.duplicates,
+        "url": format!("/api/sweeps/{sweep_id}"),
+    });
+    Ok((StatusCode::CREATED, Json(body)))
+}
+
+async fn list(State(state): State<AppState>) -> Result<Json<Vec<Summary>>, ApiError> {
+    let ids: Vec<(i64,)> = sqlx::query_as("SELECT id FROM sweeps ORDER BY id").fetch_all(&state.db.read).await?;
+    let mut out = Vec::with_capacity(ids.len());
+    for (id,) in ids {
+        out.push(summary(&state.db.read, id).await?);
+    }
+    Ok(Json(out))
+}
+
+async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Summary>, ApiError> {
+    Ok(Json(summary(&state.db.read, parse_id("sweep", &id)?).await?))
+}
+
+/// Marks the sweep cancelled and cancels its waiting and running points, except those another
+/// live sweep also asked for. Running points stop at their worker's next heartbeat.
+async fn cancel(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Summary>, ApiError> {
+    let id = parse_id("sweep", &id)?;
+    summary(&state.db.read, id).await?;
+    let now = now_ms();
+    let mut tx = state.db.write.begin().await?;
+    sqlx::query("UPDATE sweeps SET cancelled_at = COALESCE(cancelled_at, ?) WHERE id = ?")
+        .bind(now)
+        .bind(id)
+        .execute(&mut *tx)
+        .await?;
+    let cancelled: Vec<(i64, i64)> = sqlx::query_as(
+        "UPDATE points SET status = 'cancelled', lease_id = NULL, lease_expires_at = NULL, finished_at = ?, updated_at = ?
+         WHERE status IN ('queued', 'leased')
+           AND id IN (SELECT point_id FROM sweep_points WHERE sweep_id = ?)
+           AND NOT EXISTS (SELECT 1 FROM sweep_points sp JOIN sweeps s ON s.id = sp.sweep_id
+                           WHERE sp.point_id = points.id AND s.id != ? AND s.cancelled_at IS NULL)
+         RETURNING id, attempts",
+    )
+    .bind(now)
+    .bind(now)
+    .bind(id)
+    .bind(id)
+    .fetch_all(&mut *tx)
+    .await?;
+    tx.commit().await?;
+    for (point_id, attempts) in cancelled {
+        state.events.send(Event::Point { point_id, status: "cancelled".into(), progress: 0.0, attempts });
+    }
+    state.events.send(Event::Sweep { sweep_id: id, status: "cancelled".into() });
+    Ok(Json(summary(&state.db.read, id).await?))
+}
+
+#[derive(Debug, sqlx::FromRow)]
+struct PointListRow {
+    id: i64,
+    status: String,
+    attempts: i64,
+    progress: f64,
+    worker: Option<String>,
+    spec_json: String,
+    last_error: Option<String>,
+    reused: bool,
+}
+
+async fn points(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Vec<Value>>, ApiError> {
+    let id = parse_id("sweep", &id)?;
+    summary(&state.db.read, id).await?;
+    let rows: Vec<PointListRow> = sqlx::query_as(
+        "SELECT p.id, p.status, p.attempts, p.progress, p.worker, p.spec_json, p.last_error, sp.reused
+         FROM sweep_points sp JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? ORDER BY sp.position",
+    )
+    .bind(id)
+    .fetch_all(&state.db.read)
+    .await?;
+    let out = rows
+        .into_iter()
+        .map(|r| {
+            json!({
+                "id": r.id, "status": r.status, "attempts": r.attempts, "progress": r.progress, "worker": r.worker,
+                "spec": serde_json::from_str::<Value>(&r.spec_json).unwrap_or(Value::Null),
+                "last_error": r.last_error, "reused": r.reused, "url": format!("/api/points/{}", r.id),
+            })
+        })
+        .collect();
+    Ok(Json(out))
+}

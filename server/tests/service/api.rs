@@ -1,0 +1,167 @@
+//! The REST API in-process: validation, reuse, export, maps, unknown ids.
+
+use axum::http::StatusCode;
+use serde_json::{json, Value};
+
+use crate::helpers::{spawn_app, tiny_sweep};
+
+/// Twenty kinds of bad spec, each with the field its refusal must name.
+fn bad_specs() -> Vec<(&'static str, String, &'static str)> {
+    let one_site = |extra: Value| {
+        let mut base = json!({ "model": "one_site", "window_strain": 20 });
+        base.as_object_mut().unwrap().extend(extra.as_object().unwrap().clone());
+        json!({ "base": base }).to_string()
+    };
+    vec![
+        ("wrong type", one_site(json!({ "alpha": "big" })), "base.alpha"),
+        ("NaN literal", r#"{"base": {"model": "one_site", "alpha": NaN}}"#.into(), "alpha"),
+        ("NaN as a string", one_site(json!({ "B": "NaN" })), "base.B"),
+        ("alpha out of range", one_site(json!({ "alpha": 7 })), "base.alpha"),
+        ("negative L", json!({ "base": { "model": "lattice", "L": -16 } }).to_string(), "base.L"),
+        ("odd L", json!({ "base": { "model": "lattice" }, "axes": { "L": [16, 17] } }).to_string(), "axes.L[1]"),
+        ("dt above the bound", json!({ "base": { "model": "lattice", "dt": 0.5 } }).to_string(), "base.dt"),
+        ("empty axis", json!({ "base": { "model": "one_site" }, "axes": { "alpha": [] } }).to_string(), "axes.alpha"),
+        ("huge grid", json!({ "base": { "model": "one_site" }, "axes": { "alpha": { "linspace": [0, 1, 200] }, "gd": { "logspace": [-2, 0, 200] } } }).to_string(), "axes"),
+        ("unknown scene", json!({ "scene": "flow_curve", "base": { "model": "one_site" } }).to_string(), "scene"),
+        ("unknown point field", one_site(json!({ "temperature": 1 })), "base.temperature"),
+        ("unknown sweep field", json!({ "base": { "model": "one_site" }, "grid": {} }).to_string(), "grid"),
+        ("missing model", json!({ "base": { "alpha": 0.1 } }).to_string(), "base.model"),
+        ("unknown model", json!({ "base": { "model": "three_site" } }).to_string(), "base.model"),
+        ("field of the other model", one_site(json!({ "L": 32 })), "base.L"),
+        ("logspace to infinity", json!({ "base": { "model": "one_site" }, "axes": { "gd": { "logspace": [0, 400, 2] } } }).to_string(), "axes.gd.logspace"),
+        ("linspace with a bad count", json!({ "base": { "model": "one_site" }, "axes": { "p": { "linspace": [0, 1, 0] } } }).to_string(), "axes.p.linspace"),
+        ("axis value out of range", json!({ "base": { "model": "one_site" }, "axes": { "gd": [0.1, -1] } }).to_string(), "axes.gd[1]"),
+        ("negative seeds", json!({ "base": { "model": "one_site" }, "seeds": -2 }).to_string(), "seeds"),
+        ("seed listed twice", json!({ "base": { "model": "one_site" }, "seeds": [3, 3] }).to_string(), "seeds[1]"),
+        ("base not an object", json!({ "base": [1, 2] }).to_string(), "base"),
+        ("trailing comma", "{\"base\": {\"model\": \"one_site\",}".into(), "model"),
+    ]
+}
+
+#[tokio::test]
+async fn bad_specs_are_refused_naming_the_field_and_write_nothing() {
+    let app = spawn_app().await;
+    let (status, _) = app.post("/api/sweeps", &tiny_sweep(&[0.1], 1)).await;
+    assert_eq!(status, StatusCode::CREATED);
+    let before = app.row_counts().await;
+    let cases = bad_specs();
+    assert!(cases.len() >= 20);
+    for (what, body, field) in cases {
+        let (status, reply) = app.send("POST", "/api/sweeps", Some(&body)).await;
+        assert!(status.is_client_error(), "{what}: status {status}, {reply}");
+        assert_eq!(reply["field"], field, "{what}: {reply}");
+        assert!(reply["error"].as_str().is_some_and(|e| !e.is_empty()), "{what}: {reply}");
+        assert!(!reply["allowed"].is_null(), "{what}: no allowed values in {reply}");
+        assert_eq!(app.row_counts().await, before, "{what}: the database changed");
+    }
+}
+
+#[tokio::test]
+async fn identical_points_are_reused_not_rerun() {
+    let app = spawn_app().await;
+    let spec = tiny_sweep(&[0.0, 0.4], 2);
+    let (status, first) = app.post("/api/sweeps", &spec).await;
+    assert_eq!(status, StatusCode::CREATED);
+    assert_eq!(
+        (first["points"].as_i64(), first["new"].as_i64(), first["reused"].as_i64()),
+        (Some(4), Some(4), Some(0))
+    );
+    // A second sweep while the first is queued shares its points rather than queueing twins.
+    let (_, shared) = app.post("/api/sweeps", &spec).await;
+    assert_eq!(shared["already_running"], 4);
+    for _ in 0..4 {
+        let (_, lease) = app.lease("w").await;
+        assert_eq!(app.complete(&lease).await.0, StatusCode::OK);
+    }
+    assert_eq!(app.lease("w").await.0, StatusCode::NO_CONTENT);
+    let (status, again) = app.post("/api/sweeps", &spec).await;
+    assert_eq!(status, StatusCode::CREATED);
+    assert_eq!((again["new"].as_i64(), again["reused"].as_i64()), (Some(0), Some(4)), "{again}");
+    let (_, summary) = app.get(&format!("/api/sweeps/{}", again["id"])).await;
+    assert_eq!(summary["status"], "done", "{summary}");
+    assert_eq!(summary["reused"], 4);
+    assert_eq!(app.lease("w").await.0, StatusCode::NO_CONTENT, "nothing to rerun");
+    assert_eq!(app.row_counts().await[1], 4, "four points stored once");
+}
+
+#[tokio::test]
+async fn results_have_a_column_per_parameter_and_scalar() {
+    let app = spawn_app().await;
+    let (_, sweep) = app.post("/api/sweeps", &tiny_sweep(&[0.0, 0.3], 1)).await;
+    let (_, lease) = app.lease("w").await;
+    app.complete(&lease).await;
+    let (status, csv) = app.send_raw("GET", &format!("/api/sweeps/{}/results.csv", sweep["id"]), None).await;
+    assert_eq!(status, StatusCode::OK);
+    let mut reader = csv::Reader::from_reader(csv.as_slice());
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    for column in ["point_id", "status", "alpha", "B", "gd", "seed", "solver_version", "sigma", "sigma_err", "e1_err"] {
+        assert!(header.iter().any(|h| h == column), "no column {column} in {header:?}");
+    }
+    let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+    assert_eq!(rows.len(), 2);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    assert_eq!((&rows[0][col("status")], &rows[1][col("status")]), ("done", "queued"));
+    assert_eq!(&rows[1][col("alpha")], "0.3");
+    assert!(rows[0][col("sigma")].parse::<f64>().is_ok());
+    assert_eq!(&rows[1][col("sigma")], "");
+    let (_, json_rows) = app.get(&format!("/api/sweeps/{}/results.json", sweep["id"])).await;
+    assert_eq!(json_rows[0]["sigma"].as_f64().unwrap().to_string(), rows[0][col("sigma")]);
+}
+
+#[tokio::test]
+async fn lattice_maps_are_served_as_png_and_npy() {
+    let app = spawn_app().await;
+    let spec = json!({ "base": { "model": "lattice", "L": 8, "window_strain": 0.2, "transient_strain": 0.1, "maps": ["e1"] } });
+    let (_, sweep) = app.post("/api/sweeps", &spec).await;
+    let (_, lease) = app.lease("w").await;
+    assert_eq!(app.complete(&lease).await.0, StatusCode::OK);
+    let id = lease["point_id"].as_i64().unwrap();
+    let (status, png) = app.send_raw("GET", &format!("/api/points/{id}/maps/e1"), None).await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(&png[1..4], b"PNG");
+    let (status, npy) = app.send_raw("GET", &format!("/api/points/{id}/maps/e1.npy"), None).await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(&npy[..6], b"\x93NUMPY");
+    let (_, same) = app.send_raw("GET", &format!("/api/points/{id}/maps/e1?format=npy"), None).await;
+    assert_eq!(same, npy);
+    assert_eq!(app.get(&format!("/api/points/{id}/maps/e3")).await.0, StatusCode::NOT_FOUND);
+    let (status, series) = app.send_raw("GET", &format!("/api/points/{id}/series.csv"), None).await;
+    assert_eq!(status, StatusCode::OK);
+    assert!(String::from_utf8(series).unwrap().starts_with("t,strain,stress,e1,e3,energy,plastic_events\n"));
+    assert_eq!(app.get(&format!("/api/sweeps/{}", sweep["id"])).await.1["status"], "done");
+}
+
+#[tokio::test]
+async fn unknown_ids_are_404() {
+    let app = spawn_app().await;
+    for uri in [
+        "/api/sweeps/9",
+        "/api/sweeps/x",
+        "/api/sweeps/9/points",
+        "/api/sweeps/9/results.csv",
+        "/api/points/9",
+        "/api/points/9/series.csv",
+    ] {
+        let (status, body) = app.get(uri).await;
+        assert_eq!(status, StatusCode::NOT_FOUND, "{uri}");
+        assert!(body["error"].is_string(), "{uri}: {body}");
+    }
+    assert_eq!(app.post("/api/sweeps/9/cancel", &json!({})).await.0, StatusCode::NOT_FOUND);
+    assert_eq!(app.get("/healthz").await.0, StatusCode::OK);
+}
+
+#[tokio::test]
+async fn cancelling_stops_the_sweeps_points_but_not_shared_ones() {
+    let app = spawn_app().await;
+    let (_, a) = app.post("/api/sweeps", &tiny_sweep(&[0.0, 0.1], 1)).await;
+    let (_, b) = app.post("/api/sweeps", &tiny_sweep(&[0.1, 0.2], 1)).await;
+    let (_, lease) = app.lease("w").await;
+    let (status, summary) = app.post(&format!("/api/sweeps/{}/cancel", a["id"]), &json!({})).await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(summary["status"], "cancelled");
+    assert_eq!(summary["counts"]["cancelled"], 1, "alpha 0.1 is shared with a live sweep: {summary}");
+    // The running point was alpha 0 (first queued): its worker's next report is refused.
+    assert_eq!(app.complete(&lease).await.0, StatusCode::CONFLICT);
+    let (_, b_summary) = app.get(&format!("/api/sweeps/{}", b["id"])).await;
+    assert_eq!(b_summary["counts"]["queued"], 2, "{b_summary}");
+}

@@ -1,0 +1,7 @@
+//! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`), and
+//! the real binaries across processes (`processes`).
+
+mod api;
+mod helpers;
+mod processes;
+mod protocol;

@@ -1,0 +1,93 @@
+//! The worker protocol in-process: leases, refusals, expiry, attempts, release.
+
+use std::time::Duration;
+
+use axum::http::StatusCode;
+use serde_json::json;
+
+use crate::helpers::{spawn_app_with, tiny_sweep};
+
+#[tokio::test]
+async fn reports_under_a_foreign_or_expired_lease_are_refused_and_change_nothing() {
+    let app = spawn_app_with(|c| c.lease_seconds = 0.3).await;
+    app.post("/api/sweeps", &tiny_sweep(&[0.1], 1)).await;
+    let (status, first) = app.lease("a").await;
+    assert_eq!(status, StatusCode::OK);
+    let id = first["point_id"].as_i64().unwrap();
+    let beat = |lease: &str| json!({ "lease_id": lease, "progress": 0.5 });
+    let hb = format!("/api/worker/points/{id}/heartbeat");
+    assert_eq!(app.post(&hb, &beat("not-mine")).await.0, StatusCode::CONFLICT);
+    assert_eq!(app.post(&hb, &beat(first["lease_id"].as_str().unwrap())).await.0, StatusCode::OK);
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    // Expired but not yet swept: 410, and the point is untouched.
+    let (status, body) = app.post(&hb, &beat(first["lease_id"].as_str().unwrap())).await;
+    assert_eq!(status, StatusCode::GONE, "{body}");
+    assert_eq!(app.get(&format!("/api/points/{id}")).await.1["status"], "leased");
+    // The next lease request sweeps the expired lease: same point, attempt 2, for worker b.
+    let (_, second) = app.lease("b").await;
+    assert_eq!((second["point_id"].as_i64(), second["attempt"].as_i64()), (Some(id), Some(2)));
+    assert_eq!(app.complete(&first).await.0, StatusCode::CONFLICT, "a's late result is refused");
+    let (_, point) = app.get(&format!("/api/points/{id}")).await;
+    assert_eq!((point["status"].as_str(), point["worker"].as_str()), (Some("leased"), Some("b")));
+    assert_eq!(app.complete(&second).await.0, StatusCode::OK);
+    let (_, point) = app.get(&format!("/api/points/{id}")).await;
+    assert_eq!((point["status"].as_str(), point["attempts"].as_i64()), (Some("done"), Some(1)));
+    assert_eq!(app.complete(&second).await.0, StatusCode::CONFLICT, "a second result is refused");
+}
+
+#[tokio::test]
+async fn a_point_fails_for_good_after_max_attempts_with_the_last_reason() {
+    let app = spawn_app_with(|c| {
+        c.lease_seconds = 0.1;
+        c.max_attempts = 2;
+    })
+    .await;
+    app.post("/api/sweeps", &tiny_sweep(&[0.1], 1)).await;
+    for _ in 0..2 {
+        assert_eq!(app.lease("dies").await.0, StatusCode::OK);
+        tokio::time::sleep(Duration::from_millis(150)).await;
+    }
+    assert_eq!(app.lease("late").await.0, StatusCode::NO_CONTENT);
+    let (_, point) = app.get("/api/points/1").await;
+    assert_eq!((point["status"].as_str(), point["attempts"].as_i64()), (Some("failed"), Some(2)));
+    assert!(point["last_error"].as_str().unwrap().contains("lease expired"), "{point}");
+}
+
+#[tokio::test]
+async fn release_requeues_without_counting_an_attempt_and_failures_are_recorded() {
+    let app = spawn_app_with(|c| c.max_attempts = 3).await;
+    app.post("/api/sweeps", &tiny_sweep(&[0.1, 0.2], 1)).await;
+    let (_, lease) = app.lease("a").await;
+    let id = lease["point_id"].as_i64().unwrap();
+    let release = format!("/api/worker/points/{id}/release");
+    assert_eq!(app.post(&release, &json!({ "lease_id": lease["lease_id"] })).await.0, StatusCode::OK);
+    let (_, point) = app.get(&format!("/api/points/{id}")).await;
+    assert_eq!((point["status"].as_str(), point["attempts"].as_i64()), (Some("queued"), Some(0)));
+    let (_, again) = app.lease("a").await;
+    assert_eq!(again["point_id"].as_i64(), Some(id));
+    let failure = format!("/api/worker/points/{id}/failure");
+    let (status, reply) =
+        app.post(&failure, &json!({ "lease_id": again["lease_id"], "reason": "solver blew up" })).await;
+    assert_eq!((status, reply["status"].as_str()), (StatusCode::OK, Some("failed")));
+    let (_, point) = app.get(&format!("/api/points/{id}")).await;
+    assert_eq!(point["last_error"], "solver blew up");
+    let (_, summary) = app.get("/api/sweeps/1").await;
+    assert_eq!((summary["counts"]["failed"].as_i64(), summary["counts"]["queued"].as_i64()), (Some(1), Some(1)));
+}
+
+#[tokio::test]
+async fn heartbeats_store_progress_and_live_series() {
+    let app = spawn_app_with(|_| {}).await;
+    app.post("/api/sweeps", &tiny_sweep(&[0.1], 1)).await;
+    let (_, lease) = app.lease("a").await;
+    let row =
+        json!({ "t": 1.0, "strain": 0.1, "stress": 0.2, "e1": 0.0, "e3": 0.0, "energy": 0.3, "plastic_events": 2 });
+    let body = json!({ "lease_id": lease["lease_id"], "progress": 0.25, "phase": "transient", "series": [row, row] });
+    assert_eq!(app.post("/api/worker/points/1/heartbeat", &body).await.0, StatusCode::OK);
+    let (_, point) = app.get("/api/points/1").await;
+    assert_eq!((point["progress"].as_f64(), point["phase"].as_str()), (Some(0.25), Some("transient")));
+    let (_, csv) = app.send_raw("GET", "/api/points/1/series.csv", None).await;
+    assert_eq!(String::from_utf8(csv).unwrap().lines().count(), 3);
+    let (_, summary) = app.get("/api/sweeps/1").await;
+    assert_eq!(summary["counts"]["progress"], 0.25);
+}
