@@ -82,6 +82,8 @@ async fn supervise(n: usize, binary: PathBuf, server_url: String, mut stopped: w
                 }
             }
         };
+        // `Child::wait` closes the child's stdin; hold our end here so it closes only with us.
+        let _lifeline = child.stdin.take();
         let pid = child.id();
         tracing::info!(worker = n, pid, "local worker started");
         let exited = tokio::select! {

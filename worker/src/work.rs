@@ -126,6 +126,23 @@ fn default_name() -> String {
     format!("{host}:{}", std::process::id())
 }
 
+/// Blocks until stdin reaches end of file (or fails for good); says which.
+fn stdin_closed() -> String {
+    let mut stdin = std::io::stdin();
+    let mut buf = [0u8; 256];
+    loop {
+        match stdin.read(&mut buf) {
+            Ok(0) => return "closed".into(),
+            Ok(_) => {}
+            // A pipe its parent made non-blocking: poll it.
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::Interrupted) => {
+                thread::sleep(Duration::from_millis(200));
+            }
+            Err(e) => return format!("failed: {e}"),
+        }
+    }
+}
+
 /// Sleeps `total` in small steps, returning early when `stop` is set.
 fn nap(total: Duration, stop: &AtomicBool) {
     let until = Instant::now() + total;
@@ -142,7 +159,8 @@ pub fn work(args: &WorkArgs) -> Result<()> {
     if args.exit_with_stdin {
         let stop = Arc::clone(&stop);
         thread::spawn(move || {
-            let _ = std::io::stdin().read_to_end(&mut Vec::new());
+            let reason = stdin_closed();
+            eprintln!("worker: stdin {reason}; stopping");
             stop.store(true, Ordering::Relaxed);
         });
     }

@@ -1,1 +1,301 @@
+//! The real binaries across processes: `yieldsweep-server` on a temporary data directory and
+//! port 0, with `yieldsweep-worker` processes (spawned by the server, or by the test to kill
+//! them), driven over HTTP as curl would.
+//!
+//! The worker binary is found beside the server's (`cargo test --workspace` builds both).
 
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdout, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::{json, Value};
+
+use crate::helpers::tiny_sweep;
+
+fn worker_bin() -> PathBuf {
+    let path = Path::new(env!("CARGO_BIN_EXE_yieldsweep-server")).with_file_name("yieldsweep-worker");
+    assert!(
+        path.is_file(),
+        "{} is missing: build it with `cargo build --release -p yieldsweep-worker` (`cargo test --workspace` does)",
+        path.display()
+    );
+    path
+}
+
+/// Child output is shown only when `YIELDSWEEP_LOG` is set.
+fn child_stderr() -> Stdio {
+    if std::env::var_os("YIELDSWEEP_LOG").is_some() {
+        Stdio::inherit()
+    } else {
+        Stdio::null()
+    }
+}
+
+/// A server process; killed (SIGKILL) on drop if still running.
+struct Server {
+    child: Child,
+    url: String,
+    _stdout: BufReader<ChildStdout>,
+}
+
+impl Server {
+    fn start(data: &Path, workers: usize, lease_seconds: f64) -> Server {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_yieldsweep-server"))
+            .args(["--bind", "127.0.0.1:0", "--workers", &workers.to_string()])
+            .args(["--lease-seconds", &lease_seconds.to_string()])
+            .arg("--data-dir")
+            .arg(data)
+            .arg("--worker-bin")
+            .arg(worker_bin())
+            .env("YIELDSWEEP_POLL_MS", "100")
+            .stdout(Stdio::piped())
+            .stderr(child_stderr())
+            .spawn()
+            .expect("starting yieldsweep-server");
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        stdout.read_line(&mut line).unwrap();
+        let url =
+            line.split_whitespace().find(|w| w.starts_with("http://")).unwrap_or_else(|| panic!("no URL in {line:?}"));
+        Server { url: url.to_string(), child, _stdout: stdout }
+    }
+
+    fn api(&self, path: &str) -> String {
+        format!("{}{path}", self.url)
+    }
+
+    /// SIGTERM, then waits for the exit.
+    fn terminate(mut self) -> ExitStatus {
+        Command::new("kill").arg("-TERM").arg(self.child.id().to_string()).status().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return status;
+            }
+            assert!(Instant::now() < deadline, "the server did not stop within 30 s of SIGTERM");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Worker processes started by the test; killed on drop.
+struct Workers(Vec<Child>);
+
+impl Drop for Workers {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn get(url: &str) -> Value {
+    ureq::get(url).call().unwrap_or_else(|e| panic!("GET {url}: {e}")).into_json().unwrap()
+}
+
+fn get_text(url: &str) -> String {
+    ureq::get(url).call().unwrap_or_else(|e| panic!("GET {url}: {e}")).into_string().unwrap()
+}
+
+fn post(url: &str, body: &Value) -> (u16, Value) {
+    match ureq::post(url).send_json(body) {
+        Ok(r) => (r.status(), r.into_json().unwrap()),
+        Err(ureq::Error::Status(code, r)) => (code, r.into_json().unwrap()),
+        Err(e) => panic!("POST {url}: {e}"),
+    }
+}
+
+/// Polls `check` every 100 ms until it returns `Some`, for at most `seconds`.
+fn wait_for<T>(seconds: u64, what: &str, mut check: impl FnMut() -> Option<T>) -> T {
+    let deadline = Instant::now() + Duration::from_secs(seconds);
+    loop {
+        if let Some(v) = check() {
+            return v;
+        }
+        assert!(Instant::now() < deadline, "timed out after {seconds} s waiting for {what}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+fn wait_done(server: &Server, sweep: &Value, seconds: u64) -> Value {
+    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
+    wait_for(seconds, "the sweep to finish", || Some(get(&url)).filter(|s| s["status"] == "done"))
+}
+
+/// The results CSV as (header, rows).
+fn results_csv(server: &Server, sweep: &Value) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = get_text(&server.api(&format!("/api/sweeps/{}/results.csv", sweep["id"])));
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    let header = reader.headers().unwrap().iter().map(String::from).collect();
+    let rows = reader.records().map(|r| r.unwrap().iter().map(String::from).collect()).collect();
+    (header, rows)
+}
+
+/// A column of the results by name.
+fn column<'a>(header: &[String], rows: &'a [Vec<String>], name: &str) -> Vec<&'a str> {
+    let i = header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"));
+    rows.iter().map(|r| r[i].as_str()).collect()
+}
+
+/// One-site points of about a second each on this machine, to be caught mid-run.
+fn slow_sweep(alphas: &[f64]) -> Value {
+    json!({
+        "name": "slow",
+        "base": { "model": "one_site", "gd": 0.001, "window_strain": 300, "transient_strain": 5, "series_points": 50 },
+        "axes": { "alpha": alphas },
+    })
+}
+
+#[test]
+fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 2, 30.0);
+    let events_url = server.api("/api/events");
+    let events = std::thread::spawn(move || {
+        let reader = BufReader::new(ureq::get(&events_url).call().unwrap().into_reader());
+        let mut kinds = Vec::new();
+        for line in reader.lines() {
+            let line = line.unwrap();
+            if let Some(kind) = line.strip_prefix("event: ") {
+                kinds.push(kind.to_string());
+                if kind == "sweep" {
+                    break;
+                }
+            }
+        }
+        kinds
+    });
+    std::thread::sleep(Duration::from_millis(200));
+    let spec = tiny_sweep(&[0.0, 0.25, 0.5], 2);
+    let (status, sweep) = post(&server.api("/api/sweeps"), &spec);
+    assert_eq!((status, sweep["points"].as_i64(), sweep["new"].as_i64()), (201, Some(6), Some(6)), "{sweep}");
+    let summary = wait_done(&server, &sweep, 60);
+    assert_eq!(summary["counts"]["done"], 6, "{summary}");
+
+    let (header, rows) = results_csv(&server, &sweep);
+    assert_eq!(rows.len(), 6);
+    assert!(column(&header, &rows, "status").iter().all(|s| *s == "done"));
+    assert!(column(&header, &rows, "attempts").iter().all(|s| *s == "0"));
+    let points = get(&server.api(&format!("/api/sweeps/{}/points", sweep["id"])));
+    for (row, point) in rows.iter().zip(points.as_array().unwrap()) {
+        let file = dir.path().join("point.json");
+        std::fs::write(&file, point["spec"].to_string()).unwrap();
+        let out = Command::new(worker_bin()).arg("run").arg("--quiet").arg(&file).output().unwrap();
+        assert!(out.status.success());
+        let offline: Value = serde_json::from_slice(&out.stdout).unwrap();
+        for scalar in offline["scalars"].as_array().unwrap() {
+            let name = scalar["name"].as_str().unwrap();
+            for (col, want) in [(name.to_string(), &scalar["value"]), (format!("{name}_err"), &scalar["error"])] {
+                let cell = &row[header.iter().position(|h| *h == col).unwrap()];
+                // Exact equality: both sides print the shortest form that round-trips.
+                assert_eq!(
+                    cell.parse::<f64>().ok(),
+                    want.as_f64(),
+                    "point {}: {col} differs from the CLI",
+                    point["id"]
+                );
+            }
+        }
+        assert_eq!(row[header.iter().position(|h| h == "seed").unwrap()], offline["seed"].to_string());
+    }
+
+    let (status, again) = post(&server.api("/api/sweeps"), &spec);
+    assert_eq!((status, again["new"].as_i64(), again["reused"].as_i64()), (201, Some(0), Some(6)), "{again}");
+    assert_eq!(get(&server.api(&format!("/api/sweeps/{}", again["id"])))["status"], "done");
+    assert_eq!(results_csv(&server, &again).1.len(), 6);
+
+    let kinds = events.join().unwrap();
+    assert!(kinds.iter().filter(|k| *k == "point").count() >= 12, "events: {kinds:?}");
+    assert!(server.terminate().success());
+}
+
+#[test]
+fn a_worker_killed_mid_point_loses_nothing_and_counts_nothing_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 0, 3.0);
+    let mut workers = Workers(
+        (0..2)
+            .map(|_| {
+                Command::new(worker_bin())
+                    .args(["work", "--server", &server.url, "--poll-ms", "100"])
+                    .stderr(child_stderr())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect(),
+    );
+    let (_, sweep) = post(&server.api("/api/sweeps"), &slow_sweep(&[0.0, 0.1, 0.2, 0.3]));
+    let points_url = server.api(&format!("/api/sweeps/{}/points", sweep["id"]));
+    let (victim_point, victim_pid) = wait_for(30, "a point mid-run", || {
+        let points = get(&points_url);
+        points.as_array().unwrap().iter().find(|p| p["status"] == "leased" && p["progress"].as_f64() > Some(0.05)).map(
+            |p| {
+                let worker = p["worker"].as_str().unwrap();
+                (p["id"].clone(), worker.rsplit(':').next().unwrap().parse::<u32>().unwrap())
+            },
+        )
+    });
+    let victim = workers.0.iter_mut().find(|c| c.id() == victim_pid).expect("the worker is one of ours");
+    victim.kill().unwrap();
+    victim.wait().unwrap();
+
+    let summary = wait_done(&server, &sweep, 90);
+    assert_eq!(
+        (summary["counts"]["total"].as_i64(), summary["counts"]["done"].as_i64()),
+        (Some(4), Some(4)),
+        "{summary}"
+    );
+    let (header, rows) = results_csv(&server, &sweep);
+    let ids = column(&header, &rows, "point_id");
+    let mut unique = ids.clone();
+    unique.dedup();
+    assert_eq!((ids.len(), unique.len()), (4, 4));
+    let attempts = column(&header, &rows, "attempts");
+    let victim_point = victim_point.to_string();
+    for (id, attempts) in ids.iter().zip(attempts) {
+        let expected = if *id == victim_point { "1" } else { "0" };
+        assert_eq!(attempts, expected, "point {id}");
+    }
+    assert!(server.terminate().success());
+}
+
+#[test]
+fn restarting_the_server_mid_sweep_loses_and_duplicates_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 2, 5.0);
+    let (_, sweep) = post(&server.api("/api/sweeps"), &slow_sweep(&[0.0, 0.1, 0.2, 0.3, 0.4, 0.5]));
+    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
+    wait_for(60, "one point done and one running", || {
+        let s = get(&url);
+        Some(()).filter(|_| s["counts"]["done"].as_i64() >= Some(1) && s["counts"]["leased"].as_i64() >= Some(1))
+    });
+    let (header, before) = results_csv(&server, &sweep);
+    assert!(server.terminate().success(), "the server stops cleanly on SIGTERM");
+
+    let server = Server::start(dir.path(), 2, 5.0);
+    let summary = get(&server.api(&format!("/api/sweeps/{}", sweep["id"])));
+    assert_eq!(summary["counts"]["leased"], 0, "workers released their points at shutdown: {summary}");
+    let summary = wait_done(&server, &sweep, 90);
+    assert_eq!(
+        (summary["counts"]["total"].as_i64(), summary["counts"]["done"].as_i64()),
+        (Some(6), Some(6)),
+        "{summary}"
+    );
+    let (_, after) = results_csv(&server, &sweep);
+    assert_eq!(after.len(), 6);
+    assert!(column(&header, &after, "attempts").iter().all(|a| *a == "0"), "a released point's attempt is not counted");
+    for row in before.iter().filter(|r| r[1] == "done") {
+        assert!(after.contains(row), "a result from before the restart changed: {row:?}");
+    }
+    assert_eq!(get(&server.api("/api/sweeps")).as_array().unwrap().len(), 1, "one sweep");
+    assert!(server.terminate().success());
+}
