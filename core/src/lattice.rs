@@ -140,6 +140,11 @@ impl Lattice {
         self.params.drive = drive;
     }
 
+    /// Changes the time step (a [`Dt`] is checked against a bound when made).
+    pub fn set_dt(&mut self, dt: Dt) {
+        self.params.dt = dt;
+    }
+
     pub fn size(&self) -> usize {
         self.params.size.get()
     }
@@ -387,6 +392,16 @@ mod tests {
         let e1 = e1 / n as f64;
         assert!(e1 > 0.01, "<e1> = {e1}");
         assert!(lat.e.iter().flatten().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn a_non_finite_value_stops_the_run_saying_where() {
+        let mut lat = lattice(8, 0.2, 4.0, 0.1, 1);
+        lat.step().unwrap();
+        lat.e[0][3 * 8 + 5] = f64::NAN;
+        let err = lat.step().unwrap_err();
+        assert_eq!(err, StepError::NonFinite { field: "e1", t: lat.t, step: 1, i: 3, j: 5 });
+        assert!(err.to_string().contains("site (i, j) = (3, 5)"), "{err}");
     }
 
     #[test]

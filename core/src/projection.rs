@@ -390,6 +390,33 @@ mod tests {
     }
 
     #[test]
+    fn real_fields_stay_real() {
+        // Projecting the full complex spectrum of a real field mode by mode keeps it Hermitian,
+        // S(-k) = conj(S(k)), so nothing is lost by working with the real-FFT half spectrum.
+        for l in [4, 6, 8] {
+            let f = random_fields(l, 12);
+            let mut s: Vec<Vec<Complex64>> = f.iter().map(|x| dft(x, l)).collect();
+            for kx in 0..l {
+                for ky in 0..l {
+                    let m = kx * l + ky;
+                    let (mut a, mut b, mut d) = (s[0][m], s[1][m], s[2][m]);
+                    project_mode(&constraint(l, kx, ky), &mut a, &mut b, &mut d);
+                    (s[0][m], s[1][m], s[2][m]) = (a, b, d);
+                }
+            }
+            for c in 0..3 {
+                for kx in 0..l {
+                    for ky in 0..l {
+                        let minus = ((l - kx) % l) * l + (l - ky) % l;
+                        let d = (s[c][kx * l + ky] - s[c][minus].conj()).norm();
+                        assert!(d < 1e-12, "L={l} field {c} k=({kx},{ky}): not Hermitian by {d:e}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn projection_is_orthogonal() {
         // <Pf, g> = <f, Pg>: the projected flow is a gradient flow.
         let l = 8;

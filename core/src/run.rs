@@ -316,3 +316,144 @@ fn lattice_maps(model: &Lattice, maps: &[MapKind], start: Option<(Vec<f64>, Vec<
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observe::Silent;
+    use crate::spec::{Control, ModelKind};
+
+    fn one_site(alpha: f64, gd: f64) -> PointSpec {
+        PointSpec {
+            model: Some(ModelKind::OneSite),
+            alpha: Some(alpha),
+            gd: Some(gd),
+            series_points: Some(0),
+            ..Default::default()
+        }
+    }
+
+    fn value(o: &Outcome, name: &str) -> (f64, f64) {
+        let s = o.scalar(name).unwrap();
+        (s.value, s.error.unwrap())
+    }
+
+    /// MODEL.md §1: for alpha > 0, <e1> rises with gd and sigma(gd) falls with alpha.
+    #[test]
+    fn one_site_dilates_with_rate_and_softens_with_alpha() {
+        let mut by_alpha = Vec::new();
+        for alpha in [0.0, 0.5, 1.0] {
+            let row: Vec<Outcome> =
+                [0.02, 0.1, 0.5].iter().map(|&gd| run_point(&one_site(alpha, gd), &mut Silent).unwrap()).collect();
+            by_alpha.push(row);
+        }
+        for (a, row) in by_alpha.iter().enumerate().skip(1) {
+            let e1: Vec<(f64, f64)> = row.iter().map(|o| value(o, "e1")).collect();
+            for w in e1.windows(2) {
+                assert!(w[1].0 > w[0].0 + 2.0 * (w[0].1 + w[1].1), "alpha #{a}: e1 not rising with gd: {e1:?}");
+            }
+        }
+        for g in 0..3 {
+            let s: Vec<(f64, f64)> = by_alpha.iter().map(|row| value(&row[g], "sigma")).collect();
+            for w in s.windows(2) {
+                assert!(w[1].0 < w[0].0 - 2.0 * (w[0].1 + w[1].1), "gd #{g}: sigma not falling with alpha: {s:?}");
+            }
+        }
+        for o in by_alpha[0].iter() {
+            assert_eq!(o.scalar("e1").unwrap().value, 0.0, "alpha = 0 must leave e1 = 0 exactly");
+        }
+    }
+
+    #[test]
+    fn same_point_same_bits() {
+        let spec = PointSpec {
+            model: Some(ModelKind::Lattice),
+            l: Some(16),
+            alpha: Some(0.2),
+            transient_strain: Some(0.2),
+            window_strain: Some(0.3),
+            maps: Some(vec![MapKind::AccumulatedE2, MapKind::E1]),
+            ..Default::default()
+        };
+        let a = run_point(&spec, &mut Silent).unwrap();
+        let b = run_point(&spec, &mut Silent).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(a.solver_version, SOLVER_VERSION);
+        assert_eq!(a.spec.seed, Some(1));
+        let mut other = spec.clone();
+        other.seed = Some(2);
+        assert_ne!(run_point(&other, &mut Silent).unwrap().scalars, a.scalars);
+    }
+
+    #[test]
+    fn accumulated_map_averages_to_one() {
+        let spec = PointSpec {
+            model: Some(ModelKind::Lattice),
+            l: Some(16),
+            transient_strain: Some(0.2),
+            window_strain: Some(0.5),
+            maps: Some(vec![MapKind::AccumulatedE2, MapKind::Activity]),
+            ..Default::default()
+        };
+        let o = run_point(&spec, &mut Silent).unwrap();
+        let m = o.map("accumulated_e2").unwrap();
+        let mean = m.values.iter().sum::<f64>() / m.values.len() as f64;
+        assert!((mean - 1.0).abs() < 1e-9, "mean accumulated strain {mean}");
+        let act = o.map("activity").unwrap();
+        assert!(act.values.iter().sum::<f64>() > 0.0);
+    }
+
+    /// Stress control: above the flow stress the sample flows, below it arrests.
+    #[test]
+    fn stress_control_flows_above_and_arrests_below() {
+        let spec = |sigma: f64| PointSpec {
+            model: Some(ModelKind::OneSite),
+            control: Some(Control::Stress),
+            sigma: Some(sigma),
+            transient_time: Some(50.0),
+            window_time: Some(500.0),
+            ..Default::default()
+        };
+        // Smooth potential at alpha = 0: the threshold is max |U2'| = 1.
+        let fast = run_point(&spec(1.2), &mut Silent).unwrap();
+        let stuck = run_point(&spec(0.8), &mut Silent).unwrap();
+        let gd_fast = fast.scalar("gd").unwrap().value;
+        let gd_stuck = stuck.scalar("gd").unwrap().value;
+        // Adler: mean rate sqrt(sigma^2 - 1) for the overdamped washboard.
+        assert!((gd_fast - (1.2f64 * 1.2 - 1.0).sqrt()).abs() < 0.02, "gd {gd_fast}");
+        assert!(gd_stuck.abs() < 1e-6, "gd {gd_stuck}");
+    }
+
+    #[test]
+    fn cancellation_stops_the_run() {
+        struct StopAtOnce;
+        impl Observer for StopAtOnce {
+            fn cancelled(&mut self) -> bool {
+                true
+            }
+        }
+        let err = run_point(&one_site(0.1, 0.1), &mut StopAtOnce).unwrap_err();
+        assert!(matches!(err, RunError::Cancelled { .. }));
+    }
+
+    #[test]
+    fn misplaced_fields_are_refused_by_name() {
+        let mut s = one_site(0.1, 0.1);
+        s.l = Some(32);
+        assert_eq!(
+            run_point(&s, &mut Silent).unwrap_err(),
+            RunError::Invalid(ParamError::new("L", "not a parameter of model one_site; remove it"))
+        );
+        let mut s = one_site(0.1, 0.1);
+        s.sigma = Some(1.0);
+        assert!(matches!(run_point(&s, &mut Silent), Err(RunError::Invalid(e)) if e.field == "sigma"));
+        let s = PointSpec {
+            model: Some(ModelKind::Lattice),
+            l: Some(64),
+            gd: Some(1e-4),
+            window_strain: Some(1e4),
+            ..Default::default()
+        };
+        assert!(matches!(s.validate(), Err(e) if e.field == "window_strain"));
+    }
+}
