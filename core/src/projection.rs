@@ -404,11 +404,11 @@ mod tests {
                     (s[0][m], s[1][m], s[2][m]) = (a, b, d);
                 }
             }
-            for c in 0..3 {
+            for (c, spec) in s.iter().enumerate() {
                 for kx in 0..l {
                     for ky in 0..l {
                         let minus = ((l - kx) % l) * l + (l - ky) % l;
-                        let d = (s[c][kx * l + ky] - s[c][minus].conj()).norm();
+                        let d = (spec[kx * l + ky] - spec[minus].conj()).norm();
                         assert!(d < 1e-12, "L={l} field {c} k=({kx},{ky}): not Hermitian by {d:e}");
                     }
                 }
