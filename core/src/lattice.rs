@@ -262,6 +262,21 @@ impl Lattice {
         Ok(jumps)
     }
 
+    /// Moves every basin that no longer contains its strain (after the centres `e0` were changed
+    /// from outside, e.g. by annealing); returns the jumps made, which count as activity.
+    pub fn settle_basins(&mut self) -> u64 {
+        let mut jumps = 0u64;
+        for (c, basin) in [(1, &mut self.basins2), (2, &mut self.basins3)] {
+            for s in 0..self.e[c].len() {
+                let n = basins::relocate(self.e[c][s], &mut basin.e0[s], &mut basin.d[s], &mut self.rng);
+                self.activity[s] += n;
+                jumps += u64::from(n);
+            }
+        }
+        self.jumps += jumps;
+        jumps
+    }
+
     /// Mean local energy per site, `<B/2 e1^2 + A(e1) U2(e2) + U3(e3)>` (no pressure work).
     pub fn energy(&self) -> f64 {
         let c = self.params.material.coupling;

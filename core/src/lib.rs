@@ -5,6 +5,7 @@
 //! ([`params`]), the point specification ([`spec`]) and the scenes that run a point and hand
 //! results to an [`observe::Observer`] ([`run`]). Equations and sign choices: `MODEL.md`.
 
+pub mod analysis;
 pub mod basins;
 pub mod coupling;
 pub mod integrator;
@@ -18,6 +19,7 @@ pub mod potential;
 pub mod projection;
 pub mod rng;
 pub mod run;
+pub mod scenes;
 pub mod spec;
 pub mod stats;
 

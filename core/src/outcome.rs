@@ -22,6 +22,28 @@ pub struct FieldMap {
     pub values: Vec<f64>,
 }
 
+/// A curve `y(x)` a scene measured (e.g. shear-band width against strain).
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Curve {
+    pub name: String,
+    pub x: String,
+    pub y: String,
+    pub points: Vec<[f64; 2]>,
+}
+
+/// What a scene produced; [`crate::run::run_point`] adds the spec, seed and version.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SceneResult {
+    pub scalars: Vec<Scalar>,
+    pub stationary: Option<bool>,
+    pub warnings: Vec<String>,
+    pub steps: u64,
+    pub series: Vec<SeriesRow>,
+    pub maps: Vec<FieldMap>,
+    pub curves: Vec<Curve>,
+}
+
 /// The result of one point.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -37,6 +59,14 @@ pub struct Outcome {
     pub steps: u64,
     pub series: Vec<SeriesRow>,
     pub maps: Vec<FieldMap>,
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub curves: Vec<Curve>,
+}
+
+impl Scalar {
+    pub fn new(name: &str, value: f64, error: Option<f64>) -> Self {
+        Self { name: name.to_string(), value, error }
+    }
 }
 
 impl Outcome {
@@ -55,5 +85,6 @@ impl Outcome {
         self.scalars.iter().all(|s| s.value.is_finite() && s.error.is_none_or(f64::is_finite))
             && self.series.iter().all(|r| r.values().iter().all(|v| v.is_finite()))
             && self.maps.iter().all(|m| m.values.iter().all(|v| v.is_finite()))
+            && self.curves.iter().all(|c| c.points.iter().flatten().all(|v| v.is_finite()))
     }
 }

@@ -1,13 +1,14 @@
-//! Running a point: the steady-state scene (transient, then an averaging window) for either model,
-//! reporting means with errors, a decimated time series and the requested maps.
+//! Running a point: validation, dispatch to its scene, and the machinery every scene shares — a
+//! [`Runner`] that steps a model through phases while feeding progress, the decimated time series
+//! and cancellation to the caller's [`Observer`].
 
 use crate::lattice::{Lattice, StepError};
 use crate::observe::{Observer, Progress, SeriesRow};
 use crate::one_site::OneSite;
-use crate::outcome::{FieldMap, Outcome, Scalar};
+use crate::outcome::Outcome;
 use crate::params::{Drive, ParamError};
-use crate::spec::{MapKind, Point, PointSpec, Protocol, Span};
-use crate::stats::{BlockAverager, Estimate};
+use crate::scenes;
+use crate::spec::{PointRun, PointSpec, Span};
 use crate::SOLVER_VERSION;
 
 /// Why a point produced no result.
@@ -23,10 +24,20 @@ pub enum RunError {
     NonFiniteResult { what: String },
 }
 
-/// What a steady-state run needs from a model, so one driver serves both.
-trait Dynamics {
-    /// Advances one step; returns (stress, shear rate, jumps).
-    fn advance(&mut self) -> Result<(f64, f64, u64), StepError>;
+/// What one step measured.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    /// Macroscopic stress (measured under strain control, imposed under stress control).
+    pub stress: f64,
+    /// Rate of the mean shear strain.
+    pub rate: f64,
+    /// Basin jumps during the step.
+    pub jumps: u64,
+}
+
+/// What the runner needs from a model, so one driver serves both.
+pub trait Dynamics {
+    fn advance(&mut self) -> Result<Sample, StepError>;
     fn time(&self) -> f64;
     fn strain(&self) -> f64;
     fn mean_e1(&self) -> f64;
@@ -37,14 +48,14 @@ trait Dynamics {
 }
 
 impl Dynamics for OneSite {
-    fn advance(&mut self) -> Result<(f64, f64, u64), StepError> {
+    fn advance(&mut self) -> Result<Sample, StepError> {
         let before = self.jumps;
         let s = self.step();
         if !(self.e1.is_finite() && self.e2.is_finite()) {
             let field = if self.e1.is_finite() { "e2" } else { "e1" };
             return Err(StepError::NonFinite { field, t: self.t, step: (self.t / self.dt()) as u64, i: 0, j: 0 });
         }
-        Ok((s.stress, s.rate, self.jumps - before))
+        Ok(Sample { stress: s.stress, rate: s.rate, jumps: self.jumps - before })
     }
     fn time(&self) -> f64 {
         self.t
@@ -70,9 +81,9 @@ impl Dynamics for OneSite {
 }
 
 impl Dynamics for Lattice {
-    fn advance(&mut self) -> Result<(f64, f64, u64), StepError> {
+    fn advance(&mut self) -> Result<Sample, StepError> {
         let s = self.step()?;
-        Ok((s.stress, s.rate, s.jumps))
+        Ok(Sample { stress: s.stress, rate: s.rate, jumps: s.jumps })
     }
     fn time(&self) -> f64 {
         self.t
@@ -97,231 +108,150 @@ impl Dynamics for Lattice {
     }
 }
 
-fn steps_for(span: Span, drive: Drive, dt: f64) -> u64 {
+/// Steps a span lasts under `drive` with step `dt`.
+pub fn steps_for(span: Span, drive: Drive, dt: f64) -> u64 {
     let time = match (span, drive) {
-        (Span::Strain(x), Drive::Strain { gd }) => x / gd,
+        (Span::Strain(x), Drive::Strain { gd }) if gd > 0.0 => x / gd,
+        (Span::Strain(_), _) => 0.0,
         (Span::Time(x), _) => x,
-        (Span::Strain(_), Drive::Stress { .. }) => unreachable!("validated: stress control uses time spans"),
     };
     (time / dt).round() as u64
 }
 
-/// What the window measured.
-struct Window {
-    stress: BlockAverager,
-    rate: BlockAverager,
-    e1: BlockAverager,
-    e3: BlockAverager,
-    energy: Estimate,
-    jumps: u64,
-    strain: f64,
+/// Steps a model through the phases of a scene, reporting progress over the whole plan, series
+/// rows every `every_row` steps (while recording), and polling for cancellation.
+pub struct Runner<'a, M> {
+    pub model: M,
+    observer: &'a mut dyn Observer,
+    total: u64,
+    done: u64,
+    every_row: u64,
+    every_report: u64,
+    row: (f64, u64, u64),
+    /// Series rows kept for the outcome.
+    pub rows: Vec<SeriesRow>,
+    /// Whether steps feed the series; the strain of rows is measured from `strain_origin`.
+    pub recording: bool,
+    pub strain_origin: f64,
 }
 
-/// Steps `model` through the protocol, feeding the observer; `at_window` runs once when the
-/// window starts (to snapshot maps).
-fn drive_protocol<M: Dynamics>(
-    model: &mut M,
-    protocol: &Protocol,
-    observer: &mut dyn Observer,
-    mut at_window: impl FnMut(&M),
-) -> Result<Window, RunError> {
-    let drive = model.drive();
-    let dt = model.dt();
-    let n_transient = steps_for(protocol.transient, drive, dt);
-    let n_window = steps_for(protocol.window, drive, dt).max(1);
-    let total = n_transient + n_window;
-    let every_row =
-        if protocol.series_points == 0 { u64::MAX } else { total.div_ceil(u64::from(protocol.series_points)).max(1) };
-    let every_report = total.div_ceil(1000).max(1);
-    let mut w = Window {
-        stress: BlockAverager::new(n_window),
-        rate: BlockAverager::new(n_window),
-        e1: BlockAverager::new(n_window),
-        e3: BlockAverager::new(n_window),
-        energy: Estimate { mean: 0.0, error: None },
-        jumps: 0,
-        strain: 0.0,
-    };
-    // Energy costs a pass over the sites: sample it at most ~1000 times in the window.
-    let every_energy = n_window.div_ceil(1000).max(1);
-    let mut energy = BlockAverager::new(n_window / every_energy + 1);
-    let (mut row_stress, mut row_steps, mut row_jumps) = (0.0, 0u64, 0u64);
-    let mut window_start_strain = 0.0;
-    for step in 0..total {
-        if step == n_transient {
-            at_window(model);
-            window_start_strain = model.strain();
+impl<M: std::fmt::Debug> std::fmt::Debug for Runner<'_, M> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Runner").field("done", &self.done).field("total", &self.total).finish_non_exhaustive()
+    }
+}
+
+impl<'a, M: Dynamics> Runner<'a, M> {
+    /// A runner for a plan of `total` steps, recording `series_points` rows over `recorded` of them.
+    pub fn new(model: M, observer: &'a mut dyn Observer, total: u64, recorded: u64, series_points: u32) -> Self {
+        let every_row = if series_points == 0 { u64::MAX } else { recorded.div_ceil(u64::from(series_points)).max(1) };
+        Self {
+            model,
+            observer,
+            total: total.max(1),
+            done: 0,
+            every_row,
+            every_report: total.div_ceil(1000).max(1),
+            row: (0.0, 0, 0),
+            rows: Vec::new(),
+            recording: true,
+            strain_origin: 0.0,
         }
-        let (stress, rate, jumps) = model.advance()?;
-        row_stress += stress;
-        row_steps += 1;
-        row_jumps += jumps;
-        if step >= n_transient {
-            w.stress.push(stress);
-            w.rate.push(rate);
-            w.e1.push(model.mean_e1());
-            w.e3.push(model.mean_e3());
-            w.jumps += jumps;
-            if (step - n_transient) % every_energy == 0 {
-                energy.push(model.energy());
+    }
+
+    /// Runs `n` steps of `phase`, handing each step's sample to `on_step`.
+    pub fn run(&mut self, phase: &'static str, n: u64, mut on_step: impl FnMut(&M, Sample)) -> Result<(), RunError> {
+        for _ in 0..n {
+            let sample = self.model.advance()?;
+            on_step(&self.model, sample);
+            self.done += 1;
+            if self.recording {
+                self.row.0 += sample.stress;
+                self.row.1 += 1;
+                self.row.2 += sample.jumps;
+                if self.row.1 == self.every_row {
+                    self.flush_row();
+                }
+            }
+            if self.done % self.every_report == 0 || self.done == self.total {
+                self.report(phase)?;
             }
         }
-        let done = step + 1;
-        if done % every_row == 0 || done == total && protocol.series_points > 0 {
-            observer.series_row(&SeriesRow {
-                t: model.time(),
-                strain: model.strain(),
-                stress: row_stress / row_steps as f64,
-                e1: model.mean_e1(),
-                e3: model.mean_e3(),
-                energy: model.energy(),
-                plastic_events: row_jumps,
-            });
-            (row_stress, row_steps, row_jumps) = (0.0, 0, 0);
+        Ok(())
+    }
+
+    /// Emits the partial row, if any (at the end of a recorded phase).
+    pub fn flush_row(&mut self) {
+        let (stress, steps, jumps) = std::mem::take(&mut self.row);
+        if steps == 0 || self.every_row == u64::MAX {
+            return;
         }
-        if done % every_report == 0 || done == total {
-            let phase = if step < n_transient { "transient" } else { "window" };
-            observer.progress(&Progress {
-                fraction: done as f64 / total as f64,
-                phase,
-                t: model.time(),
-                strain: model.strain(),
-            });
-            if observer.cancelled() {
-                return Err(RunError::Cancelled { fraction: done as f64 / total as f64 });
-            }
+        let m = &self.model;
+        let row = SeriesRow {
+            t: m.time(),
+            strain: m.strain() - self.strain_origin,
+            stress: stress / steps as f64,
+            e1: m.mean_e1(),
+            e3: m.mean_e3(),
+            energy: m.energy(),
+            plastic_events: jumps,
+        };
+        self.observer.series_row(&row);
+        self.rows.push(row);
+    }
+
+    fn report(&mut self, phase: &'static str) -> Result<(), RunError> {
+        let fraction = (self.done as f64 / self.total as f64).min(1.0);
+        let m = &self.model;
+        self.observer.progress(&Progress { fraction, phase, t: m.time(), strain: m.strain() });
+        if self.observer.cancelled() {
+            return Err(RunError::Cancelled { fraction });
         }
+        Ok(())
     }
-    w.energy = energy.estimate();
-    w.strain = model.strain() - window_start_strain;
-    Ok(w)
-}
-
-/// Collects series rows while forwarding them to the caller's observer.
-struct Recorder<'a> {
-    inner: &'a mut dyn Observer,
-    rows: Vec<SeriesRow>,
-}
-
-impl Observer for Recorder<'_> {
-    fn progress(&mut self, p: &Progress) {
-        self.inner.progress(p);
-    }
-    fn series_row(&mut self, row: &SeriesRow) {
-        self.rows.push(*row);
-        self.inner.series_row(row);
-    }
-    fn cancelled(&mut self) -> bool {
-        self.inner.cancelled()
-    }
-}
-
-fn scalar(name: &str, e: Estimate) -> Scalar {
-    Scalar { name: name.to_string(), value: e.mean, error: e.error }
 }
 
 /// Validates and runs a point.
 pub fn run_point(spec: &PointSpec, observer: &mut dyn Observer) -> Result<Outcome, RunError> {
     let normalized = spec.normalized()?;
     let point = normalized.validate()?;
-    let mut recorder = Recorder { inner: observer, rows: Vec::new() };
-    let (protocol, window, maps, steps) = match &point {
-        Point::OneSite { params, protocol } => {
-            let mut model = OneSite::new(*params, protocol.seed);
-            let w = drive_protocol(&mut model, protocol, &mut recorder, |_| {})?;
-            (protocol, w, Vec::new(), (model.t / model.params().dt.get()).round() as u64)
+    let result = match &point.run {
+        PointRun::OneSite { params, protocol } => {
+            scenes::steady::run(OneSite::new(*params, point.seed), &point, protocol, &[], observer)?
         }
-        Point::Lattice { params, protocol, maps } => {
-            let mut model = Lattice::new(*params, protocol.seed);
-            let mut start: Option<(Vec<f64>, Vec<u32>)> = None;
-            let w = drive_protocol(&mut model, protocol, &mut recorder, |m| {
-                if !maps.is_empty() {
-                    start = Some((m.e[1].clone(), m.activity.clone()));
-                }
-            })?;
-            let out = lattice_maps(&model, maps, start, w.strain);
-            (protocol, w, out, model.steps)
+        PointRun::Lattice { params, protocol, maps } => {
+            scenes::steady::run(Lattice::new(*params, point.seed), &point, protocol, maps, observer)?
+        }
+        PointRun::Slip { params, protocol, windows } => {
+            scenes::slip::run(Lattice::new(*params, point.seed), &point, protocol, *windows, observer)?
+        }
+        PointRun::Annealed { params, protocol } => {
+            scenes::annealed::run(Lattice::new(*params, point.seed), &point, protocol, observer)?
         }
     };
-    let mut scalars = Vec::new();
-    let mut warnings = Vec::new();
-    let stationary = match spec_control(&point) {
-        Drive::Strain { .. } => {
-            scalars.push(scalar("sigma", window.stress.estimate()));
-            window.stress.stationary()
-        }
-        Drive::Stress { .. } => {
-            scalars.push(scalar("gd", window.rate.estimate()));
-            window.rate.stationary()
-        }
-    };
-    scalars.push(scalar("e1", window.e1.estimate()));
-    if matches!(point, Point::Lattice { .. }) {
-        scalars.push(scalar("e3", window.e3.estimate()));
-    }
-    scalars.push(scalar("energy", window.energy));
-    let sites = match &point {
-        Point::OneSite { .. } => 1.0,
-        Point::Lattice { params, .. } => params.size.sites() as f64,
-    };
-    let per_strain = if window.strain.abs() > 0.0 { window.jumps as f64 / sites / window.strain } else { 0.0 };
-    scalars.push(Scalar { name: "plastic_rate".into(), value: per_strain, error: None });
-    scalars.push(Scalar { name: "window_strain_done".into(), value: window.strain, error: None });
-    if stationary == Some(false) {
-        warnings.push(
-            "the two halves of the averaging window disagree beyond 3 standard errors: not yet stationary; lengthen transient".into(),
-        );
-    }
-    if scalars.iter().any(|s| s.error.is_none() && ["sigma", "gd", "e1"].contains(&s.name.as_str())) {
-        warnings.push("window too short for an error estimate".into());
-    }
     let outcome = Outcome {
         solver_version: SOLVER_VERSION.to_string(),
         spec: normalized,
-        seed: protocol.seed,
-        scalars,
-        stationary,
-        warnings,
-        steps,
-        series: recorder.rows,
-        maps,
+        seed: point.seed,
+        scalars: result.scalars,
+        stationary: result.stationary,
+        warnings: result.warnings,
+        steps: result.steps,
+        series: result.series,
+        maps: result.maps,
+        curves: result.curves,
     };
     if !outcome.all_finite() {
         return Err(RunError::NonFiniteResult { what: "observable".into() });
     }
     Ok(outcome)
 }
-
-fn spec_control(point: &Point) -> Drive {
-    match point {
-        Point::OneSite { params, .. } => params.drive,
-        Point::Lattice { params, .. } => params.drive,
-    }
-}
-
-fn lattice_maps(model: &Lattice, maps: &[MapKind], start: Option<(Vec<f64>, Vec<u32>)>, strain: f64) -> Vec<FieldMap> {
-    let Some((e2_start, activity_start)) = start else { return Vec::new() };
-    let l = model.size();
-    let norm = if strain.abs() > 0.0 { 1.0 / strain } else { 1.0 };
-    maps.iter()
-        .map(|kind| {
-            let values = match kind {
-                MapKind::AccumulatedE2 => model.e[1].iter().zip(&e2_start).map(|(a, b)| (a - b) * norm).collect(),
-                MapKind::E1 => model.e[0].clone(),
-                MapKind::Activity => {
-                    model.activity.iter().zip(&activity_start).map(|(a, b)| f64::from(a - b)).collect()
-                }
-            };
-            FieldMap { name: kind.name().to_string(), l, values }
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::observe::Silent;
-    use crate::spec::{Control, ModelKind};
+    use crate::params::ParamError;
+    use crate::spec::{Control, MapKind, ModelKind};
 
     fn one_site(alpha: f64, gd: f64) -> PointSpec {
         PointSpec {

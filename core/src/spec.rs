@@ -34,6 +34,55 @@ pub enum SceneKind {
     /// A transient, then an averaging window: means with errors, series, maps on request.
     #[default]
     SteadyState,
+    /// Fig. 2: one-site sigma and e1 against gd.
+    OneSiteFlowCurve,
+    /// Fig. 3: lattice sigma and e1 against gd (means only).
+    FlowCurve,
+    /// Fig. 4-5: angle of maximum correlation of slip in consecutive strain windows.
+    SlipOrientation,
+    /// Fig. 6: slow-rate flow stress as sigma_c(p).
+    FailureEnvelope,
+    /// Sec. III: one-site sigma_c(p) with the stochastic potential (local friction angle).
+    LocalFriction,
+    /// Fig. 7: long-window maps and a non-uniformity number.
+    NonUniformYielding,
+    /// Fig. 8-10: steady state, annealing of e0, then loading: overshoot and shear band.
+    Annealed,
+}
+
+impl SceneKind {
+    pub const ALL: [SceneKind; 8] = [
+        Self::SteadyState,
+        Self::OneSiteFlowCurve,
+        Self::FlowCurve,
+        Self::SlipOrientation,
+        Self::FailureEnvelope,
+        Self::LocalFriction,
+        Self::NonUniformYielding,
+        Self::Annealed,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::SteadyState => "steady_state",
+            Self::OneSiteFlowCurve => "one_site_flow_curve",
+            Self::FlowCurve => "flow_curve",
+            Self::SlipOrientation => "slip_orientation",
+            Self::FailureEnvelope => "failure_envelope",
+            Self::LocalFriction => "local_friction",
+            Self::NonUniformYielding => "non_uniform_yielding",
+            Self::Annealed => "annealed",
+        }
+    }
+
+    /// The model the scene runs (`None`: the point chooses).
+    pub fn model(self) -> Option<ModelKind> {
+        match self {
+            Self::SteadyState => None,
+            Self::OneSiteFlowCurve | Self::LocalFriction => Some(ModelKind::OneSite),
+            _ => Some(ModelKind::Lattice),
+        }
+    }
 }
 
 /// Maps a lattice point can return.
@@ -58,7 +107,7 @@ impl MapKind {
     }
 }
 
-/// A point as a user writes it. `None` means "the default for this model".
+/// A point as a user writes it. `None` means "the default for this scene and model".
 #[derive(Debug, Clone, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
 pub struct PointSpec {
@@ -101,6 +150,27 @@ pub struct PointSpec {
     pub series_points: Option<u32>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub maps: Option<Vec<MapKind>>,
+    /// slip_orientation: number of consecutive windows of `window_strain`.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub windows: Option<u32>,
+    /// annealed: strain of the steady state prepared at `gd` before annealing.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub prep_strain: Option<f64>,
+    /// annealed: duration of the annealing at gd = 0.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub anneal_time: Option<f64>,
+    /// annealed: diffusion constant of `de0/dt = D lap e0`.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub anneal_diffusion: Option<f64>,
+    /// annealed: finish at the uniform-e0 limit (e0 set to its mean after diffusing).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub anneal_uniform: Option<bool>,
+    /// annealed: strain applied at `gd` after annealing.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub load_strain: Option<f64>,
+    /// annealed: strain width of the map windows A, B, C.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub map_window: Option<f64>,
 }
 
 /// How long a phase lasts: a strain (strain control) or a time (stress control).
@@ -110,31 +180,57 @@ pub enum Span {
     Time(f64),
 }
 
-/// The measurement protocol of a steady-state point.
+/// Transient and averaging window of a steady-state run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Protocol {
     /// Discarded start.
     pub transient: Span,
-    /// Averaging window.
+    /// Averaging window (for slip_orientation: each of the consecutive windows).
     pub window: Span,
-    /// Rows of the decimated time series over the whole run (0 for none).
-    pub series_points: u32,
-    pub seed: u64,
+}
+
+/// The annealed-sample protocol (Fig. 8-10).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AnnealProtocol {
+    /// Strain of the steady state prepared at the loading rate.
+    pub prep_strain: f64,
+    /// Time of annealing at gd = 0 with `de0/dt = D lap e0`.
+    pub anneal_time: f64,
+    pub diffusion: f64,
+    /// Set e0 to its mean after diffusing (the paper's long-annealing limit).
+    pub uniform: bool,
+    pub load_strain: f64,
+    /// Width of the map windows A, B, C.
+    pub map_window: f64,
+}
+
+/// What a validated point runs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PointRun {
+    OneSite { params: OneSiteParams, protocol: Protocol },
+    Lattice { params: LatticeParams, protocol: Protocol, maps: Vec<MapKind> },
+    Slip { params: LatticeParams, protocol: Protocol, windows: u32 },
+    Annealed { params: LatticeParams, protocol: AnnealProtocol },
 }
 
 /// A validated point.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Point {
-    OneSite { params: OneSiteParams, protocol: Protocol },
-    Lattice { params: LatticeParams, protocol: Protocol, maps: Vec<MapKind> },
+pub struct Point {
+    pub scene: SceneKind,
+    pub seed: u64,
+    /// Rows of the decimated time series over the whole run (0 for none).
+    pub series_points: u32,
+    pub run: PointRun,
 }
 
 /// Most site-steps a point may ask for (a few hours on one core).
 pub const MAX_SITE_STEPS: f64 = 2e12;
 /// Most series rows a point may ask for.
 pub const MAX_SERIES_POINTS: u32 = 100_000;
+/// Most slip windows a point may ask for.
+pub const MAX_WINDOWS: u32 = 10_000;
 
-/// Defaults of MODEL.md §2/§1: lattice `B = 4`, one-site `B = 1`, `k = 0.1`, `dt = 0.01`.
+/// Defaults (MODEL.md §1-§3): lattice `B = 4`, one-site `B = 1`, `k = 0.1`, `dt = 0.01`.
 pub mod defaults {
     pub const SEED: u64 = 1;
     pub const GD: f64 = 0.1;
@@ -152,6 +248,28 @@ pub mod defaults {
     /// Stress-control spans, in time units.
     pub const TRANSIENT_TIME: f64 = 100.0;
     pub const WINDOW_TIME: f64 = 1000.0;
+    /// Slip orientation: windows of 0.2 strain, ten of them.
+    pub const SLIP_WINDOW_STRAIN: f64 = 0.2;
+    pub const SLIP_WINDOWS: u32 = 10;
+    /// Failure envelope: the slow rate whose flow stress stands for sigma_c, and its spans
+    /// (the start from e = 0 overshoots at slow rates, hence the long transient).
+    pub const ENVELOPE_GD: f64 = 0.003;
+    pub const ENVELOPE_TRANSIENT_STRAIN: f64 = 2.0;
+    /// Local friction: one site with the lattice's B, driven slowly over ~2000 basins.
+    pub const LOCAL_FRICTION_GD: f64 = 0.001;
+    pub const LOCAL_FRICTION_TRANSIENT_STRAIN: f64 = 15.0;
+    pub const LOCAL_FRICTION_WINDOW_STRAIN: f64 = 3000.0;
+    /// Non-uniform yielding: Fig. 7's 128^2 at gd = 0.1 over a long window.
+    pub const NON_UNIFORM_L: i64 = 128;
+    pub const NON_UNIFORM_WINDOW_STRAIN: f64 = 5.0;
+    /// Annealed samples.
+    pub const ANNEAL_GD: f64 = 0.001;
+    pub const ANNEAL_L: i64 = 64;
+    pub const PREP_STRAIN: f64 = 2.0;
+    pub const ANNEAL_TIME: f64 = 100.0;
+    pub const ANNEAL_DIFFUSION: f64 = 0.2;
+    pub const LOAD_STRAIN: f64 = 1.0;
+    pub const MAP_WINDOW: f64 = 0.1;
 }
 
 fn refuse_field<T>(field: &str, value: &Option<T>, why: &str) -> Result<(), ParamError> {
@@ -170,14 +288,46 @@ fn span(field: &str, value: f64, allow_zero: bool) -> Result<f64, ParamError> {
 }
 
 impl PointSpec {
-    /// The spec with every default filled in and every inapplicable field absent; validation is
-    /// not implied (call [`PointSpec::validate`]).
+    /// The spec with every default filled in; fields that do not apply are refused. Validation of
+    /// values is not implied (call [`PointSpec::validate`]).
     pub fn normalized(&self) -> Result<PointSpec, ParamError> {
         use defaults::*;
-        let model = self.model.ok_or_else(|| ParamError::new("model", "required: one of \"one_site\", \"lattice\""))?;
+        let scene = self.scene.unwrap_or_default();
+        let model = match (scene.model(), self.model) {
+            (Some(m), None) => m,
+            (Some(m), Some(given)) if m != given => {
+                let name = if m == ModelKind::Lattice { "lattice" } else { "one_site" };
+                return Err(ParamError::new("model", format!("scene {} runs model {name} only", scene.name())));
+            }
+            (_, Some(given)) => given,
+            (None, None) => return Err(ParamError::new("model", "required: one of \"one_site\", \"lattice\"")),
+        };
         let control = self.control.unwrap_or_default();
+        if control == Control::Stress && scene != SceneKind::SteadyState {
+            return Err(ParamError::new(
+                "control",
+                format!("scene {} is strain-controlled; use steady_state for stress control", scene.name()),
+            ));
+        }
+        let of_scene = format!("scene {}", scene.name());
+        if scene != SceneKind::SlipOrientation {
+            refuse_field("windows", &self.windows, &of_scene)?;
+        }
+        if scene != SceneKind::Annealed {
+            for (name, v) in [
+                ("prep_strain", self.prep_strain),
+                ("anneal_time", self.anneal_time),
+                ("anneal_diffusion", self.anneal_diffusion),
+                ("load_strain", self.load_strain),
+                ("map_window", self.map_window),
+            ] {
+                refuse_field(name, &v, &of_scene)?;
+            }
+            refuse_field("anneal_uniform", &self.anneal_uniform, &of_scene)?;
+        }
         let mut s = self.clone();
-        s.scene.get_or_insert_default();
+        s.scene = Some(scene);
+        s.model = Some(model);
         s.control = Some(control);
         s.seed.get_or_insert(SEED);
         s.alpha.get_or_insert(0.0);
@@ -190,7 +340,13 @@ impl PointSpec {
                 refuse_field("sigma", &self.sigma, "strain control (set \"control\": \"stress\" to impose sigma)")?;
                 refuse_field("transient_time", &self.transient_time, "strain control (use transient_strain)")?;
                 refuse_field("window_time", &self.window_time, "strain control (use window_strain)")?;
-                s.gd.get_or_insert(GD);
+                let gd = match scene {
+                    SceneKind::FailureEnvelope => ENVELOPE_GD,
+                    SceneKind::LocalFriction => LOCAL_FRICTION_GD,
+                    SceneKind::Annealed => ANNEAL_GD,
+                    _ => GD,
+                };
+                s.gd.get_or_insert(gd);
             }
             Control::Stress => {
                 refuse_field("gd", &self.gd, "stress control (set \"control\": \"strain\" to impose gd)")?;
@@ -207,12 +363,29 @@ impl PointSpec {
             ModelKind::OneSite => {
                 refuse_field("L", &self.l, "model one_site")?;
                 refuse_field("maps", &self.maps, "model one_site")?;
-                s.b.get_or_insert(B_ONE_SITE);
-                let potential = *s.potential.get_or_insert(PotentialKind::Smooth);
+                let (b, potential) = if scene == SceneKind::LocalFriction {
+                    if self.potential.is_some_and(|p| p != PotentialKind::Stochastic) {
+                        return Err(ParamError::new(
+                            "potential",
+                            "scene local_friction uses the stochastic potential only",
+                        ));
+                    }
+                    // The lattice's B, so that phi0 describes one element of the lattice.
+                    (B_LATTICE, PotentialKind::Stochastic)
+                } else {
+                    (B_ONE_SITE, PotentialKind::Smooth)
+                };
+                s.b.get_or_insert(b);
+                let potential = *s.potential.get_or_insert(potential);
                 if control == Control::Strain {
                     s.k.get_or_insert(K);
-                    s.transient_strain.get_or_insert(ONE_SITE_TRANSIENT_PERIODS * potential.period());
-                    s.window_strain.get_or_insert(ONE_SITE_WINDOW_PERIODS * potential.period());
+                    let (tr, win) = if scene == SceneKind::LocalFriction {
+                        (LOCAL_FRICTION_TRANSIENT_STRAIN, LOCAL_FRICTION_WINDOW_STRAIN)
+                    } else {
+                        (ONE_SITE_TRANSIENT_PERIODS * potential.period(), ONE_SITE_WINDOW_PERIODS * potential.period())
+                    };
+                    s.transient_strain.get_or_insert(tr);
+                    s.window_strain.get_or_insert(win);
                 } else {
                     refuse_field("k", &self.k, "stress control (no spring)")?;
                 }
@@ -221,15 +394,51 @@ impl PointSpec {
                 refuse_field("k", &self.k, "model lattice (the lattice has no spring)")?;
                 refuse_field("potential", &self.potential, "model lattice (its basins are always stochastic)")?;
                 s.b.get_or_insert(B_LATTICE);
-                s.l.get_or_insert(L);
-                s.maps.get_or_insert_with(Vec::new);
+                s.l.get_or_insert(match scene {
+                    SceneKind::NonUniformYielding => NON_UNIFORM_L,
+                    SceneKind::Annealed => ANNEAL_L,
+                    SceneKind::FlowCurve | SceneKind::SlipOrientation => 64,
+                    _ => L,
+                });
+                match scene {
+                    SceneKind::SteadyState => {}
+                    SceneKind::NonUniformYielding => {}
+                    _ => refuse_field(
+                        "maps",
+                        &self.maps,
+                        &format!("{of_scene} (it returns its own maps or none; use steady_state for maps)"),
+                    )?,
+                }
+                if scene == SceneKind::NonUniformYielding {
+                    s.maps.get_or_insert_with(|| vec![MapKind::AccumulatedE2, MapKind::E1, MapKind::Activity]);
+                } else if scene == SceneKind::SteadyState {
+                    s.maps.get_or_insert_with(Vec::new);
+                }
                 if let Some(m) = &mut s.maps {
                     m.sort();
                     m.dedup();
                 }
-                if control == Control::Strain {
-                    s.transient_strain.get_or_insert(LATTICE_TRANSIENT_STRAIN);
-                    s.window_strain.get_or_insert(LATTICE_WINDOW_STRAIN);
+                if scene == SceneKind::Annealed {
+                    refuse_field("transient_strain", &self.transient_strain, "scene annealed (use prep_strain)")?;
+                    refuse_field("window_strain", &self.window_strain, "scene annealed (use load_strain)")?;
+                    s.prep_strain.get_or_insert(PREP_STRAIN);
+                    s.anneal_time.get_or_insert(ANNEAL_TIME);
+                    s.anneal_diffusion.get_or_insert(ANNEAL_DIFFUSION);
+                    s.anneal_uniform.get_or_insert(true);
+                    s.load_strain.get_or_insert(LOAD_STRAIN);
+                    s.map_window.get_or_insert(MAP_WINDOW);
+                } else if control == Control::Strain {
+                    let (tr, win) = match scene {
+                        SceneKind::SlipOrientation => (LATTICE_TRANSIENT_STRAIN, SLIP_WINDOW_STRAIN),
+                        SceneKind::FailureEnvelope => (ENVELOPE_TRANSIENT_STRAIN, LATTICE_WINDOW_STRAIN),
+                        SceneKind::NonUniformYielding => (LATTICE_TRANSIENT_STRAIN, NON_UNIFORM_WINDOW_STRAIN),
+                        _ => (LATTICE_TRANSIENT_STRAIN, LATTICE_WINDOW_STRAIN),
+                    };
+                    s.transient_strain.get_or_insert(tr);
+                    s.window_strain.get_or_insert(win);
+                }
+                if scene == SceneKind::SlipOrientation {
+                    s.windows.get_or_insert(SLIP_WINDOWS);
                 }
             }
         }
@@ -240,29 +449,10 @@ impl PointSpec {
     pub fn validate(&self) -> Result<Point, ParamError> {
         let s = self.normalized()?;
         let get = |v: Option<f64>| v.expect("filled by normalized");
+        let scene = s.scene.unwrap_or_default();
         let material = Material::new(get(s.alpha), get(s.b), get(s.p))?;
         let integrator = s.integrator.unwrap_or_default();
-        let (drive, transient, window, rate) = match s.control.unwrap_or_default() {
-            Control::Strain => {
-                let drive = Drive::strain(get(s.gd))?;
-                let gd = get(s.gd);
-                if gd == 0.0 {
-                    return Err(ParamError::new(
-                        "gd",
-                        format!("must be in (0, {}] for a steady-state point", limits::GD_MAX),
-                    ));
-                }
-                let tr = span("transient_strain", get(s.transient_strain), true)?;
-                let win = span("window_strain", get(s.window_strain), false)?;
-                (drive, Span::Strain(tr), Span::Strain(win), gd)
-            }
-            Control::Stress => {
-                let drive = Drive::stress(get(s.sigma))?;
-                let tr = span("transient_time", get(s.transient_time), true)?;
-                let win = span("window_time", get(s.window_time), false)?;
-                (drive, Span::Time(tr), Span::Time(win), 1.0)
-            }
-        };
+        let dt = get(s.dt);
         let series_points = s.series_points.unwrap_or_default();
         if series_points > MAX_SERIES_POINTS {
             return Err(ParamError::new(
@@ -270,37 +460,135 @@ impl PointSpec {
                 format!("must be in [0, {MAX_SERIES_POINTS}], got {series_points}"),
             ));
         }
-        let protocol = Protocol { transient, window, series_points, seed: s.seed.unwrap_or_default() };
-        let time = |sp: Span| match sp {
-            Span::Strain(x) => x / rate,
-            Span::Time(x) => x,
+        let drive = match s.control.unwrap_or_default() {
+            Control::Strain => {
+                let gd = get(s.gd);
+                Drive::strain(gd)?;
+                if gd == 0.0 {
+                    return Err(ParamError::new(
+                        "gd",
+                        format!("must be in (0, {}] for a point that is strained", limits::GD_MAX),
+                    ));
+                }
+                Drive::Strain { gd }
+            }
+            Control::Stress => Drive::stress(get(s.sigma))?,
         };
-        let total_time = time(transient) + time(window);
-        let dt = get(s.dt);
-        let (point, sites) = match s.model.expect("checked by normalized") {
+        let protocol = || -> Result<Protocol, ParamError> {
+            Ok(match drive {
+                Drive::Strain { .. } => Protocol {
+                    transient: Span::Strain(span("transient_strain", get(s.transient_strain), true)?),
+                    window: Span::Strain(span("window_strain", get(s.window_strain), false)?),
+                },
+                Drive::Stress { .. } => Protocol {
+                    transient: Span::Time(span("transient_time", get(s.transient_time), true)?),
+                    window: Span::Time(span("window_time", get(s.window_time), false)?),
+                },
+            })
+        };
+        let lattice = || -> Result<LatticeParams, ParamError> {
+            let size = SystemSize::new(s.l.unwrap_or(defaults::L))?;
+            LatticeParams::new(size, material, drive, dt, integrator)
+        };
+        let run = match s.model.expect("filled by normalized") {
             ModelKind::OneSite => {
                 let potential = s.potential.unwrap_or(PotentialKind::Smooth);
-                let k = s.k.unwrap_or(defaults::K);
-                let params = OneSiteParams::new(material, potential, drive, k, dt, integrator)?;
-                (Point::OneSite { params, protocol }, 1.0)
+                let params =
+                    OneSiteParams::new(material, potential, drive, s.k.unwrap_or(defaults::K), dt, integrator)?;
+                PointRun::OneSite { params, protocol: protocol()? }
             }
-            ModelKind::Lattice => {
-                let size = SystemSize::new(s.l.unwrap_or(defaults::L))?;
-                let params = LatticeParams::new(size, material, drive, dt, integrator)?;
-                let maps = s.maps.clone().unwrap_or_default();
-                (Point::Lattice { params, protocol, maps }, size.sites() as f64)
-            }
+            ModelKind::Lattice => match scene {
+                SceneKind::SlipOrientation => {
+                    let windows = s.windows.unwrap_or(defaults::SLIP_WINDOWS);
+                    if windows == 0 || windows > MAX_WINDOWS {
+                        return Err(ParamError::new(
+                            "windows",
+                            format!("must be an integer in [1, {MAX_WINDOWS}], got {windows}"),
+                        ));
+                    }
+                    PointRun::Slip { params: lattice()?, protocol: protocol()?, windows }
+                }
+                SceneKind::Annealed => {
+                    let params = lattice()?;
+                    let load_strain = span("load_strain", get(s.load_strain), false)?;
+                    let map_window = span("map_window", get(s.map_window), false)?;
+                    if map_window > 0.5 * load_strain {
+                        return Err(ParamError::new(
+                            "map_window",
+                            format!("must be in (0, load_strain / 2 = {}], got {map_window}", 0.5 * load_strain),
+                        ));
+                    }
+                    let diffusion = in_range("anneal_diffusion", get(s.anneal_diffusion), 0.0, 0.2 / dt)?;
+                    let protocol = AnnealProtocol {
+                        prep_strain: span("prep_strain", get(s.prep_strain), true)?,
+                        anneal_time: span("anneal_time", get(s.anneal_time), true)?,
+                        diffusion,
+                        uniform: s.anneal_uniform.unwrap_or(true),
+                        load_strain,
+                        map_window,
+                    };
+                    PointRun::Annealed { params, protocol }
+                }
+                _ => PointRun::Lattice {
+                    params: lattice()?,
+                    protocol: protocol()?,
+                    maps: s.maps.clone().unwrap_or_default(),
+                },
+            },
         };
-        let site_steps = total_time / dt * sites * integrator.stages() as f64;
+        let point = Point { scene, seed: s.seed.unwrap_or_default(), series_points, run };
+        let site_steps = point.site_steps();
         if site_steps > MAX_SITE_STEPS {
-            let field = if matches!(window, Span::Strain(_)) { "window_strain" } else { "window_time" };
+            let field = match (&point.run, drive) {
+                (PointRun::Annealed { .. }, _) => "load_strain",
+                (_, Drive::Strain { .. }) => "window_strain",
+                (_, Drive::Stress { .. }) => "window_time",
+            };
             return Err(ParamError::new(
                 field,
-                format!(
-                    "the point would take {site_steps:.2e} site-steps (more than {MAX_SITE_STEPS:.0e}); shorten the spans, raise gd or shrink L"
-                ),
+                format!("the point would take {site_steps:.2e} site-steps (more than {MAX_SITE_STEPS:.0e}); shorten the spans, raise gd or shrink L"),
             ));
         }
         Ok(point)
+    }
+}
+
+impl Point {
+    /// Site-steps (sites x steps x force evaluations) the point will take: its cost.
+    pub fn site_steps(&self) -> f64 {
+        let time = |sp: Span, drive: Drive| match (sp, drive) {
+            (Span::Strain(x), Drive::Strain { gd }) => x / gd,
+            (Span::Time(x), _) | (Span::Strain(x), Drive::Stress { .. }) => x,
+        };
+        let (dt, sites, stages, total_time) = match &self.run {
+            PointRun::OneSite { params, protocol } => (
+                params.dt.get(),
+                1.0,
+                params.integrator.stages(),
+                time(protocol.transient, params.drive) + time(protocol.window, params.drive),
+            ),
+            PointRun::Lattice { params, protocol, .. } => (
+                params.dt.get(),
+                params.size.sites() as f64,
+                params.integrator.stages(),
+                time(protocol.transient, params.drive) + time(protocol.window, params.drive),
+            ),
+            PointRun::Slip { params, protocol, windows } => (
+                params.dt.get(),
+                params.size.sites() as f64,
+                params.integrator.stages(),
+                time(protocol.transient, params.drive) + f64::from(*windows) * time(protocol.window, params.drive),
+            ),
+            PointRun::Annealed { params, protocol } => {
+                let strained = time(Span::Strain(protocol.prep_strain + protocol.load_strain), params.drive);
+                (
+                    params.dt.get(),
+                    params.size.sites() as f64,
+                    params.integrator.stages(),
+                    strained + protocol.anneal_time,
+                )
+            }
+        };
+        total_time / dt * sites * stages as f64
     }
 }

@@ -1,0 +1,6 @@
+//! Analysis of results: the angle of maximum correlation of slip, fits (Herschel-Bulkley,
+//! weighted lines), shear-band width and non-uniformity measures. Pure functions of numbers.
+
+pub mod band;
+pub mod correlation;
+pub mod fit;

@@ -1,0 +1,221 @@
+//! Annealed samples (Fig. 8-10): a steady state at the loading rate, then annealing at zero applied
+//! stress with
+//! `de0/dt = D lap(e0)` for the basin centres of e2 and e3 while the strains relax, optionally
+//! finished at the paper's long-annealing limit (e0 uniform, then a relaxation), then loading at
+//! the same rate.
+//!
+//! Reports the stress-strain curve of the loading (the series, strain from the loading start), the
+//! stress peak, plateau and overshoot, the accumulated-strain maps of windows A (ending at the
+//! peak), B (starting at it) and C (the last), the e1 map after C and its change over the loading,
+//! and the shear-band width against strain since the peak with its power-law exponent.
+
+use super::steady::WindowStats;
+use super::{activity_since, scaled_difference};
+use crate::analysis::{band, fit};
+use crate::lattice::Lattice;
+use crate::observe::Observer;
+use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
+use crate::params::Drive;
+use crate::run::{steps_for, Dynamics, RunError, Runner};
+use crate::spec::{AnnealProtocol, Point, Span};
+use crate::stats::BlockAverager;
+
+/// Relaxation after e0 is made uniform, in time units.
+const RELAX_TIME: f64 = 50.0;
+/// Stress bins per map window, for locating the peak.
+const BINS_PER_WINDOW: f64 = 10.0;
+/// Fraction of the loading, at its end, averaged for the plateau.
+const PLATEAU_FRACTION: f64 = 0.3;
+
+/// One explicit step of `e0 += rate lap(e0)` on the periodic lattice (`rate = D dt <= 1/5`, below the checkerboard limit 1/4).
+fn diffuse(e0: &mut [f64], scratch: &mut [f64], l: usize, rate: f64) {
+    scratch.copy_from_slice(e0);
+    for i in 0..l {
+        let (up, down) = ((i + l - 1) % l, (i + 1) % l);
+        for j in 0..l {
+            let (left, right) = ((j + l - 1) % l, (j + 1) % l);
+            let c = scratch[i * l + j];
+            let lap =
+                scratch[up * l + j] + scratch[down * l + j] + scratch[i * l + left] + scratch[i * l + right] - 4.0 * c;
+            e0[i * l + j] = c + rate * lap;
+        }
+    }
+}
+
+/// The long-annealing limit: every basin centre and strain set to the sample's mean strain, so
+/// that each site sits at the bottom of its basin with no internal stress. The half-widths,
+/// whose distribution the steady state has shaped, are kept.
+fn make_uniform(m: &mut Lattice) {
+    let n = m.e[0].len() as f64;
+    let means: Vec<f64> = m.e.iter().map(|f| f.iter().sum::<f64>() / n).collect();
+    m.e[0].fill(means[0]);
+    for (c, basin) in [(1, &mut m.basins2), (2, &mut m.basins3)] {
+        m.e[c].fill(means[c]);
+        basin.e0.fill(means[c]);
+    }
+}
+
+pub fn run(
+    model: Lattice,
+    point: &Point,
+    protocol: &AnnealProtocol,
+    observer: &mut dyn Observer,
+) -> Result<SceneResult, RunError> {
+    let (drive, dt) = (model.drive(), model.dt());
+    let Drive::Strain { gd } = drive else { unreachable!("validated: annealed is strain-controlled") };
+    let l = model.size();
+    let n_prep = steps_for(Span::Strain(protocol.prep_strain), drive, dt);
+    let n_anneal = steps_for(Span::Time(protocol.anneal_time), drive, dt);
+    let n_relax = if protocol.uniform { steps_for(Span::Time(RELAX_TIME), drive, dt) } else { 0 };
+    let h = 0.5 * protocol.map_window;
+    let n_snapshots = (protocol.load_strain / h).round().max(2.0) as u64;
+    let n_per_snapshot = steps_for(Span::Strain(h), drive, dt).max(1);
+    let n_load = n_snapshots * n_per_snapshot;
+    let total = n_prep + n_anneal + n_relax + n_load;
+    let mut runner = Runner::new(model, observer, total, n_load, point.series_points);
+    runner.recording = false;
+    runner.run("prepare", n_prep, |_, _| {})?;
+
+    // Annealing at gd = 0: strains relax while the basin centres diffuse.
+    let energy_before = runner.model.energy();
+    let jumps_before = runner.model.jumps;
+    // "Stop driving": no applied stress, so the sample unloads while it anneals and the loading
+    // starts from a stress-free state.
+    runner.model.set_drive(Drive::Stress { sigma: 0.0 });
+    let rate = protocol.diffusion * dt;
+    let mut scratch = vec![0.0; l * l];
+    for _ in 0..n_anneal {
+        runner.run("anneal", 1, |_, _| {})?;
+        if rate > 0.0 {
+            let m = &mut runner.model;
+            diffuse(&mut m.basins2.e0, &mut scratch, l, rate);
+            diffuse(&mut m.basins3.e0, &mut scratch, l, rate);
+            m.settle_basins();
+        }
+    }
+    if protocol.uniform {
+        make_uniform(&mut runner.model);
+        runner.run("relax", n_relax, |_, _| {})?;
+    }
+    let energy_after = runner.model.energy();
+    let anneal_jumps = runner.model.jumps - jumps_before;
+
+    // Loading, with snapshots every half map window.
+    runner.model.set_drive(drive);
+    runner.recording = true;
+    runner.strain_origin = runner.model.strain();
+    let e1_start = runner.model.e[0].clone();
+    let mut e2_snaps = vec![runner.model.e[1].clone()];
+    let mut act_snaps = vec![runner.model.activity.clone()];
+    let bin_steps = steps_for(Span::Strain(protocol.map_window / BINS_PER_WINDOW), drive, dt).max(1);
+    let mut bins = Vec::new();
+    let mut bin = (0.0, 0u64);
+    let plateau_start = ((1.0 - PLATEAU_FRACTION) * n_load as f64) as u64;
+    let mut plateau = BlockAverager::new(n_load - plateau_start);
+    let mut stats = WindowStats::new(n_load);
+    let mut step = 0u64;
+    for _ in 0..n_snapshots {
+        runner.run("load", n_per_snapshot, |m, s| {
+            stats.push(m, s);
+            bin.0 += s.stress;
+            bin.1 += 1;
+            if bin.1 == bin_steps {
+                bins.push(bin.0 / bin.1 as f64);
+                bin = (0.0, 0);
+            }
+            if step >= plateau_start {
+                plateau.push(s.stress);
+            }
+            step += 1;
+        })?;
+        e2_snaps.push(runner.model.e[1].clone());
+        act_snaps.push(runner.model.activity.clone());
+    }
+    runner.flush_row();
+
+    let bin_width = protocol.map_window / BINS_PER_WINDOW;
+    let (peak_bin, sigma_peak) =
+        bins.iter().enumerate().fold((0, f64::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
+    let strain_peak = (peak_bin as f64 + 0.5) * bin_width;
+    let plateau = plateau.estimate();
+    let k_peak = ((strain_peak / h).round() as usize).min(e2_snaps.len() - 1);
+    let last = e2_snaps.len() - 1;
+    let window = |a: usize, b: usize| scaled_difference(&e2_snaps[b], &e2_snaps[a], 1.0 / ((b - a) as f64 * h));
+    let (a0, b1) = (k_peak.saturating_sub(2), (k_peak + 2).min(last));
+    let mut maps = vec![
+        FieldMap { name: "window_a".into(), l, values: window(a0, k_peak.max(a0 + 1)) },
+        FieldMap { name: "window_b".into(), l, values: window(b1.saturating_sub(2).min(k_peak), b1) },
+        FieldMap { name: "window_c".into(), l, values: window(last - 2, last) },
+    ];
+    let e1_end = runner.model.e[0].clone();
+    maps.push(FieldMap { name: "e1_change".into(), l, values: scaled_difference(&e1_end, &e1_start, 1.0) });
+    maps.push(FieldMap { name: "e1".into(), l, values: e1_end });
+
+    // Band width against strain since the peak, from the plastic activity since then.
+    let widths: Vec<[f64; 2]> = (k_peak + 1..=last)
+        .map(|k| [(k - k_peak) as f64 * h, band::band_width(&activity_since(&act_snaps[k], &act_snaps[k_peak]), l)])
+        .collect();
+    let log_points: Vec<fit::Datum> =
+        widths.iter().filter(|p| p[1] > 0.0).map(|p| fit::Datum { x: p[0].ln(), y: p[1].ln(), err: None }).collect();
+    let exponent = fit::line(&log_points);
+
+    let sites = l * l;
+    let load_strain = runner.model.strain() - runner.strain_origin;
+    let (mut scalars, _) = stats.scalars(drive, true, sites, load_strain);
+    scalars.retain(|s| s.name != "sigma");
+    scalars.extend([
+        Scalar::new("sigma_peak", sigma_peak, None),
+        Scalar::new("strain_peak", strain_peak, None),
+        Scalar::new("sigma_plateau", plateau.mean, plateau.error),
+        Scalar::new("overshoot", sigma_peak - plateau.mean, plateau.error),
+        Scalar::new("energy_before_anneal", energy_before, None),
+        Scalar::new("energy_after_anneal", energy_after, None),
+        Scalar::new("anneal_jumps_per_site", anneal_jumps as f64 / sites as f64, None),
+        Scalar::new("gd", gd, None),
+    ]);
+    if let Some(w) = widths.last() {
+        scalars.push(Scalar::new("band_width_final", w[1], None));
+    }
+    let mut warnings = Vec::new();
+    match exponent {
+        Some(fit) => scalars.push(Scalar::new("band_exponent", fit.slope, Some(fit.slope_err))),
+        None => warnings.push("too few windows after the peak to fit the band-width exponent".into()),
+    }
+    if peak_bin + 1 >= bins.len() {
+        warnings.push("the stress peaks at the end of the loading: lengthen load_strain".into());
+    }
+    Ok(SceneResult {
+        scalars,
+        stationary: None,
+        warnings,
+        steps: total,
+        series: std::mem::take(&mut runner.rows),
+        maps,
+        curves: vec![Curve {
+            name: "band_width".into(),
+            x: "strain_since_peak".into(),
+            y: "width".into(),
+            points: widths,
+        }],
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn diffusion_conserves_the_mean_and_smooths() {
+        let l = 8;
+        let mut e0: Vec<f64> = (0..l * l).map(|i| ((i * 13) % 7) as f64).collect();
+        let mean = e0.iter().sum::<f64>() / 64.0;
+        let spread = |v: &[f64]| v.iter().map(|x| (x - mean).powi(2)).sum::<f64>();
+        let before = spread(&e0);
+        let mut scratch = vec![0.0; l * l];
+        for _ in 0..50 {
+            diffuse(&mut e0, &mut scratch, l, 0.2);
+        }
+        assert!((e0.iter().sum::<f64>() / 64.0 - mean).abs() < 1e-12);
+        assert!(spread(&e0) < 1e-3 * before);
+    }
+}

@@ -1,0 +1,164 @@
+//! The paper's relations that a short run can show (MODEL.md §3), each through the public API
+//! exactly as a sweep point would run it.
+
+use yieldsweep_core::observe::Silent;
+use yieldsweep_core::outcome::Outcome;
+use yieldsweep_core::run::run_point;
+use yieldsweep_core::spec::{PointSpec, SceneKind};
+
+fn run(spec: PointSpec) -> Outcome {
+    run_point(&spec, &mut Silent).expect("point runs")
+}
+
+fn scalar(o: &Outcome, name: &str) -> (f64, f64) {
+    let s = o.scalar(name).unwrap_or_else(|| panic!("no scalar {name}"));
+    (s.value, s.error.unwrap_or(0.0))
+}
+
+fn slip(alpha: f64) -> (f64, f64) {
+    let o = run(PointSpec {
+        scene: Some(SceneKind::SlipOrientation),
+        alpha: Some(alpha),
+        l: Some(64),
+        series_points: Some(0),
+        ..Default::default()
+    });
+    assert!(o.all_finite());
+    scalar(&o, "delta")
+}
+
+#[test]
+fn slip_lines_at_45_degrees_without_coupling() {
+    let (delta, err) = slip(0.0);
+    assert!(delta.abs() < 2.0, "delta = {delta} ± {err} at alpha = 0");
+}
+
+#[test]
+fn slip_deviation_is_antisymmetric_in_alpha() {
+    let (plus, e_plus) = slip(0.3);
+    let (minus, e_minus) = slip(-0.3);
+    assert!(
+        plus > 2.0 * e_plus && minus < -2.0 * e_minus,
+        "delta(+0.3) = {plus} ± {e_plus}, delta(-0.3) = {minus} ± {e_minus}"
+    );
+    // Antisymmetric: the two magnitudes agree within their errors (3 sigma).
+    assert!((plus + minus).abs() < 3.0 * (e_plus.powi(2) + e_minus.powi(2)).sqrt() + 0.5, "{plus} vs {minus}");
+}
+
+#[test]
+fn volume_grows_with_rate_and_with_alpha() {
+    let e1 = |alpha: f64, gd: f64| {
+        let o = run(PointSpec {
+            scene: Some(SceneKind::FlowCurve),
+            alpha: Some(alpha),
+            gd: Some(gd),
+            l: Some(32),
+            transient_strain: Some(0.5),
+            window_strain: Some(1.0),
+            series_points: Some(0),
+            ..Default::default()
+        });
+        scalar(&o, "e1")
+    };
+    let grid: Vec<Vec<(f64, f64)>> =
+        [0.2, 0.4].iter().map(|&a| [0.03, 0.3].iter().map(|&g| e1(a, g)).collect()).collect();
+    for row in &grid {
+        assert!(row[1].0 > row[0].0 + 2.0 * (row[0].1 + row[1].1), "e1 not rising with gd: {grid:?}");
+    }
+    for g in 0..2 {
+        assert!(
+            grid[1][g].0 > grid[0][g].0 + 2.0 * (grid[0][g].1 + grid[1][g].1),
+            "e1 not rising with alpha: {grid:?}"
+        );
+    }
+}
+
+#[test]
+fn envelope_slope_grows_with_alpha() {
+    // Same seed at both pressures: the basins start identical, so the noise partly cancels in
+    // the difference.
+    let delta_sigma = |alpha: f64| {
+        let sigma = |p: f64| {
+            let o = run(PointSpec {
+                scene: Some(SceneKind::FailureEnvelope),
+                alpha: Some(alpha),
+                p: Some(p),
+                l: Some(16),
+                gd: Some(0.005),
+                transient_strain: Some(1.0),
+                window_strain: Some(1.0),
+                series_points: Some(0),
+                ..Default::default()
+            });
+            scalar(&o, "sigma")
+        };
+        let (s0, e0) = sigma(0.0);
+        let (s1, e1) = sigma(1.0);
+        (s1 - s0, (e0 * e0 + e1 * e1).sqrt())
+    };
+    let (small, e_small) = delta_sigma(0.1);
+    let (large, e_large) = delta_sigma(0.5);
+    assert!(
+        large - small > 2.0 * (e_small.powi(2) + e_large.powi(2)).sqrt(),
+        "slope(0.1) = {small} ± {e_small}, slope(0.5) = {large} ± {e_large}"
+    );
+    assert!(small > 0.0 && large > 0.0);
+}
+
+#[test]
+fn local_friction_slope_is_close_to_alpha() {
+    // One site with the lattice's B = 4: sigma_c grows with p by about sigma_c(0) alpha / B.
+    let sigma = |p: f64| {
+        let o = run(PointSpec {
+            scene: Some(SceneKind::LocalFriction),
+            alpha: Some(0.4),
+            p: Some(p),
+            window_strain: Some(600.0),
+            series_points: Some(0),
+            ..Default::default()
+        });
+        scalar(&o, "sigma").0
+    };
+    let slope = (sigma(1.0) - sigma(0.0)) / 1.0;
+    assert!(slope > 0.2 && slope < 0.8, "sin phi0 = {slope} at alpha = 0.4");
+}
+
+#[test]
+fn annealed_scene_reports_peak_windows_and_band() {
+    let o = run(PointSpec {
+        scene: Some(SceneKind::Annealed),
+        l: Some(16),
+        alpha: Some(0.4),
+        gd: Some(0.01),
+        prep_strain: Some(0.3),
+        anneal_time: Some(5.0),
+        load_strain: Some(0.6),
+        ..Default::default()
+    });
+    assert!(o.all_finite());
+    for name in ["window_a", "window_b", "window_c", "e1", "e1_change"] {
+        assert!(o.map(name).is_some(), "missing map {name}");
+    }
+    let (peak, _) = scalar(&o, "sigma_peak");
+    let (plateau, _) = scalar(&o, "sigma_plateau");
+    assert!(peak >= plateau);
+    assert!(o.curves.iter().any(|c| c.name == "band_width" && !c.points.is_empty()));
+    assert!(o.series.first().unwrap().strain < 0.1, "series starts at the loading");
+}
+
+#[test]
+fn non_uniform_yielding_reports_its_numbers() {
+    let o = run(PointSpec {
+        scene: Some(SceneKind::NonUniformYielding),
+        alpha: Some(0.4),
+        l: Some(32),
+        transient_strain: Some(0.5),
+        window_strain: Some(1.0),
+        series_points: Some(0),
+        ..Default::default()
+    });
+    let (frozen, _) = scalar(&o, "frozen_fraction");
+    assert!((0.0..=1.0).contains(&frozen));
+    assert!(o.map("accumulated_e2").is_some() && o.map("e1").is_some() && o.map("activity").is_some());
+    assert!(o.scalar("strain_e1_correlation").is_some());
+}
