@@ -4,3 +4,4 @@
 pub mod band;
 pub mod correlation;
 pub mod fit;
+pub mod sweep;

@@ -1,0 +1,247 @@
+//! Sweep-level fits (issue: scenes): from the done points of a sweep, the relation each scene
+//! exists to show, with uncertainties, as flat rows a server can serve as JSON or CSV.
+//!
+//! | scene | fit |
+//! |---|---|
+//! | flow curves | Herschel-Bulkley `gd = A (sigma - sigma_c)^beta` per alpha |
+//! | slip orientation | `delta(alpha)` slope, beside Mohr-Coulomb `phi/2` and Karimi-Barrat `pi/4 - acos(sin(phi0)/2)/2` |
+//! | failure envelope, local friction | `sigma_c(p)` slope `sin phi` (or `sin phi0`) per alpha, and `phi(alpha)` slope |
+//! | non-uniform yielding | frozen fraction, strain spread against alpha |
+//! | annealed | overshoot and band-width exponent against alpha |
+
+use std::collections::BTreeMap;
+
+use super::fit::{self, Datum};
+use crate::outcome::Scalar;
+use crate::spec::{PointSpec, SceneKind};
+
+/// One done point: its normalized spec and its scalars.
+#[derive(Debug, Clone, Copy)]
+pub struct PointRow<'a> {
+    pub spec: &'a PointSpec,
+    pub scalars: &'a [Scalar],
+}
+
+/// One fitted or derived number.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct FitRow {
+    /// What was fitted (`herschel_bulkley`, `envelope`, `slip_slope`, `theory_mohr_coulomb`...).
+    pub fit: String,
+    /// The value of alpha the row is about (`None` for rows across alpha).
+    pub alpha: Option<f64>,
+    pub name: String,
+    pub value: f64,
+    pub error: Option<f64>,
+    /// Points that entered the fit.
+    pub points: usize,
+}
+
+/// Friction angles measured elsewhere (radians per unit alpha), for the slip-angle theories;
+/// `None` falls back to the paper's `phi = phi0 = 1.1 alpha`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Friction {
+    pub phi_per_alpha: Option<f64>,
+    pub phi0_per_alpha: Option<f64>,
+}
+
+/// The paper's `phi ~ phi0 ~ 1.1 alpha`.
+pub const PAPER_PHI_PER_ALPHA: f64 = 1.1;
+
+fn value_of(scalars: &[Scalar], name: &str) -> Option<(f64, Option<f64>)> {
+    scalars.iter().find(|s| s.name == name).map(|s| (s.value, s.error))
+}
+
+/// Averages replicas (points with the same `alpha` and `x`) into one datum each: the mean, with
+/// the standard error across replicas when there are several, else the point's own error.
+fn by_alpha(rows: &[PointRow], x_of: impl Fn(&PointSpec) -> Option<f64>, y: &str) -> BTreeMap<OrdF64, Vec<Datum>> {
+    let mut groups: BTreeMap<OrdF64, BTreeMap<OrdF64, Vec<(f64, Option<f64>)>>> = BTreeMap::new();
+    for r in rows {
+        let (Some(x), Some(v)) = (x_of(r.spec), value_of(r.scalars, y)) else { continue };
+        let alpha = r.spec.alpha.unwrap_or(0.0);
+        groups.entry(OrdF64(alpha)).or_default().entry(OrdF64(x)).or_default().push(v);
+    }
+    groups
+        .into_iter()
+        .map(|(a, xs)| {
+            let data = xs
+                .into_iter()
+                .map(|(x, vs)| {
+                    let n = vs.len() as f64;
+                    let mean = vs.iter().map(|v| v.0).sum::<f64>() / n;
+                    let err = if vs.len() > 1 {
+                        Some((vs.iter().map(|v| (v.0 - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt())
+                    } else {
+                        vs[0].1
+                    };
+                    Datum { x: x.0, y: mean, err }
+                })
+                .collect();
+            (a, data)
+        })
+        .collect()
+}
+
+/// `f64` with a total order, for grouping by parameter values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct OrdF64(f64);
+impl Eq for OrdF64 {}
+impl PartialOrd for OrdF64 {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for OrdF64 {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+fn row(fit: &str, alpha: Option<f64>, name: &str, value: f64, error: Option<f64>, points: usize) -> FitRow {
+    FitRow { fit: fit.into(), alpha, name: name.into(), value, error, points }
+}
+
+/// Karimi-Barrat deviation `pi/4 - acos(sin(phi0)/2)/2`, degrees.
+pub fn karimi_barrat_delta_deg(phi0: f64) -> f64 {
+    (std::f64::consts::FRAC_PI_4 - 0.5 * (0.5 * phi0.sin()).acos()).to_degrees()
+}
+
+/// Mohr-Coulomb deviation `phi / 2`, degrees.
+pub fn mohr_coulomb_delta_deg(phi: f64) -> f64 {
+    (0.5 * phi).to_degrees()
+}
+
+/// The fits of `scene` over `rows` (done points only).
+pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Vec<FitRow> {
+    let mut out = Vec::new();
+    match scene {
+        SceneKind::OneSiteFlowCurve | SceneKind::FlowCurve | SceneKind::SteadyState => {
+            for (alpha, data) in by_alpha(rows, |s| s.gd, "sigma") {
+                if let Some(hb) = fit::herschel_bulkley(&data) {
+                    let a = Some(alpha.0);
+                    out.push(row("herschel_bulkley", a, "sigma_c", hb.sigma_c, Some(hb.sigma_c_err), data.len()));
+                    out.push(row("herschel_bulkley", a, "beta", hb.beta, Some(hb.beta_err), data.len()));
+                    out.push(row("herschel_bulkley", a, "A", hb.a, None, data.len()));
+                    out.push(row("herschel_bulkley", a, "chi2_dof", hb.chi2_dof, None, data.len()));
+                }
+            }
+        }
+        SceneKind::SlipOrientation => {
+            let data: Vec<Datum> = by_alpha(rows, |_| Some(0.0), "delta")
+                .into_iter()
+                .flat_map(|(a, d)| d.into_iter().map(move |d| Datum { x: a.0, ..d }))
+                .collect();
+            for d in &data {
+                out.push(row("slip_angle", Some(d.x), "delta_deg", d.y, d.err, 1));
+            }
+            if let Some(l) = fit::line(&data) {
+                out.push(row("slip_slope", None, "ddelta_dalpha_deg", l.slope, Some(l.slope_err), data.len()));
+                out.push(row(
+                    "slip_slope",
+                    None,
+                    "delta_at_alpha0_deg",
+                    l.intercept,
+                    Some(l.intercept_err),
+                    data.len(),
+                ));
+            }
+            let phi = friction.phi_per_alpha.unwrap_or(PAPER_PHI_PER_ALPHA);
+            let phi0 = friction.phi0_per_alpha.unwrap_or(PAPER_PHI_PER_ALPHA);
+            for d in &data {
+                let a = Some(d.x);
+                out.push(row("theory_mohr_coulomb", a, "delta_deg", mohr_coulomb_delta_deg(phi * d.x), None, 0));
+                out.push(row("theory_karimi_barrat", a, "delta_deg", karimi_barrat_delta_deg(phi0 * d.x), None, 0));
+            }
+            out.push(row("theory_mohr_coulomb", None, "ddelta_dalpha_deg", mohr_coulomb_delta_deg(phi), None, 0));
+            out.push(row("theory_karimi_barrat", None, "ddelta_dalpha_deg", 0.25 * phi0.to_degrees(), None, 0));
+            out.push(row("friction_used", None, "phi_per_alpha", phi, None, 0));
+            out.push(row("friction_used", None, "phi0_per_alpha", phi0, None, 0));
+        }
+        SceneKind::FailureEnvelope | SceneKind::LocalFriction => {
+            let (fit_name, angle) =
+                if scene == SceneKind::FailureEnvelope { ("envelope", "phi") } else { ("local_friction", "phi0") };
+            let mut angles = Vec::new();
+            for (alpha, data) in by_alpha(rows, |s| s.p, "sigma") {
+                let Some(l) = fit::line(&data) else { continue };
+                let a = Some(alpha.0);
+                out.push(row(fit_name, a, "sigma_c0", l.intercept, Some(l.intercept_err), data.len()));
+                out.push(row(fit_name, a, "sin_phi", l.slope, Some(l.slope_err), data.len()));
+                if l.slope.abs() < 1.0 {
+                    let phi = l.slope.asin();
+                    let err = l.slope_err / (1.0 - l.slope * l.slope).sqrt();
+                    out.push(row(fit_name, a, angle, phi, Some(err), data.len()));
+                    angles.push(Datum { x: alpha.0, y: phi, err: Some(err) });
+                }
+            }
+            if let Some(l) = fit::line(&angles) {
+                out.push(row(fit_name, None, &format!("d{angle}_dalpha"), l.slope, Some(l.slope_err), angles.len()));
+            }
+        }
+        SceneKind::NonUniformYielding => {
+            for name in ["frozen_fraction", "strain_cv", "strain_e1_correlation"] {
+                for (alpha, data) in by_alpha(rows, |_| Some(0.0), name) {
+                    for d in data {
+                        out.push(row("non_uniformity", Some(alpha.0), name, d.y, d.err, 1));
+                    }
+                }
+            }
+        }
+        SceneKind::Annealed => {
+            for name in ["overshoot", "sigma_peak", "sigma_plateau", "band_exponent", "band_width_final"] {
+                for (alpha, data) in by_alpha(rows, |_| Some(0.0), name) {
+                    for d in data {
+                        out.push(row("annealed", Some(alpha.0), name, d.y, d.err, 1));
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(alpha: f64, p: f64) -> PointSpec {
+        PointSpec { alpha: Some(alpha), p: Some(p), ..Default::default() }
+    }
+
+    #[test]
+    fn envelope_slope_and_angle_per_alpha() {
+        let specs: Vec<(PointSpec, Vec<Scalar>)> = [0.2, 0.4]
+            .iter()
+            .flat_map(|&a| {
+                [0.0, 0.5, 1.0].map(move |p| (spec(a, p), vec![Scalar::new("sigma", 4.0 + a * p, Some(0.01))]))
+            })
+            .collect();
+        let rows: Vec<PointRow> = specs.iter().map(|(s, v)| PointRow { spec: s, scalars: v }).collect();
+        let fits = sweep_fits(SceneKind::FailureEnvelope, &rows, Friction::default());
+        let get =
+            |alpha: Option<f64>, name: &str| fits.iter().find(|f| f.alpha == alpha && f.name == name).unwrap().value;
+        assert!((get(Some(0.4), "sin_phi") - 0.4).abs() < 1e-9);
+        assert!((get(Some(0.2), "sigma_c0") - 4.0).abs() < 1e-9);
+        // phi = asin(alpha): slope between the two alphas.
+        let expect = (0.4f64.asin() - 0.2f64.asin()) / 0.2;
+        assert!((get(None, "dphi_dalpha") - expect).abs() < 1e-9);
+    }
+
+    #[test]
+    fn theories_agree_for_small_angles() {
+        // Karimi-Barrat ~ phi0 / 4, Mohr-Coulomb = phi / 2.
+        let phi = 0.1;
+        assert!((karimi_barrat_delta_deg(phi) - (phi / 4.0).to_degrees()).abs() < 0.01);
+        assert!((mohr_coulomb_delta_deg(phi) - (phi / 2.0).to_degrees()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn replicas_are_averaged_with_their_spread() {
+        let specs: Vec<(PointSpec, Vec<Scalar>)> =
+            [1.0, 3.0].iter().map(|&v| (spec(0.3, 0.0), vec![Scalar::new("delta", v, Some(0.1))])).collect();
+        let rows: Vec<PointRow> = specs.iter().map(|(s, v)| PointRow { spec: s, scalars: v }).collect();
+        let fits = sweep_fits(SceneKind::SlipOrientation, &rows, Friction::default());
+        let d = fits.iter().find(|f| f.fit == "slip_angle").unwrap();
+        assert_eq!(d.value, 2.0);
+        assert!((d.error.unwrap() - 1.0).abs() < 1e-12);
+    }
+}
