@@ -52,10 +52,13 @@ fn value_of(scalars: &[Scalar], name: &str) -> Option<(f64, Option<f64>)> {
     scalars.iter().find(|s| s.name == name).map(|s| (s.value, s.error))
 }
 
+/// Values (with errors) of the replicas at each `x`.
+type Replicas = BTreeMap<OrdF64, Vec<(f64, Option<f64>)>>;
+
 /// Averages replicas (points with the same `alpha` and `x`) into one datum each: the mean, with
 /// the standard error across replicas when there are several, else the point's own error.
 fn by_alpha(rows: &[PointRow], x_of: impl Fn(&PointSpec) -> Option<f64>, y: &str) -> BTreeMap<OrdF64, Vec<Datum>> {
-    let mut groups: BTreeMap<OrdF64, BTreeMap<OrdF64, Vec<(f64, Option<f64>)>>> = BTreeMap::new();
+    let mut groups: BTreeMap<OrdF64, Replicas> = BTreeMap::new();
     for r in rows {
         let (Some(x), Some(v)) = (x_of(r.spec), value_of(r.scalars, y)) else { continue };
         let alpha = r.spec.alpha.unwrap_or(0.0);
