@@ -24,6 +24,9 @@ pub struct RunArgs {
     /// No progress on stderr.
     #[arg(long, short)]
     quiet: bool,
+    /// Validate only: print the point with every default filled in and its cost, run nothing.
+    #[arg(long)]
+    dry_run: bool,
 }
 
 /// Progress on stderr, at most every whole percent.
@@ -53,6 +56,13 @@ pub fn read_point(path: &Path) -> Result<PointSpec> {
 
 pub fn run(args: &RunArgs) -> Result<()> {
     let spec = read_point(&args.point)?;
+    if args.dry_run {
+        let normalized = spec.normalized()?;
+        let site_steps = normalized.validate()?.site_steps();
+        let report = serde_json::json!({ "spec": normalized, "site_steps": site_steps });
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
     let mut progress = StderrProgress { quiet: args.quiet, last_percent: -1 };
     let outcome = yieldsweep_core::run::run_point(&spec, &mut progress)?;
     if let Some(path) = &args.series {
