@@ -11,8 +11,11 @@ pub mod error;
 pub mod events;
 pub mod expand;
 pub mod export;
+pub mod figure;
+pub mod fits;
 pub mod lease;
 pub mod local_workers;
+pub mod plot;
 pub mod points;
 pub mod sweeps;
 
@@ -55,6 +58,7 @@ pub fn app(state: AppState) -> Router {
         .route("/healthz", get(|| async { "ok" }))
         .merge(sweeps::router())
         .merge(export::router())
+        .merge(fits::router())
         .merge(points::router())
         .merge(lease::router())
         .merge(events::router())

@@ -2,6 +2,7 @@
 //! the real binaries across processes (`processes`).
 
 mod api;
+mod fits;
 mod helpers;
 mod processes;
 mod protocol;

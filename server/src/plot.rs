@@ -1,0 +1,288 @@
+//! A small SVG plotter for figures a paper can use: panels with labelled linear or log axes,
+//! points with error bars, lines, a legend. Deterministic output (same data, same bytes).
+
+use std::fmt::Write;
+
+/// Colours for successive groups (Okabe-Ito, readable by colour-blind readers).
+pub const PALETTE: [&str; 8] = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442"];
+
+#[derive(Debug, Clone)]
+pub struct Axis {
+    pub label: String,
+    pub log: bool,
+}
+
+impl Axis {
+    pub fn linear(label: &str) -> Self {
+        Self { label: label.into(), log: false }
+    }
+    pub fn log(label: &str) -> Self {
+        Self { label: label.into(), log: true }
+    }
+}
+
+/// What a panel draws.
+#[derive(Debug, Clone)]
+pub enum Layer {
+    /// Markers with optional symmetric error bars on y.
+    Points { label: String, color: String, points: Vec<(f64, f64, Option<f64>)> },
+    /// A polyline; `dashed` for theory lines.
+    Line { label: String, color: String, dashed: bool, points: Vec<(f64, f64)> },
+}
+
+#[derive(Debug, Clone)]
+pub struct Panel {
+    pub title: String,
+    pub x: Axis,
+    pub y: Axis,
+    pub layers: Vec<Layer>,
+}
+
+const W: f64 = 460.0;
+const H: f64 = 340.0;
+const LEFT: f64 = 70.0;
+const RIGHT: f64 = 150.0;
+const TOP: f64 = 36.0;
+const BOTTOM: f64 = 50.0;
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// "Nice" tick values covering `[lo, hi]` (linear axes).
+fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let span = (hi - lo).max(1e-12);
+    let raw = span / 5.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| span / s <= 6.0).unwrap_or(10.0 * mag);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    (first..=last).map(|i| i as f64 * step).collect()
+}
+
+fn format_tick(v: f64) -> String {
+    if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e4) {
+        format!("{v:.0e}")
+    } else {
+        let s = format!("{v:.4}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+struct Scale {
+    lo: f64,
+    hi: f64,
+    log: bool,
+    a: f64,
+    b: f64,
+}
+
+impl Scale {
+    fn new(values: impl Iterator<Item = f64>, log: bool, a: f64, b: f64) -> Self {
+        let vals: Vec<f64> =
+            values.filter(|v| v.is_finite() && (!log || *v > 0.0)).map(|v| if log { v.log10() } else { v }).collect();
+        let (mut lo, mut hi) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+        if !lo.is_finite() {
+            (lo, hi) = (0.0, 1.0);
+        }
+        if hi - lo < 1e-12 {
+            (lo, hi) = (lo - 0.5, hi + 0.5);
+        }
+        let pad = if log { 0.05 } else { 0.06 } * (hi - lo);
+        Self { lo: lo - pad, hi: hi + pad, log, a, b }
+    }
+    fn map(&self, v: f64) -> f64 {
+        let v = if self.log { v.max(1e-300).log10() } else { v };
+        self.a + (v - self.lo) / (self.hi - self.lo) * (self.b - self.a)
+    }
+    fn ticks(&self) -> Vec<f64> {
+        if self.log {
+            (self.lo.ceil() as i64..=self.hi.floor() as i64).map(|e| 10f64.powi(e as i32)).collect()
+        } else {
+            linear_ticks(self.lo, self.hi)
+        }
+    }
+}
+
+fn layer_points(layer: &Layer) -> Vec<(f64, f64)> {
+    match layer {
+        Layer::Points { points, .. } => {
+            points.iter().flat_map(|&(x, y, e)| [(x, y - e.unwrap_or(0.0)), (x, y + e.unwrap_or(0.0))]).collect()
+        }
+        Layer::Line { points, .. } => points.clone(),
+    }
+}
+
+fn draw_panel(svg: &mut String, panel: &Panel, ox: f64) {
+    let all: Vec<(f64, f64)> = panel.layers.iter().flat_map(layer_points).collect();
+    let xs = Scale::new(all.iter().map(|p| p.0), panel.x.log, ox + LEFT, ox + W - RIGHT);
+    let ys = Scale::new(all.iter().map(|p| p.1), panel.y.log, H - BOTTOM, TOP);
+    let (x0, x1, y0, y1) = (ox + LEFT, ox + W - RIGHT, H - BOTTOM, TOP);
+    let _ = write!(
+        svg,
+        r##"<rect x="{x0}" y="{y1}" width="{}" height="{}" fill="none" stroke="#333"/>"##,
+        x1 - x0,
+        y0 - y1
+    );
+    let _ = write!(
+        svg,
+        r#"<text x="{}" y="22" text-anchor="middle" font-size="14" font-weight="bold">{}</text>"#,
+        (x0 + x1) / 2.0,
+        escape(&panel.title)
+    );
+    for t in xs.ticks() {
+        let x = xs.map(t);
+        let _ = write!(
+            svg,
+            r##"<line x1="{x:.1}" y1="{y0}" x2="{x:.1}" y2="{}" stroke="#333"/><text x="{x:.1}" y="{}" text-anchor="middle" font-size="11">{}</text>"##,
+            y0 + 5.0,
+            y0 + 18.0,
+            format_tick(t)
+        );
+    }
+    for t in ys.ticks() {
+        let y = ys.map(t);
+        let _ = write!(
+            svg,
+            r##"<line x1="{}" y1="{y:.1}" x2="{x0}" y2="{y:.1}" stroke="#333"/><text x="{}" y="{:.1}" text-anchor="end" font-size="11">{}</text>"##,
+            x0 - 5.0,
+            x0 - 8.0,
+            y + 4.0,
+            format_tick(t)
+        );
+    }
+    let _ = write!(
+        svg,
+        r#"<text x="{}" y="{}" text-anchor="middle" font-size="13">{}</text>"#,
+        (x0 + x1) / 2.0,
+        H - 12.0,
+        escape(&panel.x.label)
+    );
+    let _ = write!(
+        svg,
+        r#"<text x="{}" y="{}" text-anchor="middle" font-size="13" transform="rotate(-90 {} {})">{}</text>"#,
+        ox + 18.0,
+        (y0 + y1) / 2.0,
+        ox + 18.0,
+        (y0 + y1) / 2.0,
+        escape(&panel.y.label)
+    );
+    let inside =
+        |x: f64, y: f64| (!panel.x.log || x > 0.0) && (!panel.y.log || y > 0.0) && x.is_finite() && y.is_finite();
+    for (i, layer) in panel.layers.iter().enumerate() {
+        let ly = TOP + 8.0 + 16.0 * i as f64;
+        let lx = x1 + 12.0;
+        match layer {
+            Layer::Points { label, color, points } => {
+                for &(x, y, e) in points.iter().filter(|p| inside(p.0, p.1)) {
+                    let (px, py) = (xs.map(x), ys.map(y));
+                    if let Some(e) = e.filter(|e| *e > 0.0) {
+                        let (ya, yb) = (ys.map(y - e), ys.map(y + e));
+                        let _ = write!(
+                            svg,
+                            r#"<line x1="{px:.1}" y1="{ya:.1}" x2="{px:.1}" y2="{yb:.1}" stroke="{color}"/>"#
+                        );
+                    }
+                    let _ = write!(svg, r#"<circle cx="{px:.1}" cy="{py:.1}" r="3.5" fill="{color}"/>"#);
+                }
+                let _ = write!(
+                    svg,
+                    r#"<circle cx="{:.1}" cy="{:.1}" r="3.5" fill="{color}"/><text x="{:.1}" y="{:.1}" font-size="11">{}</text>"#,
+                    lx + 6.0,
+                    ly - 4.0,
+                    lx + 16.0,
+                    ly,
+                    escape(label)
+                );
+            }
+            Layer::Line { label, color, dashed, points } => {
+                let path: Vec<String> = points
+                    .iter()
+                    .filter(|p| inside(p.0, p.1))
+                    .map(|&(x, y)| format!("{:.1},{:.1}", xs.map(x), ys.map(y)))
+                    .collect();
+                let dash = if *dashed { r#" stroke-dasharray="6 4""# } else { "" };
+                if path.len() > 1 {
+                    let _ = write!(
+                        svg,
+                        r#"<polyline points="{}" fill="none" stroke="{color}" stroke-width="1.6"{dash}/>"#,
+                        path.join(" ")
+                    );
+                }
+                let _ = write!(
+                    svg,
+                    r#"<line x1="{lx:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{color}" stroke-width="1.6"{dash}/><text x="{:.1}" y="{ly:.1}" font-size="11">{}</text>"#,
+                    ly - 4.0,
+                    lx + 12.0,
+                    ly - 4.0,
+                    lx + 16.0,
+                    escape(label)
+                );
+            }
+        }
+    }
+}
+
+/// Renders panels side by side as one SVG document.
+pub fn render(panels: &[Panel]) -> String {
+    let width = W * panels.len().max(1) as f64;
+    let mut svg = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{H}" viewBox="0 0 {width} {H}" font-family="DejaVu Sans, Arial, sans-serif"><rect width="100%" height="100%" fill="white"/>"#
+    );
+    for (i, p) in panels.iter().enumerate() {
+        draw_panel(&mut svg, p, i as f64 * W);
+    }
+    svg.push_str("</svg>\n");
+    svg
+}
+
+/// The SVG rendered to PNG at twice its size (for slides and previews).
+pub fn rasterize(svg: &str) -> anyhow::Result<Vec<u8>> {
+    let mut options = resvg::usvg::Options::default();
+    options.fontdb_mut().load_system_fonts();
+    let tree = resvg::usvg::Tree::from_str(svg, &options)?;
+    let size = tree.size().to_int_size().scale_by(2.0).ok_or_else(|| anyhow::anyhow!("figure has no size"))?;
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
+        .ok_or_else(|| anyhow::anyhow!("figure too large"))?;
+    resvg::render(&tree, resvg::tiny_skia::Transform::from_scale(2.0, 2.0), &mut pixmap.as_mut());
+    Ok(pixmap.encode_png()?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn renders_points_error_bars_and_lines() {
+        let panel = Panel {
+            title: "t".into(),
+            x: Axis::log("gd"),
+            y: Axis::linear("sigma"),
+            layers: vec![
+                Layer::Points {
+                    label: "a".into(),
+                    color: PALETTE[0].into(),
+                    points: vec![(0.01, 1.0, Some(0.1)), (0.1, 2.0, None)],
+                },
+                Layer::Line {
+                    label: "fit".into(),
+                    color: PALETTE[0].into(),
+                    dashed: true,
+                    points: vec![(0.01, 1.0), (0.1, 2.0)],
+                },
+            ],
+        };
+        let svg = render(&[panel]);
+        assert_eq!(svg.matches("<circle").count(), 3, "two points and a legend marker");
+        assert!(svg.contains("<polyline") && svg.contains("stroke-dasharray"));
+        assert!(svg.contains(">gd<") && svg.contains(">sigma<"));
+        assert!(!svg.contains("NaN"));
+    }
+
+    #[test]
+    fn ticks_are_round_numbers() {
+        assert_eq!(linear_ticks(0.0, 1.0), vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]);
+        assert_eq!(format_tick(0.25), "0.25");
+        assert_eq!(format_tick(1e-4), "1e-4");
+    }
+}

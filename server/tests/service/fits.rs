@@ -1,0 +1,66 @@
+//! Sweep-level fits and figures, in-process: points are run through the lease protocol with the
+//! core, as a worker would, then the fits and the figure are read back.
+
+use axum::http::StatusCode;
+use serde_json::{json, Value};
+
+use crate::helpers::spawn_app;
+
+async fn run_all(app: &crate::helpers::TestApp) {
+    loop {
+        let (status, lease) = app.lease("w").await;
+        if status != StatusCode::OK || lease.get("point_id").is_none() {
+            break;
+        }
+        let (status, body) = app.complete(&lease).await;
+        assert_eq!(status, StatusCode::OK, "{body}");
+    }
+}
+
+#[tokio::test]
+async fn flow_curve_sweep_gets_herschel_bulkley_fits_and_a_figure() {
+    let app = spawn_app().await;
+    let spec = json!({
+        "name": "fig 2 mini", "scene": "one_site_flow_curve",
+        "base": { "transient_strain": 5, "window_strain": 60, "series_points": 0 },
+        "axes": { "alpha": [0, 0.5], "gd": { "logspace": [-1.5, 0, 5] } }, "seeds": 1
+    });
+    let (status, created) = app.post("/api/sweeps", &spec).await;
+    assert_eq!(status, StatusCode::CREATED, "{created}");
+    let id = created["id"].as_i64().unwrap();
+    // Before any point is done the fits are empty, not an error.
+    let (status, fits) = app.get(&format!("/api/sweeps/{id}/fits")).await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(fits["done_points"], 0);
+    run_all(&app).await;
+    let (_, fits) = app.get(&format!("/api/sweeps/{id}/fits")).await;
+    assert_eq!(fits["scene"], "one_site_flow_curve");
+    let rows = fits["fits"].as_array().unwrap();
+    let sigma_c: Vec<&Value> = rows.iter().filter(|f| f["fit"] == "herschel_bulkley" && f["name"] == "sigma_c").collect();
+    assert_eq!(sigma_c.len(), 2, "{fits}");
+    for f in &sigma_c {
+        assert!(f["value"].as_f64().unwrap().is_finite() && f["error"].as_f64().unwrap() >= 0.0);
+    }
+    let (status, csv) = app.send_raw("GET", &format!("/api/sweeps/{id}/fits.csv"), None).await;
+    assert_eq!(status, StatusCode::OK);
+    let csv = String::from_utf8(csv).unwrap();
+    assert!(csv.starts_with("fit,alpha,name,value,error,points\n") && csv.lines().count() == rows.len() + 1);
+    let (status, svg) = app.send_raw("GET", &format!("/api/sweeps/{id}/figure.svg"), None).await;
+    assert_eq!(status, StatusCode::OK);
+    let svg = String::from_utf8(svg).unwrap();
+    // Ten points per panel, two panels, plus legend markers.
+    assert!(svg.matches("<circle").count() >= 20, "{svg}");
+    assert!(svg.contains("Flow curves") && svg.contains("HB: sc="));
+    let (status, png) = app.send_raw("GET", &format!("/api/sweeps/{id}/figure.png"), None).await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+#[tokio::test]
+async fn unknown_sweep_has_no_fits() {
+    let app = spawn_app().await;
+    let (status, _) = app.get("/api/sweeps/999/fits").await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+    let (status, _) = app.get("/api/sweeps/999/figure.svg").await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+}
