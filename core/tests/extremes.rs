@@ -90,7 +90,8 @@ fn dt_at_the_bound_runs_and_above_it_is_refused() {
 
 #[test]
 fn out_of_range_values_are_refused_by_name() {
-    let cases: Vec<(&str, Box<dyn Fn(&mut PointSpec)>)> = vec![
+    type Mutation = Box<dyn Fn(&mut PointSpec)>;
+    let cases: Vec<(&str, Mutation)> = vec![
         ("alpha", Box::new(|s| s.alpha = Some(2.5))),
         ("alpha", Box::new(|s| s.alpha = Some(f64::NAN))),
         ("B", Box::new(|s| s.b = Some(0.0))),
