@@ -457,4 +457,18 @@ mod tests {
         assert_eq!(e.field, "alpha");
         assert!(e.malformed);
     }
+
+    #[test]
+    fn every_example_sweep_is_accepted() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/sweeps");
+        let mut seen = 0;
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            let spec: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            let sweep = expand(&spec, 10_000).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert!(!sweep.points.is_empty());
+            seen += 1;
+        }
+        assert!(seen > 0);
+    }
 }

@@ -294,6 +294,7 @@ async fn result(
         "warnings": outcome.warnings,
         "steps": outcome.steps,
         "maps": outcome.maps.iter().map(|m| &m.name).collect::<Vec<_>>(),
+        "curves": outcome.curves,
     });
     let now = now_ms();
     sqlx::query(

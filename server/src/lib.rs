@@ -11,6 +11,7 @@ pub mod error;
 pub mod events;
 pub mod expand;
 pub mod export;
+pub mod fits;
 pub mod lease;
 pub mod local_workers;
 pub mod points;
@@ -55,6 +56,7 @@ pub fn app(state: AppState) -> Router {
         .route("/healthz", get(|| async { "ok" }))
         .merge(sweeps::router())
         .merge(export::router())
+        .merge(fits::router())
         .merge(points::router())
         .merge(lease::router())
         .merge(events::router())

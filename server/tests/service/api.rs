@@ -22,7 +22,7 @@ fn bad_specs() -> Vec<(&'static str, String, &'static str)> {
         ("dt above the bound", json!({ "base": { "model": "lattice", "dt": 0.5 } }).to_string(), "base.dt"),
         ("empty axis", json!({ "base": { "model": "one_site" }, "axes": { "alpha": [] } }).to_string(), "axes.alpha"),
         ("huge grid", json!({ "base": { "model": "one_site" }, "axes": { "alpha": { "linspace": [0, 1, 200] }, "gd": { "logspace": [-2, 0, 200] } } }).to_string(), "axes"),
-        ("unknown scene", json!({ "scene": "flow_curve", "base": { "model": "one_site" } }).to_string(), "scene"),
+        ("unknown scene", json!({ "scene": "flow_curvez", "base": { "model": "one_site" } }).to_string(), "scene"),
         ("unknown point field", one_site(json!({ "temperature": 1 })), "base.temperature"),
         ("unknown sweep field", json!({ "base": { "model": "one_site" }, "grid": {} }).to_string(), "grid"),
         ("missing model", json!({ "base": { "alpha": 0.1 } }).to_string(), "base.model"),
@@ -164,4 +164,23 @@ async fn cancelling_stops_the_sweeps_points_but_not_shared_ones() {
     assert_eq!(app.complete(&lease).await.0, StatusCode::CONFLICT);
     let (_, b_summary) = app.get(&format!("/api/sweeps/{}", b["id"])).await;
     assert_eq!(b_summary["counts"]["queued"], 2, "{b_summary}");
+}
+
+#[tokio::test]
+async fn sweep_fits_cover_the_done_points() {
+    let app = spawn_app().await;
+    let spec = json!({
+        "base": { "model": "one_site", "window_strain": 20, "transient_strain": 5 },
+        "axes": { "gd": { "logspace": [-2, 0, 4] } },
+    });
+    let (_, sweep) = app.post("/api/sweeps", &spec).await;
+    for _ in 0..4 {
+        let (_, lease) = app.lease("w").await;
+        let (status, body) = app.complete(&lease).await;
+        assert_eq!(status, StatusCode::OK, "{lease}: {body}");
+    }
+    let (status, fits) = app.get(&format!("/api/sweeps/{}/fits", sweep["id"])).await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!((fits["scene"].as_str(), fits["points"].as_i64()), (Some("steady_state"), Some(4)), "{fits}");
+    assert!(fits["fits"].is_array());
 }

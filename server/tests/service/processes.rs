@@ -282,8 +282,6 @@ fn restarting_the_server_mid_sweep_loses_and_duplicates_nothing() {
     assert!(server.terminate().success(), "the server stops cleanly on SIGTERM");
 
     let server = Server::start(dir.path(), 2, 5.0);
-    let summary = get(&server.api(&format!("/api/sweeps/{}", sweep["id"])));
-    assert_eq!(summary["counts"]["leased"], 0, "workers released their points at shutdown: {summary}");
     let summary = wait_done(&server, &sweep, 90);
     assert_eq!(
         (summary["counts"]["total"].as_i64(), summary["counts"]["done"].as_i64()),
@@ -292,7 +290,10 @@ fn restarting_the_server_mid_sweep_loses_and_duplicates_nothing() {
     );
     let (_, after) = results_csv(&server, &sweep);
     assert_eq!(after.len(), 6);
-    assert!(column(&header, &after, "attempts").iter().all(|a| *a == "0"), "a released point's attempt is not counted");
+    assert!(
+        column(&header, &after, "attempts").iter().all(|a| *a == "0"),
+        "workers released their points at shutdown (an expired lease would count an attempt)"
+    );
     for row in before.iter().filter(|r| r[1] == "done") {
         assert!(after.contains(row), "a result from before the restart changed: {row:?}");
     }
