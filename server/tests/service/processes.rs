@@ -300,3 +300,36 @@ fn restarting_the_server_mid_sweep_loses_and_duplicates_nothing() {
     assert_eq!(get(&server.api("/api/sweeps")).as_array().unwrap().len(), 1, "one sweep");
     assert!(server.terminate().success());
 }
+
+/// The README's "Sweeps over HTTP" commands, run as written with bash and curl against a server
+/// on port 0 (only `YS` is changed, and the endless event stream left out).
+#[test]
+fn the_readme_curl_commands_work_as_written() {
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md")).unwrap();
+    let section = &readme[readme.find("## Sweeps over HTTP").expect("the README has the section")..];
+    let start = section.find("```sh\n").unwrap() + "```sh\n".len();
+    let block = &section[start..start + section[start..].find("```").unwrap()];
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 2, 30.0);
+    let script: String = block
+        .lines()
+        .filter(|l| !l.contains("curl -sN"))
+        .map(|l| if l.starts_with("YS=") { format!("YS={}", server.url) } else { l.to_string() })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let out = Command::new("bash")
+        .arg("-euo")
+        .arg("pipefail")
+        .arg("-c")
+        .arg(&script)
+        .current_dir(dir.path())
+        .output()
+        .expect("bash");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains(r#""points":18"#), "{stdout}");
+    let csv = std::fs::read_to_string(dir.path().join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 19);
+    assert_eq!(csv.lines().skip(1).filter(|l| l.split(',').nth(1) == Some("done")).count(), 18);
+    assert!(server.terminate().success());
+}
