@@ -333,3 +333,19 @@ fn the_readme_curl_commands_work_as_written() {
     assert_eq!(csv.lines().skip(1).filter(|l| l.split(',').nth(1) == Some("done")).count(), 18);
     assert!(server.terminate().success());
 }
+
+/// Local workers do not outlive a server killed without a shutdown: their stdin closes.
+#[test]
+fn local_workers_exit_when_the_server_is_killed() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut server = Server::start(dir.path(), 2, 30.0);
+    let pattern = format!("work --server {} ", server.url);
+    let workers = || {
+        let out = Command::new("pgrep").arg("-f").arg(&pattern).output().unwrap();
+        String::from_utf8_lossy(&out.stdout).lines().count()
+    };
+    wait_for(10, "two local workers", || Some(()).filter(|_| workers() == 2));
+    server.child.kill().unwrap();
+    server.child.wait().unwrap();
+    wait_for(10, "the orphaned workers to exit", || Some(()).filter(|_| workers() == 0));
+}
