@@ -11,9 +11,11 @@ pub mod error;
 pub mod events;
 pub mod expand;
 pub mod export;
+pub mod figure;
 pub mod fits;
 pub mod lease;
 pub mod local_workers;
+pub mod plot;
 pub mod points;
 pub mod sweeps;
 
