@@ -369,13 +369,19 @@ mod tests {
             run_strain(&mut lat, 1.0);
             lat.set_drive(Drive::Strain { gd: 0.0 });
             lat.params.integrator = integrator;
-            let mut last = lat.energy();
+            let first = lat.energy();
+            let mut last = first;
+            let mut largest_rise = f64::NEG_INFINITY;
             for step in 0..3000 {
                 lat.step().unwrap();
                 let e = lat.energy();
+                largest_rise = largest_rise.max(e - last);
                 assert!(e <= last + 1e-12 * last.abs(), "{integrator:?}: energy rose at step {step}: {last} -> {e}");
                 last = e;
             }
+            eprintln!(
+                "measured: {integrator:?} relaxation {first:.4} -> {last:.4}, largest step change {largest_rise:.2e}"
+            );
         }
     }
 
@@ -391,6 +397,7 @@ mod tests {
         // Local e1 is not zero (the constraint couples it to plastic shear), its mean is.
         let spread = lat.e[0].iter().map(|x| x.abs()).fold(0.0, f64::max);
         assert!(spread > 1e-3, "local e1 should respond: {spread}");
+        eprintln!("measured: max |<e1>| over strain 2 at alpha = 0: {worst:.2e} (local max |e1| {spread:.3})");
         assert!(worst < 1e-13, "mean e1 drifted to {worst:e}");
     }
 
@@ -495,6 +502,7 @@ mod tests {
         }
         let expect = reference::idft(&spec, l);
         let worst = lat.e[1].iter().zip(&expect).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        eprintln!("measured: relaxed e2 vs analytic kernel, max diff {:.2e} of the slip", worst / slip);
         assert!(worst < 1e-3 * slip, "relaxed e2 differs from the kernel by {worst:e}");
         // The far field is a cos(4 theta) quadrupole: same sign along both axes, opposite on the
         // diagonals, and its cos 4 theta harmonic dominates on a ring.

@@ -339,6 +339,7 @@ mod tests {
             let mut f = random_fields(l, 11);
             project(l, &mut f);
             let r = residual([&f[0], &f[1], &f[2]], l);
+            eprintln!("measured: L={l} relative residual max|a.F| = {r:.2e}");
             assert!(r < 1e-13, "L={l}: residual {r:e}");
         }
     }
@@ -371,6 +372,7 @@ mod tests {
                 let m = e[c].iter().sum::<f64>() / (l * l) as f64;
                 let shifted: Vec<f64> = f[c].iter().map(|x| x + means[c]).collect();
                 let d = max_diff(&shifted, &e[c]);
+                eprintln!("measured: L={l} compatible field {c} changed by {d:.2e}");
                 assert!(d < 1e-13, "L={l} field {c}: changed by {d:e}");
                 assert!((means[c] - m).abs() < 1e-14);
             }
@@ -385,7 +387,9 @@ mod tests {
         let once = f.clone();
         project(l, &mut f);
         for c in 0..3 {
-            assert!(max_diff(&f[c], &once[c]) < 1e-13);
+            let d = max_diff(&f[c], &once[c]);
+            eprintln!("measured: P(Pf) - Pf, field {c}: {d:.2e}");
+            assert!(d < 1e-13);
         }
     }
 
