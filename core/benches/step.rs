@@ -1,1 +1,157 @@
-fn main() {}
+//! Step cost of the solver, in figures a reader can compare across machines and sizes.
+//!
+//! - `lattice_step/L`: one Euler step at alpha 0.3, B 4, gd 0.1, dt 0.01, after a warm-up that
+//!   takes the sample past its first plastic events. Throughput is in sites, so criterion's
+//!   `elem/s` inverts to ns per site per step.
+//! - `fft_floor/L`: the bare 1D transforms of one step (3 real 2D forward + 3 inverse, as
+//!   realfft/rustfft do them: a real FFT per row, a complex FFT per column), on buffers already in
+//!   place, without transposes or projection. The step cannot be cheaper than this with these
+//!   libraries; `step / floor` is the overhead left to remove.
+//! - `one_site/1000_steps`: the one-site model, throughput in steps.
+//!
+//! `scripts/bench-report` turns the medians into `docs/PERFORMANCE.md`.
+
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use realfft::RealFftPlanner;
+use rustfft::num_complex::Complex64;
+use rustfft::FftPlanner;
+use yieldsweep_core::integrator::Integrator;
+use yieldsweep_core::lattice::{Lattice, LatticeParams};
+use yieldsweep_core::one_site::{OneSite, OneSiteParams};
+use yieldsweep_core::params::{Drive, Material, SystemSize};
+use yieldsweep_core::potential::PotentialKind;
+
+const SIZES: [usize; 5] = [64, 128, 256, 512, 1024];
+
+/// Warm-up strain driven at gd = 1 (cheap in steps, still stable at dt = 0.01): past the first
+/// basin jumps, which start once shear offsets reach the smallest half-width, 0.5.
+const WARM_UP_STRAIN: f64 = 0.8;
+
+fn warm_lattice(l: usize) -> Lattice {
+    let m = Material::new(0.3, 4.0, 0.0).unwrap();
+    let size = SystemSize::new(l as i64).unwrap();
+    let params = LatticeParams::new(size, m, Drive::strain(1.0).unwrap(), 0.01, Integrator::Euler).unwrap();
+    let mut lat = Lattice::new(params, 1);
+    while lat.strain() < WARM_UP_STRAIN {
+        lat.step().unwrap();
+    }
+    lat.set_drive(Drive::strain(0.1).unwrap());
+    lat
+}
+
+fn config<'a>(c: &'a mut Criterion, name: &str) -> criterion::BenchmarkGroup<'a, criterion::measurement::WallTime> {
+    let mut g = c.benchmark_group(name);
+    g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
+    g
+}
+
+fn lattice_step(c: &mut Criterion) {
+    let mut g = config(c, "lattice_step");
+    for l in SIZES {
+        let mut lat = warm_lattice(l);
+        assert!(lat.jumps > 0, "warm-up made no plastic events at L = {l}");
+        g.throughput(Throughput::Elements((l * l) as u64));
+        g.bench_function(BenchmarkId::from_parameter(l), |b| b.iter(|| lat.step().unwrap()));
+    }
+    g.finish();
+}
+
+/// Buffers and plans for the bare transforms of one step.
+struct FftFloor {
+    l: usize,
+    h: usize,
+    real: Vec<f64>,
+    rows: Vec<Complex64>,
+    r2c: std::sync::Arc<dyn realfft::RealToComplex<f64>>,
+    c2r: std::sync::Arc<dyn realfft::ComplexToReal<f64>>,
+    fwd: std::sync::Arc<dyn rustfft::Fft<f64>>,
+    inv: std::sync::Arc<dyn rustfft::Fft<f64>>,
+    scratch: Vec<Complex64>,
+}
+
+impl FftFloor {
+    fn new(l: usize) -> Self {
+        let h = l / 2 + 1;
+        let mut rp = RealFftPlanner::<f64>::new();
+        let mut cp = FftPlanner::<f64>::new();
+        let (r2c, c2r) = (rp.plan_fft_forward(l), rp.plan_fft_inverse(l));
+        let (fwd, inv) = (cp.plan_fft_forward(l), cp.plan_fft_inverse(l));
+        let scratch_len = [
+            r2c.get_scratch_len(),
+            c2r.get_scratch_len(),
+            fwd.get_inplace_scratch_len(),
+            inv.get_inplace_scratch_len(),
+        ];
+        let real = (0..l * l).map(|s| ((s * 7919) % 1013) as f64 / 1013.0 - 0.5).collect();
+        Self {
+            l,
+            h,
+            real,
+            rows: vec![Complex64::default(); l * h],
+            r2c,
+            c2r,
+            fwd,
+            inv,
+            scratch: vec![Complex64::default(); scratch_len.into_iter().max().unwrap()],
+        }
+    }
+
+    /// One real 2D transform each way: rows, then columns, and back. The column transforms run
+    /// on the row buffer as it lies (`H` runs of `L` values, the same work as after a
+    /// transpose); the output is scaled so repeated calls stay finite, as a real inverse must be.
+    fn round_trip(&mut self) {
+        let (l, h) = (self.l, self.h);
+        for (r, o) in self.real.chunks_exact_mut(l).zip(self.rows.chunks_exact_mut(h)) {
+            self.r2c.process_with_scratch(r, o, &mut self.scratch).unwrap();
+        }
+        self.fwd.process_with_scratch(&mut self.rows, &mut self.scratch);
+        self.inv.process_with_scratch(&mut self.rows, &mut self.scratch);
+        let scale = 1.0 / (l * l) as f64;
+        for (r, o) in self.rows.chunks_exact_mut(h).zip(self.real.chunks_exact_mut(l)) {
+            r[0].im = 0.0;
+            r[h - 1].im = 0.0;
+            self.c2r.process_with_scratch(r, o, &mut self.scratch).unwrap();
+            o.iter_mut().for_each(|x| *x *= scale);
+        }
+    }
+}
+
+fn fft_floor(c: &mut Criterion) {
+    let mut g = config(c, "fft_floor");
+    for l in SIZES {
+        let mut f = FftFloor::new(l);
+        g.throughput(Throughput::Elements((l * l) as u64));
+        g.bench_function(BenchmarkId::from_parameter(l), |b| {
+            b.iter(|| {
+                for _ in 0..3 {
+                    f.round_trip();
+                }
+            })
+        });
+    }
+    g.finish();
+}
+
+fn one_site(c: &mut Criterion) {
+    const STEPS: u64 = 1000;
+    let mut g = config(c, "one_site");
+    let m = Material::new(0.3, 1.0, 0.0).unwrap();
+    let params =
+        OneSiteParams::new(m, PotentialKind::Stochastic, Drive::strain(0.1).unwrap(), 0.1, 0.01, Integrator::Euler)
+            .unwrap();
+    let mut model = OneSite::new(params, 1);
+    g.throughput(Throughput::Elements(STEPS));
+    g.bench_function(BenchmarkId::new("steps", STEPS), |b| {
+        b.iter(|| {
+            for _ in 0..STEPS {
+                criterion::black_box(model.step());
+            }
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, lattice_step, fft_floor, one_site);
+criterion_main!(benches);
