@@ -9,6 +9,7 @@
 //! ```
 
 use crate::basins::{self, BasinField};
+use crate::forces::{self, SiteState};
 use crate::integrator::Integrator;
 use crate::params::{lattice_dt_bound, Drive, Dt, Material, ParamError, SystemSize};
 use crate::projection::Projector;
@@ -93,16 +94,52 @@ impl std::fmt::Debug for Lattice {
 /// Writes the local forces of state `e` into `out` (without the pressure, which is uniform and
 /// enters through the mean).
 fn local_forces(m: &Material, e: &[Vec<f64>; 3], b2: &BasinField, b3: &BasinField, out: &mut [Vec<f64>; 3]) {
-    let c = m.coupling;
-    let [e1, e2, e3] = e;
+    let state = SiteState { e: [&e[0], &e[1], &e[2]], e0: [&b2.e0, &b3.e0], d: [&b2.d, &b3.d] };
     let [o1, o2, o3] = out;
-    for s in 0..e1.len() {
-        let (u2, f2) = basins::energy_and_force(e2[s] - b2.e0[s], b2.d[s]);
-        let (amp, slope) = c.amplitude_and_slope(e1[s]);
-        o1[s] = -c.b * e1[s] + slope * u2;
-        o2[s] = amp * f2;
-        o3[s] = basins::force(e3[s] - b3.e0[s], b3.d[s]);
+    forces::local_forces(&m.coupling, state, [o1, o2, o3]);
+}
+
+/// What the vectorised pass over one row found.
+#[derive(Debug, Clone, Copy)]
+struct RowScan {
+    sums: [f64; 3],
+    /// Some shear strain left its basin.
+    leaves: bool,
+    /// Some shear strain moved by more than its basin half-width: the signature of a `dt` above
+    /// the stability bound.
+    overshoot: bool,
+}
+
+/// `e += dt (rate + mean_rates)` over one row, with the row's sums and flags. Branch-free, so
+/// that it vectorises; `basins` are the `(e0, D)` of components 2 and 3.
+fn advance_row(
+    e: [&mut [f64]; 3],
+    rate: [&[f64]; 3],
+    dt: f64,
+    mean_rates: [f64; 3],
+    basins: [(&[f64], &[f64]); 2],
+) -> RowScan {
+    let [e1, e2, e3] = e;
+    let n = e1.len();
+    let mut sums = [0.0; 3];
+    for (e, r) in e1.iter_mut().zip(&rate[0][..n]) {
+        *e += dt * (r + mean_rates[0]);
+        sums[0] += *e;
     }
+    let (mut leaves, mut overshoot) = (false, false);
+    for ((c, e), (e0, d)) in [(1, e2), (2, e3)].into_iter().zip(basins) {
+        let (e, r, e0, d) = (&mut e[..n], &rate[c][..n], &e0[..n], &d[..n]);
+        for s in 0..n {
+            let de = dt * (r[s] + mean_rates[c]);
+            let v = e[s] + de;
+            e[s] = v;
+            sums[c] += v;
+            let x = v - e0[s];
+            leaves |= (x > d[s]) | (x < -d[s]);
+            overshoot |= de.abs() > d[s];
+        }
+    }
+    RowScan { sums, leaves, overshoot }
 }
 
 impl Lattice {
@@ -182,13 +219,8 @@ impl Lattice {
         let basins = (&self.basins2, &self.basins3);
         let (m1, s1) = Self::projected_rates(&mut self.projector, &self.params, &self.e, basins, &mut self.rate)
             .ok_or_else(|| self.locate_non_finite())?;
-        let (mean_rate, stress) = match self.params.integrator {
-            Integrator::Euler => {
-                for (rate, m) in self.rate.iter_mut().zip(m1) {
-                    rate.iter_mut().for_each(|r| *r = dt * (*r + m));
-                }
-                (m1[1], s1)
-            }
+        let (mean_rates, stress) = match self.params.integrator {
+            Integrator::Euler => (m1, s1),
             Integrator::Heun => {
                 for ((stage, e), (rate, m)) in self.stage.iter_mut().zip(&self.e).zip(self.rate.iter().zip(m1)) {
                     for ((st, e), r) in stage.iter_mut().zip(e).zip(rate) {
@@ -199,62 +231,83 @@ impl Lattice {
                 let (m2, s2) =
                     Self::projected_rates(&mut self.projector, &self.params, &self.stage, basins, &mut self.rate2)
                         .ok_or_else(|| self.locate_non_finite())?;
-                for c in 0..3 {
-                    let mean = 0.5 * dt * (m1[c] + m2[c]);
-                    for (r, r2) in self.rate[c].iter_mut().zip(&self.rate2[c]) {
-                        *r = 0.5 * dt * (*r + r2) + mean;
-                    }
+                for (r, r2) in self.rate.iter_mut().zip(&self.rate2) {
+                    r.iter_mut().zip(r2).for_each(|(r, r2)| *r = 0.5 * (*r + r2));
                 }
-                (0.5 * (m1[1] + m2[1]), 0.5 * (s1 + s2))
+                ([0, 1, 2].map(|c| 0.5 * (m1[c] + m2[c])), 0.5 * (s1 + s2))
             }
         };
-        let jumps = self.apply_increment()?;
+        let jumps = self.apply_increment(dt, mean_rates)?;
         self.t += dt;
         self.steps += 1;
-        Ok(StepInfo { stress, rate: mean_rate, jumps })
+        Ok(StepInfo { stress, rate: mean_rates[1], jumps })
     }
 
-    /// `e += rate` (the increment is in `rate`), basins relocated, jumps counted, means updated.
-    fn apply_increment(&mut self) -> Result<u64, StepError> {
-        let n = self.e[0].len();
-        let mut jumps = 0u64;
+    /// `e += dt (rate + mean_rates)`, basins relocated, jumps counted, means updated.
+    ///
+    /// A vectorised pass per row moves the strains and only flags rows where a strain left its
+    /// basin; the relocations, which draw random numbers, then run over the flagged rows in site
+    /// order, so the draws do not depend on how the rows were scheduled.
+    fn apply_increment(&mut self, dt: f64, mean_rates: [f64; 3]) -> Result<u64, StepError> {
+        let l = self.size();
         let mut sums = [0.0; 3];
-        for s in 0..n {
-            self.e[0][s] += self.rate[0][s];
-            sums[0] += self.e[0][s];
-            let mut site_jumps = 0;
-            for (c, basin) in [(1, &mut self.basins2), (2, &mut self.basins3)] {
-                let de = self.rate[c][s];
-                let e = self.e[c][s] + de;
-                self.e[c][s] = e;
-                sums[c] += e;
-                let d = basin.d[s];
-                if de.abs() > d {
-                    let l = self.params.size.get();
-                    return Err(StepError::Overshoot {
-                        field: if c == 1 { "e2" } else { "e3" },
-                        t: self.t,
-                        step: self.steps,
-                        i: s / l,
-                        j: s % l,
-                        moved: de.abs(),
-                        d,
-                    });
-                }
-                let x = e - basin.e0[s];
-                if x > d || x < -d {
-                    site_jumps += basins::relocate(e, &mut basin.e0[s], &mut basin.d[s], &mut self.rng);
-                }
+        let mut jumps = 0u64;
+        for i in 0..l {
+            let row = i * l..(i + 1) * l;
+            let scan = advance_row(
+                self.e.each_mut().map(|e| &mut e[row.clone()]),
+                self.rate.each_ref().map(|r| &r[row.clone()]),
+                dt,
+                mean_rates,
+                [&self.basins2, &self.basins3].map(|b| (&b.e0[row.clone()], &b.d[row.clone()])),
+            );
+            if scan.overshoot {
+                return Err(self.overshoot_in(row, dt, mean_rates));
             }
-            if site_jumps > 0 {
-                self.activity[s] += site_jumps;
-                jumps += u64::from(site_jumps);
+            if scan.leaves {
+                jumps += self.relocate_row(row);
+            }
+            for (sum, row_sum) in sums.iter_mut().zip(scan.sums) {
+                *sum += row_sum;
             }
         }
-        let inv = 1.0 / n as f64;
+        let inv = 1.0 / (l * l) as f64;
         self.means = sums.map(|x| x * inv);
         self.jumps += jumps;
         Ok(jumps)
+    }
+
+    /// Relocates the basins of the sites of `row` whose strain left them, in site order.
+    fn relocate_row(&mut self, row: std::ops::Range<usize>) -> u64 {
+        let mut jumps = 0u64;
+        for s in row {
+            let mut site_jumps = 0;
+            for (e, basin) in [(self.e[1][s], &mut self.basins2), (self.e[2][s], &mut self.basins3)] {
+                let x = e - basin.e0[s];
+                if x > basin.d[s] || x < -basin.d[s] {
+                    site_jumps += basins::relocate(e, &mut basin.e0[s], &mut basin.d[s], &mut self.rng);
+                }
+            }
+            self.activity[s] += site_jumps;
+            jumps += u64::from(site_jumps);
+        }
+        jumps
+    }
+
+    /// The first site of `row` whose shear moved by more than its basin half-width.
+    fn overshoot_in(&self, row: std::ops::Range<usize>, dt: f64, mean_rates: [f64; 3]) -> StepError {
+        let l = self.size();
+        for s in row {
+            for (c, basin) in [(1, &self.basins2), (2, &self.basins3)] {
+                let moved = (dt * (self.rate[c][s] + mean_rates[c])).abs();
+                if moved > basin.d[s] {
+                    let field = if c == 1 { "e2" } else { "e3" };
+                    let (t, step, i, j, d) = (self.t, self.steps, s / l, s % l, basin.d[s]);
+                    return StepError::Overshoot { field, t, step, i, j, moved, d };
+                }
+            }
+        }
+        unreachable!("advance_row flagged an overshoot in this row")
     }
 
     /// Mean local energy per site, `<B/2 e1^2 + A(e1) U2(e2) + U3(e3)>` (no pressure work).
@@ -326,6 +379,34 @@ mod tests {
             lat.e[comp][site] = e0;
             let fd = -(up - down) * n / (2.0 * h);
             prop_assert!((fd - f[comp][site]).abs() < 1e-5 * (1.0 + fd.abs()), "comp {comp}: {} vs fd {fd}", f[comp][site]);
+        }
+    }
+
+    /// The libm twin of the vectorised force loop.
+    fn reference_forces(lat: &Lattice) -> [Vec<f64>; 3] {
+        let c = lat.params.material.coupling;
+        let [e1, e2, e3] = &lat.e;
+        let (b2, b3) = (&lat.basins2, &lat.basins3);
+        let mut out = [vec![0.0; e1.len()], vec![0.0; e1.len()], vec![0.0; e1.len()]];
+        for s in 0..e1.len() {
+            let (u2, f2) = basins::energy_and_force(e2[s] - b2.e0[s], b2.d[s]);
+            let (amp, slope) = c.amplitude_and_slope(e1[s]);
+            out[0][s] = -c.b * e1[s] + slope * u2;
+            out[1][s] = amp * f2;
+            out[2][s] = basins::force(e3[s] - b3.e0[s], b3.d[s]);
+        }
+        out
+    }
+
+    #[test]
+    fn fast_forces_match_the_libm_twin() {
+        let mut lat = lattice(16, 0.4, 4.0, 0.1, 12);
+        run_strain(&mut lat, 1.0);
+        assert!(lat.jumps > 0);
+        let (fast, slow) = (lat.local_forces(), reference_forces(&lat));
+        for c in 0..3 {
+            let worst = fast[c].iter().zip(&slow[c]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(worst < 1e-13, "component {c}: {worst:e}");
         }
     }
 

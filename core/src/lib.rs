@@ -7,6 +7,7 @@
 
 pub mod basins;
 pub mod coupling;
+pub mod forces;
 pub mod integrator;
 pub mod lattice;
 pub mod npy;
