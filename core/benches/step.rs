@@ -2,7 +2,8 @@
 //!
 //! - `lattice_step/L`: one Euler step at alpha 0.3, B 4, gd 0.1, dt 0.01, after a warm-up that
 //!   takes the sample past its first plastic events. Throughput is in sites, so criterion's
-//!   `elem/s` inverts to ns per site per step.
+//!   `elem/s` inverts to ns per site per step. `lattice_step_2_threads/L`: the same with
+//!   [`Parallelism::Threads`]`(2)`.
 //! - `fft_floor/L`: the bare 1D transforms of one step (3 real 2D forward + 3 inverse, as
 //!   realfft/rustfft do them: a real FFT per row, a complex FFT per column), on buffers already in
 //!   place, without transposes or projection. The step cannot be cheaper than this with these
@@ -18,7 +19,7 @@ use realfft::RealFftPlanner;
 use rustfft::num_complex::Complex64;
 use rustfft::FftPlanner;
 use yieldsweep_core::integrator::Integrator;
-use yieldsweep_core::lattice::{Lattice, LatticeParams};
+use yieldsweep_core::lattice::{Lattice, LatticeParams, Parallelism};
 use yieldsweep_core::one_site::{OneSite, OneSiteParams};
 use yieldsweep_core::params::{Drive, Material, SystemSize};
 use yieldsweep_core::potential::PotentialKind;
@@ -29,11 +30,11 @@ const SIZES: [usize; 5] = [64, 128, 256, 512, 1024];
 /// basin jumps, which start once shear offsets reach the smallest half-width, 0.5.
 const WARM_UP_STRAIN: f64 = 0.8;
 
-fn warm_lattice(l: usize) -> Lattice {
+fn warm_lattice(l: usize, parallelism: Parallelism) -> Lattice {
     let m = Material::new(0.3, 4.0, 0.0).unwrap();
     let size = SystemSize::new(l as i64).unwrap();
     let params = LatticeParams::new(size, m, Drive::strain(1.0).unwrap(), 0.01, Integrator::Euler).unwrap();
-    let mut lat = Lattice::new(params, 1);
+    let mut lat = Lattice::with_parallelism(params, 1, parallelism);
     while lat.strain() < WARM_UP_STRAIN {
         lat.step().unwrap();
     }
@@ -48,9 +49,15 @@ fn config<'a>(c: &'a mut Criterion, name: &str) -> criterion::BenchmarkGroup<'a,
 }
 
 fn lattice_step(c: &mut Criterion) {
-    let mut g = config(c, "lattice_step");
-    for l in SIZES {
-        let mut lat = warm_lattice(l);
+    step_group(c, "lattice_step", Parallelism::Serial, &SIZES);
+    let two = Parallelism::Threads(std::num::NonZeroUsize::new(2).unwrap());
+    step_group(c, "lattice_step_2_threads", two, &SIZES[1..]);
+}
+
+fn step_group(c: &mut Criterion, name: &str, parallelism: Parallelism, sizes: &[usize]) {
+    let mut g = config(c, name);
+    for &l in sizes {
+        let mut lat = warm_lattice(l, parallelism);
         assert!(lat.jumps > 0, "warm-up made no plastic events at L = {l}");
         g.throughput(Throughput::Elements((l * l) as u64));
         g.bench_function(BenchmarkId::from_parameter(l), |b| b.iter(|| lat.step().unwrap()));

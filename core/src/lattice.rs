@@ -8,6 +8,10 @@
 //! strain control: d<e2>/dt = gd, stress = gd - <f2>;   stress control: d<e2>/dt = <f2> + sigma.
 //! ```
 
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
 use crate::basins::{self, BasinField};
 use crate::forces::{self, SiteState};
 use crate::integrator::Integrator;
@@ -36,6 +40,27 @@ impl LatticeParams {
         let c = material.coupling;
         let dt = Dt::new(dt, lattice_dt_bound(c.b, c.alpha))?;
         Ok(Self { size, material, drive, dt, integrator })
+    }
+}
+
+/// How many threads a lattice step uses. The results are bit-identical for every choice: the
+/// work is cut into rows and bands whose values do not depend on who computes them, sums are
+/// taken per row and added in row order, and random draws happen in site order on one thread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Parallelism {
+    /// Everything on one thread (the default: a sweep runs one point per core).
+    #[default]
+    Serial,
+    /// A pool of this many threads, owned by the lattice.
+    Threads(std::num::NonZeroUsize),
+}
+
+impl Parallelism {
+    pub fn threads(self) -> usize {
+        match self {
+            Self::Serial => 1,
+            Self::Threads(n) => n.get(),
+        }
     }
 }
 
@@ -83,6 +108,11 @@ pub struct Lattice {
     stage: [Vec<f64>; 3],
     projector: Projector,
     rng: SolverRng,
+    /// What each row's increment pass found, reused every step.
+    scans: Vec<RowScan>,
+    /// The step runs inside this pool, so rayon never reaches for its global one; with one
+    /// thread its parallel iterators run inline.
+    pool: Arc<rayon::ThreadPool>,
 }
 
 impl std::fmt::Debug for Lattice {
@@ -92,15 +122,24 @@ impl std::fmt::Debug for Lattice {
 }
 
 /// Writes the local forces of state `e` into `out` (without the pressure, which is uniform and
-/// enters through the mean).
-fn local_forces(m: &Material, e: &[Vec<f64>; 3], b2: &BasinField, b3: &BasinField, out: &mut [Vec<f64>; 3]) {
-    let state = SiteState { e: [&e[0], &e[1], &e[2]], e0: [&b2.e0, &b3.e0], d: [&b2.d, &b3.d] };
+/// enters through the mean), a row of `l` sites at a time, in parallel inside a pool.
+fn local_forces(m: &Material, l: usize, e: &[Vec<f64>; 3], b2: &BasinField, b3: &BasinField, out: &mut [Vec<f64>; 3]) {
     let [o1, o2, o3] = out;
-    forces::local_forces(&m.coupling, state, [o1, o2, o3]);
+    o1.par_chunks_mut(l).zip(o2.par_chunks_mut(l)).zip(o3.par_chunks_mut(l)).enumerate().for_each(
+        |(i, ((o1, o2), o3))| {
+            let row = i * l..(i + 1) * l;
+            let state = SiteState {
+                e: e.each_ref().map(|e| &e[row.clone()]),
+                e0: [&b2.e0[row.clone()], &b3.e0[row.clone()]],
+                d: [&b2.d[row.clone()], &b3.d[row.clone()]],
+            };
+            forces::local_forces(&m.coupling, state, [o1, o2, o3]);
+        },
+    );
 }
 
 /// What the vectorised pass over one row found.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct RowScan {
     sums: [f64; 3],
     /// Some shear strain left its basin.
@@ -143,9 +182,22 @@ fn advance_row(
 }
 
 impl Lattice {
-    /// Starts from `e = 0`, `e0 = 0`, random half-widths drawn from `seed`.
+    /// Starts from `e = 0`, `e0 = 0`, random half-widths drawn from `seed`; serial.
     pub fn new(params: LatticeParams, seed: u64) -> Self {
+        Self::with_parallelism(params, seed, Parallelism::Serial)
+    }
+
+    /// As [`Lattice::new`], stepping with `parallelism` threads (same results, bit for bit).
+    ///
+    /// Panics if the operating system refuses to start the threads.
+    pub fn with_parallelism(params: LatticeParams, seed: u64, parallelism: Parallelism) -> Self {
         let n = params.size.sites();
+        let threads = parallelism.threads();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("lattice-{i}"))
+            .build()
+            .expect("could not start the lattice's threads");
         let mut rng = solver_rng(seed, Stream::Basins);
         let basins2 = BasinField::new(n, &mut rng);
         let basins3 = BasinField::new(n, &mut rng);
@@ -163,8 +215,10 @@ impl Lattice {
             rate: zeros(),
             rate2: zeros(),
             stage: zeros(),
-            projector: Projector::new(params.size),
+            projector: Projector::new(params.size, threads),
             rng,
+            scans: vec![RowScan::default(); params.size.get()],
+            pool: Arc::new(pool),
         }
     }
 
@@ -190,7 +244,7 @@ impl Lattice {
         basins: (&BasinField, &BasinField),
         out: &mut [Vec<f64>; 3],
     ) -> Option<([f64; 3], f64)> {
-        local_forces(&params.material, state, basins.0, basins.1, out);
+        local_forces(&params.material, params.size.get(), state, basins.0, basins.1, out);
         let [o1, o2, o3] = out;
         let f = projector.project([o1, o2, o3]);
         if f.iter().any(|m| !m.is_finite()) {
@@ -215,6 +269,11 @@ impl Lattice {
 
     /// Advances one step of `dt`.
     pub fn step(&mut self) -> Result<StepInfo, StepError> {
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| self.step_in_pool())
+    }
+
+    fn step_in_pool(&mut self) -> Result<StepInfo, StepError> {
         let dt = self.params.dt.get();
         let basins = (&self.basins2, &self.basins3);
         let (m1, s1) = Self::projected_rates(&mut self.projector, &self.params, &self.e, basins, &mut self.rate)
@@ -250,17 +309,24 @@ impl Lattice {
     /// order, so the draws do not depend on how the rows were scheduled.
     fn apply_increment(&mut self, dt: f64, mean_rates: [f64; 3]) -> Result<u64, StepError> {
         let l = self.size();
+        let (rate, b2, b3) = (&self.rate, &self.basins2, &self.basins3);
+        let [e1, e2, e3] = &mut self.e;
+        e1.par_chunks_mut(l)
+            .zip(e2.par_chunks_mut(l))
+            .zip(e3.par_chunks_mut(l))
+            .zip(self.scans.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (((e1, e2), e3), scan))| {
+                let row = i * l..(i + 1) * l;
+                let rate = rate.each_ref().map(|r| &r[row.clone()]);
+                let basins = [b2, b3].map(|b| (&b.e0[row.clone()], &b.d[row.clone()]));
+                *scan = advance_row([e1, e2, e3], rate, dt, mean_rates, basins);
+            });
         let mut sums = [0.0; 3];
         let mut jumps = 0u64;
         for i in 0..l {
+            let scan = self.scans[i];
             let row = i * l..(i + 1) * l;
-            let scan = advance_row(
-                self.e.each_mut().map(|e| &mut e[row.clone()]),
-                self.rate.each_ref().map(|r| &r[row.clone()]),
-                dt,
-                mean_rates,
-                [&self.basins2, &self.basins3].map(|b| (&b.e0[row.clone()], &b.d[row.clone()])),
-            );
             if scan.overshoot {
                 return Err(self.overshoot_in(row, dt, mean_rates));
             }
@@ -329,7 +395,7 @@ impl Lattice {
     pub fn local_forces(&self) -> [Vec<f64>; 3] {
         let n = self.e[0].len();
         let mut out = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
-        local_forces(&self.params.material, &self.e, &self.basins2, &self.basins3, &mut out);
+        local_forces(&self.params.material, self.size(), &self.e, &self.basins2, &self.basins3, &mut out);
         out
     }
 
@@ -483,6 +549,28 @@ mod tests {
         assert_eq!(a.e, b.e);
         assert_eq!(a.basins2.e0, b.basins2.e0);
         assert_ne!(a.e, c.e);
+    }
+
+    #[test]
+    fn thread_count_does_not_change_bits() {
+        let p = *lattice(32, 0.3, 4.0, 1.0, 5).params();
+        let two = Parallelism::Threads(std::num::NonZeroUsize::new(2).unwrap());
+        let three = Parallelism::Threads(std::num::NonZeroUsize::new(3).unwrap());
+        let mut runs: Vec<Lattice> =
+            [Parallelism::Serial, two, three].map(|par| Lattice::with_parallelism(p, 21, par)).into();
+        for lat in &mut runs {
+            for _ in 0..150 {
+                lat.step().unwrap();
+            }
+        }
+        assert!(runs[0].jumps > 0, "the comparison should cover basin jumps");
+        for lat in &runs[1..] {
+            assert_eq!(lat.e, runs[0].e);
+            assert_eq!(lat.basins2.e0, runs[0].basins2.e0);
+            assert_eq!(lat.basins3.d, runs[0].basins3.d);
+            assert_eq!(lat.activity, runs[0].activity);
+            assert_eq!(lat.means, runs[0].means);
+        }
     }
 
     #[test]

@@ -13,6 +13,7 @@
 use std::f64::consts::PI;
 use std::sync::Arc;
 
+use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
@@ -76,11 +77,38 @@ fn project_mode(c: &Constraint, f1: &mut Complex64, f2: &mut Complex64, f3: &mut
     *f3 -= s * c.a3.conj();
 }
 
+/// Side of the square tiles of the transposes: 16 complex values (256 bytes) per tile row keeps
+/// a source and a destination tile in L1 while the strided side walks down.
+const TILE: usize = 16;
+
+/// `dst` is rows `first..first + dst.len() / src_rows` of the transpose of `src` (`src_rows x
+/// src_cols`, row-major), times `scale`. Tiled, so both sides stream through the cache.
+fn transpose_band(src: &[Complex64], src_cols: usize, dst: &mut [Complex64], first: usize, scale: f64) {
+    let src_rows = src.len() / src_cols;
+    let band = dst.len() / src_rows;
+    for c0 in (0..band).step_by(TILE) {
+        for r0 in (0..src_rows).step_by(TILE) {
+            for c in c0..(c0 + TILE).min(band) {
+                let out = &mut dst[c * src_rows..(c + 1) * src_rows];
+                for r in r0..(r0 + TILE).min(src_rows) {
+                    out[r] = src[r * src_cols + first + c] * scale;
+                }
+            }
+        }
+    }
+}
+
 /// FFT plans and buffers for projecting three `L x L` real fields.
+///
+/// The work is split into `bands` contiguous bands of rows (of the field for the row transforms,
+/// of the transposed spectrum for the column transforms and the projection), each with its own
+/// scratch, run in parallel by rayon when called inside a pool. Every value is computed by the
+/// same operations whatever the banding, so the result does not depend on the thread count.
 pub struct Projector {
     l: usize,
     /// Number of non-negative `ky` frequencies kept by the real FFT: `L/2 + 1`.
     h: usize,
+    bands: usize,
     r2c: Arc<dyn RealToComplex<f64>>,
     c2r: Arc<dyn ComplexToReal<f64>>,
     fwd: Arc<dyn Fft<f64>>,
@@ -90,32 +118,43 @@ pub struct Projector {
     spectra: [Vec<Complex64>; 3],
     /// Row-layout spectrum `[ix * H + iy]`, reused by every field.
     rows: Vec<Complex64>,
-    scratch_real: Vec<Complex64>,
-    scratch_cplx: Vec<Complex64>,
+    /// One scratch buffer per band, long enough for any of the four transforms.
+    scratch: Vec<Vec<Complex64>>,
 }
 
 impl std::fmt::Debug for Projector {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Projector").field("l", &self.l).finish_non_exhaustive()
+        f.debug_struct("Projector").field("l", &self.l).field("bands", &self.bands).finish_non_exhaustive()
     }
 }
 
 impl Projector {
-    pub fn new(size: SystemSize) -> Self {
+    /// Plans and buffers for `size`, with the work cut into `bands` (at least 1; use the number of
+    /// threads that will run it).
+    pub fn new(size: SystemSize, bands: usize) -> Self {
         let l = size.get();
         let h = l / 2 + 1;
+        let bands = bands.clamp(1, h);
         let mut rplanner = RealFftPlanner::<f64>::new();
         let r2c = rplanner.plan_fft_forward(l);
         let c2r = rplanner.plan_fft_inverse(l);
         let mut cplanner = FftPlanner::<f64>::new();
         let fwd = cplanner.plan_fft_forward(l);
         let inv = cplanner.plan_fft_inverse(l);
-        let scratch_real = vec![Complex64::default(); r2c.get_scratch_len().max(c2r.get_scratch_len())];
-        let scratch_cplx = vec![Complex64::default(); fwd.get_inplace_scratch_len().max(inv.get_inplace_scratch_len())];
+        let scratch_len = [
+            r2c.get_scratch_len(),
+            c2r.get_scratch_len(),
+            fwd.get_inplace_scratch_len(),
+            inv.get_inplace_scratch_len(),
+        ]
+        .into_iter()
+        .max()
+        .unwrap_or(0);
         let zeros = || vec![Complex64::default(); h * l];
         Self {
             l,
             h,
+            bands,
             r2c,
             c2r,
             fwd,
@@ -123,9 +162,22 @@ impl Projector {
             axis: AxisFactors::new(l),
             spectra: [zeros(), zeros(), zeros()],
             rows: zeros(),
-            scratch_real,
-            scratch_cplx,
+            scratch: vec![vec![Complex64::default(); scratch_len]; bands],
         }
+    }
+
+    /// Bytes held by the spectra, the row buffer and the scratch.
+    pub fn buffer_bytes(&self) -> usize {
+        let complex = std::mem::size_of::<Complex64>();
+        let values = self.spectra.iter().map(Vec::len).sum::<usize>()
+            + self.rows.len()
+            + self.scratch.iter().map(Vec::len).sum::<usize>();
+        values * complex
+    }
+
+    /// Rows per band when `n` rows are cut into the projector's bands.
+    fn band_rows(&self, n: usize) -> usize {
+        n.div_ceil(self.bands)
     }
 
     /// Replaces each of the three fields by its compatible, zero-mean part and returns the three
@@ -140,61 +192,88 @@ impl Projector {
         self.forward(1, f2);
         self.forward(2, f3);
         let means = [self.spectra[0][0].re / n, self.spectra[1][0].re / n, self.spectra[2][0].re / n];
-        let [s1, s2, s3] = &mut self.spectra;
-        for iy in 0..self.h {
-            let base = iy * self.l;
-            for ix in 0..self.l {
-                let c = self.axis.constraint(ix, iy);
-                let m = base + ix;
-                project_mode(&c, &mut s1[m], &mut s2[m], &mut s3[m]);
-            }
-        }
-        for s in &mut self.spectra {
-            s[0] = Complex64::default();
-        }
+        self.project_and_invert_columns();
         self.inverse(0, f1);
         self.inverse(1, f2);
         self.inverse(2, f3);
         means
     }
 
-    /// Real field -> transposed 2D spectrum `spectra[c]`.
+    /// Real field -> transposed 2D spectrum `spectra[c]`: a real FFT per row, then per band of
+    /// `ky`, the band's transpose and its column FFTs while it is in cache.
     fn forward(&mut self, c: usize, field: &mut [f64]) {
         let (l, h) = (self.l, self.h);
         assert_eq!(field.len(), l * l, "field must have L^2 values");
-        for (row_in, row_out) in field.chunks_exact_mut(l).zip(self.rows.chunks_exact_mut(h)) {
-            self.r2c
-                .process_with_scratch(row_in, row_out, &mut self.scratch_real)
-                .expect("buffer sizes fixed at construction");
-        }
-        let spec = &mut self.spectra[c];
-        for ix in 0..l {
-            for iy in 0..h {
-                spec[iy * l + ix] = self.rows[ix * h + iy];
-            }
-        }
-        self.fwd.process_with_scratch(spec, &mut self.scratch_cplx);
+        let band = self.band_rows(l);
+        let r2c = &self.r2c;
+        field.par_chunks_mut(band * l).zip(self.rows.par_chunks_mut(band * h)).zip(&mut self.scratch).for_each(
+            |((rows_in, rows_out), scratch)| {
+                for (row_in, row_out) in rows_in.chunks_exact_mut(l).zip(rows_out.chunks_exact_mut(h)) {
+                    r2c.process_with_scratch(row_in, row_out, scratch).expect("buffer sizes fixed at construction");
+                }
+            },
+        );
+        let (rows, fwd) = (&self.rows, &self.fwd);
+        let band = self.band_rows(h);
+        self.spectra[c].par_chunks_mut(band * l).zip(&mut self.scratch).enumerate().for_each(|(b, (spec, scratch))| {
+            transpose_band(rows, h, spec, b * band, 1.0);
+            fwd.process_with_scratch(spec, scratch);
+        });
     }
 
-    /// Transposed 2D spectrum `spectra[c]` -> real field, normalised.
+    /// Per band of `ky`: projects every mode (`k = 0` set to zero) and runs the inverse column
+    /// FFTs of the three spectra.
+    fn project_and_invert_columns(&mut self) {
+        let l = self.l;
+        let band = self.band_rows(self.h);
+        let (axis, inv) = (&self.axis, &self.inv);
+        let [s1, s2, s3] = &mut self.spectra;
+        s1.par_chunks_mut(band * l)
+            .zip(s2.par_chunks_mut(band * l))
+            .zip(s3.par_chunks_mut(band * l))
+            .zip(&mut self.scratch)
+            .enumerate()
+            .for_each(|(b, (((s1, s2), s3), scratch))| {
+                for (r, ((s1, s2), s3)) in
+                    s1.chunks_exact_mut(l).zip(s2.chunks_exact_mut(l)).zip(s3.chunks_exact_mut(l)).enumerate()
+                {
+                    let iy = b * band + r;
+                    for (ix, ((f1, f2), f3)) in s1.iter_mut().zip(s2.iter_mut()).zip(s3.iter_mut()).enumerate() {
+                        project_mode(&axis.constraint(ix, iy), f1, f2, f3);
+                    }
+                }
+                if b == 0 {
+                    for s in [&mut *s1, &mut *s2, &mut *s3] {
+                        s[0] = Complex64::default();
+                    }
+                }
+                for s in [s1, s2, s3] {
+                    inv.process_with_scratch(s, scratch);
+                }
+            });
+    }
+
+    /// Transposed, column-inverted spectrum `spectra[c]` -> real field, normalised: per band of
+    /// rows, the band's transpose (with the scale) and its real inverse FFTs.
     fn inverse(&mut self, c: usize, field: &mut [f64]) {
         let (l, h) = (self.l, self.h);
-        let spec = &mut self.spectra[c];
-        self.inv.process_with_scratch(spec, &mut self.scratch_cplx);
         let scale = 1.0 / (l * l) as f64;
-        for ix in 0..l {
-            for iy in 0..h {
-                self.rows[ix * h + iy] = spec[iy * l + ix] * scale;
-            }
-        }
-        for (row_in, row_out) in self.rows.chunks_exact_mut(h).zip(field.chunks_exact_mut(l)) {
-            // The DC and Nyquist bins of a real row are real; round-off is dropped here.
-            row_in[0].im = 0.0;
-            row_in[h - 1].im = 0.0;
-            self.c2r
-                .process_with_scratch(row_in, row_out, &mut self.scratch_real)
-                .expect("buffer sizes fixed at construction");
-        }
+        let band = self.band_rows(l);
+        let (spec, c2r) = (&self.spectra[c], &self.c2r);
+        self.rows
+            .par_chunks_mut(band * h)
+            .zip(field.par_chunks_mut(band * l))
+            .zip(&mut self.scratch)
+            .enumerate()
+            .for_each(|(b, ((rows, out), scratch))| {
+                transpose_band(spec, l, rows, b * band, scale);
+                for (row_in, row_out) in rows.chunks_exact_mut(h).zip(out.chunks_exact_mut(l)) {
+                    // The DC and Nyquist bins of a real row are real; round-off is dropped here.
+                    row_in[0].im = 0.0;
+                    row_in[h - 1].im = 0.0;
+                    c2r.process_with_scratch(row_in, row_out, scratch).expect("buffer sizes fixed at construction");
+                }
+            });
     }
 }
 
@@ -308,7 +387,7 @@ mod tests {
     }
 
     fn project(l: usize, f: &mut [Vec<f64>; 3]) -> [f64; 3] {
-        let mut p = Projector::new(SystemSize::new(l as i64).unwrap());
+        let mut p = Projector::new(SystemSize::new(l as i64).unwrap(), 1);
         let [a, b, c] = f;
         p.project([a, b, c])
     }
