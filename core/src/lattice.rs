@@ -104,6 +104,7 @@ pub struct Lattice {
     /// Means of `e1, e2, e3` after the last step.
     pub means: [f64; 3],
     rate: [Vec<f64>; 3],
+    /// Heun's second rate and predictor state; empty under Euler.
     rate2: [Vec<f64>; 3],
     stage: [Vec<f64>; 3],
     projector: Projector,
@@ -193,6 +194,7 @@ impl Lattice {
     pub fn with_parallelism(params: LatticeParams, seed: u64, parallelism: Parallelism) -> Self {
         let n = params.size.sites();
         let threads = parallelism.threads();
+        let heun = params.integrator == Integrator::Heun;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .thread_name(|i| format!("lattice-{i}"))
@@ -213,8 +215,8 @@ impl Lattice {
             jumps: 0,
             means: [0.0; 3],
             rate: zeros(),
-            rate2: zeros(),
-            stage: zeros(),
+            rate2: if heun { zeros() } else { Default::default() },
+            stage: if heun { zeros() } else { Default::default() },
             projector: Projector::new(params.size, threads),
             rng,
             scans: vec![RowScan::default(); params.size.get()],
@@ -376,6 +378,22 @@ impl Lattice {
         unreachable!("advance_row flagged an overshoot in this row")
     }
 
+    /// Bytes held by the lattice's buffers: state, basins, activity, rates (and Heun's stage),
+    /// per-row scans and the projector's spectra and scratch. Excludes the FFT plans' twiddles
+    /// (O(L)) and the thread stacks.
+    pub fn buffer_bytes(&self) -> usize {
+        let f64s = |v: &[Vec<f64>]| v.iter().map(|x| x.len() * std::mem::size_of::<f64>()).sum::<usize>();
+        let basins: usize = [&self.basins2, &self.basins3].iter().map(|b| (b.e0.len() + b.d.len()) * 8).sum();
+        f64s(&self.e)
+            + basins
+            + self.activity.len() * std::mem::size_of::<u32>()
+            + f64s(&self.rate)
+            + f64s(&self.rate2)
+            + f64s(&self.stage)
+            + self.scans.len() * std::mem::size_of::<RowScan>()
+            + self.projector.buffer_bytes()
+    }
+
     /// Mean local energy per site, `<B/2 e1^2 + A(e1) U2(e2) + U3(e3)>` (no pressure work).
     pub fn energy(&self) -> f64 {
         let c = self.params.material.coupling;
@@ -492,10 +510,11 @@ mod tests {
     #[test]
     fn energy_never_increases_at_zero_rate() {
         for integrator in [Integrator::Euler, Integrator::Heun] {
-            let mut lat = lattice(16, 0.4, 4.0, 0.1, 9);
+            let mut params = *lattice(16, 0.4, 4.0, 0.1, 9).params();
+            params.integrator = integrator;
+            let mut lat = Lattice::new(params, 9);
             run_strain(&mut lat, 1.0);
             lat.set_drive(Drive::Strain { gd: 0.0 });
-            lat.params.integrator = integrator;
             let mut last = lat.energy();
             for step in 0..3000 {
                 lat.step().unwrap();
