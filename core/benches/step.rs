@@ -8,7 +8,8 @@
 //!   realfft/rustfft do them: a real FFT per row, a complex FFT per column), on buffers already in
 //!   place, without transposes or projection. The step cannot be cheaper than this with these
 //!   libraries; `step / floor` is the overhead left to remove.
-//! - `one_site/1000_steps`: the one-site model, throughput in steps.
+//! - `force_loop/256`: the local force loop alone, for the step's breakdown.
+//! - `one_site/steps/1000`: the one-site model, throughput in steps.
 //!
 //! `scripts/bench-report` turns the medians into `docs/PERFORMANCE.md`.
 
@@ -18,6 +19,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use realfft::RealFftPlanner;
 use rustfft::num_complex::Complex64;
 use rustfft::FftPlanner;
+use yieldsweep_core::forces::{self, SiteState};
 use yieldsweep_core::integrator::Integrator;
 use yieldsweep_core::lattice::{Lattice, LatticeParams, Parallelism};
 use yieldsweep_core::one_site::{OneSite, OneSiteParams};
@@ -38,6 +40,7 @@ fn warm_lattice(l: usize, parallelism: Parallelism) -> Lattice {
     while lat.strain() < WARM_UP_STRAIN {
         lat.step().unwrap();
     }
+    assert!(lat.jumps > 0, "warm-up made no plastic events at L = {l}");
     lat.set_drive(Drive::strain(0.1).unwrap());
     lat
 }
@@ -57,10 +60,35 @@ fn lattice_step(c: &mut Criterion) {
 fn step_group(c: &mut Criterion, name: &str, parallelism: Parallelism, sizes: &[usize]) {
     let mut g = config(c, name);
     for &l in sizes {
-        let mut lat = warm_lattice(l, parallelism);
-        assert!(lat.jumps > 0, "warm-up made no plastic events at L = {l}");
         g.throughput(Throughput::Elements((l * l) as u64));
-        g.bench_function(BenchmarkId::from_parameter(l), |b| b.iter(|| lat.step().unwrap()));
+        // Built on first use: criterion skips the closures of benches a filter leaves out, and a
+        // warm-up at L = 1024 costs seconds.
+        let mut lat = None;
+        g.bench_function(BenchmarkId::from_parameter(l), |b| {
+            let lat = lat.get_or_insert_with(|| warm_lattice(l, parallelism));
+            b.iter(|| lat.step().unwrap())
+        });
+    }
+    g.finish();
+}
+
+/// The local force loop alone ([`forces::local_forces`]) on a warmed state, per site.
+fn force_loop(c: &mut Criterion) {
+    let mut g = config(c, "force_loop");
+    for l in [256] {
+        g.throughput(Throughput::Elements((l * l) as u64));
+        let mut setup = None;
+        g.bench_function(BenchmarkId::from_parameter(l), |b| {
+            let (lat, out) = setup
+                .get_or_insert_with(|| (warm_lattice(l, Parallelism::Serial), [0, 1, 2].map(|_| vec![0.0; l * l])));
+            let coupling = lat.params().material.coupling;
+            let (b2, b3) = (&lat.basins2, &lat.basins3);
+            let state = SiteState { e: lat.e.each_ref().map(|e| &e[..]), e0: [&b2.e0, &b3.e0], d: [&b2.d, &b3.d] };
+            b.iter(|| {
+                let [o1, o2, o3] = out.each_mut().map(|o| &mut o[..]);
+                forces::local_forces(&coupling, state, [o1, o2, o3]);
+            })
+        });
     }
     g.finish();
 }
@@ -160,5 +188,5 @@ fn one_site(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, lattice_step, fft_floor, one_site);
+criterion_group!(benches, lattice_step, force_loop, fft_floor, one_site);
 criterion_main!(benches);

@@ -49,29 +49,53 @@ const COS_P: [f64; 9] = [
     1.0,
 ];
 
-/// Horner evaluation, highest degree first.
+/// Polynomial with coefficients highest degree first, as four interleaved Horner chains in
+/// `y^4` (degrees `= 0, 1, 2, 3 mod 4`) joined at the end. A single Horner chain is one long
+/// dependency: with a loop body this large the CPU cannot overlap iterations, and latency, not
+/// arithmetic, set the force loop's speed. Four chains cut it about fourfold for two more
+/// multiplications.
 #[inline(always)]
-fn horner<const N: usize>(p: &[f64; N], y: f64) -> f64 {
-    p.iter().fold(0.0, |acc, &c| acc * y + c)
+fn poly<const N: usize>(p: &[f64; N], y: f64) -> f64 {
+    let y2 = y * y;
+    let y4 = y2 * y2;
+    let mut acc = [0.0; 4];
+    for (i, &c) in p.iter().enumerate() {
+        let k = (N - 1 - i) % 4;
+        acc[k] = acc[k] * y4 + c;
+    }
+    (acc[0] + y * acc[1]) + y2 * (acc[2] + y * acc[3])
 }
 
 /// `(sin(pi r), cos(pi r))` for `|r| <= 1/2`.
 #[inline(always)]
 fn sin_cos_pi(r: f64) -> (f64, f64) {
     let y = r * r;
-    (PI * r * horner(&SIN_P, y), horner(&COS_P, y))
+    (PI * r * poly(&SIN_P, y), poly(&COS_P, y))
 }
 
 /// Energy `1 - cos(pi x / d)` and force `-(pi / d) sin(pi x / d)` of a basin at offset `x`, for
-/// any `x` (periodic continuation, as [`crate::basins::energy_and_force`]).
+/// any `x` (periodic continuation, as [`crate::basins::energy_and_force`]), given `inv_d = 1 / d`.
 ///
 /// The half angle `u = x / 2d` is reduced to `r = u - round(u)`; `1 - cos(2 pi u) = 2 sin^2` and
 /// `sin(2 pi u) = 2 sin cos` of `pi r` need no sign fix-up, since both are even in the shift.
 #[inline(always)]
-pub fn basin_energy_and_force(x: f64, d: f64) -> (f64, f64) {
-    let u = 0.5 * x / d;
+pub fn basin_energy_and_force(x: f64, inv_d: f64) -> (f64, f64) {
+    let u = 0.5 * x * inv_d;
     let (s, c) = sin_cos_pi(u - round_fast(u));
-    (2.0 * s * s, -2.0 * (PI / d) * s * c)
+    (2.0 * s * s, -2.0 * PI * inv_d * s * c)
+}
+
+/// Force alone, `-(pi / d) sin(pi x / d)`, for any `x` and `inv_d = 1 / d`: one polynomial
+/// instead of two. With
+/// `t = x / d = n + r`, `sin(pi t) = (-1)^n sin(pi r)`, the parity found by rounding `n / 2`.
+#[inline(always)]
+pub fn basin_force(x: f64, inv_d: f64) -> f64 {
+    let t = x * inv_d;
+    let n = round_fast(t);
+    let r = t - n;
+    let odd = n - 2.0 * round_fast(0.5 * n); // -1, 0 or 1
+    let sign = 1.0 - 2.0 * odd * odd;
+    -PI * inv_d * sign * (PI * r * poly(&SIN_P, r * r))
 }
 
 /// `ln 2` split so that `k * LN2_HI` is exact for the `|k| < 2^10` used here (fdlibm's split).
@@ -102,7 +126,7 @@ fn exp_fast(z: f64) -> f64 {
     let shifted = z * LOG2_E + ROUNDER;
     let k = shifted - ROUNDER;
     let r = (z - k * LN2_HI) - k * LN2_LO;
-    let p = horner(&EXP_P, r);
+    let p = poly(&EXP_P, r);
     let two_k = f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52);
     p * two_k
 }
@@ -136,12 +160,15 @@ pub fn local_forces(c: &Coupling, state: SiteState<'_>, out: [&mut [f64]; 3]) {
     let [e0_2, e0_3] = state.e0.map(|e| &e[..n]);
     let [d2, d3] = state.d.map(|d| &d[..n]);
     for s in 0..n {
-        let (u2, f2) = basin_energy_and_force(e2[s] - e0_2[s], d2[s]);
-        let (_, f3) = basin_energy_and_force(e3[s] - e0_3[s], d3[s]);
+        // Division is the slowest packed instruction here and stalls the loop: one serves both
+        // reciprocals (`d2 d3` is in [1/4, 1], so the product costs one rounding, no range).
+        let q = 1.0 / (d2[s] * d3[s]);
+        let (inv_d2, inv_d3) = (d3[s] * q, d2[s] * q);
+        let (u2, f2) = basin_energy_and_force(e2[s] - e0_2[s], inv_d2);
         let (amp, slope) = amplitude_and_slope(c, e1[s]);
         o1[s] = -c.b * e1[s] + slope * u2;
         o2[s] = amp * f2;
-        o3[s] = f3;
+        o3[s] = basin_force(e3[s] - e0_3[s], inv_d3);
     }
 }
 
@@ -158,12 +185,14 @@ mod tests {
     proptest! {
         #[test]
         fn basin_terms_match_libm(x in -3.0f64..3.0, d in 0.5f64..1.0) {
-            let (u, f) = basin_energy_and_force(x, d);
+            let (u, f) = basin_energy_and_force(x, 1.0 / d);
             let (u_ref, f_ref) = basins::energy_and_force(x, d);
             // libm rounds the argument `pi x / d` before reducing it: an error that grows with it.
             let tol = TOL * (1.0 + PI * x.abs() / d);
             prop_assert!((u - u_ref).abs() <= tol * 2.0, "U {u} vs {u_ref}");
             prop_assert!((f - f_ref).abs() <= tol * PI / d, "f {f} vs {f_ref}");
+            let f_alone = basin_force(x, 1.0 / d);
+            prop_assert!((f_alone - f_ref).abs() <= tol * PI / d, "force alone {f_alone} vs {f_ref}");
         }
 
         #[test]
@@ -194,8 +223,8 @@ mod tests {
     #[test]
     fn basin_edges_and_centre_are_exact_enough() {
         for d in [0.5, 0.77, 1.0] {
-            assert_eq!(basin_energy_and_force(0.0, d), (0.0, 0.0));
-            let (u, f) = basin_energy_and_force(d, d);
+            assert_eq!(basin_energy_and_force(0.0, 1.0 / d), (0.0, 0.0));
+            let (u, f) = basin_energy_and_force(d, 1.0 / d);
             assert!((u - 2.0).abs() < 1e-15 && f.abs() < 1e-14, "edge: {u} {f}");
         }
     }
@@ -204,6 +233,7 @@ mod tests {
     fn nan_propagates() {
         let c = Coupling { alpha: 0.3, b: 4.0 };
         assert!(amplitude_and_slope(&c, f64::NAN).0.is_nan());
-        assert!(basin_energy_and_force(f64::NAN, 0.7).1.is_nan());
+        assert!(basin_energy_and_force(f64::NAN, 1.4).1.is_nan());
+        assert!(basin_force(f64::NAN, 1.4).is_nan());
     }
 }

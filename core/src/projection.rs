@@ -88,10 +88,12 @@ fn transpose_band(src: &[Complex64], src_cols: usize, dst: &mut [Complex64], fir
     let band = dst.len() / src_rows;
     for c0 in (0..band).step_by(TILE) {
         for r0 in (0..src_rows).step_by(TILE) {
+            let r1 = (r0 + TILE).min(src_rows);
+            let tile_rows = &src[r0 * src_cols..r1 * src_cols];
             for c in c0..(c0 + TILE).min(band) {
-                let out = &mut dst[c * src_rows..(c + 1) * src_rows];
-                for r in r0..(r0 + TILE).min(src_rows) {
-                    out[r] = src[r * src_cols + first + c] * scale;
+                let out = &mut dst[c * src_rows + r0..c * src_rows + r1];
+                for (o, row) in out.iter_mut().zip(tile_rows.chunks_exact(src_cols)) {
+                    *o = row[first + c] * scale;
                 }
             }
         }
