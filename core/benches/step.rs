@@ -74,22 +74,21 @@ fn step_group(c: &mut Criterion, name: &str, parallelism: Parallelism, sizes: &[
 
 /// The local force loop alone ([`forces::local_forces`]) on a warmed state, per site.
 fn force_loop(c: &mut Criterion) {
+    const L: usize = 256;
     let mut g = config(c, "force_loop");
-    for l in [256] {
-        g.throughput(Throughput::Elements((l * l) as u64));
-        let mut setup = None;
-        g.bench_function(BenchmarkId::from_parameter(l), |b| {
-            let (lat, out) = setup
-                .get_or_insert_with(|| (warm_lattice(l, Parallelism::Serial), [0, 1, 2].map(|_| vec![0.0; l * l])));
-            let coupling = lat.params().material.coupling;
-            let (b2, b3) = (&lat.basins2, &lat.basins3);
-            let state = SiteState { e: lat.e.each_ref().map(|e| &e[..]), e0: [&b2.e0, &b3.e0], d: [&b2.d, &b3.d] };
-            b.iter(|| {
-                let [o1, o2, o3] = out.each_mut().map(|o| &mut o[..]);
-                forces::local_forces(&coupling, state, [o1, o2, o3]);
-            })
-        });
-    }
+    g.throughput(Throughput::Elements((L * L) as u64));
+    let mut setup = None;
+    g.bench_function(BenchmarkId::from_parameter(L), |b| {
+        let (lat, out) =
+            setup.get_or_insert_with(|| (warm_lattice(L, Parallelism::Serial), [0, 1, 2].map(|_| vec![0.0; L * L])));
+        let coupling = lat.params().material.coupling;
+        let (b2, b3) = (&lat.basins2, &lat.basins3);
+        let state = SiteState { e: lat.e.each_ref().map(|e| &e[..]), e0: [&b2.e0, &b3.e0], d: [&b2.d, &b3.d] };
+        b.iter(|| {
+            let [o1, o2, o3] = out.each_mut().map(|o| &mut o[..]);
+            forces::local_forces(&coupling, state, [o1, o2, o3]);
+        })
+    });
     g.finish();
 }
 
