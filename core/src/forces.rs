@@ -1,5 +1,5 @@
-//! The lattice's local forces (MODEL.md §2), `f1 = -B e1 + alpha sech^2(alpha e1) U2`,
-//! `f2 = A(e1) U2'`-force, `f3 = U3'`-force, written as branch-free arithmetic the compiler
+//! The lattice's local forces (MODEL.md §2), `f1 = -B e1 + alpha sech^2(alpha e1) U2(e2)`,
+//! `f2 = -A(e1) U2'(e2)`, `f3 = -U3'(e3)`, written as branch-free arithmetic the compiler
 //! vectorises.
 //!
 //! libm's `sin`, `cos` and `tanh` are opaque calls; with three of them per site they cost more

@@ -433,7 +433,9 @@ impl Lattice {
     pub fn local_forces(&self) -> [Vec<f64>; 3] {
         let n = self.e[0].len();
         let mut out = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
-        local_forces(&self.params.material, self.size(), &self.e, &self.basins2, &self.basins3, &mut out);
+        self.pool.install(|| {
+            local_forces(&self.params.material, self.size(), &self.e, &self.basins2, &self.basins3, &mut out)
+        });
         out
     }
 

@@ -36,7 +36,8 @@ async fn flow_curve_sweep_gets_herschel_bulkley_fits_and_a_figure() {
     let (_, fits) = app.get(&format!("/api/sweeps/{id}/fits")).await;
     assert_eq!(fits["scene"], "one_site_flow_curve");
     let rows = fits["fits"].as_array().unwrap();
-    let sigma_c: Vec<&Value> = rows.iter().filter(|f| f["fit"] == "herschel_bulkley" && f["name"] == "sigma_c").collect();
+    let sigma_c: Vec<&Value> =
+        rows.iter().filter(|f| f["fit"] == "herschel_bulkley" && f["name"] == "sigma_c").collect();
     assert_eq!(sigma_c.len(), 2, "{fits}");
     for f in &sigma_c {
         assert!(f["value"].as_f64().unwrap().is_finite() && f["error"].as_f64().unwrap() >= 0.0);
