@@ -282,8 +282,6 @@ fn restarting_the_server_mid_sweep_loses_and_duplicates_nothing() {
     assert!(server.terminate().success(), "the server stops cleanly on SIGTERM");
 
     let server = Server::start(dir.path(), 2, 5.0);
-    let summary = get(&server.api(&format!("/api/sweeps/{}", sweep["id"])));
-    assert_eq!(summary["counts"]["leased"], 0, "workers released their points at shutdown: {summary}");
     let summary = wait_done(&server, &sweep, 90);
     assert_eq!(
         (summary["counts"]["total"].as_i64(), summary["counts"]["done"].as_i64()),
@@ -292,10 +290,62 @@ fn restarting_the_server_mid_sweep_loses_and_duplicates_nothing() {
     );
     let (_, after) = results_csv(&server, &sweep);
     assert_eq!(after.len(), 6);
-    assert!(column(&header, &after, "attempts").iter().all(|a| *a == "0"), "a released point's attempt is not counted");
+    assert!(
+        column(&header, &after, "attempts").iter().all(|a| *a == "0"),
+        "workers released their points at shutdown (an expired lease would count an attempt)"
+    );
     for row in before.iter().filter(|r| r[1] == "done") {
         assert!(after.contains(row), "a result from before the restart changed: {row:?}");
     }
     assert_eq!(get(&server.api("/api/sweeps")).as_array().unwrap().len(), 1, "one sweep");
     assert!(server.terminate().success());
+}
+
+/// The README's "Sweeps over HTTP" commands, run as written with bash and curl against a server
+/// on port 0 (only `YS` is changed, and the endless event stream left out).
+#[test]
+fn the_readme_curl_commands_work_as_written() {
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md")).unwrap();
+    let section = &readme[readme.find("## Sweeps over HTTP").expect("the README has the section")..];
+    let start = section.find("```sh\n").unwrap() + "```sh\n".len();
+    let block = &section[start..start + section[start..].find("```").unwrap()];
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 2, 30.0);
+    let script: String = block
+        .lines()
+        .filter(|l| !l.contains("curl -sN"))
+        .map(|l| if l.starts_with("YS=") { format!("YS={}", server.url) } else { l.to_string() })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let out = Command::new("bash")
+        .arg("-euo")
+        .arg("pipefail")
+        .arg("-c")
+        .arg(&script)
+        .current_dir(dir.path())
+        .output()
+        .expect("bash");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains(r#""points":18"#), "{stdout}");
+    let csv = std::fs::read_to_string(dir.path().join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 19);
+    assert_eq!(csv.lines().skip(1).filter(|l| l.split(',').nth(1) == Some("done")).count(), 18);
+    assert!(server.terminate().success());
+}
+
+/// Local workers do not outlive a server killed without a shutdown: their stdin closes.
+#[test]
+fn local_workers_exit_when_the_server_is_killed() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut server = Server::start(dir.path(), 2, 30.0);
+    let pattern = format!("work --server {} ", server.url);
+    let workers = || {
+        let out = Command::new("pgrep").arg("-f").arg(&pattern).output().unwrap();
+        String::from_utf8_lossy(&out.stdout).lines().count()
+    };
+    wait_for(10, "two local workers", || Some(()).filter(|_| workers() == 2));
+    server.child.kill().unwrap();
+    server.child.wait().unwrap();
+    wait_for(10, "the orphaned workers to exit", || Some(()).filter(|_| workers() == 0));
 }
