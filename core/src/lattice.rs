@@ -8,7 +8,12 @@
 //! strain control: d<e2>/dt = gd, stress = gd - <f2>;   stress control: d<e2>/dt = <f2> + sigma.
 //! ```
 
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
 use crate::basins::{self, BasinField};
+use crate::forces::{self, SiteState};
 use crate::integrator::Integrator;
 use crate::params::{lattice_dt_bound, Drive, Dt, Material, ParamError, SystemSize};
 use crate::projection::Projector;
@@ -35,6 +40,27 @@ impl LatticeParams {
         let c = material.coupling;
         let dt = Dt::new(dt, lattice_dt_bound(c.b, c.alpha))?;
         Ok(Self { size, material, drive, dt, integrator })
+    }
+}
+
+/// How many threads a lattice step uses. The results are bit-identical for every choice: the
+/// work is cut into rows and bands whose values do not depend on who computes them, sums are
+/// taken per row and added in row order, and random draws happen in site order on one thread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Parallelism {
+    /// Everything on one thread (the default: a sweep runs one point per core).
+    #[default]
+    Serial,
+    /// A pool of this many threads, owned by the lattice.
+    Threads(std::num::NonZeroUsize),
+}
+
+impl Parallelism {
+    pub fn threads(self) -> usize {
+        match self {
+            Self::Serial => 1,
+            Self::Threads(n) => n.get(),
+        }
     }
 }
 
@@ -78,10 +104,16 @@ pub struct Lattice {
     /// Means of `e1, e2, e3` after the last step.
     pub means: [f64; 3],
     rate: [Vec<f64>; 3],
+    /// Heun's second rate and predictor state; empty under Euler.
     rate2: [Vec<f64>; 3],
     stage: [Vec<f64>; 3],
     projector: Projector,
     rng: SolverRng,
+    /// What each row's increment pass found, reused every step.
+    scans: Vec<RowScan>,
+    /// The step runs inside this pool, so rayon never reaches for its global one; with one
+    /// thread its parallel iterators run inline.
+    pool: Arc<rayon::ThreadPool>,
 }
 
 impl std::fmt::Debug for Lattice {
@@ -91,24 +123,83 @@ impl std::fmt::Debug for Lattice {
 }
 
 /// Writes the local forces of state `e` into `out` (without the pressure, which is uniform and
-/// enters through the mean).
-fn local_forces(m: &Material, e: &[Vec<f64>; 3], b2: &BasinField, b3: &BasinField, out: &mut [Vec<f64>; 3]) {
-    let c = m.coupling;
-    let [e1, e2, e3] = e;
+/// enters through the mean), a row of `l` sites at a time, in parallel inside a pool.
+fn local_forces(m: &Material, l: usize, e: &[Vec<f64>; 3], b2: &BasinField, b3: &BasinField, out: &mut [Vec<f64>; 3]) {
     let [o1, o2, o3] = out;
-    for s in 0..e1.len() {
-        let (u2, f2) = basins::energy_and_force(e2[s] - b2.e0[s], b2.d[s]);
-        let (amp, slope) = c.amplitude_and_slope(e1[s]);
-        o1[s] = -c.b * e1[s] + slope * u2;
-        o2[s] = amp * f2;
-        o3[s] = basins::force(e3[s] - b3.e0[s], b3.d[s]);
+    o1.par_chunks_mut(l).zip(o2.par_chunks_mut(l)).zip(o3.par_chunks_mut(l)).enumerate().for_each(
+        |(i, ((o1, o2), o3))| {
+            let row = i * l..(i + 1) * l;
+            let state = SiteState {
+                e: e.each_ref().map(|e| &e[row.clone()]),
+                e0: [&b2.e0[row.clone()], &b3.e0[row.clone()]],
+                d: [&b2.d[row.clone()], &b3.d[row.clone()]],
+            };
+            forces::local_forces(&m.coupling, state, [o1, o2, o3]);
+        },
+    );
+}
+
+/// What the vectorised pass over one row found.
+#[derive(Debug, Clone, Copy, Default)]
+struct RowScan {
+    sums: [f64; 3],
+    /// Some shear strain left its basin.
+    leaves: bool,
+    /// Some shear strain moved by more than its basin half-width: the signature of a `dt` above
+    /// the stability bound.
+    overshoot: bool,
+}
+
+/// `e += dt (rate + mean_rates)` over one row, with the row's sums and flags. Branch-free, so
+/// that it vectorises; `basins` are the `(e0, D)` of components 2 and 3.
+fn advance_row(
+    e: [&mut [f64]; 3],
+    rate: [&[f64]; 3],
+    dt: f64,
+    mean_rates: [f64; 3],
+    basins: [(&[f64], &[f64]); 2],
+) -> RowScan {
+    let [e1, e2, e3] = e;
+    let n = e1.len();
+    let mut sums = [0.0; 3];
+    for (e, r) in e1.iter_mut().zip(&rate[0][..n]) {
+        *e += dt * (r + mean_rates[0]);
+        sums[0] += *e;
     }
+    let (mut leaves, mut overshoot) = (false, false);
+    for ((c, e), (e0, d)) in [(1, e2), (2, e3)].into_iter().zip(basins) {
+        let (e, r, e0, d) = (&mut e[..n], &rate[c][..n], &e0[..n], &d[..n]);
+        for s in 0..n {
+            let de = dt * (r[s] + mean_rates[c]);
+            let v = e[s] + de;
+            e[s] = v;
+            sums[c] += v;
+            let x = v - e0[s];
+            leaves |= (x > d[s]) | (x < -d[s]);
+            overshoot |= de.abs() > d[s];
+        }
+    }
+    RowScan { sums, leaves, overshoot }
 }
 
 impl Lattice {
-    /// Starts from `e = 0`, `e0 = 0`, random half-widths drawn from `seed`.
+    /// Starts from `e = 0`, `e0 = 0`, random half-widths drawn from `seed`; serial.
     pub fn new(params: LatticeParams, seed: u64) -> Self {
+        Self::with_parallelism(params, seed, Parallelism::Serial)
+    }
+
+    /// As [`Lattice::new`], stepping with `parallelism` threads (same results, bit for bit).
+    ///
+    /// Panics if the operating system refuses to start the threads.
+    pub fn with_parallelism(params: LatticeParams, seed: u64, parallelism: Parallelism) -> Self {
         let n = params.size.sites();
+        let threads = parallelism.threads();
+        let heun = params.integrator == Integrator::Heun;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("lattice-{i}"))
+            .build()
+            .expect("could not start the lattice's threads");
         let mut rng = solver_rng(seed, Stream::Basins);
         let basins2 = BasinField::new(n, &mut rng);
         let basins3 = BasinField::new(n, &mut rng);
@@ -124,10 +215,12 @@ impl Lattice {
             jumps: 0,
             means: [0.0; 3],
             rate: zeros(),
-            rate2: zeros(),
-            stage: zeros(),
-            projector: Projector::new(params.size),
+            rate2: if heun { zeros() } else { Default::default() },
+            stage: if heun { zeros() } else { Default::default() },
+            projector: Projector::new(params.size, threads),
             rng,
+            scans: vec![RowScan::default(); params.size.get()],
+            pool: Arc::new(pool),
         }
     }
 
@@ -158,7 +251,7 @@ impl Lattice {
         basins: (&BasinField, &BasinField),
         out: &mut [Vec<f64>; 3],
     ) -> Option<([f64; 3], f64)> {
-        local_forces(&params.material, state, basins.0, basins.1, out);
+        local_forces(&params.material, params.size.get(), state, basins.0, basins.1, out);
         let [o1, o2, o3] = out;
         let f = projector.project([o1, o2, o3]);
         if f.iter().any(|m| !m.is_finite()) {
@@ -183,17 +276,17 @@ impl Lattice {
 
     /// Advances one step of `dt`.
     pub fn step(&mut self) -> Result<StepInfo, StepError> {
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| self.step_in_pool())
+    }
+
+    fn step_in_pool(&mut self) -> Result<StepInfo, StepError> {
         let dt = self.params.dt.get();
         let basins = (&self.basins2, &self.basins3);
         let (m1, s1) = Self::projected_rates(&mut self.projector, &self.params, &self.e, basins, &mut self.rate)
             .ok_or_else(|| self.locate_non_finite())?;
-        let (mean_rate, stress) = match self.params.integrator {
-            Integrator::Euler => {
-                for (rate, m) in self.rate.iter_mut().zip(m1) {
-                    rate.iter_mut().for_each(|r| *r = dt * (*r + m));
-                }
-                (m1[1], s1)
-            }
+        let (mean_rates, stress) = match self.params.integrator {
+            Integrator::Euler => (m1, s1),
             Integrator::Heun => {
                 for ((stage, e), (rate, m)) in self.stage.iter_mut().zip(&self.e).zip(self.rate.iter().zip(m1)) {
                     for ((st, e), r) in stage.iter_mut().zip(e).zip(rate) {
@@ -204,62 +297,106 @@ impl Lattice {
                 let (m2, s2) =
                     Self::projected_rates(&mut self.projector, &self.params, &self.stage, basins, &mut self.rate2)
                         .ok_or_else(|| self.locate_non_finite())?;
-                for c in 0..3 {
-                    let mean = 0.5 * dt * (m1[c] + m2[c]);
-                    for (r, r2) in self.rate[c].iter_mut().zip(&self.rate2[c]) {
-                        *r = 0.5 * dt * (*r + r2) + mean;
-                    }
+                for (r, r2) in self.rate.iter_mut().zip(&self.rate2) {
+                    r.iter_mut().zip(r2).for_each(|(r, r2)| *r = 0.5 * (*r + r2));
                 }
-                (0.5 * (m1[1] + m2[1]), 0.5 * (s1 + s2))
+                ([0, 1, 2].map(|c| 0.5 * (m1[c] + m2[c])), 0.5 * (s1 + s2))
             }
         };
-        let jumps = self.apply_increment()?;
+        let jumps = self.apply_increment(dt, mean_rates)?;
         self.t += dt;
         self.steps += 1;
-        Ok(StepInfo { stress, rate: mean_rate, jumps })
+        Ok(StepInfo { stress, rate: mean_rates[1], jumps })
     }
 
-    /// `e += rate` (the increment is in `rate`), basins relocated, jumps counted, means updated.
-    fn apply_increment(&mut self) -> Result<u64, StepError> {
-        let n = self.e[0].len();
-        let mut jumps = 0u64;
+    /// `e += dt (rate + mean_rates)`, basins relocated, jumps counted, means updated.
+    ///
+    /// A vectorised pass per row moves the strains and only flags rows where a strain left its
+    /// basin; the relocations, which draw random numbers, then run over the flagged rows in site
+    /// order, so the draws do not depend on how the rows were scheduled.
+    fn apply_increment(&mut self, dt: f64, mean_rates: [f64; 3]) -> Result<u64, StepError> {
+        let l = self.size();
+        let (rate, b2, b3) = (&self.rate, &self.basins2, &self.basins3);
+        let [e1, e2, e3] = &mut self.e;
+        e1.par_chunks_mut(l)
+            .zip(e2.par_chunks_mut(l))
+            .zip(e3.par_chunks_mut(l))
+            .zip(self.scans.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (((e1, e2), e3), scan))| {
+                let row = i * l..(i + 1) * l;
+                let rate = rate.each_ref().map(|r| &r[row.clone()]);
+                let basins = [b2, b3].map(|b| (&b.e0[row.clone()], &b.d[row.clone()]));
+                *scan = advance_row([e1, e2, e3], rate, dt, mean_rates, basins);
+            });
         let mut sums = [0.0; 3];
-        for s in 0..n {
-            self.e[0][s] += self.rate[0][s];
-            sums[0] += self.e[0][s];
-            let mut site_jumps = 0;
-            for (c, basin) in [(1, &mut self.basins2), (2, &mut self.basins3)] {
-                let de = self.rate[c][s];
-                let e = self.e[c][s] + de;
-                self.e[c][s] = e;
-                sums[c] += e;
-                let d = basin.d[s];
-                if de.abs() > d {
-                    let l = self.params.size.get();
-                    return Err(StepError::Overshoot {
-                        field: if c == 1 { "e2" } else { "e3" },
-                        t: self.t,
-                        step: self.steps,
-                        i: s / l,
-                        j: s % l,
-                        moved: de.abs(),
-                        d,
-                    });
-                }
-                let x = e - basin.e0[s];
-                if x > d || x < -d {
-                    site_jumps += basins::relocate(e, &mut basin.e0[s], &mut basin.d[s], &mut self.rng);
-                }
+        let mut jumps = 0u64;
+        for i in 0..l {
+            let scan = self.scans[i];
+            let row = i * l..(i + 1) * l;
+            if scan.overshoot {
+                return Err(self.overshoot_in(row, dt, mean_rates));
             }
-            if site_jumps > 0 {
-                self.activity[s] += site_jumps;
-                jumps += u64::from(site_jumps);
+            if scan.leaves {
+                jumps += self.relocate_row(row);
+            }
+            for (sum, row_sum) in sums.iter_mut().zip(scan.sums) {
+                *sum += row_sum;
             }
         }
-        let inv = 1.0 / n as f64;
+        let inv = 1.0 / (l * l) as f64;
         self.means = sums.map(|x| x * inv);
         self.jumps += jumps;
         Ok(jumps)
+    }
+
+    /// Relocates the basins of the sites of `row` whose strain left them, in site order.
+    fn relocate_row(&mut self, row: std::ops::Range<usize>) -> u64 {
+        let mut jumps = 0u64;
+        for s in row {
+            let mut site_jumps = 0;
+            for (e, basin) in [(self.e[1][s], &mut self.basins2), (self.e[2][s], &mut self.basins3)] {
+                let x = e - basin.e0[s];
+                if x > basin.d[s] || x < -basin.d[s] {
+                    site_jumps += basins::relocate(e, &mut basin.e0[s], &mut basin.d[s], &mut self.rng);
+                }
+            }
+            self.activity[s] += site_jumps;
+            jumps += u64::from(site_jumps);
+        }
+        jumps
+    }
+
+    /// The first site of `row` whose shear moved by more than its basin half-width.
+    fn overshoot_in(&self, row: std::ops::Range<usize>, dt: f64, mean_rates: [f64; 3]) -> StepError {
+        let l = self.size();
+        for s in row {
+            for (c, basin) in [(1, &self.basins2), (2, &self.basins3)] {
+                let moved = (dt * (self.rate[c][s] + mean_rates[c])).abs();
+                if moved > basin.d[s] {
+                    let field = if c == 1 { "e2" } else { "e3" };
+                    let (t, step, i, j, d) = (self.t, self.steps, s / l, s % l, basin.d[s]);
+                    return StepError::Overshoot { field, t, step, i, j, moved, d };
+                }
+            }
+        }
+        unreachable!("advance_row flagged an overshoot in this row")
+    }
+
+    /// Bytes held by the lattice's buffers: state, basins, activity, rates (and Heun's stage),
+    /// per-row scans and the projector's spectra and scratch. Excludes the FFT plans' twiddles
+    /// (O(L)) and the thread stacks.
+    pub fn buffer_bytes(&self) -> usize {
+        let f64s = |v: &[Vec<f64>]| v.iter().map(|x| x.len() * std::mem::size_of::<f64>()).sum::<usize>();
+        let basins: usize = [&self.basins2, &self.basins3].iter().map(|b| (b.e0.len() + b.d.len()) * 8).sum();
+        f64s(&self.e)
+            + basins
+            + self.activity.len() * std::mem::size_of::<u32>()
+            + f64s(&self.rate)
+            + f64s(&self.rate2)
+            + f64s(&self.stage)
+            + self.scans.len() * std::mem::size_of::<RowScan>()
+            + self.projector.buffer_bytes()
     }
 
     /// Moves every basin that no longer contains its strain (after the centres `e0` were changed
@@ -296,7 +433,9 @@ impl Lattice {
     pub fn local_forces(&self) -> [Vec<f64>; 3] {
         let n = self.e[0].len();
         let mut out = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
-        local_forces(&self.params.material, &self.e, &self.basins2, &self.basins3, &mut out);
+        self.pool.install(|| {
+            local_forces(&self.params.material, self.size(), &self.e, &self.basins2, &self.basins3, &mut out)
+        });
         out
     }
 
@@ -349,6 +488,34 @@ mod tests {
         }
     }
 
+    /// The libm twin of the vectorised force loop.
+    fn reference_forces(lat: &Lattice) -> [Vec<f64>; 3] {
+        let c = lat.params.material.coupling;
+        let [e1, e2, e3] = &lat.e;
+        let (b2, b3) = (&lat.basins2, &lat.basins3);
+        let mut out = [vec![0.0; e1.len()], vec![0.0; e1.len()], vec![0.0; e1.len()]];
+        for s in 0..e1.len() {
+            let (u2, f2) = basins::energy_and_force(e2[s] - b2.e0[s], b2.d[s]);
+            let (amp, slope) = c.amplitude_and_slope(e1[s]);
+            out[0][s] = -c.b * e1[s] + slope * u2;
+            out[1][s] = amp * f2;
+            out[2][s] = basins::force(e3[s] - b3.e0[s], b3.d[s]);
+        }
+        out
+    }
+
+    #[test]
+    fn fast_forces_match_the_libm_twin() {
+        let mut lat = lattice(16, 0.4, 4.0, 0.1, 12);
+        run_strain(&mut lat, 1.0);
+        assert!(lat.jumps > 0);
+        let (fast, slow) = (lat.local_forces(), reference_forces(&lat));
+        for c in 0..3 {
+            let worst = fast[c].iter().zip(&slow[c]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(worst < 1e-13, "component {c}: {worst:e}");
+        }
+    }
+
     #[test]
     fn the_rate_is_compatible_and_the_strain_stays_compatible() {
         let mut lat = lattice(8, 0.3, 4.0, 0.1, 3);
@@ -365,10 +532,11 @@ mod tests {
     #[test]
     fn energy_never_increases_at_zero_rate() {
         for integrator in [Integrator::Euler, Integrator::Heun] {
-            let mut lat = lattice(16, 0.4, 4.0, 0.1, 9);
+            let mut params = *lattice(16, 0.4, 4.0, 0.1, 9).params();
+            params.integrator = integrator;
+            let mut lat = Lattice::new(params, 9);
             run_strain(&mut lat, 1.0);
             lat.set_drive(Drive::Strain { gd: 0.0 });
-            lat.params.integrator = integrator;
             let first = lat.energy();
             let mut last = first;
             let mut largest_rise = f64::NEG_INFINITY;
@@ -439,6 +607,28 @@ mod tests {
         assert_eq!(a.e, b.e);
         assert_eq!(a.basins2.e0, b.basins2.e0);
         assert_ne!(a.e, c.e);
+    }
+
+    #[test]
+    fn thread_count_does_not_change_bits() {
+        let p = *lattice(32, 0.3, 4.0, 1.0, 5).params();
+        let two = Parallelism::Threads(std::num::NonZeroUsize::new(2).unwrap());
+        let three = Parallelism::Threads(std::num::NonZeroUsize::new(3).unwrap());
+        let mut runs: Vec<Lattice> =
+            [Parallelism::Serial, two, three].map(|par| Lattice::with_parallelism(p, 21, par)).into();
+        for lat in &mut runs {
+            for _ in 0..150 {
+                lat.step().unwrap();
+            }
+        }
+        assert!(runs[0].jumps > 0, "the comparison should cover basin jumps");
+        for lat in &runs[1..] {
+            assert_eq!(lat.e, runs[0].e);
+            assert_eq!(lat.basins2.e0, runs[0].basins2.e0);
+            assert_eq!(lat.basins3.d, runs[0].basins3.d);
+            assert_eq!(lat.activity, runs[0].activity);
+            assert_eq!(lat.means, runs[0].means);
+        }
     }
 
     #[test]

@@ -8,6 +8,7 @@
 pub mod analysis;
 pub mod basins;
 pub mod coupling;
+pub mod forces;
 pub mod integrator;
 pub mod lattice;
 pub mod npy;
