@@ -139,9 +139,9 @@ fn annealed_scene_reports_peak_windows_and_band() {
     for name in ["window_a", "window_b", "window_c", "e1", "e1_change"] {
         assert!(o.map(name).is_some(), "missing map {name}");
     }
-    let (peak, _) = scalar(&o, "sigma_peak");
-    let (plateau, _) = scalar(&o, "sigma_plateau");
-    assert!(peak >= plateau);
+    // The overshoot carries the scatter of the stress bins as its error (the peak is one bin).
+    let (overshoot, err) = scalar(&o, "overshoot");
+    assert!(overshoot.is_finite() && err > 0.0, "overshoot {overshoot} ± {err}");
     assert!(o.curves.iter().any(|c| c.name == "band_width" && !c.points.is_empty()));
     assert!(o.series.first().unwrap().strain < 0.1, "series starts at the loading");
 }

@@ -138,6 +138,11 @@ pub fn run(
         bins.iter().enumerate().fold((0, f64::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
     let strain_peak = (peak_bin as f64 + 0.5) * bin_width;
     let plateau = plateau.estimate();
+    // The peak is one bin: its uncertainty is the bins' scatter about the plateau, so an overshoot
+    // is only meaningful when it stands several of these above the plateau.
+    let tail = &bins[((1.0 - PLATEAU_FRACTION) * bins.len() as f64) as usize..];
+    let bin_noise = (tail.iter().map(|b| (b - plateau.mean).powi(2)).sum::<f64>() / tail.len().max(2) as f64).sqrt();
+    let overshoot_err = (bin_noise.powi(2) + plateau.error.unwrap_or(0.0).powi(2)).sqrt();
     let k_peak = ((strain_peak / h).round() as usize).min(e2_snaps.len() - 1);
     let last = e2_snaps.len() - 1;
     let window = |a: usize, b: usize| scaled_difference(&e2_snaps[b], &e2_snaps[a], 1.0 / ((b - a) as f64 * h));
@@ -167,7 +172,7 @@ pub fn run(
         Scalar::new("sigma_peak", sigma_peak, None),
         Scalar::new("strain_peak", strain_peak, None),
         Scalar::new("sigma_plateau", plateau.mean, plateau.error),
-        Scalar::new("overshoot", sigma_peak - plateau.mean, plateau.error),
+        Scalar::new("overshoot", sigma_peak - plateau.mean, Some(overshoot_err)),
         Scalar::new("energy_before_anneal", energy_before, None),
         Scalar::new("energy_after_anneal", energy_after, None),
         Scalar::new("anneal_jumps_per_site", anneal_jumps as f64 / sites as f64, None),
