@@ -1,0 +1,187 @@
+// The dashboard in Debian's headless Chromium (driven by playwright-core) against a real
+// `yieldsweep-server` with two real local workers, on a fresh database in a temporary directory.
+// Run by scripts/test; screenshots land in target/screenshots/ (and in docs/screenshots/ with
+// YIELDSWEEP_DOC_SCREENSHOTS=1). Needs target/release/yieldsweep-server and -worker built.
+
+import { test, before, after } from "node:test";
+import assert from "node:assert/strict";
+import { spawn } from "node:child_process";
+import { mkdtempSync, mkdirSync, copyFileSync, readFileSync, rmSync } from "node:fs";
+import { tmpdir } from "node:os";
+import { join, dirname } from "node:path";
+import { fileURLToPath } from "node:url";
+import { chromium } from "playwright-core";
+
+const root = join(dirname(fileURLToPath(import.meta.url)), "..", "..");
+const shots = join(root, "target", "screenshots");
+const CHROMIUM_FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+  "--disable-component-update", "--disable-sync"];
+
+/** Tiny one-site sweep: 2 alphas x 3 rates = 6 points, each a second or so. */
+const FLOW = {
+  name: "browser test: one-site flow curves", scene: "steady_state",
+  base: { model: "one_site", k: 0.1, dt: 0.01, transient_strain: 2, window_strain: 20 },
+  axes: { alpha: [0, 0.5], gd: { logspace: [-1.5, -0.5, 3] } }, seeds: 1,
+};
+/** One tiny lattice point with maps. */
+const MAPS = {
+  name: "browser test: maps", scene: "steady_state",
+  base: { model: "lattice", L: 16, gd: 0.1, alpha: 0.3, transient_strain: 0.1, window_strain: 0.2, maps: ["accumulated_e2", "e1"] },
+  axes: {}, seeds: 1,
+};
+
+let server;
+let url;
+let dataDir;
+let browser;
+let page;
+let flowId;
+
+async function api(path, body) {
+  const r = await fetch(`${url}${path}`, body
+    ? { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) } : undefined);
+  assert.ok(r.ok, `${path}: HTTP ${r.status} ${await r.clone().text()}`);
+  return r.json();
+}
+
+async function until(what, check, seconds = 60) {
+  const end = Date.now() + seconds * 1000;
+  for (;;) {
+    const value = await check();
+    if (value) return value;
+    if (Date.now() > end) throw new Error(`timed out after ${seconds} s waiting for ${what}`);
+    await new Promise((r) => setTimeout(r, 100));
+  }
+}
+
+async function shoot(name) {
+  const file = join(shots, `${name}.png`);
+  await page.screenshot({ path: file, fullPage: true });
+  if (process.env.YIELDSWEEP_DOC_SCREENSHOTS === "1") copyFileSync(file, join(root, "docs", "screenshots", `${name}.png`));
+}
+
+before(async () => {
+  mkdirSync(shots, { recursive: true });
+  if (process.env.YIELDSWEEP_DOC_SCREENSHOTS === "1") mkdirSync(join(root, "docs", "screenshots"), { recursive: true });
+  dataDir = mkdtempSync(join(tmpdir(), "yieldsweep-browser-"));
+  const bin = join(root, "target", "release", "yieldsweep-server");
+  server = spawn(bin, ["--bind", "127.0.0.1:0", "--data-dir", dataDir, "--workers", "2"],
+    { stdio: ["ignore", "pipe", process.env.YIELDSWEEP_LOG ? "inherit" : "ignore"] });
+  url = await new Promise((resolve, reject) => {
+    let out = "";
+    server.stdout.on("data", (chunk) => {
+      out += chunk;
+      const m = out.match(/listening on (http:\/\/[\d.:]+)/);
+      if (m) resolve(m[1]);
+    });
+    server.on("exit", (code) => reject(new Error(`server exited (${code}) before listening: ${out}`)));
+  });
+  browser = await chromium.launch({ executablePath: "/usr/bin/chromium", headless: true, args: CHROMIUM_FLAGS });
+  page = await browser.newPage({ viewport: { width: 1366, height: 800 }, acceptDownloads: true });
+  page.on("pageerror", (e) => { throw e; });
+});
+
+after(async () => {
+  await browser?.close();
+  if (server && server.exitCode === null) {
+    const exited = new Promise((r) => server.on("exit", r));
+    server.kill("SIGTERM");
+    await exited;
+  }
+  if (dataDir) rmSync(dataDir, { recursive: true, force: true });
+});
+
+test("the list shows a new sweep and its progress bar advances", async () => {
+  await page.goto(`${url}/`);
+  await page.locator("#live", { hasText: "live" }).waitFor();
+  const created = await api("/api/sweeps", FLOW);
+  flowId = created.id;
+  assert.equal(created.points, 6);
+  const bar = page.locator(`tr[data-sweep-id="${flowId}"] progress`);
+  await bar.waitFor();
+  const seen = new Set();
+  await until("the sweep to finish in the list", async () => {
+    const p = await bar.evaluate((b) => b.value);
+    if (p > 0 && p < 1 && ![...seen].some((v) => v > 0 && v < 1)) await shoot("sweeps-running");
+    seen.add(p);
+    return (await page.locator(`tr[data-sweep-id="${flowId}"]`).getAttribute("data-status")) === "done" && p === 1;
+  }, 120);
+  const values = [...seen].filter(Number.isFinite).sort((a, b) => a - b);
+  assert.ok(values.length >= 3, `the bar took ${values.length} distinct values: ${values}`);
+  assert.ok(values.some((v) => v > 0 && v < 1), `no intermediate progress among ${values}`);
+  await page.locator(`tr[data-sweep-id="${flowId}"] td`, { hasText: "steady_state" }).waitFor();
+  console.log(`progress values seen in the list: ${values.map((v) => v.toFixed(2)).join(" ")}`);
+  await shoot("sweeps");
+});
+
+test("the sweep page draws the flow curve with one dot per point", async () => {
+  await page.goto(`${url}/sweeps/${flowId}`);
+  const dots = page.locator('figure[data-plot="flow"] g[aria-label="dot"] circle');
+  await until("six dots in the flow curve", async () => (await dots.count()) === 6, 30);
+  assert.equal(await page.locator('figure[data-plot="volume"] g[aria-label="dot"] circle').count(), 6);
+  const axis = await page.locator('figure[data-plot="flow"] g[aria-label="x-axis tick label"] text').allTextContents();
+  assert.ok(axis.length >= 2, `x tick labels: ${axis}`);
+  await shoot("sweep");
+});
+
+test("the CSV link downloads the same rows as the API", async () => {
+  await page.goto(`${url}/sweeps/${flowId}`);
+  const [download] = await Promise.all([page.waitForEvent("download"), page.locator('a[data-download="csv"]').click()]);
+  const csv = readFileSync(await download.path(), "utf8").trim().split("\n");
+  const json = await api(`/api/sweeps/${flowId}/results.json`);
+  const header = csv[0].split(",");
+  assert.deepEqual([...header].sort(), Object.keys(json[0]).sort());
+  assert.equal(csv.length - 1, json.length);
+  const id = header.indexOf("point_id");
+  const sigma = header.indexOf("sigma");
+  csv.slice(1).forEach((line, i) => {
+    const cells = line.split(",");
+    assert.equal(Number(cells[id]), json[i].point_id);
+    assert.equal(Number(cells[sigma]), json[i].sigma);
+  });
+});
+
+test("a heatmap renders with its colour bar and is not blank", async () => {
+  const created = await api("/api/sweeps", MAPS);
+  await until("the lattice point to finish", async () => (await api(`/api/sweeps/${created.id}`)).status === "done", 120);
+  const [point] = await api(`/api/sweeps/${created.id}/points`);
+  assert.equal(point.status, "done", point.last_error ?? "");
+  for (const [where, name] of [[`/sweeps/${created.id}`, "sweep-maps"], [`/points/${point.id}`, "point"]]) {
+    await page.goto(`${url}${where}`);
+    for (const map of MAPS.base.maps) {
+      const image = page.locator(`figure[data-map="${map}"] g[aria-label="raster"] image`);
+      await image.waitFor({ timeout: 30_000 });
+      const colours = await image.evaluate(async (el) => {
+        const img = new Image();
+        img.src = el.getAttribute("href");
+        await img.decode();
+        const canvas = document.createElement("canvas");
+        [canvas.width, canvas.height] = [img.width, img.height];
+        const g = canvas.getContext("2d");
+        g.drawImage(img, 0, 0);
+        const px = g.getImageData(0, 0, img.width, img.height).data;
+        const distinct = new Set();
+        for (let i = 0; i < px.length; i += 4) distinct.add((px[i] << 16) | (px[i + 1] << 8) | px[i + 2]);
+        return { distinct: distinct.size, width: img.width };
+      });
+      assert.equal(colours.width, 16);
+      assert.ok(colours.distinct > 8, `${map}: only ${colours.distinct} colours`);
+      assert.ok(await page.locator(`figure[data-map="${map}"] svg`).count() >= 2, "no colour bar beside the raster");
+    }
+    if (name === "point") await page.locator('figure[data-plot="series-stress"] g[aria-label="line"] path').waitFor();
+    await shoot(name);
+  }
+});
+
+test("a bad submission shows the server's error beside the offending field", async () => {
+  await page.goto(`${url}/submit`);
+  const b = page.locator('[id="f-base.B"]');
+  await b.fill("500");
+  await page.locator('button[type="submit"]').click();
+  const error = page.locator('[id="e-base.B"]');
+  await until("the field error", async () => (await error.textContent()).length > 0, 10);
+  assert.match(await error.textContent(), /B|range|allowed/);
+  assert.equal(await b.getAttribute("aria-invalid"), "true");
+  assert.equal(new URL(page.url()).pathname, "/submit");
+  await shoot("submit-error");
+});

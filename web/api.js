@@ -1,0 +1,87 @@
+// The dashboard's one door to the server: JSON and CSV fetches, the event stream, .npy maps.
+
+export class HttpError extends Error {
+  constructor(url, status, body) {
+    super(body?.error ? `${body.error}` : `${url}: HTTP ${status}`);
+    this.status = status;
+    this.body = body;
+  }
+}
+
+async function answer(url, response) {
+  if (response.ok) return response;
+  let body = null;
+  try { body = await response.json(); } catch { /* not JSON: the status says enough */ }
+  throw new HttpError(url, response.status, body);
+}
+
+export async function getJSON(url) {
+  return (await answer(url, await fetch(url))).json();
+}
+
+/** The JSON at `url`, or `null` when the server has no such resource (a route not there yet). */
+export async function getOptionalJSON(url) {
+  const response = await fetch(url);
+  if (response.status === 404) return null;
+  return (await answer(url, response)).json();
+}
+
+export async function postJSON(url, body) {
+  const response = await fetch(url, {
+    method: "POST",
+    headers: { "content-type": "application/json" },
+    body: typeof body === "string" ? body : JSON.stringify(body),
+  });
+  return (await answer(url, response)).json();
+}
+
+/** Rows of a CSV with a header line and no quoted commas (the series files). */
+export async function getCSV(url) {
+  const text = await (await answer(url, await fetch(url))).text();
+  return d3.csvParse(text, d3.autoType);
+}
+
+/** A float64 `.npy` map: `{l, values}` with `values[x * l + y]` (axis 0 = x). */
+export async function getNpy(url) {
+  const buffer = await (await answer(url, await fetch(url))).arrayBuffer();
+  const bytes = new Uint8Array(buffer);
+  if (bytes[0] !== 0x93 || String.fromCharCode(...bytes.slice(1, 6)) !== "NUMPY") throw new Error(`${url} is not .npy`);
+  const view = new DataView(buffer);
+  const major = bytes[6];
+  const headerLength = major === 1 ? view.getUint16(8, true) : view.getUint32(8, true);
+  const start = (major === 1 ? 10 : 12) + headerLength;
+  const header = new TextDecoder().decode(bytes.slice(major === 1 ? 10 : 12, start));
+  if (!header.includes("'<f8'") || header.includes("'fortran_order': True")) throw new Error(`${url}: not C-ordered float64`);
+  const shape = header.match(/'shape':\s*\((\d+),\s*(\d+)\)/);
+  const l = Number(shape[1]);
+  return { l, values: new Float64Array(buffer.slice(start, start + 8 * l * Number(shape[2]))) };
+}
+
+/**
+ * Calls `onChange(event)` for each server-sent event (point progress, completions, sweeps
+ * finishing), and keeps the header's live indicator honest about the connection.
+ */
+export function listen(onChange) {
+  const live = document.getElementById("live");
+  const source = new EventSource("/api/events");
+  source.onopen = () => { live.textContent = "● live"; };
+  source.onerror = () => { live.textContent = "○ reconnecting…"; };
+  for (const kind of ["point", "sweep"]) {
+    source.addEventListener(kind, (e) => onChange(JSON.parse(e.data)));
+  }
+  return source;
+}
+
+/** `f`, called at most once per `ms`, and always once more after the last call. */
+export function coalesce(f, ms) {
+  let timer = null;
+  let again = false;
+  return () => {
+    if (timer) { again = true; return; }
+    f();
+    timer = setTimeout(function tick() {
+      timer = null;
+      if (again) { again = false; f(); timer = setTimeout(tick, ms); }
+    }, ms);
+  };
+}

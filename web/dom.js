@@ -1,0 +1,40 @@
+// Building elements: `h("td", {class: "num"}, "3")`. Attributes starting with `on` are listeners.
+
+export function h(tag, attrs = {}, ...children) {
+  const el = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs ?? {})) {
+    if (v === null || v === undefined || v === false) continue;
+    if (k.startsWith("on")) el.addEventListener(k.slice(2), v);
+    else el.setAttribute(k, v === true ? "" : v);
+  }
+  for (const c of children.flat()) {
+    if (c === null || c === undefined || c === false) continue;
+    el.append(c instanceof Node ? c : String(c));
+  }
+  return el;
+}
+
+/** A number as a person reads it in a table: 4 significant digits, exponent when needed. */
+export function fmt(x) {
+  if (x === null || x === undefined || x === "") return "";
+  if (typeof x !== "number") return String(x);
+  if (x === 0) return "0";
+  const a = Math.abs(x);
+  return a >= 1e-3 && a < 1e5 ? String(Number(x.toPrecision(4))) : x.toExponential(3);
+}
+
+export function progressBar(fraction, label) {
+  const pct = Math.round(100 * (fraction ?? 0));
+  return h("span", { class: "progress" },
+    h("progress", { max: "1", value: String(fraction ?? 0), "aria-label": label }),
+    " ", h("span", { class: "pct" }, `${pct}%`));
+}
+
+export function statusCounts(c) {
+  return h("span", { class: "counts" },
+    h("span", {}, `${c.done}/${c.total} done`),
+    c.leased ? h("span", {}, `${c.leased} running`) : null,
+    c.queued ? h("span", {}, `${c.queued} queued`) : null,
+    c.failed ? h("span", { class: "status-failed" }, `${c.failed} failed`) : null,
+    c.cancelled ? h("span", { class: "status-cancelled" }, `${c.cancelled} cancelled`) : null);
+}

@@ -1,0 +1,61 @@
+// A point's page: its parameters, status and progress, its results, its time series (partial
+// while it runs) and its maps.
+
+import { getJSON, getCSV, getNpy, listen, coalesce } from "../api.js";
+import { h, fmt, progressBar } from "../dom.js";
+import * as plots from "../plots.js";
+
+const SERIES_SHOWN = ["stress", "e1", "energy", "plastic_events"];
+
+function definitions(entries) {
+  return h("dl", { class: "params" }, entries.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, typeof v === "object" ? JSON.stringify(v) : fmt(v))]));
+}
+
+export async function render(main, id) {
+  const head = h("div");
+  const results = h("div");
+  const seriesArea = h("div", { class: "series", id: "series" });
+  const mapArea = h("div", { class: "maps", id: "maps" });
+  main.replaceChildren(head, h("div", { class: "columns" }, results, h("div", {}, h("h2", {}, "Time series"), seriesArea)),
+    h("h2", {}, "Maps"), mapArea);
+  let mapsDrawn = false;
+  const refresh = coalesce(async () => {
+    const point = await getJSON(`/api/points/${id}`);
+    const spec = point.result?.spec ?? point.spec;
+    head.replaceChildren(
+      h("h1", {}, `Point ${id}`),
+      h("p", {}, h("span", { class: `status-${point.status}`, "data-status": point.status }, point.status),
+        point.phase ? ` · ${point.phase}` : "", ` · attempts ${point.attempts}`, " · ",
+        progressBar(point.status === "done" ? 1 : point.progress, `progress of point ${id}`),
+        point.sweeps?.length ? h("span", {}, " · sweep ", point.sweeps.map((s) => h("a", { href: `/sweeps/${s}` }, s))) : ""),
+      point.last_error ? h("p", { class: "form-error" }, point.last_error) : "");
+    const scalars = point.result?.scalars ?? [];
+    results.replaceChildren(
+      h("h2", {}, "Parameters"), definitions(Object.entries(spec)),
+      h("h2", {}, "Results"),
+      point.result
+        ? definitions([...scalars.map((s) => [s.name, `${fmt(s.value)}${s.error != null ? ` ± ${fmt(s.error)}` : ""}`]),
+          ["seed", point.result.seed], ["solver_version", point.result.solver_version],
+          ["stationary", String(point.result.stationary)], ["steps", point.result.steps]])
+        : h("p", { class: "muted" }, "Not finished yet."),
+      ...(point.result?.warnings ?? []).map((w) => h("p", { class: "muted" }, `warning: ${w}`)),
+      h("p", { class: "downloads" }, h("a", { href: `/api/points/${id}/series.csv`, download: `point-${id}-series.csv` }, "series.csv")));
+    const series = await getCSV(`/api/points/${id}/series.csv`);
+    const x = spec.control === "stress" ? "t" : "strain";
+    // A column that never changes (no plastic event in a short elastic run) is said, not drawn.
+    const constant = (y) => series.every((r) => r[y] === series[0][y]);
+    seriesArea.replaceChildren(...(series.length
+      ? SERIES_SHOWN.map((y) => (constant(y) ? h("p", { class: "muted" }, `${y}: ${fmt(series[0][y])} throughout`) : plots.seriesPlot(series, x, y)))
+      : [h("p", { class: "muted" }, "No series rows yet.")]));
+    if (point.status === "done" && !mapsDrawn) {
+      mapsDrawn = true;
+      const names = spec.maps ?? [];
+      for (const name of names) {
+        mapArea.append(plots.heatmap(await getNpy(`/api/points/${id}/maps/${name}.npy`), name, `${name}, L = ${spec.L}`));
+      }
+      if (!names.length) mapArea.append(h("p", { class: "muted" }, "This point records no maps."));
+    }
+  }, 1000);
+  refresh();
+  listen((e) => { if (e.point_id === Number(id)) refresh(); });
+}

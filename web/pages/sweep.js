@@ -1,0 +1,112 @@
+// A sweep's page: its progress, the plots its scene calls for (redrawn as points finish), maps,
+// downloads, and every point.
+
+import { getJSON, getOptionalJSON, getCSV, getNpy, listen, coalesce } from "../api.js";
+import { h, fmt, statusCounts } from "../dom.js";
+import * as plots from "../plots.js";
+import { cancelButton } from "./list.js";
+
+const FLOW_SCENES = ["flow_curve", "one_site_flow_curve"];
+const ENVELOPE_SCENES = ["failure_envelope", "local_friction"];
+/** Parameters a sweep may vary, in the order a plot picks its x axis when no scene plot applies. */
+const AXES = ["alpha", "gd", "p", "sigma", "B", "k", "L", "dt"];
+const MAPS_SHOWN = 8;
+
+const varies = (rows, column) => new Set(rows.map((r) => r[column]).filter((v) => v !== null && v !== undefined)).size > 1;
+
+/** The plots for a sweep's scene and for what its rows vary. */
+function choosePlots(scene, rows, fits, curves) {
+  const out = [];
+  if (FLOW_SCENES.includes(scene) || varies(rows, "gd")) out.push(plots.flowCurve(rows, fits), plots.volumeCurve(rows));
+  if (ENVELOPE_SCENES.includes(scene) || varies(rows, "p")) out.push(plots.envelope(rows, fits));
+  if (scene === "slip_orientation" || plots.hasSlipAngle(rows)) out.push(plots.slipOrientation(rows, fits));
+  if (scene === "annealed" && curves.length) out.push(plots.stressStrain(curves));
+  if (!out.length) {
+    const x = AXES.find((a) => varies(rows, a));
+    if (x) out.push(plots.scalarVs(rows, x, "sigma"), plots.scalarVs(rows, x, "e1"));
+  }
+  return out;
+}
+
+function describe(row) {
+  return AXES.filter((a) => row[a] !== null && row[a] !== undefined).map((a) => `${a}=${fmt(row[a])}`).join(", ");
+}
+
+function pointsTable(rows, points) {
+  const progress = new Map(points.map((p) => [p.id, p.progress]));
+  const head = ["point", "status", "progress", ...AXES.filter((a) => rows.some((r) => r[a] != null)), "seed", "⟨σ⟩", "⟨e1⟩"];
+  const pm = (r, s) => (Number.isFinite(r[s]) ? `${fmt(r[s])} ± ${fmt(r[`${s}_err`])}` : "");
+  return h("table", { id: "points" },
+    h("thead", {}, h("tr", {}, head.map((t) => h("th", {}, t)))),
+    h("tbody", {}, rows.map((r) => h("tr", { "data-point-id": r.point_id },
+      h("td", {}, h("a", { href: `/points/${r.point_id}` }, r.point_id)),
+      h("td", { class: `status-${r.status}` }, r.status),
+      h("td", { class: "num" }, `${Math.round(100 * (r.status === "done" ? 1 : progress.get(r.point_id) ?? 0))}%`),
+      AXES.filter((a) => rows.some((x) => x[a] != null)).map((a) => h("td", { class: "num" }, fmt(r[a]))),
+      h("td", { class: "num" }, r.seed),
+      h("td", { class: "num" }, pm(r, "sigma")),
+      h("td", { class: "num" }, pm(r, "e1"))))));
+}
+
+export async function render(main, id) {
+  const title = h("h1", {}, `Sweep ${id}`);
+  const status = h("p");
+  const progress = h("progress", { max: "1", "aria-label": "progress of the sweep" });
+  const pct = h("span");
+  const downloads = h("p", { class: "downloads" },
+    h("a", { href: `/api/sweeps/${id}/results.csv`, download: `sweep-${id}-results.csv`, "data-download": "csv" }, "results.csv"),
+    h("a", { href: `/api/sweeps/${id}/results.json`, download: `sweep-${id}-results.json` }, "results.json"));
+  const plotArea = h("div", { class: "plots", id: "plots" });
+  const mapArea = h("div", { class: "maps", id: "maps" });
+  const noMaps = h("p", { class: "muted" }, "No maps yet (lattice points list the ones they record in \"maps\").");
+  const tableArea = h("div");
+  const actions = h("span");
+  main.replaceChildren(title, status, h("p", {}, progress, " ", pct, " ", actions), downloads,
+    h("h2", {}, "Plots"), plotArea, h("h2", {}, "Maps"), mapArea, h("h2", {}, "Points"), tableArea);
+
+  const series = new Map();
+  const maps = new Map();
+  let fits = null;
+  let cancel = null;
+  const refresh = coalesce(async () => {
+    const [summary, rows, points] = await Promise.all([
+      getJSON(`/api/sweeps/${id}`), getJSON(`/api/sweeps/${id}/results.json`), getJSON(`/api/sweeps/${id}/points`)]);
+    const scene = points[0]?.spec?.scene ?? "steady_state";
+    title.textContent = `${summary.name || `Sweep ${id}`} — ${scene}`;
+    document.title = `${summary.name} · yieldsweep`;
+    status.replaceChildren(h("span", { class: `status-${summary.status}`, "data-status": summary.status }, summary.status), " · ", statusCounts(summary.counts));
+    progress.value = summary.counts.progress;
+    pct.textContent = `${Math.round(100 * summary.counts.progress)}%`;
+    if (!cancel) { cancel = cancelButton(summary, () => refresh()); actions.append(cancel); }
+    cancel.disabled = !(summary.status === "queued" || summary.status === "running");
+    if (!fits || summary.status !== "done") {
+      fits = await getOptionalJSON(`/api/sweeps/${id}/fits`).catch(() => null);
+      if (fits && !downloads.querySelector("[data-download=figure]")) {
+        downloads.append(h("a", { href: `/api/sweeps/${id}/fits`, download: `sweep-${id}-fits.json` }, "fits.json"),
+          h("a", { href: `/api/sweeps/${id}/figure.svg`, download: `sweep-${id}-figure.svg`, "data-download": "figure" }, "figure.svg"));
+      }
+    }
+    const done = rows.filter((r) => r.status === "done");
+    if (scene === "annealed") {
+      for (const r of done) if (!series.has(r.point_id)) series.set(r.point_id, await getCSV(`/api/points/${r.point_id}/series.csv`));
+    }
+    const curves = done.filter((r) => series.has(r.point_id)).map((r) => ({ row: r, series: series.get(r.point_id) }));
+    const drawn = choosePlots(scene, rows, fits, curves);
+    plotArea.replaceChildren(...(drawn.length ? drawn : [h("p", { class: "muted" }, "Nothing varies across this sweep's points yet; see the table below.")]));
+    const mapped = points.filter((p) => p.status === "done" && p.spec?.maps?.length).slice(0, MAPS_SHOWN);
+    for (const p of mapped) {
+      for (const name of p.spec.maps) {
+        const key = `${p.id}/${name}`;
+        if (maps.has(key)) continue;
+        const row = rows.find((r) => r.point_id === p.id) ?? {};
+        const map = await getNpy(`/api/points/${p.id}/maps/${name}.npy`);
+        maps.set(key, plots.heatmap(map, name, h("span", {}, h("a", { href: `/points/${p.id}` }, `point ${p.id}`), `: ${name}, ${describe(row)}`)));
+        mapArea.append(maps.get(key));
+      }
+    }
+    if (maps.size) noMaps.remove(); else mapArea.append(noMaps);
+    tableArea.replaceChildren(pointsTable(rows, points));
+  }, 1000);
+  refresh();
+  listen(refresh);
+}
