@@ -180,8 +180,16 @@ test("a bad submission shows the server's error beside the offending field", asy
   await page.locator('button[type="submit"]').click();
   const error = page.locator('[id="e-base.B"]');
   await until("the field error", async () => (await error.textContent()).length > 0, 10);
-  assert.match(await error.textContent(), /B|range|allowed/);
+  assert.match(await error.textContent(), /must be in .*500/);
   assert.equal(await b.getAttribute("aria-invalid"), "true");
   assert.equal(new URL(page.url()).pathname, "/submit");
   await shoot("submit-error");
+  // An error inside an axis (`axes.alpha[1]`) lands beside that axis's input.
+  await b.fill("1");
+  await page.locator('[id="f-axes.alpha"]').fill("[0, 5]");
+  await page.locator('button[type="submit"]').click();
+  const axisError = page.locator('[id="e-axes.alpha"]');
+  await until("the axis error", async () => (await axisError.textContent()).length > 0, 10);
+  assert.match(await axisError.textContent(), /5/);
+  assert.equal(await error.textContent(), "");
 });
