@@ -6,6 +6,7 @@
 
 pub mod colormap;
 pub mod config;
+pub mod dashboard;
 pub mod db;
 pub mod error;
 pub mod events;
@@ -20,7 +21,6 @@ use std::sync::Arc;
 
 use anyhow::Context;
 use axum::extract::DefaultBodyLimit;
-use axum::response::Html;
 use axum::routing::get;
 use axum::Router;
 use tower_http::trace::TraceLayer;
@@ -51,7 +51,7 @@ impl AppState {
 pub fn app(state: AppState) -> Router {
     let body_limit = state.config.max_body_mib * 1024 * 1024;
     Router::new()
-        .route("/", get(index))
+        .merge(dashboard::router())
         .route("/healthz", get(|| async { "ok" }))
         .merge(sweeps::router())
         .merge(export::router())
@@ -61,11 +61,6 @@ pub fn app(state: AppState) -> Router {
         .layer(DefaultBodyLimit::max(body_limit))
         .layer(TraceLayer::new_for_http())
         .with_state(state)
-}
-
-/// Until the dashboard lands (`web/`), the root names the API.
-async fn index() -> Html<&'static str> {
-    Html(include_str!("index.html"))
 }
 
 /// Runs the service until SIGINT or SIGTERM: listens on `config.bind`, prints the URL on stdout,

@@ -1,0 +1,71 @@
+//! The browser dashboard: the static files of `web/`, embedded in the binary at compile time
+//! (`rust-embed`), so a running server needs nothing on disk or from the network to show it.
+//!
+//! Pages are client-side: `/`, `/submit`, `/sweeps/{id}` and `/points/{id}` all answer the same
+//! `index.html`, whose script reads the path and asks the JSON API for the data. Everything else
+//! of `web/` is under `/assets/`. The router holds no state, so it merges into any app.
+
+use axum::extract::Path;
+use axum::http::{header, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::Router;
+use rust_embed::Embed;
+
+#[derive(Embed)]
+#[folder = "../web/"]
+struct Assets;
+
+pub fn router<S: Clone + Send + Sync + 'static>() -> Router<S> {
+    Router::new()
+        .route("/", get(page))
+        .route("/submit", get(page))
+        .route("/sweeps/{id}", get(page))
+        .route("/points/{id}", get(page))
+        .route("/assets/{*path}", get(asset))
+}
+
+async fn page() -> Response {
+    file("index.html")
+}
+
+async fn asset(Path(path): Path<String>) -> Response {
+    file(&path)
+}
+
+fn file(path: &str) -> Response {
+    match Assets::get(path) {
+        Some(f) => {
+            ([(header::CONTENT_TYPE, content_type(path)), (header::CACHE_CONTROL, "no-cache")], f.data).into_response()
+        }
+        None => (StatusCode::NOT_FOUND, format!("no asset {path}")).into_response(),
+    }
+}
+
+/// The content type of each kind of file `web/` holds; anything else is served as bytes.
+fn content_type(path: &str) -> &'static str {
+    match path.rsplit_once('.').map(|(_, ext)| ext) {
+        Some("html") => "text/html; charset=utf-8",
+        Some("js") => "text/javascript; charset=utf-8",
+        Some("css") => "text/css; charset=utf-8",
+        Some("json") => "application/json",
+        Some("svg") => "image/svg+xml",
+        Some("png") => "image/png",
+        Some("md") | Some("d3") | Some("plot") => "text/plain; charset=utf-8",
+        _ => "application/octet-stream",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_page_script_and_style_is_embedded_with_its_type() {
+        for path in ["index.html", "app.js", "style.css", "vendor/d3-7.9.2.min.js", "vendor/plot-0.6.17.umd.min.js"] {
+            assert!(Assets::get(path).is_some(), "{path} is not embedded");
+        }
+        assert_eq!(content_type("app.js"), "text/javascript; charset=utf-8");
+        assert_eq!(content_type("vendor/LICENSE.d3"), "text/plain; charset=utf-8");
+    }
+}
