@@ -72,16 +72,28 @@ export function listen(onChange) {
   return source;
 }
 
-/** `f`, called at most once per `ms`, and always once more after the last call. */
+/** A redraw that failed is said in the header, not swallowed. */
+function report(error) {
+  console.error(error);
+  document.getElementById("live").textContent = `⚠ ${error.message ?? error}`;
+}
+
+/**
+ * The async redraw `f`, never running twice at once, at most once per `ms` after the previous
+ * one ended, and always once more after the last call: a burst of events costs one redraw.
+ * Its failures are reported.
+ */
 export function coalesce(f, ms) {
-  let timer = null;
+  let busy = false;
   let again = false;
-  return () => {
-    if (timer) { again = true; return; }
-    f();
-    timer = setTimeout(function tick() {
-      timer = null;
-      if (again) { again = false; f(); timer = setTimeout(tick, ms); }
+  const trigger = async () => {
+    if (busy) { again = true; return; }
+    busy = true;
+    try { await f(); } catch (e) { report(e); }
+    setTimeout(() => {
+      busy = false;
+      if (again) { again = false; trigger(); }
     }, ms);
   };
+  return trigger;
 }

@@ -23,6 +23,18 @@ const FLOW = {
   base: { model: "one_site", k: 0.1, dt: 0.01, transient_strain: 2, window_strain: 20 },
   axes: { alpha: [0, 0.5], gd: { logspace: [-1.5, -0.5, 3] } }, seeds: 1,
 };
+/** Tiny one-site envelope: 2 alphas x 3 pressures. */
+const ENVELOPE = {
+  name: "browser test: one-site envelope", scene: "steady_state",
+  base: { model: "one_site", k: 0.1, dt: 0.01, gd: 0.05, transient_strain: 2, window_strain: 20 },
+  axes: { alpha: [0, 0.5], p: [0, 0.5, 1] }, seeds: 1,
+};
+/** Lattice points long enough to be cancelled while they run. */
+const LONG = {
+  name: "browser test: to be cancelled", scene: "steady_state",
+  base: { model: "lattice", L: 64, gd: 0.1, transient_strain: 1, window_strain: 20 },
+  axes: { alpha: [0, 0.1, 0.2, 0.3] }, seeds: 1,
+};
 /** One tiny lattice point with maps. */
 const MAPS = {
   name: "browser test: maps", scene: "steady_state",
@@ -111,7 +123,6 @@ test("the list shows a new sweep and its progress bar advances", async () => {
   assert.ok(values.some((v) => v > 0 && v < 1), `no intermediate progress among ${values}`);
   await page.locator(`tr[data-sweep-id="${flowId}"] td`, { hasText: "steady_state" }).waitFor();
   console.log(`progress values seen in the list: ${values.map((v) => v.toFixed(2)).join(" ")}`);
-  await shoot("sweeps");
 });
 
 test("the sweep page draws the flow curve with one dot per point", async () => {
@@ -122,6 +133,33 @@ test("the sweep page draws the flow curve with one dot per point", async () => {
   const axis = await page.locator('figure[data-plot="flow"] g[aria-label="x-axis tick label"] text').allTextContents();
   assert.ok(axis.length >= 2, `x tick labels: ${axis}`);
   await shoot("sweep");
+});
+
+test("the envelope page draws Delta sigma_c vs p with a line per alpha", async () => {
+  const created = await api("/api/sweeps", ENVELOPE);
+  await until("the envelope sweep to finish", async () => (await api(`/api/sweeps/${created.id}`)).status === "done", 120);
+  await page.goto(`${url}/sweeps/${created.id}`);
+  const dots = page.locator('figure[data-plot="envelope"] g[aria-label="dot"] circle');
+  await until("six dots in the envelope", async () => (await dots.count()) === 6, 30);
+  assert.equal(await page.locator('figure[data-plot="envelope"] g[aria-label="linear-regression"] path').count(), 2);
+  await shoot("envelope");
+});
+
+test("the cancel button, reached by keyboard, cancels a running sweep", async () => {
+  const created = await api("/api/sweeps", LONG);
+  await page.goto(`${url}/`);
+  const row = page.locator(`tr[data-sweep-id="${created.id}"]`);
+  await until("the sweep to run", async () => (await row.getAttribute("data-status")) === "running", 60);
+  const button = row.locator('button[data-action="cancel"]');
+  await until("the cancel button to take the focus by Tab", async () => {
+    await page.keyboard.press("Tab");
+    return button.evaluate((b) => b === document.activeElement);
+  }, 20);
+  await page.keyboard.press("Enter");
+  await until("the sweep to show cancelled", async () => (await row.getAttribute("data-status")) === "cancelled", 30);
+  assert.ok(await button.isDisabled());
+  const summary = await api(`/api/sweeps/${created.id}`);
+  assert.equal(summary.counts.queued + summary.counts.leased, 0, JSON.stringify(summary.counts));
 });
 
 test("the CSV link downloads the same rows as the API", async () => {
@@ -192,4 +230,33 @@ test("a bad submission shows the server's error beside the offending field", asy
   await until("the axis error", async () => (await axisError.textContent()).length > 0, 10);
   assert.match(await axisError.textContent(), /5/);
   assert.equal(await error.textContent(), "");
+});
+
+test("plots the scenes will feed (slip angle, fits, stress-strain) draw from synthetic rows", async () => {
+  // The core does not report theta, fits or annealed series yet; this checks the plots' code on
+  // rows of the documented shape, in the real page, so they are ready when the data lands.
+  await page.goto(`${url}/`);
+  const counts = await page.evaluate(async () => {
+    const plots = await import("/assets/plots.js");
+    const count = (fig, mark) => fig.querySelectorAll(`g[aria-label="${mark}"] > *`).length;
+    const slipRows = [0, 0.1, 0.2, 0.3].map((alpha, i) => ({
+      point_id: i, status: "done", alpha, theta_plus: 45 + 15 * alpha, theta_minus: -45 + 5 * alpha }));
+    const slip = plots.slipOrientation(slipRows, null);
+    const flowRows = [0.01, 0.1, 1].map((gd, i) => ({ point_id: i, status: "done", alpha: 0, gd, sigma: 0.5 + gd ** 0.5, sigma_err: 0.01 }));
+    const flow = plots.flowCurve(flowRows, { herschel_bulkley: [{ alpha: 0, sigma_c: 0.5, beta: 2, A: 1 }] });
+    const series = [0, 0.5, 1, 1.5].map((strain) => ({ strain, stress: Math.min(strain, 1.2 - 0.2 * strain) }));
+    const annealed = plots.stressStrain([{ row: { point_id: 1, alpha: 0 }, series }, { row: { point_id: 2, alpha: 0.4 }, series }]);
+    return {
+      slipDots: count(slip, "dot"), slipTheory: count(slip, "line"), slipFit: count(slip, "linear-regression"),
+      slipMax: Math.max(...slipRows.map((r) => (r.theta_plus - r.theta_minus) / 2)),
+      flowLines: count(flow, "line"), flowCaption: flow.querySelector("figcaption").textContent,
+      annealedLines: count(annealed, "line"),
+    };
+  });
+  assert.equal(counts.slipDots, 4);
+  assert.equal(counts.slipTheory, 2, "Mohr-Coulomb and Karimi-Barrat lines");
+  assert.equal(counts.slipFit, 1);
+  assert.equal(counts.flowLines, 2, "the mean line and the Herschel-Bulkley curve");
+  assert.match(counts.flowCaption, /Herschel-Bulkley fit γ̇ = A/);
+  assert.equal(counts.annealedLines, 2);
 });

@@ -29,12 +29,22 @@ function choosePlots(scene, rows, fits, curves) {
 }
 
 function describe(row) {
-  return AXES.filter((a) => row[a] !== null && row[a] !== undefined).map((a) => `${a}=${fmt(row[a])}`).join(", ");
+  return parameterColumns([row]).map((a) => `${a}=${fmt(row[a])}`).join(", ");
+}
+
+/**
+ * The parameter columns worth a column: those set on some row. `sigma` is a parameter only under
+ * stress control and `gd` only under strain control; otherwise they are results, shown as such.
+ */
+function parameterColumns(rows) {
+  const stress = rows.some((r) => r.control === "stress");
+  return AXES.filter((a) => a !== (stress ? "gd" : "sigma") && rows.some((r) => r[a] != null));
 }
 
 function pointsTable(rows, points) {
   const progress = new Map(points.map((p) => [p.id, p.progress]));
-  const head = ["point", "status", "progress", ...AXES.filter((a) => rows.some((r) => r[a] != null)), "seed", "⟨σ⟩", "⟨e1⟩"];
+  const columns = parameterColumns(rows);
+  const head = ["point", "status", "progress", ...columns, "seed", "⟨σ⟩", "⟨e1⟩"];
   const pm = (r, s) => (Number.isFinite(r[s]) ? `${fmt(r[s])} ± ${fmt(r[`${s}_err`])}` : "");
   return h("table", { id: "points" },
     h("thead", {}, h("tr", {}, head.map((t) => h("th", {}, t)))),
@@ -42,7 +52,7 @@ function pointsTable(rows, points) {
       h("td", {}, h("a", { href: `/points/${r.point_id}` }, r.point_id)),
       h("td", { class: `status-${r.status}` }, r.status),
       h("td", { class: "num" }, `${Math.round(100 * (r.status === "done" ? 1 : progress.get(r.point_id) ?? 0))}%`),
-      AXES.filter((a) => rows.some((x) => x[a] != null)).map((a) => h("td", { class: "num" }, fmt(r[a]))),
+      columns.map((a) => h("td", { class: "num" }, fmt(r[a]))),
       h("td", { class: "num" }, r.seed),
       h("td", { class: "num" }, pm(r, "sigma")),
       h("td", { class: "num" }, pm(r, "e1"))))));
