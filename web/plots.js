@@ -2,12 +2,9 @@
 //
 // Inputs are the rows of `GET /api/sweeps/{id}/results.json` (one per point: parameters,
 // `status`, each scalar `NAME` and `NAME_err`), series rows (`t,strain,stress,e1,e3,energy,
-// plastic_events`) and maps `{l, values}` with `values[x * l + y]`. Fits, when the server has
-// them (`GET /api/sweeps/{id}/fits`), are read as:
-//   herschel_bulkley: [{alpha, sigma_c, beta, A}]   gd = A (sigma - sigma_c)^beta
-//   envelope:         [{alpha, slope, intercept}]   Delta sigma_c = slope p + intercept (slope = sin phi)
-//   slip_angle:       {slope}                       theta(alpha) slope, degrees per unit alpha
-// A missing part is simply not drawn.
+// plastic_events`), maps `{l, values}` with `values[x * l + y]`, and the sweep's fits when the
+// server has them: the core's `FitRow`s (`core/src/analysis/sweep.rs`), `{fit, alpha, name,
+// value, error, points}`. A plot whose fit rows are missing draws the data alone and says so.
 
 import { h, fmt } from "./dom.js";
 
@@ -26,27 +23,46 @@ function figure(kind, plot, caption) {
   return h("figure", { "data-plot": kind }, plot, caption ? h("figcaption", {}, caption) : null);
 }
 
-/** Vertical error bars `y ± y_err`, clipped above zero when the axis is logarithmic. */
-function errorBars(data, x, y, log) {
+/**
+ * Vertical error bars `y ± y_err`, clipped above zero when the axis is logarithmic, coloured by
+ * alpha unless `colour` is given.
+ */
+function errorBars(data, x, y, log, colour = "alphaKey") {
   const low = (d) => d[y] - (d[`${y}_err`] ?? 0);
   return Plot.ruleX(data.filter((d) => Number.isFinite(d[`${y}_err`])), {
     x, y1: (d) => (log && low(d) <= 0 ? d[y] / 10 : low(d)), y2: (d) => d[y] + d[`${y}_err`],
-    stroke: "alphaKey", strokeWidth: 1.5,
+    stroke: colour, strokeWidth: 1.5,
   });
 }
 
-function meanLine(data, x, y) {
-  return Plot.line(data, Plot.groupX({ y: "mean" }, { x, y, stroke: "alphaKey", sort: x }));
+function meanLine(data, x, y, colour = "alphaKey") {
+  return Plot.line(data, Plot.groupX({ y: "mean" }, { x, y, stroke: colour, sort: x }));
+}
+
+/** The fit rows named `fit`, as a Map from alpha to `{name: value}`. */
+export function fitsByAlpha(fits, ...names) {
+  const out = new Map();
+  for (const f of fits ?? []) {
+    if (!names.includes(f.fit) || f.alpha === null || f.alpha === undefined) continue;
+    if (!out.has(f.alpha)) out.set(f.alpha, {});
+    out.get(f.alpha)[f.name] = f.value;
+  }
+  return out;
+}
+
+/** The value of the fit row `fit`/`name` that is about no single alpha. */
+function fitAcross(fits, fit, name) {
+  return (fits ?? []).find((f) => f.fit === fit && f.name === name && (f.alpha === null || f.alpha === undefined))?.value;
 }
 
 /** Herschel-Bulkley curves sigma(gd) = sigma_c + (gd / A)^(1/beta), over the measured gd range. */
 function hbCurves(fits, gds) {
   const [lo, hi] = d3.extent(gds);
   const out = [];
-  for (const f of fits ?? []) {
-    if (![f.alpha, f.sigma_c, f.beta, f.A].every(Number.isFinite)) continue;
+  for (const [alpha, f] of fitsByAlpha(fits, "herschel_bulkley")) {
+    if (![f.sigma_c, f.beta, f.A].every(Number.isFinite)) continue;
     for (const gd of d3.range(41).map((i) => lo * (hi / lo) ** (i / 40))) {
-      out.push({ gd, sigma: f.sigma_c + (gd / f.A) ** (1 / f.beta), alphaKey: fmt(f.alpha) });
+      out.push({ gd, sigma: f.sigma_c + (gd / f.A) ** (1 / f.beta), alphaKey: fmt(alpha) });
     }
   }
   return out;
@@ -56,7 +72,7 @@ function hbCurves(fits, gds) {
 export function flowCurve(rows, fits) {
   const data = usable(rows, "gd", "sigma");
   const log = data.every((d) => d.sigma > 0);
-  const fit = hbCurves(fits?.herschel_bulkley, data.map((d) => d.gd));
+  const fit = hbCurves(fits, data.map((d) => d.gd));
   const plot = Plot.plot({
     width: WIDTH, height: HEIGHT, grid: true, color: ALPHA_COLOURS,
     x: { type: "log", label: "strain rate γ̇" },
@@ -84,83 +100,104 @@ export function volumeCurve(rows) {
   return figure("volume", plot, `Volume curves, ${data.length} points.`);
 }
 
-/** Any scalar against the parameter that varies (when no specific plot applies). */
+/** Any scalar against the parameter that varies; one colour per alpha unless alpha is the x axis. */
 export function scalarVs(rows, x, scalar) {
   const data = usable(rows, x, scalar);
+  const colour = x === "alpha" ? "#2c5d9e" : "alphaKey";
   const plot = Plot.plot({
     width: WIDTH, height: HEIGHT, grid: true, color: x === "alpha" ? undefined : ALPHA_COLOURS,
     x: { label: x }, y: { label: scalar },
-    marks: [errorBars(data, x, scalar, false), meanLine(data, x, scalar),
-      Plot.dot(data, { x, y: scalar, fill: "alphaKey", r: 3.5, tip: true })],
+    marks: [errorBars(data, x, scalar, false, colour), meanLine(data, x, scalar, colour),
+      Plot.dot(data, { x, y: scalar, fill: colour, r: 3.5, tip: true })],
   });
   return figure(`scalar-${scalar}`, plot, `⟨${scalar}⟩ against ${x}, ${data.length} points.`);
 }
 
-/** Delta sigma_c = sigma_c(p) - sigma_c(0) vs p per alpha, with fitted lines (failure envelope). */
+/**
+ * Delta sigma_c = sigma_c(p) - sigma_c(0) vs p per alpha, with the fitted lines (failure envelope,
+ * local friction). With the server's fits, sigma_c(0) is the fitted intercept and the line's slope
+ * is sin phi; without, sigma_c(0) is the point at p = 0 and the line is a least-squares one.
+ */
 export function envelope(rows, fits) {
   const data = usable(rows, "p", "sigma");
-  const atZero = d3.rollup(data.filter((d) => d.p === 0), (v) => d3.mean(v, (d) => d.sigma), (d) => d.alphaKey);
-  const shifted = data.map((d) => ({ ...d, delta: d.sigma - (atZero.get(d.alphaKey) ?? 0) }));
-  const lines = (fits?.envelope ?? []).filter((f) => Number.isFinite(f.slope));
+  const fitted = fitsByAlpha(fits, "envelope", "local_friction");
+  const measuredAtZero = d3.rollup(data.filter((d) => d.p === 0), (v) => d3.mean(v, (d) => d.sigma), (d) => d.alpha ?? 0);
+  const zero = (alpha) => fitted.get(alpha)?.sigma_c0 ?? measuredAtZero.get(alpha) ?? 0;
+  const shifted = data.map((d) => ({ ...d, delta: d.sigma - zero(d.alpha ?? 0) }));
   const [p0, p1] = d3.extent(shifted, (d) => d.p);
-  const fitted = lines.flatMap((f) => [p0, p1].map((p) => ({ p, delta: f.slope * p + (f.intercept ?? 0), alphaKey: fmt(f.alpha) })));
+  const lines = [...fitted].filter(([, f]) => Number.isFinite(f.sin_phi))
+    .flatMap(([alpha, f]) => [p0, p1].map((p) => ({ p, delta: f.sin_phi * p, alphaKey: fmt(alpha) })));
   const plot = Plot.plot({
     width: WIDTH, height: HEIGHT, grid: true, color: ALPHA_COLOURS,
     x: { label: "pressure p" }, y: { label: "Δσc = σc(p) − σc(0)" },
     marks: [
       Plot.ruleY([0], { stroke: "#999" }),
       lines.length
-        ? Plot.line(fitted, { x: "p", y: "delta", stroke: "alphaKey", strokeDasharray: "5,3" })
+        ? Plot.line(lines, { x: "p", y: "delta", stroke: "alphaKey", z: "alphaKey", strokeDasharray: "5,3" })
         : Plot.linearRegressionY(shifted, { x: "p", y: "delta", stroke: "alphaKey", ci: 0 }),
       Plot.dot(shifted, { x: "p", y: "delta", fill: "alphaKey", r: 3.5, tip: true }),
     ],
   });
-  const note = lines.length
-    ? `dashed: the server's fits, slopes sin φ = ${lines.map((f) => `${fmt(f.slope)} (α=${fmt(f.alpha)})`).join(", ")}`
+  const slopes = [...fitted].filter(([, f]) => Number.isFinite(f.sin_phi)).map(([a, f]) => `${fmt(f.sin_phi)} (α=${fmt(a)})`);
+  const note = slopes.length
+    ? `dashed: the server's fits, slopes sin φ = ${slopes.join(", ")}`
     : "lines: least squares per α (the server's fits not available yet)";
   return figure("envelope", plot, `Failure envelope, ${shifted.length} points; ${note}.`);
 }
 
-/** The slip angle (theta+ - theta-)/2 in degrees, from the scalars the scene reports. */
+/** The slip angle theta = 45° + delta in degrees, from the scalars the scene reports. */
 function slipAngle(r) {
-  if (Number.isFinite(r.theta_plus) && Number.isFinite(r.theta_minus)) return (r.theta_plus - r.theta_minus) / 2;
   if (Number.isFinite(r.delta)) return 45 + r.delta;
-  return r.theta;
+  if (Number.isFinite(r.theta_plus) && Number.isFinite(r.theta_minus)) return (r.theta_plus - r.theta_minus) / 2;
+  return undefined;
 }
 
 export function hasSlipAngle(rows) {
   return rows.some((r) => Number.isFinite(slipAngle(r)));
 }
 
+const MOHR_COULOMB = "Mohr-Coulomb δ = φ/2";
+const KARIMI_BARRAT = "Karimi-Barrat cos 2θ′ = sin φ0 / 2";
+const FITTED = "fitted line";
+
 /**
- * theta vs alpha with Mohr-Coulomb (45° + phi/2) and Karimi-Barrat (cos 2theta' = sin(phi0)/2,
- * deviation 45° - theta') lines, using phi = phi0 = 1.1 alpha (the paper's) unless the fits
- * carry the measured envelope slope.
+ * theta vs alpha with the Mohr-Coulomb and Karimi-Barrat lines and the fitted line. The server's
+ * fits carry the theories' values for the friction angles measured in the model (and say which);
+ * without them, the lines use the paper's phi = phi0 = 1.1 alpha and a least-squares fit.
  */
 export function slipOrientation(rows, fits) {
   const data = rows.filter((r) => r.status === "done").map((r) => ({ ...r, theta: slipAngle(r), alphaKey: fmt(r.alpha ?? 0) }))
     .filter((r) => Number.isFinite(r.theta) && Number.isFinite(r.alpha));
   const [a0, a1] = d3.extent(data, (d) => d.alpha);
   const deg = 180 / Math.PI;
-  const phi = (alpha) => 1.1 * alpha;
+  const phiPerAlpha = fitAcross(fits, "friction_used", "phi_per_alpha") ?? 1.1;
+  const phi0PerAlpha = fitAcross(fits, "friction_used", "phi0_per_alpha") ?? 1.1;
   const theory = d3.range(21).map((i) => a0 + ((a1 - a0) * i) / 20).flatMap((alpha) => [
-    { alpha, theta: 45 + (deg * phi(alpha)) / 2, theory: "Mohr-Coulomb 45° + φ/2" },
-    { alpha, theta: 45 + 45 - (deg * Math.acos(Math.sin(phi(alpha)) / 2)) / 2, theory: "Karimi-Barrat cos 2θ′ = sin φ0 / 2" },
+    { alpha, theta: 45 + (deg * phiPerAlpha * alpha) / 2, line: MOHR_COULOMB },
+    { alpha, theta: 90 - (deg * Math.acos(Math.sin(phi0PerAlpha * alpha) / 2)) / 2, line: KARIMI_BARRAT },
   ]);
-  const slope = fits?.slip_angle?.slope;
+  const slope = fitAcross(fits, "slip_slope", "ddelta_dalpha_deg");
+  const intercept = fitAcross(fits, "slip_slope", "delta_at_alpha0_deg");
+  const fitted = Number.isFinite(slope)
+    ? [a0, a1].map((alpha) => ({ alpha, theta: 45 + intercept + slope * alpha, line: FITTED }))
+    : null;
   const plot = Plot.plot({
     width: WIDTH, height: HEIGHT, grid: true,
-    color: { legend: true, domain: ["Mohr-Coulomb 45° + φ/2", "Karimi-Barrat cos 2θ′ = sin φ0 / 2", "fit"], range: ["#d95f02", "#7570b3", "#1b9e77"] },
-    x: { label: "α" }, y: { label: "slip angle θ (degrees)" },
+    color: { legend: true, domain: [MOHR_COULOMB, KARIMI_BARRAT, FITTED], range: ["#d95f02", "#7570b3", "#1b9e77"] },
+    x: { label: "α" }, y: { label: "slip angle θ = 45° + δ (degrees)" },
     marks: [
       Plot.ruleY([45], { stroke: "#999" }),
-      Plot.line(theory, { x: "alpha", y: "theta", stroke: "theory", strokeDasharray: "6,3" }),
-      Plot.linearRegressionY(data, { x: "alpha", y: "theta", stroke: () => "fit", ci: 0 }),
+      Plot.line(theory, { x: "alpha", y: "theta", stroke: "line", strokeDasharray: "6,3" }),
+      fitted
+        ? Plot.line(fitted, { x: "alpha", y: "theta", stroke: "line" })
+        : Plot.linearRegressionY(data, { x: "alpha", y: "theta", stroke: () => FITTED, ci: 0 }),
+      Plot.ruleX(data.filter((d) => Number.isFinite(d.delta_err)), { x: "alpha", y1: (d) => d.theta - d.delta_err, y2: (d) => d.theta + d.delta_err }),
       Plot.dot(data, { x: "alpha", y: "theta", fill: "#1d2330", r: 3.5, tip: true }),
     ],
   });
-  return figure("slip", plot, `Slip orientation, ${data.length} points; theory lines with φ = φ0 = 1.1 α (paper)${
-    Number.isFinite(slope) ? `; fitted slope ${fmt(slope)}°/α` : "; green: least-squares line"}.`);
+  const source = fitAcross(fits, "friction_used", "phi_per_alpha") === undefined ? "the paper's" : "the sweep's fits";
+  return figure("slip", plot, `Slip orientation, ${data.length} points; theory lines with φ = ${fmt(phiPerAlpha)} α, φ0 = ${
+    fmt(phi0PerAlpha)} α (${source}); ${fitted ? `fitted slope ${fmt(slope)}°/α` : "green: least-squares line"}.`);
 }
 
 /** Stress-strain curves, one per point (annealed samples: the overshoot). */
@@ -183,7 +220,11 @@ export function seriesPlot(series, x, y) {
   return figure(`series-${y}`, plot, null);
 }
 
-const MAP_LABELS = { accumulated_e2: "accumulated e2 (1 = nominal)", e1: "e1 (volume)", activity: "basin jumps per site" };
+const MAP_LABELS = {
+  accumulated_e2: "accumulated e2 (1 = nominal)", e1: "e1 (volume)", activity: "basin jumps per site",
+  window_a: "strain rate in window A (1 = nominal)", window_b: "strain rate in window B (1 = nominal)",
+  window_c: "strain rate in window C (1 = nominal)", e1_change: "change of e1 over the loading",
+};
 
 /** A map as a viridis raster with its colour bar; x to the right, y up (axis 0 = x). */
 export function heatmap({ l, values }, name, caption) {

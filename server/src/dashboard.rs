@@ -3,18 +3,25 @@
 //!
 //! Pages are client-side: `/`, `/submit`, `/sweeps/{id}` and `/points/{id}` all answer the same
 //! `index.html`, whose script reads the path and asks the JSON API for the data. Everything else
-//! of `web/` is under `/assets/`. The router holds no state, so it merges into any app.
+//! of `web/` is under `/assets/`. The example sweep specs of `examples/sweeps/`, which the submit
+//! form starts from, are embedded too: `/examples` lists them, `/examples/{file}` is one. The router
+//! holds no state, so it merges into any app.
 
 use axum::extract::Path;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
-use axum::Router;
+use axum::{Json, Router};
 use rust_embed::Embed;
+use serde_json::{json, Value};
 
 #[derive(Embed)]
 #[folder = "../web/"]
 struct Assets;
+
+#[derive(Embed)]
+#[folder = "../examples/sweeps/"]
+struct Examples;
 
 pub fn router<S: Clone + Send + Sync + 'static>() -> Router<S> {
     Router::new()
@@ -23,6 +30,8 @@ pub fn router<S: Clone + Send + Sync + 'static>() -> Router<S> {
         .route("/sweeps/{id}", get(page))
         .route("/points/{id}", get(page))
         .route("/assets/{*path}", get(asset))
+        .route("/examples", get(examples))
+        .route("/examples/{file}", get(example))
 }
 
 async fn page() -> Response {
@@ -31,6 +40,29 @@ async fn page() -> Response {
 
 async fn asset(Path(path): Path<String>) -> Response {
     file(&path)
+}
+
+/// `[{file, name, scene}]` of every example spec, drafts (small, quick) first.
+async fn examples() -> Json<Vec<Value>> {
+    let mut files: Vec<String> = Examples::iter().filter(|f| f.ends_with(".json")).map(|f| f.into_owned()).collect();
+    files.sort_by_key(|f| (!f.contains(".draft."), f.clone()));
+    Json(
+        files
+            .into_iter()
+            .map(|file| {
+                let spec: Value =
+                    Examples::get(&file).and_then(|f| serde_json::from_slice(&f.data).ok()).unwrap_or_default();
+                json!({ "file": file, "name": spec["name"], "scene": spec["scene"] })
+            })
+            .collect(),
+    )
+}
+
+async fn example(Path(file): Path<String>) -> Response {
+    match Examples::get(&file) {
+        Some(f) => ([(header::CONTENT_TYPE, "application/json")], f.data).into_response(),
+        None => (StatusCode::NOT_FOUND, format!("no example {file}")).into_response(),
+    }
 }
 
 fn file(path: &str) -> Response {
@@ -64,6 +96,11 @@ mod tests {
     fn every_page_script_and_style_is_embedded_with_its_type() {
         for path in ["index.html", "app.js", "style.css", "vendor/d3-7.9.2.min.js", "vendor/plot-0.6.17.umd.min.js"] {
             assert!(Assets::get(path).is_some(), "{path} is not embedded");
+        }
+        assert!(Examples::iter().count() >= 2, "no example sweep spec embedded");
+        for file in Examples::iter().filter(|f| f.ends_with(".json")) {
+            let spec: Value = serde_json::from_slice(&Examples::get(&file).unwrap().data).unwrap();
+            assert!(spec["scene"].is_string(), "{file} has no scene");
         }
         assert_eq!(content_type("app.js"), "text/javascript; charset=utf-8");
         assert_eq!(content_type("vendor/LICENSE.d3"), "text/plain; charset=utf-8");

@@ -17,11 +17,14 @@ const shots = join(root, "target", "screenshots");
 const CHROMIUM_FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
   "--disable-component-update", "--disable-sync"];
 
-/** Tiny one-site sweep: 2 alphas x 3 rates = 6 points, each a second or so. */
+/**
+ * One-site sweep: 2 alphas x 3 rates x 2 seeds = 12 points of 0.2 to 2 s each (a
+ * one-site step is ~0.2 µs here; steps = strain / (gd dt)), so the list sees the bar move.
+ */
 const FLOW = {
-  name: "browser test: one-site flow curves", scene: "steady_state",
-  base: { model: "one_site", k: 0.1, dt: 0.01, transient_strain: 2, window_strain: 20 },
-  axes: { alpha: [0, 0.5], gd: { logspace: [-1.5, -0.5, 3] } }, seeds: 1,
+  name: "browser test: one-site flow curves", scene: "one_site_flow_curve",
+  base: { k: 0.1, dt: 0.01, transient_strain: 20, window_strain: 3000 },
+  axes: { alpha: [0, 0.5], gd: { logspace: [-1.5, -0.5, 3] } }, seeds: 2,
 };
 /** Tiny one-site envelope: 2 alphas x 3 pressures. */
 const ENVELOPE = {
@@ -34,6 +37,18 @@ const LONG = {
   name: "browser test: to be cancelled", scene: "steady_state",
   base: { model: "lattice", L: 64, gd: 0.1, transient_strain: 1, window_strain: 20 },
   axes: { alpha: [0, 0.1, 0.2, 0.3] }, seeds: 1,
+};
+/** Tiny slip-orientation sweep (the scene's own protocol): 3 lattice points, L = 16. */
+const SLIP = {
+  name: "browser test: slip orientation", scene: "slip_orientation",
+  base: { L: 16, gd: 0.1, transient_strain: 0.2, window_strain: 0.05, windows: 2 },
+  axes: { alpha: [-0.2, 0, 0.2] }, seeds: 1,
+};
+/** Tiny annealed sweep: 2 lattice points, L = 16, short preparation, anneal and loading. */
+const ANNEALED = {
+  name: "browser test: annealed samples", scene: "annealed",
+  base: { L: 16, gd: 0.01, prep_strain: 0.2, anneal_time: 1, anneal_diffusion: 0.2, load_strain: 0.3, map_window: 0.05 },
+  axes: { alpha: [0, 0.4] }, seeds: 1,
 };
 /** One tiny lattice point with maps. */
 const MAPS = {
@@ -108,7 +123,7 @@ test("the list shows a new sweep and its progress bar advances", async () => {
   await page.locator("#live", { hasText: "live" }).waitFor();
   const created = await api("/api/sweeps", FLOW);
   flowId = created.id;
-  assert.equal(created.points, 6);
+  assert.equal(created.points, 12);
   const bar = page.locator(`tr[data-sweep-id="${flowId}"] progress`);
   await bar.waitFor();
   const seen = new Set();
@@ -121,15 +136,15 @@ test("the list shows a new sweep and its progress bar advances", async () => {
   const values = [...seen].filter(Number.isFinite).sort((a, b) => a - b);
   assert.ok(values.length >= 3, `the bar took ${values.length} distinct values: ${values}`);
   assert.ok(values.some((v) => v > 0 && v < 1), `no intermediate progress among ${values}`);
-  await page.locator(`tr[data-sweep-id="${flowId}"] td`, { hasText: "steady_state" }).waitFor();
+  await page.locator(`tr[data-sweep-id="${flowId}"] td`, { hasText: "one_site_flow_curve" }).waitFor();
   console.log(`progress values seen in the list: ${values.map((v) => v.toFixed(2)).join(" ")}`);
 });
 
 test("the sweep page draws the flow curve with one dot per point", async () => {
   await page.goto(`${url}/sweeps/${flowId}`);
   const dots = page.locator('figure[data-plot="flow"] g[aria-label="dot"] circle');
-  await until("six dots in the flow curve", async () => (await dots.count()) === 6, 30);
-  assert.equal(await page.locator('figure[data-plot="volume"] g[aria-label="dot"] circle').count(), 6);
+  await until("twelve dots in the flow curve", async () => (await dots.count()) === 12, 30);
+  assert.equal(await page.locator('figure[data-plot="volume"] g[aria-label="dot"] circle').count(), 12);
   const axis = await page.locator('figure[data-plot="flow"] g[aria-label="x-axis tick label"] text').allTextContents();
   assert.ok(axis.length >= 2, `x tick labels: ${axis}`);
   await shoot("sweep");
@@ -143,6 +158,24 @@ test("the envelope page draws Delta sigma_c vs p with a line per alpha", async (
   await until("six dots in the envelope", async () => (await dots.count()) === 6, 30);
   assert.equal(await page.locator('figure[data-plot="envelope"] g[aria-label="linear-regression"] path').count(), 2);
   await shoot("envelope");
+});
+
+test("scene sweeps draw their plots: slip angle vs alpha, annealed stress-strain curves and window maps", async () => {
+  const slip = await api("/api/sweeps", SLIP);
+  const annealed = await api("/api/sweeps", ANNEALED);
+  for (const id of [slip.id, annealed.id]) {
+    await until(`sweep ${id} to finish`, async () => (await api(`/api/sweeps/${id}`)).status === "done", 120);
+  }
+  await page.goto(`${url}/sweeps/${slip.id}`);
+  const slipDots = page.locator('figure[data-plot="slip"] g[aria-label="dot"] circle');
+  await until("three dots of theta vs alpha", async () => (await slipDots.count()) === 3, 30);
+  assert.equal(await page.locator('figure[data-plot="slip"] g[aria-label="line"] path').count(), 2, "Mohr-Coulomb and Karimi-Barrat");
+  await shoot("slip");
+  await page.goto(`${url}/sweeps/${annealed.id}`);
+  const curves = page.locator('figure[data-plot="stress-strain"] g[aria-label="line"] path');
+  await until("two stress-strain curves", async () => (await curves.count()) === 2, 30);
+  await page.locator('figure[data-map="window_c"] g[aria-label="raster"] image').first().waitFor({ timeout: 30_000 });
+  await shoot("annealed");
 });
 
 test("the cancel button, reached by keyboard, cancels a running sweep", async () => {
@@ -213,6 +246,9 @@ test("a heatmap renders with its colour bar and is not blank", async () => {
 
 test("a bad submission shows the server's error beside the offending field", async () => {
   await page.goto(`${url}/submit`);
+  const example = "fig2_one_site_flow_curves.draft.json";
+  await page.selectOption("#example", example);
+  await page.locator(`form[data-example="${example}"]`).waitFor();
   const b = page.locator('[id="f-base.B"]');
   await b.fill("500");
   await page.locator('button[type="submit"]').click();
@@ -242,13 +278,18 @@ test("plots the scenes will feed (slip angle, fits, stress-strain) draw from syn
     const slipRows = [0, 0.1, 0.2, 0.3].map((alpha, i) => ({
       point_id: i, status: "done", alpha, theta_plus: 45 + 15 * alpha, theta_minus: -45 + 5 * alpha }));
     const slip = plots.slipOrientation(slipRows, null);
+    const slipFits = [{ fit: "slip_slope", alpha: null, name: "ddelta_dalpha_deg", value: 10, error: 1, points: 4 },
+      { fit: "slip_slope", alpha: null, name: "delta_at_alpha0_deg", value: 0, error: 0.1, points: 4 },
+      { fit: "friction_used", alpha: null, name: "phi_per_alpha", value: 0.8, error: null, points: 0 }];
+    const slipFitted = plots.slipOrientation(slipRows.map((r) => ({ ...r, delta: 10 * r.alpha })), slipFits);
     const flowRows = [0.01, 0.1, 1].map((gd, i) => ({ point_id: i, status: "done", alpha: 0, gd, sigma: 0.5 + gd ** 0.5, sigma_err: 0.01 }));
-    const flow = plots.flowCurve(flowRows, { herschel_bulkley: [{ alpha: 0, sigma_c: 0.5, beta: 2, A: 1 }] });
+    const hb = (name, value) => ({ fit: "herschel_bulkley", alpha: 0, name, value, error: null, points: 3 });
+    const flow = plots.flowCurve(flowRows, [hb("sigma_c", 0.5), hb("beta", 2), hb("A", 1)]);
     const series = [0, 0.5, 1, 1.5].map((strain) => ({ strain, stress: Math.min(strain, 1.2 - 0.2 * strain) }));
     const annealed = plots.stressStrain([{ row: { point_id: 1, alpha: 0 }, series }, { row: { point_id: 2, alpha: 0.4 }, series }]);
     return {
       slipDots: count(slip, "dot"), slipTheory: count(slip, "line"), slipFit: count(slip, "linear-regression"),
-      slipMax: Math.max(...slipRows.map((r) => (r.theta_plus - r.theta_minus) / 2)),
+      slipFittedLines: count(slipFitted, "line"), slipFittedCaption: slipFitted.querySelector("figcaption").textContent,
       flowLines: count(flow, "line"), flowCaption: flow.querySelector("figcaption").textContent,
       annealedLines: count(annealed, "line"),
     };
@@ -256,6 +297,8 @@ test("plots the scenes will feed (slip angle, fits, stress-strain) draw from syn
   assert.equal(counts.slipDots, 4);
   assert.equal(counts.slipTheory, 2, "Mohr-Coulomb and Karimi-Barrat lines");
   assert.equal(counts.slipFit, 1);
+  assert.equal(counts.slipFittedLines, 3, "two theories and the server's fitted line");
+  assert.match(counts.slipFittedCaption, /φ = 0\.8 α, .*the sweep's fits.*fitted slope 10°\/α/);
   assert.equal(counts.flowLines, 2, "the mean line and the Herschel-Bulkley curve");
   assert.match(counts.flowCaption, /Herschel-Bulkley fit γ̇ = A/);
   assert.equal(counts.annealedLines, 2);

@@ -49,7 +49,7 @@ export async function render(main, id) {
       : [h("p", { class: "muted" }, "No series rows yet.")]));
     if (point.status === "done" && !mapsDrawn) {
       mapsDrawn = true;
-      const names = spec.maps ?? [];
+      const names = point.result?.maps ?? [];
       for (const name of names) {
         mapArea.append(plots.heatmap(await getNpy(`/api/points/${id}/maps/${name}.npy`), name, `${name}, L = ${spec.L}`));
       }

@@ -1,16 +1,10 @@
-// The submit form, built from the example sweep specs in `web/examples/`. Each field is one input
-// named by its path in the spec (`base.alpha`, `axes.gd`, `seeds`), so the server's error, which
-// names that path, is shown beside the input it is about.
+// The submit form, built from the project's example sweep specs (`examples/sweeps/`, served at
+// `/examples`). Each field is one input named by its path in the spec (`base.alpha`, `axes.gd`,
+// `seeds`), so the server's error, which names that path, is shown beside the input it is about.
 
 import { getJSON, postJSON, HttpError } from "../api.js";
 import { h } from "../dom.js";
 
-const EXAMPLES = [
-  ["one_site_flow.json", "One-site flow curves"],
-  ["lattice_flow.json", "Lattice flow and volume curves"],
-  ["envelope.json", "Failure envelope (alpha x p)"],
-  ["maps.json", "Strain and volume maps"],
-];
 const SCENES = ["steady_state", "one_site_flow_curve", "flow_curve", "slip_orientation", "failure_envelope",
   "local_friction", "non_uniform_yielding", "annealed"];
 const POINT_FIELDS = ["model", "alpha", "B", "p", "gd", "control", "sigma", "k", "potential", "L", "dt", "integrator",
@@ -97,13 +91,15 @@ function showError(form, body) {
 }
 
 export async function render(main) {
-  const chooser = h("select", { id: "example" }, EXAMPLES.map(([file, title]) => h("option", { value: file }, title)));
+  const examples = await getJSON("/examples");
+  const chooser = h("select", { id: "example" },
+    examples.map((e) => h("option", { value: e.file }, `${e.name} (${e.file.includes(".draft.") ? "draft size" : "paper size"})`)));
   const formArea = h("div");
   main.replaceChildren(h("h1", {}, "New sweep"),
     h("p", {}, h("label", { for: "example" }, "Start from an example: "), chooser),
     formArea);
   const build = async () => {
-    const spec = await getJSON(`/assets/examples/${chooser.value}`);
+    const spec = await getJSON(`/examples/${chooser.value}`);
     const preview = h("pre", { class: "preview", "aria-label": "the JSON that will be sent" });
     const name = h("input", { type: "text", value: spec.name ?? "", size: 50 });
     const scene = h("select", {}, SCENES.map((s) => h("option", { value: s, selected: s === spec.scene }, s)));
@@ -113,7 +109,7 @@ export async function render(main) {
     const axes = group("axes", "axes: values to sweep (a list, {\"linspace\": [a, b, n]} or {\"logspace\": [a, b, n]})", spec.axes, update);
     const collect = () => ({ name: name.value, scene: scene.value, base: base.value(), axes: axes.value(), seeds: parseValue(seeds.value.trim()) });
     const submit = h("button", { type: "submit", class: "primary" }, "Submit sweep");
-    const form = h("form", { id: "submit-form", novalidate: true },
+    const form = h("form", { id: "submit-form", novalidate: true, "data-example": chooser.value },
       fieldRow("name", "name", name), fieldRow("scene", "scene", scene),
       base.fieldset, axes.fieldset, fieldRow("seeds", "seeds", seeds),
       h("p", {}, submit), h("p", { class: "form-error", role: "alert" }),

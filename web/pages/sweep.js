@@ -11,6 +11,11 @@ const ENVELOPE_SCENES = ["failure_envelope", "local_friction"];
 /** Parameters a sweep may vary, in the order a plot picks its x axis when no scene plot applies. */
 const AXES = ["alpha", "gd", "p", "sigma", "B", "k", "L", "dt"];
 const MAPS_SHOWN = 8;
+/** The numbers a scene exists to show beyond sigma and e1, plotted against alpha. */
+const SCENE_SCALARS = {
+  non_uniform_yielding: ["frozen_fraction", "strain_cv"],
+  annealed: ["overshoot", "band_exponent"],
+};
 
 const varies = (rows, column) => new Set(rows.map((r) => r[column]).filter((v) => v !== null && v !== undefined)).size > 1;
 
@@ -21,6 +26,9 @@ function choosePlots(scene, rows, fits, curves) {
   if (ENVELOPE_SCENES.includes(scene) || varies(rows, "p")) out.push(plots.envelope(rows, fits));
   if (scene === "slip_orientation" || plots.hasSlipAngle(rows)) out.push(plots.slipOrientation(rows, fits));
   if (scene === "annealed" && curves.length) out.push(plots.stressStrain(curves));
+  for (const name of SCENE_SCALARS[scene] ?? []) {
+    if (varies(rows, "alpha") && rows.some((r) => Number.isFinite(r[name]))) out.push(plots.scalarVs(rows, "alpha", name));
+  }
   if (!out.length) {
     const x = AXES.find((a) => varies(rows, a));
     if (x) out.push(plots.scalarVs(rows, x, "sigma"), plots.scalarVs(rows, x, "e1"));
@@ -76,6 +84,7 @@ export async function render(main, id) {
 
   const series = new Map();
   const maps = new Map();
+  const mapNames = new Map();
   let fits = null;
   let cancel = null;
   const refresh = coalesce(async () => {
@@ -90,7 +99,9 @@ export async function render(main, id) {
     if (!cancel) { cancel = cancelButton(summary, () => refresh()); actions.append(cancel); }
     cancel.disabled = !(summary.status === "queued" || summary.status === "running");
     if (!fits || summary.status !== "done") {
-      fits = await getOptionalJSON(`/api/sweeps/${id}/fits`).catch(() => null);
+      const answer = await getOptionalJSON(`/api/sweeps/${id}/fits`).catch(() => null);
+      // The fit rows, whether served bare or inside an object.
+      fits = Array.isArray(answer) ? answer : answer?.fits ?? answer?.rows ?? null;
       if (fits && !downloads.querySelector("[data-download=figure]")) {
         downloads.append(h("a", { href: `/api/sweeps/${id}/fits`, download: `sweep-${id}-fits.json` }, "fits.json"),
           h("a", { href: `/api/sweeps/${id}/figure.svg`, download: `sweep-${id}-figure.svg`, "data-download": "figure" }, "figure.svg"));
@@ -103,9 +114,11 @@ export async function render(main, id) {
     const curves = done.filter((r) => series.has(r.point_id)).map((r) => ({ row: r, series: series.get(r.point_id) }));
     const drawn = choosePlots(scene, rows, fits, curves);
     plotArea.replaceChildren(...(drawn.length ? drawn : [h("p", { class: "muted" }, "Nothing varies across this sweep's points yet; see the table below.")]));
-    const mapped = points.filter((p) => p.status === "done" && p.spec?.maps?.length).slice(0, MAPS_SHOWN);
+    // Only lattice points have maps; which ones, the point's result says (scenes add their own).
+    const mapped = points.filter((p) => p.status === "done" && p.spec?.model !== "one_site").slice(0, MAPS_SHOWN);
     for (const p of mapped) {
-      for (const name of p.spec.maps) {
+      if (!mapNames.has(p.id)) mapNames.set(p.id, (await getJSON(`/api/points/${p.id}`)).result?.maps ?? []);
+      for (const name of mapNames.get(p.id)) {
         const key = `${p.id}/${name}`;
         if (maps.has(key)) continue;
         const row = rows.find((r) => r.point_id === p.id) ?? {};
