@@ -102,9 +102,12 @@ export async function render(main, id) {
       const answer = await getOptionalJSON(`/api/sweeps/${id}/fits`).catch(() => null);
       // The fit rows, whether served bare or inside an object.
       fits = Array.isArray(answer) ? answer : answer?.fits ?? answer?.rows ?? null;
-      if (fits && !downloads.querySelector("[data-download=figure]")) {
-        downloads.append(h("a", { href: `/api/sweeps/${id}/fits`, download: `sweep-${id}-fits.json` }, "fits.json"),
-          h("a", { href: `/api/sweeps/${id}/figure.svg`, download: `sweep-${id}-figure.svg`, "data-download": "figure" }, "figure.svg"));
+      if (fits && !downloads.querySelector("[data-download=fits]")) {
+        downloads.append(h("a", { href: `/api/sweeps/${id}/fits`, download: `sweep-${id}-fits.json`, "data-download": "fits" }, "fits.json"));
+        // The figure route comes with the fits in the lead's plan; link it once it answers.
+        if ((await fetch(`/api/sweeps/${id}/figure.svg`, { method: "HEAD" })).ok) {
+          downloads.append(h("a", { href: `/api/sweeps/${id}/figure.svg`, download: `sweep-${id}-figure.svg`, "data-download": "figure" }, "figure.svg"));
+        }
       }
     }
     const done = rows.filter((r) => r.status === "done");
