@@ -195,7 +195,7 @@ export function slipOrientation(rows, fits) {
       Plot.dot(data, { x: "alpha", y: "theta", fill: "#1d2330", r: 3.5, tip: true }),
     ],
   });
-  const source = fitAcross(fits, "friction_used", "phi_per_alpha") === undefined ? "the paper's" : "the sweep's fits";
+  const source = fitAcross(fits, "friction_used", "phi_per_alpha") === undefined ? "the paper's; no fits yet" : "as the server's fits used them";
   return figure("slip", plot, `Slip orientation, ${data.length} points; theory lines with φ = ${fmt(phiPerAlpha)} α, φ0 = ${
     fmt(phi0PerAlpha)} α (${source}); ${fitted ? `fitted slope ${fmt(slope)}°/α` : "green: least-squares line"}.`);
 }

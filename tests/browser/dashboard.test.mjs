@@ -18,18 +18,19 @@ const CHROMIUM_FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no
   "--disable-component-update", "--disable-sync"];
 
 /**
- * One-site sweep: 2 alphas x 3 rates x 2 seeds = 12 points of 0.2 to 2 s each (a
- * one-site step is ~0.2 µs here; steps = strain / (gd dt)), so the list sees the bar move.
+ * One-site sweep: 2 alphas x 4 rates x 2 seeds = 16 points of 0.1 to 1.5 s each (a one-site
+ * step is ~0.2 µs here; steps = strain / (gd dt)), so the list sees the bar move; 4 rates per
+ * alpha are what the Herschel-Bulkley fit needs.
  */
 const FLOW = {
   name: "browser test: one-site flow curves", scene: "one_site_flow_curve",
-  base: { k: 0.1, dt: 0.01, transient_strain: 20, window_strain: 3000 },
-  axes: { alpha: [0, 0.5], gd: { logspace: [-1.5, -0.5, 3] } }, seeds: 2,
+  base: { k: 0.1, dt: 0.01, transient_strain: 20, window_strain: 2000 },
+  axes: { alpha: [0, 0.5], gd: { logspace: [-1.5, -0.5, 4] } }, seeds: 2,
 };
-/** Tiny one-site envelope: 2 alphas x 3 pressures. */
+/** Tiny local-friction envelope (one site, stochastic potential): 2 alphas x 3 pressures. */
 const ENVELOPE = {
-  name: "browser test: one-site envelope", scene: "steady_state",
-  base: { model: "one_site", k: 0.1, dt: 0.01, gd: 0.05, transient_strain: 2, window_strain: 20 },
+  name: "browser test: local friction envelope", scene: "local_friction",
+  base: { gd: 0.05, transient_strain: 2, window_strain: 50 },
   axes: { alpha: [0, 0.5], p: [0, 0.5, 1] }, seeds: 1,
 };
 /** Lattice points long enough to be cancelled while they run. */
@@ -123,7 +124,7 @@ test("the list shows a new sweep and its progress bar advances", async () => {
   await page.locator("#live", { hasText: "live" }).waitFor();
   const created = await api("/api/sweeps", FLOW);
   flowId = created.id;
-  assert.equal(created.points, 12);
+  assert.equal(created.points, 16);
   const bar = page.locator(`tr[data-sweep-id="${flowId}"] progress`);
   await bar.waitFor();
   const seen = new Set();
@@ -140,23 +141,32 @@ test("the list shows a new sweep and its progress bar advances", async () => {
   console.log(`progress values seen in the list: ${values.map((v) => v.toFixed(2)).join(" ")}`);
 });
 
-test("the sweep page draws the flow curve with one dot per point", async () => {
+test("the sweep page draws the flow curve with one dot per point and the server's fits", async () => {
   await page.goto(`${url}/sweeps/${flowId}`);
   const dots = page.locator('figure[data-plot="flow"] g[aria-label="dot"] circle');
-  await until("twelve dots in the flow curve", async () => (await dots.count()) === 12, 30);
-  assert.equal(await page.locator('figure[data-plot="volume"] g[aria-label="dot"] circle').count(), 12);
+  await until("sixteen dots in the flow curve", async () => (await dots.count()) === 16, 30);
+  assert.equal(await page.locator('figure[data-plot="volume"] g[aria-label="dot"] circle').count(), 16);
+  const { fits } = await api(`/api/sweeps/${flowId}/fits`);
+  const fitted = new Set(fits.filter((f) => f.fit === "herschel_bulkley").map((f) => f.alpha));
+  assert.equal(fitted.size, 2, `Herschel-Bulkley fits for both alphas: ${JSON.stringify(fits)}`);
+  // Per alpha: the mean line and the fitted curve.
+  assert.equal(await page.locator('figure[data-plot="flow"] g[aria-label="line"] path').count(), 4);
+  assert.match(await page.locator('figure[data-plot="flow"] figcaption').textContent(), /dashed: Herschel-Bulkley fit/);
   const axis = await page.locator('figure[data-plot="flow"] g[aria-label="x-axis tick label"] text').allTextContents();
   assert.ok(axis.length >= 2, `x tick labels: ${axis}`);
   await shoot("sweep");
 });
 
-test("the envelope page draws Delta sigma_c vs p with a line per alpha", async () => {
+test("the envelope page draws Delta sigma_c vs p with the server's fitted line per alpha", async () => {
   const created = await api("/api/sweeps", ENVELOPE);
   await until("the envelope sweep to finish", async () => (await api(`/api/sweeps/${created.id}`)).status === "done", 120);
   await page.goto(`${url}/sweeps/${created.id}`);
   const dots = page.locator('figure[data-plot="envelope"] g[aria-label="dot"] circle');
   await until("six dots in the envelope", async () => (await dots.count()) === 6, 30);
-  assert.equal(await page.locator('figure[data-plot="envelope"] g[aria-label="linear-regression"] path').count(), 2);
+  const { fits } = await api(`/api/sweeps/${created.id}/fits`);
+  assert.equal(fits.filter((f) => f.fit === "local_friction" && f.name === "sin_phi").length, 2, JSON.stringify(fits));
+  assert.equal(await page.locator('figure[data-plot="envelope"] g[aria-label="line"] path').count(), 2, "the fitted line per alpha");
+  assert.match(await page.locator('figure[data-plot="envelope"] figcaption').textContent(), /the server's fits, slopes sin φ = /);
   await shoot("envelope");
 });
 
@@ -169,7 +179,11 @@ test("scene sweeps draw their plots: slip angle vs alpha, annealed stress-strain
   await page.goto(`${url}/sweeps/${slip.id}`);
   const slipDots = page.locator('figure[data-plot="slip"] g[aria-label="dot"] circle');
   await until("three dots of theta vs alpha", async () => (await slipDots.count()) === 3, 30);
-  assert.equal(await page.locator('figure[data-plot="slip"] g[aria-label="line"] path').count(), 2, "Mohr-Coulomb and Karimi-Barrat");
+  const { fits } = await api(`/api/sweeps/${slip.id}/fits`);
+  assert.ok(fits.some((f) => f.fit === "slip_slope"), `a fitted slope: ${JSON.stringify(fits)}`);
+  assert.equal(await page.locator('figure[data-plot="slip"] g[aria-label="line"] path').count(), 3,
+    "Mohr-Coulomb, Karimi-Barrat and the server's fitted line");
+  assert.match(await page.locator('figure[data-plot="slip"] figcaption').textContent(), /fitted slope -?[\d.]+°\/α/);
   await shoot("slip");
   await page.goto(`${url}/sweeps/${annealed.id}`);
   const curves = page.locator('figure[data-plot="stress-strain"] g[aria-label="line"] path');
@@ -298,7 +312,7 @@ test("plots the scenes will feed (slip angle, fits, stress-strain) draw from syn
   assert.equal(counts.slipTheory, 2, "Mohr-Coulomb and Karimi-Barrat lines");
   assert.equal(counts.slipFit, 1);
   assert.equal(counts.slipFittedLines, 3, "two theories and the server's fitted line");
-  assert.match(counts.slipFittedCaption, /φ = 0\.8 α, .*the sweep's fits.*fitted slope 10°\/α/);
+  assert.match(counts.slipFittedCaption, /φ = 0\.8 α, .*as the server's fits used them.*fitted slope 10°\/α/);
   assert.equal(counts.flowLines, 2, "the mean line and the Herschel-Bulkley curve");
   assert.match(counts.flowCaption, /Herschel-Bulkley fit γ̇ = A/);
   assert.equal(counts.annealedLines, 2);
