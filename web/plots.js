@@ -40,7 +40,7 @@ function meanLine(data, x, y, colour = "alphaKey") {
 }
 
 /** The fit rows named `fit`, as a Map from alpha to `{name: value}`. */
-export function fitsByAlpha(fits, ...names) {
+function fitsByAlpha(fits, ...names) {
   const out = new Map();
   for (const f of fits ?? []) {
     if (!names.includes(f.fit) || f.alpha === null || f.alpha === undefined) continue;
@@ -142,7 +142,7 @@ export function envelope(rows, fits) {
   const note = slopes.length
     ? `dashed: the server's fits, slopes sin φ = ${slopes.join(", ")}`
     : "lines: least squares per α (the server's fits not available yet)";
-  return figure("envelope", plot, `Failure envelope, ${shifted.length} points; ${note}.`);
+  return figure("envelope", plot, `Envelope σc(p), ${shifted.length} points; ${note}.`);
 }
 
 /** The slip angle theta = 45° + delta in degrees, from the scalars the scene reports. */

@@ -86,6 +86,8 @@ export async function render(main, id) {
   const maps = new Map();
   const mapNames = new Map();
   let fits = null;
+  /** Fits were fetched after the sweep had finished, so they cannot change any more. */
+  let fitsFinal = false;
   let cancel = null;
   const refresh = coalesce(async () => {
     const [summary, rows, points] = await Promise.all([
@@ -98,7 +100,8 @@ export async function render(main, id) {
     pct.textContent = `${Math.round(100 * summary.counts.progress)}%`;
     if (!cancel) { cancel = cancelButton(summary, () => refresh()); actions.append(cancel); }
     cancel.disabled = !(summary.status === "queued" || summary.status === "running");
-    if (!fits || summary.status !== "done") {
+    if (!fitsFinal) {
+      fitsFinal = summary.status === "done";
       const answer = await getOptionalJSON(`/api/sweeps/${id}/fits`).catch(() => null);
       // The fit rows, whether served bare or inside an object.
       fits = Array.isArray(answer) ? answer : answer?.fits ?? answer?.rows ?? null;
