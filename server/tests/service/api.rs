@@ -181,6 +181,6 @@ async fn sweep_fits_cover_the_done_points() {
     }
     let (status, fits) = app.get(&format!("/api/sweeps/{}/fits", sweep["id"])).await;
     assert_eq!(status, StatusCode::OK);
-    assert_eq!((fits["scene"].as_str(), fits["points"].as_i64()), (Some("steady_state"), Some(4)), "{fits}");
+    assert_eq!((fits["scene"].as_str(), fits["done_points"].as_i64()), (Some("steady_state"), Some(4)), "{fits}");
     assert!(fits["fits"].is_array());
 }
