@@ -19,13 +19,6 @@ export async function getJSON(url) {
   return (await answer(url, await fetch(url))).json();
 }
 
-/** The JSON at `url`, or `null` when the server has no such resource (a route not there yet). */
-export async function getOptionalJSON(url) {
-  const response = await fetch(url);
-  if (response.status === 404) return null;
-  return (await answer(url, response)).json();
-}
-
 export async function postJSON(url, body) {
   const response = await fetch(url, {
     method: "POST",

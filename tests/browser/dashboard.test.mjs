@@ -152,6 +152,11 @@ test("the sweep page draws the flow curve with one dot per point and the server'
   // Per alpha: the mean line and the fitted curve.
   assert.equal(await page.locator('figure[data-plot="flow"] g[aria-label="line"] path').count(), 4);
   assert.match(await page.locator('figure[data-plot="flow"] figcaption').textContent(), /dashed: Herschel-Bulkley fit/);
+  for (const kind of ["fits", "figure"]) {
+    const href = await page.locator(`a[data-download="${kind}"]`).getAttribute("href");
+    const r = await fetch(`${url}${href}`);
+    assert.equal(r.status, 200, `${href}`);
+  }
   const axis = await page.locator('figure[data-plot="flow"] g[aria-label="x-axis tick label"] text').allTextContents();
   assert.ok(axis.length >= 2, `x tick labels: ${axis}`);
   await shoot("sweep");

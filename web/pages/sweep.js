@@ -1,7 +1,7 @@
 // A sweep's page: its progress, the plots its scene calls for (redrawn as points finish), maps,
 // downloads, and every point.
 
-import { getJSON, getOptionalJSON, getCSV, getNpy, listen, coalesce } from "../api.js";
+import { getJSON, getCSV, getNpy, listen, coalesce } from "../api.js";
 import { h, fmt, statusCounts } from "../dom.js";
 import * as plots from "../plots.js";
 import { cancelButton } from "./list.js";
@@ -73,7 +73,10 @@ export async function render(main, id) {
   const pct = h("span");
   const downloads = h("p", { class: "downloads" },
     h("a", { href: `/api/sweeps/${id}/results.csv`, download: `sweep-${id}-results.csv`, "data-download": "csv" }, "results.csv"),
-    h("a", { href: `/api/sweeps/${id}/results.json`, download: `sweep-${id}-results.json` }, "results.json"));
+    h("a", { href: `/api/sweeps/${id}/results.json`, download: `sweep-${id}-results.json` }, "results.json"),
+    h("a", { href: `/api/sweeps/${id}/fits.csv`, download: `sweep-${id}-fits.csv`, "data-download": "fits" }, "fits.csv"),
+    h("a", { href: `/api/sweeps/${id}/fits`, download: `sweep-${id}-fits.json` }, "fits.json"),
+    h("a", { href: `/api/sweeps/${id}/figure.svg`, download: `sweep-${id}-figure.svg`, "data-download": "figure" }, "figure.svg"));
   const plotArea = h("div", { class: "plots", id: "plots" });
   const mapArea = h("div", { class: "maps", id: "maps" });
   const noMaps = h("p", { class: "muted" }, "No maps yet (lattice points list the ones they record in \"maps\").");
@@ -102,16 +105,7 @@ export async function render(main, id) {
     cancel.disabled = !(summary.status === "queued" || summary.status === "running");
     if (!fitsFinal) {
       fitsFinal = summary.status === "done";
-      const answer = await getOptionalJSON(`/api/sweeps/${id}/fits`).catch(() => null);
-      // The fit rows, whether served bare or inside an object.
-      fits = Array.isArray(answer) ? answer : answer?.fits ?? answer?.rows ?? null;
-      if (fits && !downloads.querySelector("[data-download=fits]")) {
-        downloads.append(h("a", { href: `/api/sweeps/${id}/fits`, download: `sweep-${id}-fits.json`, "data-download": "fits" }, "fits.json"));
-        // The figure route comes with the fits in the lead's plan; link it once it answers.
-        if ((await fetch(`/api/sweeps/${id}/figure.svg`, { method: "HEAD" })).ok) {
-          downloads.append(h("a", { href: `/api/sweeps/${id}/figure.svg`, download: `sweep-${id}-figure.svg`, "data-download": "figure" }, "figure.svg"));
-        }
-      }
+      fits = (await getJSON(`/api/sweeps/${id}/fits`)).fits;
     }
     const done = rows.filter((r) => r.status === "done");
     if (scene === "annealed") {
