@@ -95,6 +95,8 @@ before(async () => {
   const bin = join(root, "target", "release", "yieldsweep-server");
   server = spawn(bin, ["--bind", "127.0.0.1:0", "--data-dir", dataDir, "--workers", "2"],
     { stdio: ["ignore", "pipe", process.env.YIELDSWEEP_LOG ? "inherit" : "ignore"] });
+  // A test run that dies (a timeout, an uncaught error) still takes its server down with it.
+  process.on("exit", () => server.exitCode === null && server.kill("SIGTERM"));
   url = await new Promise((resolve, reject) => {
     let out = "";
     server.stdout.on("data", (chunk) => {
