@@ -1,0 +1,326 @@
+// The dashboard in Debian's headless Chromium (driven by playwright-core) against a real
+// `yieldsweep-server` with two real local workers, on a fresh database in a temporary directory.
+// Run by scripts/test; screenshots land in target/screenshots/ (and in docs/screenshots/ with
+// YIELDSWEEP_DOC_SCREENSHOTS=1). Needs target/release/yieldsweep-server and -worker built.
+
+import { test, before, after } from "node:test";
+import assert from "node:assert/strict";
+import { spawn } from "node:child_process";
+import { mkdtempSync, mkdirSync, copyFileSync, readFileSync, rmSync } from "node:fs";
+import { tmpdir } from "node:os";
+import { join, dirname } from "node:path";
+import { fileURLToPath } from "node:url";
+import { chromium } from "playwright-core";
+
+const root = join(dirname(fileURLToPath(import.meta.url)), "..", "..");
+const shots = join(root, "target", "screenshots");
+const CHROMIUM_FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+  "--disable-component-update", "--disable-sync"];
+
+/**
+ * One-site sweep: 2 alphas x 4 rates x 2 seeds = 16 points of 0.1 to 1.5 s each (a one-site
+ * step is ~0.2 µs here; steps = strain / (gd dt)), so the list sees the bar move; 4 rates per
+ * alpha are what the Herschel-Bulkley fit needs.
+ */
+const FLOW = {
+  name: "browser test: one-site flow curves", scene: "one_site_flow_curve",
+  base: { k: 0.1, dt: 0.01, transient_strain: 20, window_strain: 2000 },
+  axes: { alpha: [0, 0.5], gd: { logspace: [-1.5, -0.5, 4] } }, seeds: 2,
+};
+/** Tiny local-friction envelope (one site, stochastic potential): 2 alphas x 3 pressures. */
+const ENVELOPE = {
+  name: "browser test: local friction envelope", scene: "local_friction",
+  base: { gd: 0.05, transient_strain: 2, window_strain: 50 },
+  axes: { alpha: [0, 0.5], p: [0, 0.5, 1] }, seeds: 1,
+};
+/** Lattice points long enough to be cancelled while they run. */
+const LONG = {
+  name: "browser test: to be cancelled", scene: "steady_state",
+  base: { model: "lattice", L: 64, gd: 0.1, transient_strain: 1, window_strain: 20 },
+  axes: { alpha: [0, 0.1, 0.2, 0.3] }, seeds: 1,
+};
+/** Tiny slip-orientation sweep (the scene's own protocol): 3 lattice points, L = 16. */
+const SLIP = {
+  name: "browser test: slip orientation", scene: "slip_orientation",
+  base: { L: 16, gd: 0.1, transient_strain: 0.2, window_strain: 0.05, windows: 2 },
+  axes: { alpha: [-0.2, 0, 0.2] }, seeds: 1,
+};
+/** Tiny annealed sweep: 2 lattice points, L = 16, short preparation, anneal and loading. */
+const ANNEALED = {
+  name: "browser test: annealed samples", scene: "annealed",
+  base: { L: 16, gd: 0.01, prep_strain: 0.2, anneal_time: 1, anneal_diffusion: 0.2, load_strain: 0.3, map_window: 0.05 },
+  axes: { alpha: [0, 0.4] }, seeds: 1,
+};
+/** One tiny lattice point with maps. */
+const MAPS = {
+  name: "browser test: maps", scene: "steady_state",
+  base: { model: "lattice", L: 16, gd: 0.1, alpha: 0.3, transient_strain: 0.1, window_strain: 0.2, maps: ["accumulated_e2", "e1"] },
+  axes: {}, seeds: 1,
+};
+
+let server;
+let url;
+let dataDir;
+let browser;
+let page;
+let flowId;
+
+async function api(path, body) {
+  const r = await fetch(`${url}${path}`, body
+    ? { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) } : undefined);
+  assert.ok(r.ok, `${path}: HTTP ${r.status} ${await r.clone().text()}`);
+  return r.json();
+}
+
+async function until(what, check, seconds = 60) {
+  const end = Date.now() + seconds * 1000;
+  for (;;) {
+    const value = await check();
+    if (value) return value;
+    if (Date.now() > end) throw new Error(`timed out after ${seconds} s waiting for ${what}`);
+    await new Promise((r) => setTimeout(r, 100));
+  }
+}
+
+async function shoot(name) {
+  const file = join(shots, `${name}.png`);
+  await page.screenshot({ path: file, fullPage: true });
+  if (process.env.YIELDSWEEP_DOC_SCREENSHOTS === "1") copyFileSync(file, join(root, "docs", "screenshots", `${name}.png`));
+}
+
+before(async () => {
+  mkdirSync(shots, { recursive: true });
+  if (process.env.YIELDSWEEP_DOC_SCREENSHOTS === "1") mkdirSync(join(root, "docs", "screenshots"), { recursive: true });
+  dataDir = mkdtempSync(join(tmpdir(), "yieldsweep-browser-"));
+  const bin = join(root, "target", "release", "yieldsweep-server");
+  server = spawn(bin, ["--bind", "127.0.0.1:0", "--data-dir", dataDir, "--workers", "2"],
+    { stdio: ["ignore", "pipe", process.env.YIELDSWEEP_LOG ? "inherit" : "ignore"] });
+  // A test run that dies (a timeout, an uncaught error) still takes its server down with it.
+  process.on("exit", () => server.exitCode === null && server.kill("SIGTERM"));
+  url = await new Promise((resolve, reject) => {
+    let out = "";
+    server.stdout.on("data", (chunk) => {
+      out += chunk;
+      const m = out.match(/listening on (http:\/\/[\d.:]+)/);
+      if (m) resolve(m[1]);
+    });
+    server.on("exit", (code) => reject(new Error(`server exited (${code}) before listening: ${out}`)));
+  });
+  browser = await chromium.launch({ executablePath: "/usr/bin/chromium", headless: true, args: CHROMIUM_FLAGS });
+  page = await browser.newPage({ viewport: { width: 1366, height: 800 }, acceptDownloads: true });
+  page.on("pageerror", (e) => { throw e; });
+});
+
+after(async () => {
+  await browser?.close();
+  if (server && server.exitCode === null) {
+    const exited = new Promise((r) => server.on("exit", r));
+    server.kill("SIGTERM");
+    await exited;
+  }
+  if (dataDir) rmSync(dataDir, { recursive: true, force: true });
+});
+
+test("the list shows a new sweep and its progress bar advances", async () => {
+  await page.goto(`${url}/`);
+  await page.locator("#live", { hasText: "live" }).waitFor();
+  const created = await api("/api/sweeps", FLOW);
+  flowId = created.id;
+  assert.equal(created.points, 16);
+  const bar = page.locator(`tr[data-sweep-id="${flowId}"] progress`);
+  await bar.waitFor();
+  const seen = new Set();
+  await until("the sweep to finish in the list", async () => {
+    const p = await bar.evaluate((b) => b.value);
+    if (p > 0 && p < 1 && ![...seen].some((v) => v > 0 && v < 1)) await shoot("sweeps-running");
+    seen.add(p);
+    return (await page.locator(`tr[data-sweep-id="${flowId}"]`).getAttribute("data-status")) === "done" && p === 1;
+  }, 120);
+  const values = [...seen].filter(Number.isFinite).sort((a, b) => a - b);
+  assert.ok(values.length >= 3, `the bar took ${values.length} distinct values: ${values}`);
+  assert.ok(values.some((v) => v > 0 && v < 1), `no intermediate progress among ${values}`);
+  await page.locator(`tr[data-sweep-id="${flowId}"] td`, { hasText: "one_site_flow_curve" }).waitFor();
+  console.log(`progress values seen in the list: ${values.map((v) => v.toFixed(2)).join(" ")}`);
+});
+
+test("the sweep page draws the flow curve with one dot per point and the server's fits", async () => {
+  await page.goto(`${url}/sweeps/${flowId}`);
+  const dots = page.locator('figure[data-plot="flow"] g[aria-label="dot"] circle');
+  await until("sixteen dots in the flow curve", async () => (await dots.count()) === 16, 30);
+  assert.equal(await page.locator('figure[data-plot="volume"] g[aria-label="dot"] circle').count(), 16);
+  const { fits } = await api(`/api/sweeps/${flowId}/fits`);
+  const fitted = new Set(fits.filter((f) => f.fit === "herschel_bulkley").map((f) => f.alpha));
+  assert.equal(fitted.size, 2, `Herschel-Bulkley fits for both alphas: ${JSON.stringify(fits)}`);
+  // Per alpha: the mean line and the fitted curve.
+  assert.equal(await page.locator('figure[data-plot="flow"] g[aria-label="line"] path').count(), 4);
+  assert.match(await page.locator('figure[data-plot="flow"] figcaption').textContent(), /dashed: Herschel-Bulkley fit/);
+  for (const kind of ["fits", "figure"]) {
+    const href = await page.locator(`a[data-download="${kind}"]`).getAttribute("href");
+    const r = await fetch(`${url}${href}`);
+    assert.equal(r.status, 200, `${href}`);
+  }
+  const axis = await page.locator('figure[data-plot="flow"] g[aria-label="x-axis tick label"] text').allTextContents();
+  assert.ok(axis.length >= 2, `x tick labels: ${axis}`);
+  await shoot("sweep");
+});
+
+test("the envelope page draws Delta sigma_c vs p with the server's fitted line per alpha", async () => {
+  const created = await api("/api/sweeps", ENVELOPE);
+  await until("the envelope sweep to finish", async () => (await api(`/api/sweeps/${created.id}`)).status === "done", 120);
+  await page.goto(`${url}/sweeps/${created.id}`);
+  const dots = page.locator('figure[data-plot="envelope"] g[aria-label="dot"] circle');
+  await until("six dots in the envelope", async () => (await dots.count()) === 6, 30);
+  const { fits } = await api(`/api/sweeps/${created.id}/fits`);
+  assert.equal(fits.filter((f) => f.fit === "local_friction" && f.name === "sin_phi").length, 2, JSON.stringify(fits));
+  assert.equal(await page.locator('figure[data-plot="envelope"] g[aria-label="line"] path').count(), 2, "the fitted line per alpha");
+  assert.match(await page.locator('figure[data-plot="envelope"] figcaption').textContent(), /the server's fits, slopes sin φ = /);
+  await shoot("envelope");
+});
+
+test("scene sweeps draw their plots: slip angle vs alpha, annealed stress-strain curves and window maps", async () => {
+  const slip = await api("/api/sweeps", SLIP);
+  const annealed = await api("/api/sweeps", ANNEALED);
+  for (const id of [slip.id, annealed.id]) {
+    await until(`sweep ${id} to finish`, async () => (await api(`/api/sweeps/${id}`)).status === "done", 120);
+  }
+  await page.goto(`${url}/sweeps/${slip.id}`);
+  const slipDots = page.locator('figure[data-plot="slip"] g[aria-label="dot"] circle');
+  await until("three dots of theta vs alpha", async () => (await slipDots.count()) === 3, 30);
+  const { fits } = await api(`/api/sweeps/${slip.id}/fits`);
+  assert.ok(fits.some((f) => f.fit === "slip_slope"), `a fitted slope: ${JSON.stringify(fits)}`);
+  assert.equal(await page.locator('figure[data-plot="slip"] g[aria-label="line"] path').count(), 3,
+    "Mohr-Coulomb, Karimi-Barrat and the server's fitted line");
+  assert.match(await page.locator('figure[data-plot="slip"] figcaption').textContent(), /fitted slope -?[\d.]+°\/α/);
+  await shoot("slip");
+  await page.goto(`${url}/sweeps/${annealed.id}`);
+  const curves = page.locator('figure[data-plot="stress-strain"] g[aria-label="line"] path');
+  await until("two stress-strain curves", async () => (await curves.count()) === 2, 30);
+  await page.locator('figure[data-map="window_c"] g[aria-label="raster"] image').first().waitFor({ timeout: 30_000 });
+  await shoot("annealed");
+});
+
+test("the cancel button, reached by keyboard, cancels a running sweep", async () => {
+  const created = await api("/api/sweeps", LONG);
+  await page.goto(`${url}/`);
+  const row = page.locator(`tr[data-sweep-id="${created.id}"]`);
+  await until("the sweep to run", async () => (await row.getAttribute("data-status")) === "running", 60);
+  const button = row.locator('button[data-action="cancel"]');
+  await until("the cancel button to take the focus by Tab", async () => {
+    await page.keyboard.press("Tab");
+    return button.evaluate((b) => b === document.activeElement);
+  }, 20);
+  await page.keyboard.press("Enter");
+  await until("the sweep to show cancelled", async () => (await row.getAttribute("data-status")) === "cancelled", 30);
+  assert.ok(await button.isDisabled());
+  const summary = await api(`/api/sweeps/${created.id}`);
+  assert.equal(summary.counts.queued + summary.counts.leased, 0, JSON.stringify(summary.counts));
+});
+
+test("the CSV link downloads the same rows as the API", async () => {
+  await page.goto(`${url}/sweeps/${flowId}`);
+  const [download] = await Promise.all([page.waitForEvent("download"), page.locator('a[data-download="csv"]').click()]);
+  const csv = readFileSync(await download.path(), "utf8").trim().split("\n");
+  const json = await api(`/api/sweeps/${flowId}/results.json`);
+  const header = csv[0].split(",");
+  assert.deepEqual([...header].sort(), Object.keys(json[0]).sort());
+  assert.equal(csv.length - 1, json.length);
+  const id = header.indexOf("point_id");
+  const sigma = header.indexOf("sigma");
+  csv.slice(1).forEach((line, i) => {
+    const cells = line.split(",");
+    assert.equal(Number(cells[id]), json[i].point_id);
+    assert.equal(Number(cells[sigma]), json[i].sigma);
+  });
+});
+
+test("a heatmap renders with its colour bar and is not blank", async () => {
+  const created = await api("/api/sweeps", MAPS);
+  await until("the lattice point to finish", async () => (await api(`/api/sweeps/${created.id}`)).status === "done", 120);
+  const [point] = await api(`/api/sweeps/${created.id}/points`);
+  assert.equal(point.status, "done", point.last_error ?? "");
+  for (const [where, name] of [[`/sweeps/${created.id}`, "sweep-maps"], [`/points/${point.id}`, "point"]]) {
+    await page.goto(`${url}${where}`);
+    for (const map of MAPS.base.maps) {
+      const image = page.locator(`figure[data-map="${map}"] g[aria-label="raster"] image`);
+      await image.waitFor({ timeout: 30_000 });
+      const colours = await image.evaluate(async (el) => {
+        const img = new Image();
+        img.src = el.getAttribute("href");
+        await img.decode();
+        const canvas = document.createElement("canvas");
+        [canvas.width, canvas.height] = [img.width, img.height];
+        const g = canvas.getContext("2d");
+        g.drawImage(img, 0, 0);
+        const px = g.getImageData(0, 0, img.width, img.height).data;
+        const distinct = new Set();
+        for (let i = 0; i < px.length; i += 4) distinct.add((px[i] << 16) | (px[i + 1] << 8) | px[i + 2]);
+        return { distinct: distinct.size, width: img.width };
+      });
+      assert.equal(colours.width, 16);
+      assert.ok(colours.distinct > 8, `${map}: only ${colours.distinct} colours`);
+      assert.ok(await page.locator(`figure[data-map="${map}"] svg`).count() >= 2, "no colour bar beside the raster");
+    }
+    if (name === "point") await page.locator('figure[data-plot="series-stress"] g[aria-label="line"] path').waitFor();
+    await shoot(name);
+  }
+});
+
+test("a bad submission shows the server's error beside the offending field", async () => {
+  await page.goto(`${url}/submit`);
+  const example = "fig2_one_site_flow_curves.draft.json";
+  await page.selectOption("#example", example);
+  await page.locator(`form[data-example="${example}"]`).waitFor();
+  const b = page.locator('[id="f-base.B"]');
+  await b.fill("500");
+  await page.locator('button[type="submit"]').click();
+  const error = page.locator('[id="e-base.B"]');
+  await until("the field error", async () => (await error.textContent()).length > 0, 10);
+  assert.match(await error.textContent(), /must be in .*500/);
+  assert.equal(await b.getAttribute("aria-invalid"), "true");
+  assert.equal(new URL(page.url()).pathname, "/submit");
+  await shoot("submit-error");
+  // An error inside an axis (`axes.alpha[1]`) lands beside that axis's input.
+  await b.fill("1");
+  await page.locator('[id="f-axes.alpha"]').fill("[0, 5]");
+  await page.locator('button[type="submit"]').click();
+  const axisError = page.locator('[id="e-axes.alpha"]');
+  await until("the axis error", async () => (await axisError.textContent()).length > 0, 10);
+  assert.match(await axisError.textContent(), /5/);
+  assert.equal(await error.textContent(), "");
+});
+
+test("plots the scenes will feed (slip angle, fits, stress-strain) draw from synthetic rows", async () => {
+  // The core does not report theta, fits or annealed series yet; this checks the plots' code on
+  // rows of the documented shape, in the real page, so they are ready when the data lands.
+  await page.goto(`${url}/`);
+  const counts = await page.evaluate(async () => {
+    const plots = await import("/assets/plots.js");
+    const count = (fig, mark) => fig.querySelectorAll(`g[aria-label="${mark}"] > *`).length;
+    const slipRows = [0, 0.1, 0.2, 0.3].map((alpha, i) => ({
+      point_id: i, status: "done", alpha, theta_plus: 45 + 15 * alpha, theta_minus: -45 + 5 * alpha }));
+    const slip = plots.slipOrientation(slipRows, null);
+    const slipFits = [{ fit: "slip_slope", alpha: null, name: "ddelta_dalpha_deg", value: 10, error: 1, points: 4 },
+      { fit: "slip_slope", alpha: null, name: "delta_at_alpha0_deg", value: 0, error: 0.1, points: 4 },
+      { fit: "friction_used", alpha: null, name: "phi_per_alpha", value: 0.8, error: null, points: 0 }];
+    const slipFitted = plots.slipOrientation(slipRows.map((r) => ({ ...r, delta: 10 * r.alpha })), slipFits);
+    const flowRows = [0.01, 0.1, 1].map((gd, i) => ({ point_id: i, status: "done", alpha: 0, gd, sigma: 0.5 + gd ** 0.5, sigma_err: 0.01 }));
+    const hb = (name, value) => ({ fit: "herschel_bulkley", alpha: 0, name, value, error: null, points: 3 });
+    const flow = plots.flowCurve(flowRows, [hb("sigma_c", 0.5), hb("beta", 2), hb("A", 1)]);
+    const series = [0, 0.5, 1, 1.5].map((strain) => ({ strain, stress: Math.min(strain, 1.2 - 0.2 * strain) }));
+    const annealed = plots.stressStrain([{ row: { point_id: 1, alpha: 0 }, series }, { row: { point_id: 2, alpha: 0.4 }, series }]);
+    return {
+      slipDots: count(slip, "dot"), slipTheory: count(slip, "line"), slipFit: count(slip, "linear-regression"),
+      slipFittedLines: count(slipFitted, "line"), slipFittedCaption: slipFitted.querySelector("figcaption").textContent,
+      flowLines: count(flow, "line"), flowCaption: flow.querySelector("figcaption").textContent,
+      annealedLines: count(annealed, "line"),
+    };
+  });
+  assert.equal(counts.slipDots, 4);
+  assert.equal(counts.slipTheory, 2, "Mohr-Coulomb and Karimi-Barrat lines");
+  assert.equal(counts.slipFit, 1);
+  assert.equal(counts.slipFittedLines, 3, "two theories and the server's fitted line");
+  assert.match(counts.slipFittedCaption, /φ = 0\.8 α, .*as the server's fits used them.*fitted slope 10°\/α/);
+  assert.equal(counts.flowLines, 2, "the mean line and the Herschel-Bulkley curve");
+  assert.match(counts.flowCaption, /Herschel-Bulkley fit γ̇ = A/);
+  assert.equal(counts.annealedLines, 2);
+});
