@@ -129,18 +129,18 @@ test("the list shows a new sweep and its progress bar advances", async () => {
   assert.equal(created.points, 16);
   const bar = page.locator(`tr[data-sweep-id="${flowId}"] progress`);
   await bar.waitFor();
-  const seen = new Set();
+  // The bar's values, in the order the page showed them.
+  const seen = [];
   await until("the sweep to finish in the list", async () => {
     const p = await bar.evaluate((b) => b.value);
-    if (p > 0 && p < 1 && ![...seen].some((v) => v > 0 && v < 1)) await shoot("sweeps-running");
-    seen.add(p);
+    if (p > 0 && p < 1 && !seen.some((v) => v > 0 && v < 1)) await shoot("sweeps-running");
+    if (seen.at(-1) !== p) seen.push(p);
     return (await page.locator(`tr[data-sweep-id="${flowId}"]`).getAttribute("data-status")) === "done" && p === 1;
   }, 120);
-  const values = [...seen].filter(Number.isFinite).sort((a, b) => a - b);
-  assert.ok(values.length >= 3, `the bar took ${values.length} distinct values: ${values}`);
-  assert.ok(values.some((v) => v > 0 && v < 1), `no intermediate progress among ${values}`);
+  assert.ok(seen.some((v) => v > 0 && v < 1), `no intermediate progress among ${seen}`);
+  assert.ok(seen.every((v, i) => i === 0 || v >= seen[i - 1]), `the bar went back: ${seen}`);
+  console.log(`progress values seen in the list: ${seen.map((v) => v.toFixed(2)).join(" ")}`);
   await page.locator(`tr[data-sweep-id="${flowId}"] td`, { hasText: "one_site_flow_curve" }).waitFor();
-  console.log(`progress values seen in the list: ${values.map((v) => v.toFixed(2)).join(" ")}`);
 });
 
 test("the sweep page draws the flow curve with one dot per point and the server's fits", async () => {
