@@ -3,7 +3,7 @@
 use axum::http::StatusCode;
 use serde_json::{json, Value};
 
-use crate::helpers::{spawn_app, tiny_sweep};
+use crate::harness::{spawn_app, tiny_sweep};
 
 /// Twenty kinds of bad spec, each with the field its refusal must name.
 fn bad_specs() -> Vec<(&'static str, String, &'static str)> {

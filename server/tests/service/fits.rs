@@ -4,9 +4,9 @@
 use axum::http::StatusCode;
 use serde_json::{json, Value};
 
-use crate::helpers::spawn_app;
+use crate::harness::spawn_app;
 
-async fn run_all(app: &crate::helpers::TestApp) {
+async fn run_all(app: &crate::harness::TestApp) {
     loop {
         let (status, lease) = app.lease("w").await;
         if status != StatusCode::OK || lease.get("point_id").is_none() {

@@ -3,6 +3,6 @@
 
 mod api;
 mod fits;
-mod helpers;
+mod harness;
 mod processes;
 mod protocol;

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
 
-use crate::helpers::tiny_sweep;
+use crate::harness::tiny_sweep;
 
 fn worker_bin() -> PathBuf {
     let path = Path::new(env!("CARGO_BIN_EXE_yieldsweep-server")).with_file_name("yieldsweep-worker");

@@ -5,7 +5,7 @@ use std::time::Duration;
 use axum::http::StatusCode;
 use serde_json::json;
 
-use crate::helpers::{spawn_app_with, tiny_sweep};
+use crate::harness::{spawn_app_with, tiny_sweep};
 
 #[tokio::test]
 async fn reports_under_a_foreign_or_expired_lease_are_refused_and_change_nothing() {
