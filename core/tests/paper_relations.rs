@@ -147,6 +147,34 @@ fn annealed_scene_reports_peak_windows_and_band() {
 }
 
 #[test]
+fn annealed_sample_overshoots_its_plateau_when_volume_is_stiff() {
+    // The uniform-e0 sample yields when its weakest basins (half-width 1, largest force pi) give
+    // way, near sigma = pi whatever B is; the steady flow stress falls with B (3.6 at B = 4,
+    // 2.5-2.7 at B = 20). So the overshoot shows where the flow stress is below pi: at B = 20 it
+    // stands many errors clear; at the default B = 4 it does not (docs/paper-notes.md).
+    let o = run(PointSpec {
+        scene: Some(SceneKind::Annealed),
+        l: Some(32),
+        alpha: Some(0.0),
+        b: Some(20.0),
+        gd: Some(0.01),
+        prep_strain: Some(1.0),
+        anneal_time: Some(0.0),
+        load_strain: Some(1.0),
+        seed: Some(2),
+        series_points: Some(0),
+        ..Default::default()
+    });
+    let (peak, _) = scalar(&o, "sigma_peak");
+    let (plateau, _) = scalar(&o, "sigma_plateau");
+    let (overshoot, err) = scalar(&o, "overshoot");
+    let (strain_peak, _) = scalar(&o, "strain_peak");
+    assert!(overshoot > 3.0 * err, "peak {peak}, plateau {plateau}: overshoot {overshoot} ± {err}");
+    assert!(strain_peak < 0.5, "the peak comes early, at {strain_peak}");
+    assert!((0.8 * std::f64::consts::PI..1.3 * std::f64::consts::PI).contains(&peak), "peak {peak} is not near pi");
+}
+
+#[test]
 fn non_uniform_yielding_reports_its_numbers() {
     let o = run(PointSpec {
         scene: Some(SceneKind::NonUniformYielding),
