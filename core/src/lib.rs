@@ -17,6 +17,7 @@ pub mod one_site;
 pub mod outcome;
 pub mod params;
 pub mod potential;
+pub mod preset;
 pub mod projection;
 pub mod rng;
 pub mod run;

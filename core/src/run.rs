@@ -5,10 +5,10 @@
 use crate::lattice::{Lattice, StepError};
 use crate::observe::{Observer, Progress, SeriesRow};
 use crate::one_site::OneSite;
-use crate::outcome::Outcome;
+use crate::outcome::{Outcome, Scalar};
 use crate::params::{Drive, ParamError};
 use crate::scenes;
-use crate::spec::{PointRun, PointSpec, Span};
+use crate::spec::{PointRun, PointSpec, Preset, Span};
 use crate::SOLVER_VERSION;
 
 /// Why a point produced no result.
@@ -211,6 +211,20 @@ impl<'a, M: Dynamics> Runner<'a, M> {
     }
 }
 
+/// The systematic errors the point's preset is expected to add to its headline observables
+/// (`preset_error_sigma`, `preset_error_e1`, `preset_error_delta`, in their units; docs/ACCURACY.md).
+fn preset_errors(preset: Preset, scalars: &[Scalar]) -> Vec<Scalar> {
+    let e = preset.expected_error();
+    [("sigma", e.sigma_rel, true), ("e1", e.e1_rel, true), ("delta", e.delta_deg, false)]
+        .into_iter()
+        .filter_map(|(name, err, relative)| {
+            let s = scalars.iter().find(|s| s.name == name)?;
+            let value = if relative { err * s.value.abs() } else { err };
+            Some(Scalar::new(&format!("preset_error_{name}"), value, None))
+        })
+        .collect()
+}
+
 /// Validates and runs a point.
 pub fn run_point(spec: &PointSpec, observer: &mut dyn Observer) -> Result<Outcome, RunError> {
     let normalized = spec.normalized()?;
@@ -229,11 +243,13 @@ pub fn run_point(spec: &PointSpec, observer: &mut dyn Observer) -> Result<Outcom
             scenes::annealed::run(Lattice::new(*params, point.seed), &point, protocol, observer)?
         }
     };
+    let mut scalars = result.scalars;
+    scalars.extend(preset_errors(normalized.preset.unwrap_or_default(), &scalars));
     let outcome = Outcome {
         solver_version: SOLVER_VERSION.to_string(),
         spec: normalized,
         seed: point.seed,
-        scalars: result.scalars,
+        scalars,
         stationary: result.stationary,
         warnings: result.warnings,
         steps: result.steps,

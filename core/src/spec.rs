@@ -7,8 +7,9 @@
 use crate::integrator::Integrator;
 use crate::lattice::LatticeParams;
 use crate::one_site::OneSiteParams;
-use crate::params::{in_range, limits, Drive, Material, ParamError, SystemSize};
+use crate::params::{in_range, lattice_dt_bound, limits, one_site_dt_bound, Drive, Material, ParamError, SystemSize};
 use crate::potential::PotentialKind;
+pub use crate::preset::Preset;
 
 /// Which model a point runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -116,6 +117,9 @@ pub struct PointSpec {
     pub model: Option<ModelKind>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub seed: Option<u64>,
+    /// The speed/accuracy trade that fills `dt`, `integrator` and the averaging windows left unset.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub preset: Option<Preset>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub alpha: Option<f64>,
     #[cfg_attr(feature = "serde", serde(rename = "B", skip_serializing_if = "Option::is_none"))]
@@ -234,7 +238,6 @@ pub const MAX_WINDOWS: u32 = 10_000;
 pub mod defaults {
     pub const SEED: u64 = 1;
     pub const GD: f64 = 0.1;
-    pub const DT: f64 = 0.01;
     pub const K: f64 = 0.1;
     pub const B_ONE_SITE: f64 = 1.0;
     pub const B_LATTICE: f64 = 4.0;
@@ -292,6 +295,8 @@ impl PointSpec {
     /// values is not implied (call [`PointSpec::validate`]).
     pub fn normalized(&self) -> Result<PointSpec, ParamError> {
         use defaults::*;
+        // Values are checked by `validate`; here a missing one only needs a stand-in.
+        let get_f = |v: Option<f64>| v.unwrap_or(0.0);
         let scene = self.scene.unwrap_or_default();
         let model = match (scene.model(), self.model) {
             (Some(m), None) => m,
@@ -332,8 +337,9 @@ impl PointSpec {
         s.seed.get_or_insert(SEED);
         s.alpha.get_or_insert(0.0);
         s.p.get_or_insert(0.0);
-        s.dt.get_or_insert(DT);
-        s.integrator.get_or_insert(Integrator::Euler);
+        let preset = *s.preset.get_or_insert_with(Preset::default);
+        let (factor, transient) = (preset.window_factor(), preset.transient_factor());
+        s.integrator.get_or_insert(preset.integrator());
         s.series_points.get_or_insert(SERIES_POINTS);
         match control {
             Control::Strain => {
@@ -355,8 +361,8 @@ impl PointSpec {
                 if self.sigma.is_none() {
                     return Err(ParamError::new("sigma", "required under stress control"));
                 }
-                s.transient_time.get_or_insert(TRANSIENT_TIME);
-                s.window_time.get_or_insert(WINDOW_TIME);
+                s.transient_time.get_or_insert(transient * TRANSIENT_TIME);
+                s.window_time.get_or_insert(factor * WINDOW_TIME);
             }
         }
         match model {
@@ -384,11 +390,14 @@ impl PointSpec {
                     } else {
                         (ONE_SITE_TRANSIENT_PERIODS * potential.period(), ONE_SITE_WINDOW_PERIODS * potential.period())
                     };
-                    s.transient_strain.get_or_insert(tr);
-                    s.window_strain.get_or_insert(win);
+                    s.transient_strain.get_or_insert(transient * tr);
+                    s.window_strain.get_or_insert(factor * win);
                 } else {
                     refuse_field("k", &self.k, "stress control (no spring)")?;
                 }
+                let bound =
+                    one_site_dt_bound(get_f(s.b), get_f(s.alpha), potential.bounds(), s.k.unwrap_or(0.0).max(0.0));
+                s.dt.get_or_insert(preset.dt_for(bound));
             }
             ModelKind::Lattice => {
                 refuse_field("k", &self.k, "model lattice (the lattice has no spring)")?;
@@ -421,25 +430,28 @@ impl PointSpec {
                 if scene == SceneKind::Annealed {
                     refuse_field("transient_strain", &self.transient_strain, "scene annealed (use prep_strain)")?;
                     refuse_field("window_strain", &self.window_strain, "scene annealed (use load_strain)")?;
-                    s.prep_strain.get_or_insert(PREP_STRAIN);
+                    s.prep_strain.get_or_insert(transient * PREP_STRAIN);
                     s.anneal_time.get_or_insert(ANNEAL_TIME);
                     s.anneal_diffusion.get_or_insert(ANNEAL_DIFFUSION);
                     s.anneal_uniform.get_or_insert(true);
                     s.load_strain.get_or_insert(LOAD_STRAIN);
                     s.map_window.get_or_insert(MAP_WINDOW);
                 } else if control == Control::Strain {
+                    // The window of non-uniform yielding defines its maps and that of slip is one
+                    // correlation window (the preset scales their number): neither is an average.
                     let (tr, win) = match scene {
                         SceneKind::SlipOrientation => (LATTICE_TRANSIENT_STRAIN, SLIP_WINDOW_STRAIN),
-                        SceneKind::FailureEnvelope => (ENVELOPE_TRANSIENT_STRAIN, LATTICE_WINDOW_STRAIN),
+                        SceneKind::FailureEnvelope => (ENVELOPE_TRANSIENT_STRAIN, factor * LATTICE_WINDOW_STRAIN),
                         SceneKind::NonUniformYielding => (LATTICE_TRANSIENT_STRAIN, NON_UNIFORM_WINDOW_STRAIN),
-                        _ => (LATTICE_TRANSIENT_STRAIN, LATTICE_WINDOW_STRAIN),
+                        _ => (LATTICE_TRANSIENT_STRAIN, factor * LATTICE_WINDOW_STRAIN),
                     };
-                    s.transient_strain.get_or_insert(tr);
+                    s.transient_strain.get_or_insert(transient * tr);
                     s.window_strain.get_or_insert(win);
                 }
                 if scene == SceneKind::SlipOrientation {
-                    s.windows.get_or_insert(SLIP_WINDOWS);
+                    s.windows.get_or_insert(((factor * SLIP_WINDOWS as f64).round() as u32).max(1));
                 }
+                s.dt.get_or_insert(preset.dt_for(lattice_dt_bound(get_f(s.b), get_f(s.alpha))));
             }
         }
         Ok(s)
