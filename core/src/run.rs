@@ -14,14 +14,21 @@ use crate::SOLVER_VERSION;
 /// Why a point produced no result.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RunError {
+    /// (Not a `#[source]`: the message already carries it, and chains would print it twice.)
     #[error("invalid point: {0}")]
-    Invalid(#[from] ParamError),
+    Invalid(ParamError),
     #[error(transparent)]
     Step(#[from] StepError),
     #[error("cancelled at {:.1}% of the run", 100.0 * fraction)]
     Cancelled { fraction: f64 },
     #[error("run produced a non-finite {what}; this is a bug, please report the point")]
     NonFiniteResult { what: String },
+}
+
+impl From<ParamError> for RunError {
+    fn from(e: ParamError) -> Self {
+        Self::Invalid(e)
+    }
 }
 
 /// What one step measured.
@@ -233,6 +240,7 @@ pub fn run_point(spec: &PointSpec, observer: &mut dyn Observer) -> Result<Outcom
         PointRun::OneSite { params, protocol } => {
             scenes::steady::run(OneSite::new(*params, point.seed), &point, protocol, &[], observer)?
         }
+        PointRun::LocalYield { material } => scenes::local_yield::run(*material),
         PointRun::Lattice { params, protocol, maps } => {
             scenes::steady::run(Lattice::new(*params, point.seed), &point, protocol, maps, observer)?
         }

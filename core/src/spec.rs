@@ -86,6 +86,17 @@ impl SceneKind {
     }
 }
 
+/// How `local_friction` measures the element's critical stress.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
+pub enum Critical {
+    /// The yield stress of the equilibrium branch, averaged over the basins (no time stepping).
+    #[default]
+    QuasiStatic,
+    /// The flow stress at a slow fixed rate through the spring `k`, averaged over a long window.
+    Flow,
+}
+
 /// Maps a lattice point can return.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
@@ -175,6 +186,9 @@ pub struct PointSpec {
     /// annealed: strain width of the map windows A, B, C.
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub map_window: Option<f64>,
+    /// local_friction: how the critical stress is measured.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub critical: Option<Critical>,
 }
 
 /// How long a phase lasts: a strain (strain control) or a time (stress control).
@@ -211,10 +225,28 @@ pub struct AnnealProtocol {
 /// What a validated point runs.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PointRun {
-    OneSite { params: OneSiteParams, protocol: Protocol },
-    Lattice { params: LatticeParams, protocol: Protocol, maps: Vec<MapKind> },
-    Slip { params: LatticeParams, protocol: Protocol, windows: u32 },
-    Annealed { params: LatticeParams, protocol: AnnealProtocol },
+    OneSite {
+        params: OneSiteParams,
+        protocol: Protocol,
+    },
+    /// `local_friction` by quasi-static yielding: no dynamics, only the material.
+    LocalYield {
+        material: Material,
+    },
+    Lattice {
+        params: LatticeParams,
+        protocol: Protocol,
+        maps: Vec<MapKind>,
+    },
+    Slip {
+        params: LatticeParams,
+        protocol: Protocol,
+        windows: u32,
+    },
+    Annealed {
+        params: LatticeParams,
+        protocol: AnnealProtocol,
+    },
 }
 
 /// A validated point.
@@ -315,6 +347,11 @@ impl PointSpec {
             ));
         }
         let of_scene = format!("scene {}", scene.name());
+        if scene != SceneKind::LocalFriction {
+            refuse_field("critical", &self.critical, &of_scene)?;
+        } else if self.critical.unwrap_or_default() == Critical::QuasiStatic {
+            return self.normalized_quasi_static();
+        }
         if scene != SceneKind::SlipOrientation {
             refuse_field("windows", &self.windows, &of_scene)?;
         }
@@ -457,12 +494,78 @@ impl PointSpec {
         Ok(s)
     }
 
+    /// `local_friction` by quasi-static yielding uses the material only: every field of the
+    /// dynamics is refused rather than silently ignored.
+    fn normalized_quasi_static(&self) -> Result<PointSpec, ParamError> {
+        let why = "local_friction with \"critical\": \"quasi_static\" (no time stepping; set \"critical\": \"flow\" to use it)";
+        for (name, given) in [
+            ("control", self.control.is_some()),
+            ("gd", self.gd.is_some()),
+            ("sigma", self.sigma.is_some()),
+            ("k", self.k.is_some()),
+            ("dt", self.dt.is_some()),
+            ("integrator", self.integrator.is_some()),
+            ("transient_strain", self.transient_strain.is_some()),
+            ("window_strain", self.window_strain.is_some()),
+            ("transient_time", self.transient_time.is_some()),
+            ("window_time", self.window_time.is_some()),
+            ("L", self.l.is_some()),
+            ("maps", self.maps.is_some()),
+            ("windows", self.windows.is_some()),
+            ("prep_strain", self.prep_strain.is_some()),
+            ("anneal_time", self.anneal_time.is_some()),
+            ("anneal_diffusion", self.anneal_diffusion.is_some()),
+            ("anneal_uniform", self.anneal_uniform.is_some()),
+            ("load_strain", self.load_strain.is_some()),
+            ("map_window", self.map_window.is_some()),
+            ("series_points", self.series_points.is_some_and(|n| n > 0)),
+        ] {
+            if given {
+                return Err(ParamError::new(name, format!("does not apply to {why}")));
+            }
+        }
+        if self.potential.is_some_and(|p| p != PotentialKind::Stochastic) {
+            return Err(ParamError::new("potential", "scene local_friction uses the stochastic potential only"));
+        }
+        Ok(PointSpec {
+            scene: Some(SceneKind::LocalFriction),
+            model: Some(ModelKind::OneSite),
+            seed: Some(self.seed.unwrap_or(defaults::SEED)),
+            preset: Some(self.preset.unwrap_or_default()),
+            alpha: Some(self.alpha.unwrap_or(0.0)),
+            b: Some(self.b.unwrap_or(defaults::B_LATTICE)),
+            p: Some(self.p.unwrap_or(0.0)),
+            potential: Some(PotentialKind::Stochastic),
+            series_points: Some(0),
+            critical: Some(Critical::QuasiStatic),
+            ..Default::default()
+        })
+    }
+
     /// Validates the whole spec into typed parameters. The error names the first bad field.
     pub fn validate(&self) -> Result<Point, ParamError> {
         let s = self.normalized()?;
         let get = |v: Option<f64>| v.expect("filled by normalized");
         let scene = s.scene.unwrap_or_default();
         let material = Material::new(get(s.alpha), get(s.b), get(s.p))?;
+        if s.critical == Some(Critical::QuasiStatic) {
+            let (alpha, b) = (get(s.alpha), get(s.b));
+            let least = crate::scenes::local_yield::UNIQUE_E1 * alpha * alpha;
+            if b <= least {
+                return Err(ParamError::new(
+                    "B",
+                    format!(
+                        "must exceed {least:.4} (= 1.54 alpha^2) for a unique volume equilibrium under \"critical\": \"quasi_static\", got {b}; use \"critical\": \"flow\""
+                    ),
+                ));
+            }
+            return Ok(Point {
+                scene,
+                seed: s.seed.unwrap_or_default(),
+                series_points: 0,
+                run: PointRun::LocalYield { material },
+            });
+        }
         let integrator = s.integrator.unwrap_or_default();
         let dt = get(s.dt);
         let series_points = s.series_points.unwrap_or_default();
@@ -573,6 +676,7 @@ impl Point {
             (Span::Time(x), _) | (Span::Strain(x), Drive::Stress { .. }) => x,
         };
         let (dt, sites, stages, total_time) = match &self.run {
+            PointRun::LocalYield { .. } => return 0.0,
             PointRun::OneSite { params, protocol } => (
                 params.dt.get(),
                 1.0,

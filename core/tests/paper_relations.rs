@@ -4,7 +4,7 @@
 use yieldsweep_core::observe::Silent;
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::run::run_point;
-use yieldsweep_core::spec::{PointSpec, SceneKind};
+use yieldsweep_core::spec::{Critical, PointSpec, SceneKind};
 
 fn run(spec: PointSpec) -> Outcome {
     run_point(&spec, &mut Silent).expect("point runs")
@@ -106,11 +106,29 @@ fn envelope_slope_grows_with_alpha() {
 }
 
 #[test]
-fn local_friction_slope_is_close_to_alpha() {
-    // One site with the lattice's B = 4: sigma_c grows with p by about sigma_c(0) alpha / B.
-    let sigma = |p: f64| {
+fn local_friction_angle_is_close_to_the_envelope_angle() {
+    // One element at the lattice's B = 4, by quasi-static yielding: sin(phi0) ~ alpha <pi/D> / B
+    // = 1.09 alpha, the paper's phi0 ~ 1.1 alpha ~ phi.
+    let sigma = |alpha: f64, p: f64| {
         let o = run(PointSpec {
             scene: Some(SceneKind::LocalFriction),
+            alpha: Some(alpha),
+            p: Some(p),
+            ..Default::default()
+        });
+        scalar(&o, "sigma").0
+    };
+    for alpha in [0.1, 0.2, 0.4] {
+        let sin_phi0 = sigma(alpha, 0.5) - sigma(alpha, -0.5);
+        let phi0_per_alpha = sin_phi0.asin() / alpha;
+        assert!((phi0_per_alpha - 1.1).abs() < 0.1, "phi0 = {phi0_per_alpha} alpha at alpha = {alpha}");
+    }
+    // The flow protocol (spring k = 0.1, slow rate) gives a larger slope: its time average
+    // weights the strongest basins (docs/paper-notes.md).
+    let flow = |p: f64| {
+        let o = run(PointSpec {
+            scene: Some(SceneKind::LocalFriction),
+            critical: Some(Critical::Flow),
             alpha: Some(0.4),
             p: Some(p),
             window_strain: Some(600.0),
@@ -119,8 +137,8 @@ fn local_friction_slope_is_close_to_alpha() {
         });
         scalar(&o, "sigma").0
     };
-    let slope = (sigma(1.0) - sigma(0.0)) / 1.0;
-    assert!(slope > 0.2 && slope < 0.8, "sin phi0 = {slope} at alpha = 0.4");
+    let slope = flow(1.0) - flow(0.0);
+    assert!(slope > 0.2 && slope < 0.8, "sin phi0 = {slope} at alpha = 0.4 (flow)");
 }
 
 #[test]

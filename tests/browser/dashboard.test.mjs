@@ -30,7 +30,7 @@ const FLOW = {
 /** Tiny local-friction envelope (one site, stochastic potential): 2 alphas x 3 pressures. */
 const ENVELOPE = {
   name: "browser test: local friction envelope", scene: "local_friction",
-  base: { gd: 0.05, transient_strain: 2, window_strain: 50 },
+  base: { critical: "flow", gd: 0.05, transient_strain: 2, window_strain: 50 },
   axes: { alpha: [0, 0.5], p: [0, 0.5, 1] }, seeds: 1,
 };
 /** Lattice points long enough to be cancelled while they run. */

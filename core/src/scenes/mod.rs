@@ -3,11 +3,13 @@
 //!
 //! | scene | module |
 //! |---|---|
-//! | `steady_state`, `one_site_flow_curve`, `flow_curve`, `failure_envelope`, `local_friction`, `non_uniform_yielding` | [`steady`] |
+//! | `steady_state`, `one_site_flow_curve`, `flow_curve`, `failure_envelope`, `local_friction` with `"critical": "flow"`, `non_uniform_yielding` | [`steady`] |
+//! | `local_friction` with `"critical": "quasi_static"` (its default) | [`local_yield`] |
 //! | `slip_orientation` | [`slip`] |
 //! | `annealed` | [`annealed`] |
 
 pub mod annealed;
+pub mod local_yield;
 pub mod slip;
 pub mod steady;
 
