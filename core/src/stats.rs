@@ -78,12 +78,19 @@ fn mean(x: &[f64]) -> f64 {
 /// Largest standard error of the mean over blocking levels with at least [`MIN_BLOCKS`] blocks;
 /// `None` for fewer than [`MIN_BLOCKS`] samples.
 pub fn blocking_error(samples: &[f64]) -> Option<f64> {
-    if samples.len() < MIN_BLOCKS {
+    blocking_error_with(samples, MIN_BLOCKS)
+}
+
+/// [`blocking_error`] for short series of expensive samples (e.g. one per strain window), whose
+/// levels may go down to `min_blocks` blocks (at least 2).
+pub fn blocking_error_with(samples: &[f64], min_blocks: usize) -> Option<f64> {
+    let min_blocks = min_blocks.max(2);
+    if samples.len() < min_blocks {
         return None;
     }
     let mut x = samples.to_vec();
     let mut worst = 0.0f64;
-    while x.len() >= MIN_BLOCKS {
+    while x.len() >= min_blocks {
         let n = x.len() as f64;
         let m = mean(&x);
         let var = x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1.0);

@@ -11,16 +11,18 @@ use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
 use crate::run::{steps_for, Dynamics, RunError, Runner};
 use crate::spec::{Point, Protocol};
+use crate::stats::blocking_error_with;
 
-/// Mean and standard error of the mean of a sample (no error for fewer than two values).
+/// Fewest blocks a blocking level over the windows may keep: consecutive windows are correlated
+/// (the deviation drifts over strains of several windows), so the error of their mean is the
+/// largest standard error over blocking levels down to this many blocks (docs/ACCURACY.md §6).
+const MIN_WINDOW_BLOCKS: usize = 4;
+
+/// Mean and its standard error over windows (no error for fewer than two windows).
 fn mean_and_error(x: &[f64]) -> (f64, Option<f64>) {
     let n = x.len() as f64;
     let m = x.iter().sum::<f64>() / n;
-    if x.len() < 2 {
-        return (m, None);
-    }
-    let var = x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1.0);
-    (m, Some((var / n).sqrt()))
+    (m, blocking_error_with(x, MIN_WINDOW_BLOCKS.min(x.len())))
 }
 
 pub fn run(
