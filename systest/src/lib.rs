@@ -1,0 +1,45 @@
+//! The harness of the system tests: the release binaries (built once per run), a server and
+//! workers as processes holding the test tokens, HTTP as curl sends it, and a single-node Slurm
+//! cluster in a temporary directory. The tests are in `tests/system/`.
+
+pub mod binaries;
+pub mod service;
+pub mod slurm;
+
+use std::sync::{Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// The system tests run one at a time: they share two cores, and timing matters to them (a
+/// point caught mid-run, a lease expiring).
+pub fn serial() -> MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Polls `check` every 100 ms until it returns `Some`, for at most `seconds`.
+pub fn wait_for<T>(seconds: u64, what: &str, mut check: impl FnMut() -> Option<T>) -> T {
+    let deadline = Instant::now() + Duration::from_secs(seconds);
+    loop {
+        if let Some(v) = check() {
+            return v;
+        }
+        assert!(Instant::now() < deadline, "timed out after {seconds} s waiting for {what}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// A TCP port on the loopback that was free a moment ago.
+pub fn free_port() -> u16 {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("binding a loopback port");
+    listener.local_addr().expect("its address").port()
+}
+
+pub fn is_root() -> bool {
+    nix::unistd::geteuid().is_root()
+}
+
+/// Says, where nobody can miss it, that a test did not run and why.
+pub fn skip_loudly(test: &str, why: &str) {
+    let bar = "!".repeat(100);
+    eprintln!("\n{bar}\n!!! SKIPPED {test}: {why}\n{bar}\n");
+}

@@ -1,0 +1,25 @@
+//! System tests, one binary: the deploy files (`deploy.rs`), workers as a job array under a real
+//! single-node Slurm (`slurm.rs`), and a soak with killed workers and a restarted server
+//! (`soak.rs`). They run one at a time (`yieldsweep_systest::serial`).
+
+mod deploy;
+mod slurm;
+mod soak;
+
+use serde_json::{json, Value};
+
+/// The root of the repository, where `deploy/` is.
+fn repo_root() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("the workspace root").to_path_buf()
+}
+
+/// One-site points over `alphas` x `seeds`, each taking about 6 ms per unit of `window_strain`
+/// on this machine (gd = 0.001).
+fn one_site_sweep(name: &str, alphas: &[f64], seeds: u64, window_strain: f64) -> Value {
+    json!({
+        "name": name,
+        "base": { "model": "one_site", "gd": 0.001, "window_strain": window_strain, "transient_strain": 5, "series_points": 50 },
+        "axes": { "alpha": alphas },
+        "seeds": seeds,
+    })
+}

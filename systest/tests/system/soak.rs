@@ -1,0 +1,146 @@
+//! Soak: a 100-point sweep while a worker is killed with SIGKILL every couple of seconds (and a
+//! replacement started) and the server is killed and restarted once on the same data directory.
+//! Every point is done exactly once, and the results are bit-identical to an undisturbed run of
+//! the same sweep on a fresh data directory.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+use serde_json::Value;
+use yieldsweep_systest::service::{write_worker_token, Server, ServerConfig, Table, Workers};
+use yieldsweep_systest::{free_port, serial};
+
+use crate::one_site_sweep;
+
+const POINTS: i64 = 100;
+const WORKERS: usize = 2;
+
+/// 10 alphas x 10 seeds, about 0.35 s a point.
+fn soak_sweep() -> Value {
+    let alphas: Vec<f64> = (0..10).map(|i| f64::from(i) * 0.05).collect();
+    one_site_sweep("soak", &alphas, 10, 60.0)
+}
+
+fn config(dir: &Path) -> ServerConfig {
+    ServerConfig {
+        data_dir: dir.join("data"),
+        port: free_port(),
+        lease_seconds: 2.0,
+        // Kills may hit one point several times; it must not fail for it.
+        max_attempts: 100,
+        log: dir.join("server.log"),
+    }
+}
+
+/// The same sweep with nothing disturbing it.
+fn undisturbed_results() -> Table {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&config(dir.path()));
+    let token = write_worker_token(dir.path());
+    let mut workers = Workers::new(&server.api.url, &token, &dir.path().join("workers.log"));
+    for _ in 0..WORKERS {
+        workers.spawn();
+    }
+    let started = Instant::now();
+    let sweep = server.api.submit(&soak_sweep());
+    server.api.wait_done(sweep, 240);
+    eprintln!("soak: undisturbed run of {POINTS} points in {:.1} s", started.elapsed().as_secs_f64());
+    let results = server.api.results(sweep);
+    assert!(server.terminate().success());
+    results
+}
+
+/// How many times each point's result was accepted, from the workers' logs ("point N: result sent").
+fn accepted_results(log: &Path) -> BTreeMap<i64, usize> {
+    let mut counts = BTreeMap::new();
+    for line in std::fs::read_to_string(log).unwrap().lines() {
+        if let Some(id) = line.strip_prefix("worker: point ").and_then(|l| l.strip_suffix(": result sent")) {
+            *counts.entry(id.parse().unwrap()).or_insert(0) += 1;
+        }
+    }
+    counts
+}
+
+#[test]
+fn soak_killed_workers_and_a_restarted_server_change_no_result() {
+    let _serial = serial();
+    let reference = undisturbed_results();
+
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path());
+    let mut server = Server::start(&config);
+    let token = write_worker_token(dir.path());
+    let log = dir.path().join("workers.log");
+    let mut workers = Workers::new(&server.api.url, &token, &log);
+    for _ in 0..WORKERS {
+        workers.spawn();
+    }
+    let started = Instant::now();
+    let sweep = server.api.submit(&soak_sweep());
+    let mut rng = rand::rngs::StdRng::seed_from_u64(20);
+    let (mut kills, mut restarted_at) = (0, None);
+    loop {
+        std::thread::sleep(Duration::from_millis(rng.gen_range(1000..2500)));
+        let summary = server.api.sweep(sweep);
+        if summary["status"] == "done" {
+            break;
+        }
+        assert!(started.elapsed() < Duration::from_secs(300), "the soak did not finish in 300 s: {summary}");
+        let victim = rng.gen_range(0..workers.len());
+        workers.kill(victim);
+        workers.spawn();
+        kills += 1;
+        let done = summary["counts"]["done"].as_i64().unwrap_or(0);
+        if restarted_at.is_none() && done >= POINTS * 2 / 5 {
+            server.kill();
+            server = Server::start(&config);
+            restarted_at = Some(done);
+        }
+    }
+    let elapsed = started.elapsed().as_secs_f64();
+    drop(workers);
+    let restarted_at = restarted_at.expect("the server was restarted mid-sweep");
+
+    let summary = server.api.sweep(sweep);
+    assert_eq!(
+        (summary["counts"]["total"].as_i64(), summary["counts"]["done"].as_i64()),
+        (Some(POINTS), Some(POINTS)),
+        "{summary}"
+    );
+    let results = server.api.results(sweep);
+    let mut ids = results.column("point_id");
+    ids.sort_unstable();
+    ids.dedup();
+    assert_eq!((results.rows.len(), ids.len()), (POINTS as usize, POINTS as usize), "one row per point");
+    assert!(results.column("status").iter().all(|s| *s == "done"));
+    let attempts: Vec<i64> = results.column("attempts").iter().map(|a| a.parse().unwrap()).collect();
+    let accepted = accepted_results(&log);
+    let twice: Vec<_> = accepted.iter().filter(|(_, n)| **n > 1).collect();
+    assert!(twice.is_empty(), "results accepted more than once: {twice:?}");
+    eprintln!(
+        "soak: {POINTS} points in {elapsed:.1} s, {kills} workers killed, server killed and restarted at {restarted_at} done; \
+         attempts: {} in all, at most {} on one point; results accepted once for {} points (the rest were posted by a \
+         worker killed before it could log)",
+        attempts.iter().sum::<i64>(),
+        attempts.iter().max().unwrap(),
+        accepted.len()
+    );
+    assert!(kills >= 5, "the soak killed {kills} workers");
+    assert!(attempts.iter().sum::<i64>() >= 1, "no kill hit a point mid-run");
+
+    // Bit-identical: every cell as printed (shortest round-trip form) but the attempts.
+    let (disturbed, undisturbed) = (results.without("attempts"), reference.without("attempts"));
+    assert_eq!(disturbed.header, undisturbed.header);
+    for (a, b) in disturbed.rows.iter().zip(&undisturbed.rows) {
+        assert_eq!(a, b, "a result differs from the undisturbed run's");
+    }
+    assert_eq!(disturbed.rows.len(), undisturbed.rows.len());
+    eprintln!(
+        "soak: results.csv identical to the undisturbed run's in all {} rows x {} columns (attempts aside)",
+        disturbed.rows.len(),
+        disturbed.header.len()
+    );
+    assert!(server.terminate().success());
+}
