@@ -38,8 +38,10 @@ pub fn is_root() -> bool {
     nix::unistd::geteuid().is_root()
 }
 
-/// Says, where nobody can miss it, that a test did not run and why.
+/// Says, where nobody can miss it, that a test did not run and why: on the real stderr, which
+/// the test harness does not capture (it captures `eprintln!`), so it shows even when the test passes.
 pub fn skip_loudly(test: &str, why: &str) {
+    use std::io::Write;
     let bar = "!".repeat(100);
-    eprintln!("\n{bar}\n!!! SKIPPED {test}: {why}\n{bar}\n");
+    let _ = writeln!(std::io::stderr(), "\n{bar}\n!!! SKIPPED {test}: {why}\n{bar}\n");
 }

@@ -120,9 +120,9 @@ fn soak_killed_workers_and_a_restarted_server_change_no_result() {
     let twice: Vec<_> = accepted.iter().filter(|(_, n)| **n > 1).collect();
     assert!(twice.is_empty(), "results accepted more than once: {twice:?}");
     eprintln!(
-        "soak: {POINTS} points in {elapsed:.1} s, {kills} workers killed, server killed and restarted at {restarted_at} done; \
-         attempts: {} in all, at most {} on one point; results accepted once for {} points (the rest were posted by a \
-         worker killed before it could log)",
+        "soak: {POINTS} points in {elapsed:.1} s, {kills} workers killed, server killed and restarted at \
+         {restarted_at} done; attempts {} in all, at most {} on one point; the workers' logs show one \
+         accepted result for {} points and two for none",
         attempts.iter().sum::<i64>(),
         attempts.iter().max().unwrap(),
         accepted.len()
