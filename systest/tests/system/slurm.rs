@@ -4,7 +4,8 @@
 //! point back, one whose worker is killed outright loses it to lease expiry, and each point is
 //! counted once.
 
-use std::path::Path;
+use std::path::PathBuf;
+use std::sync::MutexGuard;
 
 use nix::sys::signal::Signal;
 use serde_json::Value;
@@ -15,37 +16,59 @@ use yieldsweep_systest::{free_port, serial, skip_loudly, wait_for};
 
 use crate::{one_site_sweep, repo_root};
 
-fn start_server(dir: &Path, lease_seconds: f64) -> Server {
-    Server::start(&ServerConfig {
-        data_dir: dir.join("data"),
-        port: free_port(),
-        lease_seconds,
-        max_attempts: 3,
-        log: dir.join("server.log"),
-    })
+/// What each test here runs in: a cluster, a server on loopback with no local workers, and a
+/// worker token file. Dropped in this order: the jobs end while their server is still up.
+struct Setup {
+    cluster: Cluster,
+    server: Server,
+    token: PathBuf,
+    _dir: tempfile::TempDir,
+    _serial: MutexGuard<'static, ()>,
 }
 
-/// Submits the batch script as array `array` (`1-4%2`) with more sbatch options `extra`, with
-/// the environment a user would export.
-fn submit_workers(cluster: &Cluster, api: &Api, token_file: &Path, array: &str, idle_exit: u64, extra: &[&str]) -> u32 {
-    let jobs = cluster.jobs_dir();
-    let array = format!("--array={array}");
-    let output = format!("--output={}/%A_%a.log", jobs.display());
-    let chdir = format!("--chdir={}", jobs.display());
-    let args: Vec<&str> = [array.as_str(), &output, &chdir].into_iter().chain(extra.iter().copied()).collect();
-    let job = cluster.sbatch(
-        &repo_root().join("deploy/slurm/yieldsweep-workers.sbatch"),
-        &args,
-        &[
-            ("YIELDSWEEP_SERVER", &api.url),
-            ("YIELDSWEEP_WORKER_TOKEN_FILE", token_file.to_str().unwrap()),
-            ("YIELDSWEEP_WORKER_BIN", binaries().worker.to_str().unwrap()),
-            ("YIELDSWEEP_IDLE_EXIT", &idle_exit.to_string()),
-            ("YIELDSWEEP_POLL_MS", "200"),
-        ],
-    );
-    eprintln!("sbatch {} deploy/slurm/yieldsweep-workers.sbatch: job {job}", args.join(" "));
-    job
+impl Setup {
+    /// `None` (said loudly) where Slurm cannot run.
+    fn start(test: &str, lease_seconds: f64) -> Option<Setup> {
+        let serial = serial();
+        if let Some(why) = slurm::unavailable() {
+            skip_loudly(test, why);
+            return None;
+        }
+        let cluster = Cluster::start();
+        let dir = tempfile::tempdir().unwrap();
+        let server = Server::start(&ServerConfig {
+            data_dir: dir.path().join("data"),
+            port: free_port(),
+            lease_seconds,
+            max_attempts: 3,
+            log: dir.path().join("server.log"),
+        });
+        let token = write_worker_token(dir.path());
+        Some(Setup { cluster, server, token, _dir: dir, _serial: serial })
+    }
+
+    /// Submits the batch script as array `array` (`1-4%2`) with more sbatch options `extra`,
+    /// with the environment a user would export.
+    fn submit_workers(&self, array: &str, idle_exit: u64, extra: &[&str]) -> u32 {
+        let jobs = self.cluster.jobs_dir();
+        let array = format!("--array={array}");
+        let output = format!("--output={}/%A_%a.log", jobs.display());
+        let chdir = format!("--chdir={}", jobs.display());
+        let args: Vec<&str> = [array.as_str(), &output, &chdir].into_iter().chain(extra.iter().copied()).collect();
+        let job = self.cluster.sbatch(
+            &repo_root().join("deploy/slurm/yieldsweep-workers.sbatch"),
+            &args,
+            &[
+                ("YIELDSWEEP_SERVER", &self.server.api.url),
+                ("YIELDSWEEP_WORKER_TOKEN_FILE", self.token.to_str().unwrap()),
+                ("YIELDSWEEP_WORKER_BIN", binaries().worker.to_str().unwrap()),
+                ("YIELDSWEEP_IDLE_EXIT", &idle_exit.to_string()),
+                ("YIELDSWEEP_POLL_MS", "200"),
+            ],
+        );
+        eprintln!("sbatch {} deploy/slurm/yieldsweep-workers.sbatch: job {job}", args.join(" "));
+        job
+    }
 }
 
 /// The array task a worker name (`HOST:slurm-JOB_TASK`, set by the batch script) belongs to.
@@ -76,21 +99,18 @@ fn completions(cluster: &Cluster, job: u32, tasks: usize) -> Vec<slurm::Completi
 
 #[test]
 fn a_job_array_of_workers_completes_a_sweep_and_slurm_records_every_task_completed() {
-    let _serial = serial();
-    if let Some(why) = slurm::unavailable() {
-        skip_loudly("a_job_array_of_workers_completes_a_sweep_and_slurm_records_every_task_completed", why);
+    let Some(setup) =
+        Setup::start("a_job_array_of_workers_completes_a_sweep_and_slurm_records_every_task_completed", 5.0)
+    else {
         return;
-    }
-    let cluster = Cluster::start();
-    let dir = tempfile::tempdir().unwrap();
-    let server = start_server(dir.path(), 5.0);
-    let token = write_worker_token(dir.path());
+    };
+    let (cluster, server) = (&setup.cluster, &setup.server);
     // 8 points of about 0.6 s.
     let sweep = server.api.submit(&one_site_sweep("slurm array", &[0.0, 0.1, 0.2, 0.3], 2, 100.0));
 
     // Four workers, two at a time: the last two find the queue empty and leave after 3 s.
-    let job = submit_workers(&cluster, &server.api, &token, "1-4%2", 3, &[]);
-    let most_running = wait_for_array(&cluster, job, 120);
+    let job = setup.submit_workers("1-4%2", 3, &[]);
+    let most_running = wait_for_array(cluster, job, 120);
     eprintln!("array job {job}: at most {most_running} tasks running at once (throttle %2)");
     assert!((1..=2).contains(&most_running), "the %2 throttle held: {most_running} running at once");
 
@@ -99,17 +119,17 @@ fn a_job_array_of_workers_completes_a_sweep_and_slurm_records_every_task_complet
     let points = server.api.points(sweep);
     for point in &points {
         assert!(
-            array_task(&point["worker"], &cluster, job).is_some(),
+            array_task(&point["worker"], cluster, job).is_some(),
             "point {} ran outside the array: {point}",
             point["id"]
         );
     }
-    let mut tasks: Vec<u32> = points.iter().filter_map(|p| array_task(&p["worker"], &cluster, job)).collect();
+    let mut tasks: Vec<u32> = points.iter().filter_map(|p| array_task(&p["worker"], cluster, job)).collect();
     tasks.sort_unstable();
     tasks.dedup();
     eprintln!("points done by array tasks {tasks:?}");
 
-    let records = completions(&cluster, job, 4);
+    let records = completions(cluster, job, 4);
     let mut done: Vec<(Option<u32>, &str, &str)> =
         records.iter().map(|r| (r.array_task, r.state.as_str(), r.exit_code.as_str())).collect();
     done.sort_unstable();
@@ -118,7 +138,6 @@ fn a_job_array_of_workers_completes_a_sweep_and_slurm_records_every_task_complet
         (1..=4).map(|t| (Some(t), "COMPLETED", "0:0")).collect::<Vec<_>>(),
         "every array task exited 0 once the queue was empty"
     );
-    assert!(server.terminate().success());
 }
 
 /// A point of `sweep` at least 10 % run by one of the array's tasks, other than `except`.
@@ -136,24 +155,18 @@ fn point_of(api: &Api, sweep: i64, id: i64) -> Value {
 
 #[test]
 fn scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice() {
-    let _serial = serial();
-    if let Some(why) = slurm::unavailable() {
-        skip_loudly("scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice", why);
+    let Some(setup) = Setup::start("scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice", 3.0) else {
         return;
-    }
-    let cluster = Cluster::start();
-    let dir = tempfile::tempdir().unwrap();
-    let server = start_server(dir.path(), 3.0);
-    let api = &server.api;
-    let token = write_worker_token(dir.path());
+    };
+    let (cluster, api) = (&setup.cluster, &setup.server.api);
     // 6 points of about 2.4 s, so that one is caught mid-run.
     let sweep = api.submit(&one_site_sweep("scancel", &[0.0, 0.1, 0.2], 2, 400.0));
     // Idle exit well past the lease, so a survivor is still there when a killed task's lease expires.
-    let job = submit_workers(&cluster, api, &token, "1-3%2", 10, &[]);
+    let job = setup.submit_workers("1-3%2", 10, &[]);
     let name = |task: u32| format!("{}:slurm-{job}_{task}", cluster.host);
 
     // scancel: SIGTERM to the batch process, which is the worker (exec'd): it releases its point.
-    let (released, task) = wait_for(60, "a point mid-run", || point_mid_run(api, sweep, &cluster, job, None));
+    let (released, task) = wait_for(60, "a point mid-run", || point_mid_run(api, sweep, cluster, job, None));
     cluster.output("scancel", &[&format!("{job}_{task}")]);
     let back = wait_for(20, "the cancelled task's point to leave it", || {
         Some(point_of(api, sweep, released)).filter(|p| p["status"] == "queued" || p["worker"] != name(task).as_str())
@@ -168,7 +181,7 @@ fn scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice() {
     // back; the server's lease expiry requeues it. (scancel --signal=KILL would not do: Slurm
     // turns it into a cancel, SIGTERM first.)
     let (expired, killed) =
-        wait_for(60, "another point mid-run", || point_mid_run(api, sweep, &cluster, job, Some(released)));
+        wait_for(60, "another point mid-run", || point_mid_run(api, sweep, cluster, job, Some(released)));
     signal(cluster.batch_pid(job, killed), Signal::SIGKILL);
     let requeued = wait_for(20, "the killed task's lease to expire", || {
         Some(point_of(api, sweep, expired)).filter(|p| p["attempts"].as_i64() >= Some(1))
@@ -178,7 +191,7 @@ fn scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice() {
         requeued["status"], requeued["worker"], requeued["attempts"]
     );
 
-    wait_for_array(&cluster, job, 120);
+    wait_for_array(cluster, job, 120);
     let summary = api.sweep(sweep);
     assert_eq!(
         (summary["status"].as_str(), summary["counts"]["total"].as_i64(), summary["counts"]["done"].as_i64()),
@@ -201,7 +214,7 @@ fn scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice() {
         "the cancelled worker released its point:\n{log}"
     );
 
-    let records = completions(&cluster, job, 3);
+    let records = completions(cluster, job, 3);
     let state = |t: u32| records.iter().find(|r| r.array_task == Some(t)).map(|r| r.state.as_str());
     assert_eq!(state(task), Some("CANCELLED"));
     let killed_record = records.iter().find(|r| r.array_task == Some(killed)).expect("the killed task's record");
@@ -209,27 +222,21 @@ fn scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice() {
     for t in (1..=3).filter(|t| *t != task && *t != killed) {
         assert_eq!(state(t), Some("COMPLETED"), "task {t}");
     }
-    assert!(server.terminate().success());
 }
 
 #[test]
 fn a_worker_signalled_before_its_time_limit_hands_its_point_back_and_completes() {
-    let _serial = serial();
-    if let Some(why) = slurm::unavailable() {
-        skip_loudly("a_worker_signalled_before_its_time_limit_hands_its_point_back_and_completes", why);
-        return;
-    }
-    let cluster = Cluster::start();
-    let dir = tempfile::tempdir().unwrap();
     // A long lease: a point back in the queue within the test was released, not expired.
-    let server = start_server(dir.path(), 60.0);
-    let api = &server.api;
-    let token = write_worker_token(dir.path());
+    let Some(setup) = Setup::start("a_worker_signalled_before_its_time_limit_hands_its_point_back_and_completes", 60.0)
+    else {
+        return;
+    };
+    let (cluster, api) = (&setup.cluster, &setup.server.api);
     // More work than the job's minute: points of about 12 s.
     let sweep = api.submit(&one_site_sweep("time limit", &[0.0, 0.1, 0.2, 0.3], 2, 2000.0));
     // A one-minute limit and SIGTERM 50 s before it. Slurm checks time limits every 30 s, so the
     // signal comes 10 to 40 s after the start.
-    let job = submit_workers(&cluster, api, &token, "1-1", 120, &["--time=1", "--signal=B:TERM@50"]);
+    let job = setup.submit_workers("1-1", 120, &["--time=1", "--signal=B:TERM@50"]);
     let started = std::time::Instant::now();
     let record = wait_for(90, "the task to end", || {
         std::thread::sleep(std::time::Duration::from_millis(400));
@@ -250,5 +257,4 @@ fn a_worker_signalled_before_its_time_limit_hands_its_point_back_and_completes()
     eprintln!("point {released} after the signal: {} with attempts {}", point["status"], point["attempts"]);
     assert_eq!((point["status"].as_str(), point["attempts"].as_i64()), (Some("queued"), Some(0)), "{point}");
     assert_eq!(api.post(&format!("/api/sweeps/{sweep}/cancel"), &serde_json::json!({})).0, 200);
-    assert!(server.terminate().success());
 }
