@@ -7,8 +7,9 @@
 use crate::integrator::Integrator;
 use crate::lattice::LatticeParams;
 use crate::one_site::OneSiteParams;
-use crate::params::{in_range, limits, Drive, Material, ParamError, SystemSize};
+use crate::params::{in_range, lattice_dt_bound, limits, one_site_dt_bound, Drive, Material, ParamError, SystemSize};
 use crate::potential::PotentialKind;
+pub use crate::preset::Preset;
 
 /// Which model a point runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -85,6 +86,17 @@ impl SceneKind {
     }
 }
 
+/// How `local_friction` measures the element's critical stress.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
+pub enum Critical {
+    /// The yield stress of the equilibrium branch, averaged over the basins (no time stepping).
+    #[default]
+    QuasiStatic,
+    /// The flow stress at a slow fixed rate through the spring `k`, averaged over a long window.
+    Flow,
+}
+
 /// Maps a lattice point can return.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
@@ -116,6 +128,9 @@ pub struct PointSpec {
     pub model: Option<ModelKind>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub seed: Option<u64>,
+    /// The speed/accuracy trade that fills `dt`, `integrator` and the averaging windows left unset.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub preset: Option<Preset>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub alpha: Option<f64>,
     #[cfg_attr(feature = "serde", serde(rename = "B", skip_serializing_if = "Option::is_none"))]
@@ -171,6 +186,9 @@ pub struct PointSpec {
     /// annealed: strain width of the map windows A, B, C.
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub map_window: Option<f64>,
+    /// local_friction: how the critical stress is measured.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub critical: Option<Critical>,
 }
 
 /// How long a phase lasts: a strain (strain control) or a time (stress control).
@@ -207,10 +225,28 @@ pub struct AnnealProtocol {
 /// What a validated point runs.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PointRun {
-    OneSite { params: OneSiteParams, protocol: Protocol },
-    Lattice { params: LatticeParams, protocol: Protocol, maps: Vec<MapKind> },
-    Slip { params: LatticeParams, protocol: Protocol, windows: u32 },
-    Annealed { params: LatticeParams, protocol: AnnealProtocol },
+    OneSite {
+        params: OneSiteParams,
+        protocol: Protocol,
+    },
+    /// `local_friction` by quasi-static yielding: no dynamics, only the material.
+    LocalYield {
+        material: Material,
+    },
+    Lattice {
+        params: LatticeParams,
+        protocol: Protocol,
+        maps: Vec<MapKind>,
+    },
+    Slip {
+        params: LatticeParams,
+        protocol: Protocol,
+        windows: u32,
+    },
+    Annealed {
+        params: LatticeParams,
+        protocol: AnnealProtocol,
+    },
 }
 
 /// A validated point.
@@ -234,7 +270,6 @@ pub const MAX_WINDOWS: u32 = 10_000;
 pub mod defaults {
     pub const SEED: u64 = 1;
     pub const GD: f64 = 0.1;
-    pub const DT: f64 = 0.01;
     pub const K: f64 = 0.1;
     pub const B_ONE_SITE: f64 = 1.0;
     pub const B_LATTICE: f64 = 4.0;
@@ -292,6 +327,8 @@ impl PointSpec {
     /// values is not implied (call [`PointSpec::validate`]).
     pub fn normalized(&self) -> Result<PointSpec, ParamError> {
         use defaults::*;
+        // Values are checked by `validate`; here a missing one only needs a stand-in.
+        let get_f = |v: Option<f64>| v.unwrap_or(0.0);
         let scene = self.scene.unwrap_or_default();
         let model = match (scene.model(), self.model) {
             (Some(m), None) => m,
@@ -310,6 +347,11 @@ impl PointSpec {
             ));
         }
         let of_scene = format!("scene {}", scene.name());
+        if scene != SceneKind::LocalFriction {
+            refuse_field("critical", &self.critical, &of_scene)?;
+        } else if self.critical.unwrap_or_default() == Critical::QuasiStatic {
+            return self.normalized_quasi_static();
+        }
         if scene != SceneKind::SlipOrientation {
             refuse_field("windows", &self.windows, &of_scene)?;
         }
@@ -332,8 +374,9 @@ impl PointSpec {
         s.seed.get_or_insert(SEED);
         s.alpha.get_or_insert(0.0);
         s.p.get_or_insert(0.0);
-        s.dt.get_or_insert(DT);
-        s.integrator.get_or_insert(Integrator::Euler);
+        let preset = *s.preset.get_or_insert_with(Preset::default);
+        let (factor, transient) = (preset.window_factor(), preset.transient_factor());
+        s.integrator.get_or_insert(preset.integrator());
         s.series_points.get_or_insert(SERIES_POINTS);
         match control {
             Control::Strain => {
@@ -355,8 +398,8 @@ impl PointSpec {
                 if self.sigma.is_none() {
                     return Err(ParamError::new("sigma", "required under stress control"));
                 }
-                s.transient_time.get_or_insert(TRANSIENT_TIME);
-                s.window_time.get_or_insert(WINDOW_TIME);
+                s.transient_time.get_or_insert(transient * TRANSIENT_TIME);
+                s.window_time.get_or_insert(factor * WINDOW_TIME);
             }
         }
         match model {
@@ -384,11 +427,14 @@ impl PointSpec {
                     } else {
                         (ONE_SITE_TRANSIENT_PERIODS * potential.period(), ONE_SITE_WINDOW_PERIODS * potential.period())
                     };
-                    s.transient_strain.get_or_insert(tr);
-                    s.window_strain.get_or_insert(win);
+                    s.transient_strain.get_or_insert(transient * tr);
+                    s.window_strain.get_or_insert(factor * win);
                 } else {
                     refuse_field("k", &self.k, "stress control (no spring)")?;
                 }
+                let bound =
+                    one_site_dt_bound(get_f(s.b), get_f(s.alpha), potential.bounds(), s.k.unwrap_or(0.0).max(0.0));
+                s.dt.get_or_insert(preset.dt_for(bound));
             }
             ModelKind::Lattice => {
                 refuse_field("k", &self.k, "model lattice (the lattice has no spring)")?;
@@ -421,28 +467,79 @@ impl PointSpec {
                 if scene == SceneKind::Annealed {
                     refuse_field("transient_strain", &self.transient_strain, "scene annealed (use prep_strain)")?;
                     refuse_field("window_strain", &self.window_strain, "scene annealed (use load_strain)")?;
-                    s.prep_strain.get_or_insert(PREP_STRAIN);
+                    s.prep_strain.get_or_insert(transient * PREP_STRAIN);
                     s.anneal_time.get_or_insert(ANNEAL_TIME);
                     s.anneal_diffusion.get_or_insert(ANNEAL_DIFFUSION);
                     s.anneal_uniform.get_or_insert(true);
                     s.load_strain.get_or_insert(LOAD_STRAIN);
                     s.map_window.get_or_insert(MAP_WINDOW);
                 } else if control == Control::Strain {
+                    // The window of non-uniform yielding defines its maps and that of slip is one
+                    // correlation window (the preset scales their number): neither is an average.
                     let (tr, win) = match scene {
                         SceneKind::SlipOrientation => (LATTICE_TRANSIENT_STRAIN, SLIP_WINDOW_STRAIN),
-                        SceneKind::FailureEnvelope => (ENVELOPE_TRANSIENT_STRAIN, LATTICE_WINDOW_STRAIN),
+                        SceneKind::FailureEnvelope => (ENVELOPE_TRANSIENT_STRAIN, factor * LATTICE_WINDOW_STRAIN),
                         SceneKind::NonUniformYielding => (LATTICE_TRANSIENT_STRAIN, NON_UNIFORM_WINDOW_STRAIN),
-                        _ => (LATTICE_TRANSIENT_STRAIN, LATTICE_WINDOW_STRAIN),
+                        _ => (LATTICE_TRANSIENT_STRAIN, factor * LATTICE_WINDOW_STRAIN),
                     };
-                    s.transient_strain.get_or_insert(tr);
+                    s.transient_strain.get_or_insert(transient * tr);
                     s.window_strain.get_or_insert(win);
                 }
                 if scene == SceneKind::SlipOrientation {
-                    s.windows.get_or_insert(SLIP_WINDOWS);
+                    s.windows.get_or_insert(((factor * SLIP_WINDOWS as f64).round() as u32).max(1));
                 }
+                s.dt.get_or_insert(preset.dt_for(lattice_dt_bound(get_f(s.b), get_f(s.alpha))));
             }
         }
         Ok(s)
+    }
+
+    /// `local_friction` by quasi-static yielding uses the material only: every field of the
+    /// dynamics is refused rather than silently ignored.
+    fn normalized_quasi_static(&self) -> Result<PointSpec, ParamError> {
+        let why = "local_friction with \"critical\": \"quasi_static\" (no time stepping; set \"critical\": \"flow\" to use it)";
+        for (name, given) in [
+            ("control", self.control.is_some()),
+            ("gd", self.gd.is_some()),
+            ("sigma", self.sigma.is_some()),
+            ("k", self.k.is_some()),
+            ("dt", self.dt.is_some()),
+            ("integrator", self.integrator.is_some()),
+            ("transient_strain", self.transient_strain.is_some()),
+            ("window_strain", self.window_strain.is_some()),
+            ("transient_time", self.transient_time.is_some()),
+            ("window_time", self.window_time.is_some()),
+            ("L", self.l.is_some()),
+            ("maps", self.maps.is_some()),
+            ("windows", self.windows.is_some()),
+            ("prep_strain", self.prep_strain.is_some()),
+            ("anneal_time", self.anneal_time.is_some()),
+            ("anneal_diffusion", self.anneal_diffusion.is_some()),
+            ("anneal_uniform", self.anneal_uniform.is_some()),
+            ("load_strain", self.load_strain.is_some()),
+            ("map_window", self.map_window.is_some()),
+            ("series_points", self.series_points.is_some_and(|n| n > 0)),
+        ] {
+            if given {
+                return Err(ParamError::new(name, format!("does not apply to {why}")));
+            }
+        }
+        if self.potential.is_some_and(|p| p != PotentialKind::Stochastic) {
+            return Err(ParamError::new("potential", "scene local_friction uses the stochastic potential only"));
+        }
+        Ok(PointSpec {
+            scene: Some(SceneKind::LocalFriction),
+            model: Some(ModelKind::OneSite),
+            seed: Some(self.seed.unwrap_or(defaults::SEED)),
+            preset: Some(self.preset.unwrap_or_default()),
+            alpha: Some(self.alpha.unwrap_or(0.0)),
+            b: Some(self.b.unwrap_or(defaults::B_LATTICE)),
+            p: Some(self.p.unwrap_or(0.0)),
+            potential: Some(PotentialKind::Stochastic),
+            series_points: Some(0),
+            critical: Some(Critical::QuasiStatic),
+            ..Default::default()
+        })
     }
 
     /// Validates the whole spec into typed parameters. The error names the first bad field.
@@ -451,6 +548,24 @@ impl PointSpec {
         let get = |v: Option<f64>| v.expect("filled by normalized");
         let scene = s.scene.unwrap_or_default();
         let material = Material::new(get(s.alpha), get(s.b), get(s.p))?;
+        if s.critical == Some(Critical::QuasiStatic) {
+            let (alpha, b) = (get(s.alpha), get(s.b));
+            let least = crate::scenes::local_yield::UNIQUE_E1 * alpha * alpha;
+            if b <= least {
+                return Err(ParamError::new(
+                    "B",
+                    format!(
+                        "must exceed {least:.4} (= 1.54 alpha^2) for a unique volume equilibrium under \"critical\": \"quasi_static\", got {b}; use \"critical\": \"flow\""
+                    ),
+                ));
+            }
+            return Ok(Point {
+                scene,
+                seed: s.seed.unwrap_or_default(),
+                series_points: 0,
+                run: PointRun::LocalYield { material },
+            });
+        }
         let integrator = s.integrator.unwrap_or_default();
         let dt = get(s.dt);
         let series_points = s.series_points.unwrap_or_default();
@@ -561,6 +676,7 @@ impl Point {
             (Span::Time(x), _) | (Span::Strain(x), Drive::Stress { .. }) => x,
         };
         let (dt, sites, stages, total_time) = match &self.run {
+            PointRun::LocalYield { .. } => return 0.0,
             PointRun::OneSite { params, protocol } => (
                 params.dt.get(),
                 1.0,

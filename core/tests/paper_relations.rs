@@ -4,7 +4,7 @@
 use yieldsweep_core::observe::Silent;
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::run::run_point;
-use yieldsweep_core::spec::{PointSpec, SceneKind};
+use yieldsweep_core::spec::{Critical, PointSpec, SceneKind};
 
 fn run(spec: PointSpec) -> Outcome {
     run_point(&spec, &mut Silent).expect("point runs")
@@ -106,11 +106,29 @@ fn envelope_slope_grows_with_alpha() {
 }
 
 #[test]
-fn local_friction_slope_is_close_to_alpha() {
-    // One site with the lattice's B = 4: sigma_c grows with p by about sigma_c(0) alpha / B.
-    let sigma = |p: f64| {
+fn local_friction_angle_is_close_to_the_envelope_angle() {
+    // One element at the lattice's B = 4, by quasi-static yielding: sin(phi0) ~ alpha <pi/D> / B
+    // = 1.09 alpha, the paper's phi0 ~ 1.1 alpha ~ phi.
+    let sigma = |alpha: f64, p: f64| {
         let o = run(PointSpec {
             scene: Some(SceneKind::LocalFriction),
+            alpha: Some(alpha),
+            p: Some(p),
+            ..Default::default()
+        });
+        scalar(&o, "sigma").0
+    };
+    for alpha in [0.1, 0.2, 0.4] {
+        let sin_phi0 = sigma(alpha, 0.5) - sigma(alpha, -0.5);
+        let phi0_per_alpha = sin_phi0.asin() / alpha;
+        assert!((phi0_per_alpha - 1.1).abs() < 0.1, "phi0 = {phi0_per_alpha} alpha at alpha = {alpha}");
+    }
+    // The flow protocol (spring k = 0.1, slow rate) gives a larger slope: its time average
+    // weights the strongest basins (docs/paper-notes.md).
+    let flow = |p: f64| {
+        let o = run(PointSpec {
+            scene: Some(SceneKind::LocalFriction),
+            critical: Some(Critical::Flow),
             alpha: Some(0.4),
             p: Some(p),
             window_strain: Some(600.0),
@@ -119,8 +137,8 @@ fn local_friction_slope_is_close_to_alpha() {
         });
         scalar(&o, "sigma").0
     };
-    let slope = (sigma(1.0) - sigma(0.0)) / 1.0;
-    assert!(slope > 0.2 && slope < 0.8, "sin phi0 = {slope} at alpha = 0.4");
+    let slope = flow(1.0) - flow(0.0);
+    assert!(slope > 0.2 && slope < 0.8, "sin phi0 = {slope} at alpha = 0.4 (flow)");
 }
 
 #[test]
@@ -144,6 +162,34 @@ fn annealed_scene_reports_peak_windows_and_band() {
     assert!(overshoot.is_finite() && err > 0.0, "overshoot {overshoot} ± {err}");
     assert!(o.curves.iter().any(|c| c.name == "band_width" && !c.points.is_empty()));
     assert!(o.series.first().unwrap().strain < 0.1, "series starts at the loading");
+}
+
+#[test]
+fn annealed_sample_overshoots_its_plateau_when_volume_is_stiff() {
+    // The uniform-e0 sample yields when its weakest basins (half-width 1, largest force pi) give
+    // way, near sigma = pi whatever B is; the steady flow stress falls with B (3.6 at B = 4,
+    // 2.5-2.7 at B = 20). So the overshoot shows where the flow stress is below pi: at B = 20 it
+    // stands many errors clear; at the default B = 4 it does not (docs/paper-notes.md).
+    let o = run(PointSpec {
+        scene: Some(SceneKind::Annealed),
+        l: Some(32),
+        alpha: Some(0.0),
+        b: Some(20.0),
+        gd: Some(0.01),
+        prep_strain: Some(1.0),
+        anneal_time: Some(0.0),
+        load_strain: Some(1.0),
+        seed: Some(2),
+        series_points: Some(0),
+        ..Default::default()
+    });
+    let (peak, _) = scalar(&o, "sigma_peak");
+    let (plateau, _) = scalar(&o, "sigma_plateau");
+    let (overshoot, err) = scalar(&o, "overshoot");
+    let (strain_peak, _) = scalar(&o, "strain_peak");
+    assert!(overshoot > 3.0 * err, "peak {peak}, plateau {plateau}: overshoot {overshoot} ± {err}");
+    assert!(strain_peak < 0.5, "the peak comes early, at {strain_peak}");
+    assert!((0.8 * std::f64::consts::PI..1.3 * std::f64::consts::PI).contains(&peak), "peak {peak} is not near pi");
 }
 
 #[test]
