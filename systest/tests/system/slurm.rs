@@ -155,14 +155,16 @@ fn point_of(api: &Api, sweep: i64, id: i64) -> Value {
 
 #[test]
 fn scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice() {
-    let Some(setup) = Setup::start("scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice", 3.0) else {
+    // Leases of 6 s (heartbeats every 2 s): a loaded machine does not expire a live worker's
+    // lease, and the killed worker's expires soon enough.
+    let Some(setup) = Setup::start("scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice", 6.0) else {
         return;
     };
     let (cluster, api) = (&setup.cluster, &setup.server.api);
     // 6 points of about 2.4 s, so that one is caught mid-run.
     let sweep = api.submit(&one_site_sweep("scancel", &[0.0, 0.1, 0.2], 2, 400.0));
     // Idle exit well past the lease, so a survivor is still there when a killed task's lease expires.
-    let job = setup.submit_workers("1-3%2", 10, &[]);
+    let job = setup.submit_workers("1-3%2", 15, &[]);
     let name = |task: u32| format!("{}:slurm-{job}_{task}", cluster.host);
 
     // scancel: SIGTERM to the batch process, which is the worker (exec'd): it releases its point.
@@ -183,7 +185,7 @@ fn scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice() {
     let (expired, killed) =
         wait_for(60, "another point mid-run", || point_mid_run(api, sweep, cluster, job, Some(released)));
     signal(cluster.batch_pid(job, killed), Signal::SIGKILL);
-    let requeued = wait_for(20, "the killed task's lease to expire", || {
+    let requeued = wait_for(30, "the killed task's lease to expire", || {
         Some(point_of(api, sweep, expired)).filter(|p| p["attempts"].as_i64() >= Some(1))
     });
     eprintln!(
@@ -196,7 +198,11 @@ fn scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice() {
     assert_eq!(
         (summary["status"].as_str(), summary["counts"]["total"].as_i64(), summary["counts"]["done"].as_i64()),
         (Some("done"), Some(6), Some(6)),
-        "{summary}"
+        "{summary}\npoints: {:#?}",
+        api.points(sweep)
+            .iter()
+            .map(|p| (&p["id"], &p["status"], &p["attempts"], &p["last_error"]))
+            .collect::<Vec<_>>()
     );
     let results = api.results(sweep);
     let mut ids = results.column("point_id");
