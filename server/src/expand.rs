@@ -83,17 +83,18 @@ impl Axis {
 /// `NaN` or a stray quote is reported beside the key it follows).
 pub fn parse_body(body: &[u8]) -> Result<Value, SpecError> {
     serde_json::from_slice(body).map_err(|e| {
-        let text = String::from_utf8_lossy(body);
-        let offset = byte_offset(&text, e.line(), e.column());
-        let field = last_key_before(&text[..offset]).unwrap_or_default();
+        // The error's position counts bytes of the body, which need not be UTF-8: cut the bytes
+        // there, then read them (a lossy string would shift every offset after a bad byte).
+        let offset = byte_offset(body, e.line(), e.column());
+        let field = last_key_before(&String::from_utf8_lossy(&body[..offset])).unwrap_or_default();
         SpecError { malformed: true, ..SpecError::new(field, format!("not valid JSON: {e}")) }
             .allowed("JSON numbers are finite; strings are quoted")
     })
 }
 
-fn byte_offset(text: &str, line: usize, column: usize) -> usize {
-    let start: usize = text.split_inclusive('\n').take(line.saturating_sub(1)).map(str::len).sum();
-    (start + column).min(text.len())
+fn byte_offset(body: &[u8], line: usize, column: usize) -> usize {
+    let start: usize = body.split_inclusive(|&b| b == b'\n').take(line.saturating_sub(1)).map(<[u8]>::len).sum();
+    (start + column).min(body.len())
 }
 
 /// The last `"key":` in `text`.
@@ -456,6 +457,17 @@ mod tests {
         let e = parse_body(br#"{"base": {"model": "one_site", "alpha": NaN}}"#).unwrap_err();
         assert_eq!(e.field, "alpha");
         assert!(e.malformed);
+    }
+
+    /// Found by `tests/service/fuzz.rs`: a leading 0x80 byte panicked the handler, because the
+    /// error's byte offset was used to slice the lossy (longer) UTF-8 text.
+    #[test]
+    fn bodies_that_are_not_utf8_are_refused_not_a_panic() {
+        for body in [&b"\x80{}"[..], b"{\"alpha\": \xff}", "{\"é\": \u{fffd}".as_bytes(), b"{\"a\":\n\xc3"] {
+            let e = parse_body(body).unwrap_err();
+            assert!(e.malformed, "{body:?}");
+        }
+        assert_eq!(parse_body(b"{\"alpha\": \xff}").unwrap_err().field, "alpha");
     }
 
     #[test]
