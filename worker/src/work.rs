@@ -4,9 +4,11 @@
 //! whose lease is not renewed goes back to the queue. The solver runs on a plain thread; this
 //! thread sends heartbeats (progress and new series rows) every `heartbeat_ms`, and stops the
 //! run when the server refuses a heartbeat (lease lost, point cancelled) or on SIGTERM/SIGINT,
-//! when it releases the point and exits 0.
+//! when it releases the point and exits 0. Every request carries the server's worker token as
+//! `Authorization: Bearer` (`--token`, or `--token-file`, e.g. the server's `data/worker.token`).
 
 use std::io::Read;
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread;
@@ -38,6 +40,31 @@ pub struct WorkArgs {
     /// Exit after this many seconds without a point to run (0: never), for batch jobs.
     #[arg(long, env = "YIELDSWEEP_IDLE_EXIT", default_value_t = 0)]
     idle_exit: u64,
+    /// The server's worker token (its `<data-dir>/worker.token`). Wins over --token-file.
+    #[arg(long, env = "YIELDSWEEP_WORKER_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+    /// A file holding the worker token, e.g. the server's `data/worker.token`.
+    #[arg(long, env = "YIELDSWEEP_WORKER_TOKEN_FILE")]
+    token_file: Option<PathBuf>,
+}
+
+impl WorkArgs {
+    /// The `Authorization` header value of every request.
+    fn authorization(&self) -> Result<String> {
+        let token = match (&self.token, &self.token_file) {
+            (Some(t), _) => t.trim().to_string(),
+            (None, Some(path)) => std::fs::read_to_string(path)
+                .with_context(|| format!("reading the worker token from {}", path.display()))?
+                .trim()
+                .to_string(),
+            (None, None) => anyhow::bail!(
+                "the server needs its worker token: pass --token-file PATH (the server's data/worker.token), \
+                 --token, or YIELDSWEEP_WORKER_TOKEN(_FILE)"
+            ),
+        };
+        anyhow::ensure!(!token.is_empty(), "the worker token is empty");
+        Ok(format!("Bearer {token}"))
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -85,12 +112,13 @@ enum Reply {
 struct Client {
     agent: ureq::Agent,
     base: String,
+    authorization: String,
 }
 
 impl Client {
     fn post(&self, path: &str, body: &Value) -> Result<Reply> {
         let url = format!("{}{path}", self.base);
-        match self.agent.post(&url).send_json(body) {
+        match self.agent.post(&url).set("Authorization", &self.authorization).send_json(body) {
             Ok(r) if r.status() == 204 => Ok(Reply::Ok(None)),
             Ok(r) => Ok(Reply::Ok(Some(r.into_json().with_context(|| format!("reading the reply of {url}"))?))),
             Err(ureq::Error::Status(code, r)) if (400..500).contains(&code) => {
@@ -170,6 +198,7 @@ pub fn work(args: &WorkArgs) -> Result<()> {
             .timeout(Duration::from_secs(300))
             .build(),
         base: args.server.trim_end_matches('/').to_string(),
+        authorization: args.authorization()?,
     };
     let name = args.name.clone().unwrap_or_else(default_name);
     let request = json!({ "worker": name, "solver_version": SOLVER_VERSION });
@@ -188,6 +217,9 @@ pub fn work(args: &WorkArgs) -> Result<()> {
                     break;
                 }
                 nap(Duration::from_millis(args.poll_ms), &stop);
+            }
+            Ok(Reply::Refused(401, body)) => {
+                anyhow::bail!("the server refused the worker token (401): {body}; pass its data/worker.token")
             }
             Ok(Reply::Refused(code, body)) => anyhow::bail!("the server refused to lease ({code}): {body}"),
             Err(e) => {
