@@ -79,6 +79,7 @@ pub async fn serve(config: Config) -> anyhow::Result<()> {
         .await
         .with_context(|| format!("binding {}", state.config.bind))?;
     let url = format!("http://{}", listener.local_addr()?);
+    let stop_signal = shutdown_signal()?;
     println!(
         "yieldsweep-server listening on {url} (dashboard and API; {worker_count} local workers; database {})",
         state.config.database_path().display()
@@ -86,7 +87,7 @@ pub async fn serve(config: Config) -> anyhow::Result<()> {
     tokio::spawn(lease::expiry_loop(state.clone()));
     let workers = worker_bin.map(|bin| local_workers::LocalWorkers::spawn(bin, url.clone(), worker_count));
     let shutdown = async move {
-        shutdown_signal().await;
+        stop_signal.await;
         tracing::info!("shutting down: stopping local workers");
         if let Some(w) = workers {
             w.stop().await;
@@ -96,10 +97,16 @@ pub async fn serve(config: Config) -> anyhow::Result<()> {
     Ok(())
 }
 
-async fn shutdown_signal() {
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).expect("SIGTERM handler");
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
-    }
+/// SIGINT or SIGTERM. The handlers are installed when this is called, not when it is first
+/// awaited: a signal sent right after the URL is printed must stop the server cleanly, not kill it.
+fn shutdown_signal() -> anyhow::Result<impl std::future::Future<Output = ()>> {
+    use tokio::signal::unix::{signal, SignalKind};
+    let mut term = signal(SignalKind::terminate()).context("installing the SIGTERM handler")?;
+    let mut int = signal(SignalKind::interrupt()).context("installing the SIGINT handler")?;
+    Ok(async move {
+        tokio::select! {
+            _ = int.recv() => {}
+            _ = term.recv() => {}
+        }
+    })
 }
