@@ -3,7 +3,9 @@
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
-use clap::Parser;
+use clap::{Parser, ValueEnum};
+
+use crate::auth::Secret;
 
 /// `yieldsweep-server`: the sweep service (REST API, SQLite, leases, local workers).
 #[derive(Debug, Clone, Parser)]
@@ -41,6 +43,38 @@ pub struct Config {
     /// Largest request body accepted, in MiB (a result carries its series and maps).
     #[arg(long, env = "YIELDSWEEP_MAX_BODY_MIB", default_value_t = 256)]
     pub max_body_mib: usize,
+
+    /// Largest sweep spec accepted by `POST /api/sweeps`, in KiB.
+    #[arg(long, env = "YIELDSWEEP_MAX_SPEC_KIB", default_value_t = 1024)]
+    pub max_spec_kib: usize,
+
+    /// The API token (submit, cancel; reads too with --lock-reads). Default: the one in
+    /// `<data-dir>/api.token`, generated on first start. Given here, no file is written.
+    #[arg(long, env = "YIELDSWEEP_API_TOKEN", hide_env_values = true)]
+    pub api_token: Option<Secret>,
+
+    /// The worker token (the `/api/worker/*` protocol). Default: the one in
+    /// `<data-dir>/worker.token`, generated on first start. Given here, no file is written.
+    #[arg(long, env = "YIELDSWEEP_WORKER_TOKEN", hide_env_values = true)]
+    pub worker_token: Option<Secret>,
+
+    /// Reads need the API token too: the API's GET routes, CSV and figures, the event stream
+    /// (which also takes it as `?token=`) and `/metrics`; `/healthz` and the dashboard's static
+    /// files stay open.
+    #[arg(long, env = "YIELDSWEEP_LOCK_READS")]
+    pub lock_reads: bool,
+
+    /// Log lines as text or as one JSON object per line (the filter is `YIELDSWEEP_LOG`, else
+    /// `RUST_LOG`, else `info`).
+    #[arg(long, env = "YIELDSWEEP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
+}
+
+/// How log lines are written on stderr.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LogFormat {
+    Text,
+    Json,
 }
 
 impl Config {
@@ -57,6 +91,10 @@ impl Config {
 
     pub fn lease_ms(&self) -> i64 {
         (self.lease_seconds * 1000.0).round() as i64
+    }
+
+    pub fn max_spec_bytes(&self) -> usize {
+        self.max_spec_kib * 1024
     }
 
     pub fn database_path(&self) -> PathBuf {

@@ -1,11 +1,12 @@
 //! The API's one error type: each variant maps to an HTTP status; 4xx bodies name the bad field,
 //! 5xx are logged and answered without internals.
 
-use axum::http::StatusCode;
+use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde_json::json;
 
+use crate::auth::TokenKind;
 use crate::expand::SpecError;
 
 #[derive(Debug, thiserror::Error)]
@@ -13,6 +14,9 @@ pub enum ApiError {
     /// A sweep spec or request body that cannot be accepted; nothing was written.
     #[error("{0}")]
     Invalid(#[from] SpecError),
+    /// No token, or not the one the route needs; nothing was read or written.
+    #[error("this route needs {} (send `Authorization: Bearer <token>`; the server keeps it in {} in its data directory)", .0.describe(), .0.file_name())]
+    Unauthorized(TokenKind),
     #[error("{what} {id} not found")]
     NotFound { what: &'static str, id: String },
     /// A worker report under a lease that is not the point's current one.
@@ -40,6 +44,7 @@ impl ApiError {
         match self {
             ApiError::Invalid(e) if e.malformed => StatusCode::BAD_REQUEST,
             ApiError::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            ApiError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
             ApiError::NotFound { .. } => StatusCode::NOT_FOUND,
             ApiError::ForeignLease(_) => StatusCode::CONFLICT,
             ApiError::ExpiredLease(_) => StatusCode::GONE,
@@ -56,6 +61,15 @@ impl IntoResponse for ApiError {
             ApiError::Internal(e) => {
                 tracing::error!(error = format!("{e:#}"), "internal error");
                 json!({ "error": "internal server error" })
+            }
+            ApiError::Unauthorized(kind) => {
+                let body = json!({
+                    "error": self.to_string(),
+                    "field": "authorization",
+                    "allowed": format!("Bearer <{}>", kind.describe().trim_start_matches("the ")),
+                });
+                return (status, [(header::WWW_AUTHENTICATE, "Bearer realm=\"yieldsweep\"")], Json(body))
+                    .into_response();
             }
             other => json!({ "error": other.to_string() }),
         };

@@ -5,7 +5,9 @@
 //! for good after `max_attempts`.
 //!
 //! All of it runs on the single writer connection, so a read-then-write (who gets the next
-//! queued point?) is never interleaved with another.
+//! queued point?) is never interleaved with another. Each step is logged with `point_id`,
+//! `lease_id`, `worker` and (but for heartbeats, which log at debug level) `sweep_id`, the
+//! first sweep that asked for the point.
 
 use std::time::Duration;
 
@@ -16,7 +18,7 @@ use axum::routing::post;
 use axum::{Json, Router};
 use serde::Deserialize;
 use serde_json::{json, Value};
-use sqlx::{Sqlite, SqliteConnection, Transaction};
+use sqlx::{Sqlite, SqliteConnection, SqlitePool, Transaction};
 use yieldsweep_core::observe::SeriesRow;
 use yieldsweep_core::outcome::Outcome;
 
@@ -81,13 +83,29 @@ struct Release {
     lease_id: String,
 }
 
+/// A lease that expired, and what became of its point.
+#[derive(Debug, Clone)]
+pub struct Expired {
+    pub point_id: i64,
+    /// `queued` again, or `failed` after `max_attempts`.
+    pub status: String,
+    pub attempts: i64,
+    pub lease_id: Option<String>,
+    pub worker: Option<String>,
+}
+
 /// Returns expired leases to the queue (or fails them after `max_attempts`); returns the points
-/// changed, with their new status and attempts.
-pub async fn expire_leases(
-    conn: &mut SqliteConnection,
-    max_attempts: i64,
-) -> Result<Vec<(i64, String, i64)>, sqlx::Error> {
+/// changed. Run on the writer connection: nothing can lease or report between its two statements.
+pub async fn expire_leases(conn: &mut SqliteConnection, max_attempts: i64) -> Result<Vec<Expired>, sqlx::Error> {
     let now = now_ms();
+    let leases: Vec<(i64, Option<String>, Option<String>)> =
+        sqlx::query_as("SELECT id, lease_id, worker FROM points WHERE status = 'leased' AND lease_expires_at < ?")
+            .bind(now)
+            .fetch_all(&mut *conn)
+            .await?;
+    if leases.is_empty() {
+        return Ok(Vec::new());
+    }
     let changed: Vec<(i64, String, i64)> = sqlx::query_as(
         "UPDATE points SET
              attempts = attempts + 1,
@@ -102,10 +120,46 @@ pub async fn expire_leases(
     .bind(now)
     .fetch_all(&mut *conn)
     .await?;
-    for (id, _, _) in &changed {
-        sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(id).execute(&mut *conn).await?;
+    let mut expired = Vec::with_capacity(changed.len());
+    for (point_id, status, attempts) in changed {
+        sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *conn).await?;
+        let (lease_id, worker) = leases
+            .iter()
+            .find(|(id, _, _)| *id == point_id)
+            .map(|(_, l, w)| (l.clone(), w.clone()))
+            .unwrap_or_default();
+        expired.push(Expired { point_id, status, attempts, lease_id, worker });
     }
-    Ok(changed)
+    Ok(expired)
+}
+
+/// After expiring leases: logs each, counts them, announces the changes.
+async fn expired(state: &AppState, expired: &[Expired]) -> Result<(), sqlx::Error> {
+    for e in expired {
+        let sweep_id = first_sweep(&state.db.read, e.point_id).await;
+        tracing::warn!(
+            point_id = e.point_id,
+            lease_id = e.lease_id,
+            worker = e.worker,
+            sweep_id,
+            status = e.status,
+            attempts = e.attempts,
+            "lease expired"
+        );
+    }
+    state.metrics.leases_expired(expired.len());
+    let changed: Vec<(i64, String, i64)> = expired.iter().map(|e| (e.point_id, e.status.clone(), e.attempts)).collect();
+    announce(state, &changed).await
+}
+
+/// The first sweep that asked for a point, for the logs (a point may be shared by several).
+async fn first_sweep(pool: &SqlitePool, point_id: i64) -> Option<i64> {
+    sqlx::query_as::<_, (Option<i64>,)>("SELECT MIN(sweep_id) FROM sweep_points WHERE point_id = ?")
+        .bind(point_id)
+        .fetch_one(pool)
+        .await
+        .ok()
+        .and_then(|(s,)| s)
 }
 
 /// Announces status changes, and the sweeps they finished.
@@ -143,10 +197,7 @@ pub async fn expiry_loop(state: AppState) {
         };
         match changed {
             Ok(changed) => {
-                if !changed.is_empty() {
-                    tracing::warn!(points = ?changed, "leases expired");
-                }
-                if let Err(e) = announce(&state, &changed).await {
+                if let Err(e) = expired(&state, &changed).await {
                     tracing::error!(error = %e, "announcing expired leases");
                 }
             }
@@ -158,7 +209,7 @@ pub async fn expiry_loop(state: AppState) {
 async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> Result<Response, ApiError> {
     let lease_ms = state.config.lease_ms();
     let mut tx = state.db.write.begin().await?;
-    let expired = expire_leases(&mut tx, state.config.max_attempts).await?;
+    let stale = expire_leases(&mut tx, state.config.max_attempts).await?;
     let next: Option<(i64, String, i64)> = sqlx::query_as(
         "SELECT id, spec_json, attempts FROM points WHERE status = 'queued' AND solver_version = ? ORDER BY id LIMIT 1",
     )
@@ -167,26 +218,28 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     .await?;
     let Some((point_id, spec, attempts)) = next else {
         tx.commit().await?;
-        announce(&state, &expired).await?;
+        expired(&state, &stale).await?;
         return Ok(StatusCode::NO_CONTENT.into_response());
     };
     let lease_id = uuid::Uuid::new_v4().to_string();
     let now = now_ms();
     sqlx::query(
-        "UPDATE points SET status = 'leased', lease_id = ?, worker = ?, lease_expires_at = ?, progress = 0,
-         phase = NULL, updated_at = ? WHERE id = ?",
+        "UPDATE points SET status = 'leased', lease_id = ?, worker = ?, lease_expires_at = ?, leased_at = ?,
+         progress = 0, phase = NULL, updated_at = ? WHERE id = ?",
     )
     .bind(&lease_id)
     .bind(&req.worker)
     .bind(now + lease_ms)
     .bind(now)
+    .bind(now)
     .bind(point_id)
     .execute(&mut *tx)
     .await?;
     tx.commit().await?;
-    announce(&state, &expired).await?;
+    expired(&state, &stale).await?;
     state.events.send(Event::Point { point_id, status: "leased".into(), progress: 0.0, attempts });
-    tracing::info!(point_id, worker = req.worker, "leased");
+    let sweep_id = first_sweep(&state.db.read, point_id).await;
+    tracing::info!(point_id, lease_id, worker = req.worker, sweep_id, attempt = attempts + 1, "leased");
     let spec: Value = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
     Ok(Json(json!({
         "point_id": point_id,
@@ -199,26 +252,33 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     .into_response())
 }
 
-/// Starts the transaction of a report on point `id` under `lease_id`, refusing a stale lease.
-async fn open_report<'a>(
-    state: &'a AppState,
-    id: &str,
-    lease_id: &str,
-) -> Result<(i64, Transaction<'a, Sqlite>), ApiError> {
-    let point_id = parse_id("point", id)?;
-    let mut tx = state.db.write.begin().await?;
-    check_lease(&mut tx, point_id, lease_id).await?;
-    Ok((point_id, tx))
+/// A report's point, under a lease checked to be its current one.
+struct Report<'a> {
+    point_id: i64,
+    /// The worker the lease was given to.
+    worker: String,
+    tx: Transaction<'a, Sqlite>,
 }
 
-/// Checks that `lease_id` is the point's current, unexpired lease.
-async fn check_lease(tx: &mut Transaction<'_, Sqlite>, point_id: i64, lease_id: &str) -> Result<(), ApiError> {
-    let row: Option<(String, Option<String>, Option<i64>)> =
-        sqlx::query_as("SELECT status, lease_id, lease_expires_at FROM points WHERE id = ?")
+/// Starts the transaction of a report on point `id` under `lease_id`, refusing a stale lease.
+async fn open_report<'a>(state: &'a AppState, id: &str, lease_id: &str) -> Result<Report<'a>, ApiError> {
+    let point_id = parse_id("point", id)?;
+    let mut tx = state.db.write.begin().await?;
+    let worker = check_lease(&mut tx, point_id, lease_id).await.inspect_err(|e| {
+        tracing::warn!(point_id, lease_id, error = %e, "report refused");
+    })?;
+    Ok(Report { point_id, worker, tx })
+}
+
+/// Checks that `lease_id` is the point's current, unexpired lease; returns its worker.
+async fn check_lease(tx: &mut Transaction<'_, Sqlite>, point_id: i64, lease_id: &str) -> Result<String, ApiError> {
+    type LeaseRow = (String, Option<String>, Option<i64>, Option<String>);
+    let row: Option<LeaseRow> =
+        sqlx::query_as("SELECT status, lease_id, lease_expires_at, worker FROM points WHERE id = ?")
             .bind(point_id)
             .fetch_optional(&mut **tx)
             .await?;
-    let (status, current, expires) = row.ok_or_else(|| ApiError::not_found("point", point_id))?;
+    let (status, current, expires, worker) = row.ok_or_else(|| ApiError::not_found("point", point_id))?;
     if status != "leased" || current.as_deref() != Some(lease_id) {
         return Err(ApiError::ForeignLease(format!(
             "lease {lease_id} is not the current lease of point {point_id} (now {status}); report refused"
@@ -227,7 +287,7 @@ async fn check_lease(tx: &mut Transaction<'_, Sqlite>, point_id: i64, lease_id: 
     if expires.is_none_or(|e| e < now_ms()) {
         return Err(ApiError::ExpiredLease(format!("lease {lease_id} of point {point_id} expired; report refused")));
     }
-    Ok(())
+    Ok(worker.unwrap_or_default())
 }
 
 async fn heartbeat(
@@ -235,7 +295,7 @@ async fn heartbeat(
     Path(id): Path<String>,
     Json(hb): Json<Heartbeat>,
 ) -> Result<Json<Value>, ApiError> {
-    let (point_id, mut tx) = open_report(&state, &id, &hb.lease_id).await?;
+    let Report { point_id, worker, mut tx } = open_report(&state, &id, &hb.lease_id).await?;
     let progress = if hb.progress.is_finite() { hb.progress.clamp(0.0, 1.0) } else { 0.0 };
     let now = now_ms();
     let (attempts,): (i64,) = sqlx::query_as(
@@ -263,6 +323,7 @@ async fn heartbeat(
         }
     }
     tx.commit().await?;
+    tracing::debug!(point_id, lease_id = hb.lease_id, worker, progress, rows = hb.series.len(), "heartbeat");
     state.events.send(Event::Point { point_id, status: "leased".into(), progress, attempts });
     Ok(Json(json!({ "lease_ms": state.config.lease_ms() })))
 }
@@ -272,7 +333,7 @@ async fn result(
     Path(id): Path<String>,
     Json(report): Json<ResultReport>,
 ) -> Result<Json<Value>, ApiError> {
-    let (point_id, mut tx) = open_report(&state, &id, &report.lease_id).await?;
+    let Report { point_id, worker, mut tx } = open_report(&state, &id, &report.lease_id).await?;
     let outcome = report.outcome;
     let (spec, version, attempts): (String, String, i64) =
         sqlx::query_as("SELECT spec_json, solver_version, attempts FROM points WHERE id = ?")
@@ -319,7 +380,9 @@ async fn result(
             .await?;
     }
     tx.commit().await?;
-    tracing::info!(point_id, "done");
+    state.metrics.result_accepted();
+    let sweep_id = first_sweep(&state.db.read, point_id).await;
+    tracing::info!(point_id, lease_id = report.lease_id, worker, sweep_id, "done");
     announce(&state, &[(point_id, "done".into(), attempts)]).await?;
     Ok(Json(json!({ "status": "done" })))
 }
@@ -329,7 +392,7 @@ async fn failure(
     Path(id): Path<String>,
     Json(report): Json<FailureReport>,
 ) -> Result<Json<Value>, ApiError> {
-    let (point_id, mut tx) = open_report(&state, &id, &report.lease_id).await?;
+    let Report { point_id, worker, mut tx } = open_report(&state, &id, &report.lease_id).await?;
     let now = now_ms();
     let (status, attempts): (String, i64) = sqlx::query_as(
         "UPDATE points SET attempts = attempts + 1,
@@ -347,7 +410,17 @@ async fn failure(
     .await?;
     sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *tx).await?;
     tx.commit().await?;
-    tracing::warn!(point_id, reason = report.reason, status, "point failed");
+    state.metrics.failure_reported();
+    let sweep_id = first_sweep(&state.db.read, point_id).await;
+    tracing::warn!(
+        point_id,
+        lease_id = report.lease_id,
+        worker,
+        sweep_id,
+        reason = report.reason,
+        status,
+        "point failed"
+    );
     announce(&state, &[(point_id, status.clone(), attempts)]).await?;
     Ok(Json(json!({ "status": status })))
 }
@@ -358,7 +431,7 @@ async fn release(
     Path(id): Path<String>,
     Json(report): Json<Release>,
 ) -> Result<Json<Value>, ApiError> {
-    let (point_id, mut tx) = open_report(&state, &id, &report.lease_id).await?;
+    let Report { point_id, worker, mut tx } = open_report(&state, &id, &report.lease_id).await?;
     let (attempts,): (i64,) = sqlx::query_as(
         "UPDATE points SET status = 'queued', lease_id = NULL, lease_expires_at = NULL, progress = 0, phase = NULL,
          updated_at = ? WHERE id = ? RETURNING attempts",
@@ -369,7 +442,8 @@ async fn release(
     .await?;
     sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *tx).await?;
     tx.commit().await?;
-    tracing::info!(point_id, "released");
+    let sweep_id = first_sweep(&state.db.read, point_id).await;
+    tracing::info!(point_id, lease_id = report.lease_id, worker, sweep_id, "released");
     announce(&state, &[(point_id, "queued".into(), attempts)]).await?;
     Ok(Json(json!({ "status": "queued" })))
 }

@@ -4,6 +4,7 @@
 //! [`app`] builds the whole router from an [`AppState`], so tests drive it in-process;
 //! [`serve`] is what the binary runs: open the database, listen, spawn local workers.
 
+pub mod auth;
 pub mod colormap;
 pub mod config;
 pub mod dashboard;
@@ -16,6 +17,7 @@ pub mod figure;
 pub mod fits;
 pub mod lease;
 pub mod local_workers;
+pub mod metrics;
 pub mod plot;
 pub mod points;
 pub mod sweeps;
@@ -24,13 +26,17 @@ use std::sync::Arc;
 
 use anyhow::Context;
 use axum::extract::DefaultBodyLimit;
+use axum::http::Request;
+use axum::middleware::from_fn_with_state;
 use axum::routing::get;
 use axum::Router;
 use tower_http::trace::TraceLayer;
 
+use auth::Tokens;
 pub use config::Config;
 use db::Db;
 use events::Events;
+use metrics::Metrics;
 
 /// What every handler shares.
 #[derive(Debug, Clone)]
@@ -38,32 +44,57 @@ pub struct AppState {
     pub config: Arc<Config>,
     pub db: Db,
     pub events: Events,
+    pub tokens: Arc<Tokens>,
+    pub metrics: Arc<Metrics>,
 }
 
 impl AppState {
-    /// Opens the database in `config.data_dir` (creating it) and applies migrations.
-    pub async fn open(config: Config) -> anyhow::Result<AppState> {
+    /// Opens the database in `config.data_dir` (creating it), applies migrations and ensures
+    /// the access tokens (see [`Tokens::ensure`]); also returns the lines about the tokens that
+    /// the server prints at start.
+    pub async fn open_noting(config: Config) -> anyhow::Result<(AppState, Vec<String>)> {
         std::fs::create_dir_all(&config.data_dir)
             .with_context(|| format!("creating data directory {}", config.data_dir.display()))?;
+        let (tokens, notes) = Tokens::ensure(&config)?;
         let db = Db::open(&config.database_path()).await?;
-        Ok(AppState { config: Arc::new(config), db, events: Events::default() })
+        let state = AppState {
+            config: Arc::new(config),
+            db,
+            events: Events::default(),
+            tokens: Arc::new(tokens),
+            metrics: Arc::default(),
+        };
+        Ok((state, notes))
+    }
+
+    /// [`AppState::open_noting`] without the notes.
+    pub async fn open(config: Config) -> anyhow::Result<AppState> {
+        Ok(AppState::open_noting(config).await?.0)
     }
 }
 
-/// The whole HTTP app.
+/// The whole HTTP app. Every request passes, outermost first: the response counter of
+/// `/metrics`, the request log (path only: a query may hold the event stream's token), the
+/// token guard (`auth::guard`, before any body is read), then the body limits: `--max-spec-kib`
+/// for the sweeps API, `--max-body-mib` for the rest (worker results carry series and maps).
 pub fn app(state: AppState) -> Router {
     let body_limit = state.config.max_body_mib * 1024 * 1024;
+    let trace = TraceLayer::new_for_http()
+        .make_span_with(|r: &Request<_>| tracing::info_span!("http", method = %r.method(), path = r.uri().path()));
     Router::new()
         .merge(dashboard::router())
         .route("/healthz", get(|| async { "ok" }))
-        .merge(sweeps::router())
+        .merge(sweeps::router().layer(DefaultBodyLimit::max(state.config.max_spec_bytes())))
         .merge(export::router())
         .merge(fits::router())
         .merge(points::router())
         .merge(lease::router())
         .merge(events::router())
+        .merge(metrics::router())
         .layer(DefaultBodyLimit::max(body_limit))
-        .layer(TraceLayer::new_for_http())
+        .layer(from_fn_with_state(state.clone(), auth::guard))
+        .layer(trace)
+        .layer(from_fn_with_state(state.clone(), metrics::count_responses))
         .with_state(state)
 }
 
@@ -74,7 +105,7 @@ pub async fn serve(config: Config) -> anyhow::Result<()> {
     let worker_count = config.workers.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let worker_bin =
         if worker_count > 0 { Some(local_workers::worker_binary(config.worker_bin.clone())?) } else { None };
-    let state = AppState::open(config).await?;
+    let (state, token_notes) = AppState::open_noting(config).await?;
     let listener = tokio::net::TcpListener::bind(state.config.bind)
         .await
         .with_context(|| format!("binding {}", state.config.bind))?;
@@ -84,8 +115,17 @@ pub async fn serve(config: Config) -> anyhow::Result<()> {
         "yieldsweep-server listening on {url} (dashboard and API; {worker_count} local workers; database {})",
         state.config.database_path().display()
     );
+    // After the URL line, which scripts and tests read first.
+    for note in token_notes {
+        println!("{note}");
+    }
+    if state.config.lock_reads {
+        println!("reads are locked: the API, CSV, figures, events and /metrics need the API token");
+    }
     tokio::spawn(lease::expiry_loop(state.clone()));
-    let workers = worker_bin.map(|bin| local_workers::LocalWorkers::spawn(bin, url.clone(), worker_count));
+    let worker_token = state.tokens.worker.secret().clone();
+    let workers =
+        worker_bin.map(|bin| local_workers::LocalWorkers::spawn(bin, url.clone(), worker_count, worker_token));
     let shutdown = async move {
         stop_signal.await;
         tracing::info!("shutting down: stopping local workers");

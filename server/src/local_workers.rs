@@ -2,7 +2,9 @@
 //! and stopped with SIGTERM at shutdown — before the server stops listening, so they can hand
 //! their points back.
 //!
-//! Each worker runs `yieldsweep-worker work --server URL --exit-with-stdin`; its stdin is a pipe
+//! Each worker runs `yieldsweep-worker work --server URL --exit-with-stdin`, with the worker
+//! token in its environment (`YIELDSWEEP_WORKER_TOKEN`, not on its command line, which any
+//! local user can read in `ps`); its stdin is a pipe
 //! from this process, so if the server dies without a shutdown (kill -9) the workers see EOF and
 //! exit instead of outliving it.
 
@@ -15,6 +17,8 @@ use nix::unistd::Pid;
 use tokio::process::{Child, Command};
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
+
+use crate::auth::Secret;
 
 /// The running local workers.
 #[derive(Debug)]
@@ -45,10 +49,13 @@ const STOP_GRACE: Duration = Duration::from_secs(10);
 const RESPAWN_DELAY: Duration = Duration::from_secs(1);
 
 impl LocalWorkers {
-    pub fn spawn(binary: PathBuf, server_url: String, count: usize) -> LocalWorkers {
+    pub fn spawn(binary: PathBuf, server_url: String, count: usize, token: Secret) -> LocalWorkers {
         let (stop, stopped) = watch::channel(false);
         let supervisors = (0..count)
-            .map(|n| tokio::spawn(supervise(n, binary.clone(), server_url.clone(), stopped.clone())))
+            .map(|n| {
+                let worker = Worker { n, binary: binary.clone(), server_url: server_url.clone(), token: token.clone() };
+                tokio::spawn(supervise(worker, stopped.clone()))
+            })
             .collect();
         LocalWorkers { stop, supervisors }
     }
@@ -62,17 +69,30 @@ impl LocalWorkers {
     }
 }
 
-fn start(binary: &PathBuf, server_url: &str) -> std::io::Result<Child> {
-    Command::new(binary)
-        .args(["work", "--server", server_url, "--exit-with-stdin"])
-        .stdin(std::process::Stdio::piped())
-        .kill_on_drop(true)
-        .spawn()
+/// One local worker slot: what it runs and how.
+struct Worker {
+    n: usize,
+    binary: PathBuf,
+    server_url: String,
+    token: Secret,
 }
 
-async fn supervise(n: usize, binary: PathBuf, server_url: String, mut stopped: watch::Receiver<bool>) {
+impl Worker {
+    fn start(&self) -> std::io::Result<Child> {
+        Command::new(&self.binary)
+            .args(["work", "--server", &self.server_url, "--exit-with-stdin"])
+            .env("YIELDSWEEP_WORKER_TOKEN", self.token.expose())
+            .env_remove("YIELDSWEEP_WORKER_TOKEN_FILE")
+            .stdin(std::process::Stdio::piped())
+            .kill_on_drop(true)
+            .spawn()
+    }
+}
+
+async fn supervise(worker: Worker, mut stopped: watch::Receiver<bool>) {
+    let (n, binary) = (worker.n, &worker.binary);
     loop {
-        let mut child = match start(&binary, &server_url) {
+        let mut child = match worker.start() {
             Ok(c) => c,
             Err(e) => {
                 tracing::error!(worker = n, error = %e, binary = %binary.display(), "cannot start worker");

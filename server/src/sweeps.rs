@@ -237,9 +237,11 @@ async fn cancel(State(state): State<AppState>, Path(id): Path<String>) -> Result
     .fetch_all(&mut *tx)
     .await?;
     tx.commit().await?;
+    let cancelled_count = cancelled.len();
     for (point_id, attempts) in cancelled {
         state.events.send(Event::Point { point_id, status: "cancelled".into(), progress: 0.0, attempts });
     }
+    tracing::info!(sweep_id = id, points_cancelled = cancelled_count, "sweep cancelled");
     state.events.send(Event::Sweep { sweep_id: id, status: "cancelled".into() });
     Ok(Json(summary(&state.db.read, id).await?))
 }

@@ -1,7 +1,8 @@
 //! Test scaffolding: an in-process app on a fresh temporary database, and requests to it.
+//! Requests carry the token their route needs unless a test says otherwise (`request`).
 
 use axum::body::Body;
-use axum::http::{Request, StatusCode};
+use axum::http::{header, HeaderMap, Request, StatusCode};
 use axum::Router;
 use http_body_util::BodyExt;
 use serde_json::{json, Value};
@@ -12,7 +13,20 @@ use yieldsweep_server::{app, AppState, Config};
 pub struct TestApp {
     pub state: AppState,
     router: Router,
-    _dir: tempfile::TempDir,
+    pub dir: tempfile::TempDir,
+}
+
+/// A response: status, headers, body bytes.
+pub struct Reply {
+    pub status: StatusCode,
+    pub headers: HeaderMap,
+    pub body: Vec<u8>,
+}
+
+impl Reply {
+    pub fn json(&self) -> Value {
+        serde_json::from_slice(&self.body).unwrap_or_else(|_| Value::String(String::from_utf8_lossy(&self.body).into()))
+    }
 }
 
 /// Logs are quiet unless `YIELDSWEEP_LOG` is set (to a tracing filter).
@@ -28,7 +42,7 @@ pub async fn spawn_app_with(configure: impl FnOnce(&mut Config)) -> TestApp {
     let mut config = Config::for_tests(dir.path().to_path_buf());
     configure(&mut config);
     let state = AppState::open(config).await.unwrap();
-    TestApp { router: app(state.clone()), state, _dir: dir }
+    TestApp { router: app(state.clone()), state, dir }
 }
 
 pub async fn spawn_app() -> TestApp {
@@ -45,15 +59,28 @@ impl TestApp {
     }
 
     pub async fn send_raw(&self, method: &str, uri: &str, body: Option<&str>) -> (StatusCode, Vec<u8>) {
-        let request = Request::builder()
-            .method(method)
-            .uri(uri)
-            .header("content-type", "application/json")
-            .body(body.map_or_else(Body::empty, |b| Body::from(b.to_string())))
-            .unwrap();
+        let authorization = format!("Bearer {}", self.token_for(uri));
+        let reply = self.request(method, uri, body.map(str::as_bytes), Some(&authorization)).await;
+        (reply.status, reply.body)
+    }
+
+    /// The token a route needs: the worker token for `/api/worker/*`, else the API token.
+    pub fn token_for(&self, uri: &str) -> &str {
+        let tokens = &self.state.tokens;
+        let token = if uri.starts_with("/api/worker/") { &tokens.worker } else { &tokens.api };
+        token.secret().expose()
+    }
+
+    /// Sends a request with the `Authorization` header given, if any.
+    pub async fn request(&self, method: &str, uri: &str, body: Option<&[u8]>, authorization: Option<&str>) -> Reply {
+        let mut request = Request::builder().method(method).uri(uri).header("content-type", "application/json");
+        if let Some(a) = authorization {
+            request = request.header(header::AUTHORIZATION, a);
+        }
+        let request = request.body(body.map_or_else(Body::empty, |b| Body::from(b.to_vec()))).unwrap();
         let response = self.router.clone().oneshot(request).await.unwrap();
-        let status = response.status();
-        (status, response.into_body().collect().await.unwrap().to_bytes().to_vec())
+        let (status, headers) = (response.status(), response.headers().clone());
+        Reply { status, headers, body: response.into_body().collect().await.unwrap().to_bytes().to_vec() }
     }
 
     pub async fn post(&self, uri: &str, body: &Value) -> (StatusCode, Value) {
@@ -75,6 +102,38 @@ impl TestApp {
         out
     }
 
+    /// The status of a request, without reading the body (an event stream never ends).
+    pub async fn status(&self, uri: &str, authorization: Option<&str>) -> StatusCode {
+        let mut request = Request::builder().uri(uri);
+        if let Some(a) = authorization {
+            request = request.header(header::AUTHORIZATION, a);
+        }
+        self.router.clone().oneshot(request.body(Body::empty()).unwrap()).await.unwrap().status()
+    }
+
+    /// Row counts and every point's and sweep's state, to check that a refused request changed
+    /// nothing, not even a row in place (a heartbeat's progress, a cancellation).
+    pub async fn fingerprint(&self) -> String {
+        let (points,): (Option<String>,) = sqlx::query_as(
+            "SELECT group_concat(id || ':' || status || ':' || attempts || ':' || progress || ':' || COALESCE(lease_id, '-')
+             || ':' || COALESCE(lease_expires_at, '-') || ':' || updated_at, ' ') FROM points",
+        )
+        .fetch_one(&self.state.db.read)
+        .await
+        .unwrap();
+        let (sweeps,): (Option<String>,) =
+            sqlx::query_as("SELECT group_concat(id || ':' || COALESCE(cancelled_at, '-'), ' ') FROM sweeps")
+                .fetch_one(&self.state.db.read)
+                .await
+                .unwrap();
+        format!(
+            "{:?} points [{}] sweeps [{}]",
+            self.row_counts().await,
+            points.unwrap_or_default(),
+            sweeps.unwrap_or_default()
+        )
+    }
+
     /// Leases the next point as worker `name`.
     pub async fn lease(&self, name: &str) -> (StatusCode, Value) {
         self.post("/api/worker/lease", &json!({ "worker": name, "solver_version": yieldsweep_core::SOLVER_VERSION }))
@@ -83,11 +142,17 @@ impl TestApp {
 
     /// Runs a leased point with the core, as a worker would, and reports the result.
     pub async fn complete(&self, lease: &Value) -> (StatusCode, Value) {
-        let spec: yieldsweep_core::spec::PointSpec = serde_json::from_value(lease["spec"].clone()).unwrap();
-        let outcome = yieldsweep_core::run::run_point(&spec, &mut yieldsweep_core::observe::Silent).unwrap();
-        let uri = format!("/api/worker/points/{}/result", lease["point_id"]);
-        self.post(&uri, &json!({ "lease_id": lease["lease_id"], "outcome": outcome })).await
+        let (uri, body) = result_report(lease);
+        self.post(&uri, &body).await
     }
+}
+
+/// The result route and report of a leased point, run with the core as a worker would.
+pub fn result_report(lease: &Value) -> (String, Value) {
+    let spec: yieldsweep_core::spec::PointSpec = serde_json::from_value(lease["spec"].clone()).unwrap();
+    let outcome = yieldsweep_core::run::run_point(&spec, &mut yieldsweep_core::observe::Silent).unwrap();
+    let uri = format!("/api/worker/points/{}/result", lease["point_id"]);
+    (uri, json!({ "lease_id": lease["lease_id"], "outcome": outcome }))
 }
 
 /// A sweep of quick one-site points (milliseconds each).

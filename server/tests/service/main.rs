@@ -1,8 +1,12 @@
-//! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`), and
-//! the real binaries across processes (`processes`).
+//! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
+//! `fits`, `metrics`), access control (`auth`), sweep specs fuzzed (`fuzz`), and the real
+//! binaries across processes (`processes`).
 
 mod api;
+mod auth;
 mod fits;
+mod fuzz;
 mod harness;
+mod metrics;
 mod processes;
 mod protocol;

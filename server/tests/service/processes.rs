@@ -36,6 +36,9 @@ fn child_stderr() -> Stdio {
 struct Server {
     child: Child,
     url: String,
+    data: PathBuf,
+    /// What it printed about its tokens at start (the lines after the URL's).
+    token_notes: Vec<String>,
     _stdout: BufReader<ChildStdout>,
 }
 
@@ -58,11 +61,36 @@ impl Server {
         stdout.read_line(&mut line).unwrap();
         let url =
             line.split_whitespace().find(|w| w.starts_with("http://")).unwrap_or_else(|| panic!("no URL in {line:?}"));
-        Server { url: url.to_string(), child, _stdout: stdout }
+        let token_notes = (0..2)
+            .map(|_| {
+                let mut note = String::new();
+                stdout.read_line(&mut note).unwrap();
+                note.trim_end().to_string()
+            })
+            .collect();
+        Server { url: url.to_string(), child, data: data.to_path_buf(), token_notes, _stdout: stdout }
     }
 
     fn api(&self, path: &str) -> String {
         format!("{}{path}", self.url)
+    }
+
+    fn token_file(&self, kind: &str) -> PathBuf {
+        self.data.join(format!("{kind}.token"))
+    }
+
+    fn token(&self, kind: &str) -> String {
+        std::fs::read_to_string(self.token_file(kind)).unwrap().trim().to_string()
+    }
+
+    /// POSTs to the API with its token.
+    fn post(&self, path: &str, body: &Value) -> (u16, Value) {
+        let url = self.api(path);
+        match ureq::post(&url).set("Authorization", &format!("Bearer {}", self.token("api"))).send_json(body) {
+            Ok(r) => (r.status(), r.into_json().unwrap()),
+            Err(ureq::Error::Status(code, r)) => (code, r.into_json().unwrap()),
+            Err(e) => panic!("POST {url}: {e}"),
+        }
     }
 
     /// SIGTERM, then waits for the exit.
@@ -104,14 +132,6 @@ fn get(url: &str) -> Value {
 
 fn get_text(url: &str) -> String {
     ureq::get(url).call().unwrap_or_else(|e| panic!("GET {url}: {e}")).into_string().unwrap()
-}
-
-fn post(url: &str, body: &Value) -> (u16, Value) {
-    match ureq::post(url).send_json(body) {
-        Ok(r) => (r.status(), r.into_json().unwrap()),
-        Err(ureq::Error::Status(code, r)) => (code, r.into_json().unwrap()),
-        Err(e) => panic!("POST {url}: {e}"),
-    }
 }
 
 /// Polls `check` every 100 ms until it returns `Some`, for at most `seconds`.
@@ -176,7 +196,7 @@ fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_
     });
     std::thread::sleep(Duration::from_millis(200));
     let spec = tiny_sweep(&[0.0, 0.25, 0.5], 2);
-    let (status, sweep) = post(&server.api("/api/sweeps"), &spec);
+    let (status, sweep) = server.post("/api/sweeps", &spec);
     assert_eq!((status, sweep["points"].as_i64(), sweep["new"].as_i64()), (201, Some(6), Some(6)), "{sweep}");
     let summary = wait_done(&server, &sweep, 60);
     assert_eq!(summary["counts"]["done"], 6, "{summary}");
@@ -208,7 +228,7 @@ fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_
         assert_eq!(row[header.iter().position(|h| h == "seed").unwrap()], offline["seed"].to_string());
     }
 
-    let (status, again) = post(&server.api("/api/sweeps"), &spec);
+    let (status, again) = server.post("/api/sweeps", &spec);
     assert_eq!((status, again["new"].as_i64(), again["reused"].as_i64()), (201, Some(0), Some(6)), "{again}");
     assert_eq!(get(&server.api(&format!("/api/sweeps/{}", again["id"])))["status"], "done");
     assert_eq!(results_csv(&server, &again).1.len(), 6);
@@ -226,14 +246,15 @@ fn a_worker_killed_mid_point_loses_nothing_and_counts_nothing_twice() {
         (0..2)
             .map(|_| {
                 Command::new(worker_bin())
-                    .args(["work", "--server", &server.url, "--poll-ms", "100"])
+                    .args(["work", "--server", &server.url, "--poll-ms", "100", "--token-file"])
+                    .arg(server.token_file("worker"))
                     .stderr(child_stderr())
                     .spawn()
                     .unwrap()
             })
             .collect(),
     );
-    let (_, sweep) = post(&server.api("/api/sweeps"), &slow_sweep(&[0.0, 0.1, 0.2, 0.3]));
+    let (_, sweep) = server.post("/api/sweeps", &slow_sweep(&[0.0, 0.1, 0.2, 0.3]));
     let points_url = server.api(&format!("/api/sweeps/{}/points", sweep["id"]));
     let (victim_point, victim_pid) = wait_for(30, "a point mid-run", || {
         let points = get(&points_url);
@@ -272,7 +293,7 @@ fn a_worker_killed_mid_point_loses_nothing_and_counts_nothing_twice() {
 fn restarting_the_server_mid_sweep_loses_and_duplicates_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let server = Server::start(dir.path(), 2, 5.0);
-    let (_, sweep) = post(&server.api("/api/sweeps"), &slow_sweep(&[0.0, 0.1, 0.2, 0.3, 0.4, 0.5]));
+    let (_, sweep) = server.post("/api/sweeps", &slow_sweep(&[0.0, 0.1, 0.2, 0.3, 0.4, 0.5]));
     let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
     wait_for(60, "one point done and one running", || {
         let s = get(&url);
@@ -302,7 +323,7 @@ fn restarting_the_server_mid_sweep_loses_and_duplicates_nothing() {
 }
 
 /// The README's "Sweeps over HTTP" commands, run as written with bash and curl against a server
-/// on port 0 (only `YS` is changed, and the endless event stream left out).
+/// on port 0 with its data in `./data` (only `YS` is changed, and the endless event stream left out).
 #[test]
 fn the_readme_curl_commands_work_as_written() {
     let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md")).unwrap();
@@ -310,7 +331,7 @@ fn the_readme_curl_commands_work_as_written() {
     let start = section.find("```sh\n").unwrap() + "```sh\n".len();
     let block = &section[start..start + section[start..].find("```").unwrap()];
     let dir = tempfile::tempdir().unwrap();
-    let server = Server::start(dir.path(), 2, 30.0);
+    let server = Server::start(&dir.path().join("data"), 2, 30.0);
     let script: String = block
         .lines()
         .filter(|l| !l.contains("curl -sN"))
@@ -348,4 +369,51 @@ fn local_workers_exit_when_the_server_is_killed() {
     server.child.kill().unwrap();
     server.child.wait().unwrap();
     wait_for(10, "the orphaned workers to exit", || Some(()).filter(|_| workers() == 0));
+}
+
+/// The first start prints each token once, in full; the next prints where they are.
+#[test]
+fn tokens_are_printed_on_the_first_start_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = Server::start(dir.path(), 0, 30.0);
+    let (api, worker) = (first.token("api"), first.token("worker"));
+    assert_eq!(first.token_notes[0], format!("api token (saved in {}): {api}", first.token_file("api").display()));
+    assert_eq!(
+        first.token_notes[1],
+        format!("worker token (saved in {}): {worker}", first.token_file("worker").display())
+    );
+    assert!(first.terminate().success());
+    let second = Server::start(dir.path(), 0, 30.0);
+    assert_eq!(
+        second.token_notes,
+        [
+            format!("api token: in {}", second.token_file("api").display()),
+            format!("worker token: in {}", second.token_file("worker").display()),
+        ]
+    );
+    assert_eq!((second.token("api"), second.token("worker")), (api, worker));
+    assert!(second.terminate().success());
+}
+
+/// A worker without the token, or with a wrong one, stops at once and says why.
+#[test]
+fn a_worker_without_the_right_token_exits_saying_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 0, 30.0);
+    let run = |extra: &[&str]| {
+        let out = Command::new(worker_bin())
+            .args(["work", "--server", &server.url])
+            .args(extra)
+            .env_remove("YIELDSWEEP_WORKER_TOKEN")
+            .env_remove("YIELDSWEEP_WORKER_TOKEN_FILE")
+            .output()
+            .unwrap();
+        (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let (code, stderr) = run(&[]);
+    assert!(code == Some(2) && stderr.contains("needs its worker token"), "{code:?} {stderr}");
+    let api = server.token("api");
+    let (code, stderr) = run(&["--token", &api]);
+    assert!(code == Some(2) && stderr.contains("refused the worker token (401)"), "{code:?} {stderr}");
+    assert!(server.terminate().success());
 }
