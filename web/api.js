@@ -1,4 +1,7 @@
-// The dashboard's one door to the server: JSON and CSV fetches, the event stream, .npy maps.
+// The dashboard's one door to the server: JSON and CSV fetches, the event stream, .npy maps,
+// each with the API token when one is set (token.js).
+
+import { authHeaders, refused, token } from "./token.js";
 
 export class HttpError extends Error {
   constructor(url, status, body) {
@@ -12,17 +15,20 @@ async function answer(url, response) {
   if (response.ok) return response;
   let body = null;
   try { body = await response.json(); } catch { /* not JSON: the status says enough */ }
+  if (response.status === 401) refused();
   throw new HttpError(url, response.status, body);
 }
 
+const get = (url) => fetch(url, { headers: authHeaders() });
+
 export async function getJSON(url) {
-  return (await answer(url, await fetch(url))).json();
+  return (await answer(url, await get(url))).json();
 }
 
 export async function postJSON(url, body) {
   const response = await fetch(url, {
     method: "POST",
-    headers: { "content-type": "application/json" },
+    headers: { "content-type": "application/json", ...authHeaders() },
     body: typeof body === "string" ? body : JSON.stringify(body),
   });
   return (await answer(url, response)).json();
@@ -30,13 +36,13 @@ export async function postJSON(url, body) {
 
 /** Rows of a CSV with a header line and no quoted commas (the series files). */
 export async function getCSV(url) {
-  const text = await (await answer(url, await fetch(url))).text();
+  const text = await (await answer(url, await get(url))).text();
   return d3.csvParse(text, d3.autoType);
 }
 
 /** A float64 `.npy` map: `{l, values}` with `values[x * l + y]` (axis 0 = x). */
 export async function getNpy(url) {
-  const buffer = await (await answer(url, await fetch(url))).arrayBuffer();
+  const buffer = await (await answer(url, await get(url))).arrayBuffer();
   const bytes = new Uint8Array(buffer);
   if (bytes[0] !== 0x93 || String.fromCharCode(...bytes.slice(1, 6)) !== "NUMPY") throw new Error(`${url} is not .npy`);
   const view = new DataView(buffer);
@@ -56,7 +62,8 @@ export async function getNpy(url) {
  */
 export function listen(onChange) {
   const live = document.getElementById("live");
-  const source = new EventSource("/api/events");
+  const t = token();
+  const source = new EventSource(t ? `/api/events?token=${encodeURIComponent(t)}` : "/api/events");
   source.onopen = () => { live.textContent = "● live"; };
   source.onerror = () => { live.textContent = "○ reconnecting…"; };
   for (const kind of ["point", "sweep"]) {
@@ -65,8 +72,8 @@ export function listen(onChange) {
   return source;
 }
 
-/** A redraw that failed is said in the header, not swallowed. */
-function report(error) {
+/** A failure is said in the header, not swallowed. */
+export function report(error) {
   console.error(error);
   document.getElementById("live").textContent = `⚠ ${error.message ?? error}`;
 }

@@ -6,7 +6,9 @@ import * as sweep from "./pages/sweep.js";
 import * as point from "./pages/point.js";
 import * as submit from "./pages/submit.js";
 import { h } from "./dom.js";
+import { setup as setupToken } from "./token.js";
 
+setupToken();
 const main = document.getElementById("main");
 const path = location.pathname;
 let m;

@@ -61,15 +61,54 @@ const MAPS = {
 let server;
 let url;
 let dataDir;
+let apiToken;
 let browser;
 let page;
 let flowId;
 
-async function api(path, body) {
-  const r = await fetch(`${url}${path}`, body
-    ? { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) } : undefined);
+/** A request to `base` with the API token (a POST when there is a body). */
+async function call(base, token, path, body) {
+  const headers = { authorization: `Bearer ${token}` };
+  const r = await fetch(`${base}${path}`, body
+    ? { method: "POST", headers: { ...headers, "content-type": "application/json" }, body: JSON.stringify(body) } : { headers });
   assert.ok(r.ok, `${path}: HTTP ${r.status} ${await r.clone().text()}`);
   return r.json();
+}
+
+const api = (path, body) => call(url, apiToken, path, body);
+
+/** Starts the release server with `args`; resolves to {child, url, out} once it listens. */
+async function startServer(args) {
+  const bin = join(root, "target", "release", "yieldsweep-server");
+  const child = spawn(bin, ["--bind", "127.0.0.1:0", ...args],
+    { stdio: ["ignore", "pipe", process.env.YIELDSWEEP_LOG ? "inherit" : "ignore"] });
+  // A test run that dies (a timeout, an uncaught error) still takes its server down with it.
+  process.on("exit", () => child.exitCode === null && child.kill("SIGTERM"));
+  const started = { child, out: "" };
+  started.url = await new Promise((resolve, reject) => {
+    child.stdout.on("data", (chunk) => {
+      started.out += chunk;
+      const m = started.out.match(/listening on (http:\/\/[\d.:]+)/);
+      if (m) resolve(m[1]);
+    });
+    child.on("exit", (code) => reject(new Error(`server exited (${code}) before listening: ${started.out}`)));
+  });
+  return started;
+}
+
+async function stopServer(child) {
+  if (child && child.exitCode === null) {
+    const exited = new Promise((r) => child.on("exit", r));
+    child.kill("SIGTERM");
+    await exited;
+  }
+}
+
+/** A page that fails the test on any uncaught error in it. */
+async function newPage() {
+  const p = await browser.newPage({ viewport: { width: 1366, height: 800 }, acceptDownloads: true });
+  p.on("pageerror", (e) => { throw e; });
+  return p;
 }
 
 async function until(what, check, seconds = 60) {
@@ -92,33 +131,52 @@ before(async () => {
   mkdirSync(shots, { recursive: true });
   if (process.env.YIELDSWEEP_DOC_SCREENSHOTS === "1") mkdirSync(join(root, "docs", "screenshots"), { recursive: true });
   dataDir = mkdtempSync(join(tmpdir(), "yieldsweep-browser-"));
-  const bin = join(root, "target", "release", "yieldsweep-server");
-  server = spawn(bin, ["--bind", "127.0.0.1:0", "--data-dir", dataDir, "--workers", "2"],
-    { stdio: ["ignore", "pipe", process.env.YIELDSWEEP_LOG ? "inherit" : "ignore"] });
-  // A test run that dies (a timeout, an uncaught error) still takes its server down with it.
-  process.on("exit", () => server.exitCode === null && server.kill("SIGTERM"));
-  url = await new Promise((resolve, reject) => {
-    let out = "";
-    server.stdout.on("data", (chunk) => {
-      out += chunk;
-      const m = out.match(/listening on (http:\/\/[\d.:]+)/);
-      if (m) resolve(m[1]);
-    });
-    server.on("exit", (code) => reject(new Error(`server exited (${code}) before listening: ${out}`)));
-  });
+  const started = await startServer(["--data-dir", dataDir, "--workers", "2"]);
+  server = started.child;
+  url = started.url;
+  // Written on this first start, and printed once.
+  apiToken = readFileSync(join(dataDir, "api.token"), "utf8").trim();
+  await until("the token lines", async () => started.out.includes("worker token"), 10);
+  assert.ok(started.out.includes(`api token (saved in ${join(dataDir, "api.token")}): ${apiToken}`), started.out);
   browser = await chromium.launch({ executablePath: "/usr/bin/chromium", headless: true, args: CHROMIUM_FLAGS });
-  page = await browser.newPage({ viewport: { width: 1366, height: 800 }, acceptDownloads: true });
-  page.on("pageerror", (e) => { throw e; });
+  page = await newPage();
 });
 
 after(async () => {
   await browser?.close();
-  if (server && server.exitCode === null) {
-    const exited = new Promise((r) => server.on("exit", r));
-    server.kill("SIGTERM");
-    await exited;
-  }
+  await stopServer(server);
   if (dataDir) rmSync(dataDir, { recursive: true, force: true });
+});
+
+test("without the API token the submit form says so at the token field; with it the server is reached", async () => {
+  await page.goto(`${url}/submit`);
+  const example = "fig2_one_site_flow_curves.draft.json";
+  await page.selectOption("#example", example);
+  await page.locator(`form[data-example="${example}"]`).waitFor();
+  // B = 500 is refused by validation, so the last, authorised, submission creates nothing either.
+  await page.locator('[id="f-base.B"]').fill("500");
+  const submit = () => page.locator('button[type="submit"]').click();
+  const tokenError = page.locator("#token-error");
+  const said = async (what, pattern) => {
+    await until(what, async () => pattern.test(await tokenError.textContent()), 10);
+    assert.equal(await page.locator("#token").getAttribute("aria-invalid"), "true");
+  };
+  await submit();
+  await said("the token field to say the token is needed", /needs the API token/);
+  await shoot("token-needed");
+  await page.locator("#token").fill("wrong-token-0123456789");
+  await submit();
+  await said("the token field to say the token was refused", /refused this token/);
+  assert.equal((await api("/api/sweeps")).length, 0, "nothing was submitted");
+  await page.locator("#token").fill(apiToken);
+  await page.locator("#token-remember").check();
+  assert.equal(await tokenError.textContent(), "", "typing a token clears the message");
+  await submit();
+  const fieldError = page.locator('[id="e-base.B"]');
+  await until("the server's validation error", async () => (await fieldError.textContent()).length > 0, 10);
+  assert.equal(await page.evaluate(() => localStorage.getItem("yieldsweep.apiToken")), apiToken, "remembered");
+  await page.reload();
+  assert.equal(await page.locator("#token").inputValue(), apiToken, "still there after a reload");
 });
 
 test("the list shows a new sweep and its progress bar advances", async () => {
@@ -323,4 +381,36 @@ test("plots the scenes will feed (slip angle, fits, stress-strain) draw from syn
   assert.equal(counts.flowLines, 2, "the mean line and the Herschel-Bulkley curve");
   assert.match(counts.flowCaption, /Herschel-Bulkley fit γ̇ = A/);
   assert.equal(counts.annealedLines, 2);
+});
+
+test("with --lock-reads the dashboard reads with its token, the event stream and downloads included", async () => {
+  const token = "locked-reads-token-0123456789";
+  const lockedDir = mkdtempSync(join(tmpdir(), "yieldsweep-browser-locked-"));
+  const locked = await startServer(["--data-dir", lockedDir, "--workers", "0", "--lock-reads", "--api-token", token]);
+  const p = await newPage();
+  try {
+    for (const [path, status] of [["/api/sweeps", 401], ["/metrics", 401], ["/healthz", 200], ["/assets/app.js", 200]]) {
+      assert.equal((await fetch(`${locked.url}${path}`)).status, status, path);
+    }
+    const created = await call(locked.url, token, "/api/sweeps", FLOW);
+    await p.goto(`${locked.url}/`);
+    await until("the token field to ask for the token", async () => /needs the API token/.test(await p.locator("#token-error").textContent()), 10);
+    await p.locator("#token").fill(token);
+    await p.reload();
+    const row = p.locator(`tr[data-sweep-id="${created.id}"]`);
+    await row.waitFor({ timeout: 10_000 });
+    // The live indicator turns on only when the event stream was let in (by its ?token=).
+    await p.locator("#live", { hasText: "● live" }).waitFor({ timeout: 10_000 });
+    await row.locator('button[data-action="cancel"]').click();
+    await until("the sweep to show cancelled", async () => (await row.getAttribute("data-status")) === "cancelled", 20);
+    await p.goto(`${locked.url}/sweeps/${created.id}`);
+    const [download] = await Promise.all([p.waitForEvent("download"), p.locator('a[data-download="csv"]').click()]);
+    const csv = readFileSync(await download.path(), "utf8").trim().split("\n");
+    assert.equal(csv.length, 1 + created.points, "a header and a row per point");
+    assert.ok(csv[0].startsWith("point_id,status"), csv[0]);
+  } finally {
+    await p.close();
+    await stopServer(locked.child);
+    rmSync(lockedDir, { recursive: true, force: true });
+  }
 });

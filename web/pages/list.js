@@ -1,7 +1,7 @@
 // The sweeps list: every sweep with its scene, status counts, a live progress bar and a cancel
 // button. Rows are updated in place on each event, so keyboard focus stays where it was.
 
-import { getJSON, postJSON, listen, coalesce } from "../api.js";
+import { getJSON, postJSON, listen, coalesce, report, HttpError } from "../api.js";
 import { h, statusCounts } from "../dom.js";
 
 /** A sweep's scene, from its first point's spec (the summary does not carry it). Asked once. */
@@ -19,7 +19,17 @@ const running = (s) => s.status === "queued" || s.status === "running";
 export function cancelButton(sweep, after) {
   return h("button", {
     type: "button", "data-action": "cancel", disabled: !running(sweep), "aria-label": `Cancel sweep ${sweep.id} (${sweep.name})`,
-    onclick: async (e) => { e.target.disabled = true; after(await postJSON(`/api/sweeps/${sweep.id}/cancel`, {})); },
+    onclick: async (e) => {
+      const button = e.target;
+      button.disabled = true;
+      try {
+        after(await postJSON(`/api/sweeps/${sweep.id}/cancel`, {}));
+      } catch (err) {
+        button.disabled = false;
+        // A 401 is said at the token field already.
+        if (!(err instanceof HttpError && err.status === 401)) report(err);
+      }
+    },
   }, "Cancel");
 }
 

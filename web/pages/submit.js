@@ -123,6 +123,11 @@ export async function render(main) {
         const created = await postJSON("/api/sweeps", collect());
         location.assign(`/sweeps/${created.id}`);
       } catch (err) {
+        if (err instanceof HttpError && err.status === 401) {
+          // Said at the token field (api.js); here, only that nothing was sent through.
+          form.querySelector(".form-error").textContent = "Not submitted: the server needs the API token (the field at the top).";
+          return;
+        }
         showError(form, err instanceof HttpError ? err.body : { error: String(err) });
       } finally {
         submit.disabled = false;
