@@ -52,16 +52,18 @@ pub async fn spawn_app() -> TestApp {
 impl TestApp {
     /// Sends a request; returns the status and the body (JSON if it parses, else a string).
     pub async fn send(&self, method: &str, uri: &str, body: Option<&str>) -> (StatusCode, Value) {
-        let (status, bytes) = self.send_raw(method, uri, body).await;
-        let value =
-            serde_json::from_slice(&bytes).unwrap_or_else(|_| Value::String(String::from_utf8_lossy(&bytes).into()));
-        (status, value)
+        let reply = self.send_with_token(method, uri, body).await;
+        (reply.status, reply.json())
     }
 
     pub async fn send_raw(&self, method: &str, uri: &str, body: Option<&str>) -> (StatusCode, Vec<u8>) {
-        let authorization = format!("Bearer {}", self.token_for(uri));
-        let reply = self.request(method, uri, body.map(str::as_bytes), Some(&authorization)).await;
+        let reply = self.send_with_token(method, uri, body).await;
         (reply.status, reply.body)
+    }
+
+    async fn send_with_token(&self, method: &str, uri: &str, body: Option<&str>) -> Reply {
+        let authorization = format!("Bearer {}", self.token_for(uri));
+        self.request(method, uri, body.map(str::as_bytes), Some(&authorization)).await
     }
 
     /// The token a route needs: the worker token for `/api/worker/*`, else the API token.
