@@ -161,8 +161,9 @@ fn scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice() {
         return;
     };
     let (cluster, api) = (&setup.cluster, &setup.server.api);
-    // 6 points of about 2.4 s, so that one is caught mid-run.
-    let sweep = api.submit(&one_site_sweep("scancel", &[0.0, 0.1, 0.2], 2, 400.0));
+    // 6 points of about 7 s on an idle core (several 2 s heartbeats each), so that one is caught
+    // mid-run however fast the machine is.
+    let sweep = api.submit(&one_site_sweep("scancel", &[0.0, 0.1, 0.2], 2, 1200.0));
     // Idle exit well past the lease, so a survivor is still there when a killed task's lease expires.
     let job = setup.submit_workers("1-3%2", 15, &[]);
     let name = |task: u32| format!("{}:slurm-{job}_{task}", cluster.host);
