@@ -345,7 +345,7 @@ fn main() {
         md,
         "## 1. Integration error of the trajectory\n\nThe deterministic start of the flow point (strain 0 to 0.15, \
          before chaos separates trajectories): largest stress difference from Heun at dt = {REFERENCE_DT}, relative \
-         to the stress at strain 0.15. Euler converges at first order, Heun at second.\n\n| integrator | dt | max |Δσ|/σ | \
+         to the stress at strain 0.15. Euler converges at first order, Heun at second.\n\n| integrator | dt | max over t of abs(Δσ) / σ | \
          observed order | site-steps |\n|---|---|---|---|---|"
     );
     for (i, t) in traj.iter().enumerate() {
@@ -514,9 +514,11 @@ fn main() {
     let _ = writeln!(
         md,
         "\nThe reference and the three Euler settings differ only in dt (an effect far below 0.1° by §1-2), yet their \
-         reduced χ² about their weighted mean is {chi2:.1}: the quoted error of δ (the scatter of a run's windows over \
-         √windows, combined over seeds) understates the real scatter by about √χ² = {:.1}, because consecutive windows \
-         of one run are correlated. Read δ differences below ~{:.1}° as noise.",
+         reduced χ² about their weighted mean is {chi2:.1}: the quoted error of δ (from the scatter of a run's windows, \
+         blocked, combined over seeds) understates the real scatter by about √χ² = {:.1}: a run's windows share its \
+         disorder and its slow evolution, so one run's δ stays off the ensemble mean by more than its windows say. \
+         Sweeps should run several seeds (the sweep fits then use the seeds' scatter); read δ differences below \
+         ~{:.1}° between single settings as noise.",
         chi2.sqrt(),
         3.0 * chi2.sqrt() * same[1].error
     );
