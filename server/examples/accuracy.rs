@@ -184,6 +184,27 @@ fn sigmas(a: Estimate, b: Estimate) -> f64 {
     (a.value - b.value).abs() / (a.error.powi(2) + b.error.powi(2)).sqrt().max(1e-300)
 }
 
+/// One table row per setting: <σ> and <e1>, their relative differences from `reference` and how
+/// many combined errors apart they are, and the cost.
+fn mean_rows(md: &mut String, groups: &[Measured], reference: &Measured) {
+    let (s_ref, e_ref) = (reference.est("sigma"), reference.est("e1"));
+    for g in groups {
+        let (s, e) = (g.est("sigma"), g.est("e1"));
+        let (steps, secs) = g.cost();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:+.2e} | {:.1} | {} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
+            g.label,
+            fmt_est(s, 4),
+            (s.value - s_ref.value) / s_ref.value,
+            sigmas(s, s_ref),
+            fmt_est(e, 5),
+            (e.value - e_ref.value) / e_ref.value,
+            sigmas(e, e_ref),
+        );
+    }
+}
+
 fn main() {
     let out_dir = std::env::args().nth(1).unwrap_or_else(|| "docs".into());
     let machine = std::fs::read_to_string("/proc/cpuinfo")
@@ -364,22 +385,7 @@ fn main() {
          Δσ / σ | apart | <e1> | Δe1 / e1 | apart | site-steps | s |\n|---|---|---|---|---|---|---|---|---|",
         dt_ref.label
     );
-    let (s_ref, e_ref) = (dt_ref.est("sigma"), dt_ref.est("e1"));
-    for g in &dt_groups {
-        let (s, e) = (g.est("sigma"), g.est("e1"));
-        let (steps, secs) = g.cost();
-        let _ = writeln!(
-            md,
-            "| {} | {} | {:+.2e} | {:.1} | {} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
-            g.label,
-            fmt_est(s, 4),
-            (s.value - s_ref.value) / s_ref.value,
-            sigmas(s, s_ref),
-            fmt_est(e, 5),
-            (e.value - e_ref.value) / e_ref.value,
-            sigmas(e, e_ref),
-        );
-    }
+    mean_rows(&mut md, &dt_groups, dt_ref);
 
     let _ = writeln!(
         md,
@@ -390,21 +396,7 @@ fn main() {
         converged.label
     );
     let (s_conv, e_conv) = (converged.est("sigma"), converged.est("e1"));
-    for g in &tr_groups {
-        let (s, e) = (g.est("sigma"), g.est("e1"));
-        let (steps, secs) = g.cost();
-        let _ = writeln!(
-            md,
-            "| {} | {} | {:+.2e} | {:.1} | {} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
-            g.label,
-            fmt_est(s, 4),
-            (s.value - s_conv.value) / s_conv.value,
-            sigmas(s, s_conv),
-            fmt_est(e, 5),
-            (e.value - e_conv.value) / e_conv.value,
-            sigmas(e, e_conv),
-        );
-    }
+    mean_rows(&mut md, &tr_groups, converged);
     let tr_pts: Vec<(f64, f64, Option<f64>)> = tr_groups[1..]
         .iter()
         .zip(transients)
@@ -457,26 +449,12 @@ fn main() {
     let _ = writeln!(
         md,
         "\n## 5. System size (flow point, Euler dt = 0.01, transient 4, window 4)\n\nReference: L = 128. The finite-size shift is physics, not \
-         integration error: it is listed so that L can be chosen with its cost in view.\n\n| L | <σ> | Δσ / σ | apart | \
+         integration error: it is listed so that L can be chosen with its cost in view.\n\n| setting | <σ> | Δσ / σ | apart | \
          <e1> | Δe1 / e1 | apart | site-steps | s |\n|---|---|---|---|---|---|---|---|---|"
     );
-    let (s_ref, e_ref) = (l_ref.est("sigma"), l_ref.est("e1"));
-    let mut l_pts = Vec::new();
-    for (g, l) in l_groups.iter().zip(sizes) {
-        let (s, e) = (g.est("sigma"), g.est("e1"));
-        let (steps, secs) = g.cost();
-        l_pts.push((l as f64, s.value, Some(s.error)));
-        let _ = writeln!(
-            md,
-            "| {l} | {} | {:+.2e} | {:.1} | {} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
-            fmt_est(s, 4),
-            (s.value - s_ref.value) / s_ref.value,
-            sigmas(s, s_ref),
-            fmt_est(e, 5),
-            (e.value - e_ref.value) / e_ref.value,
-            sigmas(e, e_ref),
-        );
-    }
+    mean_rows(&mut md, &l_groups, l_ref);
+    let l_pts: Vec<(f64, f64, Option<f64>)> =
+        l_groups.iter().zip(sizes).map(|(g, l)| (l as f64, g.est("sigma").value, Some(g.est("sigma").error))).collect();
     panels.push(Panel {
         title: "Flow stress against L".into(),
         x: Axis::log("L"),
