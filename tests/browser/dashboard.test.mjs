@@ -36,7 +36,8 @@ const ENVELOPE = {
 /** Lattice points long enough to be cancelled while they run. */
 const LONG = {
   name: "browser test: to be cancelled", scene: "steady_state",
-  base: { model: "lattice", L: 64, gd: 0.1, transient_strain: 1, window_strain: 20 },
+  // About 35 s a point: the sweep must still be running while the test tabs to its button.
+  base: { model: "lattice", L: 64, gd: 0.1, transient_strain: 1, window_strain: 200 },
   axes: { alpha: [0, 0.1, 0.2, 0.3] }, seeds: 1,
 };
 /** Tiny slip-orientation sweep (the scene's own protocol): 3 lattice points, L = 16. */
@@ -263,6 +264,10 @@ test("the cancel button, reached by keyboard, cancels a running sweep", async ()
   const row = page.locator(`tr[data-sweep-id="${created.id}"]`);
   await until("the sweep to run", async () => (await row.getAttribute("data-status")) === "running", 60);
   const button = row.locator('button[data-action="cancel"]');
+  // Keyboard reach from the row's own link. Tabbing in from the top of the page crosses the
+  // header's password field, where (once a token is typed) each further Tab took seconds in
+  // headless Chromium, observed in CI; the cause is not known.
+  await row.locator("a").first().focus();
   await until("the cancel button to take the focus by Tab", async () => {
     await page.keyboard.press("Tab");
     return button.evaluate((b) => b === document.activeElement);
