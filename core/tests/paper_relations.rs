@@ -208,3 +208,27 @@ fn non_uniform_yielding_reports_its_numbers() {
     assert!(o.map("accumulated_e2").is_some() && o.map("e1").is_some() && o.map("activity").is_some());
     assert!(o.scalar("strain_e1_correlation").is_some());
 }
+
+#[test]
+fn coupling_makes_the_strain_spread_persist() {
+    // CV(w) ~ w^-nu of the accumulated strain over nested windows: uniform flow averages out
+    // (nu towards 1/2), localised flow keeps its spread (nu towards 0). Coupling lowers nu.
+    let nu = |alpha: f64| {
+        let o = run(PointSpec {
+            scene: Some(SceneKind::NonUniformYielding),
+            alpha: Some(alpha),
+            l: Some(32),
+            window_strain: Some(8.0),
+            series_points: Some(0),
+            ..Default::default()
+        });
+        assert!(o.curves.iter().any(|c| c.name == "strain_cv_by_window" && c.points.len() == 5));
+        scalar(&o, "strain_cv_exponent")
+    };
+    let ((uniform, e0), (coupled, e4)) = (nu(0.0), nu(0.4));
+    assert!(uniform > 0.3, "nu = {uniform} ± {e0} at alpha = 0");
+    assert!(
+        uniform - coupled > 5.0 * (e0 * e0 + e4 * e4).sqrt(),
+        "nu: {uniform} ± {e0} (alpha 0), {coupled} ± {e4} (alpha 0.4)"
+    );
+}

@@ -181,7 +181,7 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
             }
         }
         SceneKind::NonUniformYielding => {
-            for name in ["frozen_fraction", "strain_cv", "strain_e1_correlation"] {
+            for name in ["frozen_fraction", "strain_cv", "strain_cv_exponent", "strain_e1_correlation"] {
                 for (alpha, data) in by_alpha(rows, |_| Some(0.0), name) {
                     for d in data {
                         out.push(row("non_uniformity", Some(alpha.0), name, d.y, d.err, 1));

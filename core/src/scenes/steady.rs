@@ -1,12 +1,12 @@
 //! Steady-state scenes: a transient, then an averaging window. Reports the mean stress (or rate
 //! under stress control), volume, shear e3 and energy with block-averaging errors, the plastic
 //! rate, a stationarity check, and the requested maps; `non_uniform_yielding` adds its
-//! non-uniformity numbers.
+//! non-uniformity numbers and how the spread of accumulated strain depends on the window.
 
 use super::{activity_since, scaled_difference, Fields};
-use crate::analysis::band;
+use crate::analysis::{band, fit};
 use crate::observe::Observer;
-use crate::outcome::{FieldMap, Scalar, SceneResult};
+use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
 use crate::params::Drive;
 use crate::run::{steps_for, Dynamics, RunError, Runner};
 use crate::spec::{MapKind, Point, Protocol, SceneKind};
@@ -102,13 +102,27 @@ pub fn run<M: Dynamics + Fields>(
     let start = runner.model.fields().filter(|_| !maps.is_empty()).map(|(_, _, e2, act)| (e2.to_vec(), act.to_vec()));
     let start_strain = runner.model.strain();
     let mut stats = WindowStats::new(n_window);
-    runner.run("window", n_window, |m, s| stats.push(m, s))?;
+    // Non-uniform yielding also snapshots e2 at 1/16, 1/8, ..., 1 of the window, to see whether the
+    // spread of accumulated strain dies out with the window (uniform flow) or persists.
+    let nested = point.scene == SceneKind::NonUniformYielding && start.is_some();
+    let marks: Vec<u64> =
+        if nested { NESTED_WINDOWS.iter().map(|d| (n_window / d).max(1)).collect() } else { vec![n_window] };
+    let mut snapshots = Vec::new();
+    let mut done = 0;
+    for mark in marks {
+        runner.run("window", mark - done, |m, s| stats.push(m, s))?;
+        done = mark;
+        if let (true, Some((_, _, e2, _))) = (nested, runner.model.fields()) {
+            snapshots.push((runner.model.strain() - start_strain, e2.to_vec()));
+        }
+    }
     runner.flush_row();
     let strain = runner.model.strain() - start_strain;
     let fields = runner.model.fields();
     let sites = fields.map_or(1, |(l, ..)| l * l);
     let (mut scalars, stationary) = stats.scalars(drive, fields.is_some(), sites, strain);
     let mut out_maps = Vec::new();
+    let mut curves = Vec::new();
     if let (Some((l, e1, e2, activity)), Some((e2_start, act_start))) = (fields, start) {
         let norm = if strain.abs() > 0.0 { 1.0 / strain } else { 1.0 };
         for kind in maps {
@@ -121,6 +135,9 @@ pub fn run<M: Dynamics + Fields>(
         }
         if point.scene == SceneKind::NonUniformYielding {
             scalars.extend(non_uniformity(&out_maps));
+            let (exponent, curve) = persistence(&snapshots, &e2_start);
+            scalars.extend(exponent);
+            curves.push(curve);
         }
     }
     let warnings = window_warnings(&scalars, stationary);
@@ -131,8 +148,28 @@ pub fn run<M: Dynamics + Fields>(
         steps: total,
         series: std::mem::take(&mut runner.rows),
         maps: out_maps,
-        curves: Vec::new(),
+        curves,
     })
+}
+
+/// Divisors of the window at which non-uniform yielding snapshots e2 (nested windows from its start).
+const NESTED_WINDOWS: [u64; 5] = [16, 8, 4, 2, 1];
+
+/// How the spread of accumulated strain depends on the window `w`: `CV(w) ~ w^-nu`. Uniform flow
+/// accumulates independent plastic events, so its spread grows as `sqrt(w)` against a mean `w`
+/// and `nu >= 1/2`; strain that localises in persistent regions keeps its spread, `nu ~ 0`.
+/// Returns `strain_cv_exponent` (`nu`, with the fit's error) and the curve `CV(w)`.
+fn persistence(snapshots: &[(f64, Vec<f64>)], e2_start: &[f64]) -> (Option<Scalar>, Curve) {
+    let points: Vec<[f64; 2]> = snapshots
+        .iter()
+        .filter(|(w, _)| *w > 0.0)
+        .map(|(w, e2)| [*w, band::coefficient_of_variation(&scaled_difference(e2, e2_start, 1.0 / w))])
+        .collect();
+    let logs: Vec<fit::Datum> =
+        points.iter().filter(|p| p[1] > 0.0).map(|p| fit::Datum { x: p[0].ln(), y: p[1].ln(), err: None }).collect();
+    let exponent = fit::line(&logs).map(|l| Scalar::new("strain_cv_exponent", -l.slope, Some(l.slope_err)));
+    let curve = Curve { name: "strain_cv_by_window".into(), x: "window_strain".into(), y: "strain_cv".into(), points };
+    (exponent, curve)
 }
 
 /// Fig. 7's numbers: the fraction of sites with no plastic event in the window, the spread of
