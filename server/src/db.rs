@@ -19,8 +19,19 @@ pub struct Db {
 }
 
 impl Db {
-    /// Opens (creating if missing) the database at `path` and applies pending migrations.
+    /// Opens (creating if missing) the database at `path` and applies pending migrations. A new
+    /// database file is created readable by its owner only (mode 0600); SQLite gives its `-wal`
+    /// and `-shm` files the same mode.
     pub async fn open(path: &Path) -> anyhow::Result<Db> {
+        if !path.exists() {
+            use std::os::unix::fs::OpenOptionsExt;
+            std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .mode(0o600)
+                .open(path)
+                .with_context(|| format!("creating {}", path.display()))?;
+        }
         let options = SqliteConnectOptions::from_str("sqlite:")?
             .filename(path)
             .create_if_missing(true)

@@ -86,6 +86,10 @@ async fn token_files_are_private_generated_once_and_reused() {
     let app = spawn_app().await;
     let dir = app.dir.path().to_path_buf();
     let mut seen = Vec::new();
+    for file in ["yieldsweep.db", "yieldsweep.db-wal", "yieldsweep.db-shm"] {
+        let mode = std::fs::metadata(dir.join(file)).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600, "{file} has mode {mode:o}");
+    }
     for file in ["api.token", "worker.token"] {
         let path = dir.join(file);
         let mode = std::fs::metadata(&path).unwrap().permissions().mode() & 0o777;
