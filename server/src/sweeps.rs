@@ -49,6 +49,8 @@ impl Counts {
 pub struct Summary {
     pub id: i64,
     pub name: String,
+    /// The scene every point of the sweep runs.
+    pub scene: String,
     pub created_at: i64,
     pub cancelled_at: Option<i64>,
     /// `queued`, `running`, `done` (no point left to run) or `cancelled`.
@@ -87,14 +89,15 @@ pub async fn counts(pool: &SqlitePool, sweep_id: i64) -> Result<Counts, sqlx::Er
 }
 
 pub async fn summary(pool: &SqlitePool, id: i64) -> Result<Summary, ApiError> {
-    let row: Option<(String, i64, Option<i64>, i64)> = sqlx::query_as(
-        "SELECT name, created_at, cancelled_at, (SELECT COUNT(*) FROM sweep_points WHERE sweep_id = s.id AND reused = 1)
+    let row: Option<(String, String, i64, Option<i64>, i64)> = sqlx::query_as(
+        "SELECT name, COALESCE(json_extract(spec_json, '$.scene'), 'steady_state'), created_at, cancelled_at,
+                (SELECT COUNT(*) FROM sweep_points WHERE sweep_id = s.id AND reused = 1)
          FROM sweeps s WHERE id = ?",
     )
     .bind(id)
     .fetch_optional(pool)
     .await?;
-    let (name, created_at, cancelled_at, reused) = row.ok_or_else(|| ApiError::not_found("sweep", id))?;
+    let (name, scene, created_at, cancelled_at, reused) = row.ok_or_else(|| ApiError::not_found("sweep", id))?;
     let counts = counts(pool, id).await?;
     let status = if cancelled_at.is_some() {
         "cancelled"
@@ -105,7 +108,7 @@ pub async fn summary(pool: &SqlitePool, id: i64) -> Result<Summary, ApiError> {
     } else {
         "queued"
     };
-    Ok(Summary { id, name, created_at, cancelled_at, status, counts, reused })
+    Ok(Summary { id, name, scene, created_at, cancelled_at, status, counts, reused })
 }
 
 /// Parses `{id}` of a route, answering 404 for anything that is not an id.

@@ -4,15 +4,6 @@
 import { getJSON, postJSON, listen, coalesce, report, HttpError } from "../api.js";
 import { h, statusCounts } from "../dom.js";
 
-/** A sweep's scene, from its first point's spec (the summary does not carry it). Asked once. */
-async function sceneOf(id) {
-  try {
-    return (await getJSON(`/api/sweeps/${id}/points`))[0]?.spec?.scene ?? "steady_state";
-  } catch {
-    return "?";
-  }
-}
-
 const running = (s) => s.status === "queued" || s.status === "running";
 
 /** A cancel button for a sweep; `after` is called with the server's new summary. */
@@ -36,8 +27,7 @@ export function cancelButton(sweep, after) {
 /** The row of one sweep, and how to bring it up to date. */
 function sweepRow(s, refresh) {
   const cells = { status: h("td"), counts: h("td"), progress: h("progress", { max: "1", "aria-label": `progress of sweep ${s.id}` }), pct: h("span") };
-  const scene = h("td", {}, "…");
-  sceneOf(s.id).then((name) => { scene.textContent = name; });
+  const scene = h("td", {}, s.scene);
   const button = cancelButton(s, refresh);
   const tr = h("tr", { "data-sweep-id": s.id },
     h("td", { class: "num" }, s.id),

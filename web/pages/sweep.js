@@ -95,7 +95,7 @@ export async function render(main, id) {
   const refresh = coalesce(async () => {
     const [summary, rows, points] = await Promise.all([
       getJSON(`/api/sweeps/${id}`), getJSON(`/api/sweeps/${id}/results.json`), getJSON(`/api/sweeps/${id}/points`)]);
-    const scene = points[0]?.spec?.scene ?? "steady_state";
+    const scene = summary.scene;
     title.textContent = `${summary.name || `Sweep ${id}`} — ${scene}`;
     document.title = `${summary.name} · yieldsweep`;
     status.replaceChildren(h("span", { class: `status-${summary.status}`, "data-status": summary.status }, summary.status), " · ", statusCounts(summary.counts));

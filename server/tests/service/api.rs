@@ -80,6 +80,8 @@ async fn identical_points_are_reused_not_rerun() {
     let (_, summary) = app.get(&format!("/api/sweeps/{}", again["id"])).await;
     assert_eq!(summary["status"], "done", "{summary}");
     assert_eq!(summary["reused"], 4);
+    // tiny_sweep names no scene: the default.
+    assert_eq!(summary["scene"], "steady_state", "{summary}");
     assert_eq!(app.lease("w").await.0, StatusCode::NO_CONTENT, "nothing to rerun");
     assert_eq!(app.row_counts().await[1], 4, "four points stored once");
 }
