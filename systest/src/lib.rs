@@ -6,6 +6,7 @@ pub mod binaries;
 pub mod service;
 pub mod slurm;
 
+use std::process::{Child, ExitStatus};
 use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -26,6 +27,12 @@ pub fn wait_for<T>(seconds: u64, what: &str, mut check: impl FnMut() -> Option<T
         assert!(Instant::now() < deadline, "timed out after {seconds} s waiting for {what}");
         std::thread::sleep(Duration::from_millis(100));
     }
+}
+
+/// SIGTERM to `child`, then waits (at most 30 s) for its exit.
+pub fn terminate(child: &mut Child) -> ExitStatus {
+    service::signal(child.id(), nix::sys::signal::Signal::SIGTERM);
+    wait_for(30, "the process to exit after SIGTERM", || child.try_wait().expect("waiting for the process"))
 }
 
 /// A TCP port on the loopback that was free a moment ago.

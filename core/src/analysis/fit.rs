@@ -29,6 +29,17 @@ fn weights(data: &[Datum]) -> Vec<f64> {
     data.iter().map(|d| if usable { 1.0 / d.err.unwrap().powi(2) } else { 1.0 }).collect()
 }
 
+/// Power law `y = c x^slope`: the line through `(ln x, ln y)` of the points with both positive
+/// (unweighted); `None` with fewer than 2 distinct `x`.
+pub fn power_law(points: &[[f64; 2]]) -> Option<Line> {
+    let logs: Vec<Datum> = points
+        .iter()
+        .filter(|p| p[0] > 0.0 && p[1] > 0.0)
+        .map(|p| Datum { x: p[0].ln(), y: p[1].ln(), err: None })
+        .collect();
+    line(&logs)
+}
+
 /// Weighted least-squares line; `None` with fewer than 2 distinct `x`.
 pub fn line(data: &[Datum]) -> Option<Line> {
     let w = weights(data);

@@ -160,9 +160,7 @@ pub fn run(
     let widths: Vec<[f64; 2]> = (k_peak + 1..=last)
         .map(|k| [(k - k_peak) as f64 * h, band::band_width(&activity_since(&act_snaps[k], &act_snaps[k_peak]), l)])
         .collect();
-    let log_points: Vec<fit::Datum> =
-        widths.iter().filter(|p| p[1] > 0.0).map(|p| fit::Datum { x: p[0].ln(), y: p[1].ln(), err: None }).collect();
-    let exponent = fit::line(&log_points);
+    let exponent = fit::power_law(&widths);
 
     let sites = l * l;
     let load_strain = runner.model.strain() - runner.strain_origin;

@@ -165,9 +165,7 @@ fn persistence(snapshots: &[(f64, Vec<f64>)], e2_start: &[f64]) -> (Option<Scala
         .filter(|(w, _)| *w > 0.0)
         .map(|(w, e2)| [*w, band::coefficient_of_variation(&scaled_difference(e2, e2_start, 1.0 / w))])
         .collect();
-    let logs: Vec<fit::Datum> =
-        points.iter().filter(|p| p[1] > 0.0).map(|p| fit::Datum { x: p[0].ln(), y: p[1].ln(), err: None }).collect();
-    let exponent = fit::line(&logs).map(|l| Scalar::new("strain_cv_exponent", -l.slope, Some(l.slope_err)));
+    let exponent = fit::power_law(&points).map(|l| Scalar::new("strain_cv_exponent", -l.slope, Some(l.slope_err)));
     let curve = Curve { name: "strain_cv_by_window".into(), x: "window_strain".into(), y: "strain_cv".into(), points };
     (exponent, curve)
 }

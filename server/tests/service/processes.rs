@@ -7,11 +7,12 @@
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdout, Command, ExitStatus, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde_json::{json, Value};
 
 use crate::harness::tiny_sweep;
+use yieldsweep_systest::wait_for;
 
 fn worker_bin() -> PathBuf {
     let path = Path::new(env!("CARGO_BIN_EXE_yieldsweep-server")).with_file_name("yieldsweep-worker");
@@ -95,15 +96,7 @@ impl Server {
 
     /// SIGTERM, then waits for the exit.
     fn terminate(mut self) -> ExitStatus {
-        Command::new("kill").arg("-TERM").arg(self.child.id().to_string()).status().unwrap();
-        let deadline = Instant::now() + Duration::from_secs(30);
-        loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
-                return status;
-            }
-            assert!(Instant::now() < deadline, "the server did not stop within 30 s of SIGTERM");
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        yieldsweep_systest::terminate(&mut self.child)
     }
 }
 
@@ -132,18 +125,6 @@ fn get(url: &str) -> Value {
 
 fn get_text(url: &str) -> String {
     ureq::get(url).call().unwrap_or_else(|e| panic!("GET {url}: {e}")).into_string().unwrap()
-}
-
-/// Polls `check` every 100 ms until it returns `Some`, for at most `seconds`.
-fn wait_for<T>(seconds: u64, what: &str, mut check: impl FnMut() -> Option<T>) -> T {
-    let deadline = Instant::now() + Duration::from_secs(seconds);
-    loop {
-        if let Some(v) = check() {
-            return v;
-        }
-        assert!(Instant::now() < deadline, "timed out after {seconds} s waiting for {what}");
-        std::thread::sleep(Duration::from_millis(100));
-    }
 }
 
 fn wait_done(server: &Server, sweep: &Value, seconds: u64) -> Value {
