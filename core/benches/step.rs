@@ -4,10 +4,11 @@
 //!   takes the sample past its first plastic events. Throughput is in sites, so criterion's
 //!   `elem/s` inverts to ns per site per step. `lattice_step_2_threads/L`: the same with
 //!   [`Parallelism::Threads`]`(2)`.
-//! - `fft_floor/L`: the bare 1D transforms of one step (3 real 2D forward + 3 inverse, as
+//! - `fft_floor/L`: the bare 1D transforms of one step (one real 2D forward and one inverse, as
 //!   realfft/rustfft do them: a real FFT per row, a complex FFT per column), on buffers already in
-//!   place, without transposes or projection. The step cannot be cheaper than this with these
-//!   libraries; `step / floor` is the overhead left to remove.
+//!   place, without transposes or stencils. The step cannot be cheaper than this with these
+//!   libraries; `step / floor` is the overhead left to remove. (A step that projects the three
+//!   force fields mode by mode needs three times these transforms.)
 //! - `force_loop/256`: the local force loop alone, for the step's breakdown.
 //! - `one_site/steps/1000`: the one-site model, throughput in steps.
 //!
@@ -158,11 +159,7 @@ fn fft_floor(c: &mut Criterion) {
         let mut f = FftFloor::new(l);
         g.throughput(Throughput::Elements((l * l) as u64));
         g.bench_function(BenchmarkId::from_parameter(l), |b| {
-            b.iter(|| {
-                for _ in 0..3 {
-                    f.round_trip();
-                }
-            })
+            b.iter(|| f.round_trip())
         });
     }
     g.finish();

@@ -149,9 +149,14 @@ pub struct SiteState<'a> {
     pub d: [&'a [f64]; 2],
 }
 
-/// Writes the local forces of `state` into `out` (without the pressure, which is uniform and
-/// enters through the mean). Every slice must have the length of `out[0]`.
-pub fn local_forces(c: &Coupling, state: SiteState<'_>, out: [&mut [f64]; 3]) {
+crate::simd::avx2_dispatch! {
+    /// Writes the local forces of `state` into `out` (without the pressure, which is uniform and
+    /// enters through the mean). Every slice must have the length of `out[0]`.
+    pub fn local_forces(c: &Coupling, state: SiteState<'_>, out: [&mut [f64]; 3]) => local_forces_body
+}
+
+#[inline(always)]
+fn local_forces_body(c: &Coupling, state: SiteState<'_>, out: [&mut [f64]; 3]) {
     let [o1, o2, o3] = out;
     let n = o1.len();
     // Equal lengths up front let the compiler drop the bounds checks and vectorise.
@@ -208,6 +213,31 @@ mod tests {
         fn exp_matches_libm(z in -700.0f64..700.0) {
             let (e, e_ref) = (exp_fast(z), z.exp());
             prop_assert!((e - e_ref).abs() <= TOL * e_ref, "{e} vs {e_ref}");
+        }
+    }
+
+    #[test]
+    fn the_avx2_copy_gives_the_same_bits() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let n = 203;
+        let mut v = |lo: f64, hi: f64| (0..n).map(|_| rng.gen_range(lo..hi)).collect::<Vec<f64>>();
+        let e = [v(-2.0, 2.0), v(-30.0, 30.0), v(-30.0, 30.0)];
+        let e0 = [v(-30.0, 30.0), v(-30.0, 30.0)];
+        let d = [v(0.5, 1.0), v(0.5, 1.0)];
+        let c = Coupling { alpha: 0.7, b: 4.0 };
+        let state = SiteState {
+            e: e.each_ref().map(|x| &x[..]),
+            e0: e0.each_ref().map(|x| &x[..]),
+            d: d.each_ref().map(|x| &x[..]),
+        };
+        let mut fast = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        let mut base = fast.clone();
+        local_forces(&c, state, fast.each_mut().map(|x| &mut x[..]));
+        local_forces_body(&c, state, base.each_mut().map(|x| &mut x[..]));
+        for k in 0..3 {
+            let same = fast[k].iter().zip(&base[k]).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "component {k} differs between the dispatched and the baseline copy");
         }
     }
 

@@ -18,6 +18,7 @@ use crate::integrator::Integrator;
 use crate::params::{lattice_dt_bound, Drive, Dt, Material, ParamError, SystemSize};
 use crate::projection::Projector;
 use crate::rng::{solver_rng, SolverRng, Stream};
+use crate::simd::sum4;
 
 /// Validated parameters of a lattice run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -150,9 +151,20 @@ struct RowScan {
     overshoot: bool,
 }
 
-/// `e += dt (rate + mean_rates)` over one row, with the row's sums and flags. Branch-free, so
-/// that it vectorises; `basins` are the `(e0, D)` of components 2 and 3.
-fn advance_row(
+crate::simd::avx2_dispatch! {
+    /// `e += dt (rate + mean_rates)` over one row, with the row's sums and flags. Branch-free, so
+    /// that it vectorises; `basins` are the `(e0, D)` of components 2 and 3.
+    fn advance_row(
+        e: [&mut [f64]; 3],
+        rate: [&[f64]; 3],
+        dt: f64,
+        mean_rates: [f64; 3],
+        basins: [(&[f64], &[f64]); 2],
+    ) -> RowScan => advance_row_body
+}
+
+#[inline(always)]
+fn advance_row_body(
     e: [&mut [f64]; 3],
     rate: [&[f64]; 3],
     dt: f64,
@@ -161,24 +173,22 @@ fn advance_row(
 ) -> RowScan {
     let [e1, e2, e3] = e;
     let n = e1.len();
-    let mut sums = [0.0; 3];
     for (e, r) in e1.iter_mut().zip(&rate[0][..n]) {
         *e += dt * (r + mean_rates[0]);
-        sums[0] += *e;
     }
     let (mut leaves, mut overshoot) = (false, false);
-    for ((c, e), (e0, d)) in [(1, e2), (2, e3)].into_iter().zip(basins) {
+    for ((c, e), (e0, d)) in [(1, &mut *e2), (2, &mut *e3)].into_iter().zip(basins) {
         let (e, r, e0, d) = (&mut e[..n], &rate[c][..n], &e0[..n], &d[..n]);
         for s in 0..n {
             let de = dt * (r[s] + mean_rates[c]);
             let v = e[s] + de;
             e[s] = v;
-            sums[c] += v;
             let x = v - e0[s];
             leaves |= (x > d[s]) | (x < -d[s]);
             overshoot |= de.abs() > d[s];
         }
     }
+    let sums = [sum4(e1), sum4(e2), sum4(e3)];
     RowScan { sums, leaves, overshoot }
 }
 

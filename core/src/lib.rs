@@ -22,6 +22,7 @@ pub mod projection;
 pub mod rng;
 pub mod run;
 pub mod scenes;
+pub mod simd;
 pub mod spec;
 pub mod stats;
 

@@ -19,6 +19,7 @@ use rustfft::num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
 
 use crate::params::SystemSize;
+use crate::simd::sum4;
 
 /// The compatibility vector `a` at wave vector `(kx, ky) = 2 pi (ix, iy) / L`, and `1 / |a|^2`
 /// (0 at `k = 0`).
@@ -68,15 +69,6 @@ pub fn constraint(l: usize, ix: usize, iy: usize) -> Constraint {
     AxisFactors::new(l).constraint(ix, iy)
 }
 
-/// Projects modes in place: `F -= conj(a) (a . F) / |a|^2`.
-#[inline]
-fn project_mode(c: &Constraint, f1: &mut Complex64, f2: &mut Complex64, f3: &mut Complex64) {
-    let s = (*f1 * c.a1 + *f2 * c.a2 + *f3 * c.a3) * c.inv_norm;
-    *f1 -= s * c.a1;
-    *f2 -= s * c.a2;
-    *f3 -= s * c.a3.conj();
-}
-
 /// Side of the square tiles of the transposes: 16 complex values (256 bytes) per tile row keeps
 /// a source and a destination tile in L1 while the strided side walks down.
 const TILE: usize = 16;
@@ -100,10 +92,85 @@ fn transpose_band(src: &[Complex64], src_cols: usize, dst: &mut [Complex64], fir
     }
 }
 
+/// Runs `$site!(j, j - 1, j + 1)` for every `j` of a periodic row of `$l >= 4`: the ends with
+/// their wrapped neighbours, the interior in a plain loop the compiler vectorises. (A macro, not
+/// a closure, so that the body is inlined into the AVX2 copy.)
+macro_rules! periodic_row {
+    ($l:expr, $site:ident) => {{
+        let l = $l;
+        $site!(0, l - 1, 1);
+        for j in 1..l - 1 {
+            $site!(j, j - 1, j + 1);
+        }
+        $site!(l - 1, l - 2, 0);
+    }};
+}
+
+crate::simd::avx2_dispatch! {
+    /// Row `i` of the constraint field `g = (Lx + Ly) f1 - (Lx - Ly) f2 + 2 Bx By f3`, whose DFT
+    /// is `a . F`: `Lx f = 2 f - f(i-1) - f(i+1)` is `qx^2` and `Bx f = f - f(i-1)` is
+    /// `1 - e^{-i kx}` (likewise along y, periodic). `up` and `down` are rows `i - 1` and `i + 1`,
+    /// as `[f1, f2, f3]`. Returns the row's sums of `f1, f2, f3`.
+    fn constraint_row(up: [&[f64]; 3], row: [&[f64]; 3], down: [&[f64]; 3], g: &mut [f64]) -> [f64; 3] => constraint_row_body
+}
+
+#[inline(always)]
+fn constraint_row_body(up: [&[f64]; 3], row: [&[f64]; 3], down: [&[f64]; 3], g: &mut [f64]) -> [f64; 3] {
+    let l = g.len();
+    let [u1, u2, u3] = up.map(|f| &f[..l]);
+    let [r1, r2, r3] = row.map(|f| &f[..l]);
+    let [d1, d2, _] = down.map(|f| &f[..l]);
+    // Lx acts on f1 - f2, Ly on f1 + f2.
+    macro_rules! site {
+        ($j:expr, $jm:expr, $jp:expr) => {{
+            let (j, jm, jp) = ($j, $jm, $jp);
+            let lx = 2.0 * (r1[j] - r2[j]) - (u1[j] - u2[j]) - (d1[j] - d2[j]);
+            let ly = 2.0 * (r1[j] + r2[j]) - (r1[jm] + r2[jm]) - (r1[jp] + r2[jp]);
+            let bxby = (r3[j] - u3[j]) - (r3[jm] - u3[jm]);
+            g[j] = lx + ly + 2.0 * bxby;
+        }};
+    }
+    periodic_row!(l, site);
+    [sum4(r1), sum4(r2), sum4(r3)]
+}
+
+crate::simd::avx2_dispatch! {
+    /// Row `i` of the projected fields: `f_c -= mean_c + (conj(a_c) h)` with the adjoint stencils
+    /// of [`constraint_row`] applied to the multiplier field `h`: `(Lx + Ly) h`, `-(Lx - Ly) h`
+    /// and `2 Fx Fy h`, `Fx h = h - h(i+1)` being `1 - e^{i kx}`. `up` and `down` are rows
+    /// `i - 1` and `i + 1` of `h`.
+    fn correct_row(f: [&mut [f64]; 3], means: [f64; 3], up: &[f64], h: &[f64], down: &[f64]) => correct_row_body
+}
+
+#[inline(always)]
+fn correct_row_body(f: [&mut [f64]; 3], means: [f64; 3], up: &[f64], h: &[f64], down: &[f64]) {
+    let [f1, f2, f3] = f;
+    let l = f1.len();
+    let (f2, f3, up, h, down) = (&mut f2[..l], &mut f3[..l], &up[..l], &h[..l], &down[..l]);
+    macro_rules! site {
+        ($j:expr, $jm:expr, $jp:expr) => {{
+            let (j, jm, jp) = ($j, $jm, $jp);
+            let lx = 2.0 * h[j] - up[j] - down[j];
+            let ly = 2.0 * h[j] - h[jm] - h[jp];
+            let fxfy = (h[j] - down[j]) - (h[jp] - down[jp]);
+            f1[j] -= means[0] + (lx + ly);
+            f2[j] -= means[1] - (lx - ly);
+            f3[j] -= means[2] + 2.0 * fxfy;
+        }};
+    }
+    periodic_row!(l, site);
+}
+
 /// FFT plans and buffers for projecting three `L x L` real fields.
 ///
-/// The work is split into `bands` contiguous bands of rows (of the field for the row transforms,
-/// of the transposed spectrum for the column transforms and the projection), each with its own
+/// Compatibility is one scalar condition per mode, so the projection needs the transform of one
+/// scalar field, not of three: the constraint `a . F` is the DFT of a stencil of the forces
+/// ([`constraint_row`]), the multiplier `(a . F) / |a|^2` is that spectrum times the real kernel
+/// `1 / (2 Q2^2)`, and `conj(a)` times it is the adjoint stencil of the multiplier's real field.
+/// One real 2D transform each way instead of three.
+///
+/// The work is split into `bands` contiguous bands of rows (of the field for the row transforms
+/// and stencils, of the transposed spectrum for the column transforms), each with its own
 /// scratch, run in parallel by rayon when called inside a pool. Every value is computed by the
 /// same operations whatever the banding, so the result does not depend on the thread count.
 pub struct Projector {
@@ -115,11 +182,16 @@ pub struct Projector {
     c2r: Arc<dyn ComplexToReal<f64>>,
     fwd: Arc<dyn Fft<f64>>,
     inv: Arc<dyn Fft<f64>>,
-    axis: AxisFactors,
-    /// Spectra in transposed layout `[iy * L + ix]`, one per field.
-    spectra: [Vec<Complex64>; 3],
-    /// Row-layout spectrum `[ix * H + iy]`, reused by every field.
+    /// `|1 - e^{-i k}|^2` along an axis, for the kernel.
+    q2: Vec<f64>,
+    /// The constraint field, then (after the transforms) the multiplier field, `L x L` real.
+    multiplier: Vec<f64>,
+    /// Spectrum in transposed layout `[iy * L + ix]`.
+    spectrum: Vec<Complex64>,
+    /// Row-layout spectrum `[ix * H + iy]`.
     rows: Vec<Complex64>,
+    /// Per-row sums of the three fields.
+    sums: Vec<[f64; 3]>,
     /// One scratch buffer per band, long enough for any of the four transforms.
     scratch: Vec<Vec<Complex64>>,
 }
@@ -152,7 +224,6 @@ impl Projector {
         .into_iter()
         .max()
         .unwrap_or(0);
-        let zeros = || vec![Complex64::default(); h * l];
         Self {
             l,
             h,
@@ -161,20 +232,20 @@ impl Projector {
             c2r,
             fwd,
             inv,
-            axis: AxisFactors::new(l),
-            spectra: [zeros(), zeros(), zeros()],
-            rows: zeros(),
+            q2: AxisFactors::new(l).q2,
+            multiplier: vec![0.0; l * l],
+            spectrum: vec![Complex64::default(); h * l],
+            rows: vec![Complex64::default(); h * l],
+            sums: vec![[0.0; 3]; l],
             scratch: vec![vec![Complex64::default(); scratch_len]; bands],
         }
     }
 
-    /// Bytes held by the spectra, the row buffer and the scratch.
+    /// Bytes held by the multiplier field, the two spectra, the row sums and the scratch.
     pub fn buffer_bytes(&self) -> usize {
         let complex = std::mem::size_of::<Complex64>();
-        let values = self.spectra.iter().map(Vec::len).sum::<usize>()
-            + self.rows.len()
-            + self.scratch.iter().map(Vec::len).sum::<usize>();
-        values * complex
+        let complexes = self.spectrum.len() + self.rows.len() + self.scratch.iter().map(Vec::len).sum::<usize>();
+        complexes * complex + self.multiplier.len() * 8 + self.sums.len() * 24
     }
 
     /// Rows per band when `n` rows are cut into the projector's bands.
@@ -183,97 +254,111 @@ impl Projector {
     }
 
     /// Replaces each of the three fields by its compatible, zero-mean part and returns the three
-    /// means. Fields are `L x L`, row-major; their contents are used as scratch before being
-    /// overwritten.
+    /// means. Fields are `L x L`, row-major.
     ///
     /// Panics if a field does not have `L^2` values.
     pub fn project(&mut self, fields: [&mut [f64]; 3]) -> [f64; 3] {
-        let n = (self.l * self.l) as f64;
-        let [f1, f2, f3] = fields;
-        self.forward(0, f1);
-        self.forward(1, f2);
-        self.forward(2, f3);
-        let means = [self.spectra[0][0].re / n, self.spectra[1][0].re / n, self.spectra[2][0].re / n];
-        self.project_and_invert_columns();
-        self.inverse(0, f1);
-        self.inverse(1, f2);
-        self.inverse(2, f3);
+        let l = self.l;
+        for f in &fields {
+            assert_eq!(f.len(), l * l, "field must have L^2 values");
+        }
+        let means = self.constraint(fields.each_ref().map(|f| &**f));
+        self.solve();
+        self.correct(fields, means);
         means
     }
 
-    /// Real field -> transposed 2D spectrum `spectra[c]`: a real FFT per row, then per band of
-    /// `ky`, the band's transpose and its column FFTs while it is in cache.
-    fn forward(&mut self, c: usize, field: &mut [f64]) {
-        let (l, h) = (self.l, self.h);
-        assert_eq!(field.len(), l * l, "field must have L^2 values");
+    /// Writes the constraint field into `multiplier` and returns the fields' means (row sums
+    /// added in row order).
+    fn constraint(&mut self, f: [&[f64]; 3]) -> [f64; 3] {
+        let l = self.l;
         let band = self.band_rows(l);
-        let r2c = &self.r2c;
-        field.par_chunks_mut(band * l).zip(self.rows.par_chunks_mut(band * h)).zip(&mut self.scratch).for_each(
-            |((rows_in, rows_out), scratch)| {
-                for (row_in, row_out) in rows_in.chunks_exact_mut(l).zip(rows_out.chunks_exact_mut(h)) {
-                    r2c.process_with_scratch(row_in, row_out, scratch).expect("buffer sizes fixed at construction");
+        let row = |i: usize| f.map(|f| &f[i * l..(i + 1) * l]);
+        self.multiplier.par_chunks_mut(band * l).zip(self.sums.par_chunks_mut(band)).enumerate().for_each(
+            |(b, (g, sums))| {
+                for (r, (g, sum)) in g.chunks_exact_mut(l).zip(sums).enumerate() {
+                    let i = b * band + r;
+                    let (up, down) = ((i + l - 1) % l, (i + 1) % l);
+                    *sum = constraint_row(row(up), row(i), row(down), g);
                 }
             },
         );
-        let (rows, fwd) = (&self.rows, &self.fwd);
-        let band = self.band_rows(h);
-        self.spectra[c].par_chunks_mut(band * l).zip(&mut self.scratch).enumerate().for_each(|(b, (spec, scratch))| {
-            transpose_band(rows, h, spec, b * band, 1.0);
-            fwd.process_with_scratch(spec, scratch);
-        });
+        let mut total = [0.0; 3];
+        for s in &self.sums {
+            for (t, s) in total.iter_mut().zip(s) {
+                *t += s;
+            }
+        }
+        let n = (l * l) as f64;
+        total.map(|t| t / n)
     }
 
-    /// Per band of `ky`: projects every mode (`k = 0` set to zero) and runs the inverse column
-    /// FFTs of the three spectra.
-    fn project_and_invert_columns(&mut self) {
-        let l = self.l;
-        let band = self.band_rows(self.h);
-        let (axis, inv) = (&self.axis, &self.inv);
-        let [s1, s2, s3] = &mut self.spectra;
-        s1.par_chunks_mut(band * l)
-            .zip(s2.par_chunks_mut(band * l))
-            .zip(s3.par_chunks_mut(band * l))
+    /// Constraint field -> multiplier field: a real FFT per row; per band of `ky`, the band's
+    /// transpose, its column FFTs, the kernel `1 / (2 Q2^2)` (0 at `k = 0`) and the inverse column
+    /// FFTs while it is in cache; per band of rows, the transpose back (with `1/L^2`) and the
+    /// real inverse FFTs.
+    fn solve(&mut self) {
+        let (l, h) = (self.l, self.h);
+        let rows_band = self.band_rows(l);
+        let r2c = &self.r2c;
+        self.multiplier
+            .par_chunks_mut(rows_band * l)
+            .zip(self.rows.par_chunks_mut(rows_band * h))
             .zip(&mut self.scratch)
-            .enumerate()
-            .for_each(|(b, (((s1, s2), s3), scratch))| {
-                for (r, ((s1, s2), s3)) in
-                    s1.chunks_exact_mut(l).zip(s2.chunks_exact_mut(l)).zip(s3.chunks_exact_mut(l)).enumerate()
-                {
-                    let iy = b * band + r;
-                    for (ix, ((f1, f2), f3)) in s1.iter_mut().zip(s2.iter_mut()).zip(s3.iter_mut()).enumerate() {
-                        project_mode(&axis.constraint(ix, iy), f1, f2, f3);
-                    }
-                }
-                if b == 0 {
-                    for s in [&mut *s1, &mut *s2, &mut *s3] {
-                        s[0] = Complex64::default();
-                    }
-                }
-                for s in [s1, s2, s3] {
-                    inv.process_with_scratch(s, scratch);
+            .for_each(|((rows_in, rows_out), scratch)| {
+                for (row_in, row_out) in rows_in.chunks_exact_mut(l).zip(rows_out.chunks_exact_mut(h)) {
+                    r2c.process_with_scratch(row_in, row_out, scratch).expect("buffer sizes fixed at construction");
                 }
             });
-    }
-
-    /// Transposed, column-inverted spectrum `spectra[c]` -> real field, normalised: per band of
-    /// rows, the band's transpose (with the scale) and its real inverse FFTs.
-    fn inverse(&mut self, c: usize, field: &mut [f64]) {
-        let (l, h) = (self.l, self.h);
+        let (rows, fwd, inv, q2) = (&self.rows, &self.fwd, &self.inv, &self.q2);
+        let band = self.band_rows(h);
+        self.spectrum.par_chunks_mut(band * l).zip(&mut self.scratch).enumerate().for_each(|(b, (spec, scratch))| {
+            transpose_band(rows, h, spec, b * band, 1.0);
+            fwd.process_with_scratch(spec, scratch);
+            for (r, col) in spec.chunks_exact_mut(l).enumerate() {
+                let qy2 = q2[b * band + r];
+                for (s, &qx2) in col.iter_mut().zip(q2) {
+                    let q = qx2 + qy2;
+                    *s *= if q > 0.0 { 0.5 / (q * q) } else { 0.0 };
+                }
+            }
+            inv.process_with_scratch(spec, scratch);
+        });
         let scale = 1.0 / (l * l) as f64;
-        let band = self.band_rows(l);
-        let (spec, c2r) = (&self.spectra[c], &self.c2r);
+        let (spec, c2r) = (&self.spectrum, &self.c2r);
         self.rows
-            .par_chunks_mut(band * h)
-            .zip(field.par_chunks_mut(band * l))
+            .par_chunks_mut(rows_band * h)
+            .zip(self.multiplier.par_chunks_mut(rows_band * l))
             .zip(&mut self.scratch)
             .enumerate()
             .for_each(|(b, ((rows, out), scratch))| {
-                transpose_band(spec, l, rows, b * band, scale);
+                transpose_band(spec, l, rows, b * rows_band, scale);
                 for (row_in, row_out) in rows.chunks_exact_mut(h).zip(out.chunks_exact_mut(l)) {
                     // The DC and Nyquist bins of a real row are real; round-off is dropped here.
                     row_in[0].im = 0.0;
                     row_in[h - 1].im = 0.0;
                     c2r.process_with_scratch(row_in, row_out, scratch).expect("buffer sizes fixed at construction");
+                }
+            });
+    }
+
+    /// `f_c -= mean_c + conj(a_c) h`, row by row.
+    fn correct(&mut self, fields: [&mut [f64]; 3], means: [f64; 3]) {
+        let l = self.l;
+        let band = self.band_rows(l);
+        let h = &self.multiplier;
+        let [f1, f2, f3] = fields;
+        f1.par_chunks_mut(band * l)
+            .zip(f2.par_chunks_mut(band * l))
+            .zip(f3.par_chunks_mut(band * l))
+            .enumerate()
+            .for_each(|(b, ((f1, f2), f3))| {
+                for (r, ((f1, f2), f3)) in
+                    f1.chunks_exact_mut(l).zip(f2.chunks_exact_mut(l)).zip(f3.chunks_exact_mut(l)).enumerate()
+                {
+                    let i = b * band + r;
+                    let row = |i: usize| &h[i * l..(i + 1) * l];
+                    correct_row([f1, f2, f3], means, row((i + l - 1) % l), row(i), row((i + 1) % l));
                 }
             });
     }
@@ -283,6 +368,14 @@ impl Projector {
 pub(crate) mod reference {
     //! Slow twins, for tests only: a direct DFT and a projection mode by mode.
     use super::*;
+
+    /// Projects modes in place: `F -= conj(a) (a . F) / |a|^2`.
+    pub fn project_mode(c: &Constraint, f1: &mut Complex64, f2: &mut Complex64, f3: &mut Complex64) {
+        let s = (*f1 * c.a1 + *f2 * c.a2 + *f3 * c.a3) * c.inv_norm;
+        *f1 -= s * c.a1;
+        *f2 -= s * c.a2;
+        *f3 -= s * c.a3.conj();
+    }
 
     /// Direct 2D DFT `E[k] = sum_r e[r] exp(-i k.r)`, index `[ix * L + iy]`.
     pub fn dft(field: &[f64], l: usize) -> Vec<Complex64> {
