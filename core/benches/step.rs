@@ -26,6 +26,7 @@ use yieldsweep_core::lattice::{Lattice, LatticeParams, Parallelism};
 use yieldsweep_core::one_site::{OneSite, OneSiteParams};
 use yieldsweep_core::params::{Drive, Material, SystemSize};
 use yieldsweep_core::potential::PotentialKind;
+use yieldsweep_core::real::Real;
 
 const SIZES: [usize; 5] = [64, 128, 256, 512, 1024];
 
@@ -33,7 +34,7 @@ const SIZES: [usize; 5] = [64, 128, 256, 512, 1024];
 /// basin jumps, which start once shear offsets reach the smallest half-width, 0.5.
 const WARM_UP_STRAIN: f64 = 0.8;
 
-fn warm_lattice(l: usize, parallelism: Parallelism) -> Lattice {
+fn warm_lattice<R: Real>(l: usize, parallelism: Parallelism) -> Lattice<R> {
     let m = Material::new(0.3, 4.0, 0.0).unwrap();
     let size = SystemSize::new(l as i64).unwrap();
     let params = LatticeParams::new(size, m, Drive::strain(1.0).unwrap(), 0.01, Integrator::Euler).unwrap();
@@ -53,12 +54,13 @@ fn config<'a>(c: &'a mut Criterion, name: &str) -> criterion::BenchmarkGroup<'a,
 }
 
 fn lattice_step(c: &mut Criterion) {
-    step_group(c, "lattice_step", Parallelism::Serial, &SIZES);
+    step_group::<f64>(c, "lattice_step", Parallelism::Serial, &SIZES);
+    step_group::<f32>(c, "lattice_step_f32", Parallelism::Serial, &SIZES);
     let two = Parallelism::Threads(std::num::NonZeroUsize::new(2).unwrap());
-    step_group(c, "lattice_step_2_threads", two, &SIZES[1..]);
+    step_group::<f64>(c, "lattice_step_2_threads", two, &SIZES[1..]);
 }
 
-fn step_group(c: &mut Criterion, name: &str, parallelism: Parallelism, sizes: &[usize]) {
+fn step_group<R: Real>(c: &mut Criterion, name: &str, parallelism: Parallelism, sizes: &[usize]) {
     let mut g = config(c, name);
     for &l in sizes {
         g.throughput(Throughput::Elements((l * l) as u64));
@@ -66,7 +68,7 @@ fn step_group(c: &mut Criterion, name: &str, parallelism: Parallelism, sizes: &[
         // warm-up at L = 1024 costs seconds.
         let mut lat = None;
         g.bench_function(BenchmarkId::from_parameter(l), |b| {
-            let lat = lat.get_or_insert_with(|| warm_lattice(l, parallelism));
+            let lat = lat.get_or_insert_with(|| warm_lattice::<R>(l, parallelism));
             b.iter(|| lat.step().unwrap())
         });
     }
@@ -75,13 +77,19 @@ fn step_group(c: &mut Criterion, name: &str, parallelism: Parallelism, sizes: &[
 
 /// The local force loop alone ([`forces::local_forces`]) on a warmed state, per site.
 fn force_loop(c: &mut Criterion) {
+    force_loop_in::<f64>(c, "force_loop");
+    force_loop_in::<f32>(c, "force_loop_f32");
+}
+
+fn force_loop_in<R: Real>(c: &mut Criterion, name: &str) {
     const L: usize = 256;
-    let mut g = config(c, "force_loop");
+    let mut g = config(c, name);
     g.throughput(Throughput::Elements((L * L) as u64));
     let mut setup = None;
     g.bench_function(BenchmarkId::from_parameter(L), |b| {
-        let (lat, out) =
-            setup.get_or_insert_with(|| (warm_lattice(L, Parallelism::Serial), [0, 1, 2].map(|_| vec![0.0; L * L])));
+        let (lat, out) = setup.get_or_insert_with(|| {
+            (warm_lattice::<f64>(L, Parallelism::Serial), [0, 1, 2].map(|_| vec![R::default(); L * L]))
+        });
         let coupling = lat.params().material.coupling;
         let (b2, b3) = (&lat.basins2, &lat.basins3);
         let state = SiteState { e: lat.e.each_ref().map(|e| &e[..]), e0: [&b2.e0, &b3.e0], d: [&b2.d, &b3.d] };
@@ -158,9 +166,7 @@ fn fft_floor(c: &mut Criterion) {
     for l in SIZES {
         let mut f = FftFloor::new(l);
         g.throughput(Throughput::Elements((l * l) as u64));
-        g.bench_function(BenchmarkId::from_parameter(l), |b| {
-            b.iter(|| f.round_trip())
-        });
+        g.bench_function(BenchmarkId::from_parameter(l), |b| b.iter(|| f.round_trip()));
     }
     g.finish();
 }

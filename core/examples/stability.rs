@@ -14,7 +14,7 @@ fn relax(b: f64, alpha: f64, integrator: Integrator, dt: f64, seed: u64) -> Opti
     let m = Material::new(alpha, b, 0.0).unwrap();
     let params =
         LatticeParams::new(SystemSize::new(32).unwrap(), m, Drive::Strain { gd: 0.1 }, 0.01, integrator).unwrap();
-    let mut lat = Lattice::new(params, seed);
+    let mut lat: Lattice = Lattice::new(params, seed);
     while lat.strain() < 1.0 {
         lat.step().unwrap();
     }

@@ -11,20 +11,19 @@
 use std::f64::consts::{LOG2_E, PI};
 
 use crate::coupling::Coupling;
+use crate::real::Real;
 
-/// Adding and subtracting `1.5 * 2^52` rounds an `f64` of magnitude below `2^51` to the nearest
-/// integer (ties to even) with two additions, which vectorise where `round` does not.
-const ROUNDER: f64 = 6_755_399_441_055_744.0;
-
-/// Nearest integer to `x`, for `|x| < 2^51`.
+/// Nearest integer to `x` (ties to even) by adding and subtracting `1.5 * 2^m`, two additions
+/// that vectorise where `round` does not; for `|x| < 2^(m-1)`.
 #[inline(always)]
-fn round_fast(x: f64) -> f64 {
-    (x + ROUNDER) - ROUNDER
+fn round_fast<R: Real>(x: R) -> R {
+    (x + R::ROUNDER) - R::ROUNDER
 }
 
 // Near-minimax polynomials in `y = r^2` on `[0, 1/4]`, highest degree first, from mpmath at 40
 // digits: `chebyfit(lambda y: sin(pi sqrt(y)) / (pi sqrt(y)), [0, 0.25], 8)` (error 1.1e-16) and
-// `chebyfit(lambda y: cos(pi sqrt(y)), [0, 0.25], 9)` (error 3.9e-18).
+// `chebyfit(lambda y: cos(pi sqrt(y)), [0, 0.25], 9)` (error 3.9e-18). In `f32` the same
+// coefficients, rounded, are accurate to a few `f32` ulp.
 #[allow(clippy::excessive_precision)]
 const SIN_P: [f64; 8] = [
     -6.7270425170826265e-06,
@@ -55,22 +54,22 @@ const COS_P: [f64; 9] = [
 /// arithmetic, set the force loop's speed. Four chains cut it about fourfold for two more
 /// multiplications.
 #[inline(always)]
-fn poly<const N: usize>(p: &[f64; N], y: f64) -> f64 {
+fn poly<R: Real, const N: usize>(p: &[f64; N], y: R) -> R {
     let y2 = y * y;
     let y4 = y2 * y2;
-    let mut acc = [0.0; 4];
+    let mut acc = [R::default(); 4];
     for (i, &c) in p.iter().enumerate() {
         let k = (N - 1 - i) % 4;
-        acc[k] = acc[k] * y4 + c;
+        acc[k] = acc[k] * y4 + R::of(c);
     }
     (acc[0] + y * acc[1]) + y2 * (acc[2] + y * acc[3])
 }
 
 /// `(sin(pi r), cos(pi r))` for `|r| <= 1/2`.
 #[inline(always)]
-fn sin_cos_pi(r: f64) -> (f64, f64) {
+fn sin_cos_pi<R: Real>(r: R) -> (R, R) {
     let y = r * r;
-    (PI * r * poly(&SIN_P, y), poly(&COS_P, y))
+    (R::of(PI) * r * poly(&SIN_P, y), poly(&COS_P, y))
 }
 
 /// Energy `1 - cos(pi x / d)` and force `-(pi / d) sin(pi x / d)` of a basin at offset `x`, for
@@ -79,28 +78,24 @@ fn sin_cos_pi(r: f64) -> (f64, f64) {
 /// The half angle `u = x / 2d` is reduced to `r = u - round(u)`; `1 - cos(2 pi u) = 2 sin^2` and
 /// `sin(2 pi u) = 2 sin cos` of `pi r` need no sign fix-up, since both are even in the shift.
 #[inline(always)]
-pub fn basin_energy_and_force(x: f64, inv_d: f64) -> (f64, f64) {
-    let u = 0.5 * x * inv_d;
+pub fn basin_energy_and_force<R: Real>(x: R, inv_d: R) -> (R, R) {
+    let u = R::of(0.5) * x * inv_d;
     let (s, c) = sin_cos_pi(u - round_fast(u));
-    (2.0 * s * s, -2.0 * PI * inv_d * s * c)
+    (R::of(2.0) * s * s, R::of(-2.0 * PI) * inv_d * s * c)
 }
 
 /// Force alone, `-(pi / d) sin(pi x / d)`, for any `x` and `inv_d = 1 / d`: one polynomial
 /// instead of two. With
 /// `t = x / d = n + r`, `sin(pi t) = (-1)^n sin(pi r)`, the parity found by rounding `n / 2`.
 #[inline(always)]
-pub fn basin_force(x: f64, inv_d: f64) -> f64 {
+pub fn basin_force<R: Real>(x: R, inv_d: R) -> R {
     let t = x * inv_d;
     let n = round_fast(t);
     let r = t - n;
-    let odd = n - 2.0 * round_fast(0.5 * n); // -1, 0 or 1
-    let sign = 1.0 - 2.0 * odd * odd;
-    -PI * inv_d * sign * (PI * r * poly(&SIN_P, r * r))
+    let odd = n - R::of(2.0) * round_fast(R::of(0.5) * n); // -1, 0 or 1
+    let sign = R::of(1.0) - R::of(2.0) * odd * odd;
+    -(R::of(PI) * inv_d * sign * (R::of(PI) * r * poly(&SIN_P, r * r)))
 }
-
-/// `ln 2` split so that `k * LN2_HI` is exact for the `|k| < 2^10` used here (fdlibm's split).
-const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
 
 // `e^r` on `[-ln2/2, ln2/2]`: `chebyfit(exp, [-log(2)/2, log(2)/2], 12)` (error 3.2e-18).
 #[allow(clippy::excessive_precision)]
@@ -119,26 +114,24 @@ const EXP_P: [f64; 12] = [
     1.0,
 ];
 
-/// `e^z` for `|z| <= 700`: `2^k e^r` with `|r| <= ln2 / 2`; `2^k` is built from the exponent
-/// bits, which the rounding leaves in the low mantissa bits of `z log2 e + 1.5 * 2^52`.
+/// `e^z` for `|z| <= 80`: `2^k e^r` with `|r| <= ln2 / 2`; `2^k` is built from the exponent
+/// bits, which the rounding leaves in the low mantissa bits of `z log2 e + 1.5 * 2^m`.
 #[inline(always)]
-fn exp_fast(z: f64) -> f64 {
-    let shifted = z * LOG2_E + ROUNDER;
-    let k = shifted - ROUNDER;
-    let r = (z - k * LN2_HI) - k * LN2_LO;
-    let p = poly(&EXP_P, r);
-    let two_k = f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52);
-    p * two_k
+fn exp_fast<R: Real>(z: R) -> R {
+    let shifted = z * R::of(LOG2_E) + R::ROUNDER;
+    let k = shifted - R::ROUNDER;
+    let r = (z - k * R::LN2_HI) - k * R::LN2_LO;
+    poly(&EXP_P, r) * R::pow2_of_rounded(shifted)
 }
 
 /// `A(e1) = 1 - tanh(alpha e1)` and its slope `alpha sech^2(alpha e1)`, from `z = e^{2 alpha e1}`:
 /// `A = 2 / (z + 1)` and `sech^2 = A (2 - A)`, with no cancellation in either. Beyond
 /// `|alpha e1| = 20`, `tanh = +-1` to round-off, so the argument is clamped there.
 #[inline(always)]
-pub fn amplitude_and_slope(c: &Coupling, e1: f64) -> (f64, f64) {
-    let y = (c.alpha * e1).clamp(-20.0, 20.0);
-    let a = 2.0 / (exp_fast(2.0 * y) + 1.0);
-    (a, c.alpha * a * (2.0 - a))
+pub fn amplitude_and_slope<R: Real>(c: &Coupling, e1: R) -> (R, R) {
+    let y = (R::of(c.alpha) * e1).clamp_to(R::of(-20.0), R::of(20.0));
+    let a = R::of(2.0) / (exp_fast(R::of(2.0) * y) + R::of(1.0));
+    (a, R::of(c.alpha) * a * (R::of(2.0) - a))
 }
 
 /// One row's worth of state: strains and basins `(e0, D)` of components 2 and 3.
@@ -151,29 +144,53 @@ pub struct SiteState<'a> {
 
 crate::simd::avx2_dispatch! {
     /// Writes the local forces of `state` into `out` (without the pressure, which is uniform and
-    /// enters through the mean). Every slice must have the length of `out[0]`.
-    pub fn local_forces(c: &Coupling, state: SiteState<'_>, out: [&mut [f64]; 3]) => local_forces_body
+    /// enters through the mean), computed in `R` from offsets taken in `f64`. Every slice must
+    /// have the length of `out[0]`.
+    pub fn local_forces<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]; 3]) => local_forces_body
 }
 
+/// Sites converted to `R` at a time: the conversion loop runs at the lane count of `f64`, the
+/// arithmetic loop after it at that of `R` (twice as many lanes in `f32`).
+const CHUNK: usize = 64;
+
 #[inline(always)]
-fn local_forces_body(c: &Coupling, state: SiteState<'_>, out: [&mut [f64]; 3]) {
+fn local_forces_body<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]; 3]) {
     let [o1, o2, o3] = out;
     let n = o1.len();
-    // Equal lengths up front let the compiler drop the bounds checks and vectorise.
     let (o2, o3) = (&mut o2[..n], &mut o3[..n]);
     let [e1, e2, e3] = state.e.map(|e| &e[..n]);
     let [e0_2, e0_3] = state.e0.map(|e| &e[..n]);
     let [d2, d3] = state.d.map(|d| &d[..n]);
-    for s in 0..n {
-        // Division is the slowest packed instruction here and stalls the loop: one serves both
-        // reciprocals (`d2 d3` is in [1/4, 1], so the product costs one rounding, no range).
-        let q = 1.0 / (d2[s] * d3[s]);
-        let (inv_d2, inv_d3) = (d3[s] * q, d2[s] * q);
-        let (u2, f2) = basin_energy_and_force(e2[s] - e0_2[s], inv_d2);
-        let (amp, slope) = amplitude_and_slope(c, e1[s]);
-        o1[s] = -c.b * e1[s] + slope * u2;
-        o2[s] = amp * f2;
-        o3[s] = basin_force(e3[s] - e0_3[s], inv_d3);
+    let minus_b = R::of(-c.b);
+    let mut start = 0;
+    while start < n {
+        let m = CHUNK.min(n - start);
+        let range = start..start + m;
+        // Inputs in R: the volume strain, the shear offsets from the basin centres (taken in
+        // f64, where they are exact differences of large strains), the half-widths.
+        let mut v = [[R::default(); CHUNK]; 5];
+        let [v1, x2, x3, w2, w3] = &mut v;
+        for k in 0..m {
+            let s = start + k;
+            v1[k] = R::of(e1[s]);
+            x2[k] = R::of(e2[s] - e0_2[s]);
+            x3[k] = R::of(e3[s] - e0_3[s]);
+            w2[k] = R::of(d2[s]);
+            w3[k] = R::of(d3[s]);
+        }
+        let (o1, o2, o3) = (&mut o1[range.clone()], &mut o2[range.clone()], &mut o3[range]);
+        for k in 0..m {
+            // Division is the slowest packed instruction here and stalls the loop: one serves
+            // both reciprocals (`d2 d3` is in [1/4, 1], so the product costs one rounding).
+            let q = R::of(1.0) / (w2[k] * w3[k]);
+            let (inv_d2, inv_d3) = (w3[k] * q, w2[k] * q);
+            let (u2, f2) = basin_energy_and_force(x2[k], inv_d2);
+            let (amp, slope) = amplitude_and_slope(c, v1[k]);
+            o1[k] = minus_b * v1[k] + slope * u2;
+            o2[k] = amp * f2;
+            o3[k] = basin_force(x3[k], inv_d3);
+        }
+        start += m;
     }
 }
 
@@ -186,6 +203,7 @@ mod tests {
     /// A few ulp of the quantity's scale: the polynomials are compared with libm, which is
     /// itself correct to about one ulp.
     const TOL: f64 = 8.0 * f64::EPSILON;
+    const TOL32: f64 = 8.0 * f32::EPSILON as f64;
 
     proptest! {
         #[test]
@@ -198,15 +216,25 @@ mod tests {
             prop_assert!((f - f_ref).abs() <= tol * PI / d, "f {f} vs {f_ref}");
             let f_alone = basin_force(x, 1.0 / d);
             prop_assert!((f_alone - f_ref).abs() <= tol * PI / d, "force alone {f_alone} vs {f_ref}");
+            // In f32, from the offset rounded to f32: a few f32 ulp of the same scales.
+            let tol32 = TOL32 * (1.0 + PI * x.abs() / d);
+            let (u32_, f32_) = basin_energy_and_force(x as f32, 1.0 / d as f32);
+            prop_assert!((f64::from(u32_) - u_ref).abs() <= tol32 * 2.0, "f32 U {u32_} vs {u_ref}");
+            prop_assert!((f64::from(f32_) - f_ref).abs() <= tol32 * PI / d, "f32 f {f32_} vs {f_ref}");
+            let f_alone = basin_force(x as f32, 1.0 / d as f32);
+            prop_assert!((f64::from(f_alone) - f_ref).abs() <= tol32 * PI / d, "f32 force alone {f_alone} vs {f_ref}");
         }
 
         #[test]
         fn amplitude_matches_libm(e1 in -30.0f64..30.0, alpha in -2.0f64..2.0) {
             let c = Coupling { alpha, b: 4.0 };
-            let (a, slope) = amplitude_and_slope(&c, e1);
+            let (a, slope) = amplitude_and_slope::<f64>(&c, e1);
             let (a_ref, slope_ref) = c.amplitude_and_slope(e1);
             prop_assert!((a - a_ref).abs() <= TOL * 2.0, "A {a} vs {a_ref}");
             prop_assert!((slope - slope_ref).abs() <= TOL * alpha.abs(), "slope {slope} vs {slope_ref}");
+            let (a, slope) = amplitude_and_slope::<f32>(&c, e1 as f32);
+            prop_assert!((f64::from(a) - a_ref).abs() <= TOL32 * 2.0, "f32 A {a} vs {a_ref}");
+            prop_assert!((f64::from(slope) - slope_ref).abs() <= TOL32 * alpha.abs(), "f32 slope {slope} vs {slope_ref}");
         }
 
         #[test]
@@ -214,10 +242,16 @@ mod tests {
             let (e, e_ref) = (exp_fast(z), z.exp());
             prop_assert!((e - e_ref).abs() <= TOL * e_ref, "{e} vs {e_ref}");
         }
+
+        #[test]
+        fn exp_matches_libm_in_f32(z in -80.0f32..80.0) {
+            let (e, e_ref) = (f64::from(exp_fast(z)), f64::from(z).exp());
+            // The argument itself is exact; k ln2 is split so that the reduction adds no error.
+            prop_assert!((e - e_ref).abs() <= TOL32 * e_ref, "{e} vs {e_ref}");
+        }
     }
 
-    #[test]
-    fn the_avx2_copy_gives_the_same_bits() {
+    fn same_bits_in_both_copies<R: Real>(bits: fn(R) -> u64) {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
         let n = 203;
@@ -231,14 +265,20 @@ mod tests {
             e0: e0.each_ref().map(|x| &x[..]),
             d: d.each_ref().map(|x| &x[..]),
         };
-        let mut fast = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        let mut fast = [vec![R::default(); n], vec![R::default(); n], vec![R::default(); n]];
         let mut base = fast.clone();
         local_forces(&c, state, fast.each_mut().map(|x| &mut x[..]));
         local_forces_body(&c, state, base.each_mut().map(|x| &mut x[..]));
         for k in 0..3 {
-            let same = fast[k].iter().zip(&base[k]).all(|(a, b)| a.to_bits() == b.to_bits());
-            assert!(same, "component {k} differs between the dispatched and the baseline copy");
+            let same = fast[k].iter().zip(&base[k]).all(|(&a, &b)| bits(a) == bits(b));
+            assert!(same, "{}: component {k} differs between the dispatched and the baseline copy", R::NAME);
         }
+    }
+
+    #[test]
+    fn the_avx2_copy_gives_the_same_bits() {
+        same_bits_in_both_copies::<f64>(f64::to_bits);
+        same_bits_in_both_copies::<f32>(|x| u64::from(x.to_bits()));
     }
 
     #[test]
@@ -246,7 +286,8 @@ mod tests {
         // Mean e1 stays 0 at alpha = 0 only if the slope is exactly 0 and A exactly 1.
         let c = Coupling { alpha: 0.0, b: 4.0 };
         for e1 in [-1.0, 0.0, 0.3, 5.0] {
-            assert_eq!(amplitude_and_slope(&c, e1), (1.0, 0.0));
+            assert_eq!(amplitude_and_slope::<f64>(&c, e1), (1.0, 0.0));
+            assert_eq!(amplitude_and_slope::<f32>(&c, e1 as f32), (1.0, 0.0));
         }
     }
 
@@ -262,7 +303,8 @@ mod tests {
     #[test]
     fn nan_propagates() {
         let c = Coupling { alpha: 0.3, b: 4.0 };
-        assert!(amplitude_and_slope(&c, f64::NAN).0.is_nan());
+        assert!(amplitude_and_slope::<f64>(&c, f64::NAN).0.is_nan());
+        assert!(amplitude_and_slope::<f32>(&c, f32::NAN).0.is_nan());
         assert!(basin_energy_and_force(f64::NAN, 1.4).1.is_nan());
         assert!(basin_force(f64::NAN, 1.4).is_nan());
     }

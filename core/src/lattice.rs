@@ -17,6 +17,7 @@ use crate::forces::{self, SiteState};
 use crate::integrator::Integrator;
 use crate::params::{lattice_dt_bound, Drive, Dt, Material, ParamError, SystemSize};
 use crate::projection::Projector;
+use crate::real::{Precision, Real};
 use crate::rng::{solver_rng, SolverRng, Stream};
 use crate::simd::sum4;
 
@@ -28,9 +29,13 @@ pub struct LatticeParams {
     pub drive: Drive,
     pub dt: Dt,
     pub integrator: Integrator,
+    /// The precision of forces, rates and transforms (`f64` unless changed with
+    /// [`LatticeParams::with_precision`]); a [`Lattice<R>`] sets it to its `R`.
+    pub precision: Precision,
 }
 
 impl LatticeParams {
+    /// Parameters in double precision.
     pub fn new(
         size: SystemSize,
         material: Material,
@@ -40,7 +45,11 @@ impl LatticeParams {
     ) -> Result<Self, ParamError> {
         let c = material.coupling;
         let dt = Dt::new(dt, lattice_dt_bound(c.b, c.alpha))?;
-        Ok(Self { size, material, drive, dt, integrator })
+        Ok(Self { size, material, drive, dt, integrator, precision: Precision::F64 })
+    }
+
+    pub fn with_precision(self, precision: Precision) -> Self {
+        Self { precision, ..self }
     }
 }
 
@@ -87,8 +96,9 @@ pub struct StepInfo {
     pub jumps: u64,
 }
 
-/// The lattice and its state.
-pub struct Lattice {
+/// The lattice and its state. `R` is the precision of the forces, rates and transforms
+/// ([`Real`]); the state is `f64` either way.
+pub struct Lattice<R: Real = f64> {
     params: LatticeParams,
     /// Strain fields `e1, e2, e3`, row-major `L x L`.
     pub e: [Vec<f64>; 3],
@@ -104,11 +114,11 @@ pub struct Lattice {
     pub jumps: u64,
     /// Means of `e1, e2, e3` after the last step.
     pub means: [f64; 3],
-    rate: [Vec<f64>; 3],
+    rate: [Vec<R>; 3],
     /// Heun's second rate and predictor state; empty under Euler.
-    rate2: [Vec<f64>; 3],
+    rate2: [Vec<R>; 3],
     stage: [Vec<f64>; 3],
-    projector: Projector,
+    projector: Projector<R>,
     rng: SolverRng,
     /// What each row's increment pass found, reused every step.
     scans: Vec<RowScan>,
@@ -117,15 +127,27 @@ pub struct Lattice {
     pool: Arc<rayon::ThreadPool>,
 }
 
-impl std::fmt::Debug for Lattice {
+impl<R: Real> std::fmt::Debug for Lattice<R> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Lattice").field("params", &self.params).field("t", &self.t).finish_non_exhaustive()
+        let precision = R::NAME;
+        f.debug_struct("Lattice")
+            .field("params", &self.params)
+            .field("precision", &precision)
+            .field("t", &self.t)
+            .finish_non_exhaustive()
     }
 }
 
 /// Writes the local forces of state `e` into `out` (without the pressure, which is uniform and
 /// enters through the mean), a row of `l` sites at a time, in parallel inside a pool.
-fn local_forces(m: &Material, l: usize, e: &[Vec<f64>; 3], b2: &BasinField, b3: &BasinField, out: &mut [Vec<f64>; 3]) {
+fn local_forces<R: Real>(
+    m: &Material,
+    l: usize,
+    e: &[Vec<f64>; 3],
+    b2: &BasinField,
+    b3: &BasinField,
+    out: &mut [Vec<R>; 3],
+) {
     let [o1, o2, o3] = out;
     o1.par_chunks_mut(l).zip(o2.par_chunks_mut(l)).zip(o3.par_chunks_mut(l)).enumerate().for_each(
         |(i, ((o1, o2), o3))| {
@@ -154,9 +176,9 @@ struct RowScan {
 crate::simd::avx2_dispatch! {
     /// `e += dt (rate + mean_rates)` over one row, with the row's sums and flags. Branch-free, so
     /// that it vectorises; `basins` are the `(e0, D)` of components 2 and 3.
-    fn advance_row(
+    fn advance_row<R: Real>(
         e: [&mut [f64]; 3],
-        rate: [&[f64]; 3],
+        rate: [&[R]; 3],
         dt: f64,
         mean_rates: [f64; 3],
         basins: [(&[f64], &[f64]); 2],
@@ -164,9 +186,9 @@ crate::simd::avx2_dispatch! {
 }
 
 #[inline(always)]
-fn advance_row_body(
+fn advance_row_body<R: Real>(
     e: [&mut [f64]; 3],
-    rate: [&[f64]; 3],
+    rate: [&[R]; 3],
     dt: f64,
     mean_rates: [f64; 3],
     basins: [(&[f64], &[f64]); 2],
@@ -174,13 +196,13 @@ fn advance_row_body(
     let [e1, e2, e3] = e;
     let n = e1.len();
     for (e, r) in e1.iter_mut().zip(&rate[0][..n]) {
-        *e += dt * (r + mean_rates[0]);
+        *e += dt * (r.get() + mean_rates[0]);
     }
     let (mut leaves, mut overshoot) = (false, false);
     for ((c, e), (e0, d)) in [(1, &mut *e2), (2, &mut *e3)].into_iter().zip(basins) {
         let (e, r, e0, d) = (&mut e[..n], &rate[c][..n], &e0[..n], &d[..n]);
         for s in 0..n {
-            let de = dt * (r[s] + mean_rates[c]);
+            let de = dt * (r[s].get() + mean_rates[c]);
             let v = e[s] + de;
             e[s] = v;
             let x = v - e0[s];
@@ -192,7 +214,7 @@ fn advance_row_body(
     RowScan { sums, leaves, overshoot }
 }
 
-impl Lattice {
+impl<R: Real> Lattice<R> {
     /// Starts from `e = 0`, `e0 = 0`, random half-widths drawn from `seed`; serial.
     pub fn new(params: LatticeParams, seed: u64) -> Self {
         Self::with_parallelism(params, seed, Parallelism::Serial)
@@ -202,6 +224,7 @@ impl Lattice {
     ///
     /// Panics if the operating system refuses to start the threads.
     pub fn with_parallelism(params: LatticeParams, seed: u64, parallelism: Parallelism) -> Self {
+        let params = params.with_precision(R::PRECISION);
         let n = params.size.sites();
         let threads = parallelism.threads();
         let heun = params.integrator == Integrator::Heun;
@@ -214,6 +237,7 @@ impl Lattice {
         let basins2 = BasinField::new(n, &mut rng);
         let basins3 = BasinField::new(n, &mut rng);
         let zeros = || [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        let rates = || [vec![R::default(); n], vec![R::default(); n], vec![R::default(); n]];
         Self {
             params,
             e: zeros(),
@@ -224,8 +248,8 @@ impl Lattice {
             steps: 0,
             jumps: 0,
             means: [0.0; 3],
-            rate: zeros(),
-            rate2: if heun { zeros() } else { Default::default() },
+            rate: rates(),
+            rate2: if heun { rates() } else { Default::default() },
             stage: if heun { zeros() } else { Default::default() },
             projector: Projector::new(params.size, threads),
             rng,
@@ -255,11 +279,11 @@ impl Lattice {
     /// Projected rates of `state` into `out`; returns the uniform rates and the stress, or an
     /// error if any force was not finite.
     fn projected_rates(
-        projector: &mut Projector,
+        projector: &mut Projector<R>,
         params: &LatticeParams,
         state: &[Vec<f64>; 3],
         basins: (&BasinField, &BasinField),
-        out: &mut [Vec<f64>; 3],
+        out: &mut [Vec<R>; 3],
     ) -> Option<([f64; 3], f64)> {
         local_forces(&params.material, params.size.get(), state, basins.0, basins.1, out);
         let [o1, o2, o3] = out;
@@ -300,7 +324,7 @@ impl Lattice {
             Integrator::Heun => {
                 for ((stage, e), (rate, m)) in self.stage.iter_mut().zip(&self.e).zip(self.rate.iter().zip(m1)) {
                     for ((st, e), r) in stage.iter_mut().zip(e).zip(rate) {
-                        *st = e + dt * (r + m);
+                        *st = e + dt * (r.get() + m);
                     }
                 }
                 let basins = (&self.basins2, &self.basins3);
@@ -308,7 +332,7 @@ impl Lattice {
                     Self::projected_rates(&mut self.projector, &self.params, &self.stage, basins, &mut self.rate2)
                         .ok_or_else(|| self.locate_non_finite())?;
                 for (r, r2) in self.rate.iter_mut().zip(&self.rate2) {
-                    r.iter_mut().zip(r2).for_each(|(r, r2)| *r = 0.5 * (*r + r2));
+                    r.iter_mut().zip(r2).for_each(|(r, &r2)| *r = R::of(0.5) * (*r + r2));
                 }
                 ([0, 1, 2].map(|c| 0.5 * (m1[c] + m2[c])), 0.5 * (s1 + s2))
             }
@@ -382,7 +406,7 @@ impl Lattice {
         let l = self.size();
         for s in row {
             for (c, basin) in [(1, &self.basins2), (2, &self.basins3)] {
-                let moved = (dt * (self.rate[c][s] + mean_rates[c])).abs();
+                let moved = (dt * (self.rate[c][s].get() + mean_rates[c])).abs();
                 if moved > basin.d[s] {
                     let field = if c == 1 { "e2" } else { "e3" };
                     let (t, step, i, j, d) = (self.t, self.steps, s / l, s % l, basin.d[s]);
@@ -398,12 +422,13 @@ impl Lattice {
     /// (O(L)) and the thread stacks.
     pub fn buffer_bytes(&self) -> usize {
         let f64s = |v: &[Vec<f64>]| v.iter().map(|x| x.len() * std::mem::size_of::<f64>()).sum::<usize>();
+        let rates = |v: &[Vec<R>]| v.iter().map(|x| x.len() * std::mem::size_of::<R>()).sum::<usize>();
         let basins: usize = [&self.basins2, &self.basins3].iter().map(|b| (b.e0.len() + b.d.len()) * 8).sum();
         f64s(&self.e)
             + basins
             + self.activity.len() * std::mem::size_of::<u32>()
-            + f64s(&self.rate)
-            + f64s(&self.rate2)
+            + rates(&self.rate)
+            + rates(&self.rate2)
             + f64s(&self.stage)
             + self.scans.len() * std::mem::size_of::<RowScan>()
             + self.projector.buffer_bytes()
@@ -439,14 +464,15 @@ impl Lattice {
         total / e1.len() as f64
     }
 
-    /// Local (unprojected) forces of the current state, for tests and diagnostics.
+    /// Local (unprojected) forces of the current state, computed in `R`, for tests and
+    /// diagnostics.
     pub fn local_forces(&self) -> [Vec<f64>; 3] {
         let n = self.e[0].len();
-        let mut out = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        let mut out = [vec![R::default(); n], vec![R::default(); n], vec![R::default(); n]];
         self.pool.install(|| {
             local_forces(&self.params.material, self.size(), &self.e, &self.basins2, &self.basins3, &mut out)
         });
-        out
+        out.map(|f| f.into_iter().map(R::get).collect())
     }
 
     /// The imposed (strain control) or accumulated (stress control) mean shear strain.
@@ -462,13 +488,17 @@ mod tests {
     use proptest::prelude::*;
 
     fn lattice(l: i64, alpha: f64, b: f64, gd: f64, seed: u64) -> Lattice {
+        lattice_in(l, alpha, b, gd, seed)
+    }
+
+    fn lattice_in<R: Real>(l: i64, alpha: f64, b: f64, gd: f64, seed: u64) -> Lattice<R> {
         let m = Material::new(alpha, b, 0.0).unwrap();
         let p = LatticeParams::new(SystemSize::new(l).unwrap(), m, Drive::strain(gd).unwrap(), 0.01, Integrator::Euler)
             .unwrap();
         Lattice::new(p, seed)
     }
 
-    fn run_strain(lat: &mut Lattice, strain: f64) {
+    fn run_strain<R: Real>(lat: &mut Lattice<R>, strain: f64) {
         while lat.strain() < strain {
             lat.step().unwrap();
         }
@@ -526,25 +556,38 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_rate_is_compatible_and_the_strain_stays_compatible() {
-        let mut lat = lattice(8, 0.3, 4.0, 0.1, 3);
+    fn rate_and_strain_residuals<R: Real>() -> (f64, f64) {
+        let mut lat = lattice_in::<R>(8, 0.3, 4.0, 0.1, 3);
         run_strain(&mut lat, 0.5);
         assert!(lat.jumps > 0, "no plastic events in 0.5 strain");
-        let r = reference::residual([&lat.e[0], &lat.e[1], &lat.e[2]], 8);
-        assert!(r < 1e-12, "strain residual {r:e}");
+        let strain = reference::residual([&lat.e[0], &lat.e[1], &lat.e[2]], 8);
         // The increment of one step, taken from the rate buffer after a step, is compatible.
         lat.step().unwrap();
-        let r = reference::residual([&lat.rate[0], &lat.rate[1], &lat.rate[2]], 8);
-        assert!(r < 1e-12, "rate residual {r:e}");
+        let rate = lat.rate.each_ref().map(|r| r.iter().map(|x| x.get()).collect::<Vec<f64>>());
+        (reference::residual([&rate[0], &rate[1], &rate[2]], 8), strain)
+    }
+
+    #[test]
+    fn the_rate_is_compatible_and_the_strain_stays_compatible() {
+        let (rate, strain) = rate_and_strain_residuals::<f64>();
+        assert!(rate < 1e-12 && strain < 1e-12, "f64 residuals: rate {rate:e}, strain {strain:e}");
+        let (rate, strain) = rate_and_strain_residuals::<f32>();
+        eprintln!("measured: f32 rates, relative residual of the rate {rate:.1e}, of the strain {strain:.1e}");
+        // The rate is a small difference of forces of size pi / D, each rounded to f32.
+        assert!(rate < 3e-5 && strain < 1e-5, "f32 residuals: rate {rate:e}, strain {strain:e}");
     }
 
     #[test]
     fn energy_never_increases_at_zero_rate() {
+        energy_never_increases::<f64>(1e-12);
+        energy_never_increases::<f32>(1e-6);
+    }
+
+    fn energy_never_increases<R: Real>(tolerance: f64) {
         for integrator in [Integrator::Euler, Integrator::Heun] {
             let mut params = *lattice(16, 0.4, 4.0, 0.1, 9).params();
             params.integrator = integrator;
-            let mut lat = Lattice::new(params, 9);
+            let mut lat = Lattice::<R>::new(params, 9);
             run_strain(&mut lat, 1.0);
             lat.set_drive(Drive::Strain { gd: 0.0 });
             let first = lat.energy();
@@ -554,18 +597,27 @@ mod tests {
                 lat.step().unwrap();
                 let e = lat.energy();
                 largest_rise = largest_rise.max(e - last);
-                assert!(e <= last + 1e-12 * last.abs(), "{integrator:?}: energy rose at step {step}: {last} -> {e}");
+                assert!(
+                    e <= last + tolerance * last.abs(),
+                    "{integrator:?}: energy rose at step {step}: {last} -> {e}"
+                );
                 last = e;
             }
             eprintln!(
-                "measured: {integrator:?} relaxation {first:.4} -> {last:.4}, largest step change {largest_rise:.2e}"
+                "measured: {integrator:?} {} relaxation {first:.4} -> {last:.4}, largest step change {largest_rise:.2e}",
+                R::NAME
             );
         }
     }
 
     #[test]
     fn alpha_zero_leaves_mean_volume_at_round_off() {
-        let mut lat = lattice(16, 0.0, 4.0, 0.1, 4);
+        mean_volume_at_alpha_zero::<f64>(1e-13);
+        mean_volume_at_alpha_zero::<f32>(1e-6);
+    }
+
+    fn mean_volume_at_alpha_zero<R: Real>(bound: f64) {
+        let mut lat = lattice_in::<R>(16, 0.0, 4.0, 0.1, 4);
         let mut worst = 0.0f64;
         while lat.strain() < 2.0 {
             lat.step().unwrap();
@@ -575,8 +627,11 @@ mod tests {
         // Local e1 is not zero (the constraint couples it to plastic shear), its mean is.
         let spread = lat.e[0].iter().map(|x| x.abs()).fold(0.0, f64::max);
         assert!(spread > 1e-3, "local e1 should respond: {spread}");
-        eprintln!("measured: max |<e1>| over strain 2 at alpha = 0: {worst:.2e} (local max |e1| {spread:.3})");
-        assert!(worst < 1e-13, "mean e1 drifted to {worst:e}");
+        eprintln!(
+            "measured: {} max |<e1>| over strain 2 at alpha = 0: {worst:.2e} (local max |e1| {spread:.3})",
+            R::NAME
+        );
+        assert!(worst < bound, "mean e1 drifted to {worst:e}");
     }
 
     #[test]
@@ -621,10 +676,15 @@ mod tests {
 
     #[test]
     fn thread_count_does_not_change_bits() {
+        thread_count_does_not_change_bits_in::<f64>();
+        thread_count_does_not_change_bits_in::<f32>();
+    }
+
+    fn thread_count_does_not_change_bits_in<R: Real>() {
         let p = *lattice(32, 0.3, 4.0, 1.0, 5).params();
         let two = Parallelism::Threads(std::num::NonZeroUsize::new(2).unwrap());
         let three = Parallelism::Threads(std::num::NonZeroUsize::new(3).unwrap());
-        let mut runs: Vec<Lattice> =
+        let mut runs: Vec<Lattice<R>> =
             [Parallelism::Serial, two, three].map(|par| Lattice::with_parallelism(p, 21, par)).into();
         for lat in &mut runs {
             for _ in 0..150 {
@@ -654,8 +714,9 @@ mod tests {
             drive: Drive::Strain { gd: 0.1 },
             dt: Dt::beyond_bound_for_measurement(0.2),
             integrator: Integrator::Euler,
+            precision: Precision::F64,
         };
-        let mut lat = Lattice::new(params, 1);
+        let mut lat: Lattice = Lattice::new(params, 1);
         let err = (0..10_000).find_map(|_| lat.step().err()).expect("instability must be detected");
         assert!(matches!(err, StepError::Overshoot { .. }), "{err}");
     }
@@ -677,7 +738,7 @@ mod tests {
             Integrator::Euler,
         )
         .unwrap();
-        let mut lat = Lattice::new(params, 1);
+        let mut lat: Lattice = Lattice::new(params, 1);
         lat.basins2.d.fill(1.0);
         lat.basins3.d.fill(1.0);
         let slip = 1e-3;

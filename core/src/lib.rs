@@ -19,6 +19,7 @@ pub mod params;
 pub mod potential;
 pub mod preset;
 pub mod projection;
+pub mod real;
 pub mod rng;
 pub mod run;
 pub mod scenes;

@@ -15,10 +15,11 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
-use rustfft::num_complex::Complex64;
+use rustfft::num_complex::{Complex, Complex64};
 use rustfft::{Fft, FftPlanner};
 
 use crate::params::SystemSize;
+use crate::real::Real;
 use crate::simd::sum4;
 
 /// The compatibility vector `a` at wave vector `(kx, ky) = 2 pi (ix, iy) / L`, and `1 / |a|^2`
@@ -75,7 +76,7 @@ const TILE: usize = 16;
 
 /// `dst` is rows `first..first + dst.len() / src_rows` of the transpose of `src` (`src_rows x
 /// src_cols`, row-major), times `scale`. Tiled, so both sides stream through the cache.
-fn transpose_band(src: &[Complex64], src_cols: usize, dst: &mut [Complex64], first: usize, scale: f64) {
+fn transpose_band<R: Real>(src: &[Complex<R>], src_cols: usize, dst: &mut [Complex<R>], first: usize, scale: R) {
     let src_rows = src.len() / src_cols;
     let band = dst.len() / src_rows;
     for c0 in (0..band).step_by(TILE) {
@@ -111,11 +112,12 @@ crate::simd::avx2_dispatch! {
     /// is `a . F`: `Lx f = 2 f - f(i-1) - f(i+1)` is `qx^2` and `Bx f = f - f(i-1)` is
     /// `1 - e^{-i kx}` (likewise along y, periodic). `up` and `down` are rows `i - 1` and `i + 1`,
     /// as `[f1, f2, f3]`. Returns the row's sums of `f1, f2, f3`.
-    fn constraint_row(up: [&[f64]; 3], row: [&[f64]; 3], down: [&[f64]; 3], g: &mut [f64]) -> [f64; 3] => constraint_row_body
+    fn constraint_row<R: Real>(up: [&[R]; 3], row: [&[R]; 3], down: [&[R]; 3], g: &mut [R]) -> [f64; 3] => constraint_row_body
 }
 
 #[inline(always)]
-fn constraint_row_body(up: [&[f64]; 3], row: [&[f64]; 3], down: [&[f64]; 3], g: &mut [f64]) -> [f64; 3] {
+fn constraint_row_body<R: Real>(up: [&[R]; 3], row: [&[R]; 3], down: [&[R]; 3], g: &mut [R]) -> [f64; 3] {
+    let two = R::of(2.0);
     let l = g.len();
     let [u1, u2, u3] = up.map(|f| &f[..l]);
     let [r1, r2, r3] = row.map(|f| &f[..l]);
@@ -124,10 +126,10 @@ fn constraint_row_body(up: [&[f64]; 3], row: [&[f64]; 3], down: [&[f64]; 3], g: 
     macro_rules! site {
         ($j:expr, $jm:expr, $jp:expr) => {{
             let (j, jm, jp) = ($j, $jm, $jp);
-            let lx = 2.0 * (r1[j] - r2[j]) - (u1[j] - u2[j]) - (d1[j] - d2[j]);
-            let ly = 2.0 * (r1[j] + r2[j]) - (r1[jm] + r2[jm]) - (r1[jp] + r2[jp]);
+            let lx = two * (r1[j] - r2[j]) - (u1[j] - u2[j]) - (d1[j] - d2[j]);
+            let ly = two * (r1[j] + r2[j]) - (r1[jm] + r2[jm]) - (r1[jp] + r2[jp]);
             let bxby = (r3[j] - u3[j]) - (r3[jm] - u3[jm]);
-            g[j] = lx + ly + 2.0 * bxby;
+            g[j] = lx + ly + two * bxby;
         }};
     }
     periodic_row!(l, site);
@@ -139,23 +141,24 @@ crate::simd::avx2_dispatch! {
     /// of [`constraint_row`] applied to the multiplier field `h`: `(Lx + Ly) h`, `-(Lx - Ly) h`
     /// and `2 Fx Fy h`, `Fx h = h - h(i+1)` being `1 - e^{i kx}`. `up` and `down` are rows
     /// `i - 1` and `i + 1` of `h`.
-    fn correct_row(f: [&mut [f64]; 3], means: [f64; 3], up: &[f64], h: &[f64], down: &[f64]) => correct_row_body
+    fn correct_row<R: Real>(f: [&mut [R]; 3], means: [R; 3], up: &[R], h: &[R], down: &[R]) => correct_row_body
 }
 
 #[inline(always)]
-fn correct_row_body(f: [&mut [f64]; 3], means: [f64; 3], up: &[f64], h: &[f64], down: &[f64]) {
+fn correct_row_body<R: Real>(f: [&mut [R]; 3], means: [R; 3], up: &[R], h: &[R], down: &[R]) {
+    let two = R::of(2.0);
     let [f1, f2, f3] = f;
     let l = f1.len();
     let (f2, f3, up, h, down) = (&mut f2[..l], &mut f3[..l], &up[..l], &h[..l], &down[..l]);
     macro_rules! site {
         ($j:expr, $jm:expr, $jp:expr) => {{
             let (j, jm, jp) = ($j, $jm, $jp);
-            let lx = 2.0 * h[j] - up[j] - down[j];
-            let ly = 2.0 * h[j] - h[jm] - h[jp];
+            let lx = two * h[j] - up[j] - down[j];
+            let ly = two * h[j] - h[jm] - h[jp];
             let fxfy = (h[j] - down[j]) - (h[jp] - down[jp]);
             f1[j] -= means[0] + (lx + ly);
             f2[j] -= means[1] - (lx - ly);
-            f3[j] -= means[2] + 2.0 * fxfy;
+            f3[j] -= means[2] + two * fxfy;
         }};
     }
     periodic_row!(l, site);
@@ -173,46 +176,46 @@ fn correct_row_body(f: [&mut [f64]; 3], means: [f64; 3], up: &[f64], h: &[f64], 
 /// and stencils, of the transposed spectrum for the column transforms), each with its own
 /// scratch, run in parallel by rayon when called inside a pool. Every value is computed by the
 /// same operations whatever the banding, so the result does not depend on the thread count.
-pub struct Projector {
+pub struct Projector<R: Real = f64> {
     l: usize,
     /// Number of non-negative `ky` frequencies kept by the real FFT: `L/2 + 1`.
     h: usize,
     bands: usize,
-    r2c: Arc<dyn RealToComplex<f64>>,
-    c2r: Arc<dyn ComplexToReal<f64>>,
-    fwd: Arc<dyn Fft<f64>>,
-    inv: Arc<dyn Fft<f64>>,
+    r2c: Arc<dyn RealToComplex<R>>,
+    c2r: Arc<dyn ComplexToReal<R>>,
+    fwd: Arc<dyn Fft<R>>,
+    inv: Arc<dyn Fft<R>>,
     /// `|1 - e^{-i k}|^2` along an axis, for the kernel.
-    q2: Vec<f64>,
+    q2: Vec<R>,
     /// The constraint field, then (after the transforms) the multiplier field, `L x L` real.
-    multiplier: Vec<f64>,
+    multiplier: Vec<R>,
     /// Spectrum in transposed layout `[iy * L + ix]`.
-    spectrum: Vec<Complex64>,
+    spectrum: Vec<Complex<R>>,
     /// Row-layout spectrum `[ix * H + iy]`.
-    rows: Vec<Complex64>,
+    rows: Vec<Complex<R>>,
     /// Per-row sums of the three fields.
     sums: Vec<[f64; 3]>,
     /// One scratch buffer per band, long enough for any of the four transforms.
-    scratch: Vec<Vec<Complex64>>,
+    scratch: Vec<Vec<Complex<R>>>,
 }
 
-impl std::fmt::Debug for Projector {
+impl<R: Real> std::fmt::Debug for Projector<R> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Projector").field("l", &self.l).field("bands", &self.bands).finish_non_exhaustive()
     }
 }
 
-impl Projector {
+impl<R: Real> Projector<R> {
     /// Plans and buffers for `size`, with the work cut into `bands` (at least 1; use the number of
     /// threads that will run it).
     pub fn new(size: SystemSize, bands: usize) -> Self {
         let l = size.get();
         let h = l / 2 + 1;
         let bands = bands.clamp(1, h);
-        let mut rplanner = RealFftPlanner::<f64>::new();
+        let mut rplanner = RealFftPlanner::<R>::new();
         let r2c = rplanner.plan_fft_forward(l);
         let c2r = rplanner.plan_fft_inverse(l);
-        let mut cplanner = FftPlanner::<f64>::new();
+        let mut cplanner = FftPlanner::<R>::new();
         let fwd = cplanner.plan_fft_forward(l);
         let inv = cplanner.plan_fft_inverse(l);
         let scratch_len = [
@@ -232,20 +235,20 @@ impl Projector {
             c2r,
             fwd,
             inv,
-            q2: AxisFactors::new(l).q2,
-            multiplier: vec![0.0; l * l],
-            spectrum: vec![Complex64::default(); h * l],
-            rows: vec![Complex64::default(); h * l],
+            q2: AxisFactors::new(l).q2.into_iter().map(R::of).collect(),
+            multiplier: vec![R::default(); l * l],
+            spectrum: vec![Complex::default(); h * l],
+            rows: vec![Complex::default(); h * l],
             sums: vec![[0.0; 3]; l],
-            scratch: vec![vec![Complex64::default(); scratch_len]; bands],
+            scratch: vec![vec![Complex::default(); scratch_len]; bands],
         }
     }
 
     /// Bytes held by the multiplier field, the two spectra, the row sums and the scratch.
     pub fn buffer_bytes(&self) -> usize {
-        let complex = std::mem::size_of::<Complex64>();
+        let real = std::mem::size_of::<R>();
         let complexes = self.spectrum.len() + self.rows.len() + self.scratch.iter().map(Vec::len).sum::<usize>();
-        complexes * complex + self.multiplier.len() * 8 + self.sums.len() * 24
+        (2 * complexes + self.multiplier.len()) * real + self.sums.len() * std::mem::size_of::<[f64; 3]>()
     }
 
     /// Rows per band when `n` rows are cut into the projector's bands.
@@ -257,7 +260,7 @@ impl Projector {
     /// means. Fields are `L x L`, row-major.
     ///
     /// Panics if a field does not have `L^2` values.
-    pub fn project(&mut self, fields: [&mut [f64]; 3]) -> [f64; 3] {
+    pub fn project(&mut self, fields: [&mut [R]; 3]) -> [f64; 3] {
         let l = self.l;
         for f in &fields {
             assert_eq!(f.len(), l * l, "field must have L^2 values");
@@ -270,7 +273,7 @@ impl Projector {
 
     /// Writes the constraint field into `multiplier` and returns the fields' means (row sums
     /// added in row order).
-    fn constraint(&mut self, f: [&[f64]; 3]) -> [f64; 3] {
+    fn constraint(&mut self, f: [&[R]; 3]) -> [f64; 3] {
         let l = self.l;
         let band = self.band_rows(l);
         let row = |i: usize| f.map(|f| &f[i * l..(i + 1) * l]);
@@ -313,18 +316,18 @@ impl Projector {
         let (rows, fwd, inv, q2) = (&self.rows, &self.fwd, &self.inv, &self.q2);
         let band = self.band_rows(h);
         self.spectrum.par_chunks_mut(band * l).zip(&mut self.scratch).enumerate().for_each(|(b, (spec, scratch))| {
-            transpose_band(rows, h, spec, b * band, 1.0);
+            transpose_band(rows, h, spec, b * band, R::of(1.0));
             fwd.process_with_scratch(spec, scratch);
             for (r, col) in spec.chunks_exact_mut(l).enumerate() {
                 let qy2 = q2[b * band + r];
                 for (s, &qx2) in col.iter_mut().zip(q2) {
                     let q = qx2 + qy2;
-                    *s *= if q > 0.0 { 0.5 / (q * q) } else { 0.0 };
+                    *s = if q > R::default() { *s * (R::of(0.5) / (q * q)) } else { Complex::default() };
                 }
             }
             inv.process_with_scratch(spec, scratch);
         });
-        let scale = 1.0 / (l * l) as f64;
+        let scale = R::of(1.0 / (l * l) as f64);
         let (spec, c2r) = (&self.spectrum, &self.c2r);
         self.rows
             .par_chunks_mut(rows_band * h)
@@ -335,16 +338,17 @@ impl Projector {
                 transpose_band(spec, l, rows, b * rows_band, scale);
                 for (row_in, row_out) in rows.chunks_exact_mut(h).zip(out.chunks_exact_mut(l)) {
                     // The DC and Nyquist bins of a real row are real; round-off is dropped here.
-                    row_in[0].im = 0.0;
-                    row_in[h - 1].im = 0.0;
+                    row_in[0].im = R::default();
+                    row_in[h - 1].im = R::default();
                     c2r.process_with_scratch(row_in, row_out, scratch).expect("buffer sizes fixed at construction");
                 }
             });
     }
 
     /// `f_c -= mean_c + conj(a_c) h`, row by row.
-    fn correct(&mut self, fields: [&mut [f64]; 3], means: [f64; 3]) {
+    fn correct(&mut self, fields: [&mut [R]; 3], means: [f64; 3]) {
         let l = self.l;
+        let means = means.map(R::of);
         let band = self.band_rows(l);
         let h = &self.multiplier;
         let [f1, f2, f3] = fields;

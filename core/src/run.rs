@@ -7,6 +7,7 @@ use crate::observe::{Observer, Progress, SeriesRow};
 use crate::one_site::OneSite;
 use crate::outcome::{Outcome, Scalar};
 use crate::params::{Drive, ParamError};
+use crate::real::{Precision, Real};
 use crate::scenes;
 use crate::spec::{PointRun, PointSpec, Preset, Span};
 use crate::SOLVER_VERSION;
@@ -87,7 +88,7 @@ impl Dynamics for OneSite {
     }
 }
 
-impl Dynamics for Lattice {
+impl<R: Real> Dynamics for Lattice<R> {
     fn advance(&mut self) -> Result<Sample, StepError> {
         let s = self.step()?;
         Ok(Sample { stress: s.stress, rate: s.rate, jumps: s.jumps })
@@ -232,6 +233,22 @@ fn preset_errors(preset: Preset, scalars: &[Scalar]) -> Vec<Scalar> {
         .collect()
 }
 
+/// `$body` with the type `$r` bound to the [`Real`] of `$precision`.
+macro_rules! in_precision {
+    ($precision:expr, |$r:ident| $body:expr) => {
+        match $precision {
+            Precision::F64 => {
+                type $r = f64;
+                $body
+            }
+            Precision::F32 => {
+                type $r = f32;
+                $body
+            }
+        }
+    };
+}
+
 /// Validates and runs a point.
 pub fn run_point(spec: &PointSpec, observer: &mut dyn Observer) -> Result<Outcome, RunError> {
     let normalized = spec.normalized()?;
@@ -241,15 +258,15 @@ pub fn run_point(spec: &PointSpec, observer: &mut dyn Observer) -> Result<Outcom
             scenes::steady::run(OneSite::new(*params, point.seed), &point, protocol, &[], observer)?
         }
         PointRun::LocalYield { material } => scenes::local_yield::run(*material),
-        PointRun::Lattice { params, protocol, maps } => {
-            scenes::steady::run(Lattice::new(*params, point.seed), &point, protocol, maps, observer)?
-        }
-        PointRun::Slip { params, protocol, windows } => {
-            scenes::slip::run(Lattice::new(*params, point.seed), &point, protocol, *windows, observer)?
-        }
-        PointRun::Annealed { params, protocol } => {
-            scenes::annealed::run(Lattice::new(*params, point.seed), &point, protocol, observer)?
-        }
+        PointRun::Lattice { params, protocol, maps } => in_precision!(params.precision, |R| {
+            scenes::steady::run(Lattice::<R>::new(*params, point.seed), &point, protocol, maps, observer)?
+        }),
+        PointRun::Slip { params, protocol, windows } => in_precision!(params.precision, |R| {
+            scenes::slip::run(Lattice::<R>::new(*params, point.seed), &point, protocol, *windows, observer)?
+        }),
+        PointRun::Annealed { params, protocol } => in_precision!(params.precision, |R| {
+            scenes::annealed::run(Lattice::<R>::new(*params, point.seed), &point, protocol, observer)?
+        }),
     };
     let mut scalars = result.scalars;
     scalars.extend(preset_errors(normalized.preset.unwrap_or_default(), &scalars));
@@ -337,6 +354,41 @@ mod tests {
         let mut other = spec.clone();
         other.seed = Some(2);
         assert_ne!(run_point(&other, &mut Silent).unwrap().scalars, a.scalars);
+    }
+
+    /// Single-precision rates change the trajectory beyond a small strain (the dynamics is
+    /// chaotic) but not the statistics; the point records its precision.
+    #[test]
+    fn single_precision_agrees_with_double_in_the_mean() {
+        let spec = |precision| PointSpec {
+            model: Some(ModelKind::Lattice),
+            l: Some(32),
+            alpha: Some(0.2),
+            transient_strain: Some(1.0),
+            window_strain: Some(2.0),
+            precision,
+            ..Default::default()
+        };
+        let f64_run = run_point(&spec(None), &mut Silent).unwrap();
+        let f32_run = run_point(&spec(Some(Precision::F32)), &mut Silent).unwrap();
+        assert_eq!(f64_run.spec.precision, Some(Precision::F64));
+        assert_eq!(f32_run.spec.precision, Some(Precision::F32));
+        assert_ne!(f32_run.scalars, f64_run.scalars);
+        for name in ["sigma", "e1"] {
+            let (a, b) = (f64_run.scalar(name).unwrap(), f32_run.scalar(name).unwrap());
+            let err = (a.error.unwrap().powi(2) + b.error.unwrap().powi(2)).sqrt();
+            eprintln!(
+                "measured: {name} f64 {:.4} +- {:.4}, f32 {:.4} +- {:.4}",
+                a.value,
+                a.error.unwrap(),
+                b.value,
+                b.error.unwrap()
+            );
+            assert!((a.value - b.value).abs() < 4.0 * err, "{name}: f64 {a:?} vs f32 {b:?}");
+        }
+        let mut one = one_site(0.1, 0.1);
+        one.precision = Some(Precision::F32);
+        assert!(matches!(run_point(&one, &mut Silent), Err(RunError::Invalid(e)) if e.field == "precision"));
     }
 
     #[test]

@@ -10,6 +10,7 @@ use crate::one_site::OneSiteParams;
 use crate::params::{in_range, lattice_dt_bound, limits, one_site_dt_bound, Drive, Material, ParamError, SystemSize};
 use crate::potential::PotentialKind;
 pub use crate::preset::Preset;
+pub use crate::real::Precision;
 
 /// Which model a point runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -153,6 +154,9 @@ pub struct PointSpec {
     pub dt: Option<f64>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub integrator: Option<Integrator>,
+    /// Lattice: the precision of forces, rates and FFTs (the state is always `f64`).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub precision: Option<Precision>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub transient_strain: Option<f64>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
@@ -406,6 +410,7 @@ impl PointSpec {
             ModelKind::OneSite => {
                 refuse_field("L", &self.l, "model one_site")?;
                 refuse_field("maps", &self.maps, "model one_site")?;
+                refuse_field("precision", &self.precision, "model one_site (it computes in f64)")?;
                 let (b, potential) = if scene == SceneKind::LocalFriction {
                     if self.potential.is_some_and(|p| p != PotentialKind::Stochastic) {
                         return Err(ParamError::new(
@@ -440,6 +445,7 @@ impl PointSpec {
                 refuse_field("k", &self.k, "model lattice (the lattice has no spring)")?;
                 refuse_field("potential", &self.potential, "model lattice (its basins are always stochastic)")?;
                 s.b.get_or_insert(B_LATTICE);
+                s.precision.get_or_insert_with(Precision::default);
                 s.l.get_or_insert(match scene {
                     SceneKind::NonUniformYielding => NON_UNIFORM_L,
                     SceneKind::Annealed => ANNEAL_L,
@@ -505,6 +511,7 @@ impl PointSpec {
             ("k", self.k.is_some()),
             ("dt", self.dt.is_some()),
             ("integrator", self.integrator.is_some()),
+            ("precision", self.precision.is_some()),
             ("transient_strain", self.transient_strain.is_some()),
             ("window_strain", self.window_strain.is_some()),
             ("transient_time", self.transient_time.is_some()),
@@ -603,7 +610,8 @@ impl PointSpec {
         };
         let lattice = || -> Result<LatticeParams, ParamError> {
             let size = SystemSize::new(s.l.unwrap_or(defaults::L))?;
-            LatticeParams::new(size, material, drive, dt, integrator)
+            Ok(LatticeParams::new(size, material, drive, dt, integrator)?
+                .with_precision(s.precision.unwrap_or_default()))
         };
         let run = match s.model.expect("filled by normalized") {
             ModelKind::OneSite => {

@@ -5,7 +5,7 @@
 use yieldsweep_core::observe::Silent;
 use yieldsweep_core::params::lattice_dt_bound;
 use yieldsweep_core::run::{run_point, RunError};
-use yieldsweep_core::spec::{ModelKind, PointSpec};
+use yieldsweep_core::spec::{ModelKind, PointSpec, Precision};
 
 fn lattice(l: i64) -> PointSpec {
     PointSpec {
@@ -49,10 +49,12 @@ fn every_corner_of_alpha_b_gd_p_runs_finite() {
                 for &p in &[-2.0, 5.0] {
                     let what = format!("alpha {alpha} B {b} gd {gd} p {p}");
                     let window = (gd * 200.0).min(1.0);
-                    let mut s = lattice(8);
-                    (s.alpha, s.b, s.gd, s.p, s.window_strain) =
-                        (Some(alpha), Some(b), Some(gd), Some(p), Some(window));
-                    finite_or_refused(&s, &format!("lattice {what}"));
+                    for precision in [Precision::F64, Precision::F32] {
+                        let mut s = lattice(8);
+                        (s.alpha, s.b, s.gd, s.p, s.window_strain, s.precision) =
+                            (Some(alpha), Some(b), Some(gd), Some(p), Some(window), Some(precision));
+                        finite_or_refused(&s, &format!("lattice {precision:?} {what}"));
+                    }
                     let mut s = one_site();
                     (s.alpha, s.b, s.gd, s.p, s.window_strain) =
                         (Some(alpha), Some(b), Some(gd), Some(p), Some(window));
@@ -65,12 +67,14 @@ fn every_corner_of_alpha_b_gd_p_runs_finite() {
 
 #[test]
 fn smallest_and_large_lattices_run() {
-    let mut s = lattice(4);
-    s.window_strain = Some(1.0);
-    assert!(run_point(&s, &mut Silent).unwrap().all_finite());
-    let mut s = lattice(1024);
-    s.window_strain = Some(0.002);
-    assert!(run_point(&s, &mut Silent).unwrap().all_finite());
+    for precision in [Precision::F64, Precision::F32] {
+        let mut s = lattice(4);
+        (s.window_strain, s.precision) = (Some(1.0), Some(precision));
+        assert!(run_point(&s, &mut Silent).unwrap().all_finite(), "L = 4, {precision:?}");
+        let mut s = lattice(1024);
+        (s.window_strain, s.precision) = (Some(0.002), Some(precision));
+        assert!(run_point(&s, &mut Silent).unwrap().all_finite(), "L = 1024, {precision:?}");
+    }
 }
 
 #[test]

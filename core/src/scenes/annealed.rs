@@ -16,6 +16,7 @@ use crate::lattice::Lattice;
 use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
 use crate::params::Drive;
+use crate::real::Real;
 use crate::run::{steps_for, Dynamics, RunError, Runner};
 use crate::spec::{AnnealProtocol, Point, Span};
 use crate::stats::BlockAverager;
@@ -45,7 +46,7 @@ fn diffuse(e0: &mut [f64], scratch: &mut [f64], l: usize, rate: f64) {
 /// The long-annealing limit: every basin centre and strain set to the sample's mean strain, so
 /// that each site sits at the bottom of its basin with no internal stress. The half-widths,
 /// whose distribution the steady state has shaped, are kept.
-fn make_uniform(m: &mut Lattice) {
+fn make_uniform<R: Real>(m: &mut Lattice<R>) {
     let n = m.e[0].len() as f64;
     let means: Vec<f64> = m.e.iter().map(|f| f.iter().sum::<f64>() / n).collect();
     m.e[0].fill(means[0]);
@@ -55,8 +56,8 @@ fn make_uniform(m: &mut Lattice) {
     }
 }
 
-pub fn run(
-    model: Lattice,
+pub fn run<R: Real>(
+    model: Lattice<R>,
     point: &Point,
     protocol: &AnnealProtocol,
     observer: &mut dyn Observer,

@@ -15,6 +15,7 @@ pub mod steady;
 
 use crate::lattice::Lattice;
 use crate::one_site::OneSite;
+use crate::real::Real;
 
 /// A view of a lattice's fields: `(L, e1, e2, activity)`.
 pub type FieldView<'a> = (usize, &'a [f64], &'a [f64], &'a [u32]);
@@ -30,7 +31,7 @@ impl Fields for OneSite {
     }
 }
 
-impl Fields for Lattice {
+impl<R: Real> Fields for Lattice<R> {
     fn fields(&self) -> Option<FieldView<'_>> {
         Some((self.size(), &self.e[0], &self.e[1], &self.activity))
     }

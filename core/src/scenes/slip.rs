@@ -9,6 +9,7 @@ use crate::analysis::correlation::{autocorrelation, slip_angles};
 use crate::lattice::Lattice;
 use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
+use crate::real::Real;
 use crate::run::{steps_for, Dynamics, RunError, Runner};
 use crate::spec::{Point, Protocol};
 use crate::stats::blocking_error_with;
@@ -25,8 +26,8 @@ fn mean_and_error(x: &[f64]) -> (f64, Option<f64>) {
     (m, blocking_error_with(x, MIN_WINDOW_BLOCKS.min(x.len())))
 }
 
-pub fn run(
-    model: Lattice,
+pub fn run<R: Real>(
+    model: Lattice<R>,
     point: &Point,
     protocol: &Protocol,
     windows: u32,

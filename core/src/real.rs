@@ -1,0 +1,150 @@
+//! The precision of a lattice's forces, rates and transforms: `f64`, or `f32` for speed.
+//!
+//! The state (strains, basins) is `f64` in either case, so that small increments of large
+//! strains are not rounded away; only the forces, the projected rates and the FFT work in the
+//! chosen [`Real`]. Every operation is IEEE-rounded in that type, so runs are as reproducible in
+//! `f32` as in `f64`.
+
+use std::fmt::Debug;
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// The precision a lattice point computes its forces, rates and transforms in.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Precision {
+    /// Double precision throughout.
+    #[default]
+    F64,
+    /// Single-precision forces, rates and FFTs on a double-precision state: faster, with a
+    /// relative error of about 1e-7 in each rate (`docs/ACCURACY.md` gives what it does to the
+    /// results).
+    F32,
+}
+
+/// A floating-point type the lattice can compute its rates in.
+pub trait Real:
+    rustfft::FftNum
+    + Default
+    + PartialOrd
+    + Debug
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+{
+    /// `"f64"` or `"f32"`.
+    const NAME: &'static str;
+    const PRECISION: Precision;
+    /// `1.5 * 2^m` (`m` mantissa bits): adding and subtracting it rounds to an integer.
+    const ROUNDER: Self;
+    /// `ln 2` split so that `k * LN2_HI` is exact for the small `k` of [`crate::forces`].
+    const LN2_HI: Self;
+    const LN2_LO: Self;
+
+    /// The nearest value of this type.
+    fn of(x: f64) -> Self;
+    /// The exact `f64` value.
+    fn get(self) -> f64;
+    fn abs(self) -> Self;
+    fn is_finite(self) -> bool;
+    /// `x` clamped to `[lo, hi]`.
+    fn clamp_to(self, lo: Self, hi: Self) -> Self;
+    /// `2^k`, where `shifted = x + ROUNDER` rounded `x` to the integer `k` (held in its low
+    /// mantissa bits), for `k` in the normal exponent range.
+    fn pow2_of_rounded(shifted: Self) -> Self;
+}
+
+impl Real for f64 {
+    const NAME: &'static str = "f64";
+    const PRECISION: Precision = Precision::F64;
+    const ROUNDER: Self = 6_755_399_441_055_744.0;
+    const LN2_HI: Self = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: Self = f64::from_bits(0x3dea_39ef_3579_3c76);
+
+    #[inline(always)]
+    fn of(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn get(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+    #[inline(always)]
+    fn clamp_to(self, lo: Self, hi: Self) -> Self {
+        self.clamp(lo, hi)
+    }
+    #[inline(always)]
+    fn pow2_of_rounded(shifted: Self) -> Self {
+        f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52)
+    }
+}
+
+impl Real for f32 {
+    const NAME: &'static str = "f32";
+    const PRECISION: Precision = Precision::F32;
+    const ROUNDER: Self = 12_582_912.0;
+    // fdlibm's single-precision split (e_expf.c).
+    const LN2_HI: Self = f32::from_bits(0x3f31_7180);
+    const LN2_LO: Self = f32::from_bits(0x3717_f7d1);
+
+    #[inline(always)]
+    fn of(x: f64) -> Self {
+        x as f32
+    }
+    #[inline(always)]
+    fn get(self) -> f64 {
+        f64::from(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f32::abs(self)
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
+    }
+    #[inline(always)]
+    fn clamp_to(self, lo: Self, hi: Self) -> Self {
+        self.clamp(lo, hi)
+    }
+    #[inline(always)]
+    fn pow2_of_rounded(shifted: Self) -> Self {
+        f32::from_bits(shifted.to_bits().wrapping_add(127) << 23)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pow2<R: Real>(k: i32) -> f64 {
+        let shifted = R::of(f64::from(k)) + R::ROUNDER;
+        R::pow2_of_rounded(shifted).get()
+    }
+
+    #[test]
+    fn powers_of_two_from_the_rounder() {
+        for k in -100..100 {
+            assert_eq!(pow2::<f64>(k), 2f64.powi(k), "f64 k = {k}");
+            assert_eq!(pow2::<f32>(k), 2f64.powi(k), "f32 k = {k}");
+        }
+    }
+
+    #[test]
+    fn ln2_splits_add_up() {
+        assert!((f64::LN2_HI + f64::LN2_LO - std::f64::consts::LN_2).abs() < 1e-17);
+        assert!((f64::from(f32::LN2_HI) + f64::from(f32::LN2_LO) - std::f64::consts::LN_2).abs() < 1e-10);
+    }
+}
