@@ -18,7 +18,7 @@ const ROUNDER: f64 = 6_755_399_441_055_744.0;
 
 /// Nearest integer to `x`, for `|x| < 2^51`.
 #[inline(always)]
-fn round_fast(x: f64) -> f64 {
+pub fn round_fast(x: f64) -> f64 {
     (x + ROUNDER) - ROUNDER
 }
 

@@ -5,11 +5,13 @@
 use crate::lattice::{Lattice, StepError};
 use crate::observe::{Observer, Progress, SeriesRow};
 use crate::one_site::OneSite;
-use crate::outcome::{Outcome, Scalar};
+use crate::outcome::{Outcome, Scalar, SceneResult};
 use crate::params::{Drive, ParamError};
 use crate::scenes;
-use crate::spec::{PointRun, PointSpec, Preset, Span};
+use crate::spec::{Point, PointRun, PointSpec, Preset, Span};
 use crate::SOLVER_VERSION;
+
+pub mod batch;
 
 /// Why a point produced no result.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -58,20 +60,17 @@ impl Dynamics for OneSite {
     fn advance(&mut self) -> Result<Sample, StepError> {
         let before = self.jumps;
         let s = self.step();
-        if !(self.e1.is_finite() && self.e2.is_finite()) {
-            let field = if self.e1.is_finite() { "e2" } else { "e1" };
-            return Err(StepError::NonFinite { field, t: self.t, step: (self.t / self.dt()) as u64, i: 0, j: 0 });
-        }
+        self.check_finite()?;
         Ok(Sample { stress: s.stress, rate: s.rate, jumps: self.jumps - before })
     }
     fn time(&self) -> f64 {
-        self.t
+        self.t()
     }
     fn strain(&self) -> f64 {
         OneSite::strain(self)
     }
     fn mean_e1(&self) -> f64 {
-        self.e1
+        self.e1()
     }
     fn mean_e3(&self) -> f64 {
         0.0
@@ -232,25 +231,46 @@ fn preset_errors(preset: Preset, scalars: &[Scalar]) -> Vec<Scalar> {
         .collect()
 }
 
-/// Validates and runs a point.
-pub fn run_point(spec: &PointSpec, observer: &mut dyn Observer) -> Result<Outcome, RunError> {
+/// A point's spec with every default filled in, and the validated point.
+pub(crate) fn prepare(spec: &PointSpec) -> Result<(PointSpec, Point), RunError> {
     let normalized = spec.normalized()?;
     let point = normalized.validate()?;
+    Ok((normalized, point))
+}
+
+/// Validates and runs a point.
+pub fn run_point(spec: &PointSpec, observer: &mut dyn Observer) -> Result<Outcome, RunError> {
+    let (normalized, point) = prepare(spec)?;
+    run_prepared(normalized, &point, observer)
+}
+
+/// Runs a prepared point alone.
+pub(crate) fn run_prepared(
+    normalized: PointSpec,
+    point: &Point,
+    observer: &mut dyn Observer,
+) -> Result<Outcome, RunError> {
     let result = match &point.run {
         PointRun::OneSite { params, protocol } => {
-            scenes::steady::run(OneSite::new(*params, point.seed), &point, protocol, &[], observer)?
+            scenes::steady::run(OneSite::new(*params, point.seed), point, protocol, &[], observer)?
         }
         PointRun::LocalYield { material } => scenes::local_yield::run(*material),
         PointRun::Lattice { params, protocol, maps } => {
-            scenes::steady::run(Lattice::new(*params, point.seed), &point, protocol, maps, observer)?
+            scenes::steady::run(Lattice::new(*params, point.seed), point, protocol, maps, observer)?
         }
         PointRun::Slip { params, protocol, windows } => {
-            scenes::slip::run(Lattice::new(*params, point.seed), &point, protocol, *windows, observer)?
+            scenes::slip::run(Lattice::new(*params, point.seed), point, protocol, *windows, observer)?
         }
         PointRun::Annealed { params, protocol } => {
-            scenes::annealed::run(Lattice::new(*params, point.seed), &point, protocol, observer)?
+            scenes::annealed::run(Lattice::new(*params, point.seed), point, protocol, observer)?
         }
     };
+    finish(normalized, point, result)
+}
+
+/// The outcome of a point from its scene's result: adds the spec, seed, version and the
+/// preset's expected errors, and refuses a non-finite number.
+pub(crate) fn finish(normalized: PointSpec, point: &Point, result: SceneResult) -> Result<Outcome, RunError> {
     let mut scalars = result.scalars;
     scalars.extend(preset_errors(normalized.preset.unwrap_or_default(), &scalars));
     let outcome = Outcome {
