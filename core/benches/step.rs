@@ -9,7 +9,6 @@
 //!   place, without transposes or projection. The step cannot be cheaper than this with these
 //!   libraries; `step / floor` is the overhead left to remove.
 //! - `force_loop/256`: the local force loop alone, for the step's breakdown.
-//! - `one_site/steps/1000`: the one-site model, throughput in steps.
 //!
 //! `scripts/bench-report` turns the medians into `docs/PERFORMANCE.md`.
 
@@ -22,9 +21,7 @@ use rustfft::FftPlanner;
 use yieldsweep_core::forces::{self, SiteState};
 use yieldsweep_core::integrator::Integrator;
 use yieldsweep_core::lattice::{Lattice, LatticeParams, Parallelism};
-use yieldsweep_core::one_site::{OneSite, OneSiteParams};
 use yieldsweep_core::params::{Drive, Material, SystemSize};
-use yieldsweep_core::potential::PotentialKind;
 
 const SIZES: [usize; 5] = [64, 128, 256, 512, 1024];
 
@@ -168,24 +165,5 @@ fn fft_floor(c: &mut Criterion) {
     g.finish();
 }
 
-fn one_site(c: &mut Criterion) {
-    const STEPS: u64 = 1000;
-    let mut g = config(c, "one_site");
-    let m = Material::new(0.3, 1.0, 0.0).unwrap();
-    let params =
-        OneSiteParams::new(m, PotentialKind::Stochastic, Drive::strain(0.1).unwrap(), 0.1, 0.01, Integrator::Euler)
-            .unwrap();
-    let mut model = OneSite::new(params, 1);
-    g.throughput(Throughput::Elements(STEPS));
-    g.bench_function(BenchmarkId::new("steps", STEPS), |b| {
-        b.iter(|| {
-            for _ in 0..STEPS {
-                criterion::black_box(model.step());
-            }
-        })
-    });
-    g.finish();
-}
-
-criterion_group!(benches, lattice_step, force_loop, fft_floor, one_site);
+criterion_group!(benches, lattice_step, force_loop, fft_floor);
 criterion_main!(benches);
