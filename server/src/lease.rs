@@ -1,4 +1,5 @@
-//! The worker protocol: lease a point, heartbeat with progress and partial series, then report
+//! The worker protocol: lease a point (or, for a worker that batches one-site points, up to
+//! `max_points` of them, each under its own lease), heartbeat with progress and partial series, then report
 //! a result or a failure, or release the point. Every report carries the lease id and is refused
 //! (409 for a lease that is not the point's current one, 410 for the current one once expired)
 //! without changing anything. Expired leases go back to the queue with `attempts + 1`, and fail
@@ -25,7 +26,7 @@ use yieldsweep_core::outcome::Outcome;
 use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::events::Event;
-use crate::expand::canonical_json;
+use crate::expand::{canonical_json, SpecError};
 use crate::sweeps::{counts, parse_id};
 use crate::AppState;
 
@@ -45,6 +46,34 @@ struct LeaseRequest {
     worker: String,
     /// The worker's `SOLVER_VERSION`: it is only given points of that version.
     solver_version: String,
+    /// Points the worker can take at once (1 to [`MAX_BATCH`]). Given, the reply is
+    /// `{"leases": [...]}`: the oldest queued point, and if it is a one-site point, up to
+    /// `max_points - 1` more one-site points, never more than the worker's fair share of the
+    /// queue (lattice points always come alone). Absent, the reply is one lease, as before.
+    #[serde(default)]
+    max_points: Option<u32>,
+    /// Only points of this model (`one_site` or `lattice`), e.g. to refill a batch.
+    #[serde(default)]
+    model: Option<String>,
+}
+
+/// Most points one lease request may take.
+pub const MAX_BATCH: u32 = 1024;
+
+/// Workers that asked for points lately, so that a batching worker takes only its share of the
+/// queue and leaves the rest to the others. In memory: after a restart, shares start from the
+/// workers that ask again.
+#[derive(Debug, Default)]
+pub struct LiveWorkers(std::sync::Mutex<std::collections::HashMap<String, i64>>);
+
+impl LiveWorkers {
+    /// Notes `worker` at `now` and counts the workers seen within `window` ms (it included).
+    fn seen(&self, worker: &str, now: i64, window: i64) -> i64 {
+        let mut seen = self.0.lock().expect("lock");
+        seen.insert(worker.to_string(), now);
+        seen.retain(|_, at| now - *at <= window);
+        seen.len() as i64
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -207,49 +236,102 @@ pub async fn expiry_loop(state: AppState) {
 }
 
 async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> Result<Response, ApiError> {
+    let max_points = match req.max_points {
+        None => 1,
+        Some(n @ 1..=MAX_BATCH) => n as i64,
+        Some(n) => {
+            return Err(
+                SpecError::query("max_points", format!("must be in [1, {MAX_BATCH}], got {n}"), "1..=1024").into()
+            )
+        }
+    };
+    if let Some(model) = req.model.as_deref().filter(|m| !["one_site", "lattice"].contains(m)) {
+        return Err(SpecError::query(
+            "model",
+            format!("must be one_site or lattice, got {model:?}"),
+            "one_site, lattice",
+        )
+        .into());
+    }
     let lease_ms = state.config.lease_ms();
+    let live = state.live_workers.seen(&req.worker, now_ms(), lease_ms);
     let mut tx = state.db.write.begin().await?;
     let stale = expire_leases(&mut tx, state.config.max_attempts).await?;
-    let next: Option<(i64, String, i64)> = sqlx::query_as(
-        "SELECT id, spec_json, attempts FROM points WHERE status = 'queued' AND solver_version = ? ORDER BY id LIMIT 1",
+    let first: Option<(i64, String, i64, Option<String>)> = sqlx::query_as(
+        "SELECT id, spec_json, attempts, json_extract(spec_json, '$.model') FROM points
+         WHERE status = 'queued' AND solver_version = ?1 AND (?2 IS NULL OR json_extract(spec_json, '$.model') = ?2)
+         ORDER BY id LIMIT 1",
     )
     .bind(&req.solver_version)
+    .bind(&req.model)
     .fetch_optional(&mut *tx)
     .await?;
-    let Some((point_id, spec, attempts)) = next else {
+    let Some(first) = first else {
         tx.commit().await?;
         expired(&state, &stale).await?;
         return Ok(StatusCode::NO_CONTENT.into_response());
     };
-    let lease_id = uuid::Uuid::new_v4().to_string();
+    let mut points = vec![(first.0, first.1, first.2)];
+    if max_points > 1 && first.3.as_deref() == Some("one_site") {
+        // The worker's share: the queued one-site points split among the workers asking.
+        let (queued,): (i64,) = sqlx::query_as(
+            "SELECT COUNT(*) FROM points WHERE status = 'queued' AND solver_version = ?
+             AND json_extract(spec_json, '$.model') = 'one_site'",
+        )
+        .bind(&req.solver_version)
+        .fetch_one(&mut *tx)
+        .await?;
+        let share = max_points.min((queued + live - 1) / live);
+        let more: Vec<(i64, String, i64)> = sqlx::query_as(
+            "SELECT id, spec_json, attempts FROM points WHERE status = 'queued' AND solver_version = ?
+             AND json_extract(spec_json, '$.model') = 'one_site' AND id > ? ORDER BY id LIMIT ?",
+        )
+        .bind(&req.solver_version)
+        .bind(first.0)
+        .bind(share - 1)
+        .fetch_all(&mut *tx)
+        .await?;
+        points.extend(more);
+    }
     let now = now_ms();
-    sqlx::query(
-        "UPDATE points SET status = 'leased', lease_id = ?, worker = ?, lease_expires_at = ?, leased_at = ?,
-         progress = 0, phase = NULL, updated_at = ? WHERE id = ?",
-    )
-    .bind(&lease_id)
-    .bind(&req.worker)
-    .bind(now + lease_ms)
-    .bind(now)
-    .bind(now)
-    .bind(point_id)
-    .execute(&mut *tx)
-    .await?;
+    let mut leases = Vec::with_capacity(points.len());
+    for (point_id, spec, attempts) in points {
+        let lease_id = uuid::Uuid::new_v4().to_string();
+        sqlx::query(
+            "UPDATE points SET status = 'leased', lease_id = ?, worker = ?, lease_expires_at = ?, leased_at = ?,
+             progress = 0, phase = NULL, updated_at = ? WHERE id = ?",
+        )
+        .bind(&lease_id)
+        .bind(&req.worker)
+        .bind(now + lease_ms)
+        .bind(now)
+        .bind(now)
+        .bind(point_id)
+        .execute(&mut *tx)
+        .await?;
+        leases.push((point_id, lease_id, spec, attempts));
+    }
     tx.commit().await?;
     expired(&state, &stale).await?;
-    state.events.send(Event::Point { point_id, status: "leased".into(), progress: 0.0, attempts });
-    let sweep_id = first_sweep(&state.db.read, point_id).await;
-    tracing::info!(point_id, lease_id, worker = req.worker, sweep_id, attempt = attempts + 1, "leased");
-    let spec: Value = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
-    Ok(Json(json!({
-        "point_id": point_id,
-        "lease_id": lease_id,
-        "spec": spec,
-        "attempt": attempts + 1,
-        "lease_ms": lease_ms,
-        "heartbeat_ms": lease_ms / 3,
-    }))
-    .into_response())
+    let mut replies = Vec::with_capacity(leases.len());
+    for (point_id, lease_id, spec, attempts) in leases {
+        state.events.send(Event::Point { point_id, status: "leased".into(), progress: 0.0, attempts });
+        let sweep_id = first_sweep(&state.db.read, point_id).await;
+        tracing::info!(point_id, lease_id, worker = req.worker, sweep_id, attempt = attempts + 1, "leased");
+        let spec: Value = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
+        replies.push(json!({
+            "point_id": point_id,
+            "lease_id": lease_id,
+            "spec": spec,
+            "attempt": attempts + 1,
+            "lease_ms": lease_ms,
+            "heartbeat_ms": lease_ms / 3,
+        }));
+    }
+    if req.max_points.is_none() {
+        return Ok(Json(replies.swap_remove(0)).into_response());
+    }
+    Ok(Json(json!({ "leases": replies })).into_response())
 }
 
 /// A report's point, under a lease checked to be its current one.

@@ -46,6 +46,8 @@ pub struct AppState {
     pub events: Events,
     pub tokens: Arc<Tokens>,
     pub metrics: Arc<Metrics>,
+    /// Workers that asked for points lately (batch leases take a fair share of the queue).
+    pub live_workers: Arc<lease::LiveWorkers>,
 }
 
 impl AppState {
@@ -63,6 +65,7 @@ impl AppState {
             events: Events::default(),
             tokens: Arc::new(tokens),
             metrics: Arc::default(),
+            live_workers: Arc::default(),
         };
         Ok((state, notes))
     }

@@ -156,6 +156,33 @@ fn slow_sweep(alphas: &[f64]) -> Value {
     })
 }
 
+/// Every scalar of every row (and its error) equals what `yieldsweep-worker run` prints for the
+/// point, exactly.
+fn assert_rows_match_the_cli(server: &Server, dir: &Path, sweep: &Value, header: &[String], rows: &[Vec<String>]) {
+    let points = get(&server.api(&format!("/api/sweeps/{}/points", sweep["id"])));
+    for (row, point) in rows.iter().zip(points.as_array().unwrap()) {
+        let file = dir.join("point.json");
+        std::fs::write(&file, point["spec"].to_string()).unwrap();
+        let out = Command::new(worker_bin()).arg("run").arg("--quiet").arg(&file).output().unwrap();
+        assert!(out.status.success());
+        let offline: Value = serde_json::from_slice(&out.stdout).unwrap();
+        for scalar in offline["scalars"].as_array().unwrap() {
+            let name = scalar["name"].as_str().unwrap();
+            for (col, want) in [(name.to_string(), &scalar["value"]), (format!("{name}_err"), &scalar["error"])] {
+                let cell = &row[header.iter().position(|h| *h == col).unwrap()];
+                // Exact equality: both sides print the shortest form that round-trips.
+                assert_eq!(
+                    cell.parse::<f64>().ok(),
+                    want.as_f64(),
+                    "point {}: {col} differs from the CLI",
+                    point["id"]
+                );
+            }
+        }
+        assert_eq!(row[header.iter().position(|h| h == "seed").unwrap()], offline["seed"].to_string());
+    }
+}
+
 #[test]
 fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -186,28 +213,7 @@ fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_
     assert_eq!(rows.len(), 6);
     assert!(column(&header, &rows, "status").iter().all(|s| *s == "done"));
     assert!(column(&header, &rows, "attempts").iter().all(|s| *s == "0"));
-    let points = get(&server.api(&format!("/api/sweeps/{}/points", sweep["id"])));
-    for (row, point) in rows.iter().zip(points.as_array().unwrap()) {
-        let file = dir.path().join("point.json");
-        std::fs::write(&file, point["spec"].to_string()).unwrap();
-        let out = Command::new(worker_bin()).arg("run").arg("--quiet").arg(&file).output().unwrap();
-        assert!(out.status.success());
-        let offline: Value = serde_json::from_slice(&out.stdout).unwrap();
-        for scalar in offline["scalars"].as_array().unwrap() {
-            let name = scalar["name"].as_str().unwrap();
-            for (col, want) in [(name.to_string(), &scalar["value"]), (format!("{name}_err"), &scalar["error"])] {
-                let cell = &row[header.iter().position(|h| *h == col).unwrap()];
-                // Exact equality: both sides print the shortest form that round-trips.
-                assert_eq!(
-                    cell.parse::<f64>().ok(),
-                    want.as_f64(),
-                    "point {}: {col} differs from the CLI",
-                    point["id"]
-                );
-            }
-        }
-        assert_eq!(row[header.iter().position(|h| h == "seed").unwrap()], offline["seed"].to_string());
-    }
+    assert_rows_match_the_cli(&server, dir.path(), &sweep, &header, &rows);
 
     let (status, again) = server.post("/api/sweeps", &spec);
     assert_eq!((status, again["new"].as_i64(), again["reused"].as_i64()), (201, Some(0), Some(6)), "{again}");
@@ -216,6 +222,44 @@ fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_
 
     let kinds = events.join().unwrap();
     assert!(kinds.iter().filter(|k| *k == "point").count() >= 12, "events: {kinds:?}");
+    assert!(server.terminate().success());
+}
+
+/// One worker batching one-site points of different alphas, rates, potentials and lengths (more
+/// points than lanes, so lanes are refilled): several points run at once, and every result is
+/// the one-point CLI's, bit for bit.
+#[test]
+fn a_batching_worker_gives_every_point_the_one_point_clis_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 0, 30.0);
+    let _worker = Workers(vec![Command::new(worker_bin())
+        .args(["work", "--server", &server.url, "--poll-ms", "100", "--batch", "4", "--token-file"])
+        .arg(server.token_file("worker"))
+        .stderr(child_stderr())
+        .spawn()
+        .unwrap()]);
+    let spec = json!({
+        "name": "batched",
+        "base": { "model": "one_site", "transient_strain": 2, "series_points": 30, "k": 1 },
+        "axes": {
+            "potential": ["smooth", "stochastic"],
+            "alpha": [0, 0.4],
+            "gd": [0.003, 0.03],
+            "window_strain": [10, 25],
+        },
+        "seeds": [3],
+    });
+    let (status, sweep) = server.post("/api/sweeps", &spec);
+    assert_eq!((status, sweep["points"].as_i64()), (201, Some(16)), "{sweep}");
+    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
+    wait_for(30, "several points leased to the one worker at once", || {
+        Some(()).filter(|_| get(&url)["counts"]["leased"].as_i64() >= Some(2))
+    });
+    wait_done(&server, &sweep, 120);
+    let (header, rows) = results_csv(&server, &sweep);
+    assert_eq!(rows.len(), 16);
+    assert!(column(&header, &rows, "status").iter().all(|s| *s == "done"));
+    assert_rows_match_the_cli(&server, dir.path(), &sweep, &header, &rows);
     assert!(server.terminate().success());
 }
 
@@ -246,6 +290,18 @@ fn a_worker_killed_mid_point_loses_nothing_and_counts_nothing_twice() {
             },
         )
     });
+    // A batching worker may hold several points: each of them is the victim's.
+    let held: Vec<String> = get(&points_url)
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|p| {
+            p["status"] == "leased"
+                && p["worker"].as_str().and_then(|w| w.rsplit(':').next()) == Some(&victim_pid.to_string())
+        })
+        .map(|p| p["id"].to_string())
+        .collect();
+    assert!(held.contains(&victim_point.to_string()));
     let victim = workers.0.iter_mut().find(|c| c.id() == victim_pid).expect("the worker is one of ours");
     victim.kill().unwrap();
     victim.wait().unwrap();
@@ -262,9 +318,8 @@ fn a_worker_killed_mid_point_loses_nothing_and_counts_nothing_twice() {
     unique.dedup();
     assert_eq!((ids.len(), unique.len()), (4, 4));
     let attempts = column(&header, &rows, "attempts");
-    let victim_point = victim_point.to_string();
     for (id, attempts) in ids.iter().zip(attempts) {
-        let expected = if *id == victim_point { "1" } else { "0" };
+        let expected = if held.iter().any(|h| h == id) { "1" } else { "0" };
         assert_eq!(attempts, expected, "point {id}");
     }
     assert!(server.terminate().success());
@@ -274,7 +329,12 @@ fn a_worker_killed_mid_point_loses_nothing_and_counts_nothing_twice() {
 fn restarting_the_server_mid_sweep_loses_and_duplicates_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let server = Server::start(dir.path(), 2, 5.0);
-    let (_, sweep) = server.post("/api/sweeps", &slow_sweep(&[0.0, 0.1, 0.2, 0.3, 0.4, 0.5]));
+    // Two lengths, so that with batching workers short points finish while long ones run.
+    let mut spec = slow_sweep(&[0.0, 0.1, 0.2]);
+    spec["base"].as_object_mut().unwrap().remove("window_strain");
+    spec["axes"]["window_strain"] = json!([100, 300]);
+    let (status, sweep) = server.post("/api/sweeps", &spec);
+    assert_eq!(status, 201, "{sweep}");
     let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
     wait_for(60, "one point done and one running", || {
         let s = get(&url);

@@ -5,7 +5,7 @@ use std::time::Duration;
 use axum::http::StatusCode;
 use serde_json::json;
 
-use crate::harness::{spawn_app_with, tiny_sweep};
+use crate::harness::{spawn_app, spawn_app_with, tiny_sweep};
 
 #[tokio::test]
 async fn reports_under_a_foreign_or_expired_lease_are_refused_and_change_nothing() {
@@ -90,4 +90,38 @@ async fn heartbeats_store_progress_and_live_series() {
     assert_eq!(String::from_utf8(csv).unwrap().lines().count(), 3);
     let (_, summary) = app.get("/api/sweeps/1").await;
     assert_eq!(summary["counts"]["progress"], 0.25);
+}
+
+/// `max_points`: a batching worker takes several one-site points, each under its own lease, but
+/// only its share of the queue among the workers asking; bad values are refused by name.
+#[tokio::test]
+async fn a_batch_lease_takes_a_fair_share_of_one_site_points_each_with_its_own_lease() {
+    let app = spawn_app().await;
+    app.post("/api/sweeps", &tiny_sweep(&[0.0, 0.1, 0.2, 0.3, 0.4, 0.5], 1)).await;
+    let version = yieldsweep_core::SOLVER_VERSION;
+    let ask = |worker: &str, n: u32| json!({ "worker": worker, "solver_version": version, "max_points": n });
+    let (status, a) = app.post("/api/worker/lease", &ask("a", 4)).await;
+    assert_eq!(status, StatusCode::OK, "{a}");
+    let a = a["leases"].as_array().unwrap().clone();
+    assert_eq!(a.len(), 4, "alone, a worker takes up to max_points");
+    let ids: std::collections::HashSet<_> = a.iter().map(|l| l["lease_id"].as_str().unwrap().to_string()).collect();
+    assert_eq!(ids.len(), 4, "one lease id per point");
+    // Two workers now ask: b gets half of the two left.
+    let (_, b) = app.post("/api/worker/lease", &ask("b", 16)).await;
+    assert_eq!(b["leases"].as_array().unwrap().len(), 1, "{b}");
+    for lease in &a {
+        assert_eq!(app.complete(lease).await.0, StatusCode::OK);
+    }
+    let only_lattice = json!({ "worker": "b", "solver_version": version, "max_points": 2, "model": "lattice" });
+    assert_eq!(app.post("/api/worker/lease", &only_lattice).await.0, StatusCode::NO_CONTENT);
+    for (body, field) in [
+        (json!({ "worker": "c", "solver_version": version, "max_points": 0 }), "max_points"),
+        (json!({ "worker": "c", "solver_version": version, "max_points": 2000 }), "max_points"),
+        (json!({ "worker": "c", "solver_version": version, "model": "both" }), "model"),
+    ] {
+        let (status, reply) = app.post("/api/worker/lease", &body).await;
+        assert_eq!((status, reply["field"].as_str()), (StatusCode::UNPROCESSABLE_ENTITY, Some(field)), "{reply}");
+    }
+    let (_, rest) = app.post("/api/worker/lease", &ask("a", 16)).await;
+    assert_eq!(rest["leases"].as_array().unwrap().len(), 1, "{rest}");
 }
