@@ -4,12 +4,21 @@
 //! whose lease is not renewed goes back to the queue. The solver runs on a plain thread; this
 //! thread sends heartbeats (progress and new series rows) every `heartbeat_ms`, and stops the
 //! run when the server refuses a heartbeat (lease lost, point cancelled) or on SIGTERM/SIGINT,
-//! when it releases the point and exits 0. Every request carries the server's worker token as
+//! when it releases the point and exits 0.
+//!
+//! One-site points are batched: with `--batch N` (16 by default) the worker leases up to N of
+//! them and runs them as the lanes of one vectorised batch (`yieldsweep_core::run::batch`),
+//! leasing more as lanes free up. Each point keeps its own lease, heartbeats, progress,
+//! cancellation and report, exactly as a point run alone; its result is bit for bit the same.
+//! Lattice points are never batched. Every request carries the server's worker token as
 //! `Authorization: Bearer` (`--token`, or `--token-file`, e.g. the server's `data/worker.token`).
 
+use std::collections::HashMap;
 use std::io::Read;
+use std::num::NonZeroUsize;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::thread;
 use std::time::{Duration, Instant};
@@ -18,8 +27,10 @@ use anyhow::{Context, Result};
 use serde::Deserialize;
 use serde_json::{json, Value};
 use yieldsweep_core::observe::{Observer, Progress, SeriesRow};
+use yieldsweep_core::outcome::Outcome;
+use yieldsweep_core::run::batch::{run_batch, Job, Source};
 use yieldsweep_core::run::RunError;
-use yieldsweep_core::spec::PointSpec;
+use yieldsweep_core::spec::{ModelKind, PointSpec};
 use yieldsweep_core::SOLVER_VERSION;
 
 #[derive(Debug, clap::Args)]
@@ -46,6 +57,11 @@ pub struct WorkArgs {
     /// A file holding the worker token, e.g. the server's `data/worker.token`.
     #[arg(long, env = "YIELDSWEEP_WORKER_TOKEN_FILE")]
     token_file: Option<PathBuf>,
+    /// One-site points run at once as one vectorised batch (1 to 1024; 1: one point at a time).
+    /// Each keeps its own lease and result, identical to a run alone. Lattice points run alone.
+    #[arg(long, env = "YIELDSWEEP_WORKER_BATCH", default_value_t = 16,
+          value_parser = clap::value_parser!(u32).range(1..=1024))]
+    batch: u32,
 }
 
 impl WorkArgs {
@@ -65,6 +81,11 @@ impl WorkArgs {
         anyhow::ensure!(!token.is_empty(), "the worker token is empty");
         Ok(format!("Bearer {token}"))
     }
+}
+
+#[derive(Debug, Deserialize)]
+struct Leases {
+    leases: Vec<Lease>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -201,14 +222,31 @@ pub fn work(args: &WorkArgs) -> Result<()> {
         authorization: args.authorization()?,
     };
     let name = args.name.clone().unwrap_or_else(default_name);
-    let request = json!({ "worker": name, "solver_version": SOLVER_VERSION });
+    let batch = args.batch as usize;
+    let mut request = json!({ "worker": name, "solver_version": SOLVER_VERSION });
+    if batch > 1 {
+        request["max_points"] = json!(batch);
+    }
     eprintln!("worker {name}: serving {}", client.base);
     let mut idle_since = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         match client.post("/api/worker/lease", &request) {
             Ok(Reply::Ok(Some(v))) => {
-                let lease: Lease = serde_json::from_value(v).context("reading a lease")?;
-                run_leased(&client, lease, &stop)?;
+                let mut leases = if batch > 1 {
+                    serde_json::from_value::<Leases>(v).context("reading leases")?.leases
+                } else {
+                    vec![serde_json::from_value(v).context("reading a lease")?]
+                };
+                let lone = leases.len() == 1 && leases[0].spec.model != Some(ModelKind::OneSite);
+                if batch == 1 || lone {
+                    for lease in leases.drain(..) {
+                        run_leased(&client, lease, &stop)?;
+                    }
+                } else {
+                    let mut refill = request.clone();
+                    refill["model"] = json!("one_site");
+                    run_batched(&client, leases, batch, &refill, Duration::from_millis(args.poll_ms), &stop);
+                }
                 idle_since = Instant::now();
             }
             Ok(Reply::Ok(None)) => {
@@ -232,62 +270,208 @@ pub fn work(args: &WorkArgs) -> Result<()> {
     Ok(())
 }
 
-/// Runs one leased point to its end: result, failure, release (on stop) or abandonment (lease lost).
-fn run_leased(client: &Client, lease: Lease, stop: &Arc<AtomicBool>) -> Result<()> {
-    let shared = Arc::new(Mutex::new(Shared::default()));
-    // Set on SIGTERM (via `stop`) or when the server refuses a heartbeat.
-    let halt = Arc::new(AtomicBool::new(false));
-    let solver = {
-        let mut observer = LeaseObserver { shared: Arc::clone(&shared), stop: Arc::clone(&halt) };
-        let spec = lease.spec.clone();
-        thread::spawn(move || yieldsweep_core::run::run_point(&spec, &mut observer))
-    };
-    let point = format!("/api/worker/points/{}", lease.point_id);
-    let every = Duration::from_millis(lease.heartbeat_ms.max(50));
-    let mut next_beat = Instant::now() + every;
-    let mut lost = false;
-    while !solver.is_finished() {
-        thread::sleep(Duration::from_millis(20));
-        if stop.load(Ordering::Relaxed) {
-            halt.store(true, Ordering::Relaxed);
+/// A point being run, as the heartbeat loop sees it.
+struct Running {
+    lease: Lease,
+    shared: Arc<Mutex<Shared>>,
+    /// Set on SIGTERM (via `stop`) or when the server refuses a heartbeat.
+    halt: Arc<AtomicBool>,
+    /// The server refused a heartbeat: the point is no longer ours, report nothing.
+    lost: bool,
+}
+
+impl Running {
+    fn new(lease: Lease) -> (Self, LeaseObserver) {
+        let shared = Arc::new(Mutex::new(Shared::default()));
+        let halt = Arc::new(AtomicBool::new(false));
+        let observer = LeaseObserver { shared: Arc::clone(&shared), stop: Arc::clone(&halt) };
+        (Self { lease, shared, halt, lost: false }, observer)
+    }
+
+    fn path(&self) -> String {
+        format!("/api/worker/points/{}", self.lease.point_id)
+    }
+
+    /// Sends progress and the series rows since the last heartbeat; a refusal halts the run.
+    fn heartbeat(&mut self, client: &Client) {
+        if self.halt.load(Ordering::Relaxed) {
+            return;
         }
-        if Instant::now() < next_beat || halt.load(Ordering::Relaxed) {
-            continue;
-        }
-        next_beat = Instant::now() + every;
         let (progress, phase, rows) = {
-            let mut s = shared.lock().expect("lock");
+            let mut s = self.shared.lock().expect("lock");
             (s.progress, s.phase, std::mem::take(&mut s.rows))
         };
-        let body = json!({ "lease_id": lease.lease_id, "progress": progress, "phase": phase, "series": rows });
-        match client.post(&format!("{point}/heartbeat"), &body) {
+        let body = json!({ "lease_id": self.lease.lease_id, "progress": progress, "phase": phase, "series": rows });
+        match client.post(&format!("{}/heartbeat", self.path()), &body) {
             Ok(Reply::Ok(_)) => {}
             Ok(Reply::Refused(code, why)) => {
-                eprintln!("worker: heartbeat for point {} refused ({code}): {why}; abandoning it", lease.point_id);
-                lost = true;
-                halt.store(true, Ordering::Relaxed);
+                eprintln!("worker: heartbeat for point {} refused ({code}): {why}; abandoning it", self.lease.point_id);
+                self.lost = true;
+                self.halt.store(true, Ordering::Relaxed);
             }
             // The server may be restarting: keep the rows for the next heartbeat.
             Err(e) => {
                 eprintln!("worker: {e:#}");
-                shared.lock().expect("lock").rows.splice(0..0, rows);
+                self.shared.lock().expect("lock").rows.splice(0..0, rows);
             }
         }
     }
-    let outcome = solver.join().map_err(|_| anyhow::anyhow!("the solver thread panicked"))?;
-    if lost {
-        return Ok(());
+
+    /// Posts the result, the failure, or (cancelled) the release; nothing for a lost lease.
+    fn report(self, client: &Client, outcome: Result<Outcome, RunError>) {
+        if self.lost {
+            return;
+        }
+        let lease = &self.lease;
+        let patience = Duration::from_millis(lease.heartbeat_ms * 3);
+        let (path, body) = match outcome {
+            Ok(outcome) => ("result", json!({ "lease_id": lease.lease_id, "outcome": outcome })),
+            Err(RunError::Cancelled { .. }) => ("release", json!({ "lease_id": lease.lease_id })),
+            Err(e) => ("failure", json!({ "lease_id": lease.lease_id, "reason": e.to_string() })),
+        };
+        match client.post_patiently(&format!("{}/{path}", self.path()), &body, patience) {
+            Ok(Reply::Ok(_)) => eprintln!("worker: point {}: {path} sent", lease.point_id),
+            Ok(Reply::Refused(code, why)) => {
+                eprintln!("worker: point {}: {path} refused ({code}): {why}", lease.point_id)
+            }
+            Err(e) => eprintln!("worker: point {}: {path} not delivered: {e:#}", lease.point_id),
+        }
     }
-    let patience = Duration::from_millis(lease.heartbeat_ms * 3);
-    let (path, body) = match outcome {
-        Ok(outcome) => ("result", json!({ "lease_id": lease.lease_id, "outcome": outcome })),
-        Err(RunError::Cancelled { .. }) => ("release", json!({ "lease_id": lease.lease_id })),
-        Err(e) => ("failure", json!({ "lease_id": lease.lease_id, "reason": e.to_string() })),
+}
+
+/// Runs one leased point to its end: result, failure, release (on stop) or abandonment (lease lost).
+fn run_leased(client: &Client, lease: Lease, stop: &Arc<AtomicBool>) -> Result<()> {
+    let (mut running, mut observer) = Running::new(lease);
+    let solver = {
+        let spec = running.lease.spec.clone();
+        thread::spawn(move || yieldsweep_core::run::run_point(&spec, &mut observer))
     };
-    match client.post_patiently(&format!("{point}/{path}"), &body, patience) {
-        Ok(Reply::Ok(_)) => eprintln!("worker: point {}: {path} sent", lease.point_id),
-        Ok(Reply::Refused(code, why)) => eprintln!("worker: point {}: {path} refused ({code}): {why}", lease.point_id),
-        Err(e) => eprintln!("worker: point {}: {path} not delivered: {e:#}", lease.point_id),
+    let every = Duration::from_millis(running.lease.heartbeat_ms.max(50));
+    let mut next_beat = Instant::now() + every;
+    while !solver.is_finished() {
+        thread::sleep(Duration::from_millis(20));
+        if stop.load(Ordering::Relaxed) {
+            running.halt.store(true, Ordering::Relaxed);
+        }
+        if Instant::now() >= next_beat {
+            next_beat = Instant::now() + every;
+            running.heartbeat(client);
+        }
     }
+    let outcome = solver.join().map_err(|_| anyhow::anyhow!("the solver thread panicked"))?;
+    running.report(client, outcome);
     Ok(())
+}
+
+/// A batch's points come from the heartbeat loop over a channel, and go back over another.
+struct LeaseSource {
+    jobs: mpsc::Receiver<Job<'static, i64>>,
+    done: mpsc::Sender<(i64, Result<Outcome, RunError>)>,
+}
+
+impl Source<'static> for LeaseSource {
+    type Key = i64;
+    fn next(&mut self, wait: bool) -> Option<Job<'static, i64>> {
+        if wait {
+            self.jobs.recv().ok()
+        } else {
+            self.jobs.try_recv().ok()
+        }
+    }
+    fn done(&mut self, key: i64, result: Result<Outcome, RunError>) {
+        let _ = self.done.send((key, result));
+    }
+}
+
+/// Runs one-site points as one batch of up to `lanes`, starting with `leases` and leasing more
+/// (with `refill`) as points end, until the queue has none left for it or the worker stops.
+/// Each point heartbeats and reports on its own lease, as in [`run_leased`].
+fn run_batched(
+    client: &Client,
+    leases: Vec<Lease>,
+    lanes: usize,
+    refill: &Value,
+    poll: Duration,
+    stop: &Arc<AtomicBool>,
+) {
+    let (jobs_tx, jobs) = mpsc::channel();
+    let (done, results) = mpsc::channel();
+    let solver = thread::spawn(move || {
+        let lanes = NonZeroUsize::new(lanes).expect("--batch is at least 1");
+        run_batch(lanes, &mut LeaseSource { jobs, done });
+    });
+    let mut feed = Some(jobs_tx);
+    let mut running: HashMap<i64, Running> = HashMap::new();
+    let add = |running: &mut HashMap<i64, Running>, feed: &mpsc::Sender<Job<'static, i64>>, lease: Lease| {
+        let (r, observer) = Running::new(lease);
+        let job = Job { key: r.lease.point_id, spec: r.lease.spec.clone(), observer: Box::new(observer) };
+        running.insert(r.lease.point_id, r);
+        // The batch thread outlives the feed.
+        let _ = feed.send(job);
+    };
+    let every = Duration::from_millis(leases.iter().map(|l| l.heartbeat_ms).min().unwrap_or(1000).max(50));
+    if let Some(feed) = &feed {
+        for lease in leases {
+            add(&mut running, feed, lease);
+        }
+    }
+    let mut next_beat = Instant::now() + every;
+    let mut next_refill = Instant::now() + poll;
+    loop {
+        match results.recv_timeout(Duration::from_millis(20)) {
+            Ok((point_id, outcome)) => {
+                if let Some(r) = running.remove(&point_id) {
+                    r.report(client, outcome);
+                }
+                // Look for more at once: a lane is free.
+                next_refill = Instant::now();
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        if stop.load(Ordering::Relaxed) {
+            feed = None;
+            for r in running.values() {
+                r.halt.store(true, Ordering::Relaxed);
+            }
+        }
+        if Instant::now() >= next_beat {
+            next_beat = Instant::now() + every;
+            for r in running.values_mut() {
+                r.heartbeat(client);
+            }
+        }
+        if feed.is_some() && running.len() < lanes && Instant::now() >= next_refill {
+            next_refill = Instant::now() + poll;
+            let mut request = refill.clone();
+            request["max_points"] = json!(lanes - running.len());
+            let more = match client.post("/api/worker/lease", &request) {
+                Ok(Reply::Ok(Some(v))) => serde_json::from_value::<Leases>(v).map(|l| l.leases).unwrap_or_else(|e| {
+                    eprintln!("worker: reading leases: {e}");
+                    Vec::new()
+                }),
+                Ok(Reply::Ok(None)) => Vec::new(),
+                Ok(Reply::Refused(code, why)) => {
+                    eprintln!("worker: lease refused ({code}): {why}");
+                    Vec::new()
+                }
+                Err(e) => {
+                    eprintln!("worker: {e:#}");
+                    Vec::new()
+                }
+            };
+            if more.is_empty() && running.is_empty() {
+                // Nothing running and nothing to add: end the batch.
+                feed = None;
+            }
+            if let Some(f) = &feed {
+                for lease in more {
+                    add(&mut running, f, lease);
+                }
+            }
+        }
+    }
+    if solver.join().is_err() {
+        eprintln!("worker: the batch thread panicked");
+    }
 }
