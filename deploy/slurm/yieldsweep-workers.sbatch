@@ -23,6 +23,7 @@
 #   YIELDSWEEP_IDLE_EXIT          seconds without a point before exiting (default 120)
 #   YIELDSWEEP_POLL_MS            milliseconds between lease requests while idle (default 1000)
 #   YIELDSWEEP_WORKER_NAME        name shown by the server (default HOST:slurm-JOBID_TASKID)
+#   YIELDSWEEP_WORKER_BATCH       one-site points the worker runs at once as one batch (its default 16)
 #
 #SBATCH --job-name=yieldsweep-worker
 #SBATCH --ntasks=1
