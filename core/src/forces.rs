@@ -16,7 +16,7 @@ use crate::real::Real;
 /// Nearest integer to `x` (ties to even) by adding and subtracting `1.5 * 2^m`, two additions
 /// that vectorise where `round` does not; for `|x| < 2^(m-1)`.
 #[inline(always)]
-fn round_fast<R: Real>(x: R) -> R {
+pub fn round_fast<R: Real>(x: R) -> R {
     (x + R::ROUNDER) - R::ROUNDER
 }
 
