@@ -149,19 +149,40 @@ crate::simd::avx2_dispatch! {
     pub fn local_forces<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]; 3]) => local_forces_body
 }
 
-/// Sites converted to `R` at a time: the conversion loop runs at the lane count of `f64`, the
-/// arithmetic loop after it at that of `R` (twice as many lanes in `f32`).
+/// Sites converted to `R` at a time when `R` is narrower than `f64`: the conversion loop runs at
+/// the lane count of `f64`, the arithmetic loop after it at that of `R` (twice as many lanes in
+/// `f32`). In `f64` the arithmetic reads the state directly.
 const CHUNK: usize = 64;
+
+/// The forces `(f1, f2, f3)` of one site from its volume strain `e1`, shear offsets `x2, x3`
+/// from the basin centres and half-widths `d2, d3`.
+#[inline(always)]
+fn site_forces<R: Real>(c: &Coupling, e1: R, x2: R, x3: R, d2: R, d3: R) -> (R, R, R) {
+    // Division is the slowest packed instruction here and stalls the loop: one serves both
+    // reciprocals (`d2 d3` is in [1/4, 1], so the product costs one rounding, no range).
+    let q = R::of(1.0) / (d2 * d3);
+    let (inv_d2, inv_d3) = (d3 * q, d2 * q);
+    let (u2, f2) = basin_energy_and_force(x2, inv_d2);
+    let (amp, slope) = amplitude_and_slope(c, e1);
+    (R::of(-c.b) * e1 + slope * u2, amp * f2, basin_force(x3, inv_d3))
+}
 
 #[inline(always)]
 fn local_forces_body<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]; 3]) {
     let [o1, o2, o3] = out;
     let n = o1.len();
+    // Equal lengths up front let the compiler drop the bounds checks and vectorise.
     let (o2, o3) = (&mut o2[..n], &mut o3[..n]);
     let [e1, e2, e3] = state.e.map(|e| &e[..n]);
     let [e0_2, e0_3] = state.e0.map(|e| &e[..n]);
     let [d2, d3] = state.d.map(|d| &d[..n]);
-    let minus_b = R::of(-c.b);
+    if std::mem::size_of::<R>() == std::mem::size_of::<f64>() {
+        for s in 0..n {
+            let x = [e2[s] - e0_2[s], e3[s] - e0_3[s]];
+            (o1[s], o2[s], o3[s]) = site_forces(c, R::of(e1[s]), R::of(x[0]), R::of(x[1]), R::of(d2[s]), R::of(d3[s]));
+        }
+        return;
+    }
     let mut start = 0;
     while start < n {
         let m = CHUNK.min(n - start);
@@ -180,15 +201,7 @@ fn local_forces_body<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]
         }
         let (o1, o2, o3) = (&mut o1[range.clone()], &mut o2[range.clone()], &mut o3[range]);
         for k in 0..m {
-            // Division is the slowest packed instruction here and stalls the loop: one serves
-            // both reciprocals (`d2 d3` is in [1/4, 1], so the product costs one rounding).
-            let q = R::of(1.0) / (w2[k] * w3[k]);
-            let (inv_d2, inv_d3) = (w3[k] * q, w2[k] * q);
-            let (u2, f2) = basin_energy_and_force(x2[k], inv_d2);
-            let (amp, slope) = amplitude_and_slope(c, v1[k]);
-            o1[k] = minus_b * v1[k] + slope * u2;
-            o2[k] = amp * f2;
-            o3[k] = basin_force(x3[k], inv_d3);
+            (o1[k], o2[k], o3[k]) = site_forces(c, v1[k], x2[k], x3[k], w2[k], w3[k]);
         }
         start += m;
     }

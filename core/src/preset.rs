@@ -1,7 +1,7 @@
 //! Presets: named trades of speed for accuracy a point or sweep may choose (`"preset": "draft"`).
 //!
 //! A preset fills the numerical knobs a point leaves unset: the time step, the integrator, the
-//! length of the transients and of the averaging windows. Physics stays the user's: `L`, rates,
+//! lattice's precision, the length of the transients and of the averaging windows. Physics stays the user's: `L`, rates,
 //! pressures and the windows that define a measurement (non-uniform yielding, annealing) are not
 //! touched.
 //! The expected errors are the systematic (time-discretisation) errors measured on the reference
@@ -11,8 +11,8 @@
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
 pub enum Preset {
-    /// Euler at dt = 0.02 (or 0.8 of the stability bound if lower), the base transients,
-    /// half-length windows.
+    /// Euler at dt = 0.02 (or 0.8 of the stability bound if lower), single-precision lattice
+    /// rates, the base transients, half-length windows.
     Draft,
     /// Euler at dt = 0.01, transients x4, the base windows.
     #[default]
@@ -56,6 +56,15 @@ impl Preset {
     /// capped at 0.8 of the bound so that a preset never asks for an unstable step.
     pub fn dt_for(self, bound: f64) -> f64 {
         self.dt().min(0.8 * bound)
+    }
+
+    /// The lattice's precision: f32 for draft, whose time-step error is four orders above f32
+    /// round-off (docs/ACCURACY.md §8); f64 otherwise.
+    pub fn precision(self) -> crate::real::Precision {
+        match self {
+            Self::Draft => crate::real::Precision::F32,
+            _ => crate::real::Precision::F64,
+        }
     }
 
     pub fn integrator(self) -> crate::integrator::Integrator {

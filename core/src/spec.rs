@@ -129,7 +129,8 @@ pub struct PointSpec {
     pub model: Option<ModelKind>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub seed: Option<u64>,
-    /// The speed/accuracy trade that fills `dt`, `integrator` and the averaging windows left unset.
+    /// The speed/accuracy trade that fills `dt`, `integrator`, `precision` and the averaging
+    /// windows left unset.
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub preset: Option<Preset>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
@@ -445,7 +446,7 @@ impl PointSpec {
                 refuse_field("k", &self.k, "model lattice (the lattice has no spring)")?;
                 refuse_field("potential", &self.potential, "model lattice (its basins are always stochastic)")?;
                 s.b.get_or_insert(B_LATTICE);
-                s.precision.get_or_insert_with(Precision::default);
+                s.precision.get_or_insert(preset.precision());
                 s.l.get_or_insert(match scene {
                     SceneKind::NonUniformYielding => NON_UNIFORM_L,
                     SceneKind::Annealed => ANNEAL_L,

@@ -2,7 +2,7 @@
 //!
 //! Two reference points (issue #6): a flow-curve point (alpha = 0.2, gd = 0.1, L = 64) and a
 //! slip-angle point (alpha = 0.3, L = 64). For each knob a physicist can turn (dt, integrator,
-//! averaging window, L, preset) it runs the point, measures the error of <sigma>, <e1> and the
+//! precision, averaging window, L, preset) it runs the point, measures the error of <sigma>, <e1> and the
 //! slip deviation against a converged reference, and the cost (site-steps and seconds). The
 //! dynamics is chaotic, so two runs that differ in dt agree in statistics, not trajectories: the
 //! integration error proper is measured on the deterministic start of a run (strain 0 to 0.15,
@@ -20,7 +20,7 @@ use yieldsweep_core::integrator::Integrator;
 use yieldsweep_core::observe::Silent;
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::run::run_point;
-use yieldsweep_core::spec::{ModelKind, PointSpec, Preset, SceneKind};
+use yieldsweep_core::spec::{ModelKind, PointSpec, Precision, Preset, SceneKind};
 use yieldsweep_server::plot::{render, Axis, Layer, Panel, PALETTE};
 
 const SEEDS: [u64; 4] = [1, 2, 3, 4];
@@ -145,10 +145,21 @@ fn integrator_name(i: Integrator) -> &'static str {
     }
 }
 
+/// `(integrator, dt, error, site-steps)` of a run of the deterministic start.
+type TrajectoryError = (Integrator, f64, f64, f64);
+/// `(integrator, f32 against f64, f32 against the reference)`.
+type RoundingError = (Integrator, f64, f64);
+
+/// Largest stress difference between two runs' series, relative to `scale`.
+fn series_gap(a: &Outcome, b: &Outcome, scale: f64) -> f64 {
+    a.series.iter().zip(&b.series).map(|(x, y)| (x.stress - y.stress).abs()).fold(0.0, f64::max) / scale
+}
+
 /// The deterministic start of the flow point (strain 0 to 0.15, 15 rows): the largest stress
-/// difference from the reference trajectory, relative to the reference's final stress.
-fn trajectory_errors() -> Vec<(Integrator, f64, f64, f64)> {
-    let start = |dt: f64, integrator: Integrator| PointSpec {
+/// difference from the reference trajectory, relative to the reference's final stress; and, per
+/// integrator at dt = 0.01, that of f32 rates from f64 rates (round-off alone).
+fn trajectory_errors() -> (Vec<TrajectoryError>, Vec<RoundingError>) {
+    let start = |dt: f64, integrator: Integrator, precision: Precision| PointSpec {
         scene: Some(SceneKind::SteadyState),
         model: Some(ModelKind::Lattice),
         transient_strain: Some(0.0),
@@ -156,23 +167,33 @@ fn trajectory_errors() -> Vec<(Integrator, f64, f64, f64)> {
         series_points: Some(15),
         dt: Some(dt),
         integrator: Some(integrator),
+        precision: Some(precision),
         ..flow_point()
     };
-    let mut specs = vec![start(REFERENCE_DT, Integrator::Heun)];
-    for integrator in [Integrator::Euler, Integrator::Heun] {
-        specs.extend(DTS.iter().map(|&dt| start(dt, integrator)));
+    let integrators = [Integrator::Euler, Integrator::Heun];
+    let mut specs = vec![start(REFERENCE_DT, Integrator::Heun, Precision::F64)];
+    for integrator in integrators {
+        specs.extend(DTS.iter().map(|&dt| start(dt, integrator, Precision::F64)));
     }
+    specs.extend(integrators.map(|i| start(0.01, i, Precision::F32)));
     let done = run_all(&specs);
-    let reference = &done[0].outcome.series;
-    let scale = reference.last().expect("rows").stress.abs();
+    let reference = &done[0].outcome;
+    let scale = reference.series.last().expect("rows").stress.abs();
     let mut out = Vec::new();
-    for (k, d) in done[1..].iter().enumerate() {
-        let integrator = if k < DTS.len() { Integrator::Euler } else { Integrator::Heun };
+    for (k, d) in done[1..=2 * DTS.len()].iter().enumerate() {
+        let integrator = integrators[k / DTS.len()];
         let dt = DTS[k % DTS.len()];
-        let err = d.outcome.series.iter().zip(reference).map(|(a, b)| (a.stress - b.stress).abs()).fold(0.0, f64::max);
-        out.push((integrator, dt, err / scale, d.site_steps));
+        out.push((integrator, dt, series_gap(&d.outcome, reference, scale), d.site_steps));
     }
-    out
+    let rounding = integrators
+        .iter()
+        .enumerate()
+        .map(|(k, &integrator)| {
+            let (single, double) = (&done[1 + 2 * DTS.len() + k].outcome, &done[1 + k * DTS.len() + 1].outcome);
+            (integrator, series_gap(single, double, scale), series_gap(single, reference, scale))
+        })
+        .collect();
+    (out, rounding)
 }
 
 fn fmt_est(e: Estimate, digits: usize) -> String {
@@ -222,7 +243,7 @@ fn main() {
 
     // 1. Integration error on the deterministic start.
     eprintln!("trajectory error against dt");
-    let traj = trajectory_errors();
+    let (traj, rounding) = trajectory_errors();
     let mut layers = Vec::new();
     for (c, integrator) in [Integrator::Euler, Integrator::Heun].into_iter().enumerate() {
         let pts: Vec<(f64, f64, Option<f64>)> =
@@ -332,6 +353,27 @@ fn main() {
     let slip_done = run_all(&with_seeds(&slip_settings));
     let slip_groups = group(&slip_settings, &slip_done);
     let slip_ref = &slip_groups[0];
+
+    // 8. Precision: f32 rates against f64 on both points, at the standard settings.
+    eprintln!("precision");
+    let precision_settings: Vec<Setting> = [Precision::F64, Precision::F32]
+        .into_iter()
+        .flat_map(|precision| {
+            let name = if precision == Precision::F64 { "f64" } else { "f32" };
+            [
+                Setting {
+                    label: format!("flow, Euler dt=0.01, {name}"),
+                    spec: PointSpec { precision: Some(precision), ..flow_point() },
+                },
+                Setting {
+                    label: format!("slip, Euler dt=0.01, {name}"),
+                    spec: PointSpec { precision: Some(precision), ..slip_point() },
+                },
+            ]
+        })
+        .collect();
+    let precision_done = run_all(&with_seeds(&precision_settings));
+    let precision_groups = group(&precision_settings, &precision_done);
 
     // 7. The presets, on both reference points.
     eprintln!("presets");
@@ -513,16 +555,17 @@ fn main() {
          `standard`); fields given explicitly win over the preset. Each result records its preset (a column of \
          `results.csv`) and the preset's expected systematic error as scalars `preset_error_sigma`, \
          `preset_error_e1`, `preset_error_delta` (in the observable's units), beside the statistical error of every \
-         scalar.\n\n| preset | dt | integrator | transients | averaging windows | expected systematic error (σ, e1 relative; δ degrees) |\n|---|---|---|---|---|---|"
+         scalar.\n\n| preset | dt | integrator | lattice precision | transients | averaging windows | expected systematic error (σ, e1 relative; δ degrees) |\n|---|---|---|---|---|---|---|"
     );
     for preset in presets {
         let e = preset.expected_error();
         let _ = writeln!(
             md,
-            "| {} | {} | {} | x{} | x{} | {:.0e}, {:.0e}, {:.2} |",
+            "| {} | {} | {} | {} | x{} | x{} | {:.0e}, {:.0e}, {:.2} |",
             preset.name(),
             preset.dt(),
             integrator_name(preset.integrator()),
+            if preset.precision() == Precision::F32 { "f32" } else { "f64" },
             preset.transient_factor(),
             preset.window_factor(),
             e.sigma_rel,
@@ -557,9 +600,40 @@ fn main() {
     }
     let _ = writeln!(
         md,
-        "\n## 8. Precision\n\nThe solver computes in f64 only; an f32 lattice is not implemented, so its error and speed \
-         are not in this study."
+        "\n## 8. Precision\n\n`\"precision\": \"f32\"` computes the lattice's forces, rates and FFTs in single precision \
+         on a double-precision state (strains and basins stay f64, so small increments of large strains are not \
+         rounded away). On the deterministic start of §1 at dt = 0.01, the largest stress difference between f32 and \
+         f64 rates, relative to the stress, is the round-off alone; against the time-step error of the same run it is \
+         negligible:\n\n| integrator | f32 against f64, same dt | f32 against the reference of §1 |\n|---|---|---|"
     );
+    for (integrator, gap, total) in &rounding {
+        let _ = writeln!(md, "| {} | {gap:.2e} | {total:.2e} |", integrator_name(*integrator));
+    }
+    let _ = writeln!(
+        md,
+        "\nSteady means at the standard settings (Euler dt = 0.01, transients x4), against the converged references of \
+         §3 (flow) and §6 (slip); the seconds column is the cost (same site-steps; the step's speed in each precision \
+         is in `docs/PERFORMANCE.md`):\n\n| setting | <σ> or δ | Δ | Δ relative | apart | site-steps | s |\n|---|---|---|---|---|---|---|"
+    );
+    for g in &precision_groups {
+        let (steps, secs) = g.cost();
+        let rows: Vec<(Estimate, Estimate)> = if g.label.starts_with("flow") {
+            vec![(g.est("sigma"), s_conv), (g.est("e1"), e_conv)]
+        } else {
+            vec![(g.est("delta"), d_ref)]
+        };
+        for (est, reference) in rows {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {:+.4} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
+                g.label,
+                fmt_est(est, 4),
+                est.value - reference.value,
+                (est.value - reference.value) / reference.value,
+                sigmas(est, reference)
+            );
+        }
+    }
 
     let elapsed = started.elapsed().as_secs_f64();
     let md = md.replacen("(0 s on", &format!("({elapsed:.0} s on"), 1);

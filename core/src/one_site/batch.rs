@@ -180,11 +180,8 @@ impl OneSiteBatch {
 
     /// Advances every lane by one step of its own `dt`.
     pub fn step(&mut self) {
-        if self.heun_lanes > 0 {
-            self.vector_pass::<true>();
-        } else {
-            self.vector_pass::<false>();
-        }
+        let second_stage = self.heun_lanes > 0;
+        vector_pass(self, second_stage);
         for i in 0..self.len() {
             self.jumps[i] = 0;
             if self.left[i] {
@@ -194,41 +191,47 @@ impl OneSiteBatch {
             }
         }
     }
+}
 
-    /// The branch-free pass: [`advance`] on every lane, flags for the fix-up.
-    fn vector_pass<const SECOND_STAGE: bool>(&mut self) {
-        let n = self.len();
-        // Equal lengths up front let the compiler drop the bounds checks and vectorise.
-        let (alpha, b, p, k, gd, sigma, dt) = (
-            &self.alpha[..n],
-            &self.b[..n],
-            &self.p[..n],
-            &self.k[..n],
-            &self.gd[..n],
-            &self.sigma[..n],
-            &self.dt[..n],
-        );
-        let (strain_control, cuspy, heun) = (&self.strain_control[..n], &self.cuspy[..n], &self.heun[..n]);
-        let (e1, e2, t) = (&mut self.e1[..n], &mut self.e2[..n], &mut self.t[..n]);
-        let (e0, inv_d, reach) = (&self.e0[..n], &self.inv_d[..n], &self.reach[..n]);
-        let (stress, rate, left) = (&mut self.stress[..n], &mut self.rate[..n], &mut self.left[..n]);
-        for i in 0..n {
-            let lane = Lane {
-                coupling: Coupling { alpha: alpha[i], b: b[i] },
-                p: p[i],
-                strain_control: strain_control[i],
-                k: k[i],
-                gd: gd[i],
-                sigma: sigma[i],
-                dt: dt[i],
-                cuspy: cuspy[i],
-                heun: heun[i],
-            };
-            let mut s = LaneState { e1: e1[i], e2: e2[i], t: t[i], e0: e0[i], inv_d: inv_d[i], reach: reach[i] };
-            let (StepSample { stress: st, rate: r }, l) = advance(&lane, &mut s, SECOND_STAGE);
-            (e1[i], e2[i], t[i]) = (s.e1, s.e2, s.t);
-            (stress[i], rate[i], left[i]) = (st, r, l);
-        }
+crate::simd::avx2_dispatch! {
+    /// The branch-free pass: [`advance`] on every lane, flags for the fix-up; Heun's predictor
+    /// only if `second_stage` (loop-invariant, so the compiler keeps two loops).
+    fn vector_pass(batch: &mut OneSiteBatch, second_stage: bool) => vector_pass_body
+}
+
+#[inline(always)]
+fn vector_pass_body(batch: &mut OneSiteBatch, second_stage: bool) {
+    let n = batch.len();
+    // Equal lengths up front let the compiler drop the bounds checks and vectorise.
+    let (alpha, b, p, k, gd, sigma, dt) = (
+        &batch.alpha[..n],
+        &batch.b[..n],
+        &batch.p[..n],
+        &batch.k[..n],
+        &batch.gd[..n],
+        &batch.sigma[..n],
+        &batch.dt[..n],
+    );
+    let (strain_control, cuspy, heun) = (&batch.strain_control[..n], &batch.cuspy[..n], &batch.heun[..n]);
+    let (e1, e2, t) = (&mut batch.e1[..n], &mut batch.e2[..n], &mut batch.t[..n]);
+    let (e0, inv_d, reach) = (&batch.e0[..n], &batch.inv_d[..n], &batch.reach[..n]);
+    let (stress, rate, left) = (&mut batch.stress[..n], &mut batch.rate[..n], &mut batch.left[..n]);
+    for i in 0..n {
+        let lane = Lane {
+            coupling: Coupling { alpha: alpha[i], b: b[i] },
+            p: p[i],
+            strain_control: strain_control[i],
+            k: k[i],
+            gd: gd[i],
+            sigma: sigma[i],
+            dt: dt[i],
+            cuspy: cuspy[i],
+            heun: heun[i],
+        };
+        let mut s = LaneState { e1: e1[i], e2: e2[i], t: t[i], e0: e0[i], inv_d: inv_d[i], reach: reach[i] };
+        let (StepSample { stress: st, rate: r }, l) = advance(&lane, &mut s, second_stage);
+        (e1[i], e2[i], t[i]) = (s.e1, s.e2, s.t);
+        (stress[i], rate[i], left[i]) = (st, r, l);
     }
 }
 
