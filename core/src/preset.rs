@@ -58,7 +58,7 @@ impl Preset {
         self.dt().min(0.8 * bound)
     }
 
-    /// The lattice's precision: f32 for draft, whose time-step error is four orders above f32
+    /// The lattice's precision: f32 for draft, whose time-step error is five orders above f32
     /// round-off (docs/ACCURACY.md §8); f64 otherwise.
     pub fn precision(self) -> crate::real::Precision {
         match self {

@@ -603,8 +603,8 @@ fn main() {
         "\n## 8. Precision\n\n`\"precision\": \"f32\"` computes the lattice's forces, rates and FFTs in single precision \
          on a double-precision state (strains and basins stay f64, so small increments of large strains are not \
          rounded away). On the deterministic start of §1 at dt = 0.01, the largest stress difference between f32 and \
-         f64 rates, relative to the stress, is the round-off alone; against the time-step error of the same run it is \
-         negligible:\n\n| integrator | f32 against f64, same dt | f32 against the reference of §1 |\n|---|---|---|"
+         f64 rates, relative to the stress, is the round-off alone, \
+         and small beside the time-step error of the same run (the last column):\n\n| integrator | f32 against f64, same dt | f32 against the reference of §1 |\n|---|---|---|"
     );
     for (integrator, gap, total) in &rounding {
         let _ = writeln!(md, "| {} | {gap:.2e} | {total:.2e} |", integrator_name(*integrator));
@@ -617,15 +617,15 @@ fn main() {
     );
     for g in &precision_groups {
         let (steps, secs) = g.cost();
-        let rows: Vec<(Estimate, Estimate)> = if g.label.starts_with("flow") {
-            vec![(g.est("sigma"), s_conv), (g.est("e1"), e_conv)]
+        let rows: Vec<(&str, Estimate, Estimate)> = if g.label.starts_with("flow") {
+            vec![("<σ>", g.est("sigma"), s_conv), ("<e1>", g.est("e1"), e_conv)]
         } else {
-            vec![(g.est("delta"), d_ref)]
+            vec![("δ", g.est("delta"), d_ref)]
         };
-        for (est, reference) in rows {
+        for (observable, est, reference) in rows {
             let _ = writeln!(
                 md,
-                "| {} | {} | {:+.4} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
+                "| {} {observable} | {} | {:+.4} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
                 g.label,
                 fmt_est(est, 4),
                 est.value - reference.value,

@@ -110,6 +110,36 @@ async fn results_have_a_column_per_parameter_and_scalar() {
     assert_eq!(json_rows[0]["sigma"].as_f64().unwrap().to_string(), rows[0][col("sigma")]);
 }
 
+/// A result says how it was computed: its preset, the lattice precision the preset chose, and the
+/// preset's expected error, each a column of the export.
+#[tokio::test]
+async fn results_record_preset_precision_and_expected_error() {
+    let app = spawn_app().await;
+    let base = json!({ "model": "lattice", "L": 8, "window_strain": 0.2, "transient_strain": 0.1 });
+    let spec = json!({ "base": base, "axes": { "preset": ["draft", "standard"] } });
+    let (_, sweep) = app.post("/api/sweeps", &spec).await;
+    for _ in 0..2 {
+        let (_, lease) = app.lease("w").await;
+        assert_eq!(app.complete(&lease).await.0, StatusCode::OK);
+    }
+    let (_, rows) = app.get(&format!("/api/sweeps/{}/results.json", sweep["id"])).await;
+    let by_preset: Vec<(&str, &str, f64)> = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            let error = r["preset_error_sigma"].as_f64().unwrap();
+            (r["preset"].as_str().unwrap(), r["precision"].as_str().unwrap(), error / r["sigma"].as_f64().unwrap())
+        })
+        .collect();
+    assert_eq!(by_preset.len(), 2);
+    for (preset, precision, relative) in by_preset {
+        let (want_precision, want_error) = if preset == "draft" { ("f32", 5e-2) } else { ("f64", 8e-3) };
+        assert_eq!(precision, want_precision, "{preset}");
+        assert!((relative - want_error).abs() < 1e-9, "{preset}: expected error {relative}");
+    }
+}
+
 #[tokio::test]
 async fn lattice_maps_are_served_as_png_and_npy() {
     let app = spawn_app().await;
