@@ -64,6 +64,10 @@ impl Setup {
                 ("YIELDSWEEP_WORKER_BIN", binaries().worker.to_str().unwrap()),
                 ("YIELDSWEEP_IDLE_EXIT", &idle_exit.to_string()),
                 ("YIELDSWEEP_POLL_MS", "200"),
+                // One point per worker, so that a signal to a task hits exactly one point and the
+                // attempts can be counted point by point; batches of one-site points under
+                // kills are the soak test's.
+                ("YIELDSWEEP_WORKER_BATCH", "1"),
             ],
         );
         eprintln!("sbatch {} deploy/slurm/yieldsweep-workers.sbatch: job {job}", args.join(" "));
