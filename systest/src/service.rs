@@ -209,6 +209,8 @@ pub struct Workers {
     url: String,
     token_file: PathBuf,
     log: PathBuf,
+    /// `--batch` of the workers spawned (the worker's default if `None`).
+    batch: Option<u32>,
 }
 
 impl Workers {
@@ -219,13 +221,22 @@ impl Workers {
             url: url.to_string(),
             token_file: token_file.to_path_buf(),
             log: log.to_path_buf(),
+            batch: None,
         }
+    }
+
+    /// Workers spawned from now on run up to `lanes` one-site points as one batch.
+    pub fn with_batch(mut self, lanes: u32) -> Workers {
+        self.batch = Some(lanes);
+        self
     }
 
     /// Starts one more worker; returns its pid.
     pub fn spawn(&mut self) -> u32 {
+        let batch = self.batch.map(|n| vec!["--batch".to_string(), n.to_string()]).unwrap_or_default();
         let child = Command::new(&binaries().worker)
             .args(["work", "--server", &self.url, "--poll-ms", "100"])
+            .args(batch)
             .env("YIELDSWEEP_WORKER_TOKEN_FILE", &self.token_file)
             .env_remove("YIELDSWEEP_WORKER_TOKEN")
             .stdin(Stdio::null())

@@ -17,6 +17,12 @@ use crate::one_site_sweep;
 const POINTS: i64 = 100;
 const WORKERS: usize = 2;
 
+/// One-site points a worker batches. A batch's points progress together and finish together, so
+/// a worker killed every couple of seconds must be able to finish a batch between kills: with 16
+/// lanes (the default) a batch of these points takes about 3 s and the soak starves; with 4 it
+/// takes under 1 s, and kills still hit batches mid-run.
+const BATCH: u32 = 4;
+
 /// 10 alphas x 10 seeds, about 0.35 s a point.
 fn soak_sweep() -> Value {
     let alphas: Vec<f64> = (0..10).map(|i| f64::from(i) * 0.05).collect();
@@ -39,7 +45,7 @@ fn undisturbed_results() -> Table {
     let dir = tempfile::tempdir().unwrap();
     let server = Server::start(&config(dir.path()));
     let token = write_worker_token(dir.path());
-    let mut workers = Workers::new(&server.api.url, &token, &dir.path().join("workers.log"));
+    let mut workers = Workers::new(&server.api.url, &token, &dir.path().join("workers.log")).with_batch(BATCH);
     for _ in 0..WORKERS {
         workers.spawn();
     }
@@ -73,7 +79,7 @@ fn soak_killed_workers_and_a_restarted_server_change_no_result() {
     let mut server = Server::start(&config);
     let token = write_worker_token(dir.path());
     let log = dir.path().join("workers.log");
-    let mut workers = Workers::new(&server.api.url, &token, &log);
+    let mut workers = Workers::new(&server.api.url, &token, &log).with_batch(BATCH);
     for _ in 0..WORKERS {
         workers.spawn();
     }
