@@ -26,6 +26,8 @@ pub enum RunError {
     Cancelled { fraction: f64 },
     #[error("run produced a non-finite {what}; this is a bug, please report the point")]
     NonFiniteResult { what: String },
+    #[error("the solver panicked: {0}; this is a bug, please report the point")]
+    Panicked(String),
 }
 
 impl From<ParamError> for RunError {

@@ -179,8 +179,13 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, source: &mut S) {
                 let results_tx = results_tx.clone();
                 running += 1;
                 scope.spawn(move || {
-                    let result = scenes::steady::run(view, &point, &protocol, &[], &mut *observer)
-                        .and_then(|r| finish(normalized, &point, r));
+                    // A panic must still report, or the batch would wait for this lane forever
+                    // (and a worker would keep its leases alive): the point fails instead.
+                    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        scenes::steady::run(view, &point, &protocol, &[], &mut *observer)
+                            .and_then(|r| finish(normalized, &point, r))
+                    }))
+                    .unwrap_or_else(|panic| Err(RunError::Panicked(panic_message(&*panic))));
                     // The receiver lives until every scene has reported.
                     let _ = results_tx.send((key, result));
                 });
@@ -206,6 +211,15 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, source: &mut S) {
             }
         }
     });
+}
+
+/// The message of a caught panic, when it carried one.
+fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|m| m.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "no message".into())
 }
 
 /// A [`Source`] over a list of points, collecting their outcomes in order (for tests and
@@ -336,6 +350,33 @@ mod tests {
         let mut back = run_points(&reversed, NonZeroUsize::new(4).unwrap());
         back.reverse();
         assert_eq!(back, solo, "reversed");
+    }
+
+    /// A bug that panics inside one lane's scene fails that point and no other; the batch does
+    /// not wait for it.
+    #[test]
+    fn a_panicking_lane_fails_alone() {
+        struct PanicAt(f64);
+        impl Observer for PanicAt {
+            fn progress(&mut self, p: &crate::observe::Progress) {
+                assert!(p.fraction < self.0, "injected fault");
+            }
+        }
+        let points = &mixed_points()[..4];
+        let mut n = 0;
+        let mut source = ListSource::new(points, || {
+            n += 1;
+            Box::new(PanicAt(if n == 3 { 0.5 } else { 2.0 }))
+        });
+        run_batch(NonZeroUsize::new(4).unwrap(), &mut source);
+        for (i, r) in source.results.into_iter().enumerate() {
+            let r = r.unwrap();
+            if i == 2 {
+                assert!(matches!(&r, Err(RunError::Panicked(m)) if m.contains("injected fault")), "{r:?}");
+            } else {
+                assert_eq!(r, run_point(&points[i], &mut Silent));
+            }
+        }
     }
 
     #[test]
