@@ -183,13 +183,13 @@ fn local_forces_body<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]
         }
         return;
     }
+    // Inputs in R, a chunk at a time: the volume strain, the shear offsets from the basin centres
+    // (taken in f64, where they are exact differences of large strains), the half-widths.
+    let mut v = [[R::default(); CHUNK]; 5];
     let mut start = 0;
     while start < n {
         let m = CHUNK.min(n - start);
         let range = start..start + m;
-        // Inputs in R: the volume strain, the shear offsets from the basin centres (taken in
-        // f64, where they are exact differences of large strains), the half-widths.
-        let mut v = [[R::default(); CHUNK]; 5];
         let [v1, x2, x3, w2, w3] = &mut v;
         for k in 0..m {
             let s = start + k;
@@ -306,7 +306,7 @@ mod tests {
 
     #[test]
     fn basin_edges_and_centre_are_exact_enough() {
-        for d in [0.5, 0.77, 1.0] {
+        for d in [0.5f64, 0.77, 1.0] {
             assert_eq!(basin_energy_and_force(0.0, 1.0 / d), (0.0, 0.0));
             let (u, f) = basin_energy_and_force(d, 1.0 / d);
             assert!((u - 2.0).abs() < 1e-15 && f.abs() < 1e-14, "edge: {u} {f}");

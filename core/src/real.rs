@@ -49,8 +49,6 @@ pub trait Real:
     fn of(x: f64) -> Self;
     /// The exact `f64` value.
     fn get(self) -> f64;
-    fn abs(self) -> Self;
-    fn is_finite(self) -> bool;
     /// `x` clamped to `[lo, hi]`.
     fn clamp_to(self, lo: Self, hi: Self) -> Self;
     /// `2^k`, where `shifted = x + ROUNDER` rounded `x` to the integer `k` (held in its low
@@ -72,14 +70,6 @@ impl Real for f64 {
     #[inline(always)]
     fn get(self) -> f64 {
         self
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        f64::abs(self)
-    }
-    #[inline(always)]
-    fn is_finite(self) -> bool {
-        f64::is_finite(self)
     }
     #[inline(always)]
     fn clamp_to(self, lo: Self, hi: Self) -> Self {
@@ -106,14 +96,6 @@ impl Real for f32 {
     #[inline(always)]
     fn get(self) -> f64 {
         f64::from(self)
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        f32::abs(self)
-    }
-    #[inline(always)]
-    fn is_finite(self) -> bool {
-        f32::is_finite(self)
     }
     #[inline(always)]
     fn clamp_to(self, lo: Self, hi: Self) -> Self {
