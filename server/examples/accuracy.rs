@@ -205,6 +205,20 @@ fn sigmas(a: Estimate, b: Estimate) -> f64 {
     (a.value - b.value).abs() / (a.error.powi(2) + b.error.powi(2)).sqrt().max(1e-300)
 }
 
+/// A row `| first | est | Δ | Δ relative | apart | site-steps | s |` (`first` may hold several
+/// cells): an estimate against its reference, and the cost of the runs behind it.
+fn against_reference_row(md: &mut String, first: &str, est: Estimate, reference: Estimate, cost: (f64, f64)) {
+    let (steps, secs) = cost;
+    let _ = writeln!(
+        md,
+        "| {first} | {} | {:+.4} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
+        fmt_est(est, 4),
+        est.value - reference.value,
+        (est.value - reference.value) / reference.value,
+        sigmas(est, reference)
+    );
+}
+
 /// One table row per setting: <σ> and <e1>, their relative differences from `reference` and how
 /// many combined errors apart they are, and the cost.
 fn mean_rows(md: &mut String, groups: &[Measured], reference: &Measured) {
@@ -587,15 +601,7 @@ fn main() {
             vec![("slip δ", g.est("delta"), d_ref)]
         };
         for (point, est, reference) in rows {
-            let _ = writeln!(
-                md,
-                "| {point} | {} | {} | {:+.4} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
-                g.label,
-                fmt_est(est, 4),
-                est.value - reference.value,
-                (est.value - reference.value) / reference.value,
-                sigmas(est, reference)
-            );
+            against_reference_row(&mut md, &format!("{point} | {}", g.label), est, reference, (steps, secs));
         }
     }
     let _ = writeln!(
@@ -623,15 +629,7 @@ fn main() {
             vec![("δ", g.est("delta"), d_ref)]
         };
         for (observable, est, reference) in rows {
-            let _ = writeln!(
-                md,
-                "| {} {observable} | {} | {:+.4} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
-                g.label,
-                fmt_est(est, 4),
-                est.value - reference.value,
-                (est.value - reference.value) / reference.value,
-                sigmas(est, reference)
-            );
+            against_reference_row(&mut md, &format!("{} {observable}", g.label), est, reference, (steps, secs));
         }
     }
 
