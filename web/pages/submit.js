@@ -99,7 +99,10 @@ export async function render(main) {
     h("p", {}, h("label", { for: "example" }, "Start from an example: "), chooser),
     formArea);
   const build = async () => {
-    const spec = await getJSON(`/examples/${chooser.value}`);
+    const file = chooser.value;
+    const spec = await getJSON(`/examples/${file}`);
+    // Another example was chosen while this one loaded: its build draws the form, not this one.
+    if (chooser.value !== file) return;
     const preview = h("pre", { class: "preview", "aria-label": "the JSON that will be sent" });
     const name = h("input", { type: "text", value: spec.name ?? "", size: 50 });
     const scene = h("select", {}, SCENES.map((s) => h("option", { value: s, selected: s === spec.scene }, s)));
@@ -109,7 +112,7 @@ export async function render(main) {
     const axes = group("axes", "axes: values to sweep (a list, {\"linspace\": [a, b, n]} or {\"logspace\": [a, b, n]})", spec.axes, update);
     const collect = () => ({ name: name.value, scene: scene.value, base: base.value(), axes: axes.value(), seeds: parseValue(seeds.value.trim()) });
     const submit = h("button", { type: "submit", class: "primary" }, "Submit sweep");
-    const form = h("form", { id: "submit-form", novalidate: true, "data-example": chooser.value },
+    const form = h("form", { id: "submit-form", novalidate: true, "data-example": file },
       fieldRow("name", "name", name), fieldRow("scene", "scene", scene),
       base.fieldset, axes.fieldset, fieldRow("seeds", "seeds", seeds),
       h("p", {}, submit), h("p", { class: "form-error", role: "alert" }),
