@@ -142,7 +142,7 @@ pub struct SiteState<'a> {
     pub d: [&'a [f64]; 2],
 }
 
-crate::simd::avx2_dispatch! {
+crate::simd::dispatch! {
     /// Writes the local forces of `state` into `out` (without the pressure, which is uniform and
     /// enters through the mean), computed in `R` from offsets taken in `f64`. Every slice must
     /// have the length of `out[0]`.
@@ -264,7 +264,7 @@ mod tests {
         }
     }
 
-    fn same_bits_in_both_copies<R: Real>(bits: fn(R) -> u64) {
+    fn same_bits_under_every_isa<R: Real>(bits: fn(R) -> u64) {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
         let n = 203;
@@ -278,20 +278,18 @@ mod tests {
             e0: e0.each_ref().map(|x| &x[..]),
             d: d.each_ref().map(|x| &x[..]),
         };
-        let mut fast = [vec![R::default(); n], vec![R::default(); n], vec![R::default(); n]];
-        let mut base = fast.clone();
-        local_forces(&c, state, fast.each_mut().map(|x| &mut x[..]));
-        local_forces_body(&c, state, base.each_mut().map(|x| &mut x[..]));
-        for k in 0..3 {
-            let same = fast[k].iter().zip(&base[k]).all(|(&a, &b)| bits(a) == bits(b));
-            assert!(same, "{}: component {k} differs between the dispatched and the baseline copy", R::NAME);
-        }
+        let forces = || {
+            let mut out = [vec![R::default(); n], vec![R::default(); n], vec![R::default(); n]];
+            local_forces(&c, state, out.each_mut().map(|x| &mut x[..]));
+            out.map(|o| o.into_iter().map(bits).collect::<Vec<u64>>())
+        };
+        crate::simd::assert_same_under_every_isa(forces, |a, b| a == b);
     }
 
     #[test]
-    fn the_avx2_copy_gives_the_same_bits() {
-        same_bits_in_both_copies::<f64>(f64::to_bits);
-        same_bits_in_both_copies::<f32>(|x| u64::from(x.to_bits()));
+    fn every_vector_copy_gives_the_same_bits() {
+        same_bits_under_every_isa::<f64>(f64::to_bits);
+        same_bits_under_every_isa::<f32>(|x| u64::from(x.to_bits()));
     }
 
     #[test]

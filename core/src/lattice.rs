@@ -173,7 +173,7 @@ struct RowScan {
     overshoot: bool,
 }
 
-crate::simd::avx2_dispatch! {
+crate::simd::dispatch! {
     /// `e += dt (rate + mean_rates)` over one row, with the row's sums and flags. Branch-free, so
     /// that it vectorises; `basins` are the `(e0, D)` of components 2 and 3.
     fn advance_row<R: Real>(
@@ -529,6 +529,33 @@ mod tests {
     }
 
     /// The libm twin of the vectorised force loop.
+    /// The dispatched increment row gives the baseline's bits and flags under every vector copy.
+    #[test]
+    fn every_vector_copy_of_the_increment_gives_the_same_bits() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let n = 45;
+        let mut v = |lo: f64, hi: f64| (0..n).map(|_| rng.gen_range(lo..hi)).collect::<Vec<f64>>();
+        let e = [v(-1.0, 1.0), v(-3.0, 3.0), v(-3.0, 3.0)];
+        let rate = [v(-10.0, 10.0), v(-10.0, 10.0), v(-10.0, 10.0)];
+        let (e0, d) = ([v(-3.0, 3.0), v(-3.0, 3.0)], [v(0.5, 1.0), v(0.5, 1.0)]);
+        let advance = || {
+            let mut e = e.clone();
+            let basins = [(&e0[0][..], &d[0][..]), (&e0[1][..], &d[1][..])];
+            let scan = advance_row(
+                e.each_mut().map(|x| &mut x[..]),
+                rate.each_ref().map(|x| &x[..]),
+                0.01,
+                [0.1, 0.2, -0.3],
+                basins,
+            );
+            let bits = e.map(|x| x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>());
+            (bits, scan.sums.map(f64::to_bits), scan.leaves, scan.overshoot)
+        };
+        crate::simd::assert_same_under_every_isa(advance, |a, b| a == b);
+        assert!(advance().2, "the test rows have strains outside their basins");
+    }
+
     fn reference_forces(lat: &Lattice) -> [Vec<f64>; 3] {
         let c = lat.params.material.coupling;
         let [e1, e2, e3] = &lat.e;

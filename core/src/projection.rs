@@ -107,7 +107,7 @@ macro_rules! periodic_row {
     }};
 }
 
-crate::simd::avx2_dispatch! {
+crate::simd::dispatch! {
     /// Row `i` of the constraint field `g = (Lx + Ly) f1 - (Lx - Ly) f2 + 2 Bx By f3`, whose DFT
     /// is `a . F`: `Lx f = 2 f - f(i-1) - f(i+1)` is `qx^2` and `Bx f = f - f(i-1)` is
     /// `1 - e^{-i kx}` (likewise along y, periodic). `up` and `down` are rows `i - 1` and `i + 1`,
@@ -136,7 +136,7 @@ fn constraint_row_body<R: Real>(up: [&[R]; 3], row: [&[R]; 3], down: [&[R]; 3], 
     [sum4(r1), sum4(r2), sum4(r3)]
 }
 
-crate::simd::avx2_dispatch! {
+crate::simd::dispatch! {
     /// Row `i` of the projected fields: `f_c -= mean_c + (conj(a_c) h)` with the adjoint stencils
     /// of [`constraint_row`] applied to the multiplier field `h`: `(Lx + Ly) h`, `-(Lx - Ly) h`
     /// and `2 Fx Fy h`, `Fx h = h - h(i+1)` being `1 - e^{i kx}`. `up` and `down` are rows
@@ -483,6 +483,24 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut f = || (0..l * l).map(|_| rng.gen_range(-1.0..1.0)).collect::<Vec<f64>>();
         [f(), f(), f()]
+    }
+
+    /// The dispatched stencil rows give the baseline's bits under every vector copy.
+    #[test]
+    fn every_vector_copy_of_the_stencils_gives_the_same_bits() {
+        let l = 37;
+        let f: Vec<[Vec<f64>; 3]> = (0..3).map(|i| random_fields(l, 10 + i)).collect();
+        let rows = |i: usize| f[i].each_ref().map(|x| &x[..l]);
+        let h = &f[0][0];
+        let stencils = || {
+            let mut g = vec![0.0; l];
+            let sums = constraint_row(rows(0), rows(1), rows(2), &mut g);
+            let mut out = f[1].clone().map(|x| x[..l].to_vec());
+            correct_row(out.each_mut().map(|x| &mut x[..]), [0.1, -0.2, 0.3], &h[..l], &h[l..2 * l], &h[2 * l..3 * l]);
+            let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
+            (bits(&g), sums.map(f64::to_bits), out.map(|o| bits(&o)))
+        };
+        crate::simd::assert_same_under_every_isa(stencils, |a, b| a == b);
     }
 
     fn project(l: usize, f: &mut [Vec<f64>; 3]) -> [f64; 3] {

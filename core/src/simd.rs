@@ -1,37 +1,114 @@
-//! Helpers for the loops the compiler vectorises: a copy compiled for AVX2 chosen at run time,
-//! and a sum split over four lanes.
+//! Helpers for the loops the compiler vectorises: copies compiled for wider vector units chosen
+//! at run time, and a sum split over four lanes.
 //!
 //! The workspace builds for the x86-64 baseline (SSE2, two `f64` lanes) so that one binary runs
-//! on every node of a cluster. [`avx2_dispatch!`] compiles a hot loop a second time with AVX2
-//! (four lanes) and picks it when the CPU has it. Neither copy uses fused multiply-add and Rust
-//! never reorders floating-point operations, so both copies round identically: results are
-//! bit-identical on every machine.
+//! on every node of a cluster. [`dispatch!`] compiles a hot loop twice more, for AVX2 (four
+//! lanes) and for AVX-512 (eight), and picks the widest the CPU has. No copy uses fused
+//! multiply-add and Rust never reorders floating-point operations, so every copy rounds
+//! identically: results are bit-identical on every machine.
 
 use crate::real::Real;
 
+/// The instruction sets the dispatched loops have copies for, narrowest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Isa {
+    /// x86-64 baseline (SSE2), or any other architecture.
+    Baseline,
+    Avx2,
+    /// AVX-512 F, DQ and VL.
+    Avx512,
+}
+
+impl Isa {
+    /// The widest set this CPU has (`is_x86_feature_detected!` caches its answer).
+    pub fn detected() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx2") {
+                return Isa::Avx512;
+            }
+            if has!("avx2") {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Baseline
+    }
+
+    /// Every set this CPU can run, narrowest first.
+    pub fn available() -> Vec<Self> {
+        [Isa::Baseline, Isa::Avx2, Isa::Avx512].into_iter().filter(|&isa| isa <= Isa::detected()).collect()
+    }
+}
+
+#[cfg(test)]
+thread_local! {
+    static FORCED: std::cell::Cell<Option<Isa>> = const { std::cell::Cell::new(None) };
+}
+
+/// The set the dispatched loops use on this thread: [`Isa::detected`], or in tests the one
+/// [`with_isa`] forces.
+#[inline]
+pub(crate) fn isa() -> Isa {
+    #[cfg(test)]
+    if let Some(isa) = FORCED.with(std::cell::Cell::get) {
+        return isa;
+    }
+    Isa::detected()
+}
+
+/// Runs `f` with the dispatched loops of this thread held to `isa` (which the CPU must have), to
+/// compare the copies.
+#[cfg(test)]
+pub(crate) fn with_isa<T>(isa: Isa, f: impl FnOnce() -> T) -> T {
+    assert!(isa <= Isa::detected(), "this CPU has no {isa:?}");
+    let before = FORCED.with(|c| c.replace(Some(isa)));
+    let out = f();
+    FORCED.with(|c| c.set(before));
+    out
+}
+
+/// Calls `f` under every [`Isa`] this CPU has and asserts that each gives the baseline's result
+/// (`same` compares two results bit for bit).
+#[cfg(test)]
+pub(crate) fn assert_same_under_every_isa<T: std::fmt::Debug>(f: impl Fn() -> T, same: impl Fn(&T, &T) -> bool) {
+    let base = with_isa(Isa::Baseline, &f);
+    for isa in Isa::available() {
+        let out = with_isa(isa, &f);
+        assert!(same(&base, &out), "the {isa:?} copy differs from the baseline's");
+    }
+}
+
 /// Defines `fn $name(args) -> ret` that calls `$body(args)`, an `#[inline(always)]` function,
-/// through a copy compiled for AVX2 when the CPU has it, and directly otherwise.
-macro_rules! avx2_dispatch {
+/// through its copy for the widest [`Isa`] the CPU has.
+macro_rules! dispatch {
     ($(#[$meta:meta])* $vis:vis fn $name:ident $(<$($g:ident: $bound:path),*>)? ($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $body:ident) => {
         $(#[$meta])*
         $vis fn $name $(<$($g: $bound),*>)? ($($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             {
+                #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl")]
+                fn avx512 $(<$($g: $bound),*>)? ($($arg: $ty),*) $(-> $ret)? {
+                    $body($($arg),*)
+                }
                 #[target_feature(enable = "avx2")]
                 fn avx2 $(<$($g: $bound),*>)? ($($arg: $ty),*) $(-> $ret)? {
                     $body($($arg),*)
                 }
-                if std::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU supports AVX2, the only feature `avx2` is compiled for.
+                match $crate::simd::isa() {
+                    // SAFETY: `isa()` is never wider than `Isa::detected()`, the features the CPU has.
                     #[allow(unsafe_code)]
-                    return unsafe { avx2($($arg),*) };
+                    $crate::simd::Isa::Avx512 => return unsafe { avx512($($arg),*) },
+                    #[allow(unsafe_code)]
+                    $crate::simd::Isa::Avx2 => return unsafe { avx2($($arg),*) },
+                    $crate::simd::Isa::Baseline => {}
                 }
             }
             $body($($arg),*)
         }
     };
 }
-pub(crate) use avx2_dispatch;
+pub(crate) use dispatch;
 
 /// Sum of `x`, in `f64`, in four interleaved partial sums (lane `j mod 4`), added at the end as
 /// `(s0 + s1) + (s2 + s3)`: a fixed order, so the same bits every time, and four independent

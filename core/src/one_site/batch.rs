@@ -193,7 +193,7 @@ impl OneSiteBatch {
     }
 }
 
-crate::simd::avx2_dispatch! {
+crate::simd::dispatch! {
     /// The branch-free pass: [`advance`] on every lane, flags for the fix-up; Heun's predictor
     /// only if `second_stage` (loop-invariant, so the compiler keeps two loops).
     fn vector_pass(batch: &mut OneSiteBatch, second_stage: bool) => vector_pass_body
@@ -254,9 +254,15 @@ mod tests {
     }
 
     /// Every lane follows its model's solo trajectory bit for bit, across removals that move
-    /// lanes to other indices, with Euler and Heun lanes mixed.
+    /// lanes to other indices, with Euler and Heun lanes mixed, under every vector copy.
     #[test]
     fn lanes_follow_their_solo_runs_exactly() {
+        for isa in crate::simd::Isa::available() {
+            crate::simd::with_isa(isa, lanes_follow_their_solo_runs);
+        }
+    }
+
+    fn lanes_follow_their_solo_runs() {
         let mut solo: Vec<OneSite> = (0..11).map(model).collect();
         let mut batch = OneSiteBatch::with_capacity(11);
         let mut ids: Vec<usize> = (0..11).collect();
