@@ -35,13 +35,14 @@ fn warm_lattice<R: Real>(l: usize, parallelism: Parallelism) -> Lattice<R> {
     let m = Material::new(0.3, 4.0, 0.0).unwrap();
     let size = SystemSize::new(l as i64).unwrap();
     let params = LatticeParams::new(size, m, Drive::strain(1.0).unwrap(), 0.01, Integrator::Euler).unwrap();
-    let mut lat = Lattice::with_parallelism(params, 1, parallelism);
-    while lat.strain() < WARM_UP_STRAIN {
-        lat.step().unwrap();
-    }
-    assert!(lat.jumps > 0, "warm-up made no plastic events at L = {l}");
-    lat.set_drive(Drive::strain(0.1).unwrap());
-    lat
+    Lattice::with_parallelism(params, 1, parallelism).with_own_threads(|mut lat| {
+        while lat.strain() < WARM_UP_STRAIN {
+            lat.step().unwrap();
+        }
+        assert!(lat.jumps > 0, "warm-up made no plastic events at L = {l}");
+        lat.set_drive(Drive::strain(0.1).unwrap());
+        lat
+    })
 }
 
 fn config<'a>(c: &'a mut Criterion, name: &str) -> criterion::BenchmarkGroup<'a, criterion::measurement::WallTime> {
@@ -65,8 +66,12 @@ fn step_group<R: Real>(c: &mut Criterion, name: &str, parallelism: Parallelism, 
         // warm-up at L = 1024 costs seconds.
         let mut lat = None;
         g.bench_function(BenchmarkId::from_parameter(l), |b| {
-            let lat = lat.get_or_insert_with(|| warm_lattice::<R>(l, parallelism));
-            b.iter(|| lat.step().unwrap())
+            // On the lattice's own threads, as a point runs its steps.
+            let warm = lat.take().unwrap_or_else(|| warm_lattice::<R>(l, parallelism));
+            lat = Some(warm.with_own_threads(|mut lat| {
+                b.iter(|| lat.step().unwrap());
+                lat
+            }));
         });
     }
     g.finish();

@@ -309,9 +309,20 @@ impl<R: Real> Lattice<R> {
     }
 
     /// Advances one step of `dt`.
+    ///
+    /// The step runs on the lattice's own threads. Called from any other thread it hands the
+    /// step to them and waits, which costs a wake-up each way (about 5 % of a step at L = 128);
+    /// run a loop of steps inside [`Lattice::with_own_threads`] to pay that once.
     pub fn step(&mut self) -> Result<StepInfo, StepError> {
         let pool = Arc::clone(&self.pool);
         pool.install(|| self.step_in_pool())
+    }
+
+    /// Runs `f` on the lattice's own threads (the first of them), so that every
+    /// [`Lattice::step`] it makes runs where it is called, with no hand-off between threads.
+    pub fn with_own_threads<T: Send>(self, f: impl FnOnce(Self) -> T + Send) -> T {
+        let pool = Arc::clone(&self.pool);
+        pool.install(move || f(self))
     }
 
     fn step_in_pool(&mut self) -> Result<StepInfo, StepError> {

@@ -40,7 +40,7 @@ pub struct Progress {
 }
 
 /// Receives what a run reports while it goes.
-pub trait Observer {
+pub trait Observer: Send {
     fn progress(&mut self, _progress: &Progress) {}
     fn series_row(&mut self, _row: &SeriesRow) {}
     /// Polled at every progress report; `true` stops the run with [`crate::run::RunError::Cancelled`].

@@ -275,13 +275,16 @@ pub(crate) fn run_prepared(
         }
         PointRun::LocalYield { material } => scenes::local_yield::run(*material),
         PointRun::Lattice { params, protocol, maps } => in_precision!(params.precision, |R| {
-            scenes::steady::run(Lattice::<R>::new(*params, point.seed), point, protocol, maps, observer)?
+            Lattice::<R>::new(*params, point.seed)
+                .with_own_threads(|lat| scenes::steady::run(lat, point, protocol, maps, observer))?
         }),
         PointRun::Slip { params, protocol, windows } => in_precision!(params.precision, |R| {
-            scenes::slip::run(Lattice::<R>::new(*params, point.seed), point, protocol, *windows, observer)?
+            Lattice::<R>::new(*params, point.seed)
+                .with_own_threads(|lat| scenes::slip::run(lat, point, protocol, *windows, observer))?
         }),
         PointRun::Annealed { params, protocol } => in_precision!(params.precision, |R| {
-            scenes::annealed::run(Lattice::<R>::new(*params, point.seed), point, protocol, observer)?
+            Lattice::<R>::new(*params, point.seed)
+                .with_own_threads(|lat| scenes::annealed::run(lat, point, protocol, observer))?
         }),
     };
     finish(normalized, point, result)

@@ -35,7 +35,7 @@ pub struct Job<'a, K> {
     /// The caller's name for the point, handed back with its result.
     pub key: K,
     pub spec: PointSpec,
-    pub observer: Box<dyn Observer + Send + 'a>,
+    pub observer: Box<dyn Observer + 'a>,
 }
 
 impl<K: std::fmt::Debug> std::fmt::Debug for Job<'_, K> {
@@ -237,7 +237,7 @@ impl std::fmt::Debug for ListSource<'_> {
 
 impl<'a> ListSource<'a> {
     /// The points of `specs`, each with `observer()`.
-    pub fn new(specs: &[PointSpec], mut observer: impl FnMut() -> Box<dyn Observer + Send + 'a>) -> Self {
+    pub fn new(specs: &[PointSpec], mut observer: impl FnMut() -> Box<dyn Observer + 'a>) -> Self {
         let jobs: Vec<Job<'a, usize>> =
             specs.iter().enumerate().map(|(key, spec)| Job { key, spec: spec.clone(), observer: observer() }).collect();
         Self { results: vec![None; jobs.len()], jobs: jobs.into_iter() }
