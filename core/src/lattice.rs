@@ -122,6 +122,9 @@ pub struct Lattice<R: Real = f64> {
     rng: SolverRng,
     /// What each row's increment pass found, reused every step.
     scans: Vec<RowScan>,
+    /// One row of projected rates per band of rows: the rates are made a row at a time where
+    /// they are used, never stored whole (except Heun's first).
+    row_rates: Vec<[Vec<R>; 3]>,
     /// The step runs inside this pool, so rayon never reaches for its global one; with one
     /// thread its parallel iterators run inline.
     pool: Arc<rayon::ThreadPool>,
@@ -214,6 +217,58 @@ fn advance_row_body<R: Real>(
     RowScan { sums, leaves, overshoot }
 }
 
+/// What one evaluation of the rates found: the forces' means, the uniform rates, the stress.
+#[derive(Debug, Clone, Copy)]
+struct Stage {
+    force_means: [f64; 3],
+    mean_rates: [f64; 3],
+    stress: f64,
+}
+
+/// Which projected rates a step's increment uses, with the forces' means of the last
+/// projection.
+#[derive(Debug, Clone, Copy)]
+enum Rates {
+    /// The projection of the forces in `rate`.
+    Euler { means: [f64; 3] },
+    /// The average of `rate` (Heun's predictor rates, already projected) and the projection of
+    /// the forces in `rate2`.
+    Heun { means: [f64; 3] },
+}
+
+/// Where a row of a step's projected rates comes from.
+struct RateSource<'a, R: Real> {
+    projector: &'a Projector<R>,
+    rate: &'a [Vec<R>; 3],
+    rate2: &'a [Vec<R>; 3],
+    rates: Rates,
+}
+
+impl<R: Real> RateSource<'_, R> {
+    /// Row `i` of the rates into `out`.
+    fn row(&self, i: usize, out: &mut [Vec<R>; 3]) {
+        let l = out[0].len();
+        fn row<R>(f: &[Vec<R>; 3], i: usize, l: usize) -> [&[R]; 3] {
+            f.each_ref().map(|f| &f[i * l..(i + 1) * l])
+        }
+        let [o1, o2, o3] = out;
+        match self.rates {
+            Rates::Euler { means } => self.projector.correct_row(i, row(self.rate, i, l), means, [o1, o2, o3]),
+            Rates::Heun { means } => {
+                self.projector.correct_row(i, row(self.rate2, i, l), means, [&mut *o1, &mut *o2, &mut *o3]);
+                for (o, r1) in [o1, o2, o3].into_iter().zip(row(self.rate, i, l)) {
+                    o.iter_mut().zip(r1).for_each(|(o, &r1)| *o = R::of(0.5) * (r1 + *o));
+                }
+            }
+        }
+    }
+}
+
+/// One row of rates, zero.
+fn rates_row<R: Real>(l: usize) -> [Vec<R>; 3] {
+    [vec![R::default(); l], vec![R::default(); l], vec![R::default(); l]]
+}
+
 impl<R: Real> Lattice<R> {
     /// Starts from `e = 0`, `e0 = 0`, random half-widths drawn from `seed`; serial.
     pub fn new(params: LatticeParams, seed: u64) -> Self {
@@ -254,6 +309,7 @@ impl<R: Real> Lattice<R> {
             projector: Projector::new(params.size, threads),
             rng,
             scans: vec![RowScan::default(); params.size.get()],
+            row_rates: (0..threads).map(|_| rates_row(params.size.get())).collect(),
             pool: Arc::new(pool),
         }
     }
@@ -276,26 +332,27 @@ impl<R: Real> Lattice<R> {
         self.params.size.get()
     }
 
-    /// Projected rates of `state` into `out`; returns the uniform rates and the stress, or an
-    /// error if any force was not finite.
-    fn projected_rates(
+    /// Forces of `state` into `out` and the multiplier of their projection. Returns the forces'
+    /// means (with which [`Projector::correct_row`] makes the projected rates from `out`), the
+    /// uniform rates and the stress, or `None` if any force was not finite.
+    fn forces_and_multiplier(
         projector: &mut Projector<R>,
         params: &LatticeParams,
         state: &[Vec<f64>; 3],
         basins: (&BasinField, &BasinField),
         out: &mut [Vec<R>; 3],
-    ) -> Option<([f64; 3], f64)> {
+    ) -> Option<Stage> {
         local_forces(&params.material, params.size.get(), state, basins.0, basins.1, out);
-        let [o1, o2, o3] = out;
-        let f = projector.project([o1, o2, o3]);
+        let f = projector.multiplier(out.each_ref().map(|o| &o[..]));
         if f.iter().any(|m| !m.is_finite()) {
             return None;
         }
         let p = params.material.p;
-        Some(match params.drive {
+        let (mean_rates, stress) = match params.drive {
             Drive::Strain { gd } => ([f[0] - p, gd, f[2]], gd - f[1]),
             Drive::Stress { sigma } => ([f[0] - p, f[1] + sigma, f[2]], sigma),
-        })
+        };
+        Some(Stage { force_means: f, mean_rates, stress })
     }
 
     fn locate_non_finite(&self) -> StepError {
@@ -328,51 +385,90 @@ impl<R: Real> Lattice<R> {
     fn step_in_pool(&mut self) -> Result<StepInfo, StepError> {
         let dt = self.params.dt.get();
         let basins = (&self.basins2, &self.basins3);
-        let (m1, s1) = Self::projected_rates(&mut self.projector, &self.params, &self.e, basins, &mut self.rate)
+        let first = Self::forces_and_multiplier(&mut self.projector, &self.params, &self.e, basins, &mut self.rate)
             .ok_or_else(|| self.locate_non_finite())?;
-        let (mean_rates, stress) = match self.params.integrator {
-            Integrator::Euler => (m1, s1),
+        let (rates, mean_rates, stress) = match self.params.integrator {
+            Integrator::Euler => (Rates::Euler { means: first.force_means }, first.mean_rates, first.stress),
             Integrator::Heun => {
-                for ((stage, e), (rate, m)) in self.stage.iter_mut().zip(&self.e).zip(self.rate.iter().zip(m1)) {
-                    for ((st, e), r) in stage.iter_mut().zip(e).zip(rate) {
-                        *st = e + dt * (r.get() + m);
-                    }
-                }
+                self.predict(dt, &first);
                 let basins = (&self.basins2, &self.basins3);
-                let (m2, s2) =
-                    Self::projected_rates(&mut self.projector, &self.params, &self.stage, basins, &mut self.rate2)
-                        .ok_or_else(|| self.locate_non_finite())?;
-                for (r, r2) in self.rate.iter_mut().zip(&self.rate2) {
-                    r.iter_mut().zip(r2).for_each(|(r, &r2)| *r = R::of(0.5) * (*r + r2));
-                }
-                ([0, 1, 2].map(|c| 0.5 * (m1[c] + m2[c])), 0.5 * (s1 + s2))
+                let second = Self::forces_and_multiplier(
+                    &mut self.projector,
+                    &self.params,
+                    &self.stage,
+                    basins,
+                    &mut self.rate2,
+                )
+                .ok_or_else(|| self.locate_non_finite())?;
+                let mean_rates = [0, 1, 2].map(|c| 0.5 * (first.mean_rates[c] + second.mean_rates[c]));
+                (Rates::Heun { means: second.force_means }, mean_rates, 0.5 * (first.stress + second.stress))
             }
         };
-        let jumps = self.apply_increment(dt, mean_rates)?;
+        let jumps = self.apply_increment(dt, rates, mean_rates)?;
         self.t += dt;
         self.steps += 1;
         Ok(StepInfo { stress, rate: mean_rates[1], jumps })
     }
 
+    /// Heun's predictor: replaces the forces in `rate` by their projected rates and sets
+    /// `stage = e + dt (rate + mean rates)`, a band of rows per thread.
+    fn predict(&mut self, dt: f64, first: &Stage) {
+        let l = self.size();
+        let band = l.div_ceil(self.row_rates.len());
+        let (projector, e) = (&self.projector, &self.e);
+        let [r1, r2, r3] = &mut self.rate;
+        let [s1, s2, s3] = &mut self.stage;
+        r1.par_chunks_mut(band * l)
+            .zip(r2.par_chunks_mut(band * l))
+            .zip(r3.par_chunks_mut(band * l))
+            .zip(s1.par_chunks_mut(band * l).zip(s2.par_chunks_mut(band * l)).zip(s3.par_chunks_mut(band * l)))
+            .zip(self.row_rates.par_iter_mut())
+            .enumerate()
+            .for_each(|(b, ((((r1, r2), r3), ((s1, s2), s3)), buf))| {
+                let rows = r1.chunks_exact_mut(l).zip(r2.chunks_exact_mut(l)).zip(r3.chunks_exact_mut(l));
+                let stages = s1.chunks_exact_mut(l).zip(s2.chunks_exact_mut(l)).zip(s3.chunks_exact_mut(l));
+                for (k, (((r1, r2), r3), ((s1, s2), s3))) in rows.zip(stages).enumerate() {
+                    let i = b * band + k;
+                    let [b1, b2, b3] = buf;
+                    projector.correct_row(i, [&*r1, &*r2, &*r3], first.force_means, [b1, b2, b3]);
+                    for (c, (r, st)) in [r1, r2, r3].into_iter().zip([s1, s2, s3]).enumerate() {
+                        r.copy_from_slice(&buf[c]);
+                        let (m, e) = (first.mean_rates[c], &e[c][i * l..(i + 1) * l]);
+                        for ((st, e), r) in st.iter_mut().zip(e).zip(&*r) {
+                            *st = e + dt * (r.get() + m);
+                        }
+                    }
+                }
+            });
+    }
+
     /// `e += dt (rate + mean_rates)`, basins relocated, jumps counted, means updated.
     ///
-    /// A vectorised pass per row moves the strains and only flags rows where a strain left its
-    /// basin; the relocations, which draw random numbers, then run over the flagged rows in site
-    /// order, so the draws do not depend on how the rows were scheduled.
-    fn apply_increment(&mut self, dt: f64, mean_rates: [f64; 3]) -> Result<u64, StepError> {
+    /// A vectorised pass per row makes the row's projected rates, moves the strains and only
+    /// flags rows where a strain left its basin; the relocations, which draw random numbers,
+    /// then run over the flagged rows in site order, so the draws do not depend on how the rows
+    /// were scheduled.
+    fn apply_increment(&mut self, dt: f64, rates: Rates, mean_rates: [f64; 3]) -> Result<u64, StepError> {
         let l = self.size();
-        let (rate, b2, b3) = (&self.rate, &self.basins2, &self.basins3);
+        let band = l.div_ceil(self.row_rates.len());
+        let (b2, b3) = (&self.basins2, &self.basins3);
+        let source = RateSource { projector: &self.projector, rate: &self.rate, rate2: &self.rate2, rates };
         let [e1, e2, e3] = &mut self.e;
-        e1.par_chunks_mut(l)
-            .zip(e2.par_chunks_mut(l))
-            .zip(e3.par_chunks_mut(l))
-            .zip(self.scans.par_iter_mut())
+        e1.par_chunks_mut(band * l)
+            .zip(e2.par_chunks_mut(band * l))
+            .zip(e3.par_chunks_mut(band * l))
+            .zip(self.scans.par_chunks_mut(band))
+            .zip(self.row_rates.par_iter_mut())
             .enumerate()
-            .for_each(|(i, (((e1, e2), e3), scan))| {
-                let row = i * l..(i + 1) * l;
-                let rate = rate.each_ref().map(|r| &r[row.clone()]);
-                let basins = [b2, b3].map(|b| (&b.e0[row.clone()], &b.d[row.clone()]));
-                *scan = advance_row([e1, e2, e3], rate, dt, mean_rates, basins);
+            .for_each(|(b, ((((e1, e2), e3), scans), buf))| {
+                let rows = e1.chunks_exact_mut(l).zip(e2.chunks_exact_mut(l)).zip(e3.chunks_exact_mut(l));
+                for (k, (((e1, e2), e3), scan)) in rows.zip(scans).enumerate() {
+                    let i = b * band + k;
+                    source.row(i, buf);
+                    let row = i * l..(i + 1) * l;
+                    let basins = [b2, b3].map(|b| (&b.e0[row.clone()], &b.d[row.clone()]));
+                    *scan = advance_row([e1, e2, e3], buf.each_ref().map(|r| &r[..]), dt, mean_rates, basins);
+                }
             });
         let mut sums = [0.0; 3];
         let mut jumps = 0u64;
@@ -380,7 +476,7 @@ impl<R: Real> Lattice<R> {
             let scan = self.scans[i];
             let row = i * l..(i + 1) * l;
             if scan.overshoot {
-                return Err(self.overshoot_in(row, dt, mean_rates));
+                return Err(self.overshoot_in(i, rates, dt, mean_rates));
             }
             if scan.leaves {
                 jumps += self.relocate_row(row);
@@ -412,20 +508,21 @@ impl<R: Real> Lattice<R> {
         jumps
     }
 
-    /// The first site of `row` whose shear moved by more than its basin half-width.
-    fn overshoot_in(&self, row: std::ops::Range<usize>, dt: f64, mean_rates: [f64; 3]) -> StepError {
+    /// The first site of row `i` whose shear moved by more than its basin half-width.
+    fn overshoot_in(&self, i: usize, rates: Rates, dt: f64, mean_rates: [f64; 3]) -> StepError {
         let l = self.size();
-        for s in row {
-            for (c, basin) in [(1, &self.basins2), (2, &self.basins3)] {
-                let moved = (dt * (self.rate[c][s].get() + mean_rates[c])).abs();
-                if moved > basin.d[s] {
-                    let field = if c == 1 { "e2" } else { "e3" };
-                    let (t, step, i, j, d) = (self.t, self.steps, s / l, s % l, basin.d[s]);
-                    return StepError::Overshoot { field, t, step, i, j, moved, d };
-                }
-            }
-        }
-        unreachable!("advance_row flagged an overshoot in this row")
+        let mut rate = rates_row(l);
+        RateSource { projector: &self.projector, rate: &self.rate, rate2: &self.rate2, rates }.row(i, &mut rate);
+        let overshoot = |j: usize| {
+            let s = i * l + j;
+            [(1, &self.basins2), (2, &self.basins3)].into_iter().find_map(|(c, basin)| {
+                let moved = (dt * (rate[c][j].get() + mean_rates[c])).abs();
+                let field = if c == 1 { "e2" } else { "e3" };
+                let (t, step, d) = (self.t, self.steps, basin.d[s]);
+                (moved > d).then_some(StepError::Overshoot { field, t, step, i, j, moved, d })
+            })
+        };
+        (0..l).find_map(overshoot).expect("advance_row flagged an overshoot in this row")
     }
 
     /// Bytes held by the lattice's buffers: state, basins, activity, rates (and Heun's stage),
@@ -599,10 +696,11 @@ mod tests {
         run_strain(&mut lat, 0.5);
         assert!(lat.jumps > 0, "no plastic events in 0.5 strain");
         let strain = reference::residual([&lat.e[0], &lat.e[1], &lat.e[2]], 8);
-        // The increment of one step, taken from the rate buffer after a step, is compatible.
+        // The increment of one step is compatible.
+        let before = lat.e.clone();
         lat.step().unwrap();
-        let rate = lat.rate.each_ref().map(|r| r.iter().map(|x| x.get()).collect::<Vec<f64>>());
-        (reference::residual([&rate[0], &rate[1], &rate[2]], 8), strain)
+        let de = [0, 1, 2].map(|c| lat.e[c].iter().zip(&before[c]).map(|(a, b)| a - b).collect::<Vec<f64>>());
+        (reference::residual([&de[0], &de[1], &de[2]], 8), strain)
     }
 
     #[test]

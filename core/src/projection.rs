@@ -8,7 +8,8 @@
 //!
 //! Layout: a field is `L x L` row-major, index `i * L + j`, `i` along x (axis 0). A real FFT runs
 //! along each row (y), the spectrum is transposed, and complex FFTs run along x. Plans and buffers
-//! are made once; [`Projector::project`] allocates nothing.
+//! are made once; [`Projector::multiplier`] and [`Projector::correct_row`], which the lattice uses, allocate
+//! nothing.
 
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -137,31 +138,66 @@ fn constraint_row_body<R: Real>(up: [&[R]; 3], row: [&[R]; 3], down: [&[R]; 3], 
 }
 
 crate::simd::dispatch! {
-    /// Row `i` of the projected fields: `f_c -= mean_c + (conj(a_c) h)` with the adjoint stencils
-    /// of [`constraint_row`] applied to the multiplier field `h`: `(Lx + Ly) h`, `-(Lx - Ly) h`
-    /// and `2 Fx Fy h`, `Fx h = h - h(i+1)` being `1 - e^{i kx}`. `up` and `down` are rows
-    /// `i - 1` and `i + 1` of `h`.
-    fn correct_row<R: Real>(f: [&mut [R]; 3], means: [R; 3], up: &[R], h: &[R], down: &[R]) => correct_row_body
+    /// Row `i` of the projected fields, `o_c = f_c - (mean_c + conj(a_c) h)`, with the adjoint
+    /// stencils of [`constraint_row`] applied to the multiplier field `h`: `(Lx + Ly) h`,
+    /// `-(Lx - Ly) h` and `2 Fx Fy h`, `Fx h = h - h(i+1)` being `1 - e^{i kx}`. `up` and `down`
+    /// are rows `i - 1` and `i + 1` of `h`. (Every slice is a parameter of its own: the compiler
+    /// then knows that the outputs do not overlap the inputs, and vectorises.)
+    #[allow(clippy::too_many_arguments)]
+    fn projected_row<R: Real>(
+        f1: &[R], f2: &[R], f3: &[R], means: [R; 3], up: &[R], h: &[R], down: &[R],
+        o1: &mut [R], o2: &mut [R], o3: &mut [R],
+    ) => projected_row_body
 }
 
 #[inline(always)]
-fn correct_row_body<R: Real>(f: [&mut [R]; 3], means: [R; 3], up: &[R], h: &[R], down: &[R]) {
+#[allow(clippy::too_many_arguments)]
+fn projected_row_body<R: Real>(
+    f1: &[R],
+    f2: &[R],
+    f3: &[R],
+    means: [R; 3],
+    up: &[R],
+    h: &[R],
+    down: &[R],
+    o1: &mut [R],
+    o2: &mut [R],
+    o3: &mut [R],
+) {
     let two = R::of(2.0);
-    let [f1, f2, f3] = f;
-    let l = f1.len();
-    let (f2, f3, up, h, down) = (&mut f2[..l], &mut f3[..l], &up[..l], &h[..l], &down[..l]);
+    let l = o1.len();
+    let (o2, o3, up, h, down) = (&mut o2[..l], &mut o3[..l], &up[..l], &h[..l], &down[..l]);
+    let (f1, f2, f3) = (&f1[..l], &f2[..l], &f3[..l]);
     macro_rules! site {
         ($j:expr, $jm:expr, $jp:expr) => {{
             let (j, jm, jp) = ($j, $jm, $jp);
             let lx = two * h[j] - up[j] - down[j];
             let ly = two * h[j] - h[jm] - h[jp];
             let fxfy = (h[j] - down[j]) - (h[jp] - down[jp]);
-            f1[j] -= means[0] + (lx + ly);
-            f2[j] -= means[1] - (lx - ly);
-            f3[j] -= means[2] + two * fxfy;
+            o1[j] = f1[j] - (means[0] + (lx + ly));
+            o2[j] = f2[j] - (means[1] - (lx - ly));
+            o3[j] = f3[j] - (means[2] + two * fxfy);
         }};
     }
     periodic_row!(l, site);
+}
+
+/// Columns of the spectrum taken through the column transforms together: 16 columns of
+/// `L = 1024` complex `f64` are 256 KiB, which stay in a core's L2 cache.
+const COLUMNS: usize = 16;
+
+crate::simd::dispatch! {
+    /// Multiplies the column `ky` (with `qy2 = |1 - e^{-i ky}|^2`) of the constraint's spectrum
+    /// by the kernel `1 / |a|^2 = 1 / (2 Q2^2)`, `Q2 = qx2 + qy2`, and zeroes its `k = 0` mode.
+    fn apply_kernel<R: Real>(col: &mut [Complex<R>], q2: &[R], qy2: R) => apply_kernel_body
+}
+
+#[inline(always)]
+fn apply_kernel_body<R: Real>(col: &mut [Complex<R>], q2: &[R], qy2: R) {
+    for (s, &qx2) in col.iter_mut().zip(q2) {
+        let q = qx2 + qy2;
+        *s = if q > R::default() { *s * (R::of(0.5) / (q * q)) } else { Complex::default() };
+    }
 }
 
 /// FFT plans and buffers for projecting three `L x L` real fields.
@@ -257,18 +293,49 @@ impl<R: Real> Projector<R> {
     }
 
     /// Replaces each of the three fields by its compatible, zero-mean part and returns the three
-    /// means. Fields are `L x L`, row-major.
+    /// means. Fields are `L x L`, row-major. ([`Projector::multiplier`] and
+    /// [`Projector::correct_row`] give the same rates row by row, without storing them.)
     ///
     /// Panics if a field does not have `L^2` values.
     pub fn project(&mut self, fields: [&mut [R]; 3]) -> [f64; 3] {
         let l = self.l;
+        let means = self.multiplier(fields.each_ref().map(|f| &**f));
+        let mut row = [vec![R::default(); l], vec![R::default(); l], vec![R::default(); l]];
+        let [f1, f2, f3] = fields;
+        for (i, ((f1, f2), f3)) in
+            f1.chunks_exact_mut(l).zip(f2.chunks_exact_mut(l)).zip(f3.chunks_exact_mut(l)).enumerate()
+        {
+            let [r1, r2, r3] = &mut row;
+            self.correct_row(i, [&*f1, &*f2, &*f3], means, [r1, r2, r3]);
+            for (f, r) in [f1, f2, f3].into_iter().zip(&row) {
+                f.copy_from_slice(r);
+            }
+        }
+        means
+    }
+
+    /// The first half of a projection: computes the multiplier field of `fields`, from which
+    /// [`Projector::correct_row`] gives their projected rows, and returns the fields' means.
+    ///
+    /// Panics if a field does not have `L^2` values.
+    pub fn multiplier(&mut self, fields: [&[R]; 3]) -> [f64; 3] {
+        let l = self.l;
         for f in &fields {
             assert_eq!(f.len(), l * l, "field must have L^2 values");
         }
-        let means = self.constraint(fields.each_ref().map(|f| &**f));
+        let means = self.constraint(fields);
         self.solve();
-        self.correct(fields, means);
         means
+    }
+
+    /// Row `i` of the compatible, zero-mean part of the fields last given to
+    /// [`Projector::multiplier`] (which returned `means`), from that row `f` of the fields, into
+    /// `out`.
+    pub fn correct_row(&self, i: usize, f: [&[R]; 3], means: [f64; 3], out: [&mut [R]; 3]) {
+        let l = self.l;
+        let h = |i: usize| &self.multiplier[i * l..(i + 1) * l];
+        let ([f1, f2, f3], [o1, o2, o3]) = (f, out);
+        projected_row(f1, f2, f3, means.map(R::of), h((i + l - 1) % l), h(i), h((i + 1) % l), o1, o2, o3);
     }
 
     /// Writes the constraint field into `multiplier` and returns the fields' means (row sums
@@ -316,16 +383,17 @@ impl<R: Real> Projector<R> {
         let (rows, fwd, inv, q2) = (&self.rows, &self.fwd, &self.inv, &self.q2);
         let band = self.band_rows(h);
         self.spectrum.par_chunks_mut(band * l).zip(&mut self.scratch).enumerate().for_each(|(b, (spec, scratch))| {
-            transpose_band(rows, h, spec, b * band, R::of(1.0));
-            fwd.process_with_scratch(spec, scratch);
-            for (r, col) in spec.chunks_exact_mut(l).enumerate() {
-                let qy2 = q2[b * band + r];
-                for (s, &qx2) in col.iter_mut().zip(q2) {
-                    let q = qx2 + qy2;
-                    *s = if q > R::default() { *s * (R::of(0.5) / (q * q)) } else { Complex::default() };
+            // A few columns at a time, so that they stay in cache from the transpose to the
+            // inverse transform.
+            for (c, cols) in spec.chunks_mut(COLUMNS * l).enumerate() {
+                let first = b * band + c * COLUMNS;
+                transpose_band(rows, h, cols, first, R::of(1.0));
+                fwd.process_with_scratch(cols, scratch);
+                for (r, col) in cols.chunks_exact_mut(l).enumerate() {
+                    apply_kernel(col, q2, q2[first + r]);
                 }
+                inv.process_with_scratch(cols, scratch);
             }
-            inv.process_with_scratch(spec, scratch);
         });
         let scale = R::of(1.0 / (l * l) as f64);
         let (spec, c2r) = (&self.spectrum, &self.c2r);
@@ -341,28 +409,6 @@ impl<R: Real> Projector<R> {
                     row_in[0].im = R::default();
                     row_in[h - 1].im = R::default();
                     c2r.process_with_scratch(row_in, row_out, scratch).expect("buffer sizes fixed at construction");
-                }
-            });
-    }
-
-    /// `f_c -= mean_c + conj(a_c) h`, row by row.
-    fn correct(&mut self, fields: [&mut [R]; 3], means: [f64; 3]) {
-        let l = self.l;
-        let means = means.map(R::of);
-        let band = self.band_rows(l);
-        let h = &self.multiplier;
-        let [f1, f2, f3] = fields;
-        f1.par_chunks_mut(band * l)
-            .zip(f2.par_chunks_mut(band * l))
-            .zip(f3.par_chunks_mut(band * l))
-            .enumerate()
-            .for_each(|(b, ((f1, f2), f3))| {
-                for (r, ((f1, f2), f3)) in
-                    f1.chunks_exact_mut(l).zip(f2.chunks_exact_mut(l)).zip(f3.chunks_exact_mut(l)).enumerate()
-                {
-                    let i = b * band + r;
-                    let row = |i: usize| &h[i * l..(i + 1) * l];
-                    correct_row([f1, f2, f3], means, row((i + l - 1) % l), row(i), row((i + 1) % l));
                 }
             });
     }
@@ -495,8 +541,10 @@ mod tests {
         let stencils = || {
             let mut g = vec![0.0; l];
             let sums = constraint_row(rows(0), rows(1), rows(2), &mut g);
-            let mut out = f[1].clone().map(|x| x[..l].to_vec());
-            correct_row(out.each_mut().map(|x| &mut x[..]), [0.1, -0.2, 0.3], &h[..l], &h[l..2 * l], &h[2 * l..3 * l]);
+            let mut out = [vec![0.0; l], vec![0.0; l], vec![0.0; l]];
+            let (up, row, down) = (&h[..l], &h[l..2 * l], &h[2 * l..3 * l]);
+            let ([f1, f2, f3], [o1, o2, o3]) = (rows(1), out.each_mut().map(|x| &mut x[..]));
+            projected_row(f1, f2, f3, [0.1, -0.2, 0.3], up, row, down, o1, o2, o3);
             let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
             (bits(&g), sums.map(f64::to_bits), out.map(|o| bits(&o)))
         };
