@@ -122,6 +122,8 @@ pub struct Lattice<R: Real = f64> {
     rng: SolverRng,
     /// What each row's increment pass found, reused every step.
     scans: Vec<RowScan>,
+    /// Per row, the sites whose shear strain left its basin in the last increment.
+    leaving: Vec<Vec<u32>>,
     /// One row of projected rates per band of rows: the rates are made a row at a time where
     /// they are used, never stored whole (except Heun's first).
     row_rates: Vec<[Vec<R>; 3]>,
@@ -309,6 +311,7 @@ impl<R: Real> Lattice<R> {
             projector: Projector::new(params.size, threads),
             rng,
             scans: vec![RowScan::default(); params.size.get()],
+            leaving: vec![Vec::new(); params.size.get()],
             row_rates: (0..threads).map(|_| rates_row(params.size.get())).collect(),
             pool: Arc::new(pool),
         }
@@ -457,29 +460,35 @@ impl<R: Real> Lattice<R> {
         e1.par_chunks_mut(band * l)
             .zip(e2.par_chunks_mut(band * l))
             .zip(e3.par_chunks_mut(band * l))
-            .zip(self.scans.par_chunks_mut(band))
+            .zip(self.scans.par_chunks_mut(band).zip(self.leaving.par_chunks_mut(band)))
             .zip(self.row_rates.par_iter_mut())
             .enumerate()
-            .for_each(|(b, ((((e1, e2), e3), scans), buf))| {
+            .for_each(|(b, ((((e1, e2), e3), (scans, leaving)), buf))| {
                 let rows = e1.chunks_exact_mut(l).zip(e2.chunks_exact_mut(l)).zip(e3.chunks_exact_mut(l));
-                for (k, (((e1, e2), e3), scan)) in rows.zip(scans).enumerate() {
+                for (k, ((((e1, e2), e3), scan), leaving)) in rows.zip(scans).zip(leaving).enumerate() {
                     let i = b * band + k;
                     source.row(i, buf);
                     let row = i * l..(i + 1) * l;
                     let basins = [b2, b3].map(|b| (&b.e0[row.clone()], &b.d[row.clone()]));
                     *scan = advance_row([e1, e2, e3], buf.each_ref().map(|r| &r[..]), dt, mean_rates, basins);
+                    // The few sites that left, found while the row is in cache.
+                    leaving.clear();
+                    if scan.leaves {
+                        let outside = |e: &[f64], (e0, d): (&[f64], &[f64]), j: usize| (e[j] - e0[j]).abs() > d[j];
+                        let left = |&j: &usize| outside(e2, basins[0], j) || outside(e3, basins[1], j);
+                        leaving.extend((0..l).filter(left).map(|j| j as u32));
+                    }
                 }
             });
         let mut sums = [0.0; 3];
         let mut jumps = 0u64;
         for i in 0..l {
             let scan = self.scans[i];
-            let row = i * l..(i + 1) * l;
             if scan.overshoot {
                 return Err(self.overshoot_in(i, rates, dt, mean_rates));
             }
             if scan.leaves {
-                jumps += self.relocate_row(row);
+                jumps += self.relocate_row(i);
             }
             for (sum, row_sum) in sums.iter_mut().zip(scan.sums) {
                 *sum += row_sum;
@@ -491,10 +500,12 @@ impl<R: Real> Lattice<R> {
         Ok(jumps)
     }
 
-    /// Relocates the basins of the sites of `row` whose strain left them, in site order.
-    fn relocate_row(&mut self, row: std::ops::Range<usize>) -> u64 {
+    /// Relocates the basins of the sites of row `i` whose strain left them, in site order.
+    fn relocate_row(&mut self, i: usize) -> u64 {
+        let l = self.size();
         let mut jumps = 0u64;
-        for s in row {
+        for &j in &self.leaving[i] {
+            let s = i * l + j as usize;
             let mut site_jumps = 0;
             for (e, basin) in [(self.e[1][s], &mut self.basins2), (self.e[2][s], &mut self.basins3)] {
                 let x = e - basin.e0[s];
@@ -526,7 +537,7 @@ impl<R: Real> Lattice<R> {
     }
 
     /// Bytes held by the lattice's buffers: state, basins, activity, rates (and Heun's stage),
-    /// per-row scans and the projector's spectra and scratch. Excludes the FFT plans' twiddles
+    /// per-row scans and leaving sites, the rows of rates and the projector's spectra and scratch. Excludes the FFT plans' twiddles
     /// (O(L)) and the thread stacks.
     pub fn buffer_bytes(&self) -> usize {
         let f64s = |v: &[Vec<f64>]| v.iter().map(|x| x.len() * std::mem::size_of::<f64>()).sum::<usize>();
@@ -539,6 +550,8 @@ impl<R: Real> Lattice<R> {
             + rates(&self.rate2)
             + f64s(&self.stage)
             + self.scans.len() * std::mem::size_of::<RowScan>()
+            + self.leaving.iter().map(|v| v.capacity() * std::mem::size_of::<u32>()).sum::<usize>()
+            + self.row_rates.iter().map(|r| rates(r)).sum::<usize>()
             + self.projector.buffer_bytes()
     }
 
