@@ -143,28 +143,24 @@ impl<R: Real> std::fmt::Debug for Lattice<R> {
     }
 }
 
-/// Writes the local forces of state `e` into `out` (without the pressure, which is uniform and
-/// enters through the mean), a row of `l` sites at a time, in parallel inside a pool.
-fn local_forces<R: Real>(
+/// Writes the local forces of row `i` of state `e` into `out` (without the pressure, which is
+/// uniform and enters through the mean).
+fn force_row<R: Real>(
     m: &Material,
-    l: usize,
     e: &[Vec<f64>; 3],
-    b2: &BasinField,
-    b3: &BasinField,
-    out: &mut [Vec<R>; 3],
+    basins: (&BasinField, &BasinField),
+    i: usize,
+    out: [&mut [R]; 3],
 ) {
-    let [o1, o2, o3] = out;
-    o1.par_chunks_mut(l).zip(o2.par_chunks_mut(l)).zip(o3.par_chunks_mut(l)).enumerate().for_each(
-        |(i, ((o1, o2), o3))| {
-            let row = i * l..(i + 1) * l;
-            let state = SiteState {
-                e: e.each_ref().map(|e| &e[row.clone()]),
-                e0: [&b2.e0[row.clone()], &b3.e0[row.clone()]],
-                d: [&b2.d[row.clone()], &b3.d[row.clone()]],
-            };
-            forces::local_forces(&m.coupling, state, [o1, o2, o3]);
-        },
-    );
+    let l = out[0].len();
+    let row = i * l..(i + 1) * l;
+    let (b2, b3) = basins;
+    let state = SiteState {
+        e: e.each_ref().map(|e| &e[row.clone()]),
+        e0: [&b2.e0[row.clone()], &b3.e0[row.clone()]],
+        d: [&b2.d[row.clone()], &b3.d[row.clone()]],
+    };
+    forces::local_forces(&m.coupling, state, out);
 }
 
 /// What the vectorised pass over one row found.
@@ -266,9 +262,9 @@ impl<R: Real> RateSource<'_, R> {
     }
 }
 
-/// One row of rates, zero.
-fn rates_row<R: Real>(l: usize) -> [Vec<R>; 3] {
-    [vec![R::default(); l], vec![R::default(); l], vec![R::default(); l]]
+/// Three zero fields (or rows) of `n` values.
+fn zero_fields<R: Real>(n: usize) -> [Vec<R>; 3] {
+    [vec![R::default(); n], vec![R::default(); n], vec![R::default(); n]]
 }
 
 impl<R: Real> Lattice<R> {
@@ -293,11 +289,9 @@ impl<R: Real> Lattice<R> {
         let mut rng = solver_rng(seed, Stream::Basins);
         let basins2 = BasinField::new(n, &mut rng);
         let basins3 = BasinField::new(n, &mut rng);
-        let zeros = || [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
-        let rates = || [vec![R::default(); n], vec![R::default(); n], vec![R::default(); n]];
         Self {
             params,
-            e: zeros(),
+            e: zero_fields(n),
             basins2,
             basins3,
             activity: vec![0; n],
@@ -305,14 +299,14 @@ impl<R: Real> Lattice<R> {
             steps: 0,
             jumps: 0,
             means: [0.0; 3],
-            rate: rates(),
-            rate2: if heun { rates() } else { Default::default() },
-            stage: if heun { zeros() } else { Default::default() },
+            rate: zero_fields(n),
+            rate2: if heun { zero_fields(n) } else { Default::default() },
+            stage: if heun { zero_fields(n) } else { Default::default() },
             projector: Projector::new(params.size, threads),
             rng,
             scans: vec![RowScan::default(); params.size.get()],
             leaving: vec![Vec::new(); params.size.get()],
-            row_rates: (0..threads).map(|_| rates_row(params.size.get())).collect(),
+            row_rates: (0..threads).map(|_| zero_fields(params.size.get())).collect(),
             pool: Arc::new(pool),
         }
     }
@@ -345,8 +339,8 @@ impl<R: Real> Lattice<R> {
         basins: (&BasinField, &BasinField),
         out: &mut [Vec<R>; 3],
     ) -> Option<Stage> {
-        local_forces(&params.material, params.size.get(), state, basins.0, basins.1, out);
-        let f = projector.multiplier(out.each_ref().map(|o| &o[..]));
+        let [o1, o2, o3] = out;
+        let f = projector.multiplier([o1, o2, o3], |i, row| force_row(&params.material, state, basins, i, row));
         if f.iter().any(|m| !m.is_finite()) {
             return None;
         }
@@ -522,7 +516,7 @@ impl<R: Real> Lattice<R> {
     /// The first site of row `i` whose shear moved by more than its basin half-width.
     fn overshoot_in(&self, i: usize, rates: Rates, dt: f64, mean_rates: [f64; 3]) -> StepError {
         let l = self.size();
-        let mut rate = rates_row(l);
+        let mut rate = zero_fields(l);
         RateSource { projector: &self.projector, rate: &self.rate, rate2: &self.rate2, rates }.row(i, &mut rate);
         let overshoot = |j: usize| {
             let s = i * l + j;
@@ -588,11 +582,15 @@ impl<R: Real> Lattice<R> {
     /// Local (unprojected) forces of the current state, computed in `R`, for tests and
     /// diagnostics.
     pub fn local_forces(&self) -> [Vec<f64>; 3] {
-        let n = self.e[0].len();
-        let mut out = [vec![R::default(); n], vec![R::default(); n], vec![R::default(); n]];
-        self.pool.install(|| {
-            local_forces(&self.params.material, self.size(), &self.e, &self.basins2, &self.basins3, &mut out)
-        });
+        let l = self.size();
+        let mut out = zero_fields::<R>(l * l);
+        let [o1, o2, o3] = &mut out;
+        let basins = (&self.basins2, &self.basins3);
+        for (i, ((o1, o2), o3)) in
+            o1.chunks_exact_mut(l).zip(o2.chunks_exact_mut(l)).zip(o3.chunks_exact_mut(l)).enumerate()
+        {
+            force_row(&self.params.material, &self.e, basins, i, [o1, o2, o3]);
+        }
         out.map(|f| f.into_iter().map(R::get).collect())
     }
 

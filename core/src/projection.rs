@@ -96,7 +96,7 @@ fn transpose_band<R: Real>(src: &[Complex<R>], src_cols: usize, dst: &mut [Compl
 
 /// Runs `$site!(j, j - 1, j + 1)` for every `j` of a periodic row of `$l >= 4`: the ends with
 /// their wrapped neighbours, the interior in a plain loop the compiler vectorises. (A macro, not
-/// a closure, so that the body is inlined into the AVX2 copy.)
+/// a closure, so that the body is inlined into each vector copy.)
 macro_rules! periodic_row {
     ($l:expr, $site:ident) => {{
         let l = $l;
@@ -223,7 +223,7 @@ pub struct Projector<R: Real = f64> {
     inv: Arc<dyn Fft<R>>,
     /// `|1 - e^{-i k}|^2` along an axis, for the kernel.
     q2: Vec<R>,
-    /// The constraint field, then (after the transforms) the multiplier field, `L x L` real.
+    /// The multiplier field, `L x L` real.
     multiplier: Vec<R>,
     /// Spectrum in transposed layout `[iy * L + ix]`.
     spectrum: Vec<Complex<R>>,
@@ -233,6 +233,8 @@ pub struct Projector<R: Real = f64> {
     sums: Vec<[f64; 3]>,
     /// One scratch buffer per band, long enough for any of the four transforms.
     scratch: Vec<Vec<Complex<R>>>,
+    /// One row of the constraint field per band, transformed as soon as it is made.
+    constraint_rows: Vec<Vec<R>>,
 }
 
 impl<R: Real> std::fmt::Debug for Projector<R> {
@@ -277,6 +279,7 @@ impl<R: Real> Projector<R> {
             rows: vec![Complex::default(); h * l],
             sums: vec![[0.0; 3]; l],
             scratch: vec![vec![Complex::default(); scratch_len]; bands],
+            constraint_rows: vec![vec![R::default(); l]; bands],
         }
     }
 
@@ -284,7 +287,8 @@ impl<R: Real> Projector<R> {
     pub fn buffer_bytes(&self) -> usize {
         let real = std::mem::size_of::<R>();
         let complexes = self.spectrum.len() + self.rows.len() + self.scratch.iter().map(Vec::len).sum::<usize>();
-        (2 * complexes + self.multiplier.len()) * real + self.sums.len() * std::mem::size_of::<[f64; 3]>()
+        let reals = self.multiplier.len() + self.constraint_rows.iter().map(Vec::len).sum::<usize>();
+        (2 * complexes + reals) * real + self.sums.len() * std::mem::size_of::<[f64; 3]>()
     }
 
     /// Rows per band when `n` rows are cut into the projector's bands.
@@ -299,9 +303,9 @@ impl<R: Real> Projector<R> {
     /// Panics if a field does not have `L^2` values.
     pub fn project(&mut self, fields: [&mut [R]; 3]) -> [f64; 3] {
         let l = self.l;
-        let means = self.multiplier(fields.each_ref().map(|f| &**f));
-        let mut row = [vec![R::default(); l], vec![R::default(); l], vec![R::default(); l]];
         let [f1, f2, f3] = fields;
+        let means = self.multiplier([&mut *f1, &mut *f2, &mut *f3], |_, _| {});
+        let mut row = [vec![R::default(); l], vec![R::default(); l], vec![R::default(); l]];
         for (i, ((f1, f2), f3)) in
             f1.chunks_exact_mut(l).zip(f2.chunks_exact_mut(l)).zip(f3.chunks_exact_mut(l)).enumerate()
         {
@@ -314,18 +318,62 @@ impl<R: Real> Projector<R> {
         means
     }
 
-    /// The first half of a projection: computes the multiplier field of `fields`, from which
-    /// [`Projector::correct_row`] gives their projected rows, and returns the fields' means.
+    /// The first half of a projection. Lets `fill(i, rows)` write row `i` of the three fields (or
+    /// leave it as it is), builds each constraint row and its real FFT as soon as the rows it
+    /// needs are written, while they are in cache, and solves for the multiplier field, from
+    /// which [`Projector::correct_row`] gives the projected rows. Returns the fields' means.
     ///
     /// Panics if a field does not have `L^2` values.
-    pub fn multiplier(&mut self, fields: [&[R]; 3]) -> [f64; 3] {
-        let l = self.l;
+    pub fn multiplier(&mut self, fields: [&mut [R]; 3], fill: impl Fn(usize, [&mut [R]; 3]) + Sync) -> [f64; 3] {
+        let (l, h) = (self.l, self.h);
         for f in &fields {
             assert_eq!(f.len(), l * l, "field must have L^2 values");
         }
-        let means = self.constraint(fields);
+        let band = self.band_rows(l);
+        let r2c = &self.r2c;
+        let transform = |g: &mut [R], out: &mut [Complex<R>], scratch: &mut [Complex<R>]| {
+            r2c.process_with_scratch(g, out, scratch).expect("buffer sizes fixed at construction");
+        };
+        let [f1, f2, f3] = fields;
+        // Each band fills its rows and makes the constraint rows whose neighbours are all its own.
+        f1.par_chunks_mut(band * l)
+            .zip(f2.par_chunks_mut(band * l))
+            .zip(f3.par_chunks_mut(band * l))
+            .zip(self.rows.par_chunks_mut(band * h).zip(self.sums.par_chunks_mut(band)))
+            .zip(self.scratch.par_iter_mut().zip(self.constraint_rows.par_iter_mut()))
+            .enumerate()
+            .for_each(|(b, ((((f1, f2), f3), (spectra, sums)), (scratch, g)))| {
+                for k in 0..f1.len() / l {
+                    let rows = k * l..(k + 1) * l;
+                    fill(b * band + k, [&mut f1[rows.clone()], &mut f2[rows.clone()], &mut f3[rows]]);
+                    if k >= 2 {
+                        let row = |r: usize| [&f1[..], &f2[..], &f3[..]].map(|f| &f[r * l..(r + 1) * l]);
+                        sums[k - 1] = constraint_row(row(k - 2), row(k - 1), row(k), g);
+                        transform(g, &mut spectra[(k - 1) * h..k * h], scratch);
+                    }
+                }
+            });
+        // Then the first and last row of every band, whose neighbours are in the next bands.
+        let f = [&*f1, &*f2, &*f3];
+        let row = |i: usize| f.map(|f| &f[i * l..(i + 1) * l]);
+        let (g, scratch) = (&mut self.constraint_rows[0], &mut self.scratch[0]);
+        for first in (0..l).step_by(band) {
+            let last = (first + band).min(l) - 1;
+            for i in [first, last].into_iter().take(if last > first { 2 } else { 1 }) {
+                let (up, down) = ((i + l - 1) % l, (i + 1) % l);
+                self.sums[i] = constraint_row(row(up), row(i), row(down), g);
+                transform(g, &mut self.rows[i * h..(i + 1) * h], scratch);
+            }
+        }
+        let mut total = [0.0; 3];
+        for s in &self.sums {
+            for (t, s) in total.iter_mut().zip(s) {
+                *t += s;
+            }
+        }
         self.solve();
-        means
+        let n = (l * l) as f64;
+        total.map(|t| t / n)
     }
 
     /// Row `i` of the compatible, zero-mean part of the fields last given to
@@ -338,48 +386,13 @@ impl<R: Real> Projector<R> {
         projected_row(f1, f2, f3, means.map(R::of), h((i + l - 1) % l), h(i), h((i + 1) % l), o1, o2, o3);
     }
 
-    /// Writes the constraint field into `multiplier` and returns the fields' means (row sums
-    /// added in row order).
-    fn constraint(&mut self, f: [&[R]; 3]) -> [f64; 3] {
-        let l = self.l;
-        let band = self.band_rows(l);
-        let row = |i: usize| f.map(|f| &f[i * l..(i + 1) * l]);
-        self.multiplier.par_chunks_mut(band * l).zip(self.sums.par_chunks_mut(band)).enumerate().for_each(
-            |(b, (g, sums))| {
-                for (r, (g, sum)) in g.chunks_exact_mut(l).zip(sums).enumerate() {
-                    let i = b * band + r;
-                    let (up, down) = ((i + l - 1) % l, (i + 1) % l);
-                    *sum = constraint_row(row(up), row(i), row(down), g);
-                }
-            },
-        );
-        let mut total = [0.0; 3];
-        for s in &self.sums {
-            for (t, s) in total.iter_mut().zip(s) {
-                *t += s;
-            }
-        }
-        let n = (l * l) as f64;
-        total.map(|t| t / n)
-    }
-
-    /// Constraint field -> multiplier field: a real FFT per row; per band of `ky`, the band's
-    /// transpose, its column FFTs, the kernel `1 / (2 Q2^2)` (0 at `k = 0`) and the inverse column
-    /// FFTs while it is in cache; per band of rows, the transpose back (with `1/L^2`) and the
-    /// real inverse FFTs.
+    /// Row spectra of the constraint field -> multiplier field: per band of `ky`, a few columns at
+    /// a time, the transpose, the column FFTs, the kernel `1 / (2 Q2^2)` (0 at `k = 0`) and the
+    /// inverse column FFTs while they are in cache; per band of rows, the transpose back (with
+    /// `1/L^2`) and the real inverse FFTs.
     fn solve(&mut self) {
         let (l, h) = (self.l, self.h);
         let rows_band = self.band_rows(l);
-        let r2c = &self.r2c;
-        self.multiplier
-            .par_chunks_mut(rows_band * l)
-            .zip(self.rows.par_chunks_mut(rows_band * h))
-            .zip(&mut self.scratch)
-            .for_each(|((rows_in, rows_out), scratch)| {
-                for (row_in, row_out) in rows_in.chunks_exact_mut(l).zip(rows_out.chunks_exact_mut(h)) {
-                    r2c.process_with_scratch(row_in, row_out, scratch).expect("buffer sizes fixed at construction");
-                }
-            });
         let (rows, fwd, inv, q2) = (&self.rows, &self.fwd, &self.inv, &self.q2);
         let band = self.band_rows(h);
         self.spectrum.par_chunks_mut(band * l).zip(&mut self.scratch).enumerate().for_each(|(b, (spec, scratch))| {
@@ -529,6 +542,24 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut f = || (0..l * l).map(|_| rng.gen_range(-1.0..1.0)).collect::<Vec<f64>>();
         [f(), f(), f()]
+    }
+
+    /// Cutting the rows into bands (down to one or two rows a band, whose constraint rows all
+    /// need a neighbouring band) changes no bit of the projection.
+    #[test]
+    fn the_band_count_changes_no_bit() {
+        for l in [4, 6, 10] {
+            let fields = random_fields(l, 3);
+            let mut one = fields.clone();
+            let means =
+                Projector::new(SystemSize::new(l as i64).unwrap(), 1).project(one.each_mut().map(|f| &mut f[..]));
+            for bands in 2..=l {
+                let mut f = fields.clone();
+                let m =
+                    Projector::new(SystemSize::new(l as i64).unwrap(), bands).project(f.each_mut().map(|f| &mut f[..]));
+                assert_eq!((f == one, m.map(f64::to_bits)), (true, means.map(f64::to_bits)), "L = {l}, {bands} bands");
+            }
+        }
     }
 
     /// The dispatched stencil rows give the baseline's bits under every vector copy.
