@@ -7,6 +7,12 @@
 //! d<e1>/dt = <f1>  (p enters here),   d<e3>/dt = <f3>,
 //! strain control: d<e2>/dt = gd, stress = gd - <f2>;   stress control: d<e2>/dt = <f2> + sigma.
 //! ```
+//!
+//! A step (per stage of the integrator): the forces, a band of rows per thread, feed the
+//! projector's constraint and its transforms as they are made ([`Projector::multiplier`]); then,
+//! row by row, the projected rates ([`Projector::correct_row`]) go into a one-row buffer and
+//! straight into the increment, which lists the sites that left their basins; last, serially in
+//! site order, those sites' basins are relocated (the only random draws).
 
 use std::sync::Arc;
 
@@ -365,8 +371,9 @@ impl<R: Real> Lattice<R> {
     /// Advances one step of `dt`.
     ///
     /// The step runs on the lattice's own threads. Called from any other thread it hands the
-    /// step to them and waits, which costs a wake-up each way (about 5 % of a step at L = 128);
-    /// run a loop of steps inside [`Lattice::with_own_threads`] to pay that once.
+    /// step to them and waits, which costs a wake-up each way (measured: 16 % of a step at
+    /// L = 128, 41 % at L = 64); run a loop of steps inside [`Lattice::with_own_threads`] to pay
+    /// that once.
     pub fn step(&mut self) -> Result<StepInfo, StepError> {
         let pool = Arc::clone(&self.pool);
         pool.install(|| self.step_in_pool())

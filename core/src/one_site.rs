@@ -8,8 +8,8 @@
 //! V = B/2 e1^2 + A(e1) U2(e2),  A = 1 - tanh(alpha e1)
 //! ```
 //!
-//! The arithmetic of a step is written once, for one *lane* ([`Lane`], [`LaneState`],
-//! [`advance`]): branch-free, with the polynomial `sin`/`cos`/`tanh` of [`crate::forces`].
+//! The arithmetic of a step is written once, for one *lane* (`Lane`, `LaneState`,
+//! `advance`): branch-free, with the polynomial `sin`/`cos`/`tanh` of [`crate::forces`].
 //! [`OneSite::step`] runs it on one lane, [`batch::OneSiteBatch`] on many in lockstep, so a point
 //! gives the same bits alone or in any lane of any batch.
 

@@ -95,7 +95,7 @@ impl Preset {
 
     /// Expected systematic error, measured on the flow and slip reference points against a
     /// converged reference (`docs/ACCURACY.md` §7: `scripts/accuracy-report`). It is dominated by
-    /// the transient (the lattice hardens from its uniform start and <e1> drifts down for a strain
+    /// the transient (the lattice hardens from its uniform start and `<e1>` drifts down for a strain
     /// of 10 or more), so it depends on the point; treat it as the scale of the bias, to be added
     /// to each scalar's statistical error.
     pub fn expected_error(self) -> ExpectedError {

@@ -204,7 +204,7 @@ fn apply_kernel_body<R: Real>(col: &mut [Complex<R>], q2: &[R], qy2: R) {
 ///
 /// Compatibility is one scalar condition per mode, so the projection needs the transform of one
 /// scalar field, not of three: the constraint `a . F` is the DFT of a stencil of the forces
-/// ([`constraint_row`]), the multiplier `(a . F) / |a|^2` is that spectrum times the real kernel
+/// (`constraint_row`), the multiplier `(a . F) / |a|^2` is that spectrum times the real kernel
 /// `1 / (2 Q2^2)`, and `conj(a)` times it is the adjoint stencil of the multiplier's real field.
 /// One real 2D transform each way instead of three.
 ///

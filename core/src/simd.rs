@@ -2,7 +2,7 @@
 //! at run time, and a sum split over four lanes.
 //!
 //! The workspace builds for the x86-64 baseline (SSE2, two `f64` lanes) so that one binary runs
-//! on every node of a cluster. [`dispatch!`] compiles a hot loop twice more, for AVX2 (four
+//! on every node of a cluster. `dispatch!` compiles a hot loop twice more, for AVX2 (four
 //! lanes) and for AVX-512 (eight), and picks the widest the CPU has. No copy uses fused
 //! multiply-add and Rust never reorders floating-point operations, so every copy rounds
 //! identically: results are bit-identical on every machine.

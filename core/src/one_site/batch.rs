@@ -2,7 +2,7 @@
 //! variable an array over lanes (struct of arrays), so the step's loop over lanes is branch-free
 //! and compiles to packed instructions.
 //!
-//! Each lane runs exactly the arithmetic of [`OneSite::step`] ([`super::advance`]), so a model
+//! Each lane runs exactly the arithmetic of [`OneSite::step`] (`advance`), so a model
 //! gives the same bits in any lane of any batch as alone. The rare stochastic basin relocation,
 //! which draws random numbers from the lane's own stream, is a scalar fix-up pass over the lanes
 //! the vector pass flagged, as in the lattice.
