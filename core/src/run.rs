@@ -2,7 +2,7 @@
 //! [`Runner`] that steps a model through phases while feeding progress, the decimated time series
 //! and cancellation to the caller's [`Observer`].
 
-use crate::lattice::{Lattice, StepError};
+use crate::lattice::{Lattice, Parallelism, StepError};
 use crate::observe::{Observer, Progress, SeriesRow};
 use crate::one_site::OneSite;
 use crate::outcome::{Outcome, Scalar, SceneResult};
@@ -257,10 +257,20 @@ pub(crate) fn prepare(spec: &PointSpec) -> Result<(PointSpec, Point), RunError> 
     Ok((normalized, point))
 }
 
-/// Validates and runs a point.
+/// Validates and runs a point, on one thread.
 pub fn run_point(spec: &PointSpec, observer: &mut dyn Observer) -> Result<Outcome, RunError> {
+    run_point_with(spec, observer, Parallelism::Serial)
+}
+
+/// Validates and runs a point; a lattice point spreads each step over `parallelism` threads
+/// (same bits for any count, so the thread count is not part of the point).
+pub fn run_point_with(
+    spec: &PointSpec,
+    observer: &mut dyn Observer,
+    parallelism: Parallelism,
+) -> Result<Outcome, RunError> {
     let (normalized, point) = prepare(spec)?;
-    run_prepared(normalized, &point, observer)
+    run_prepared(normalized, &point, observer, parallelism)
 }
 
 /// Runs a prepared point alone.
@@ -268,6 +278,7 @@ pub(crate) fn run_prepared(
     normalized: PointSpec,
     point: &Point,
     observer: &mut dyn Observer,
+    parallelism: Parallelism,
 ) -> Result<Outcome, RunError> {
     let result = match &point.run {
         PointRun::OneSite { params, protocol } => {
@@ -275,15 +286,15 @@ pub(crate) fn run_prepared(
         }
         PointRun::LocalYield { material } => scenes::local_yield::run(*material),
         PointRun::Lattice { params, protocol, maps } => in_precision!(params.precision, |R| {
-            Lattice::<R>::new(*params, point.seed)
+            Lattice::<R>::with_parallelism(*params, point.seed, parallelism)
                 .with_own_threads(|lat| scenes::steady::run(lat, point, protocol, maps, observer))?
         }),
         PointRun::Slip { params, protocol, windows } => in_precision!(params.precision, |R| {
-            Lattice::<R>::new(*params, point.seed)
+            Lattice::<R>::with_parallelism(*params, point.seed, parallelism)
                 .with_own_threads(|lat| scenes::slip::run(lat, point, protocol, *windows, observer))?
         }),
         PointRun::Annealed { params, protocol } => in_precision!(params.precision, |R| {
-            Lattice::<R>::new(*params, point.seed)
+            Lattice::<R>::with_parallelism(*params, point.seed, parallelism)
                 .with_own_threads(|lat| scenes::annealed::run(lat, point, protocol, observer))?
         }),
     };

@@ -24,6 +24,8 @@
 #   YIELDSWEEP_POLL_MS            milliseconds between lease requests while idle (default 1000)
 #   YIELDSWEEP_WORKER_NAME        name shown by the server (default HOST:slurm-JOBID_TASKID)
 #   YIELDSWEEP_WORKER_BATCH       one-site points the worker runs at once as one batch (its default 16)
+#   YIELDSWEEP_WORKER_THREADS     threads within each step of a lattice point (default: the task's
+#                                 --cpus-per-task, else 1); the results do not depend on it
 #
 #SBATCH --job-name=yieldsweep-worker
 #SBATCH --ntasks=1
@@ -54,6 +56,7 @@ command -v "$worker" >/dev/null || fail "no worker executable $worker (set YIELD
 
 export YIELDSWEEP_SERVER YIELDSWEEP_WORKER_TOKEN_FILE
 export YIELDSWEEP_IDLE_EXIT=${YIELDSWEEP_IDLE_EXIT:-120}
+export YIELDSWEEP_WORKER_THREADS=${YIELDSWEEP_WORKER_THREADS:-${SLURM_CPUS_PER_TASK:-1}}
 task="${SLURM_ARRAY_JOB_ID:-${SLURM_JOB_ID:-0}}_${SLURM_ARRAY_TASK_ID:-0}"
 export YIELDSWEEP_WORKER_NAME=${YIELDSWEEP_WORKER_NAME:-"$(hostname -s):slurm-$task"}
 

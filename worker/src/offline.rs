@@ -27,6 +27,8 @@ pub struct RunArgs {
     /// Validate only: print the point with every default filled in and its cost, run nothing.
     #[arg(long)]
     dry_run: bool,
+    #[command(flatten)]
+    threads: crate::Threads,
 }
 
 /// Progress on stderr, at most every whole percent.
@@ -64,7 +66,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         return Ok(());
     }
     let mut progress = StderrProgress { quiet: args.quiet, last_percent: -1 };
-    let outcome = yieldsweep_core::run::run_point(&spec, &mut progress)?;
+    let outcome = yieldsweep_core::run::run_point_with(&spec, &mut progress, args.threads.parallelism())?;
     if let Some(path) = &args.series {
         write_series(&outcome, path)?;
     }

@@ -26,6 +26,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use serde::Deserialize;
 use serde_json::{json, Value};
+use yieldsweep_core::lattice::Parallelism;
 use yieldsweep_core::observe::{Observer, Progress, SeriesRow};
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::run::batch::{run_batch, Job, Source};
@@ -62,6 +63,8 @@ pub struct WorkArgs {
     #[arg(long, env = "YIELDSWEEP_WORKER_BATCH", default_value_t = 16,
           value_parser = clap::value_parser!(u32).range(1..=1024))]
     batch: u32,
+    #[command(flatten)]
+    threads: crate::Threads,
 }
 
 impl WorkArgs {
@@ -240,7 +243,7 @@ pub fn work(args: &WorkArgs) -> Result<()> {
                 let lone = leases.len() == 1 && leases[0].spec.model != Some(ModelKind::OneSite);
                 if batch == 1 || lone {
                     for lease in leases.drain(..) {
-                        run_leased(&client, lease, &stop)?;
+                        run_leased(&client, lease, args.threads.parallelism(), &stop)?;
                     }
                 } else {
                     let mut refill = request.clone();
@@ -340,11 +343,11 @@ impl Running {
 }
 
 /// Runs one leased point to its end: result, failure, release (on stop) or abandonment (lease lost).
-fn run_leased(client: &Client, lease: Lease, stop: &Arc<AtomicBool>) -> Result<()> {
+fn run_leased(client: &Client, lease: Lease, parallelism: Parallelism, stop: &Arc<AtomicBool>) -> Result<()> {
     let (mut running, mut observer) = Running::new(lease);
     let solver = {
         let spec = running.lease.spec.clone();
-        thread::spawn(move || yieldsweep_core::run::run_point(&spec, &mut observer))
+        thread::spawn(move || yieldsweep_core::run::run_point_with(&spec, &mut observer, parallelism))
     };
     let every = Duration::from_millis(running.lease.heartbeat_ms.max(50));
     let mut next_beat = Instant::now() + every;

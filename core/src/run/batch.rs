@@ -17,6 +17,7 @@
 use std::num::NonZeroUsize;
 use std::sync::mpsc::{self, Receiver, SyncSender};
 
+use crate::lattice::Parallelism;
 use crate::lattice::StepError;
 use crate::observe::Observer;
 use crate::one_site::batch::OneSiteBatch;
@@ -166,7 +167,7 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, source: &mut S) {
                     }
                 };
                 let PointRun::OneSite { params, protocol } = point.run else {
-                    let result = run_prepared(normalized, &point, &mut *observer);
+                    let result = run_prepared(normalized, &point, &mut *observer, Parallelism::Serial);
                     source.done(key, result);
                     continue;
                 };
