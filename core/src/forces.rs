@@ -149,6 +149,41 @@ crate::simd::dispatch! {
     pub fn local_forces<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]; 3]) => local_forces_body
 }
 
+crate::simd::dispatch! {
+    /// Sum over a row of the local energy `B/2 e1^2 + A(e1) U2(e2) + U3(e3)` (no pressure work),
+    /// in `f64` with the polynomials of the forces: site energies a chunk at a time, each chunk
+    /// summed by [`crate::simd::sum4`], the chunks' sums added in order.
+    pub fn row_energy(c: &Coupling, state: SiteState<'_>) -> f64 => row_energy_body
+}
+
+/// The local energy of one site from its volume strain, shear offsets and half-widths.
+#[inline(always)]
+fn site_energy(c: &Coupling, e1: f64, x2: f64, x3: f64, d2: f64, d3: f64) -> f64 {
+    let (u2, _) = basin_energy_and_force(x2, 1.0 / d2);
+    let (u3, _) = basin_energy_and_force(x3, 1.0 / d3);
+    let (amp, _) = amplitude_and_slope(c, e1);
+    0.5 * c.b * e1 * e1 + amp * u2 + u3
+}
+
+#[inline(always)]
+fn row_energy_body(c: &Coupling, state: SiteState<'_>) -> f64 {
+    let n = state.e[0].len();
+    let [e1, e2, e3] = state.e.map(|e| &e[..n]);
+    let [e0_2, e0_3] = state.e0.map(|e| &e[..n]);
+    let [d2, d3] = state.d.map(|d| &d[..n]);
+    let mut buf = [0.0; CHUNK];
+    let mut total = 0.0;
+    for start in (0..n).step_by(CHUNK) {
+        let m = CHUNK.min(n - start);
+        for (k, u) in buf[..m].iter_mut().enumerate() {
+            let s = start + k;
+            *u = site_energy(c, e1[s], e2[s] - e0_2[s], e3[s] - e0_3[s], d2[s], d3[s]);
+        }
+        total += crate::simd::sum4(&buf[..m]);
+    }
+    total
+}
+
 /// Sites converted to `R` at a time when `R` is narrower than `f64`: the conversion loop runs at
 /// the lane count of `f64`, the arithmetic loop after it at that of `R` (twice as many lanes in
 /// `f32`). In `f64` the arithmetic reads the state directly.
@@ -284,6 +319,8 @@ mod tests {
             out.map(|o| o.into_iter().map(bits).collect::<Vec<u64>>())
         };
         crate::simd::assert_same_under_every_isa(forces, |a, b| a == b);
+        let energy = || row_energy(&c, state).to_bits();
+        crate::simd::assert_same_under_every_isa(energy, |a, b| a == b);
     }
 
     #[test]

@@ -159,14 +159,20 @@ fn force_row<R: Real>(
     out: [&mut [R]; 3],
 ) {
     let l = out[0].len();
-    let row = i * l..(i + 1) * l;
-    let (b2, b3) = basins;
-    let state = SiteState {
+    forces::local_forces(&m.coupling, row_state(e, basins, i * l..(i + 1) * l), out);
+}
+
+/// Sites `row` of the state `e` and its basins.
+fn row_state<'a>(
+    e: &'a [Vec<f64>; 3],
+    (b2, b3): (&'a BasinField, &'a BasinField),
+    row: std::ops::Range<usize>,
+) -> SiteState<'a> {
+    SiteState {
         e: e.each_ref().map(|e| &e[row.clone()]),
         e0: [&b2.e0[row.clone()], &b3.e0[row.clone()]],
         d: [&b2.d[row.clone()], &b3.d[row.clone()]],
-    };
-    forces::local_forces(&m.coupling, state, out);
+    }
 }
 
 /// What the vectorised pass over one row found.
@@ -571,19 +577,15 @@ impl<R: Real> Lattice<R> {
         jumps
     }
 
-    /// Mean local energy per site, `<B/2 e1^2 + A(e1) U2(e2) + U3(e3)>` (no pressure work).
+    /// Mean local energy per site, `<B/2 e1^2 + A(e1) U2(e2) + U3(e3)>` (no pressure work), in
+    /// `f64` whatever `R`: row sums ([`forces::row_energy`], the force polynomials, to a few ulp
+    /// of libm) on the lattice's threads, added in row order.
     pub fn energy(&self) -> f64 {
-        let c = self.params.material.coupling;
-        let [e1, e2, e3] = &self.e;
-        let (b2, b3) = (&self.basins2, &self.basins3);
-        let total: f64 = (0..e1.len())
-            .map(|s| {
-                let u2 = basins::energy(e2[s] - b2.e0[s], b2.d[s]);
-                let u3 = basins::energy(e3[s] - b3.e0[s], b3.d[s]);
-                0.5 * c.b * e1[s] * e1[s] + c.amplitude(e1[s]) * u2 + u3
-            })
-            .sum();
-        total / e1.len() as f64
+        let (l, c) = (self.size(), self.params.material.coupling);
+        let basins = (&self.basins2, &self.basins3);
+        let row_energy = |i: usize| forces::row_energy(&c, row_state(&self.e, basins, i * l..(i + 1) * l));
+        let rows: Vec<f64> = self.pool.install(|| (0..l).into_par_iter().map(row_energy).collect());
+        rows.iter().sum::<f64>() / (l * l) as f64
     }
 
     /// Local (unprojected) forces of the current state, computed in `R`, for tests and
@@ -680,6 +682,34 @@ mod tests {
         };
         crate::simd::assert_same_under_every_isa(advance, |a, b| a == b);
         assert!(advance().2, "the test rows have strains outside their basins");
+    }
+
+    /// The energy with libm's `cos` and `tanh`, site by site.
+    fn reference_energy(lat: &Lattice) -> f64 {
+        let c = lat.params().material.coupling;
+        let [e1, e2, e3] = &lat.e;
+        let (b2, b3) = (&lat.basins2, &lat.basins3);
+        let total: f64 = (0..e1.len())
+            .map(|s| {
+                let u2 = basins::energy(e2[s] - b2.e0[s], b2.d[s]);
+                let u3 = basins::energy(e3[s] - b3.e0[s], b3.d[s]);
+                0.5 * c.b * e1[s] * e1[s] + c.amplitude(e1[s]) * u2 + u3
+            })
+            .sum();
+        total / e1.len() as f64
+    }
+
+    #[test]
+    fn fast_energy_matches_the_libm_twin() {
+        let mut lat = lattice(24, 0.6, 4.0, 0.5, 2);
+        run_strain(&mut lat, 1.5);
+        assert!(lat.jumps > 0, "the comparison should cover relocated basins");
+        let (fast, slow) = (lat.energy(), reference_energy(&lat));
+        eprintln!(
+            "measured: energy {fast} against libm {slow}, relative difference {:.1e}",
+            (fast - slow).abs() / slow
+        );
+        assert!((fast - slow).abs() <= 1e-14 * slow, "{fast} vs {slow}");
     }
 
     fn reference_forces(lat: &Lattice) -> [Vec<f64>; 3] {

@@ -26,8 +26,10 @@ pub(crate) struct WindowStats {
 
 impl WindowStats {
     pub fn new(n: u64) -> Self {
-        // Energy costs a pass over the sites: sample it about a thousand times.
-        let every_energy = n.div_ceil(1000).max(1);
+        // Energy costs a pass over the sites about as dear as the forces: sample it about a
+        // thousand times, and at most every tenth step (samples closer than that are so
+        // correlated that they add nothing to the block-averaged estimate).
+        let every_energy = n.div_ceil(1000).max(10);
         Self {
             stress: BlockAverager::new(n),
             rate: BlockAverager::new(n),
