@@ -420,11 +420,16 @@ impl<R: Real> Lattice<R> {
         Ok(StepInfo { stress, rate: mean_rates[1], jumps })
     }
 
+    /// Rows per band of the row passes: one band per thread (each with its row of rates).
+    fn band_rows(&self) -> usize {
+        self.size().div_ceil(self.row_rates.len())
+    }
+
     /// Heun's predictor: replaces the forces in `rate` by their projected rates and sets
     /// `stage = e + dt (rate + mean rates)`, a band of rows per thread.
     fn predict(&mut self, dt: f64, first: &Stage) {
         let l = self.size();
-        let band = l.div_ceil(self.row_rates.len());
+        let band = self.band_rows();
         let (projector, e) = (&self.projector, &self.e);
         let [r1, r2, r3] = &mut self.rate;
         let [s1, s2, s3] = &mut self.stage;
@@ -460,7 +465,7 @@ impl<R: Real> Lattice<R> {
     /// were scheduled.
     fn apply_increment(&mut self, dt: f64, rates: Rates, mean_rates: [f64; 3]) -> Result<u64, StepError> {
         let l = self.size();
-        let band = l.div_ceil(self.row_rates.len());
+        let band = self.band_rows();
         let (b2, b3) = (&self.basins2, &self.basins3);
         let source = RateSource { projector: &self.projector, rate: &self.rate, rate2: &self.rate2, rates };
         let [e1, e2, e3] = &mut self.e;
@@ -544,8 +549,8 @@ impl<R: Real> Lattice<R> {
     }
 
     /// Bytes held by the lattice's buffers: state, basins, activity, rates (and Heun's stage),
-    /// per-row scans and leaving sites, the rows of rates and the projector's spectra and scratch. Excludes the FFT plans' twiddles
-    /// (O(L)) and the thread stacks.
+    /// per-row scans and leaving sites, the rows of rates and the projector's spectra and
+    /// scratch. Excludes the FFT plans' twiddles (O(L)) and the thread stacks.
     pub fn buffer_bytes(&self) -> usize {
         let f64s = |v: &[Vec<f64>]| v.iter().map(|x| x.len() * std::mem::size_of::<f64>()).sum::<usize>();
         let rates = |v: &[Vec<R>]| v.iter().map(|x| x.len() * std::mem::size_of::<R>()).sum::<usize>();

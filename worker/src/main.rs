@@ -9,6 +9,7 @@ mod offline;
 mod work;
 
 use clap::{Parser, Subcommand};
+use yieldsweep_core::lattice::Parallelism;
 
 #[derive(Debug, Parser)]
 #[command(name = "yieldsweep-worker", version, about = "Runs points of the yieldsweep solver")]
@@ -37,10 +38,10 @@ struct Threads {
 }
 
 impl Threads {
-    fn parallelism(self) -> yieldsweep_core::lattice::Parallelism {
+    fn parallelism(self) -> Parallelism {
         match std::num::NonZeroUsize::new(usize::from(self.count)) {
-            Some(n) if n.get() > 1 => yieldsweep_core::lattice::Parallelism::Threads(n),
-            _ => yieldsweep_core::lattice::Parallelism::Serial,
+            Some(n) if n.get() > 1 => Parallelism::Threads(n),
+            _ => Parallelism::Serial,
         }
     }
 }

@@ -248,7 +248,8 @@ pub fn work(args: &WorkArgs) -> Result<()> {
                 } else {
                     let mut refill = request.clone();
                     refill["model"] = json!("one_site");
-                    run_batched(&client, leases, batch, &refill, Duration::from_millis(args.poll_ms), &stop);
+                    let poll = Duration::from_millis(args.poll_ms);
+                    run_batched(&client, leases, batch, &refill, poll, args.threads.parallelism(), &stop);
                 }
                 idle_since = Instant::now();
             }
@@ -395,13 +396,14 @@ fn run_batched(
     lanes: usize,
     refill: &Value,
     poll: Duration,
+    parallelism: Parallelism,
     stop: &Arc<AtomicBool>,
 ) {
     let (jobs_tx, jobs) = mpsc::channel();
     let (done, results) = mpsc::channel();
     let solver = thread::spawn(move || {
         let lanes = NonZeroUsize::new(lanes).expect("--batch is at least 1");
-        run_batch(lanes, &mut LeaseSource { jobs, done });
+        run_batch(lanes, parallelism, &mut LeaseSource { jobs, done });
     });
     let mut feed = Some(jobs_tx);
     let mut running: HashMap<i64, Running> = HashMap::new();

@@ -125,9 +125,9 @@ struct Feed {
 ///
 /// One-site points with dynamics (`one_site_flow_curve`, `steady_state`, `local_friction` with
 /// `"critical": "flow"`...) become lanes; any other point (quasi-static `local_friction`, a
-/// lattice) runs alone on this thread when its turn comes. Every point's outcome equals
-/// [`crate::run::run_point`]'s, bit for bit.
-pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, source: &mut S) {
+/// lattice) runs alone on this thread when its turn comes, a lattice's steps over
+/// `parallelism`. Every point's outcome equals [`crate::run::run_point`]'s, bit for bit.
+pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, parallelism: Parallelism, source: &mut S) {
     let lanes = lanes.get();
     let (results_tx, results) = mpsc::channel::<(S::Key, Result<Outcome, RunError>)>();
     std::thread::scope(|scope| {
@@ -167,7 +167,7 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, source: &mut S) {
                     }
                 };
                 let PointRun::OneSite { params, protocol } = point.run else {
-                    let result = run_prepared(normalized, &point, &mut *observer, Parallelism::Serial);
+                    let result = run_prepared(normalized, &point, &mut *observer, parallelism);
                     source.done(key, result);
                     continue;
                 };
@@ -258,7 +258,7 @@ impl<'a> Source<'a> for ListSource<'a> {
 /// Runs `specs` in a batch of `lanes` lanes, silently; their outcomes in order.
 pub fn run_points(specs: &[PointSpec], lanes: NonZeroUsize) -> Vec<Result<Outcome, RunError>> {
     let mut source = ListSource::new(specs, || Box::new(crate::observe::Silent));
-    run_batch(lanes, &mut source);
+    run_batch(lanes, Parallelism::Serial, &mut source);
     source.results.into_iter().map(|r| r.expect("every point reports")).collect()
 }
 
@@ -369,7 +369,7 @@ mod tests {
             n += 1;
             Box::new(PanicAt(if n == 3 { 0.5 } else { 2.0 }))
         });
-        run_batch(NonZeroUsize::new(4).unwrap(), &mut source);
+        run_batch(NonZeroUsize::new(4).unwrap(), Parallelism::Serial, &mut source);
         for (i, r) in source.results.into_iter().enumerate() {
             let r = r.unwrap();
             if i == 2 {
@@ -397,7 +397,7 @@ mod tests {
             n += 1;
             Box::new(CancelAt(if n == 2 { 0.3 } else { 2.0 }, false))
         });
-        run_batch(NonZeroUsize::new(4).unwrap(), &mut source);
+        run_batch(NonZeroUsize::new(4).unwrap(), Parallelism::Serial, &mut source);
         for (i, r) in source.results.into_iter().enumerate() {
             let r = r.unwrap();
             if i == 1 {
