@@ -186,7 +186,8 @@ fn row_energy_body(c: &Coupling, state: SiteState<'_>) -> f64 {
 
 /// Sites converted to `R` at a time when `R` is narrower than `f64`: the conversion loop runs at
 /// the lane count of `f64`, the arithmetic loop after it at that of `R` (twice as many lanes in
-/// `f32`). In `f64` the arithmetic reads the state directly.
+/// `f32`). In `f64` the arithmetic reads the state directly. [`row_energy`] keeps its site
+/// energies in chunks of the same size.
 const CHUNK: usize = 64;
 
 /// The forces `(f1, f2, f3)` of one site from its volume strain `e1`, shear offsets `x2, x3`
