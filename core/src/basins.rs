@@ -62,18 +62,54 @@ pub fn relocate(e: f64, e0: &mut f64, d: &mut f64, rng: &mut SolverRng) -> u32 {
     jumps
 }
 
-/// The basins of one strain component over all sites (struct of arrays).
+/// The basins of one strain component over all sites (struct of arrays), with each half-width's
+/// reciprocal kept beside it for the force loop, which would otherwise divide at every site.
 #[derive(Debug, Clone)]
 pub struct BasinField {
+    /// The centres (public: annealing moves them, and `Lattice::settle_basins` then relocates).
     pub e0: Vec<f64>,
-    pub d: Vec<f64>,
+    d: Vec<f64>,
+    inv_d: Vec<f64>,
 }
 
 impl BasinField {
     /// `n` basins centred at 0 with random half-widths.
     pub fn new(n: usize, rng: &mut SolverRng) -> Self {
-        let d = (0..n).map(|_| draw_half_width(rng)).collect();
-        Self { e0: vec![0.0; n], d }
+        let d: Vec<f64> = (0..n).map(|_| draw_half_width(rng)).collect();
+        let inv_d = d.iter().map(|d| 1.0 / d).collect();
+        Self { e0: vec![0.0; n], d, inv_d }
+    }
+
+    /// The half-widths `D`.
+    pub fn d(&self) -> &[f64] {
+        &self.d
+    }
+
+    /// The reciprocals `1 / D`.
+    pub fn inv_d(&self) -> &[f64] {
+        &self.inv_d
+    }
+
+    /// Moves basin `s` until `e` lies inside it ([`relocate`]); returns the jumps made.
+    #[inline]
+    pub fn relocate(&mut self, s: usize, e: f64, rng: &mut SolverRng) -> u32 {
+        let jumps = relocate(e, &mut self.e0[s], &mut self.d[s], rng);
+        if jumps > 0 {
+            self.inv_d[s] = 1.0 / self.d[s];
+        }
+        jumps
+    }
+
+    /// Bytes held.
+    pub fn buffer_bytes(&self) -> usize {
+        (self.e0.len() + self.d.len() + self.inv_d.len()) * std::mem::size_of::<f64>()
+    }
+
+    /// Gives every basin the half-width `d`, for tests that need regular basins.
+    #[cfg(test)]
+    pub(crate) fn set_half_widths(&mut self, d: f64) {
+        self.d.fill(d);
+        self.inv_d.fill(1.0 / d);
     }
 }
 

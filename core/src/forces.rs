@@ -134,12 +134,13 @@ pub fn amplitude_and_slope<R: Real>(c: &Coupling, e1: R) -> (R, R) {
     (a, R::of(c.alpha) * a * (R::of(2.0) - a))
 }
 
-/// One row's worth of state: strains and basins `(e0, D)` of components 2 and 3.
+/// One row's worth of state: strains, and the basins of components 2 and 3 as centres `e0` and
+/// reciprocal half-widths `1 / D`.
 #[derive(Debug, Clone, Copy)]
 pub struct SiteState<'a> {
     pub e: [&'a [f64]; 3],
     pub e0: [&'a [f64]; 2],
-    pub d: [&'a [f64]; 2],
+    pub inv_d: [&'a [f64]; 2],
 }
 
 crate::simd::dispatch! {
@@ -152,15 +153,15 @@ crate::simd::dispatch! {
 crate::simd::dispatch! {
     /// Sum over a row of the local energy `B/2 e1^2 + A(e1) U2(e2) + U3(e3)` (no pressure work),
     /// in `f64` with the polynomials of the forces: site energies a chunk at a time, each chunk
-    /// summed by [`crate::simd::sum4`], the chunks' sums added in order.
+    /// summed by [`crate::simd::sum16`], the chunks' sums added in order.
     pub fn row_energy(c: &Coupling, state: SiteState<'_>) -> f64 => row_energy_body
 }
 
-/// The local energy of one site from its volume strain, shear offsets and half-widths.
+/// The local energy of one site from its volume strain, shear offsets and reciprocal half-widths.
 #[inline(always)]
-fn site_energy(c: &Coupling, e1: f64, x2: f64, x3: f64, d2: f64, d3: f64) -> f64 {
-    let (u2, _) = basin_energy_and_force(x2, 1.0 / d2);
-    let (u3, _) = basin_energy_and_force(x3, 1.0 / d3);
+fn site_energy(c: &Coupling, e1: f64, x2: f64, x3: f64, inv_d2: f64, inv_d3: f64) -> f64 {
+    let (u2, _) = basin_energy_and_force(x2, inv_d2);
+    let (u3, _) = basin_energy_and_force(x3, inv_d3);
     let (amp, _) = amplitude_and_slope(c, e1);
     0.5 * c.b * e1 * e1 + amp * u2 + u3
 }
@@ -170,16 +171,16 @@ fn row_energy_body(c: &Coupling, state: SiteState<'_>) -> f64 {
     let n = state.e[0].len();
     let [e1, e2, e3] = state.e.map(|e| &e[..n]);
     let [e0_2, e0_3] = state.e0.map(|e| &e[..n]);
-    let [d2, d3] = state.d.map(|d| &d[..n]);
+    let [w2, w3] = state.inv_d.map(|w| &w[..n]);
     let mut buf = [0.0; CHUNK];
     let mut total = 0.0;
     for start in (0..n).step_by(CHUNK) {
         let m = CHUNK.min(n - start);
         for (k, u) in buf[..m].iter_mut().enumerate() {
             let s = start + k;
-            *u = site_energy(c, e1[s], e2[s] - e0_2[s], e3[s] - e0_3[s], d2[s], d3[s]);
+            *u = site_energy(c, e1[s], e2[s] - e0_2[s], e3[s] - e0_3[s], w2[s], w3[s]);
         }
-        total += crate::simd::sum4(&buf[..m]);
+        total += crate::simd::sum16(&buf[..m]);
     }
     total
 }
@@ -191,13 +192,10 @@ fn row_energy_body(c: &Coupling, state: SiteState<'_>) -> f64 {
 const CHUNK: usize = 64;
 
 /// The forces `(f1, f2, f3)` of one site from its volume strain `e1`, shear offsets `x2, x3`
-/// from the basin centres and half-widths `d2, d3`.
+/// from the basin centres and reciprocal half-widths `inv_d2, inv_d3` (stored, not divided for:
+/// division is the slowest packed instruction and stalled this loop).
 #[inline(always)]
-fn site_forces<R: Real>(c: &Coupling, e1: R, x2: R, x3: R, d2: R, d3: R) -> (R, R, R) {
-    // Division is the slowest packed instruction here and stalls the loop: one serves both
-    // reciprocals (`d2 d3` is in [1/4, 1], so the product costs one rounding, no range).
-    let q = R::of(1.0) / (d2 * d3);
-    let (inv_d2, inv_d3) = (d3 * q, d2 * q);
+fn site_forces<R: Real>(c: &Coupling, e1: R, x2: R, x3: R, inv_d2: R, inv_d3: R) -> (R, R, R) {
     let (u2, f2) = basin_energy_and_force(x2, inv_d2);
     let (amp, slope) = amplitude_and_slope(c, e1);
     (R::of(-c.b) * e1 + slope * u2, amp * f2, basin_force(x3, inv_d3))
@@ -211,16 +209,18 @@ fn local_forces_body<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]
     let (o2, o3) = (&mut o2[..n], &mut o3[..n]);
     let [e1, e2, e3] = state.e.map(|e| &e[..n]);
     let [e0_2, e0_3] = state.e0.map(|e| &e[..n]);
-    let [d2, d3] = state.d.map(|d| &d[..n]);
+    let [inv_d2, inv_d3] = state.inv_d.map(|w| &w[..n]);
     if std::mem::size_of::<R>() == std::mem::size_of::<f64>() {
         for s in 0..n {
             let x = [e2[s] - e0_2[s], e3[s] - e0_3[s]];
-            (o1[s], o2[s], o3[s]) = site_forces(c, R::of(e1[s]), R::of(x[0]), R::of(x[1]), R::of(d2[s]), R::of(d3[s]));
+            (o1[s], o2[s], o3[s]) =
+                site_forces(c, R::of(e1[s]), R::of(x[0]), R::of(x[1]), R::of(inv_d2[s]), R::of(inv_d3[s]));
         }
         return;
     }
     // Inputs in R, a chunk at a time: the volume strain, the shear offsets from the basin centres
-    // (taken in f64, where they are exact differences of large strains), the half-widths.
+    // (taken in f64, where they are exact differences of large strains), the reciprocal
+    // half-widths.
     let mut v = [[R::default(); CHUNK]; 5];
     let mut start = 0;
     while start < n {
@@ -232,8 +232,8 @@ fn local_forces_body<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]
             v1[k] = R::of(e1[s]);
             x2[k] = R::of(e2[s] - e0_2[s]);
             x3[k] = R::of(e3[s] - e0_3[s]);
-            w2[k] = R::of(d2[s]);
-            w3[k] = R::of(d3[s]);
+            w2[k] = R::of(inv_d2[s]);
+            w3[k] = R::of(inv_d3[s]);
         }
         let (o1, o2, o3) = (&mut o1[range.clone()], &mut o2[range.clone()], &mut o3[range]);
         for k in 0..m {
@@ -307,12 +307,12 @@ mod tests {
         let mut v = |lo: f64, hi: f64| (0..n).map(|_| rng.gen_range(lo..hi)).collect::<Vec<f64>>();
         let e = [v(-2.0, 2.0), v(-30.0, 30.0), v(-30.0, 30.0)];
         let e0 = [v(-30.0, 30.0), v(-30.0, 30.0)];
-        let d = [v(0.5, 1.0), v(0.5, 1.0)];
+        let d = [v(1.0, 2.0), v(1.0, 2.0)];
         let c = Coupling { alpha: 0.7, b: 4.0 };
         let state = SiteState {
             e: e.each_ref().map(|x| &x[..]),
             e0: e0.each_ref().map(|x| &x[..]),
-            d: d.each_ref().map(|x| &x[..]),
+            inv_d: d.each_ref().map(|x| &x[..]),
         };
         let forces = || {
             let mut out = [vec![R::default(); n], vec![R::default(); n], vec![R::default(); n]];

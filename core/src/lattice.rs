@@ -18,14 +18,14 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use crate::basins::{self, BasinField};
+use crate::basins::BasinField;
 use crate::forces::{self, SiteState};
 use crate::integrator::Integrator;
 use crate::params::{lattice_dt_bound, Drive, Dt, Material, ParamError, SystemSize};
 use crate::projection::Projector;
 use crate::real::{Precision, Real};
 use crate::rng::{solver_rng, SolverRng, Stream};
-use crate::simd::sum4;
+use crate::simd::sum16;
 
 /// Validated parameters of a lattice run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -171,7 +171,7 @@ fn row_state<'a>(
     SiteState {
         e: e.each_ref().map(|e| &e[row.clone()]),
         e0: [&b2.e0[row.clone()], &b3.e0[row.clone()]],
-        d: [&b2.d[row.clone()], &b3.d[row.clone()]],
+        inv_d: [&b2.inv_d()[row.clone()], &b3.inv_d()[row.clone()]],
     }
 }
 
@@ -223,7 +223,7 @@ fn advance_row_body<R: Real>(
             overshoot |= de.abs() > d[s];
         }
     }
-    let sums = [sum4(e1), sum4(e2), sum4(e3)];
+    let sums = [sum16(e1), sum16(e2), sum16(e3)];
     RowScan { sums, leaves, overshoot }
 }
 
@@ -481,7 +481,7 @@ impl<R: Real> Lattice<R> {
                     let i = b * band + k;
                     source.row(i, buf);
                     let row = i * l..(i + 1) * l;
-                    let basins = [b2, b3].map(|b| (&b.e0[row.clone()], &b.d[row.clone()]));
+                    let basins = [b2, b3].map(|b| (&b.e0[row.clone()], &b.d()[row.clone()]));
                     *scan = advance_row([e1, e2, e3], buf.each_ref().map(|r| &r[..]), dt, mean_rates, basins);
                     // The few sites that left, found while the row is in cache.
                     leaving.clear();
@@ -521,8 +521,8 @@ impl<R: Real> Lattice<R> {
             let mut site_jumps = 0;
             for (e, basin) in [(self.e[1][s], &mut self.basins2), (self.e[2][s], &mut self.basins3)] {
                 let x = e - basin.e0[s];
-                if x > basin.d[s] || x < -basin.d[s] {
-                    site_jumps += basins::relocate(e, &mut basin.e0[s], &mut basin.d[s], &mut self.rng);
+                if x > basin.d()[s] || x < -basin.d()[s] {
+                    site_jumps += basin.relocate(s, e, &mut self.rng);
                 }
             }
             self.activity[s] += site_jumps;
@@ -541,7 +541,7 @@ impl<R: Real> Lattice<R> {
             [(1, &self.basins2), (2, &self.basins3)].into_iter().find_map(|(c, basin)| {
                 let moved = (dt * (rate[c][j].get() + mean_rates[c])).abs();
                 let field = if c == 1 { "e2" } else { "e3" };
-                let (t, step, d) = (self.t, self.steps, basin.d[s]);
+                let (t, step, d) = (self.t, self.steps, basin.d()[s]);
                 (moved > d).then_some(StepError::Overshoot { field, t, step, i, j, moved, d })
             })
         };
@@ -554,7 +554,7 @@ impl<R: Real> Lattice<R> {
     pub fn buffer_bytes(&self) -> usize {
         let f64s = |v: &[Vec<f64>]| v.iter().map(|x| x.len() * std::mem::size_of::<f64>()).sum::<usize>();
         let rates = |v: &[Vec<R>]| v.iter().map(|x| x.len() * std::mem::size_of::<R>()).sum::<usize>();
-        let basins: usize = [&self.basins2, &self.basins3].iter().map(|b| (b.e0.len() + b.d.len()) * 8).sum();
+        let basins = self.basins2.buffer_bytes() + self.basins3.buffer_bytes();
         f64s(&self.e)
             + basins
             + self.activity.len() * std::mem::size_of::<u32>()
@@ -573,7 +573,7 @@ impl<R: Real> Lattice<R> {
         let mut jumps = 0u64;
         for (c, basin) in [(1, &mut self.basins2), (2, &mut self.basins3)] {
             for s in 0..self.e[c].len() {
-                let n = basins::relocate(self.e[c][s], &mut basin.e0[s], &mut basin.d[s], &mut self.rng);
+                let n = basin.relocate(s, self.e[c][s], &mut self.rng);
                 self.activity[s] += n;
                 jumps += u64::from(n);
             }
@@ -617,6 +617,7 @@ impl<R: Real> Lattice<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::basins;
     use crate::projection::reference;
     use proptest::prelude::*;
 
@@ -696,8 +697,8 @@ mod tests {
         let (b2, b3) = (&lat.basins2, &lat.basins3);
         let total: f64 = (0..e1.len())
             .map(|s| {
-                let u2 = basins::energy(e2[s] - b2.e0[s], b2.d[s]);
-                let u3 = basins::energy(e3[s] - b3.e0[s], b3.d[s]);
+                let u2 = basins::energy(e2[s] - b2.e0[s], b2.d()[s]);
+                let u3 = basins::energy(e3[s] - b3.e0[s], b3.d()[s]);
                 0.5 * c.b * e1[s] * e1[s] + c.amplitude(e1[s]) * u2 + u3
             })
             .sum();
@@ -723,11 +724,11 @@ mod tests {
         let (b2, b3) = (&lat.basins2, &lat.basins3);
         let mut out = [vec![0.0; e1.len()], vec![0.0; e1.len()], vec![0.0; e1.len()]];
         for s in 0..e1.len() {
-            let (u2, f2) = basins::energy_and_force(e2[s] - b2.e0[s], b2.d[s]);
+            let (u2, f2) = basins::energy_and_force(e2[s] - b2.e0[s], b2.d()[s]);
             let (amp, slope) = c.amplitude_and_slope(e1[s]);
             out[0][s] = -c.b * e1[s] + slope * u2;
             out[1][s] = amp * f2;
-            out[2][s] = basins::force(e3[s] - b3.e0[s], b3.d[s]);
+            out[2][s] = basins::force(e3[s] - b3.e0[s], b3.d()[s]);
         }
         out
     }
@@ -884,7 +885,7 @@ mod tests {
         for lat in &runs[1..] {
             assert_eq!(lat.e, runs[0].e);
             assert_eq!(lat.basins2.e0, runs[0].basins2.e0);
-            assert_eq!(lat.basins3.d, runs[0].basins3.d);
+            assert_eq!(lat.basins3.d(), runs[0].basins3.d());
             assert_eq!(lat.activity, runs[0].activity);
             assert_eq!(lat.means, runs[0].means);
         }
@@ -928,8 +929,8 @@ mod tests {
         )
         .unwrap();
         let mut lat: Lattice = Lattice::new(params, 1);
-        lat.basins2.d.fill(1.0);
-        lat.basins3.d.fill(1.0);
+        lat.basins2.set_half_widths(1.0);
+        lat.basins3.set_half_widths(1.0);
         let slip = 1e-3;
         let origin = (l / 2) * l + l / 2;
         lat.basins2.e0[origin] = slip;

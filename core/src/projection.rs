@@ -7,9 +7,11 @@
 //! means for the caller to drive; the projected fields come back with zero mean.
 //!
 //! Layout: a field is `L x L` row-major, index `i * L + j`, `i` along x (axis 0). A real FFT runs
-//! along each row (y), the spectrum is transposed, and complex FFTs run along x. Plans and buffers
-//! are made once; [`Projector::multiplier`] and [`Projector::correct_row`], which the lattice uses, allocate
-//! nothing.
+//! along each row (y); along x the solve needs no transform ([`along_x`]). Plans and buffers are
+//! made once; [`Projector::multiplier`] and [`Projector::correct_row`], which the lattice uses,
+//! allocate only a list of row slices per step.
+
+mod along_x;
 
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -17,11 +19,10 @@ use std::sync::Arc;
 use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::{Complex, Complex64};
-use rustfft::{Fft, FftPlanner};
 
 use crate::params::SystemSize;
 use crate::real::Real;
-use crate::simd::sum4;
+use crate::simd::sum16;
 
 /// The compatibility vector `a` at wave vector `(kx, ky) = 2 pi (ix, iy) / L`, and `1 / |a|^2`
 /// (0 at `k = 0`).
@@ -71,29 +72,6 @@ pub fn constraint(l: usize, ix: usize, iy: usize) -> Constraint {
     AxisFactors::new(l).constraint(ix, iy)
 }
 
-/// Side of the square tiles of the transposes: 16 complex values (256 bytes) per tile row keeps
-/// a source and a destination tile in L1 while the strided side walks down.
-const TILE: usize = 16;
-
-/// `dst` is rows `first..first + dst.len() / src_rows` of the transpose of `src` (`src_rows x
-/// src_cols`, row-major), times `scale`. Tiled, so both sides stream through the cache.
-fn transpose_band<R: Real>(src: &[Complex<R>], src_cols: usize, dst: &mut [Complex<R>], first: usize, scale: R) {
-    let src_rows = src.len() / src_cols;
-    let band = dst.len() / src_rows;
-    for c0 in (0..band).step_by(TILE) {
-        for r0 in (0..src_rows).step_by(TILE) {
-            let r1 = (r0 + TILE).min(src_rows);
-            let tile_rows = &src[r0 * src_cols..r1 * src_cols];
-            for c in c0..(c0 + TILE).min(band) {
-                let out = &mut dst[c * src_rows + r0..c * src_rows + r1];
-                for (o, row) in out.iter_mut().zip(tile_rows.chunks_exact(src_cols)) {
-                    *o = row[first + c] * scale;
-                }
-            }
-        }
-    }
-}
-
 /// Runs `$site!(j, j - 1, j + 1)` for every `j` of a periodic row of `$l >= 4`: the ends with
 /// their wrapped neighbours, the interior in a plain loop the compiler vectorises. (A macro, not
 /// a closure, so that the body is inlined into each vector copy.)
@@ -134,7 +112,7 @@ fn constraint_row_body<R: Real>(up: [&[R]; 3], row: [&[R]; 3], down: [&[R]; 3], 
         }};
     }
     periodic_row!(l, site);
-    [sum4(r1), sum4(r2), sum4(r3)]
+    [sum16(r1), sum16(r2), sum16(r3)]
 }
 
 crate::simd::dispatch! {
@@ -182,36 +160,21 @@ fn projected_row_body<R: Real>(
     periodic_row!(l, site);
 }
 
-/// Columns of the spectrum taken through the column transforms together: 16 columns of
-/// `L = 1024` complex `f64` are 256 KiB, which stay in a core's L2 cache.
-const COLUMNS: usize = 16;
-
-crate::simd::dispatch! {
-    /// Multiplies the column `ky` (with `qy2 = |1 - e^{-i ky}|^2`) of the constraint's spectrum
-    /// by the kernel `1 / |a|^2 = 1 / (2 Q2^2)`, `Q2 = qx2 + qy2`, and zeroes its `k = 0` mode.
-    fn apply_kernel<R: Real>(col: &mut [Complex<R>], q2: &[R], qy2: R) => apply_kernel_body
-}
-
-#[inline(always)]
-fn apply_kernel_body<R: Real>(col: &mut [Complex<R>], q2: &[R], qy2: R) {
-    for (s, &qx2) in col.iter_mut().zip(q2) {
-        let q = qx2 + qy2;
-        *s = if q > R::default() { *s * (R::of(0.5) / (q * q)) } else { Complex::default() };
-    }
-}
-
 /// FFT plans and buffers for projecting three `L x L` real fields.
 ///
 /// Compatibility is one scalar condition per mode, so the projection needs the transform of one
 /// scalar field, not of three: the constraint `a . F` is the DFT of a stencil of the forces
 /// (`constraint_row`), the multiplier `(a . F) / |a|^2` is that spectrum times the real kernel
 /// `1 / (2 Q2^2)`, and `conj(a)` times it is the adjoint stencil of the multiplier's real field.
-/// One real 2D transform each way instead of three.
+/// Along x the kernel needs no transform either: after the real FFT of each row, each row
+/// frequency `ky != 0` is solved by recursive filters down the spectrum's columns
+/// ([`along_x`]), and only `ky = 0` by a 1D transform. So a step costs one real FFT per row each
+/// way.
 ///
-/// The work is split into `bands` contiguous bands of rows (of the field for the row transforms
-/// and stencils, of the transposed spectrum for the column transforms), each with its own
-/// scratch, run in parallel by rayon when called inside a pool. Every value is computed by the
-/// same operations whatever the banding, so the result does not depend on the thread count.
+/// The work is split into `bands` bands (contiguous rows of the field for the row transforms and
+/// stencils, contiguous row frequencies for the solve along x), each with its own scratch, run
+/// in parallel by rayon when called inside a pool. Every value is computed by the same
+/// operations whatever the banding, so the result does not depend on the thread count.
 pub struct Projector<R: Real = f64> {
     l: usize,
     /// Number of non-negative `ky` frequencies kept by the real FFT: `L/2 + 1`.
@@ -219,22 +182,26 @@ pub struct Projector<R: Real = f64> {
     bands: usize,
     r2c: Arc<dyn RealToComplex<R>>,
     c2r: Arc<dyn ComplexToReal<R>>,
-    fwd: Arc<dyn Fft<R>>,
-    inv: Arc<dyn Fft<R>>,
-    /// `|1 - e^{-i k}|^2` along an axis, for the kernel.
-    q2: Vec<R>,
+    /// The recursive filters of the row frequencies `ky != 0`.
+    filters: along_x::Filters,
+    /// The kernel of the `ky = 0` column along x, `1 / (2 qx^4 L^2)` (0 at `kx = 0`): the `1 / L^2`
+    /// normalises its transform and the rows' inverse transforms.
+    uniform_kernel: Vec<R>,
     /// The multiplier field, `L x L` real.
     multiplier: Vec<R>,
-    /// Spectrum in transposed layout `[iy * L + ix]`.
-    spectrum: Vec<Complex<R>>,
     /// Row-layout spectrum `[ix * H + iy]`.
     rows: Vec<Complex<R>>,
+    /// The `ky = 0` column, and its spectrum along x.
+    uniform_column: Vec<R>,
+    uniform_spectrum: Vec<Complex<R>>,
     /// Per-row sums of the three fields.
     sums: Vec<[f64; 3]>,
-    /// One scratch buffer per band, long enough for any of the four transforms.
+    /// One scratch buffer per band, long enough for the row transforms.
     scratch: Vec<Vec<Complex<R>>>,
     /// One row of the constraint field per band, transformed as soon as it is made.
     constraint_rows: Vec<Vec<R>>,
+    /// One block of the solve along x per band, `L` rows of [`along_x::COLUMNS`] frequencies.
+    blocks: Vec<Vec<along_x::Lanes>>,
 }
 
 impl<R: Real> std::fmt::Debug for Projector<R> {
@@ -253,42 +220,40 @@ impl<R: Real> Projector<R> {
         let mut rplanner = RealFftPlanner::<R>::new();
         let r2c = rplanner.plan_fft_forward(l);
         let c2r = rplanner.plan_fft_inverse(l);
-        let mut cplanner = FftPlanner::<R>::new();
-        let fwd = cplanner.plan_fft_forward(l);
-        let inv = cplanner.plan_fft_inverse(l);
-        let scratch_len = [
-            r2c.get_scratch_len(),
-            c2r.get_scratch_len(),
-            fwd.get_inplace_scratch_len(),
-            inv.get_inplace_scratch_len(),
-        ]
-        .into_iter()
-        .max()
-        .unwrap_or(0);
+        let scratch_len = r2c.get_scratch_len().max(c2r.get_scratch_len());
+        let q2 = AxisFactors::new(l).q2;
+        let norm = (l * l) as f64;
+        let uniform_kernel = q2[..h].iter().map(|&q| R::of(if q > 0.0 { 0.5 / (q * q * norm) } else { 0.0 })).collect();
         Self {
             l,
             h,
             bands,
             r2c,
             c2r,
-            fwd,
-            inv,
-            q2: AxisFactors::new(l).q2.into_iter().map(R::of).collect(),
+            filters: along_x::Filters::new(l, &q2[..h]),
+            uniform_kernel,
             multiplier: vec![R::default(); l * l],
-            spectrum: vec![Complex::default(); h * l],
             rows: vec![Complex::default(); h * l],
+            uniform_column: vec![R::default(); l],
+            uniform_spectrum: vec![Complex::default(); h],
             sums: vec![[0.0; 3]; l],
             scratch: vec![vec![Complex::default(); scratch_len]; bands],
             constraint_rows: vec![vec![R::default(); l]; bands],
+            blocks: vec![vec![[0.0; 2 * along_x::COLUMNS]; l]; bands],
         }
     }
 
-    /// Bytes held by the multiplier field, the two spectra, the row sums and the scratch.
+    /// Bytes held by the multiplier field, the spectrum, the row sums and the scratch.
     pub fn buffer_bytes(&self) -> usize {
         let real = std::mem::size_of::<R>();
-        let complexes = self.spectrum.len() + self.rows.len() + self.scratch.iter().map(Vec::len).sum::<usize>();
-        let reals = self.multiplier.len() + self.constraint_rows.iter().map(Vec::len).sum::<usize>();
-        (2 * complexes + reals) * real + self.sums.len() * std::mem::size_of::<[f64; 3]>()
+        let complexes =
+            self.rows.len() + self.uniform_spectrum.len() + self.scratch.iter().map(Vec::len).sum::<usize>();
+        let reals = self.multiplier.len()
+            + self.uniform_column.len()
+            + self.uniform_kernel.len()
+            + self.constraint_rows.iter().map(Vec::len).sum::<usize>();
+        let blocks: usize = self.blocks.iter().map(|b| std::mem::size_of_val(&b[..])).sum();
+        (2 * complexes + reals) * real + self.sums.len() * std::mem::size_of::<[f64; 3]>() + blocks
     }
 
     /// Rows per band when `n` rows are cut into the projector's bands.
@@ -386,37 +351,43 @@ impl<R: Real> Projector<R> {
         projected_row(f1, f2, f3, means.map(R::of), h((i + l - 1) % l), h(i), h((i + 1) % l), o1, o2, o3);
     }
 
-    /// Row spectra of the constraint field -> multiplier field: per band of `ky`, a few columns at
-    /// a time, the transpose, the column FFTs, the kernel `1 / (2 Q2^2)` (0 at `k = 0`) and the
-    /// inverse column FFTs while they are in cache; per band of rows, the transpose back (with
-    /// `1/L^2`) and the real inverse FFTs.
+    /// Row spectra of the constraint field -> multiplier field: the `ky = 0` column by a 1D
+    /// transform along x; the other row frequencies, a band per thread, by the recursive filters
+    /// of [`along_x`], [`along_x::COLUMNS`] at a time; then, a band of rows per thread, the real
+    /// inverse FFTs.
     fn solve(&mut self) {
         let (l, h) = (self.l, self.h);
-        let rows_band = self.band_rows(l);
-        let (rows, fwd, inv, q2) = (&self.rows, &self.fwd, &self.inv, &self.q2);
-        let band = self.band_rows(h);
-        self.spectrum.par_chunks_mut(band * l).zip(&mut self.scratch).enumerate().for_each(|(b, (spec, scratch))| {
-            // A few columns at a time, so that they stay in cache from the transpose to the
-            // inverse transform.
-            for (c, cols) in spec.chunks_mut(COLUMNS * l).enumerate() {
-                let first = b * band + c * COLUMNS;
-                transpose_band(rows, h, cols, first, R::of(1.0));
-                fwd.process_with_scratch(cols, scratch);
-                for (r, col) in cols.chunks_exact_mut(l).enumerate() {
-                    apply_kernel(col, q2, q2[first + r]);
-                }
-                inv.process_with_scratch(cols, scratch);
+        self.solve_uniform_column();
+        // Row frequencies 1..h in whole blocks per band: every frequency is solved by the same
+        // operations whatever block it falls in, so the banding changes no bit.
+        let blocks = (h - 1).div_ceil(along_x::COLUMNS);
+        let per_band = blocks.div_ceil(self.bands) * along_x::COLUMNS;
+        let mut bands: Vec<Vec<&mut [Complex<R>]>> = (0..self.bands).map(|_| Vec::with_capacity(l)).collect();
+        for row in self.rows.chunks_exact_mut(h) {
+            let mut rest = &mut row[1..];
+            for band in &mut bands {
+                let n = per_band.min(rest.len());
+                let (piece, tail) = std::mem::take(&mut rest).split_at_mut(n);
+                band.push(piece);
+                rest = tail;
+            }
+        }
+        let filters = &self.filters;
+        bands.into_par_iter().zip(&mut self.blocks).enumerate().for_each(|(b, (mut band, buf))| {
+            let width = band[0].len();
+            for first in (0..width).step_by(along_x::COLUMNS) {
+                let n = along_x::COLUMNS.min(width - first);
+                let lanes = filters.lanes(1 + b * per_band + first, n);
+                along_x::solve_block(&mut band, first, n, &lanes, buf);
             }
         });
-        let scale = R::of(1.0 / (l * l) as f64);
-        let (spec, c2r) = (&self.spectrum, &self.c2r);
+        let rows_band = self.band_rows(l);
+        let c2r = &self.c2r;
         self.rows
             .par_chunks_mut(rows_band * h)
             .zip(self.multiplier.par_chunks_mut(rows_band * l))
             .zip(&mut self.scratch)
-            .enumerate()
-            .for_each(|(b, ((rows, out), scratch))| {
-                transpose_band(spec, l, rows, b * rows_band, scale);
+            .for_each(|((rows, out), scratch)| {
                 for (row_in, row_out) in rows.chunks_exact_mut(h).zip(out.chunks_exact_mut(l)) {
                     // The DC and Nyquist bins of a real row are real; round-off is dropped here.
                     row_in[0].im = R::default();
@@ -424,6 +395,27 @@ impl<R: Real> Projector<R> {
                     c2r.process_with_scratch(row_in, row_out, scratch).expect("buffer sizes fixed at construction");
                 }
             });
+    }
+
+    /// The `ky = 0` column of the row spectrum (real: the rows' sums), where the filters of
+    /// [`along_x`] would be singular at `kx = 0`: by a real transform along x, the kernel
+    /// `1 / (2 qx^4)` with `k = 0` dropped, and back.
+    fn solve_uniform_column(&mut self) {
+        let h = self.h;
+        for (c, row) in self.uniform_column.iter_mut().zip(self.rows.chunks_exact(h)) {
+            *c = row[0].re;
+        }
+        let (col, spec, scratch) = (&mut self.uniform_column, &mut self.uniform_spectrum, &mut self.scratch[0]);
+        self.r2c.process_with_scratch(col, spec, scratch).expect("buffer sizes fixed at construction");
+        for (s, &k) in spec.iter_mut().zip(&self.uniform_kernel) {
+            *s = *s * k;
+        }
+        spec[0].im = R::default();
+        spec[h - 1].im = R::default();
+        self.c2r.process_with_scratch(spec, col, scratch).expect("buffer sizes fixed at construction");
+        for (&c, row) in col.iter().zip(self.rows.chunks_exact_mut(h)) {
+            row[0] = Complex::new(c, R::default());
+        }
     }
 }
 
@@ -545,15 +537,17 @@ mod tests {
     }
 
     /// Cutting the rows into bands (down to one or two rows a band, whose constraint rows all
-    /// need a neighbouring band) changes no bit of the projection.
+    /// need a neighbouring band) and the row frequencies into bands of whole blocks (L = 70 has
+    /// three blocks of the solve along x, so that bands hold one or two of them, or none) changes
+    /// no bit of the projection.
     #[test]
     fn the_band_count_changes_no_bit() {
-        for l in [4, 6, 10] {
+        for (l, most) in [(4, 4), (6, 6), (10, 10), (70, 4)] {
             let fields = random_fields(l, 3);
             let mut one = fields.clone();
             let means =
                 Projector::new(SystemSize::new(l as i64).unwrap(), 1).project(one.each_mut().map(|f| &mut f[..]));
-            for bands in 2..=l {
+            for bands in 2..=most {
                 let mut f = fields.clone();
                 let m =
                     Projector::new(SystemSize::new(l as i64).unwrap(), bands).project(f.each_mut().map(|f| &mut f[..]));
@@ -580,6 +574,100 @@ mod tests {
             (bits(&g), sums.map(f64::to_bits), out.map(|o| bits(&o)))
         };
         crate::simd::assert_same_under_every_isa(stencils, |a, b| a == b);
+    }
+
+    /// The solve along x gives the baseline's bits under every vector copy, for a full block and
+    /// a partial one.
+    #[test]
+    fn every_vector_copy_of_the_solve_along_x_gives_the_same_bits() {
+        let l = 40;
+        let h = l / 2 + 1;
+        let [re, im, _] = random_fields(l, 21);
+        let spectrum: Vec<Complex64> = re.iter().zip(&im).map(|(&a, &b)| Complex64::new(a, b)).take(l * h).collect();
+        let filters = along_x::Filters::new(l, &AxisFactors::new(l).q2[..h]);
+        let solve = || {
+            let mut s = spectrum.clone();
+            let mut rows: Vec<&mut [Complex64]> = s.chunks_exact_mut(h).map(|r| &mut r[1..]).collect();
+            let mut buf = vec![[0.0; 2 * along_x::COLUMNS]; l];
+            along_x::solve_block(&mut rows, 0, along_x::COLUMNS, &filters.lanes(1, along_x::COLUMNS), &mut buf);
+            along_x::solve_block(&mut rows, along_x::COLUMNS, 4, &filters.lanes(1 + along_x::COLUMNS, 4), &mut buf);
+            s.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect::<Vec<_>>()
+        };
+        crate::simd::assert_same_under_every_isa(solve, |a, b| a == b);
+    }
+
+    /// `mu + 1/mu = 2 + qy^2`, i.e. `(1 - mu)^2 = qy^2 mu`, for the lowest row frequencies (where
+    /// `mu` is nearest 1), so that the factored filters are the operator `qx^2 + qy^2` along x.
+    /// The residual is what rounding `mu` to `f64` leaves, `eps / (1 - mu)`: the filters' `Q2` is
+    /// that close at the lowest modes.
+    #[test]
+    fn the_filters_factor_the_operator() {
+        for l in [4, 6, 64, 1024, 4096] {
+            let q2 = &AxisFactors::new(l).q2[..l / 2 + 1];
+            let filters = along_x::Filters::new(l, q2);
+            let lanes = filters.lanes(1, (l / 2).min(along_x::COLUMNS));
+            let mut worst = 0.0f64;
+            for (c, &q) in q2.iter().enumerate().skip(1).take(along_x::COLUMNS) {
+                let mu = lanes[0][2 * (c - 1)];
+                let nu = 1.0 - mu; // exact: mu is in [1/2, 1) or the difference is large
+                let err = (nu * nu - q * mu).abs() / (q * mu);
+                assert!(
+                    mu > 0.0 && mu < 1.0 && err < 8.0 * f64::EPSILON / nu,
+                    "L = {l}, iy = {c}: mu {mu}, error {err:e}"
+                );
+                worst = worst.max(err);
+            }
+            eprintln!("measured: L={l} filters' relative error in Q2 at the lowest modes {worst:.1e}");
+        }
+    }
+
+    /// 2D DFT of a real field by rustfft (rows, then columns), index `[ix * L + iy]`: the
+    /// reference for sizes the direct DFT cannot reach.
+    fn fft2(field: &[f64], l: usize) -> Vec<Complex64> {
+        let fft = rustfft::FftPlanner::new().plan_fft_forward(l);
+        let mut s: Vec<Complex64> = field.iter().map(|&x| Complex64::new(x, 0.0)).collect();
+        fft.process(&mut s);
+        let mut t: Vec<Complex64> = (0..l * l).map(|k| s[(k % l) * l + k / l]).collect();
+        fft.process(&mut t);
+        (0..l * l).map(|k| t[(k % l) * l + k / l]).collect()
+    }
+
+    /// At large L, where the solve along x runs its recursions over hundreds of rows with `mu`
+    /// near 1, the projected field still satisfies the constraint to round-off, and compatible
+    /// fields stay unchanged. The residual (relative to the largest mode, through an independent
+    /// FFT) grows as L^2, the conditioning of the kernel `1 / Q2^2` between its largest and
+    /// smallest modes; the spectral solve the filters replaced measured the same, 1.4e-14,
+    /// 3.7e-13 and 4.2e-12 at L = 64, 256 and 1024 (1.6e-14, 2.7e-13 and 4.1e-12 now).
+    #[test]
+    fn large_lattices_project_to_round_off() {
+        for l in [64, 256, 1024] {
+            let mut f = random_fields(l, 17);
+            project(l, &mut f);
+            let s: Vec<Vec<Complex64>> = f.iter().map(|x| fft2(x, l)).collect();
+            let (mut worst, mut scale) = (0.0f64, 0.0f64);
+            let axis = AxisFactors::new(l);
+            for ix in 0..l {
+                for iy in 0..l {
+                    let m = ix * l + iy;
+                    let c = axis.constraint(ix, iy);
+                    let dot = s[0][m] * c.a1 + s[1][m] * c.a2 + s[2][m] * c.a3;
+                    // |a| is up to 8 sqrt(2): compare with |a| times the modes' size.
+                    worst = worst.max(dot.norm() / (2.0 * c.a1 * c.a1).sqrt().max(1.0));
+                    scale = scale.max(s[0][m].norm()).max(s[1][m].norm()).max(s[2][m].norm());
+                }
+            }
+            let r = worst / scale;
+            let [u, v, _] = random_fields(l, 18);
+            let e = compatible(&u, &v, l);
+            let mut g = e.clone();
+            let means = project(l, &mut g);
+            let changed = (0..3)
+                .map(|c| g[c].iter().zip(&e[c]).map(|(x, y)| (x + means[c] - y).abs()).fold(0.0, f64::max))
+                .fold(0.0, f64::max);
+            eprintln!("measured: L={l} relative residual {r:.2e}, compatible field changed by {changed:.2e}");
+            let bound = 1e-17 * (l * l) as f64;
+            assert!(r < bound && changed < 1e-13, "L = {l}: residual {r:e}, compatible field changed by {changed:e}");
+        }
     }
 
     fn project(l: usize, f: &mut [Vec<f64>; 3]) -> [f64; 3] {

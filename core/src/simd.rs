@@ -1,5 +1,5 @@
 //! Helpers for the loops the compiler vectorises: copies compiled for wider vector units chosen
-//! at run time, and a sum split over four lanes.
+//! at run time, and a sum split over sixteen lanes.
 //!
 //! The workspace builds for the x86-64 baseline (SSE2, two `f64` lanes) so that one binary runs
 //! on every node of a cluster. `dispatch!` compiles a hot loop twice more, for AVX2 (four
@@ -20,8 +20,13 @@ pub enum Isa {
 }
 
 impl Isa {
-    /// The widest set this CPU has (`is_x86_feature_detected!` caches its answer).
+    /// The widest set this CPU has, found once per process (every dispatched call asks).
     pub fn detected() -> Self {
+        static DETECTED: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+        *DETECTED.get_or_init(Self::probe)
+    }
+
+    fn probe() -> Self {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::is_x86_feature_detected as has;
@@ -110,23 +115,35 @@ macro_rules! dispatch {
 }
 pub(crate) use dispatch;
 
-/// Sum of `x`, in `f64`, in four interleaved partial sums (lane `j mod 4`), added at the end as
-/// `(s0 + s1) + (s2 + s3)`: a fixed order, so the same bits every time, and four independent
-/// chains that vectorise where a single running sum would be one long dependency.
+/// Partial sums of [`sum16`]: enough independent chains to hide the addition's latency at any
+/// vector width (two AVX-512 registers, four AVX2, eight SSE2).
+const SUM_LANES: usize = 16;
+
+/// Sum of `x`, in `f64`, in sixteen interleaved partial sums (lane `j mod 16`), added at the end
+/// pairwise in a fixed tree: a fixed order, so the same bits every time, and independent chains
+/// that vectorise where a single running sum would be one long dependency. (With four partial
+/// sums the compiler kept one vector register, and each row's sums waited on its latency.)
 #[inline(always)]
-pub fn sum4<R: Real>(x: &[R]) -> f64 {
-    let mut acc = [0.0; 4];
-    let chunks = x.chunks_exact(4);
+pub fn sum16<R: Real>(x: &[R]) -> f64 {
+    let mut acc = [0.0; SUM_LANES];
+    let chunks = x.chunks_exact(SUM_LANES);
     let rest = chunks.remainder();
     for c in chunks {
-        for k in 0..4 {
+        for k in 0..SUM_LANES {
             acc[k] += c[k].get();
         }
     }
     for (a, r) in acc.iter_mut().zip(rest) {
         *a += r.get();
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3])
+    let mut width = SUM_LANES;
+    while width > 1 {
+        width /= 2;
+        for k in 0..width {
+            acc[k] += acc[k + width];
+        }
+    }
+    acc[0]
 }
 
 #[cfg(test)]
@@ -134,10 +151,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn sum4_adds_every_value() {
-        for n in 0..11 {
+    fn sum16_adds_every_value() {
+        for n in 0..40 {
             let x: Vec<f64> = (0..n).map(|i| i as f64 + 0.5).collect();
-            assert_eq!(sum4(&x), x.iter().sum::<f64>(), "n = {n}");
+            assert_eq!(sum16(&x), x.iter().sum::<f64>(), "n = {n}");
         }
     }
 }
