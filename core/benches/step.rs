@@ -4,14 +4,17 @@
 //!   takes the sample past its first plastic events. Throughput is in sites, so criterion's
 //!   `elem/s` inverts to ns per site per step. `lattice_step_2_threads/L`: the same with
 //!   [`Parallelism::Threads`]`(2)`.
-//! - `fft_floor/L`: the bare 1D transforms of one step (one real 2D forward and one inverse, as
-//!   realfft/rustfft do them: a real FFT per row, a complex FFT per column), on buffers already in
-//!   place, without transposes or stencils. The step cannot be cheaper than this with these
-//!   libraries; `step / floor` is the overhead left to remove. (A step that projects the three
-//!   force fields mode by mode needs three times these transforms.)
+//! - `fft_floor/L`: one real 2D FFT each way as realfft/rustfft do them (a real FFT per row, a
+//!   complex FFT per column), on buffers already in place, without transposes: what a spectral
+//!   solve of the step's multiplier field would need. (The step does the row transforms and
+//!   replaces the column ones by recursive filters; a step that projects the three force fields
+//!   mode by mode needs three times these transforms.)
 //! - `force_loop/256`: the local force loop alone, for the step's breakdown.
 //!
 //! `scripts/bench-report` turns the medians into `docs/PERFORMANCE.md`.
+
+#[path = "common/mod.rs"]
+mod common;
 
 use std::time::Duration;
 
@@ -20,30 +23,10 @@ use realfft::RealFftPlanner;
 use rustfft::num_complex::Complex64;
 use rustfft::FftPlanner;
 use yieldsweep_core::forces::{self, SiteState};
-use yieldsweep_core::integrator::Integrator;
-use yieldsweep_core::lattice::{Lattice, LatticeParams, Parallelism};
-use yieldsweep_core::params::{Drive, Material, SystemSize};
+use yieldsweep_core::lattice::Parallelism;
 use yieldsweep_core::real::Real;
 
-const SIZES: [usize; 5] = [64, 128, 256, 512, 1024];
-
-/// Warm-up strain driven at gd = 1 (cheap in steps, still stable at dt = 0.01): past the first
-/// basin jumps, which start once shear offsets reach the smallest half-width, 0.5.
-const WARM_UP_STRAIN: f64 = 0.8;
-
-fn warm_lattice<R: Real>(l: usize, parallelism: Parallelism) -> Lattice<R> {
-    let m = Material::new(0.3, 4.0, 0.0).unwrap();
-    let size = SystemSize::new(l as i64).unwrap();
-    let params = LatticeParams::new(size, m, Drive::strain(1.0).unwrap(), 0.01, Integrator::Euler).unwrap();
-    Lattice::with_parallelism(params, 1, parallelism).with_own_threads(|mut lat| {
-        while lat.strain() < WARM_UP_STRAIN {
-            lat.step().unwrap();
-        }
-        assert!(lat.jumps > 0, "warm-up made no plastic events at L = {l}");
-        lat.set_drive(Drive::strain(0.1).unwrap());
-        lat
-    })
-}
+use common::{warm_lattice, SIZES};
 
 fn config<'a>(c: &'a mut Criterion, name: &str) -> criterion::BenchmarkGroup<'a, criterion::measurement::WallTime> {
     let mut g = c.benchmark_group(name);
@@ -94,7 +77,8 @@ fn force_loop_in<R: Real>(c: &mut Criterion, name: &str) {
         });
         let coupling = lat.params().material.coupling;
         let (b2, b3) = (&lat.basins2, &lat.basins3);
-        let state = SiteState { e: lat.e.each_ref().map(|e| &e[..]), e0: [&b2.e0, &b3.e0], d: [&b2.d, &b3.d] };
+        let state =
+            SiteState { e: lat.e.each_ref().map(|e| &e[..]), e0: [&b2.e0, &b3.e0], inv_d: [b2.inv_d(), b3.inv_d()] };
         b.iter(|| {
             let [o1, o2, o3] = out.each_mut().map(|o| &mut o[..]);
             forces::local_forces(&coupling, state, [o1, o2, o3]);
