@@ -520,10 +520,8 @@ impl<R: Real> Lattice<R> {
             let s = i * l + j as usize;
             let mut site_jumps = 0;
             for (e, basin) in [(self.e[1][s], &mut self.basins2), (self.e[2][s], &mut self.basins3)] {
-                let x = e - basin.e0[s];
-                if x > basin.d()[s] || x < -basin.d()[s] {
-                    site_jumps += basin.relocate(s, e, &mut self.rng);
-                }
+                // A component still inside its basin makes no jump and draws nothing.
+                site_jumps += basin.relocate(s, e, &mut self.rng);
             }
             self.activity[s] += site_jumps;
             jumps += u64::from(site_jumps);

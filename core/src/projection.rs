@@ -377,8 +377,8 @@ impl<R: Real> Projector<R> {
             let width = band[0].len();
             for first in (0..width).step_by(along_x::COLUMNS) {
                 let n = along_x::COLUMNS.min(width - first);
-                let lanes = filters.lanes(1 + b * per_band + first, n);
-                along_x::solve_block(&mut band, first, n, &lanes, buf);
+                let lanes = filters.block((b * per_band + first) / along_x::COLUMNS);
+                along_x::solve_block(&mut band, first, n, lanes, buf);
             }
         });
         let rows_band = self.band_rows(l);
@@ -589,8 +589,8 @@ mod tests {
             let mut s = spectrum.clone();
             let mut rows: Vec<&mut [Complex64]> = s.chunks_exact_mut(h).map(|r| &mut r[1..]).collect();
             let mut buf = vec![[0.0; 2 * along_x::COLUMNS]; l];
-            along_x::solve_block(&mut rows, 0, along_x::COLUMNS, &filters.lanes(1, along_x::COLUMNS), &mut buf);
-            along_x::solve_block(&mut rows, along_x::COLUMNS, 4, &filters.lanes(1 + along_x::COLUMNS, 4), &mut buf);
+            along_x::solve_block(&mut rows, 0, along_x::COLUMNS, filters.block(0), &mut buf);
+            along_x::solve_block(&mut rows, along_x::COLUMNS, 4, filters.block(1), &mut buf);
             s.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect::<Vec<_>>()
         };
         crate::simd::assert_same_under_every_isa(solve, |a, b| a == b);
@@ -605,7 +605,7 @@ mod tests {
         for l in [4, 6, 64, 1024, 4096] {
             let q2 = &AxisFactors::new(l).q2[..l / 2 + 1];
             let filters = along_x::Filters::new(l, q2);
-            let lanes = filters.lanes(1, (l / 2).min(along_x::COLUMNS));
+            let lanes = filters.block(0);
             let mut worst = 0.0f64;
             for (c, &q) in q2.iter().enumerate().skip(1).take(along_x::COLUMNS) {
                 let mu = lanes[0][2 * (c - 1)];

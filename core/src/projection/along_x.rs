@@ -31,47 +31,47 @@ const NEGLIGIBLE: f64 = 1e-200;
 /// One row of a block.
 pub(super) type Lanes = [f64; LANES];
 
-/// Per row frequency: the recursion's `mu`, the wrap factor `1 / (1 - mu^L)`, and the scale
-/// `mu^2 / (2 L)` (the `1 / L` is the inverse row transform's normalisation).
+/// The filters' constants, laid out as the blocks [`solve_block`] takes: per block of
+/// [`COLUMNS`] row frequencies (block `k` holds `iy = 1 + k COLUMNS ..`), the recursion's `mu`,
+/// the wrap factor `1 / (1 - mu^L)` and the scale `mu^2 / (2 L)` (the `1 / L` is the inverse row
+/// transform's normalisation), each duplicated over a frequency's real and imaginary lanes.
+/// Lanes past the last frequency get `mu = 0` and scale 0, which keeps them at zero.
 #[derive(Debug, Clone)]
 pub(super) struct Filters {
-    mu: Vec<f64>,
-    wrap: Vec<f64>,
-    scale: Vec<f64>,
+    blocks: Vec<[Lanes; 3]>,
 }
 
 impl Filters {
-    /// The filters of an `l x l` lattice for `ky = 2 pi iy / l`, `iy = 0..l/2+1` (`iy = 0`, which
-    /// has no solve here, gets zeros).
+    /// The filters of an `l x l` lattice, from `qy2` for `ky = 2 pi iy / l`, `iy = 0..l/2+1`
+    /// (`iy = 0` has no solve here).
     pub(super) fn new(l: usize, qy2: &[f64]) -> Self {
-        let (mut mu, mut wrap, mut scale) = (vec![0.0; qy2.len()], vec![1.0; qy2.len()], vec![0.0; qy2.len()]);
-        for (iy, &q2) in qy2.iter().enumerate().skip(1) {
-            // The smaller root of mu^2 - (2 + q2) mu + 1, without forming (2 + q2)^2 - 4.
-            let m = 0.5 * (2.0 + q2 - (q2 * (4.0 + q2)).sqrt());
-            mu[iy] = m;
-            wrap[iy] = 1.0 / (1.0 - m.powi(l as i32));
-            scale[iy] = m * m / (2 * l) as f64;
-        }
-        Self { mu, wrap, scale }
+        let blocks = qy2[1..]
+            .chunks(COLUMNS)
+            .map(|block| {
+                let mut out = [[0.0; LANES], [1.0; LANES], [0.0; LANES]];
+                for (c, &q2) in block.iter().enumerate() {
+                    // The smaller root of mu^2 - (2 + q2) mu + 1, without forming (2 + q2)^2 - 4.
+                    let m = 0.5 * (2.0 + q2 - (q2 * (4.0 + q2)).sqrt());
+                    let values = [m, 1.0 / (1.0 - m.powi(l as i32)), m * m / (2 * l) as f64];
+                    for (o, v) in out.iter_mut().zip(values) {
+                        (o[2 * c], o[2 * c + 1]) = (v, v);
+                    }
+                }
+                out
+            })
+            .collect();
+        Self { blocks }
     }
 
-    /// The lanes of frequencies `first..first + width` (`width <= COLUMNS`; the lanes past it
-    /// get `mu = 0` and scale 0, which keeps them at zero).
-    pub(super) fn lanes(&self, first: usize, width: usize) -> [Lanes; 3] {
-        let mut out = [[0.0; LANES], [1.0; LANES], [0.0; LANES]];
-        for c in 0..width {
-            for (o, v) in out.iter_mut().zip([&self.mu, &self.wrap, &self.scale]) {
-                o[2 * c] = v[first + c];
-                o[2 * c + 1] = v[first + c];
-            }
-        }
-        out
+    /// The lanes of block `k`.
+    pub(super) fn block(&self, k: usize) -> &[Lanes; 3] {
+        &self.blocks[k]
     }
 }
 
 crate::simd::dispatch! {
     /// Solves frequencies `first..first + width` of the row spectrum `rows` (row `ix` of the
-    /// spectrum is `rows[ix]`) in place, with the lanes [`Filters::lanes`] gave and `buf` (at
+    /// spectrum is `rows[ix]`) in place, with the lanes [`Filters::block`] gives and `buf` (at
     /// least `L` rows) as working space.
     pub(super) fn solve_block<R: Real>(
         rows: &mut [&mut [Complex<R>]], first: usize, width: usize, lanes: &[Lanes; 3], buf: &mut [Lanes],
