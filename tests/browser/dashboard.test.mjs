@@ -335,6 +335,11 @@ test("a bad submission shows the server's error beside the offending field", asy
   await page.locator(`form[data-example="${example}"]`).waitFor();
   const b = page.locator('[id="f-base.B"]');
   await b.fill("500");
+  // Choosing the example already shown (the page's default) must not redraw the form over the
+  // typed value; it did, after a slow fetch, and the valid example was submitted instead.
+  await page.selectOption("#example", example);
+  await page.waitForLoadState("networkidle");
+  assert.equal(await b.inputValue(), "500");
   await page.locator('button[type="submit"]').click();
   const error = page.locator('[id="e-base.B"]');
   await until("the field error", async () => (await error.textContent()).length > 0, 10);

@@ -98,9 +98,20 @@ export async function render(main) {
   main.replaceChildren(h("h1", {}, "New sweep"),
     h("p", {}, h("label", { for: "example" }, "Start from an example: "), chooser),
     formArea);
+  // The example whose form is drawn or loading. A change event for it again (scripts fire one
+  // even when the value did not change) must not redraw the form over what was typed into it.
+  let shown = null;
   const build = async () => {
     const file = chooser.value;
-    const spec = await getJSON(`/examples/${file}`);
+    if (file === shown) return;
+    shown = file;
+    let spec;
+    try {
+      spec = await getJSON(`/examples/${file}`);
+    } catch (err) {
+      shown = null; // choosing it again retries
+      throw err;
+    }
     // Another example was chosen while this one loaded: its build draws the form, not this one.
     if (chooser.value !== file) return;
     const preview = h("pre", { class: "preview", "aria-label": "the JSON that will be sent" });
