@@ -1,6 +1,13 @@
 //! The binaries under test, built once per test run by the cargo running the tests and in its
 //! profile, so they are never older than the sources: cargo builds a package's own binaries for
 //! its integration tests, not another package's.
+//!
+//! They are built as `cargo build --workspace --tests` builds them, which is how
+//! `cargo test --workspace` (the project's test command) already built them: the same features
+//! for every dependency, so under that command the build here finds everything fresh. Built with
+//! `-p yieldsweep-server -p yieldsweep-worker` instead, without the dev-dependencies' features
+//! (`syn`'s defaults among them, so every proc-macro and all that uses one), it recompiled most
+//! of the dependency tree: 3.5 minutes of a test run on a 2-core machine.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -29,14 +36,14 @@ fn build() -> Binaries {
     };
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let out = Command::new(cargo)
-        .args(["build", "--profile", profile, "-p", "yieldsweep-server", "-p", "yieldsweep-worker", "--target-dir"])
+        .args(["build", "--profile", profile, "--workspace", "--tests", "--target-dir"])
         .arg(target_dir)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .expect("running cargo build");
     assert!(
         out.status.success(),
-        "cargo build --profile {profile} -p yieldsweep-server -p yieldsweep-worker failed:\n{}",
+        "cargo build --profile {profile} --workspace --tests failed:\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let binaries =
