@@ -4,7 +4,8 @@
 //!
 //! They are built as `cargo build --workspace --tests` builds them, which is how
 //! `cargo test --workspace` (the project's test command) already built them: the same features
-//! for every dependency, so under that command the build here finds everything fresh. Built with
+//! for every dependency, so under that command the build here finds everything fresh (run alone,
+//! `cargo test -p yieldsweep-systest` has it build the other packages' tests too). Built with
 //! `-p yieldsweep-server -p yieldsweep-worker` instead, without the dev-dependencies' features
 //! (`syn`'s defaults among them, so every proc-macro and all that uses one), it recompiled most
 //! of the dependency tree: 3.5 minutes of a test run on a 2-core machine.
@@ -35,17 +36,15 @@ fn build() -> Binaries {
         None => panic!("no profile directory in {}", exe.display()),
     };
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let args = ["build", "--profile", profile, "--workspace", "--tests"];
     let out = Command::new(cargo)
-        .args(["build", "--profile", profile, "--workspace", "--tests", "--target-dir"])
+        .args(args)
+        .arg("--target-dir")
         .arg(target_dir)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .expect("running cargo build");
-    assert!(
-        out.status.success(),
-        "cargo build --profile {profile} --workspace --tests failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "cargo {} failed:\n{}", args.join(" "), String::from_utf8_lossy(&out.stderr));
     let binaries =
         Binaries { server: profile_dir.join("yieldsweep-server"), worker: profile_dir.join("yieldsweep-worker") };
     for bin in [&binaries.server, &binaries.worker] {
