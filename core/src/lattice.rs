@@ -211,20 +211,21 @@ fn advance_row_body<R: Real>(
     for (e, r) in e1.iter_mut().zip(&rate[0][..n]) {
         *e += dt * (r.get() + mean_rates[0]);
     }
-    let (mut leaves, mut overshoot) = (false, false);
+    // Counts, not `bool`s: an `|=` of comparisons made the compiler pack every vector's mask
+    // down to bytes, a third of this loop's time.
+    let (mut leaving, mut overshooting) = (0u64, 0u64);
     for ((c, e), (e0, d)) in [(1, &mut *e2), (2, &mut *e3)].into_iter().zip(basins) {
         let (e, r, e0, d) = (&mut e[..n], &rate[c][..n], &e0[..n], &d[..n]);
         for s in 0..n {
             let de = dt * (r[s].get() + mean_rates[c]);
             let v = e[s] + de;
             e[s] = v;
-            let x = v - e0[s];
-            leaves |= (x > d[s]) | (x < -d[s]);
-            overshoot |= de.abs() > d[s];
+            leaving += u64::from((v - e0[s]).abs() > d[s]);
+            overshooting += u64::from(de.abs() > d[s]);
         }
     }
     let sums = [sum16(e1), sum16(e2), sum16(e3)];
-    RowScan { sums, leaves, overshoot }
+    RowScan { sums, leaves: leaving > 0, overshoot: overshooting > 0 }
 }
 
 /// What one evaluation of the rates found: the forces' means, the uniform rates, the stress.
