@@ -177,6 +177,12 @@ pub(crate) fn advance(lane: &Lane, s: &mut LaneState, second_stage: bool) -> (St
     (StepSample { stress, rate: r2 }, left)
 }
 
+crate::simd::dispatch! {
+    /// [`advance`] for a model on its own, through the copy with hardware fused multiply-add
+    /// (the baseline's `mul_add` is a libm call, which made a lone model three times slower).
+    fn advance_one(lane: &Lane, s: &mut LaneState, second_stage: bool) -> (StepSample, bool) => advance
+}
+
 /// Moves the stochastic basin of `s` until `e2` lies inside it; returns the jumps made. (A
 /// non-finite strain is left alone: the step's check reports it.)
 #[inline(never)]
@@ -251,7 +257,7 @@ impl OneSite {
     /// Advances one step of `dt`.
     #[inline]
     pub fn step(&mut self) -> StepSample {
-        let (sample, left) = advance(&self.lane, &mut self.state, self.lane.heun);
+        let (sample, left) = advance_one(&self.lane, &mut self.state, self.lane.heun);
         if left {
             self.jumps += u64::from(relocate(&mut self.state, &mut self.rng));
         }

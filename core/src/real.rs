@@ -54,6 +54,9 @@ pub trait Real:
     /// `2^k`, where `shifted = x + ROUNDER` rounded `x` to the integer `k` (held in its low
     /// mantissa bits), for `k` in the normal exponent range.
     fn pow2_of_rounded(shifted: Self) -> Self;
+    /// `self * a + b`, rounded once (fused multiply-add): one instruction in the vector copies of
+    /// [`crate::simd`], libm's correctly rounded `fma` in the baseline, the same bits either way.
+    fn fma(self, a: Self, b: Self) -> Self;
 }
 
 impl Real for f64 {
@@ -74,6 +77,10 @@ impl Real for f64 {
     #[inline(always)]
     fn clamp_to(self, lo: Self, hi: Self) -> Self {
         self.clamp(lo, hi)
+    }
+    #[inline(always)]
+    fn fma(self, a: Self, b: Self) -> Self {
+        self.mul_add(a, b)
     }
     #[inline(always)]
     fn pow2_of_rounded(shifted: Self) -> Self {
@@ -100,6 +107,10 @@ impl Real for f32 {
     #[inline(always)]
     fn clamp_to(self, lo: Self, hi: Self) -> Self {
         self.clamp(lo, hi)
+    }
+    #[inline(always)]
+    fn fma(self, a: Self, b: Self) -> Self {
+        self.mul_add(a, b)
     }
     #[inline(always)]
     fn pow2_of_rounded(shifted: Self) -> Self {

@@ -3,9 +3,11 @@
 //!
 //! The workspace builds for the x86-64 baseline (SSE2, two `f64` lanes) so that one binary runs
 //! on every node of a cluster. `dispatch!` compiles a hot loop twice more, for AVX2 (four
-//! lanes) and for AVX-512 (eight), and picks the widest the CPU has. No copy uses fused
-//! multiply-add and Rust never reorders floating-point operations, so every copy rounds
-//! identically: results are bit-identical on every machine.
+//! lanes) and for AVX-512 (eight), each with fused multiply-add, and picks the widest the CPU
+//! has. Rust never reorders or contracts floating-point operations, and a fused multiply-add is
+//! written out where one is wanted ([`Real::fma`]): an instruction in the vector copies, libm's
+//! correctly rounded `fma` in the baseline. So every copy rounds identically: results are
+//! bit-identical on every machine.
 
 use crate::real::Real;
 
@@ -14,8 +16,9 @@ use crate::real::Real;
 pub enum Isa {
     /// x86-64 baseline (SSE2), or any other architecture.
     Baseline,
+    /// AVX2 and FMA.
     Avx2,
-    /// AVX-512 F, DQ and VL.
+    /// AVX-512 F, DQ and VL (with AVX2 and FMA).
     Avx512,
 }
 
@@ -30,10 +33,11 @@ impl Isa {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::is_x86_feature_detected as has;
-            if has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx2") {
+            let avx2 = has!("avx2") && has!("fma");
+            if avx2 && has!("avx512f") && has!("avx512dq") && has!("avx512vl") {
                 return Isa::Avx512;
             }
-            if has!("avx2") {
+            if avx2 {
                 return Isa::Avx2;
             }
         }
@@ -92,11 +96,11 @@ macro_rules! dispatch {
         $vis fn $name $(<$($g: $bound),*>)? ($($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             {
-                #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl")]
+                #[target_feature(enable = "avx2,fma,avx512f,avx512dq,avx512vl")]
                 fn avx512 $(<$($g: $bound),*>)? ($($arg: $ty),*) $(-> $ret)? {
                     $body($($arg),*)
                 }
-                #[target_feature(enable = "avx2")]
+                #[target_feature(enable = "avx2,fma")]
                 fn avx2 $(<$($g: $bound),*>)? ($($arg: $ty),*) $(-> $ret)? {
                     $body($($arg),*)
                 }

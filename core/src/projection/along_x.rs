@@ -7,9 +7,9 @@
 //! recursions, two up the column (`w_i = x_i + mu w_(i-1)`) and two down it, times `mu^2 / 2`.
 //! A periodic recursion starts from its exact wrapped value, `w_(-1) = w_(L-1) =
 //! sum_m mu^m x_(L-1-m) / (1 - mu^L)` (likewise downward), which each pass sums for the next one
-//! as it goes. Each value costs a handful of multiplications per pass instead of the two column
-//! FFTs, the kernel and the two transposes a spectral solve needs; and it runs along the rows of
-//! the row spectrum as they lie, [`COLUMNS`] frequencies at a time.
+//! as it goes. Each value costs a handful of fused multiply-adds per pass instead of the two
+//! column FFTs, the kernel and the two transposes a spectral solve needs; and it runs along the
+//! rows of the row spectrum as they lie, [`COLUMNS`] frequencies at a time.
 //!
 //! The recursions run in `f64` whatever the projector's precision: with `mu` near 1 (the lowest
 //! `ky`) an `f32` recursion would lose digits the `f32` transforms keep.
@@ -89,7 +89,7 @@ fn solve_block_body<R: Real>(
     let [mu, wrap, scale] = lanes;
     let buf = &mut buf[..rows.len()];
     // Load, and the first pass's start: sum_i mu^(L-1-i) x_i by Horner.
-    let mut d = [0.0; LANES];
+    let mut d = [0.0f64; LANES];
     for (b, row) in buf.iter_mut().zip(rows.iter()) {
         let row = &row[first..first + width];
         if width == COLUMNS {
@@ -103,40 +103,40 @@ fn solve_block_body<R: Real>(
             }
         }
         for k in 0..LANES {
-            d[k] = d[k] * mu[k] + b[k];
+            d[k] = d[k].mul_add(mu[k], b[k]);
         }
     }
     // Up, summing the next (upward) pass's start the same way.
     let mut w = start(&d, wrap);
-    let mut d = [0.0; LANES];
+    let mut d = [0.0f64; LANES];
     for b in buf.iter_mut() {
         for k in 0..LANES {
-            w[k] = b[k] + mu[k] * w[k];
+            w[k] = mu[k].mul_add(w[k], b[k]);
             b[k] = w[k];
-            d[k] = d[k] * mu[k] + w[k];
+            d[k] = d[k].mul_add(mu[k], w[k]);
         }
     }
     // Up again, summing the downward pass's start `sum_i mu^i x_i` with a running power. The
     // power stops at zero before it turns subnormal: arithmetic on subnormals takes a microcode
     // assist per instruction on many CPUs, and those terms are below round-off anyway.
     let mut w = start(&d, wrap);
-    let (mut d, mut p) = ([0.0; LANES], [1.0; LANES]);
+    let (mut d, mut p) = ([0.0f64; LANES], [1.0f64; LANES]);
     for b in buf.iter_mut() {
         for k in 0..LANES {
-            w[k] = b[k] + mu[k] * w[k];
+            w[k] = mu[k].mul_add(w[k], b[k]);
             b[k] = w[k];
-            d[k] += p[k] * w[k];
+            d[k] = p[k].mul_add(w[k], d[k]);
             p[k] = if p[k] > NEGLIGIBLE { p[k] * mu[k] } else { 0.0 };
         }
     }
     // Down, summing the last pass's start by Horner from the top.
     let mut w = start(&d, wrap);
-    let mut d = [0.0; LANES];
+    let mut d = [0.0f64; LANES];
     for b in buf.iter_mut().rev() {
         for k in 0..LANES {
-            w[k] = b[k] + mu[k] * w[k];
+            w[k] = mu[k].mul_add(w[k], b[k]);
             b[k] = w[k];
-            d[k] = d[k] * mu[k] + w[k];
+            d[k] = d[k].mul_add(mu[k], w[k]);
         }
     }
     // Down again, scaled, into the spectrum.
@@ -144,7 +144,7 @@ fn solve_block_body<R: Real>(
     for (b, row) in buf.iter().zip(rows.iter_mut()).rev() {
         let mut out = [0.0; LANES];
         for k in 0..LANES {
-            w[k] = b[k] + mu[k] * w[k];
+            w[k] = mu[k].mul_add(w[k], b[k]);
             out[k] = scale[k] * w[k];
         }
         for (c, z) in row[first..first + width].iter_mut().enumerate() {
