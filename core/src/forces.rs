@@ -61,7 +61,10 @@ fn poly<R: Real, const N: usize>(p: &[f64; N], y: R) -> R {
     let mut acc = [R::default(); 4];
     for (i, &c) in p.iter().enumerate() {
         let k = (N - 1 - i) % 4;
-        acc[k] = acc[k].fma(y4, R::of(c));
+        // A chain starts at its leading coefficient: `0 * y4 + c` is `c`, but the compiler may not
+        // drop that operation (it is not `c` for an infinite `y4`), and it was a fifth of the
+        // polynomials' arithmetic.
+        acc[k] = if i < 4 { R::of(c) } else { acc[k].fma(y4, R::of(c)) };
     }
     y2.fma(y.fma(acc[3], acc[2]), y.fma(acc[1], acc[0]))
 }
@@ -82,20 +85,20 @@ fn sin_cos_pi<R: Real>(r: R) -> (R, R) {
 pub fn basin_energy_and_force<R: Real>(x: R, inv_d: R) -> (R, R) {
     let u = R::of(0.5) * x * inv_d;
     let (s, c) = sin_cos_pi(u - round_fast(u));
-    (R::of(2.0) * s * s, R::of(-2.0 * PI) * inv_d * s * c)
+    // `s + s` is `2 s` exactly, on the adder rather than the multiplier, which the polynomials
+    // keep busy.
+    ((s + s) * s, R::of(-2.0 * PI) * inv_d * s * c)
 }
 
 /// Force alone, `-(pi / d) sin(pi x / d)`, for any `x` and `inv_d = 1 / d`: one polynomial
-/// instead of two. With
-/// `t = x / d = n + r`, `sin(pi t) = (-1)^n sin(pi r)`, the parity found by rounding `n / 2`.
+/// instead of two. With `t = x / d = n + r`, `sin(pi t) = (-1)^n sin(pi r)`; the parity of `n`
+/// is the lowest bit of `t + 1.5 * 2^m`, the sum that rounds `t` ([`Real::negate_if_odd`]).
 #[inline(always)]
 pub fn basin_force<R: Real>(x: R, inv_d: R) -> R {
     let t = x * inv_d;
-    let n = round_fast(t);
-    let r = t - n;
-    let odd = n - R::of(2.0) * round_fast(R::of(0.5) * n); // -1, 0 or 1
-    let sign = R::of(1.0) - R::of(2.0) * odd * odd;
-    -(R::of(PI) * inv_d * sign * (R::of(PI) * r * poly(&SIN_P, r * r)))
+    let shifted = t + R::ROUNDER;
+    let r = t - (shifted - R::ROUNDER);
+    (-(R::of(PI) * inv_d * (R::of(PI) * r * poly(&SIN_P, r * r)))).negate_if_odd(shifted)
 }
 
 // `e^r` on `[-ln2/2, ln2/2]`: `chebyfit(exp, [-log(2)/2, log(2)/2], 12)` (error 3.2e-18).
@@ -131,7 +134,7 @@ fn exp_fast<R: Real>(z: R) -> R {
 #[inline(always)]
 pub fn amplitude_and_slope<R: Real>(c: &Coupling, e1: R) -> (R, R) {
     let y = (R::of(c.alpha) * e1).clamp_to(R::of(-20.0), R::of(20.0));
-    let a = R::of(2.0) / (exp_fast(R::of(2.0) * y) + R::of(1.0));
+    let a = R::of(2.0) / (exp_fast(y + y) + R::of(1.0));
     (a, R::of(c.alpha) * a * (R::of(2.0) - a))
 }
 

@@ -54,6 +54,10 @@ pub trait Real:
     /// `2^k`, where `shifted = x + ROUNDER` rounded `x` to the integer `k` (held in its low
     /// mantissa bits), for `k` in the normal exponent range.
     fn pow2_of_rounded(shifted: Self) -> Self;
+    /// `self`, negated if the integer `k` that `shifted = x + ROUNDER` rounded `x` to is odd (its
+    /// parity is the lowest mantissa bit of `shifted`): a sign flip by bit operations, off the
+    /// multiplier. For `|x| < 2^(m-1)`.
+    fn negate_if_odd(self, shifted: Self) -> Self;
     /// `self * a + b`, rounded once (fused multiply-add): one instruction in the vector copies of
     /// [`crate::simd`], libm's correctly rounded `fma` in the baseline, the same bits either way.
     fn fma(self, a: Self, b: Self) -> Self;
@@ -81,6 +85,10 @@ impl Real for f64 {
     #[inline(always)]
     fn fma(self, a: Self, b: Self) -> Self {
         self.mul_add(a, b)
+    }
+    #[inline(always)]
+    fn negate_if_odd(self, shifted: Self) -> Self {
+        f64::from_bits(self.to_bits() ^ (shifted.to_bits() << 63))
     }
     #[inline(always)]
     fn pow2_of_rounded(shifted: Self) -> Self {
@@ -113,6 +121,10 @@ impl Real for f32 {
         self.mul_add(a, b)
     }
     #[inline(always)]
+    fn negate_if_odd(self, shifted: Self) -> Self {
+        f32::from_bits(self.to_bits() ^ (shifted.to_bits() << 31))
+    }
+    #[inline(always)]
     fn pow2_of_rounded(shifted: Self) -> Self {
         f32::from_bits(shifted.to_bits().wrapping_add(127) << 23)
     }
@@ -133,6 +145,22 @@ mod tests {
             assert_eq!(pow2::<f64>(k), 2f64.powi(k), "f64 k = {k}");
             assert_eq!(pow2::<f32>(k), 2f64.powi(k), "f32 k = {k}");
         }
+    }
+
+    #[test]
+    fn negation_follows_the_parity_of_the_rounded_integer() {
+        fn check<R: Real>() {
+            for k in -1000..1000 {
+                for frac in [-0.49, -0.25, 0.0, 0.3, 0.49] {
+                    let x = R::of(f64::from(k) + frac);
+                    let shifted = x + R::ROUNDER;
+                    let want = if k % 2 == 0 { 1.5 } else { -1.5 };
+                    assert_eq!(R::of(1.5).negate_if_odd(shifted).get(), want, "{} k = {k}, frac {frac}", R::NAME);
+                }
+            }
+        }
+        check::<f64>();
+        check::<f32>();
     }
 
     #[test]
