@@ -661,7 +661,6 @@ mod tests {
         }
     }
 
-    /// The libm twin of the vectorised force loop.
     /// The dispatched increment row gives the baseline's bits and flags under every vector copy.
     #[test]
     fn every_vector_copy_of_the_increment_gives_the_same_bits() {
@@ -717,6 +716,7 @@ mod tests {
         assert!((fast - slow).abs() <= 1e-14 * slow, "{fast} vs {slow}");
     }
 
+    /// The libm twin of the vectorised force loop.
     fn reference_forces(lat: &Lattice) -> [Vec<f64>; 3] {
         let c = lat.params.material.coupling;
         let [e1, e2, e3] = &lat.e;
