@@ -228,6 +228,32 @@ fn advance_row_body<R: Real>(
     RowScan { sums, leaves: leaving > 0, overshoot: overshooting > 0 }
 }
 
+crate::simd::dispatch! {
+    /// Appends to `out` the sites of a row whose shear strain `e[c]` lies outside its basin
+    /// `(e0, D)` of `basins[c]`: a branch-free test of [`SCAN`] sites at a time, and a site by
+    /// site search only in the blocks where one left. (At L = 1024 nearly every row has a site
+    /// that left, and a scalar test of each site took 4 % of the step.)
+    fn leaving_sites(e: [&[f64]; 2], basins: [(&[f64], &[f64]); 2], out: &mut Vec<u32>) => leaving_sites_body
+}
+
+/// The block of [`leaving_sites`].
+const SCAN: usize = 16;
+
+#[inline(always)]
+fn leaving_sites_body(e: [&[f64]; 2], basins: [(&[f64], &[f64]); 2], out: &mut Vec<u32>) {
+    let n = e[0].len();
+    // Equal lengths up front let the compiler drop the bounds checks and vectorise.
+    let [(e2, e0_2, d2), (e3, e0_3, d3)] = [0, 1].map(|c| (&e[c][..n], &basins[c].0[..n], &basins[c].1[..n]));
+    let outside = |j: usize| u32::from((e2[j] - e0_2[j]).abs() > d2[j]) | u32::from((e3[j] - e0_3[j]).abs() > d3[j]);
+    let whole = n - n % SCAN;
+    for start in (0..whole).step_by(SCAN) {
+        if (start..start + SCAN).map(outside).sum::<u32>() > 0 {
+            out.extend((start..start + SCAN).filter(|&j| outside(j) != 0).map(|j| j as u32));
+        }
+    }
+    out.extend((whole..n).filter(|&j| outside(j) != 0).map(|j| j as u32));
+}
+
 /// What one evaluation of the rates found: the forces' means, the uniform rates, the stress.
 #[derive(Debug, Clone, Copy)]
 struct Stage {
@@ -487,9 +513,7 @@ impl<R: Real> Lattice<R> {
                     // The few sites that left, found while the row is in cache.
                     leaving.clear();
                     if scan.leaves {
-                        let outside = |e: &[f64], (e0, d): (&[f64], &[f64]), j: usize| (e[j] - e0[j]).abs() > d[j];
-                        let left = |&j: &usize| outside(e2, basins[0], j) || outside(e3, basins[1], j);
-                        leaving.extend((0..l).filter(left).map(|j| j as u32));
+                        leaving_sites([e2, e3], basins, leaving);
                     }
                 }
             });
@@ -686,6 +710,35 @@ mod tests {
         };
         crate::simd::assert_same_under_every_isa(advance, |a, b| a == b);
         assert!(advance().2, "the test rows have strains outside their basins");
+    }
+
+    /// The dispatched search for the sites that left finds exactly those outside their basins,
+    /// in site order, under every vector copy, for rows with and without a partial block.
+    #[test]
+    fn leaving_sites_are_exactly_those_outside_their_basins() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for n in [4, 16, 45, 64] {
+            let mut v = |lo: f64, hi: f64| (0..n).map(|_| rng.gen_range(lo..hi)).collect::<Vec<f64>>();
+            // Offsets mostly inside the basin (|x| < 0.5 <= D), a few outside.
+            let (e0, d) = ([v(-3.0, 3.0), v(-3.0, 3.0)], [v(0.5, 1.0), v(0.5, 1.0)]);
+            let x = [v(-0.5, 0.5), v(-0.5, 0.5)];
+            let mut e = [0, 1].map(|c| (0..n).map(|j| e0[c][j] + x[c][j]).collect::<Vec<f64>>());
+            for j in (0..n).step_by(7) {
+                e[j % 2][j] = e0[j % 2][j] + 1.5 * d[j % 2][j] * if j % 3 == 0 { -1.0 } else { 1.0 };
+            }
+            let basins = [(&e0[0][..], &d[0][..]), (&e0[1][..], &d[1][..])];
+            let found = || {
+                let mut out = Vec::new();
+                leaving_sites([&e[0], &e[1]], basins, &mut out);
+                out
+            };
+            crate::simd::assert_same_under_every_isa(found, |a, b| a == b);
+            let outside = |c: usize, j: usize| (e[c][j] - e0[c][j]).abs() > d[c][j];
+            let want: Vec<u32> = (0..n).filter(|&j| outside(0, j) || outside(1, j)).map(|j| j as u32).collect();
+            assert_eq!(found(), want, "n = {n}");
+            assert!(!want.is_empty() && want.len() < n, "n = {n}: some sites left, some stayed");
+        }
     }
 
     /// The energy with libm's `cos` and `tanh`, site by site.
