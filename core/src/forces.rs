@@ -118,13 +118,16 @@ const EXP_P: [f64; 12] = [
     1.0,
 ];
 
-/// `e^z` for `|z| <= 80`: `2^k e^r` with `|r| <= ln2 / 2`; `2^k` is built from the exponent
-/// bits, which the rounding leaves in the low mantissa bits of `z log2 e + 1.5 * 2^m`.
+/// `e^z` of `z = 2 y`, for `|z| <= 80`: `2^k e^r` with `|r| <= ln2 / 2`; `2^k` is built from
+/// the exponent bits, which the rounding leaves in the low mantissa bits of
+/// `z log2 e + 1.5 * 2^m`. Taking `y` lets that rounding start from `y (2 log2 e)`, the same
+/// product, without waiting for `z`: this is the force loop's longest chain of dependent
+/// operations.
 #[inline(always)]
-fn exp_fast<R: Real>(z: R) -> R {
-    let shifted = z.fma(R::of(LOG2_E), R::ROUNDER);
+fn exp_of_twice<R: Real>(y: R) -> R {
+    let shifted = y.fma(R::of(2.0 * LOG2_E), R::ROUNDER);
     let k = shifted - R::ROUNDER;
-    let r = (-k).fma(R::LN2_LO, (-k).fma(R::LN2_HI, z));
+    let r = (-k).fma(R::LN2_LO, (-k).fma(R::LN2_HI, y + y));
     poly(&EXP_P, r) * R::pow2_of_rounded(shifted)
 }
 
@@ -134,7 +137,7 @@ fn exp_fast<R: Real>(z: R) -> R {
 #[inline(always)]
 pub fn amplitude_and_slope<R: Real>(c: &Coupling, e1: R) -> (R, R) {
     let y = (R::of(c.alpha) * e1).clamp_to(R::of(-20.0), R::of(20.0));
-    let a = R::of(2.0) / (exp_fast(y + y) + R::of(1.0));
+    let a = R::of(2.0) / (exp_of_twice(y) + R::of(1.0));
     (a, R::of(c.alpha) * a * (R::of(2.0) - a))
 }
 
@@ -292,13 +295,13 @@ mod tests {
 
         #[test]
         fn exp_matches_libm(z in -700.0f64..700.0) {
-            let (e, e_ref) = (exp_fast(z), z.exp());
+            let (e, e_ref) = (exp_of_twice(0.5 * z), z.exp());
             prop_assert!((e - e_ref).abs() <= TOL * e_ref, "{e} vs {e_ref}");
         }
 
         #[test]
         fn exp_matches_libm_in_f32(z in -80.0f32..80.0) {
-            let (e, e_ref) = (f64::from(exp_fast(z)), f64::from(z).exp());
+            let (e, e_ref) = (f64::from(exp_of_twice(0.5 * z)), f64::from(z).exp());
             // The argument itself is exact; k ln2 is split so that the reduction adds no error.
             prop_assert!((e - e_ref).abs() <= TOL32 * e_ref, "{e} vs {e_ref}");
         }
