@@ -18,7 +18,15 @@ use crate::real::Real;
 /// that vectorise where `round` does not; for `|x| < 2^(m-1)`.
 #[inline(always)]
 pub fn round_fast<R: Real>(x: R) -> R {
-    (x + R::ROUNDER) - R::ROUNDER
+    rounding(x).1
+}
+
+/// The sum `x + 1.5 * 2^m` of [`round_fast`] (whose lowest mantissa bit is the parity of the
+/// nearest integer, for [`Real::negate_if_odd`]) and that integer.
+#[inline(always)]
+fn rounding<R: Real>(x: R) -> (R, R) {
+    let shifted = x + R::ROUNDER;
+    (shifted, shifted - R::ROUNDER)
 }
 
 // Near-minimax polynomials in `y = r^2` on `[0, 1/4]`, highest degree first, from mpmath at 40
@@ -96,8 +104,8 @@ pub fn basin_energy_and_force<R: Real>(x: R, inv_d: R) -> (R, R) {
 #[inline(always)]
 pub fn basin_force<R: Real>(x: R, inv_d: R) -> R {
     let t = x * inv_d;
-    let shifted = t + R::ROUNDER;
-    let r = t - (shifted - R::ROUNDER);
+    let (shifted, n) = rounding(t);
+    let r = t - n;
     (-(R::of(PI) * inv_d * (R::of(PI) * r * poly(&SIN_P, r * r)))).negate_if_odd(shifted)
 }
 
