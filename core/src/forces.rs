@@ -3,9 +3,10 @@
 //! vectorises.
 //!
 //! libm's `sin`, `cos` and `tanh` are opaque calls; with three of them per site they cost more
-//! than all the FFTs of a step. Here they are short polynomials after an add-only range
-//! reduction, accurate to a few ulp (the tests compare them with libm), so the loop over a row
-//! compiles to packed instructions (no `roundpd`, which SSE2 lacks). The polynomials' Horner
+//! than all the FFTs of a step. Here they are short polynomials, of degrees fit to each
+//! precision, after an add-only range reduction, accurate to a few ulp (the tests compare them
+//! with libm), so the loop over a row compiles to packed instructions (no `roundpd`, which SSE2
+//! lacks). The polynomials' Horner
 //! steps are fused multiply-adds ([`Real::fma`]): in the vector copies that halves their
 //! instructions, and the force loop took a fifth less time.
 
@@ -31,8 +32,7 @@ fn rounding<R: Real>(x: R) -> (R, R) {
 
 // Near-minimax polynomials in `y = r^2` on `[0, 1/4]`, highest degree first, from mpmath at 40
 // digits: `chebyfit(lambda y: sin(pi sqrt(y)) / (pi sqrt(y)), [0, 0.25], 8)` (error 1.1e-16) and
-// `chebyfit(lambda y: cos(pi sqrt(y)), [0, 0.25], 9)` (error 3.9e-18). In `f32` the same
-// coefficients, rounded, are accurate to a few `f32` ulp.
+// `chebyfit(lambda y: cos(pi sqrt(y)), [0, 0.25], 9)` (error 3.9e-18).
 #[allow(clippy::excessive_precision)]
 const SIN_P: [f64; 8] = [
     -6.7270425170826265e-06,
@@ -56,6 +56,50 @@ const COS_P: [f64; 9] = [
     -4.934802200544676,
     1.0,
 ];
+
+// The same functions for `f32`, whose ulp (1.2e-7 at 1) needs far shorter polynomials: 5 and 6
+// coefficients (errors 4.3e-9 and 2.2e-10, a few hundredths of that ulp; and 7 for the exp
+// below). With the `f64` coefficients an `f32` force loop took 15 % longer for terms that round
+// away, and was no more accurate: its largest errors against libm over a dense grid were 4.5 ulp
+// in U, 5.9 in f2 and 3.6 in f3; they are 4.2, 5.2 and 3.5 with these.
+#[allow(clippy::excessive_precision)]
+const SIN_P32: [f64; 5] =
+    [0.02471864459807641, -0.19044175272048114, 0.8117148426658763, -1.6449332063351194, 0.999999995698809];
+#[allow(clippy::excessive_precision)]
+const COS_P32: [f64; 6] = [
+    -0.024395932097550446,
+    0.2349370685950865,
+    -1.3352119493905503,
+    4.058709154763134,
+    -4.934802136928946,
+    0.999999999779154,
+];
+
+/// `sin(pi sqrt(y)) / (pi sqrt(y))` on `[0, 1/4]`, to the precision of `R`.
+#[inline(always)]
+fn sin_poly<R: Real>(y: R) -> R {
+    if single::<R>() {
+        poly(&SIN_P32, y)
+    } else {
+        poly(&SIN_P, y)
+    }
+}
+
+/// `cos(pi sqrt(y))` on `[0, 1/4]`, to the precision of `R`.
+#[inline(always)]
+fn cos_poly<R: Real>(y: R) -> R {
+    if single::<R>() {
+        poly(&COS_P32, y)
+    } else {
+        poly(&COS_P, y)
+    }
+}
+
+/// `R` is `f32` (a constant: the branches on it compile away).
+#[inline(always)]
+fn single<R: Real>() -> bool {
+    std::mem::size_of::<R>() == std::mem::size_of::<f32>()
+}
 
 /// Polynomial with coefficients highest degree first, as four interleaved Horner chains in
 /// `y^4` (degrees `= 0, 1, 2, 3 mod 4`) joined at the end. A single Horner chain is one long
@@ -81,7 +125,7 @@ fn poly<R: Real, const N: usize>(p: &[f64; N], y: R) -> R {
 #[inline(always)]
 fn sin_cos_pi<R: Real>(r: R) -> (R, R) {
     let y = r * r;
-    (R::of(PI) * r * poly(&SIN_P, y), poly(&COS_P, y))
+    (R::of(PI) * r * sin_poly(y), cos_poly(y))
 }
 
 /// Energy `1 - cos(pi x / d)` and force `-(pi / d) sin(pi x / d)` of a basin at offset `x`, for
@@ -106,7 +150,7 @@ pub fn basin_force<R: Real>(x: R, inv_d: R) -> R {
     let t = x * inv_d;
     let (shifted, n) = rounding(t);
     let r = t - n;
-    (-(R::of(PI) * inv_d * (R::of(PI) * r * poly(&SIN_P, r * r)))).negate_if_odd(shifted)
+    (-(R::of(PI) * inv_d * (R::of(PI) * r * sin_poly(r * r)))).negate_if_odd(shifted)
 }
 
 // `e^r` on `[-ln2/2, ln2/2]`: `chebyfit(exp, [-log(2)/2, log(2)/2], 12)` (error 3.2e-18).
@@ -125,6 +169,18 @@ const EXP_P: [f64; 12] = [
     1.0,
     1.0,
 ];
+// For `f32`: `chebyfit(exp, [-log(2)/2, log(2)/2], 7)` (relative error 1.9e-9; the largest error
+// of A against libm is 0.8 ulp with these and with the `f64` coefficients).
+#[allow(clippy::excessive_precision)]
+const EXP_P32: [f64; 7] = [
+    0.0013941108433972674,
+    0.008375126398153335,
+    0.04166635289677516,
+    0.16666415514653277,
+    0.5000000047117757,
+    1.000000037716214,
+    1.0,
+];
 
 /// `e^z` of `z = 2 y`, for `|z| <= 80`: `2^k e^r` with `|r| <= ln2 / 2`; `2^k` is built from
 /// the exponent bits, which the rounding leaves in the low mantissa bits of
@@ -136,7 +192,8 @@ fn exp_of_twice<R: Real>(y: R) -> R {
     let shifted = y.fma(R::of(2.0 * LOG2_E), R::ROUNDER);
     let k = shifted - R::ROUNDER;
     let r = (-k).fma(R::LN2_LO, (-k).fma(R::LN2_HI, y + y));
-    poly(&EXP_P, r) * R::pow2_of_rounded(shifted)
+    let exp_r = if single::<R>() { poly(&EXP_P32, r) } else { poly(&EXP_P, r) };
+    exp_r * R::pow2_of_rounded(shifted)
 }
 
 /// `A(e1) = 1 - tanh(alpha e1)` and its slope `alpha sech^2(alpha e1)`, from `z = e^{2 alpha e1}`:
