@@ -97,10 +97,13 @@ impl Preset {
     /// converged reference (`docs/ACCURACY.md` §7: `scripts/accuracy-report`). It is dominated by
     /// the transient (the lattice hardens from its uniform start and `<e1>` drifts down for a strain
     /// of 10 or more), so it depends on the point; treat it as the scale of the bias, to be added
-    /// to each scalar's statistical error.
+    /// to each scalar's statistical error. The slip deviation's bias is below the study's
+    /// resolution (about 0.6 degrees per setting, `docs/ACCURACY.md` §6), so its figures bound what
+    /// the runs showed: draft's was -0.20 +- 0.58 and -0.71 +- 0.56 degrees in two runs (solver
+    /// 0.7.0 and 0.8.0).
     pub fn expected_error(self) -> ExpectedError {
         match self {
-            Self::Draft => ExpectedError { sigma_rel: 5e-2, e1_rel: 1.1e-1, delta_deg: 0.5 },
+            Self::Draft => ExpectedError { sigma_rel: 5e-2, e1_rel: 1.1e-1, delta_deg: 1.0 },
             Self::Standard => ExpectedError { sigma_rel: 8e-3, e1_rel: 5e-2, delta_deg: 1.3 },
             Self::Fine => ExpectedError { sigma_rel: 1e-3, e1_rel: 6e-3, delta_deg: 0.4 },
         }
