@@ -75,23 +75,13 @@ const COS_P32: [f64; 6] = [
     0.999999999779154,
 ];
 
-/// `sin(pi sqrt(y)) / (pi sqrt(y))` on `[0, 1/4]`, to the precision of `R`.
+/// [`poly`] with the coefficients `in_f64` or `in_f32`, by the precision of `R`.
 #[inline(always)]
-fn sin_poly<R: Real>(y: R) -> R {
+fn poly_for<R: Real, const N: usize, const M: usize>(in_f64: &[f64; N], in_f32: &[f64; M], y: R) -> R {
     if single::<R>() {
-        poly(&SIN_P32, y)
+        poly(in_f32, y)
     } else {
-        poly(&SIN_P, y)
-    }
-}
-
-/// `cos(pi sqrt(y))` on `[0, 1/4]`, to the precision of `R`.
-#[inline(always)]
-fn cos_poly<R: Real>(y: R) -> R {
-    if single::<R>() {
-        poly(&COS_P32, y)
-    } else {
-        poly(&COS_P, y)
+        poly(in_f64, y)
     }
 }
 
@@ -125,7 +115,7 @@ fn poly<R: Real, const N: usize>(p: &[f64; N], y: R) -> R {
 #[inline(always)]
 fn sin_cos_pi<R: Real>(r: R) -> (R, R) {
     let y = r * r;
-    (R::of(PI) * r * sin_poly(y), cos_poly(y))
+    (R::of(PI) * r * poly_for(&SIN_P, &SIN_P32, y), poly_for(&COS_P, &COS_P32, y))
 }
 
 /// Energy `1 - cos(pi x / d)` and force `-(pi / d) sin(pi x / d)` of a basin at offset `x`, for
@@ -150,7 +140,7 @@ pub fn basin_force<R: Real>(x: R, inv_d: R) -> R {
     let t = x * inv_d;
     let (shifted, n) = rounding(t);
     let r = t - n;
-    (-(R::of(PI) * inv_d * (R::of(PI) * r * sin_poly(r * r)))).negate_if_odd(shifted)
+    (-(R::of(PI) * inv_d * (R::of(PI) * r * poly_for(&SIN_P, &SIN_P32, r * r)))).negate_if_odd(shifted)
 }
 
 // `e^r` on `[-ln2/2, ln2/2]`: `chebyfit(exp, [-log(2)/2, log(2)/2], 12)` (error 3.2e-18).
@@ -192,8 +182,7 @@ fn exp_of_twice<R: Real>(y: R) -> R {
     let shifted = y.fma(R::of(2.0 * LOG2_E), R::ROUNDER);
     let k = shifted - R::ROUNDER;
     let r = (-k).fma(R::LN2_LO, (-k).fma(R::LN2_HI, y + y));
-    let exp_r = if single::<R>() { poly(&EXP_P32, r) } else { poly(&EXP_P, r) };
-    exp_r * R::pow2_of_rounded(shifted)
+    poly_for(&EXP_P, &EXP_P32, r) * R::pow2_of_rounded(shifted)
 }
 
 /// `A(e1) = 1 - tanh(alpha e1)` and its slope `alpha sech^2(alpha e1)`, from `z = e^{2 alpha e1}`:
