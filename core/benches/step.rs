@@ -9,7 +9,8 @@
 //!   solve of the step's multiplier field would need. (The step does the row transforms and
 //!   replaces the column ones by recursive filters; a step that projects the three force fields
 //!   mode by mode needs three times these transforms.)
-//! - `force_loop/256`: the local force loop alone, for the step's breakdown.
+//! - `force_loop/L` (and `force_loop_f32/256`): the local force loop alone, a row at a time, for
+//!   the step's breakdown.
 //!
 //! `scripts/bench-report` turns the medians into `docs/PERFORMANCE.md`.
 
@@ -60,30 +61,39 @@ fn step_group<R: Real>(c: &mut Criterion, name: &str, parallelism: Parallelism, 
     g.finish();
 }
 
-/// The local force loop alone ([`forces::local_forces`]) on a warmed state, per site.
+/// The local force loop alone ([`forces::local_forces`]) on a warmed state, a row at a time as
+/// the step calls it, per site: in f64 at every size (the step's breakdown against the floors),
+/// in f32 at L = 256.
 fn force_loop(c: &mut Criterion) {
-    force_loop_in::<f64>(c, "force_loop");
-    force_loop_in::<f32>(c, "force_loop_f32");
+    force_loop_in::<f64>(c, "force_loop", &SIZES);
+    force_loop_in::<f32>(c, "force_loop_f32", &[256]);
 }
 
-fn force_loop_in<R: Real>(c: &mut Criterion, name: &str) {
-    const L: usize = 256;
+fn force_loop_in<R: Real>(c: &mut Criterion, name: &str, sizes: &[usize]) {
     let mut g = config(c, name);
-    g.throughput(Throughput::Elements((L * L) as u64));
-    let mut setup = None;
-    g.bench_function(BenchmarkId::from_parameter(L), |b| {
-        let (lat, out) = setup.get_or_insert_with(|| {
-            (warm_lattice::<f64>(L, Parallelism::Serial), [0, 1, 2].map(|_| vec![R::default(); L * L]))
+    for &l in sizes {
+        g.throughput(Throughput::Elements((l * l) as u64));
+        let mut setup = None;
+        g.bench_function(BenchmarkId::from_parameter(l), |b| {
+            let (lat, out) = setup.get_or_insert_with(|| {
+                (warm_lattice::<f64>(l, Parallelism::Serial), [0, 1, 2].map(|_| vec![R::default(); l * l]))
+            });
+            let coupling = lat.params().material.coupling;
+            let (b2, b3) = (&lat.basins2, &lat.basins3);
+            b.iter(|| {
+                let [o1, o2, o3] = out.each_mut().map(|o| o.chunks_exact_mut(l));
+                for (i, ((o1, o2), o3)) in o1.zip(o2).zip(o3).enumerate() {
+                    let row = i * l..(i + 1) * l;
+                    let state = SiteState {
+                        e: lat.e.each_ref().map(|e| &e[row.clone()]),
+                        e0: [&b2.e0[row.clone()], &b3.e0[row.clone()]],
+                        inv_d: [&b2.inv_d()[row.clone()], &b3.inv_d()[row.clone()]],
+                    };
+                    forces::local_forces(&coupling, state, [o1, o2, o3]);
+                }
+            })
         });
-        let coupling = lat.params().material.coupling;
-        let (b2, b3) = (&lat.basins2, &lat.basins3);
-        let state =
-            SiteState { e: lat.e.each_ref().map(|e| &e[..]), e0: [&b2.e0, &b3.e0], inv_d: [b2.inv_d(), b3.inv_d()] };
-        b.iter(|| {
-            let [o1, o2, o3] = out.each_mut().map(|o| &mut o[..]);
-            forces::local_forces(&coupling, state, [o1, o2, o3]);
-        })
-    });
+    }
     g.finish();
 }
 
