@@ -3,7 +3,8 @@
 //! - `lattice_step/L`: one Euler step at alpha 0.3, B 4, gd 0.1, dt 0.01, after a warm-up that
 //!   takes the sample past its first plastic events. Throughput is in sites, so criterion's
 //!   `elem/s` inverts to ns per site per step. `lattice_step_2_threads/L`: the same with
-//!   [`Parallelism::Threads`]`(2)`.
+//!   [`Parallelism::Threads`]`(2)`. `lattice_step_alpha0/256`: at alpha = 0, where the force loop
+//!   drops the coupling.
 //! - `fft_floor/L`: one real 2D FFT each way as realfft/rustfft do them (a real FFT per row, a
 //!   complex FFT per column), on buffers already in place, without transposes: what a spectral
 //!   solve of the step's multiplier field would need. (The step does the row transforms and
@@ -27,7 +28,7 @@ use yieldsweep_core::forces::{self, SiteState};
 use yieldsweep_core::lattice::Parallelism;
 use yieldsweep_core::real::Real;
 
-use common::{warm_lattice, SIZES};
+use common::{warm_lattice, warm_lattice_at, SIZES};
 
 fn config<'a>(c: &'a mut Criterion, name: &str) -> criterion::BenchmarkGroup<'a, criterion::measurement::WallTime> {
     let mut g = c.benchmark_group(name);
@@ -36,13 +37,14 @@ fn config<'a>(c: &'a mut Criterion, name: &str) -> criterion::BenchmarkGroup<'a,
 }
 
 fn lattice_step(c: &mut Criterion) {
-    step_group::<f64>(c, "lattice_step", Parallelism::Serial, &SIZES);
-    step_group::<f32>(c, "lattice_step_f32", Parallelism::Serial, &SIZES);
+    step_group::<f64>(c, "lattice_step", 0.3, Parallelism::Serial, &SIZES);
+    step_group::<f32>(c, "lattice_step_f32", 0.3, Parallelism::Serial, &SIZES);
     let two = Parallelism::Threads(std::num::NonZeroUsize::new(2).unwrap());
-    step_group::<f64>(c, "lattice_step_2_threads", two, &SIZES[1..]);
+    step_group::<f64>(c, "lattice_step_2_threads", 0.3, two, &SIZES[1..]);
+    step_group::<f64>(c, "lattice_step_alpha0", 0.0, Parallelism::Serial, &[256]);
 }
 
-fn step_group<R: Real>(c: &mut Criterion, name: &str, parallelism: Parallelism, sizes: &[usize]) {
+fn step_group<R: Real>(c: &mut Criterion, name: &str, alpha: f64, parallelism: Parallelism, sizes: &[usize]) {
     let mut g = config(c, name);
     for &l in sizes {
         g.throughput(Throughput::Elements((l * l) as u64));
@@ -51,7 +53,7 @@ fn step_group<R: Real>(c: &mut Criterion, name: &str, parallelism: Parallelism, 
         let mut lat = None;
         g.bench_function(BenchmarkId::from_parameter(l), |b| {
             // On the lattice's own threads, as a point runs its steps.
-            let warm = lat.take().unwrap_or_else(|| warm_lattice::<R>(l, parallelism));
+            let warm = lat.take().unwrap_or_else(|| warm_lattice_at::<R>(alpha, l, parallelism));
             lat = Some(warm.with_own_threads(|mut lat| {
                 b.iter(|| lat.step().unwrap());
                 lat

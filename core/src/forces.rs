@@ -255,8 +255,15 @@ const CHUNK: usize = 64;
 /// The forces `(f1, f2, f3)` of one site from its volume strain `e1`, shear offsets `x2, x3`
 /// from the basin centres and reciprocal half-widths `inv_d2, inv_d3` (stored, not divided for:
 /// division is the slowest packed instruction and stalled this loop).
+///
+/// `COUPLED = false` is `alpha = 0`, where `A = 1` and the volume feels no shear energy: no
+/// exponential, no division, no energy, and the shear force from the one polynomial of
+/// [`basin_force`]; about half the arithmetic.
 #[inline(always)]
-fn site_forces<R: Real>(c: &Coupling, e1: R, x2: R, x3: R, inv_d2: R, inv_d3: R) -> (R, R, R) {
+fn site_forces<R: Real, const COUPLED: bool>(c: &Coupling, e1: R, x2: R, x3: R, inv_d2: R, inv_d3: R) -> (R, R, R) {
+    if !COUPLED {
+        return (R::of(-c.b) * e1, basin_force(x2, inv_d2), basin_force(x3, inv_d3));
+    }
     let (u2, f2) = basin_energy_and_force(x2, inv_d2);
     let (amp, slope) = amplitude_and_slope(c, e1);
     (slope.fma(u2, R::of(-c.b) * e1), amp * f2, basin_force(x3, inv_d3))
@@ -264,6 +271,16 @@ fn site_forces<R: Real>(c: &Coupling, e1: R, x2: R, x3: R, inv_d2: R, inv_d3: R)
 
 #[inline(always)]
 fn local_forces_body<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]; 3]) {
+    if c.alpha == 0.0 {
+        forces_of::<R, false>(c, state, out);
+    } else {
+        forces_of::<R, true>(c, state, out);
+    }
+}
+
+/// [`local_forces`] with the coupling on or off.
+#[inline(always)]
+fn forces_of<R: Real, const COUPLED: bool>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]; 3]) {
     let [o1, o2, o3] = out;
     let n = o1.len();
     // Equal lengths up front let the compiler drop the bounds checks and vectorise.
@@ -274,8 +291,14 @@ fn local_forces_body<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]
     if std::mem::size_of::<R>() == std::mem::size_of::<f64>() {
         for s in 0..n {
             let x = [e2[s] - e0_2[s], e3[s] - e0_3[s]];
-            (o1[s], o2[s], o3[s]) =
-                site_forces(c, R::of(e1[s]), R::of(x[0]), R::of(x[1]), R::of(inv_d2[s]), R::of(inv_d3[s]));
+            (o1[s], o2[s], o3[s]) = site_forces::<R, COUPLED>(
+                c,
+                R::of(e1[s]),
+                R::of(x[0]),
+                R::of(x[1]),
+                R::of(inv_d2[s]),
+                R::of(inv_d3[s]),
+            );
         }
         return;
     }
@@ -298,7 +321,7 @@ fn local_forces_body<R: Real>(c: &Coupling, state: SiteState<'_>, out: [&mut [R]
         }
         let (o1, o2, o3) = (&mut o1[range.clone()], &mut o2[range.clone()], &mut o3[range]);
         for k in 0..m {
-            (o1[k], o2[k], o3[k]) = site_forces(c, v1[k], x2[k], x3[k], w2[k], w3[k]);
+            (o1[k], o2[k], o3[k]) = site_forces::<R, COUPLED>(c, v1[k], x2[k], x3[k], w2[k], w3[k]);
         }
         start += m;
     }
@@ -369,20 +392,23 @@ mod tests {
         let e = [v(-2.0, 2.0), v(-30.0, 30.0), v(-30.0, 30.0)];
         let e0 = [v(-30.0, 30.0), v(-30.0, 30.0)];
         let d = [v(1.0, 2.0), v(1.0, 2.0)];
-        let c = Coupling { alpha: 0.7, b: 4.0 };
         let state = SiteState {
             e: e.each_ref().map(|x| &x[..]),
             e0: e0.each_ref().map(|x| &x[..]),
             inv_d: d.each_ref().map(|x| &x[..]),
         };
-        let forces = || {
-            let mut out = [vec![R::default(); n], vec![R::default(); n], vec![R::default(); n]];
-            local_forces(&c, state, out.each_mut().map(|x| &mut x[..]));
-            out.map(|o| o.into_iter().map(bits).collect::<Vec<u64>>())
-        };
-        crate::simd::assert_same_under_every_isa(forces, |a, b| a == b);
-        let energy = || row_energy(&c, state).to_bits();
-        crate::simd::assert_same_under_every_isa(energy, |a, b| a == b);
+        // alpha = 0 takes the uncoupled path of the force loop.
+        for alpha in [0.7, 0.0] {
+            let c = Coupling { alpha, b: 4.0 };
+            let forces = || {
+                let mut out = [vec![R::default(); n], vec![R::default(); n], vec![R::default(); n]];
+                local_forces(&c, state, out.each_mut().map(|x| &mut x[..]));
+                out.map(|o| o.into_iter().map(bits).collect::<Vec<u64>>())
+            };
+            crate::simd::assert_same_under_every_isa(forces, |a, b| a == b);
+            let energy = || row_energy(&c, state).to_bits();
+            crate::simd::assert_same_under_every_isa(energy, |a, b| a == b);
+        }
     }
 
     #[test]

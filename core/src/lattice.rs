@@ -787,13 +787,16 @@ mod tests {
 
     #[test]
     fn fast_forces_match_the_libm_twin() {
-        let mut lat = lattice(16, 0.4, 4.0, 0.1, 12);
-        run_strain(&mut lat, 1.0);
-        assert!(lat.jumps > 0);
-        let (fast, slow) = (lat.local_forces(), reference_forces(&lat));
-        for c in 0..3 {
-            let worst = fast[c].iter().zip(&slow[c]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            assert!(worst < 1e-13, "component {c}: {worst:e}");
+        // alpha = 0 takes the force loop's uncoupled path.
+        for alpha in [0.4, 0.0] {
+            let mut lat = lattice(16, alpha, 4.0, 0.1, 12);
+            run_strain(&mut lat, 1.0);
+            assert!(lat.jumps > 0);
+            let (fast, slow) = (lat.local_forces(), reference_forces(&lat));
+            for c in 0..3 {
+                let worst = fast[c].iter().zip(&slow[c]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                assert!(worst < 1e-13, "alpha {alpha}, component {c}: {worst:e}");
+            }
         }
     }
 

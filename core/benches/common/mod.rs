@@ -15,7 +15,12 @@ const WARM_UP_STRAIN: f64 = 0.8;
 /// An `l x l` lattice at alpha 0.3, B 4, dt 0.01 (Euler), strained past its first plastic events
 /// and then set to gd = 0.1: the state every step bench times.
 pub fn warm_lattice<R: Real>(l: usize, parallelism: Parallelism) -> Lattice<R> {
-    let m = Material::new(0.3, 4.0, 0.0).unwrap();
+    warm_lattice_at(0.3, l, parallelism)
+}
+
+/// [`warm_lattice`] at another `alpha`.
+pub fn warm_lattice_at<R: Real>(alpha: f64, l: usize, parallelism: Parallelism) -> Lattice<R> {
+    let m = Material::new(alpha, 4.0, 0.0).unwrap();
     let size = SystemSize::new(l as i64).unwrap();
     let params = LatticeParams::new(size, m, Drive::strain(1.0).unwrap(), 0.01, Integrator::Euler).unwrap();
     Lattice::with_parallelism(params, 1, parallelism).with_own_threads(|mut lat| {
