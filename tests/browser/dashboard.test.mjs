@@ -24,7 +24,10 @@ const CHROMIUM_FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no
  */
 const FLOW = {
   name: "browser test: one-site flow curves", scene: "one_site_flow_curve",
-  base: { k: 0.1, dt: 0.01, transient_strain: 20, window_strain: 2000 },
+  // Long enough (about 2 s of compute for the slowest point) that the list sees the bar between
+  // 0 and 1: it refreshes at most every 400 ms, and at window 2000 the sweep once finished
+  // between two refreshes.
+  base: { k: 0.1, dt: 0.01, transient_strain: 20, window_strain: 20000 },
   axes: { alpha: [0, 0.5], gd: { logspace: [-1.5, -0.5, 4] } }, seeds: 2,
 };
 /** Tiny local-friction envelope (one site, stochastic potential): 2 alphas x 3 pressures. */
