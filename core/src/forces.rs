@@ -6,9 +6,8 @@
 //! than all the FFTs of a step. Here they are short polynomials, of degrees fit to each
 //! precision, after an add-only range reduction, accurate to a few ulp (the tests compare them
 //! with libm), so the loop over a row compiles to packed instructions (no `roundpd`, which SSE2
-//! lacks). The polynomials' Horner
-//! steps are fused multiply-adds ([`Real::fma`]): in the vector copies that halves their
-//! instructions, and the force loop took a fifth less time.
+//! lacks). The polynomials' Horner steps are fused multiply-adds ([`Real::fma`]): in the vector
+//! copies that halves their instructions, and the force loop took a fifth less time.
 
 use std::f64::consts::{LOG2_E, PI};
 
@@ -288,7 +287,7 @@ fn forces_of<R: Real, const COUPLED: bool>(c: &Coupling, state: SiteState<'_>, o
     let [e1, e2, e3] = state.e.map(|e| &e[..n]);
     let [e0_2, e0_3] = state.e0.map(|e| &e[..n]);
     let [inv_d2, inv_d3] = state.inv_d.map(|w| &w[..n]);
-    if std::mem::size_of::<R>() == std::mem::size_of::<f64>() {
+    if !single::<R>() {
         for s in 0..n {
             let x = [e2[s] - e0_2[s], e3[s] - e0_3[s]];
             (o1[s], o2[s], o3[s]) = site_forces::<R, COUPLED>(
