@@ -56,7 +56,15 @@ fn value_of(scalars: &[Scalar], name: &str) -> Option<(f64, Option<f64>)> {
 type Replicas = BTreeMap<OrdF64, Vec<(f64, Option<f64>)>>;
 
 /// Averages replicas (points with the same `alpha` and `x`) into one datum each: the mean, with
-/// the standard error across replicas when there are several, else the point's own error.
+/// the larger of two errors of it, the standard error across replicas (when there are several)
+/// and the replicas' own errors combined, `sqrt(sum err_i^2) / n` (when every one has one).
+///
+/// Both estimate the same number, but the spread of a few replicas is itself very uncertain:
+/// two replicas that happen to agree give an error near zero, and a weighted fit would then
+/// follow that one datum. A stated error is an independent measurement of the same noise (the
+/// block-averaged error of each run's time average), so it is never thrown away; the spread in
+/// turn catches what one run's error cannot see, such as the variation between disorder
+/// realisations.
 fn by_alpha(rows: &[PointRow], x_of: impl Fn(&PointSpec) -> Option<f64>, y: &str) -> BTreeMap<OrdF64, Vec<Datum>> {
     let mut groups: BTreeMap<OrdF64, Replicas> = BTreeMap::new();
     for r in rows {
@@ -72,10 +80,12 @@ fn by_alpha(rows: &[PointRow], x_of: impl Fn(&PointSpec) -> Option<f64>, y: &str
                 .map(|(x, vs)| {
                     let n = vs.len() as f64;
                     let mean = vs.iter().map(|v| v.0).sum::<f64>() / n;
-                    let err = if vs.len() > 1 {
-                        Some((vs.iter().map(|v| (v.0 - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt())
-                    } else {
-                        vs[0].1
+                    let spread = (vs.len() > 1)
+                        .then(|| (vs.iter().map(|v| (v.0 - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt());
+                    let stated = vs.iter().map(|v| v.1.map(|e| e * e)).sum::<Option<f64>>().map(|s| s.sqrt() / n);
+                    let err = match (spread, stated) {
+                        (Some(a), Some(b)) => Some(a.max(b)),
+                        (a, b) => a.or(b),
                     };
                     Datum { x: x.0, y: mean, err }
                 })
@@ -124,7 +134,8 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
                     let a = Some(alpha.0);
                     out.push(row("herschel_bulkley", a, "sigma_c", hb.sigma_c, Some(hb.sigma_c_err), data.len()));
                     out.push(row("herschel_bulkley", a, "beta", hb.beta, Some(hb.beta_err), data.len()));
-                    out.push(row("herschel_bulkley", a, "A", hb.a, None, data.len()));
+                    out.push(row("herschel_bulkley", a, "A", hb.a, Some(hb.a_err), data.len()));
+                    out.push(row("herschel_bulkley", a, "corr_sigma_c_beta", hb.corr_sigma_c_beta, None, data.len()));
                     out.push(row("herschel_bulkley", a, "chi2_dof", hb.chi2_dof, None, data.len()));
                 }
             }
@@ -147,6 +158,7 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
                     Some(l.intercept_err),
                     data.len(),
                 ));
+                out.push(row("slip_slope", None, "corr_slope_intercept", l.correlation(), None, data.len()));
             }
             let phi = friction.phi_per_alpha.unwrap_or(PAPER_PHI_PER_ALPHA);
             let phi0 = friction.phi0_per_alpha.unwrap_or(PAPER_PHI_PER_ALPHA);
@@ -169,8 +181,11 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
                 let a = Some(alpha.0);
                 out.push(row(fit_name, a, "sigma_c0", l.intercept, Some(l.intercept_err), data.len()));
                 out.push(row(fit_name, a, "sin_phi", l.slope, Some(l.slope_err), data.len()));
+                out.push(row(fit_name, a, "corr_slope_intercept", l.correlation(), None, data.len()));
                 if l.slope.abs() < 1.0 {
                     let phi = l.slope.asin();
+                    // The delta method through d asin(s) / ds; `phi` is a function of the slope
+                    // alone, so it inherits the slope's correlation with `sigma_c0`.
                     let err = l.slope_err / (1.0 - l.slope * l.slope).sqrt();
                     out.push(row(fit_name, a, angle, phi, Some(err), data.len()));
                     angles.push(Datum { x: alpha.0, y: phi, err: Some(err) });
@@ -227,6 +242,10 @@ mod tests {
         // phi = asin(alpha): slope between the two alphas.
         let expect = (0.4f64.asin() - 0.2f64.asin()) / 0.2;
         assert!((get(None, "dphi_dalpha") - expect).abs() < 1e-9);
+        // Equal errors at p = 0, 0.5, 1: the intercept, an extrapolation from the mean p = 0.5, has
+        // correlation -mx / sqrt(mx^2 + sxx / n) = -sqrt(3/5) with the slope.
+        let corr = get(Some(0.2), "corr_slope_intercept");
+        assert!((corr + 0.6f64.sqrt()).abs() < 1e-9, "{corr}");
     }
 
     #[test]
@@ -246,5 +265,40 @@ mod tests {
         let d = fits.iter().find(|f| f.fit == "slip_angle").unwrap();
         assert_eq!(d.value, 2.0);
         assert!((d.error.unwrap() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn agreeing_replicas_keep_their_stated_error() {
+        let specs: Vec<(PointSpec, Vec<Scalar>)> =
+            [2.0, 2.0].iter().map(|&v| (spec(0.3, 0.0), vec![Scalar::new("delta", v, Some(0.1))])).collect();
+        let rows: Vec<PointRow> = specs.iter().map(|(s, v)| PointRow { spec: s, scalars: v }).collect();
+        let fits = sweep_fits(SceneKind::SlipOrientation, &rows, Friction::default());
+        let d = fits.iter().find(|f| f.fit == "slip_angle").unwrap();
+        // Zero spread, so the two stated errors combined: 0.1 / sqrt(2).
+        assert!((d.error.unwrap() - 0.1 / 2f64.sqrt()).abs() < 1e-12, "{d:?}");
+    }
+
+    #[test]
+    fn flow_curve_rows_carry_errors_and_the_correlation() {
+        let specs: Vec<(PointSpec, Vec<Scalar>)> = [0.003f64, 0.01, 0.03, 0.1, 0.3, 1.0]
+            .iter()
+            .enumerate()
+            .map(|(i, &gd)| {
+                let noise = 0.005 * if i % 2 == 0 { 1.0 } else { -1.0 };
+                let sigma = 3.4 + gd.powf(1.0 / 2.2) + noise;
+                (
+                    PointSpec { alpha: Some(0.0), gd: Some(gd), ..Default::default() },
+                    vec![Scalar::new("sigma", sigma, Some(0.005))],
+                )
+            })
+            .collect();
+        let rows: Vec<PointRow> = specs.iter().map(|(s, v)| PointRow { spec: s, scalars: v }).collect();
+        let fits = sweep_fits(SceneKind::FlowCurve, &rows, Friction::default());
+        let get = |name: &str| fits.iter().find(|f| f.fit == "herschel_bulkley" && f.name == name).unwrap();
+        for name in ["sigma_c", "beta", "A"] {
+            assert!(get(name).error.is_some_and(|e| e > 0.0), "{:?}", get(name));
+        }
+        let corr = get("corr_sigma_c_beta").value;
+        assert!((-1.0..-0.5).contains(&corr), "{corr}");
     }
 }

@@ -42,6 +42,11 @@ async fn flow_curve_sweep_gets_herschel_bulkley_fits_and_a_figure() {
     for f in &sigma_c {
         assert!(f["value"].as_f64().unwrap().is_finite() && f["error"].as_f64().unwrap() >= 0.0);
     }
+    // A has an error now, and sigma_c's correlation with beta is served beside them.
+    let hb = |name: &'static str| rows.iter().filter(move |f| f["fit"] == "herschel_bulkley" && f["name"] == name);
+    assert_eq!(hb("A").filter(|f| f["error"].as_f64().is_some_and(|e| e >= 0.0)).count(), 2, "{fits}");
+    let corr: Vec<f64> = hb("corr_sigma_c_beta").filter_map(|f| f["value"].as_f64()).collect();
+    assert!(corr.len() == 2 && corr.iter().all(|c| (-1.0..=1.0).contains(c)), "{fits}");
     let (status, csv) = app.send_raw("GET", &format!("/api/sweeps/{id}/fits.csv"), None).await;
     assert_eq!(status, StatusCode::OK);
     let csv = String::from_utf8(csv).unwrap();
