@@ -1,8 +1,12 @@
-//! Steady-state means with block-averaging standard errors, in bounded memory.
-//!
-//! Samples are summed into at most [`MAX_BINS`] bins sized from the expected count; the error is
-//! the largest standard error over the Flyvbjerg-Petersen blocking levels that keep at least
-//! [`MIN_BLOCKS`] blocks, a conservative estimate for correlated series.
+//! Statistics of a run's time series: block means in bounded memory ([`track`]), the error of a
+//! correlated mean ([`autocorr`]), where the initial transient ends ([`equilibration`]), and the
+//! mean over independent replicas ([`replicas`]); and the block-averaged means of fixed windows
+//! the scenes still use ([`BlockAverager`]).
+
+pub mod autocorr;
+pub mod equilibration;
+pub mod replicas;
+pub mod track;
 
 /// Bins kept by a [`BlockAverager`].
 pub const MAX_BINS: usize = 4096;
