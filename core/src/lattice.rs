@@ -24,7 +24,7 @@ use crate::integrator::Integrator;
 use crate::params::{lattice_dt_bound, Drive, Dt, Material, ParamError, SystemSize};
 use crate::projection::Projector;
 use crate::real::{Precision, Real};
-use crate::rng::{solver_rng, SolverRng, Stream};
+use crate::rng::{replica_rng, SolverRng, Stream};
 use crate::simd::sum16;
 
 /// Validated parameters of a lattice run.
@@ -316,16 +316,31 @@ impl<R: Real> Lattice<R> {
     ///
     /// Panics if the operating system refuses to start the threads.
     pub fn with_parallelism(params: LatticeParams, seed: u64, parallelism: Parallelism) -> Self {
+        Self::replicas(params, seed, parallelism, 1).pop().expect("one replica")
+    }
+
+    /// `count` independent replicas of the point seeded `seed` (replica 0 is
+    /// [`Lattice::with_parallelism`]'s lattice), sharing one pool of `parallelism` threads, so
+    /// that a loop stepping them all inside [`Lattice::with_own_threads`] of any of them hands no
+    /// work between threads.
+    pub fn replicas(params: LatticeParams, seed: u64, parallelism: Parallelism, count: u32) -> Vec<Self> {
+        let threads = parallelism.threads();
+        let pool = Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|i| format!("lattice-{i}"))
+                .build()
+                .expect("could not start the lattice's threads"),
+        );
+        (0..count)
+            .map(|r| Self::build(params, replica_rng(seed, Stream::Basins, r), threads, Arc::clone(&pool)))
+            .collect()
+    }
+
+    fn build(params: LatticeParams, mut rng: SolverRng, threads: usize, pool: Arc<rayon::ThreadPool>) -> Self {
         let params = params.with_precision(R::PRECISION);
         let n = params.size.sites();
-        let threads = parallelism.threads();
         let heun = params.integrator == Integrator::Heun;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .thread_name(|i| format!("lattice-{i}"))
-            .build()
-            .expect("could not start the lattice's threads");
-        let mut rng = solver_rng(seed, Stream::Basins);
         let basins2 = BasinField::new(n, &mut rng);
         let basins3 = BasinField::new(n, &mut rng);
         Self {
@@ -346,7 +361,7 @@ impl<R: Real> Lattice<R> {
             scans: vec![RowScan::default(); params.size.get()],
             leaving: vec![Vec::new(); params.size.get()],
             row_rates: (0..threads).map(|_| zero_fields(params.size.get())).collect(),
-            pool: Arc::new(pool),
+            pool,
         }
     }
 
@@ -417,6 +432,13 @@ impl<R: Real> Lattice<R> {
     pub fn with_own_threads<T: Send>(self, f: impl FnOnce(Self) -> T + Send) -> T {
         let pool = Arc::clone(&self.pool);
         pool.install(move || f(self))
+    }
+
+    /// [`Lattice::with_own_threads`] for replicas made by [`Lattice::replicas`], which share
+    /// their pool.
+    pub fn replicas_with_own_threads<T: Send>(replicas: Vec<Self>, f: impl FnOnce(Vec<Self>) -> T + Send) -> T {
+        let pool = Arc::clone(&replicas.first().expect("at least one replica").pool);
+        pool.install(move || f(replicas))
     }
 
     fn step_in_pool(&mut self) -> Result<StepInfo, StepError> {

@@ -15,7 +15,13 @@ pub enum Stream {
 
 /// The generator for `seed` and `stream`.
 pub fn solver_rng(seed: u64, stream: Stream) -> SolverRng {
+    replica_rng(seed, stream, 0)
+}
+
+/// The generator of replica `replica` of a point seeded `seed`: its own stream of the same key,
+/// so replicas are independent and replica 0 is the point's [`solver_rng`].
+pub fn replica_rng(seed: u64, stream: Stream, replica: u32) -> SolverRng {
     let mut rng = SolverRng::seed_from_u64(seed);
-    rng.set_stream(stream as u64);
+    rng.set_stream(stream as u64 | u64::from(replica) << 32);
     rng
 }
