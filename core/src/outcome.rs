@@ -4,13 +4,47 @@
 use crate::observe::SeriesRow;
 use crate::spec::PointSpec;
 
-/// A scalar observable: a mean with its standard error when one could be estimated.
+/// A scalar observable: a mean with its standard error when one could be estimated, and for a
+/// time average the correlation behind that error.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Scalar {
     pub name: String,
     pub value: f64,
     pub error: Option<f64>,
+    /// Integrated autocorrelation time the error implies, in the run's unit (strain, or time
+    /// under stress control): the variance of the mean is `var * 2 tau / span` per replica.
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    pub tau: Option<f64>,
+    /// Independent samples the error is worth, all replicas together.
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    pub n_eff: Option<f64>,
+}
+
+/// How a run reached and measured its steady state.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Convergence {
+    /// Whether the steady state was detected within the budget (the steady part at least as long
+    /// as the transient before it and as the least window), and the averaged part lies in it.
+    pub converged: bool,
+    /// The unit of every span here: `"strain"`, or `"time"` under stress control.
+    pub unit: String,
+    /// Where the detected steady state starts, from the start of the run (or of the annealed
+    /// scene's preparation).
+    pub equilibration: f64,
+    /// How far each replica ran in the phase that found and averaged the steady state.
+    pub run: f64,
+    /// The most it could have run (`max_strain` or `max_time`).
+    pub budget: f64,
+    pub replicas: u32,
+    /// Start and end of the averaged part.
+    pub window: [f64; 2],
+    /// Whether every target error was met (`None` without targets).
+    pub target_met: Option<bool>,
+    /// Why the run stopped: `"steady"` (converged and every target met), `"budget"` (spent
+    /// first), or `"fixed"` (the spans were given).
+    pub stopped: String,
 }
 
 /// An `L x L` field, row-major (`values[i * L + j]`, `i` along x).
@@ -36,7 +70,7 @@ pub struct Curve {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct SceneResult {
     pub scalars: Vec<Scalar>,
-    pub stationary: Option<bool>,
+    pub convergence: Option<Convergence>,
     pub warnings: Vec<String>,
     pub steps: u64,
     pub series: Vec<SeriesRow>,
@@ -53,8 +87,9 @@ pub struct Outcome {
     pub spec: PointSpec,
     pub seed: u64,
     pub scalars: Vec<Scalar>,
-    /// Whether the first and second halves of the averaging window agree within their errors.
-    pub stationary: Option<bool>,
+    /// How the run reached its steady state (`None` for scenes without one).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub convergence: Option<Convergence>,
     pub warnings: Vec<String>,
     pub steps: u64,
     pub series: Vec<SeriesRow>,
@@ -65,7 +100,7 @@ pub struct Outcome {
 
 impl Scalar {
     pub fn new(name: &str, value: f64, error: Option<f64>) -> Self {
-        Self { name: name.to_string(), value, error }
+        Self { name: name.to_string(), value, error, tau: None, n_eff: None }
     }
 }
 
@@ -82,7 +117,11 @@ impl Outcome {
 
     /// Every number in the outcome is finite (a non-finite one is a bug, never a result).
     pub fn all_finite(&self) -> bool {
-        self.scalars.iter().all(|s| s.value.is_finite() && s.error.is_none_or(f64::is_finite))
+        let opt = |v: Option<f64>| v.is_none_or(f64::is_finite);
+        self.scalars.iter().all(|s| s.value.is_finite() && opt(s.error) && opt(s.tau) && opt(s.n_eff))
+            && self.convergence.as_ref().is_none_or(|c| {
+                [c.equilibration, c.run, c.budget, c.window[0], c.window[1]].iter().all(|v| v.is_finite())
+            })
             && self.series.iter().all(|r| r.values().iter().all(|v| v.is_finite()))
             && self.maps.iter().all(|m| m.values.iter().all(|v| v.is_finite()))
             && self.curves.iter().all(|c| c.points.iter().flatten().all(|v| v.is_finite()))

@@ -1,35 +1,29 @@
 //! Presets: named trades of speed for accuracy a point or sweep may choose (`"preset": "draft"`).
 //!
 //! A preset fills the numerical knobs a point leaves unset: the time step, the integrator, the
-//! lattice's precision, the length of the transients and of the averaging windows. Physics stays the user's: `L`, rates,
-//! pressures and the windows that define a measurement (non-uniform yielding, annealing) are not
-//! touched.
-//! The expected errors are the systematic (time-discretisation) errors measured on the reference
-//! points of `docs/ACCURACY.md` (`scripts/accuracy-report`); every result carries them.
+//! lattice's precision, and how a lattice run reaches and measures its steady state: the
+//! replicas, the target errors, the least steady strain judged and the budget (`max_strain`).
+//! Physics stays the user's: `L`, rates, pressures and the windows that define a measurement
+//! (non-uniform yielding, annealing) are not touched. A result states its own measured errors,
+//! whether it converged and whether its targets were met; `docs/ACCURACY.md` measures what
+//! each preset gives over a grid of points.
+
+use std::collections::BTreeMap;
+
+use crate::spec::{Control, TargetValue};
 
 /// A named speed/accuracy trade.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
 pub enum Preset {
     /// Euler at dt = 0.02 (or 0.8 of the stability bound if lower), single-precision lattice
-    /// rates, the base transients, half-length windows.
+    /// rates, two replicas, a small budget: fast, and honest about how far it got.
     Draft,
-    /// Euler at dt = 0.01, transients x4, the base windows.
+    /// Euler at dt = 0.01, four replicas, targets of 0.25 % in sigma and 1 % in e1.
     #[default]
     Standard,
-    /// Heun at dt = 0.005, transients x8, double-length windows.
+    /// Heun at dt = 0.01, eight replicas, targets of 0.1 % in sigma and 0.5 % in e1.
     Fine,
-}
-
-/// The systematic error a preset is expected to add, from `docs/ACCURACY.md`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ExpectedError {
-    /// Relative error of `<sigma>`.
-    pub sigma_rel: f64,
-    /// Relative error of `<e1>`.
-    pub e1_rel: f64,
-    /// Error of the slip deviation, in degrees.
-    pub delta_deg: f64,
 }
 
 impl Preset {
@@ -47,8 +41,7 @@ impl Preset {
     pub fn dt(self) -> f64 {
         match self {
             Self::Draft => 0.02,
-            Self::Standard => 0.01,
-            Self::Fine => 0.005,
+            Self::Standard | Self::Fine => 0.01,
         }
     }
 
@@ -59,7 +52,7 @@ impl Preset {
     }
 
     /// The lattice's precision: f32 for draft, whose time-step error is five orders above f32
-    /// round-off (docs/ACCURACY.md §8); f64 otherwise.
+    /// round-off (docs/ACCURACY.md); f64 otherwise.
     pub fn precision(self) -> crate::real::Precision {
         match self {
             Self::Draft => crate::real::Precision::F32,
@@ -74,8 +67,7 @@ impl Preset {
         }
     }
 
-    /// Factor on the default transients (and the annealed scene's preparation): the lattice
-    /// hardens from its uniform start over a strain of about 5 (docs/ACCURACY.md §3).
+    /// Factor on the one-site model's fixed transient.
     pub fn transient_factor(self) -> f64 {
         match self {
             Self::Draft => 1.0,
@@ -84,7 +76,8 @@ impl Preset {
         }
     }
 
-    /// Factor on the default averaging windows.
+    /// Factor on the fixed windows: one-site averages, the number of slip windows, the maps'
+    /// window of a steady state.
     pub fn window_factor(self) -> f64 {
         match self {
             Self::Draft => 0.5,
@@ -93,20 +86,63 @@ impl Preset {
         }
     }
 
-    /// Expected systematic error, measured on the flow and slip reference points against a
-    /// converged reference (`docs/ACCURACY.md` §7: `scripts/accuracy-report`). It is dominated by
-    /// the transient (the lattice hardens from its uniform start and `<e1>` drifts down for a strain
-    /// of 10 or more), so it depends on the point; treat it as the scale of the bias, to be added
-    /// to each scalar's statistical error. The slip deviation's bias is below the study's
-    /// resolution (about 0.6 degrees per setting, `docs/ACCURACY.md` §6), so its figures bound what
-    /// the runs showed: draft's was -0.20 +- 0.58 and -0.71 +- 0.56 degrees in two runs (solver
-    /// 0.7.0 and 0.8.0).
-    pub fn expected_error(self) -> ExpectedError {
+    /// Independent replicas of a lattice average: their spread is what makes its error honest
+    /// (the lattice's slow modes hide from one run's autocorrelation; `stats::replicas`).
+    pub fn replicas(self) -> u32 {
         match self {
-            Self::Draft => ExpectedError { sigma_rel: 5e-2, e1_rel: 1.1e-1, delta_deg: 1.0 },
-            Self::Standard => ExpectedError { sigma_rel: 8e-3, e1_rel: 5e-2, delta_deg: 1.3 },
-            Self::Fine => ExpectedError { sigma_rel: 1e-3, e1_rel: 6e-3, delta_deg: 0.4 },
+            Self::Draft => 2,
+            Self::Standard => 4,
+            Self::Fine => 8,
         }
+    }
+
+    /// The strain of a lattice replica's first run (`min_strain`). Long enough that the steady
+    /// state at L = 64 is usually reached within its first half: the lattice relaxes from its
+    /// uniform start over strains of 10 (alpha = 0) to 75 (alpha = 0.4), and at alpha >= 0.3 a
+    /// replica may sit in a metastable state, flat to any detector, for strains of 50-150
+    /// (docs/ACCURACY.md).
+    pub fn min_strain(self) -> f64 {
+        match self {
+            Self::Draft => 20.0,
+            Self::Standard | Self::Fine => 100.0,
+        }
+    }
+
+    /// The most strain a lattice replica runs (`max_strain`): the first run doubled twice
+    /// (draft: once).
+    pub fn max_strain(self) -> f64 {
+        match self {
+            Self::Draft => 2.0 * self.min_strain(),
+            _ => 4.0 * self.min_strain(),
+        }
+    }
+
+    /// Under stress control: the time of a replica's first run.
+    pub fn min_time(self) -> f64 {
+        100.0 * self.min_strain()
+    }
+
+    /// Under stress control: the most time a replica runs (`max_time`).
+    pub fn max_time(self) -> f64 {
+        100.0 * self.max_strain()
+    }
+
+    /// The errors a lattice average runs to (relative): its measured observable (`sigma`, or
+    /// `gd` under stress control) and the volume.
+    pub fn targets(self, control: Control) -> BTreeMap<String, TargetValue> {
+        let (measured, volume) = match self {
+            Self::Draft => ("1%", "5%"),
+            Self::Standard => ("0.25%", "1%"),
+            Self::Fine => ("0.1%", "0.5%"),
+        };
+        let name = match control {
+            Control::Strain => "sigma",
+            Control::Stress => "gd",
+        };
+        [(name, measured), ("e1", volume)]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), TargetValue::Text(v.into())))
+            .collect()
     }
 }
 
@@ -121,26 +157,37 @@ mod tests {
     }
 
     #[test]
-    fn presets_fill_dt_integrator_and_windows() {
+    fn presets_fill_dt_integrator_budgets_and_targets() {
         let standard = flow(None);
         assert_eq!(standard.preset, Some(Preset::Standard));
         assert_eq!((standard.dt, standard.integrator), (Some(0.01), Some(Integrator::Euler)));
         let draft = flow(Some(Preset::Draft));
         let fine = flow(Some(Preset::Fine));
         assert_eq!((draft.dt, draft.integrator), (Some(0.02), Some(Integrator::Euler)));
-        assert_eq!((fine.dt, fine.integrator), (Some(0.005), Some(Integrator::Heun)));
-        let w = standard.window_strain.unwrap();
-        assert_eq!(draft.window_strain, Some(0.5 * w));
-        assert_eq!(fine.window_strain, Some(2.0 * w));
-        let t = draft.transient_strain.unwrap();
-        assert_eq!((standard.transient_strain, fine.transient_strain), (Some(4.0 * t), Some(8.0 * t)));
+        assert_eq!((fine.dt, fine.integrator), (Some(0.01), Some(Integrator::Heun)));
+        // An average detects its transient and runs to its targets: no fixed spans.
+        for s in [&draft, &standard, &fine] {
+            assert_eq!((s.transient_strain, s.window_strain), (None, None));
+        }
+        assert_eq!((draft.replicas, standard.replicas, fine.replicas), (Some(2), Some(4), Some(8)));
+        assert_eq!((draft.min_strain, standard.min_strain), (Some(20.0), Some(100.0)));
+        assert_eq!((draft.max_strain, standard.max_strain), (Some(40.0), Some(400.0)));
+        let target = standard.target.unwrap();
+        assert_eq!(target["sigma"], TargetValue::Text("0.25%".into()));
+        assert_eq!(target["e1"], TargetValue::Text("1%".into()));
         let slip = |preset| {
             PointSpec { scene: Some(SceneKind::SlipOrientation), preset: Some(preset), ..Default::default() }
                 .normalized()
                 .unwrap()
-                .windows
         };
-        assert_eq!((slip(Preset::Draft), slip(Preset::Standard), slip(Preset::Fine)), (Some(5), Some(10), Some(20)));
+        let windows = |p| slip(p).windows;
+        assert_eq!(
+            (windows(Preset::Draft), windows(Preset::Standard), windows(Preset::Fine)),
+            (Some(5), Some(10), Some(20))
+        );
+        // Slip windows are measurements: fixed; the targets still judge the steady state.
+        assert_eq!(slip(Preset::Standard).window_strain, Some(0.2));
+        assert_eq!(slip(Preset::Standard).target, Some(Preset::Standard.targets(Control::Strain)));
     }
 
     #[test]
@@ -150,12 +197,16 @@ mod tests {
             preset: Some(Preset::Fine),
             dt: Some(0.01),
             integrator: Some(Integrator::Euler),
-            window_strain: Some(3.0),
+            replicas: Some(3),
+            target: Some([("sigma".to_string(), TargetValue::Absolute(0.01))].into()),
             ..Default::default()
         }
         .normalized()
         .unwrap();
-        assert_eq!((s.dt, s.integrator, s.window_strain), (Some(0.01), Some(Integrator::Euler), Some(3.0)));
+        assert_eq!((s.dt, s.integrator, s.replicas), (Some(0.01), Some(Integrator::Euler), Some(3)));
+        assert_eq!(s.target, Some([("sigma".to_string(), TargetValue::Absolute(0.01))].into()));
+        // A user's targets replace the preset's whole.
+        assert!(!s.target.as_ref().unwrap().contains_key("e1"));
     }
 
     #[test]
@@ -185,21 +236,5 @@ mod tests {
                 }
             }
         }
-    }
-
-    #[test]
-    fn results_carry_the_preset_and_its_expected_error() {
-        let spec = PointSpec {
-            scene: Some(SceneKind::OneSiteFlowCurve),
-            preset: Some(Preset::Draft),
-            series_points: Some(0),
-            ..Default::default()
-        };
-        let o = crate::run::run_point(&spec, &mut crate::observe::Silent).unwrap();
-        assert_eq!(o.spec.preset, Some(Preset::Draft));
-        let sigma = o.scalar("sigma").unwrap().value;
-        let err = o.scalar("preset_error_sigma").unwrap().value;
-        assert!((err - Preset::Draft.expected_error().sigma_rel * sigma.abs()).abs() < 1e-15);
-        assert!(o.scalar("preset_error_e1").is_some());
     }
 }

@@ -5,11 +5,11 @@
 use crate::lattice::{Lattice, Parallelism, StepError};
 use crate::observe::{Observer, Progress, SeriesRow};
 use crate::one_site::OneSite;
-use crate::outcome::{Outcome, Scalar, SceneResult};
+use crate::outcome::{Outcome, SceneResult};
 use crate::params::{Drive, ParamError};
 use crate::real::{Precision, Real};
 use crate::scenes;
-use crate::spec::{Point, PointRun, PointSpec, Preset, Span};
+use crate::spec::{Point, PointRun, PointSpec, Span};
 use crate::SOLVER_VERSION;
 
 pub mod batch;
@@ -127,76 +127,141 @@ pub fn steps_for(span: Span, drive: Drive, dt: f64) -> u64 {
     (time / dt).round() as u64
 }
 
-/// Steps a model through the phases of a scene, reporting progress over the whole plan, series
-/// rows every `every_row` steps (while recording), and polling for cancellation.
+/// Steps the replicas of a point through the phases of a scene, each replica the same number of
+/// steps in turn, reporting progress over the plan, series rows every `every_row` steps (while
+/// recording; the mean over replicas), and polling for cancellation.
 pub struct Runner<'a, M> {
-    pub model: M,
+    /// The replicas (one for the one-site model and the single-sample scenes).
+    pub models: Vec<M>,
     observer: &'a mut dyn Observer,
-    total: u64,
+    /// Steps per replica the plan expects (raised by [`Runner::plan`] as a search goes on).
+    planned: u64,
+    /// Steps per replica done, and replica-steps done.
+    steps: u64,
     done: u64,
-    every_row: u64,
+    reported: f64,
     every_report: u64,
-    row: (f64, u64, u64),
-    /// Series rows kept for the outcome.
+    every_row: u64,
+    series_points: u32,
+    /// Per replica: the row being summed (stress sum, steps, jumps) and rows summed but not yet
+    /// averaged with the other replicas'.
+    partial: Vec<(f64, u64, u64)>,
+    pending: Vec<std::collections::VecDeque<SeriesRow>>,
+    /// Series rows kept for the outcome: at most `series_points`, thinned pairwise as the run
+    /// outgrows its plan.
     pub rows: Vec<SeriesRow>,
     /// Whether steps feed the series; the strain of rows is measured from `strain_origin`.
     pub recording: bool,
     pub strain_origin: f64,
 }
 
-impl<M: std::fmt::Debug> std::fmt::Debug for Runner<'_, M> {
+impl<M> std::fmt::Debug for Runner<'_, M> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Runner").field("done", &self.done).field("total", &self.total).finish_non_exhaustive()
+        f.debug_struct("Runner").field("steps", &self.steps).field("planned", &self.planned).finish_non_exhaustive()
     }
 }
 
 impl<'a, M: Dynamics> Runner<'a, M> {
-    /// A runner for a plan of `total` steps, recording `series_points` rows over `recorded` of them.
-    pub fn new(model: M, observer: &'a mut dyn Observer, total: u64, recorded: u64, series_points: u32) -> Self {
+    /// A runner of `models` for a plan of `planned` steps per replica, recording `series_points`
+    /// rows over the first `recorded` of them (a longer run thins its rows to stay within
+    /// `series_points`).
+    pub fn new(
+        models: Vec<M>,
+        observer: &'a mut dyn Observer,
+        planned: u64,
+        recorded: u64,
+        series_points: u32,
+    ) -> Self {
+        let r = models.len();
+        assert!(r > 0, "a run has at least one replica");
         let every_row = if series_points == 0 { u64::MAX } else { recorded.div_ceil(u64::from(series_points)).max(1) };
-        Self {
-            model,
+        let mut runner = Self {
+            models,
             observer,
-            total: total.max(1),
+            planned: 0,
+            steps: 0,
             done: 0,
+            reported: 0.0,
+            every_report: 1,
             every_row,
-            every_report: total.div_ceil(1000).max(1),
-            row: (0.0, 0, 0),
+            series_points,
+            partial: vec![(0.0, 0, 0); r],
+            pending: vec![Default::default(); r],
             rows: Vec::new(),
             recording: true,
             strain_origin: 0.0,
-        }
+        };
+        runner.plan(planned);
+        runner
     }
 
-    /// Runs `n` steps of `phase`, handing each step's sample to `on_step`.
-    pub fn run(&mut self, phase: &'static str, n: u64, mut on_step: impl FnMut(&M, Sample)) -> Result<(), RunError> {
-        for _ in 0..n {
-            let sample = self.model.advance()?;
-            on_step(&self.model, sample);
-            self.done += 1;
-            if self.recording {
-                self.row.0 += sample.stress;
-                self.row.1 += 1;
-                self.row.2 += sample.jumps;
-                if self.row.1 == self.every_row {
-                    self.flush_row();
+    /// The first replica.
+    pub fn model(&self) -> &M {
+        &self.models[0]
+    }
+
+    /// Steps per replica done so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Sets the steps per replica the run now expects in all (for progress; never below what
+    /// is done).
+    pub fn plan(&mut self, steps: u64) {
+        self.planned = steps.max(self.steps).max(1);
+        let total = self.planned * self.models.len() as u64;
+        self.every_report = total.div_ceil(1000).max(1);
+    }
+
+    /// Runs `n` steps of `phase` on every replica, handing each step's sample to `on_step` with
+    /// the replica's index.
+    pub fn run(
+        &mut self,
+        phase: &'static str,
+        n: u64,
+        mut on_step: impl FnMut(usize, &M, Sample),
+    ) -> Result<(), RunError> {
+        if self.steps + n > self.planned {
+            self.plan(self.steps + n);
+        }
+        for r in 0..self.models.len() {
+            for _ in 0..n {
+                let sample = self.models[r].advance()?;
+                on_step(r, &self.models[r], sample);
+                self.done += 1;
+                if self.recording {
+                    let p = &mut self.partial[r];
+                    p.0 += sample.stress;
+                    p.1 += 1;
+                    p.2 += sample.jumps;
+                    if p.1 == self.every_row {
+                        self.close_row(r);
+                    }
+                }
+                if self.done % self.every_report == 0 {
+                    self.report(phase)?;
                 }
             }
-            if self.done % self.every_report == 0 || self.done == self.total {
-                self.report(phase)?;
-            }
         }
+        self.steps += n;
+        self.emit_rows();
         Ok(())
     }
 
-    /// Emits the partial row, if any (at the end of a recorded phase).
+    /// Ends every replica's partial row (at the end of a recorded phase) and emits them.
     pub fn flush_row(&mut self) {
-        let (stress, steps, jumps) = std::mem::take(&mut self.row);
-        if steps == 0 || self.every_row == u64::MAX {
-            return;
+        for r in 0..self.models.len() {
+            if self.partial[r].1 > 0 && self.every_row != u64::MAX {
+                self.close_row(r);
+            }
         }
-        let m = &self.model;
-        let row = SeriesRow {
+        self.emit_rows();
+    }
+
+    fn close_row(&mut self, r: usize) {
+        let (stress, steps, jumps) = std::mem::take(&mut self.partial[r]);
+        let m = &self.models[r];
+        self.pending[r].push_back(SeriesRow {
             t: m.time(),
             strain: m.strain() - self.strain_origin,
             stress: stress / steps as f64,
@@ -204,34 +269,61 @@ impl<'a, M: Dynamics> Runner<'a, M> {
             e3: m.mean_e3(),
             energy: m.energy(),
             plastic_events: jumps,
-        };
-        self.observer.series_row(&row);
-        self.rows.push(row);
+        });
+    }
+
+    /// Averages the rows every replica has closed into one and hands them on; thins the kept
+    /// rows pairwise (and doubles the row interval) when they outgrow `series_points`.
+    fn emit_rows(&mut self) {
+        let ready = self.pending.iter().map(|q| q.len()).min().unwrap_or(0);
+        for _ in 0..ready {
+            let rows: Vec<SeriesRow> = self.pending.iter_mut().map(|q| q.pop_front().expect("counted")).collect();
+            let n = rows.len() as f64;
+            let mean = |f: fn(&SeriesRow) -> f64| rows.iter().map(f).sum::<f64>() / n;
+            let jumps: u64 = rows.iter().map(|x| x.plastic_events).sum();
+            let row = SeriesRow {
+                t: mean(|x| x.t),
+                strain: mean(|x| x.strain),
+                stress: mean(|x| x.stress),
+                e1: mean(|x| x.e1),
+                e3: mean(|x| x.e3),
+                energy: mean(|x| x.energy),
+                // Jumps per replica, so that a series reads the same for any replica count.
+                plastic_events: (jumps + rows.len() as u64 / 2) / rows.len() as u64,
+            };
+            self.observer.series_row(&row);
+            self.rows.push(row);
+        }
+        if self.series_points > 0 && self.rows.len() > self.series_points as usize {
+            self.rows = self
+                .rows
+                .chunks(2)
+                .map(|p| match p {
+                    [a, b] => SeriesRow {
+                        stress: 0.5 * (a.stress + b.stress),
+                        plastic_events: a.plastic_events + b.plastic_events,
+                        ..*b
+                    },
+                    [a] => *a,
+                    _ => unreachable!("chunks of two"),
+                })
+                .collect();
+            self.every_row = self.every_row.saturating_mul(2);
+        }
     }
 
     fn report(&mut self, phase: &'static str) -> Result<(), RunError> {
-        let fraction = (self.done as f64 / self.total as f64).min(1.0);
-        let m = &self.model;
+        let total = self.planned * self.models.len() as u64;
+        // Monotone: a plan that grows never moves the bar back.
+        self.reported = self.reported.max((self.done as f64 / total as f64).min(1.0));
+        let fraction = self.reported;
+        let m = &self.models[0];
         self.observer.progress(&Progress { fraction, phase, t: m.time(), strain: m.strain() });
         if self.observer.cancelled() {
             return Err(RunError::Cancelled { fraction });
         }
         Ok(())
     }
-}
-
-/// The systematic errors the point's preset is expected to add to its headline observables
-/// (`preset_error_sigma`, `preset_error_e1`, `preset_error_delta`, in their units; docs/ACCURACY.md).
-fn preset_errors(preset: Preset, scalars: &[Scalar]) -> Vec<Scalar> {
-    let e = preset.expected_error();
-    [("sigma", e.sigma_rel, true), ("e1", e.e1_rel, true), ("delta", e.delta_deg, false)]
-        .into_iter()
-        .filter_map(|(name, err, relative)| {
-            let s = scalars.iter().find(|s| s.name == name)?;
-            let value = if relative { err * s.value.abs() } else { err };
-            Some(Scalar::new(&format!("preset_error_{name}"), value, None))
-        })
-        .collect()
 }
 
 /// `$body` with the type `$r` bound to the [`Real`] of `$precision`.
@@ -282,16 +374,20 @@ pub(crate) fn run_prepared(
 ) -> Result<Outcome, RunError> {
     let result = match &point.run {
         PointRun::OneSite { params, protocol } => {
-            scenes::steady::run(OneSite::new(*params, point.seed), point, protocol, &[], observer)?
+            scenes::steady::run(vec![OneSite::new(*params, point.seed)], point, protocol, &[], observer)?
         }
         PointRun::LocalYield { material } => scenes::local_yield::run(*material),
         PointRun::Lattice { params, protocol, maps } => in_precision!(params.precision, |R| {
-            Lattice::<R>::with_parallelism(*params, point.seed, parallelism)
-                .with_own_threads(|lat| scenes::steady::run(lat, point, protocol, maps, observer))?
+            let replicas = Lattice::<R>::replicas(*params, point.seed, parallelism, protocol.replicas);
+            Lattice::replicas_with_own_threads(replicas, |lat| {
+                scenes::steady::run(lat, point, protocol, maps, observer)
+            })?
         }),
         PointRun::Slip { params, protocol, windows } => in_precision!(params.precision, |R| {
-            Lattice::<R>::with_parallelism(*params, point.seed, parallelism)
-                .with_own_threads(|lat| scenes::slip::run(lat, point, protocol, *windows, observer))?
+            let replicas = Lattice::<R>::replicas(*params, point.seed, parallelism, protocol.replicas);
+            Lattice::replicas_with_own_threads(replicas, |lat| {
+                scenes::slip::run(lat, point, protocol, *windows, observer)
+            })?
         }),
         PointRun::Annealed { params, protocol } => in_precision!(params.precision, |R| {
             Lattice::<R>::with_parallelism(*params, point.seed, parallelism)
@@ -301,17 +397,16 @@ pub(crate) fn run_prepared(
     finish(normalized, point, result)
 }
 
-/// The outcome of a point from its scene's result: adds the spec, seed, version and the
-/// preset's expected errors, and refuses a non-finite number.
+/// The outcome of a point from its scene's result: adds the spec, seed and version, and refuses
+/// a non-finite number.
 pub(crate) fn finish(normalized: PointSpec, point: &Point, result: SceneResult) -> Result<Outcome, RunError> {
-    let mut scalars = result.scalars;
-    scalars.extend(preset_errors(normalized.preset.unwrap_or_default(), &scalars));
+    let scalars = result.scalars;
     let outcome = Outcome {
         solver_version: SOLVER_VERSION.to_string(),
         spec: normalized,
         seed: point.seed,
         scalars,
-        stationary: result.stationary,
+        convergence: result.convergence,
         warnings: result.warnings,
         steps: result.steps,
         series: result.series,

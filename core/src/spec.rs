@@ -11,6 +11,7 @@ use crate::params::{in_range, lattice_dt_bound, limits, one_site_dt_bound, Drive
 use crate::potential::PotentialKind;
 pub use crate::preset::Preset;
 pub use crate::real::Precision;
+use std::collections::BTreeMap;
 
 /// Which model a point runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -166,6 +167,30 @@ pub struct PointSpec {
     pub transient_time: Option<f64>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub window_time: Option<f64>,
+    /// Lattice: independent replicas of the run (replica 0 seeded by `seed`, the others by
+    /// streams of it), averaged into one result whose error includes their spread.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub replicas: Option<u32>,
+    /// Lattice, strain control: the most strain a replica runs looking for its steady state
+    /// (and, without a fixed `window_strain`, averaging it).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub max_strain: Option<f64>,
+    /// Lattice, stress control: the most time a replica runs.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub max_time: Option<f64>,
+    /// Lattice, strain control: the strain of a replica's first run; a run that has not reached
+    /// its steady state (or targets) doubles, up to `max_strain`.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub min_strain: Option<f64>,
+    /// Lattice, stress control: the time of a replica's first run.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub min_time: Option<f64>,
+    /// Lattice: the standard error wanted per observable, absolute (`1e-4`) or relative
+    /// (`"0.5%"`). An open-ended average goes on until every one is met or the budget is spent;
+    /// every lattice run judges its steady state at this precision (a relaxation or drift that
+    /// moves a mean by less than half its target is accepted, and reported).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub target: Option<BTreeMap<String, TargetValue>>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub series_points: Option<u32>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
@@ -173,7 +198,8 @@ pub struct PointSpec {
     /// slip_orientation: number of consecutive windows of `window_strain`.
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub windows: Option<u32>,
-    /// annealed: strain of the steady state prepared at `gd` before annealing.
+    /// annealed: strain of the steady state prepared at `gd` before annealing; without it the
+    /// preparation runs until its steady state is detected (within `max_strain`).
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub prep_strain: Option<f64>,
     /// annealed: duration of the annealing at gd = 0.
@@ -203,20 +229,134 @@ pub enum Span {
     Time(f64),
 }
 
-/// Transient and averaging window of a steady-state run.
+/// A target error as written: a number (absolute) or a text, `"0.5%"` (relative) or a number.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(untagged))]
+pub enum TargetValue {
+    Absolute(f64),
+    Text(String),
+}
+
+impl TargetValue {
+    /// The canonical form: numbers as numbers, percentages as the shortest `"x%"`; text that
+    /// is neither is kept for [`TargetValue::tolerance`] to refuse.
+    pub fn normalized(self) -> Self {
+        match self.tolerance() {
+            Ok(Tolerance::Absolute(a)) => Self::Absolute(a),
+            Ok(Tolerance::Relative(r)) => Self::Text(format!("{}%", r * 100.0)),
+            Err(_) => self,
+        }
+    }
+
+    /// The tolerance written, or why it is not one.
+    pub fn tolerance(&self) -> Result<Tolerance, String> {
+        let positive = |v: f64, what: &str| {
+            if v.is_finite() && v > 0.0 {
+                Ok(v)
+            } else {
+                Err(format!("{what} must be a finite number above 0"))
+            }
+        };
+        match self {
+            Self::Absolute(a) => positive(*a, "an absolute error").map(Tolerance::Absolute),
+            Self::Text(t) => {
+                let t = t.trim();
+                if let Some(pct) = t.strip_suffix('%') {
+                    let v: f64 = pct.trim().parse().map_err(|_| format!("{t:?} is not a percentage"))?;
+                    let v = positive(v, "a relative error")?;
+                    if v > 100.0 {
+                        return Err(format!("a relative error must be in (0%, 100%], got {t}"));
+                    }
+                    Ok(Tolerance::Relative(v / 100.0))
+                } else {
+                    let v: f64 =
+                        t.parse().map_err(|_| format!("{t:?} is neither a number nor a percentage like \"0.5%\""))?;
+                    positive(v, "an absolute error").map(Tolerance::Absolute)
+                }
+            }
+        }
+    }
+}
+
+/// How small an error must be.
 #[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Tolerance {
+    Absolute(f64),
+    /// A fraction of the value's magnitude (`"0.5%"` is 0.005).
+    Relative(f64),
+}
+
+impl Tolerance {
+    /// Whether `error` meets the tolerance for a mean `value`.
+    pub fn met(self, value: f64, error: f64) -> bool {
+        error <= self.bound(value)
+    }
+
+    /// The largest error the tolerance allows for a mean `value`.
+    pub fn bound(self, value: f64) -> f64 {
+        match self {
+            Self::Absolute(a) => a,
+            Self::Relative(r) => r * value.abs(),
+        }
+    }
+}
+
+/// The observables a target may name: the headline scalars of the averaging scenes.
+pub const TARGET_OBSERVABLES: [&str; 4] = ["sigma", "gd", "e1", "energy"];
+
+/// A target error for one observable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Target {
+    /// The scalar's name (one of [`TARGET_OBSERVABLES`]).
+    pub observable: &'static str,
+    pub tolerance: Tolerance,
+}
+
+/// How a lattice run reaches its steady state and how long it measures it; a one-site run's
+/// transient and window are always fixed.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Protocol {
-    /// Discarded start.
-    pub transient: Span,
-    /// Averaging window (for slip_orientation: each of the consecutive windows).
-    pub window: Span,
+    /// Discarded start: fixed, or `None` for the end of the transient detected from the series.
+    pub transient: Option<Span>,
+    /// Measured part: fixed (for slip_orientation each of the consecutive windows, for
+    /// non_uniform_yielding and steady-state maps the maps' window), or `None` to average
+    /// until the targets are met.
+    pub window: Option<Span>,
+    /// The first run of a replica (from the start, the given transient included): a run that
+    /// has not reached its steady state (or its targets) doubles, up to the budget.
+    pub first_run: Span,
+    /// The most a replica runs looking for the steady state and, without a fixed window,
+    /// averaging it.
+    pub budget: Span,
+    pub targets: Vec<Target>,
+    pub replicas: u32,
+}
+
+impl Protocol {
+    /// A protocol of fixed spans, one replica, no targets (the one-site model's).
+    pub fn fixed(transient: Span, window: Span) -> Self {
+        let budget = match (transient, window) {
+            (Span::Strain(a), Span::Strain(b)) => Span::Strain(a + b),
+            (Span::Time(a), Span::Time(b)) => Span::Time(a + b),
+            _ => window,
+        };
+        Self {
+            transient: Some(transient),
+            window: Some(window),
+            first_run: budget,
+            budget,
+            targets: Vec::new(),
+            replicas: 1,
+        }
+    }
 }
 
 /// The annealed-sample protocol (Fig. 8-10).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct AnnealProtocol {
-    /// Strain of the steady state prepared at the loading rate.
-    pub prep_strain: f64,
+    /// Strain of the steady state prepared at the loading rate: fixed, or `None` to run until
+    /// the steady state is detected (runs of `min_strain`, doubled up to `max_strain`).
+    pub prep: Protocol,
     /// Time of annealing at gd = 0 with `de0/dt = D lap e0`.
     pub anneal_time: f64,
     pub diffusion: f64,
@@ -264,6 +404,9 @@ pub struct Point {
     pub run: PointRun,
 }
 
+/// Most replicas a point may ask for.
+pub const MAX_REPLICAS: u32 = 64;
+
 /// Most site-steps a point may ask for (a few hours on one core).
 pub const MAX_SITE_STEPS: f64 = 2e12;
 /// Most series rows a point may ask for.
@@ -283,7 +426,6 @@ pub mod defaults {
     /// One-site spans, in periods of the potential.
     pub const ONE_SITE_TRANSIENT_PERIODS: f64 = 5.0;
     pub const ONE_SITE_WINDOW_PERIODS: f64 = 50.0;
-    pub const LATTICE_TRANSIENT_STRAIN: f64 = 1.0;
     pub const LATTICE_WINDOW_STRAIN: f64 = 2.0;
     /// Stress-control spans, in time units.
     pub const TRANSIENT_TIME: f64 = 100.0;
@@ -291,10 +433,8 @@ pub mod defaults {
     /// Slip orientation: windows of 0.2 strain, ten of them.
     pub const SLIP_WINDOW_STRAIN: f64 = 0.2;
     pub const SLIP_WINDOWS: u32 = 10;
-    /// Failure envelope: the slow rate whose flow stress stands for sigma_c, and its spans
-    /// (the start from e = 0 overshoots at slow rates, hence the long transient).
+    /// Failure envelope: the slow rate whose flow stress stands for sigma_c.
     pub const ENVELOPE_GD: f64 = 0.003;
-    pub const ENVELOPE_TRANSIENT_STRAIN: f64 = 2.0;
     /// Local friction: one site with the lattice's B, driven slowly over ~2000 basins.
     pub const LOCAL_FRICTION_GD: f64 = 0.001;
     pub const LOCAL_FRICTION_TRANSIENT_STRAIN: f64 = 15.0;
@@ -305,7 +445,6 @@ pub mod defaults {
     /// Annealed samples.
     pub const ANNEAL_GD: f64 = 0.001;
     pub const ANNEAL_L: i64 = 64;
-    pub const PREP_STRAIN: f64 = 2.0;
     pub const ANNEAL_TIME: f64 = 100.0;
     pub const ANNEAL_DIFFUSION: f64 = 0.2;
     pub const LOAD_STRAIN: f64 = 1.0;
@@ -403,8 +542,6 @@ impl PointSpec {
                 if self.sigma.is_none() {
                     return Err(ParamError::new("sigma", "required under stress control"));
                 }
-                s.transient_time.get_or_insert(transient * TRANSIENT_TIME);
-                s.window_time.get_or_insert(factor * WINDOW_TIME);
             }
         }
         match model {
@@ -412,6 +549,17 @@ impl PointSpec {
                 refuse_field("L", &self.l, "model one_site")?;
                 refuse_field("maps", &self.maps, "model one_site")?;
                 refuse_field("precision", &self.precision, "model one_site (it computes in f64)")?;
+                let fixed = "model one_site (its spans are fixed: transient_strain and window_strain)";
+                refuse_field("replicas", &self.replicas, fixed)?;
+                refuse_field("max_strain", &self.max_strain, fixed)?;
+                refuse_field("max_time", &self.max_time, fixed)?;
+                refuse_field("min_strain", &self.min_strain, fixed)?;
+                refuse_field("min_time", &self.min_time, fixed)?;
+                refuse_field("target", &self.target, fixed)?;
+                if control == Control::Stress {
+                    s.transient_time.get_or_insert(transient * TRANSIENT_TIME);
+                    s.window_time.get_or_insert(factor * WINDOW_TIME);
+                }
                 let (b, potential) = if scene == SceneKind::LocalFriction {
                     if self.potential.is_some_and(|p| p != PotentialKind::Stochastic) {
                         return Err(ParamError::new(
@@ -471,27 +619,62 @@ impl PointSpec {
                     m.sort();
                     m.dedup();
                 }
+                // Scenes that measure one sample's maps and curves run one replica.
+                let single = matches!(scene, SceneKind::NonUniformYielding | SceneKind::Annealed);
+                if single && self.replicas.is_some_and(|r| r != 1) {
+                    return Err(ParamError::new(
+                        "replicas",
+                        format!("must be 1 for {of_scene} (it measures one sample's maps and curves)"),
+                    ));
+                }
+                s.replicas.get_or_insert(if single { 1 } else { preset.replicas() });
+                match control {
+                    Control::Strain => {
+                        refuse_field("max_time", &self.max_time, "strain control (use max_strain)")?;
+                        refuse_field("min_time", &self.min_time, "strain control (use min_strain)")?;
+                        s.max_strain.get_or_insert(preset.max_strain());
+                        s.min_strain.get_or_insert(preset.min_strain());
+                    }
+                    Control::Stress => {
+                        refuse_field("max_strain", &self.max_strain, "stress control (use max_time)")?;
+                        refuse_field("min_strain", &self.min_strain, "stress control (use min_time)")?;
+                        s.max_time.get_or_insert(preset.max_time());
+                        s.min_time.get_or_insert(preset.min_time());
+                    }
+                }
+                let maps = s.maps.as_ref().is_some_and(|m| !m.is_empty());
                 if scene == SceneKind::Annealed {
                     refuse_field("transient_strain", &self.transient_strain, "scene annealed (use prep_strain)")?;
                     refuse_field("window_strain", &self.window_strain, "scene annealed (use load_strain)")?;
-                    s.prep_strain.get_or_insert(transient * PREP_STRAIN);
                     s.anneal_time.get_or_insert(ANNEAL_TIME);
                     s.anneal_diffusion.get_or_insert(ANNEAL_DIFFUSION);
                     s.anneal_uniform.get_or_insert(true);
                     s.load_strain.get_or_insert(LOAD_STRAIN);
                     s.map_window.get_or_insert(MAP_WINDOW);
-                } else if control == Control::Strain {
-                    // The window of non-uniform yielding defines its maps and that of slip is one
-                    // correlation window (the preset scales their number): neither is an average.
-                    let (tr, win) = match scene {
-                        SceneKind::SlipOrientation => (LATTICE_TRANSIENT_STRAIN, SLIP_WINDOW_STRAIN),
-                        SceneKind::FailureEnvelope => (ENVELOPE_TRANSIENT_STRAIN, factor * LATTICE_WINDOW_STRAIN),
-                        SceneKind::NonUniformYielding => (LATTICE_TRANSIENT_STRAIN, NON_UNIFORM_WINDOW_STRAIN),
-                        _ => (LATTICE_TRANSIENT_STRAIN, factor * LATTICE_WINDOW_STRAIN),
+                } else {
+                    // The transient is detected unless given. A window is fixed where it defines a
+                    // measurement: the maps' window, one slip-correlation window (the preset scales
+                    // their number); an average runs until its targets are met.
+                    let window = match scene {
+                        SceneKind::SlipOrientation => Some(SLIP_WINDOW_STRAIN),
+                        SceneKind::NonUniformYielding => Some(NON_UNIFORM_WINDOW_STRAIN),
+                        _ if maps => Some(factor * LATTICE_WINDOW_STRAIN),
+                        _ => None,
                     };
-                    s.transient_strain.get_or_insert(transient * tr);
-                    s.window_strain.get_or_insert(win);
+                    match (control, window) {
+                        (Control::Strain, Some(w)) => {
+                            s.window_strain.get_or_insert(w);
+                        }
+                        (Control::Stress, Some(_)) => {
+                            s.window_time.get_or_insert(factor * WINDOW_TIME);
+                        }
+                        _ => {}
+                    }
                 }
+                // The targets set the precision at which the steady state is judged, and an
+                // open-ended average runs until they are met.
+                let target = self.target.clone().unwrap_or_else(|| preset.targets(control));
+                s.target = Some(target.into_iter().map(|(k, v)| (k, v.normalized())).collect());
                 if scene == SceneKind::SlipOrientation {
                     s.windows.get_or_insert(((factor * SLIP_WINDOWS as f64).round() as u32).max(1));
                 }
@@ -517,6 +700,12 @@ impl PointSpec {
             ("window_strain", self.window_strain.is_some()),
             ("transient_time", self.transient_time.is_some()),
             ("window_time", self.window_time.is_some()),
+            ("replicas", self.replicas.is_some()),
+            ("max_strain", self.max_strain.is_some()),
+            ("max_time", self.max_time.is_some()),
+            ("min_strain", self.min_strain.is_some()),
+            ("min_time", self.min_time.is_some()),
+            ("target", self.target.is_some()),
             ("L", self.l.is_some()),
             ("maps", self.maps.is_some()),
             ("windows", self.windows.is_some()),
@@ -597,18 +786,7 @@ impl PointSpec {
             }
             Control::Stress => Drive::stress(get(s.sigma))?,
         };
-        let protocol = || -> Result<Protocol, ParamError> {
-            Ok(match drive {
-                Drive::Strain { .. } => Protocol {
-                    transient: Span::Strain(span("transient_strain", get(s.transient_strain), true)?),
-                    window: Span::Strain(span("window_strain", get(s.window_strain), false)?),
-                },
-                Drive::Stress { .. } => Protocol {
-                    transient: Span::Time(span("transient_time", get(s.transient_time), true)?),
-                    window: Span::Time(span("window_time", get(s.window_time), false)?),
-                },
-            })
-        };
+        let protocol = || s.protocol(drive);
         let lattice = || -> Result<LatticeParams, ParamError> {
             let size = SystemSize::new(s.l.unwrap_or(defaults::L))?;
             Ok(LatticeParams::new(size, material, drive, dt, integrator)?
@@ -643,8 +821,10 @@ impl PointSpec {
                         ));
                     }
                     let diffusion = in_range("anneal_diffusion", get(s.anneal_diffusion), 0.0, 0.2 / dt)?;
+                    let mut prep = s.protocol(drive)?;
+                    prep.transient = s.prep_strain.map(|x| span("prep_strain", x, true)).transpose()?.map(Span::Strain);
                     let protocol = AnnealProtocol {
-                        prep_strain: span("prep_strain", get(s.prep_strain), true)?,
+                        prep,
                         anneal_time: span("anneal_time", get(s.anneal_time), true)?,
                         diffusion,
                         uniform: s.anneal_uniform.unwrap_or(true),
@@ -663,57 +843,125 @@ impl PointSpec {
         let point = Point { scene, seed: s.seed.unwrap_or_default(), series_points, run };
         let site_steps = point.site_steps();
         if site_steps > MAX_SITE_STEPS {
-            let field = match (&point.run, drive) {
-                (PointRun::Annealed { .. }, _) => "load_strain",
-                (_, Drive::Strain { .. }) => "window_strain",
-                (_, Drive::Stress { .. }) => "window_time",
+            let fixed = s.window_strain.is_some() || s.window_time.is_some() || s.model == Some(ModelKind::OneSite);
+            let field = match (&point.run, drive, fixed) {
+                (PointRun::Annealed { .. }, _, _) => "load_strain",
+                (_, Drive::Strain { .. }, true) => "window_strain",
+                (_, Drive::Stress { .. }, true) => "window_time",
+                (_, Drive::Strain { .. }, false) => "max_strain",
+                (_, Drive::Stress { .. }, false) => "max_time",
             };
             return Err(ParamError::new(
                 field,
-                format!("the point would take {site_steps:.2e} site-steps (more than {MAX_SITE_STEPS:.0e}); shorten the spans, raise gd or shrink L"),
+                format!("the point could take up to {site_steps:.2e} site-steps (more than {MAX_SITE_STEPS:.0e}); shorten the spans or max_strain, use fewer replicas, raise gd or shrink L"),
             ));
         }
         Ok(point)
     }
+
+    /// The protocol of a normalized spec under `drive`: fixed spans where given, the budget,
+    /// the least steady part, the targets and the replicas (one-site specs have fixed spans and
+    /// nothing else).
+    fn protocol(&self, drive: Drive) -> Result<Protocol, ParamError> {
+        let opt_span = |name: &str, v: Option<f64>, allow_zero: bool| v.map(|x| span(name, x, allow_zero)).transpose();
+        let (strain, names) = match drive {
+            Drive::Strain { .. } => (true, ["transient_strain", "window_strain", "min_strain", "max_strain"]),
+            Drive::Stress { .. } => (false, ["transient_time", "window_time", "min_time", "max_time"]),
+        };
+        let pick = |a: Option<f64>, b: Option<f64>| if strain { a } else { b };
+        let to_span = |x: f64| if strain { Span::Strain(x) } else { Span::Time(x) };
+        let transient = opt_span(names[0], pick(self.transient_strain, self.transient_time), true)?;
+        let window = opt_span(names[1], pick(self.window_strain, self.window_time), false)?;
+        if self.model == Some(ModelKind::OneSite) {
+            let (Some(t), Some(w)) = (transient, window) else {
+                unreachable!("normalized fills a one-site point's spans")
+            };
+            return Ok(Protocol::fixed(to_span(t), to_span(w)));
+        }
+        let first_run = span(names[2], pick(self.min_strain, self.min_time).expect("filled"), false)?;
+        let budget = span(names[3], pick(self.max_strain, self.max_time).expect("filled"), false)?;
+        if first_run > budget {
+            return Err(ParamError::new(names[2], format!("must be at most {} = {budget}, got {first_run}", names[3])));
+        }
+        if let Some(t) = transient.filter(|&t| window.is_none() && t >= first_run) {
+            return Err(ParamError::new(
+                names[2],
+                format!("must exceed {} = {t} (the first run includes the given transient), got {first_run}", names[0]),
+            ));
+        }
+        let replicas = self.replicas.unwrap_or(1);
+        if replicas == 0 || replicas > MAX_REPLICAS {
+            return Err(ParamError::new(
+                "replicas",
+                format!("must be an integer in [1, {MAX_REPLICAS}], got {replicas}"),
+            ));
+        }
+        let measured = if strain { "sigma" } else { "gd" };
+        let mut targets = Vec::new();
+        for (name, value) in self.target.iter().flatten() {
+            let field = format!("target.{name}");
+            let observable = TARGET_OBSERVABLES
+                .into_iter()
+                .find(|o| o == name && (*o == measured || !["sigma", "gd"].contains(o)))
+                .ok_or_else(|| {
+                    ParamError::new(
+                        &field,
+                        format!("not an observable with a target here; one of \"{measured}\", \"e1\", \"energy\""),
+                    )
+                })?;
+            let tolerance = value.tolerance().map_err(|why| ParamError::new(&field, why))?;
+            targets.push(Target { observable, tolerance });
+        }
+        Ok(Protocol {
+            transient: transient.map(to_span),
+            window: window.map(to_span),
+            first_run: to_span(first_run),
+            budget: to_span(budget),
+            targets,
+            replicas,
+        })
+    }
 }
 
 impl Point {
-    /// Site-steps (sites x steps x force evaluations) the point will take: its cost.
+    /// Site-steps (sites x steps x force evaluations x replicas) the point may take: its cost
+    /// at most, with a search for the steady state that runs to its budget.
     pub fn site_steps(&self) -> f64 {
         let time = |sp: Span, drive: Drive| match (sp, drive) {
             (Span::Strain(x), Drive::Strain { gd }) => x / gd,
             (Span::Time(x), _) | (Span::Strain(x), Drive::Stress { .. }) => x,
         };
-        let (dt, sites, stages, total_time) = match &self.run {
-            PointRun::LocalYield { .. } => return 0.0,
-            PointRun::OneSite { params, protocol } => (
-                params.dt.get(),
-                1.0,
-                params.integrator.stages(),
-                time(protocol.transient, params.drive) + time(protocol.window, params.drive),
-            ),
-            PointRun::Lattice { params, protocol, .. } => (
-                params.dt.get(),
-                params.size.sites() as f64,
-                params.integrator.stages(),
-                time(protocol.transient, params.drive) + time(protocol.window, params.drive),
-            ),
-            PointRun::Slip { params, protocol, windows } => (
-                params.dt.get(),
-                params.size.sites() as f64,
-                params.integrator.stages(),
-                time(protocol.transient, params.drive) + f64::from(*windows) * time(protocol.window, params.drive),
-            ),
-            PointRun::Annealed { params, protocol } => {
-                let strained = time(Span::Strain(protocol.prep_strain + protocol.load_strain), params.drive);
-                (
-                    params.dt.get(),
-                    params.size.sites() as f64,
-                    params.integrator.stages(),
-                    strained + protocol.anneal_time,
-                )
+        // The most a protocol runs: its fixed spans, or its budget where it searches.
+        let longest = |p: &Protocol, drive: Drive, windows: f64| {
+            let fixed = |sp: Option<Span>| sp.map_or(0.0, |sp| time(sp, drive));
+            let budget = time(p.budget, drive);
+            match (p.transient, p.window) {
+                (Some(_), Some(_)) => fixed(p.transient) + windows * fixed(p.window),
+                (None, Some(_)) => budget + windows * fixed(p.window),
+                (_, None) => budget.max(fixed(p.transient)),
             }
         };
-        total_time / dt * sites * stages as f64
+        let (params, total_time, replicas) = match &self.run {
+            PointRun::LocalYield { .. } => return 0.0,
+            PointRun::OneSite { params, protocol } => {
+                let stages = params.integrator.stages() as f64;
+                return longest(protocol, params.drive, 1.0) / params.dt.get() * stages;
+            }
+            PointRun::Lattice { params, protocol, .. } => {
+                (params, longest(protocol, params.drive, 1.0), protocol.replicas)
+            }
+            PointRun::Slip { params, protocol, windows } => {
+                (params, longest(protocol, params.drive, f64::from(*windows)), protocol.replicas)
+            }
+            PointRun::Annealed { params, protocol } => {
+                let prep = longest(&protocol.prep, params.drive, 0.0);
+                let load = time(Span::Strain(protocol.load_strain), params.drive);
+                (params, prep + protocol.anneal_time + load, 1)
+            }
+        };
+        total_time / params.dt.get()
+            * params.size.sites() as f64
+            * params.integrator.stages() as f64
+            * f64::from(replicas)
     }
 }

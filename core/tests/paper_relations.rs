@@ -15,14 +15,20 @@ fn scalar(o: &Outcome, name: &str) -> (f64, f64) {
     (s.value, s.error.unwrap_or(0.0))
 }
 
+/// A short search for the steady state (two replicas, strain 20, at most 40): these relations
+/// show well before the slow ageing matters.
+fn short(spec: PointSpec) -> PointSpec {
+    PointSpec { replicas: spec.replicas.or(Some(2)), min_strain: Some(20.0), max_strain: Some(40.0), ..spec }
+}
+
 fn slip(alpha: f64) -> (f64, f64) {
-    let o = run(PointSpec {
+    let o = run(short(PointSpec {
         scene: Some(SceneKind::SlipOrientation),
         alpha: Some(alpha),
         l: Some(64),
         series_points: Some(0),
         ..Default::default()
-    });
+    }));
     assert!(o.all_finite());
     scalar(&o, "delta")
 }
@@ -214,14 +220,15 @@ fn coupling_makes_the_strain_spread_persist() {
     // CV(w) ~ w^-nu of the accumulated strain over nested windows: uniform flow averages out
     // (nu towards 1/2), localised flow keeps its spread (nu towards 0). Coupling lowers nu.
     let nu = |alpha: f64| {
-        let o = run(PointSpec {
+        let o = run(short(PointSpec {
             scene: Some(SceneKind::NonUniformYielding),
             alpha: Some(alpha),
             l: Some(32),
             window_strain: Some(8.0),
+            replicas: Some(1),
             series_points: Some(0),
             ..Default::default()
-        });
+        }));
         assert!(o.curves.iter().any(|c| c.name == "strain_cv_by_window" && c.points.len() == 5));
         scalar(&o, "strain_cv_exponent")
     };

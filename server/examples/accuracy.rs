@@ -1,141 +1,167 @@
 //! The speed/accuracy study behind `docs/ACCURACY.md` (run by `scripts/accuracy-report`).
 //!
-//! Two reference points (issue #6): a flow-curve point (alpha = 0.2, gd = 0.1, L = 64) and a
-//! slip-angle point (alpha = 0.3, L = 64). For each knob a physicist can turn (dt, integrator,
-//! precision, averaging window, L, preset) it runs the point, measures the error of <sigma>, <e1> and the
-//! slip deviation against a converged reference, and the cost (site-steps and seconds). The
-//! dynamics is chaotic, so two runs that differ in dt agree in statistics, not trajectories: the
-//! integration error proper is measured on the deterministic start of a run (strain 0 to 0.15,
-//! before the trajectories separate) against Heun at dt = 0.000625, and the error of the steady
-//! means is quoted with its statistical error over several seeds.
+//! What it measures, section by section: the integration error of a trajectory against dt
+//! (where trajectories are still deterministic); the steady means against dt and integrator;
+//! how long the lattice takes to reach its steady state from the uniform start, over seeds; how
+//! honest the stated errors are (the spread of independent seeds against the mean stated
+//! error); every preset over a grid of alpha, rate and L against long references; the slip
+//! deviation; and single precision.
 //!
-//! Usage: `cargo run --release -p yieldsweep-server --example accuracy -- OUT_DIR`
-//! (writes `OUT_DIR/ACCURACY.md` and `OUT_DIR/accuracy.svg`).
+//! The runs are long (hours in all on 2 cores), so every finished run is kept in a cache
+//! directory keyed by its point key (normalized spec and solver version): an interrupted study
+//! resumes where it stopped, and a page can be rewritten from the cache alone.
+//!
+//! Usage: `cargo run --release -p yieldsweep-server --example accuracy -- [OUT_DIR [CACHE_DIR]]`
+//! (writes `OUT_DIR/ACCURACY.md` and `OUT_DIR/accuracy.svg`; the cache defaults to
+//! `target/accuracy-cache`). `ACCURACY_SECTIONS=1,2,3` runs only those sections.
 
 use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
+use serde_json::{json, Value};
 use yieldsweep_core::integrator::Integrator;
-use yieldsweep_core::observe::Silent;
+use yieldsweep_core::observe::{Observer, Progress};
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::run::run_point;
 use yieldsweep_core::spec::{ModelKind, PointSpec, Precision, Preset, SceneKind};
+use yieldsweep_server::expand::plan;
 use yieldsweep_server::plot::{render, Axis, Layer, Panel, PALETTE};
 
-const SEEDS: [u64; 4] = [1, 2, 3, 4];
 const DTS: [f64; 4] = [0.02, 0.01, 0.005, 0.0025];
 const REFERENCE_DT: f64 = 0.000625;
-
-fn flow_point() -> PointSpec {
-    PointSpec {
-        scene: Some(SceneKind::FlowCurve),
-        alpha: Some(0.2),
-        gd: Some(0.1),
-        l: Some(64),
-        series_points: Some(0),
-        ..Default::default()
-    }
-}
-
-fn slip_point() -> PointSpec {
-    PointSpec {
-        scene: Some(SceneKind::SlipOrientation),
-        alpha: Some(0.3),
-        l: Some(64),
-        series_points: Some(0),
-        ..Default::default()
-    }
-}
 
 /// One run's result and cost.
 struct Done {
     outcome: Outcome,
     seconds: f64,
+    /// Site-steps actually taken: steps x sites x force evaluations x replicas.
     site_steps: f64,
 }
 
-/// Runs every spec on two threads (the machine's cores); results in input order.
-fn run_all(specs: &[PointSpec]) -> Vec<Done> {
-    let next = Mutex::new(0usize);
-    let out: Mutex<Vec<Option<Done>>> = Mutex::new((0..specs.len()).map(|_| None).collect());
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(specs.len().max(1));
-    std::thread::scope(|scope| {
-        for _ in 0..threads {
-            scope.spawn(|| loop {
-                let i = {
-                    let mut n = next.lock().expect("lock");
-                    *n += 1;
-                    *n - 1
-                };
-                let Some(spec) = specs.get(i) else { break };
-                let site_steps = spec.validate().expect("study points are valid").site_steps();
-                let start = Instant::now();
-                let outcome = run_point(spec, &mut Silent).expect("study point runs");
-                let done = Done { outcome, seconds: start.elapsed().as_secs_f64(), site_steps };
-                out.lock().expect("lock")[i] = Some(done);
-                eprint!(".");
-            });
-        }
-    });
-    eprintln!();
-    out.into_inner().expect("lock").into_iter().map(|d| d.expect("every run finished")).collect()
+/// Runs points on every core, keeping each finished run in `cache`.
+struct Study {
+    cache: PathBuf,
+    threads: usize,
 }
 
-/// Mean over seeds of a scalar, with the error of that mean from the runs' own standard errors.
+/// Prints a dot per tenth of a long run, so a study of hours shows it is alive.
+struct Dots(f64);
+
+impl Observer for Dots {
+    fn progress(&mut self, p: &Progress) {
+        if p.fraction >= self.0 + 0.1 {
+            self.0 = p.fraction;
+            eprint!("·");
+        }
+    }
+}
+
+impl Study {
+    fn path(&self, spec: &PointSpec) -> PathBuf {
+        let normalized = spec.normalized().expect("study points are valid");
+        self.cache.join(format!("{}.json", plan(normalized).key))
+    }
+
+    fn cost(outcome: &Outcome) -> f64 {
+        let s = &outcome.spec;
+        let sites = s.l.map_or(1.0, |l| (l * l) as f64);
+        let stages = if s.integrator == Some(Integrator::Heun) { 2.0 } else { 1.0 };
+        let replicas = f64::from(s.replicas.unwrap_or(1));
+        outcome.steps as f64 * sites * stages * replicas
+    }
+
+    fn load(path: &Path) -> Option<Done> {
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
+        let outcome: Outcome = serde_json::from_value(v["outcome"].clone()).ok()?;
+        let site_steps = Self::cost(&outcome);
+        Some(Done { outcome, seconds: v["seconds"].as_f64()?, site_steps })
+    }
+
+    /// Every spec's run (cached ones read back), in input order.
+    fn run_all(&self, specs: &[PointSpec]) -> Vec<Done> {
+        std::fs::create_dir_all(&self.cache).expect("cache directory");
+        let out: Mutex<Vec<Option<Done>>> = Mutex::new(specs.iter().map(|s| Self::load(&self.path(s))).collect());
+        let todo: Vec<usize> = (0..specs.len()).filter(|&i| out.lock().expect("lock")[i].is_none()).collect();
+        if !todo.is_empty() {
+            eprintln!("  {} of {} runs to do", todo.len(), specs.len());
+        }
+        let next = Mutex::new(0usize);
+        std::thread::scope(|scope| {
+            for _ in 0..self.threads.min(todo.len()) {
+                scope.spawn(|| loop {
+                    let i = {
+                        let mut n = next.lock().expect("lock");
+                        *n += 1;
+                        match todo.get(*n - 1) {
+                            Some(&i) => i,
+                            None => break,
+                        }
+                    };
+                    let start = Instant::now();
+                    let outcome = run_point(&specs[i], &mut Dots(0.0)).expect("study point runs");
+                    let seconds = start.elapsed().as_secs_f64();
+                    let text = json!({ "outcome": outcome, "seconds": seconds }).to_string();
+                    let path = self.path(&specs[i]);
+                    let tmp = path.with_extension("tmp");
+                    std::fs::write(&tmp, text).expect("write the cache");
+                    std::fs::rename(&tmp, &path).expect("write the cache");
+                    let site_steps = Self::cost(&outcome);
+                    out.lock().expect("lock")[i] = Some(Done { outcome, seconds, site_steps });
+                    eprint!("|");
+                });
+            }
+        });
+        if !todo.is_empty() {
+            eprintln!();
+        }
+        out.into_inner().expect("lock").into_iter().map(|d| d.expect("every run finished")).collect()
+    }
+}
+
+/// A value and its standard error.
 #[derive(Debug, Clone, Copy)]
 struct Estimate {
     value: f64,
     error: f64,
 }
 
-fn estimate(runs: &[&Done], name: &str) -> Estimate {
+fn scalar(d: &Done, name: &str) -> Estimate {
+    let s = d.outcome.scalar(name).unwrap_or_else(|| panic!("no scalar {name}"));
+    Estimate { value: s.value, error: s.error.unwrap_or(0.0) }
+}
+
+/// Mean over runs of a scalar, with the error of that mean from the runs' own errors.
+fn mean_of(runs: &[&Done], name: &str) -> Estimate {
     let n = runs.len() as f64;
     let (mut sum, mut var) = (0.0, 0.0);
     for r in runs {
-        let s = r.outcome.scalar(name).unwrap_or_else(|| panic!("no scalar {name}"));
-        sum += s.value;
-        var += s.error.unwrap_or(0.0).powi(2);
+        let e = scalar(r, name);
+        sum += e.value;
+        var += e.error.powi(2);
     }
     Estimate { value: sum / n, error: var.sqrt() / n }
 }
 
-/// A setting of the knobs and its runs over the seeds.
-struct Setting {
-    label: String,
-    spec: PointSpec,
+fn mean_sd(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    (m, (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt())
 }
 
-struct Measured<'a> {
-    label: &'a str,
-    runs: Vec<&'a Done>,
+fn median(mut x: Vec<f64>) -> f64 {
+    x.sort_by(f64::total_cmp);
+    x[x.len() / 2]
 }
 
-impl Measured<'_> {
-    fn est(&self, name: &str) -> Estimate {
-        estimate(&self.runs, name)
-    }
-    /// Cost per seed: site-steps and median seconds.
-    fn cost(&self) -> (f64, f64) {
-        let mut secs: Vec<f64> = self.runs.iter().map(|r| r.seconds).collect();
-        secs.sort_by(f64::total_cmp);
-        (self.runs[0].site_steps, secs[secs.len() / 2])
-    }
+fn fmt_est(e: Estimate, digits: usize) -> String {
+    format!("{:.*} ± {:.*}", digits, e.value, digits, e.error)
 }
 
-fn with_seeds(settings: &[Setting]) -> Vec<PointSpec> {
-    settings
-        .iter()
-        .flat_map(|s| SEEDS.iter().map(move |&seed| PointSpec { seed: Some(seed), ..s.spec.clone() }))
-        .collect()
-}
-
-fn group<'a>(settings: &'a [Setting], done: &'a [Done]) -> Vec<Measured<'a>> {
-    settings
-        .iter()
-        .enumerate()
-        .map(|(i, s)| Measured { label: &s.label, runs: done[i * SEEDS.len()..(i + 1) * SEEDS.len()].iter().collect() })
-        .collect()
+/// `|a - b|` in units of their combined error.
+fn sigmas(a: Estimate, b: Estimate) -> f64 {
+    (a.value - b.value).abs() / (a.error.powi(2) + b.error.powi(2)).sqrt().max(1e-300)
 }
 
 fn integrator_name(i: Integrator) -> &'static str {
@@ -143,6 +169,31 @@ fn integrator_name(i: Integrator) -> &'static str {
         Integrator::Euler => "Euler",
         Integrator::Heun => "Heun",
     }
+}
+
+fn lattice(scene: SceneKind, alpha: f64, gd: f64, l: i64) -> PointSpec {
+    PointSpec {
+        scene: Some(scene),
+        alpha: Some(alpha),
+        gd: Some(gd),
+        l: Some(l),
+        series_points: Some(0),
+        ..Default::default()
+    }
+}
+
+/// A one-replica run of fixed spans (the old protocol, for comparisons at equal windows).
+fn fixed(alpha: f64, gd: f64, l: i64, transient: f64, window: f64) -> PointSpec {
+    PointSpec {
+        transient_strain: Some(transient),
+        window_strain: Some(window),
+        replicas: Some(1),
+        ..lattice(SceneKind::FlowCurve, alpha, gd, l)
+    }
+}
+
+fn seeded(spec: &PointSpec, seeds: impl IntoIterator<Item = u64>) -> Vec<PointSpec> {
+    seeds.into_iter().map(|seed| PointSpec { seed: Some(seed), ..spec.clone() }).collect()
 }
 
 /// `(integrator, dt, error, site-steps)` of a run of the deterministic start.
@@ -155,20 +206,18 @@ fn series_gap(a: &Outcome, b: &Outcome, scale: f64) -> f64 {
     a.series.iter().zip(&b.series).map(|(x, y)| (x.stress - y.stress).abs()).fold(0.0, f64::max) / scale
 }
 
-/// The deterministic start of the flow point (strain 0 to 0.15, 15 rows): the largest stress
-/// difference from the reference trajectory, relative to the reference's final stress; and, per
-/// integrator at dt = 0.01, that of f32 rates from f64 rates (round-off alone).
-fn trajectory_errors() -> (Vec<TrajectoryError>, Vec<RoundingError>) {
+/// The deterministic start (strain 0 to 0.15 at alpha = 0.2, gd = 0.1, L = 64): the largest stress
+/// difference from the reference trajectory, relative to its final stress; and, per integrator at
+/// dt = 0.01, that of f32 rates from f64 rates (round-off alone).
+fn trajectory_errors(study: &Study) -> (Vec<TrajectoryError>, Vec<RoundingError>) {
     let start = |dt: f64, integrator: Integrator, precision: Precision| PointSpec {
         scene: Some(SceneKind::SteadyState),
         model: Some(ModelKind::Lattice),
-        transient_strain: Some(0.0),
-        window_strain: Some(0.15),
         series_points: Some(15),
         dt: Some(dt),
         integrator: Some(integrator),
         precision: Some(precision),
-        ..flow_point()
+        ..fixed(0.2, 0.1, 64, 0.0, 0.15)
     };
     let integrators = [Integrator::Euler, Integrator::Heun];
     let mut specs = vec![start(REFERENCE_DT, Integrator::Heun, Precision::F64)];
@@ -176,14 +225,13 @@ fn trajectory_errors() -> (Vec<TrajectoryError>, Vec<RoundingError>) {
         specs.extend(DTS.iter().map(|&dt| start(dt, integrator, Precision::F64)));
     }
     specs.extend(integrators.map(|i| start(0.01, i, Precision::F32)));
-    let done = run_all(&specs);
+    let done = study.run_all(&specs);
     let reference = &done[0].outcome;
     let scale = reference.series.last().expect("rows").stress.abs();
     let mut out = Vec::new();
     for (k, d) in done[1..=2 * DTS.len()].iter().enumerate() {
         let integrator = integrators[k / DTS.len()];
-        let dt = DTS[k % DTS.len()];
-        out.push((integrator, dt, series_gap(&d.outcome, reference, scale), d.site_steps));
+        out.push((integrator, DTS[k % DTS.len()], series_gap(&d.outcome, reference, scale), d.site_steps));
     }
     let rounding = integrators
         .iter()
@@ -196,52 +244,29 @@ fn trajectory_errors() -> (Vec<TrajectoryError>, Vec<RoundingError>) {
     (out, rounding)
 }
 
-fn fmt_est(e: Estimate, digits: usize) -> String {
-    format!("{:.*} ± {:.*}", digits, e.value, digits, e.error)
-}
+/// The points of the error-bar study (§4): small and large alpha, slow and fast rates.
+const COVERAGE_POINTS: [(f64, f64, i64); 4] = [(0.0, 0.03, 64), (0.2, 0.3, 64), (0.4, 0.1, 64), (0.4, 0.03, 32)];
+const COVERAGE_SEEDS: u64 = 24;
+/// The grid of §5.
+const GRID_ALPHAS: [f64; 3] = [0.0, 0.2, 0.4];
+const GRID_RATES: [f64; 3] = [0.03, 0.1, 0.3];
+const GRID_SIZES: [i64; 3] = [32, 64, 128];
+/// The grid's reference: replicas, transient and window (strain).
+const REFERENCE: (u32, f64, f64) = (4, 100.0, 100.0);
+/// Sizes the fine preset is run at in the grid: at L = 128 it alone would take about three hours
+/// of this study's two cores (eight replicas, two force evaluations a step).
+const FINE_SIZES: [i64; 2] = [32, 64];
 
-/// `|a - b|` in units of their combined error: how many errors apart.
-fn sigmas(a: Estimate, b: Estimate) -> f64 {
-    (a.value - b.value).abs() / (a.error.powi(2) + b.error.powi(2)).sqrt().max(1e-300)
-}
-
-/// A row `| first | est | Δ | Δ relative | apart | site-steps | s |` (`first` may hold several
-/// cells): an estimate against its reference, and the cost of the runs behind it.
-fn against_reference_row(md: &mut String, first: &str, est: Estimate, reference: Estimate, cost: (f64, f64)) {
-    let (steps, secs) = cost;
-    let _ = writeln!(
-        md,
-        "| {first} | {} | {:+.4} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
-        fmt_est(est, 4),
-        est.value - reference.value,
-        (est.value - reference.value) / reference.value,
-        sigmas(est, reference)
-    );
-}
-
-/// One table row per setting: <σ> and <e1>, their relative differences from `reference` and how
-/// many combined errors apart they are, and the cost.
-fn mean_rows(md: &mut String, groups: &[Measured], reference: &Measured) {
-    let (s_ref, e_ref) = (reference.est("sigma"), reference.est("e1"));
-    for g in groups {
-        let (s, e) = (g.est("sigma"), g.est("e1"));
-        let (steps, secs) = g.cost();
-        let _ = writeln!(
-            md,
-            "| {} | {} | {:+.2e} | {:.1} | {} | {:+.2e} | {:.1} | {steps:.3e} | {secs:.2} |",
-            g.label,
-            fmt_est(s, 4),
-            (s.value - s_ref.value) / s_ref.value,
-            sigmas(s, s_ref),
-            fmt_est(e, 5),
-            (e.value - e_ref.value) / e_ref.value,
-            sigmas(e, e_ref),
-        );
-    }
+fn sections() -> Vec<u32> {
+    std::env::var("ACCURACY_SECTIONS")
+        .ok()
+        .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
+        .unwrap_or_else(|| (1..=8).collect())
 }
 
 fn main() {
     let out_dir = std::env::args().nth(1).unwrap_or_else(|| "docs".into());
+    let cache = std::env::args().nth(2).unwrap_or_else(|| "target/accuracy-cache".into());
     let machine = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|c| {
@@ -251,17 +276,54 @@ fn main() {
         })
         .unwrap_or_else(|| "unknown CPU".into());
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let started = Instant::now();
+    let study = Study { cache: PathBuf::from(cache), threads: cores };
+    let wanted = sections();
     let mut md = String::new();
     let mut panels = Vec::new();
+    let _ = writeln!(
+        md,
+        "# Speed against accuracy\n\nGenerated by `scripts/accuracy-report` on {cores} cores ({machine}). Seconds \
+         are medians per run while the machine ran two at a time; read the site-steps for cost. Every lattice number \
+         is a mean with its standard error; \"apart\" is a difference in units of the combined error, so values below \
+         2 are below the resolution of the study. Each finished run is kept in `target/accuracy-cache`, so the study \
+         resumes where it stopped.\n\n![accuracy](accuracy.svg)\n"
+    );
+    if wanted.contains(&1) {
+        section_trajectory(&study, &mut md, &mut panels);
+    }
+    if wanted.contains(&2) {
+        section_dt(&study, &mut md);
+    }
+    if wanted.contains(&3) {
+        section_transient(&study, &mut md, &mut panels);
+    }
+    if wanted.contains(&4) {
+        section_coverage(&study, &mut md, &mut panels);
+    }
+    if wanted.contains(&5) {
+        section_grid(&study, &mut md, &mut panels);
+    }
+    if wanted.contains(&6) {
+        section_slip(&study, &mut md);
+    }
+    if wanted.contains(&7) {
+        section_precision(&study, &mut md);
+    }
+    if wanted.contains(&8) {
+        section_presets(&mut md);
+    }
+    std::fs::create_dir_all(&out_dir).expect("output directory");
+    std::fs::write(format!("{out_dir}/ACCURACY.md"), md).expect("write ACCURACY.md");
+    std::fs::write(format!("{out_dir}/accuracy.svg"), render(&panels)).expect("write accuracy.svg");
+    eprintln!("wrote {out_dir}/ACCURACY.md and {out_dir}/accuracy.svg");
+}
 
-    // 1. Integration error on the deterministic start.
-    eprintln!("trajectory error against dt");
-    let (traj, rounding) = trajectory_errors();
+fn section_trajectory(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
+    eprintln!("1. trajectory error against dt");
+    let (traj, rounding) = trajectory_errors(study);
     let mut layers = Vec::new();
     for (c, integrator) in [Integrator::Euler, Integrator::Heun].into_iter().enumerate() {
-        let pts: Vec<(f64, f64, Option<f64>)> =
-            traj.iter().filter(|t| t.0 == integrator).map(|t| (t.1, t.2.max(1e-16), None)).collect();
+        let pts = traj.iter().filter(|t| t.0 == integrator).map(|t| (t.1, t.2.max(1e-16), None)).collect();
         layers.push(Layer::Points { label: integrator_name(integrator).into(), color: PALETTE[c].into(), points: pts });
     }
     panels.push(Panel {
@@ -270,373 +332,451 @@ fn main() {
         y: Axis::log("max |Δσ(t)| / σ"),
         layers,
     });
-
-    // 2. Steady means against dt and integrator (the flow point), reference Heun at the smallest dt.
-    eprintln!("steady means against dt and integrator");
-    let mut dt_settings = Vec::new();
-    for integrator in [Integrator::Euler, Integrator::Heun] {
-        for &dt in &DTS {
-            dt_settings.push(Setting {
-                label: format!("{} dt={dt}", integrator_name(integrator)),
-                spec: PointSpec {
-                    dt: Some(dt),
-                    integrator: Some(integrator),
-                    transient_strain: Some(1.0),
-                    window_strain: Some(4.0),
-                    ..flow_point()
-                },
-            });
-        }
-    }
-    let dt_done = run_all(&with_seeds(&dt_settings));
-    let dt_groups = group(&dt_settings, &dt_done);
-    let dt_ref = dt_groups.last().expect("settings");
-
-    // 3. Transient: the lattice hardens from its uniform start; reference: a long transient and
-    // window at Heun dt = 0.005 (the converged reference of the presets too).
-    eprintln!("transient");
-    let transients = [0.5, 1.0, 2.0, 4.0, 8.0];
-    let mut tr_settings = vec![Setting {
-        label: "reference: Heun dt=0.005, transient 8, window 8".into(),
-        spec: PointSpec {
-            dt: Some(0.005),
-            integrator: Some(Integrator::Heun),
-            transient_strain: Some(8.0),
-            window_strain: Some(8.0),
-            ..flow_point()
-        },
-    }];
-    tr_settings.extend(transients.iter().map(|&t| Setting {
-        label: format!("transient {t}"),
-        spec: PointSpec { dt: Some(0.01), transient_strain: Some(t), window_strain: Some(4.0), ..flow_point() },
-    }));
-    let tr_done = run_all(&with_seeds(&tr_settings));
-    let tr_groups = group(&tr_settings, &tr_done);
-    let converged = &tr_groups[0];
-
-    // 4. Averaging window: statistical error against cost (after a transient of 4).
-    eprintln!("averaging window");
-    let windows = [0.5, 1.0, 2.0, 4.0, 8.0];
-    let win_settings: Vec<Setting> = windows
-        .iter()
-        .map(|&w| Setting {
-            label: format!("window {w}"),
-            spec: PointSpec { dt: Some(0.01), transient_strain: Some(4.0), window_strain: Some(w), ..flow_point() },
-        })
-        .collect();
-    let win_done = run_all(&with_seeds(&win_settings));
-    let win_groups = group(&win_settings, &win_done);
-
-    // 5. System size: finite-size shift against L = 128.
-    eprintln!("system size");
-    let sizes = [16i64, 32, 64, 128];
-    let l_settings: Vec<Setting> = sizes
-        .iter()
-        .map(|&l| Setting {
-            label: format!("L={l}"),
-            spec: PointSpec {
-                l: Some(l),
-                dt: Some(0.01),
-                transient_strain: Some(4.0),
-                window_strain: Some(4.0),
-                ..flow_point()
-            },
-        })
-        .collect();
-    let l_done = run_all(&with_seeds(&l_settings));
-    let l_groups = group(&l_settings, &l_done);
-    let l_ref = l_groups.last().expect("sizes");
-
-    // 6. Slip point: delta against dt, windows and L; reference L = 64, dt = 0.005 Heun, 40 windows.
-    eprintln!("slip point");
-    let mut slip_settings = vec![Setting {
-        label: "reference: Heun dt=0.005, 40 windows".into(),
-        spec: PointSpec { dt: Some(0.005), integrator: Some(Integrator::Heun), windows: Some(40), ..slip_point() },
-    }];
-    for &dt in &DTS[..3] {
-        slip_settings.push(Setting {
-            label: format!("Euler dt={dt}"),
-            spec: PointSpec { dt: Some(dt), integrator: Some(Integrator::Euler), ..slip_point() },
-        });
-    }
-    for w in [5u32, 20] {
-        slip_settings
-            .push(Setting { label: format!("{w} windows"), spec: PointSpec { windows: Some(w), ..slip_point() } });
-    }
-    slip_settings.push(Setting { label: "L=32".into(), spec: PointSpec { l: Some(32), ..slip_point() } });
-    let slip_done = run_all(&with_seeds(&slip_settings));
-    let slip_groups = group(&slip_settings, &slip_done);
-    let slip_ref = &slip_groups[0];
-
-    // 8. Precision: f32 rates against f64 on both points, at the standard settings.
-    eprintln!("precision");
-    let precision_settings: Vec<Setting> = [Precision::F64, Precision::F32]
-        .into_iter()
-        .flat_map(|precision| {
-            let name = if precision == Precision::F64 { "f64" } else { "f32" };
-            [
-                Setting {
-                    label: format!("flow, Euler dt=0.01, {name}"),
-                    spec: PointSpec { precision: Some(precision), ..flow_point() },
-                },
-                Setting {
-                    label: format!("slip, Euler dt=0.01, {name}"),
-                    spec: PointSpec { precision: Some(precision), ..slip_point() },
-                },
-            ]
-        })
-        .collect();
-    let precision_done = run_all(&with_seeds(&precision_settings));
-    let precision_groups = group(&precision_settings, &precision_done);
-
-    // 7. The presets, on both reference points.
-    eprintln!("presets");
-    let presets = [Preset::Draft, Preset::Standard, Preset::Fine];
-    let mut preset_settings = Vec::new();
-    for preset in presets {
-        preset_settings
-            .push(Setting { label: preset.name().into(), spec: PointSpec { preset: Some(preset), ..flow_point() } });
-    }
-    for preset in presets {
-        preset_settings
-            .push(Setting { label: preset.name().into(), spec: PointSpec { preset: Some(preset), ..slip_point() } });
-    }
-    let preset_done = run_all(&with_seeds(&preset_settings));
-    let preset_groups = group(&preset_settings, &preset_done);
-
-    // The page.
     let _ = writeln!(
         md,
-        "# Speed against accuracy\n\nGenerated by `scripts/accuracy-report` ({:.0} s on {cores} cores, {machine}; median seconds \
-         per run while the machine was shared, so read the site-steps column for cost). Each setting runs {} seeds; \
-         estimates are the mean over seeds with the error of that mean (from each run's blocking error). Errors are \
-         measured against a converged reference named in each table; \"apart\" is the difference in units of the \
-         combined error, so values below 2 mean the knob's effect is below the statistical resolution of this study. \
-         Reference points: flow point `{{\"scene\":\"flow_curve\",\"alpha\":0.2,\"gd\":0.1,\"L\":64}}`, slip point \
-         `{{\"scene\":\"slip_orientation\",\"alpha\":0.3,\"L\":64}}`.\n\n![accuracy](accuracy.svg)\n",
-        0.0,
-        SEEDS.len()
-    );
-
-    let _ = writeln!(
-        md,
-        "## 1. Integration error of the trajectory\n\nThe deterministic start of the flow point (strain 0 to 0.15, \
-         before chaos separates trajectories): largest stress difference from Heun at dt = {REFERENCE_DT}, relative \
-         to the stress at strain 0.15. Euler converges at first order, Heun at second.\n\n| integrator | dt | max over t of abs(Δσ) / σ | \
-         observed order | site-steps |\n|---|---|---|---|---|"
+        "## 1. Integration error of the trajectory\n\nThe deterministic start of a flow point (alpha = 0.2, gd = 0.1, \
+         L = 64, strain 0 to 0.15, before chaos separates trajectories): largest stress difference from Heun at \
+         dt = {REFERENCE_DT}, relative to the stress at strain 0.15. Euler converges at first order, Heun at second. \
+         Single precision (last table) adds only round-off.\n\n| integrator | dt | max over t of abs(Δσ) / σ | observed order | \
+         site-steps |\n|---|---|---|---|---|"
     );
     for (i, t) in traj.iter().enumerate() {
         let order = if i % DTS.len() > 0 {
             let prev = traj[i - 1];
             format!("{:.2}", (prev.2 / t.2).ln() / (prev.1 / t.1).ln())
         } else {
-            "".into()
+            String::new()
         };
         let _ = writeln!(md, "| {} | {} | {:.2e} | {order} | {:.3e} |", integrator_name(t.0), t.1, t.2, t.3);
     }
+    let _ = writeln!(md, "\n| integrator (dt = 0.01) | f32 against f64 | f32 against the reference |\n|---|---|---|");
+    for (integrator, gap, total) in &rounding {
+        let _ = writeln!(md, "| {} | {gap:.2e} | {total:.2e} |", integrator_name(*integrator));
+    }
+}
 
+fn section_dt(study: &Study, md: &mut String) {
+    eprintln!("2. steady means against dt and integrator");
+    let seeds = 1..=4u64;
+    let mut labels = Vec::new();
+    let mut specs = Vec::new();
+    for integrator in [Integrator::Euler, Integrator::Heun] {
+        for &dt in &DTS {
+            labels.push(format!("{} dt={dt}", integrator_name(integrator)));
+            let base = PointSpec { dt: Some(dt), integrator: Some(integrator), ..fixed(0.2, 0.1, 64, 40.0, 20.0) };
+            specs.extend(seeded(&base, seeds.clone()));
+        }
+    }
+    let done = study.run_all(&specs);
+    let n = seeds.count();
+    let groups: Vec<Vec<&Done>> = done.chunks(n).map(|c| c.iter().collect()).collect();
+    let reference = groups.last().expect("settings");
+    let (s_ref, e_ref) = (mean_of(reference, "sigma"), mean_of(reference, "e1"));
     let _ = writeln!(
         md,
-        "\n## 2. Steady means against dt and integrator (flow point, window 4)\n\nReference: {}.\n\n| setting | <σ> | \
-         Δσ / σ | apart | <e1> | Δe1 / e1 | apart | site-steps | s |\n|---|---|---|---|---|---|---|---|---|",
-        dt_ref.label
+        "\n## 2. Steady means against dt and integrator\n\nalpha = 0.2, gd = 0.1, L = 64, one replica, transient 40 and \
+         window 20 (fixed, equal for every setting), {n} seeds; reference {}. The time-step error of the means is \
+         below a few parts in 10^4 for sigma and reaches a few parts in 10^3 for e1 at dt = 0.02.\n\n| setting | <σ> | Δσ / σ | \
+         apart | <e1> | Δe1 / e1 | apart | site-steps | s |\n|---|---|---|---|---|---|---|---|---|",
+        labels.last().expect("settings")
     );
-    mean_rows(&mut md, &dt_groups, dt_ref);
+    for (label, g) in labels.iter().zip(&groups) {
+        let (s, e) = (mean_of(g, "sigma"), mean_of(g, "e1"));
+        let _ = writeln!(
+            md,
+            "| {label} | {} | {:+.2e} | {:.1} | {} | {:+.2e} | {:.1} | {:.3e} | {:.2} |",
+            fmt_est(s, 4),
+            (s.value - s_ref.value) / s_ref.value,
+            sigmas(s, s_ref),
+            fmt_est(e, 5),
+            (e.value - e_ref.value) / e_ref.value,
+            sigmas(e, e_ref),
+            g[0].site_steps,
+            median(g.iter().map(|d| d.seconds).collect()),
+        );
+    }
+}
 
+/// Strain intervals of the approach to the steady state.
+const INTERVALS: [(f64, f64); 8] = [
+    (0.0, 10.0),
+    (10.0, 20.0),
+    (20.0, 30.0),
+    (30.0, 40.0),
+    (40.0, 50.0),
+    (50.0, 100.0),
+    (100.0, 150.0),
+    (150.0, 200.0),
+];
+
+fn section_transient(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
+    eprintln!("3. the approach to the steady state");
+    let seeds = 8u64;
+    let alphas = [0.0, 0.2, 0.4];
+    let long = |alpha| PointSpec { series_points: Some(2000), ..fixed(alpha, 0.1, 64, 0.0, 200.0) };
+    let specs: Vec<PointSpec> = alphas.iter().flat_map(|&a| seeded(&long(a), 1..=seeds)).collect();
+    let done = study.run_all(&specs);
+    let interval_means = |d: &Done, (a, b): (f64, f64), col: fn(&yieldsweep_core::observe::SeriesRow) -> f64| {
+        let rows: Vec<f64> = d.outcome.series.iter().filter(|r| r.strain > a && r.strain <= b).map(col).collect();
+        rows.iter().sum::<f64>() / rows.len().max(1) as f64
+    };
     let _ = writeln!(
         md,
-        "\n## 3. Transient (flow point, Euler dt = 0.01, window 4)\n\nThe lattice starts uniform (e = e0 = 0), a state \
-         weaker than the flowing one, and hardens over a strain of about 5: the transient is the largest systematic \
-         error of a short run. Reference: {}.\n\n| setting | <σ> | Δσ / σ | apart | <e1> | Δe1 / e1 | apart | \
-         site-steps | s |\n|---|---|---|---|---|---|---|---|---|",
-        converged.label
+        "\n## 3. How long the lattice takes to reach its steady state\n\nL = 64, B = 4, gd = 0.1, Euler dt = 0.01, \
+         uniform start, one replica per seed, {seeds} seeds: the mean over seeds of <σ> / <e1> per strain interval, \
+         with the spread of one seed in brackets.\n\n| alpha | {} |\n|---|{}",
+        INTERVALS.iter().map(|(a, b)| format!("{a}-{b}")).collect::<Vec<_>>().join(" | "),
+        "---|".repeat(INTERVALS.len())
     );
-    let (s_conv, e_conv) = (converged.est("sigma"), converged.est("e1"));
-    mean_rows(&mut md, &tr_groups, converged);
-    let tr_pts: Vec<(f64, f64, Option<f64>)> = tr_groups[1..]
-        .iter()
-        .zip(transients)
-        .map(|(g, t)| (t, g.est("sigma").value, Some(g.est("sigma").error)))
-        .collect();
+    let mut layers = Vec::new();
+    for (k, &alpha) in alphas.iter().enumerate() {
+        let runs = &done[k * seeds as usize..(k + 1) * seeds as usize];
+        let mut cells = Vec::new();
+        let mut points = Vec::new();
+        for &iv in &INTERVALS {
+            let s: Vec<f64> = runs.iter().map(|d| interval_means(d, iv, |r| r.stress)).collect();
+            let e: Vec<f64> = runs.iter().map(|d| interval_means(d, iv, |r| r.e1)).collect();
+            let ((ms, ss), (me, _)) = (mean_sd(&s), mean_sd(&e));
+            cells.push(if alpha == 0.0 {
+                format!("{ms:.3} ({ss:.3})")
+            } else {
+                format!("{ms:.3} ({ss:.3}) / {me:.4}")
+            });
+            points.push((0.5 * (iv.0 + iv.1), ms, Some(ss / (seeds as f64).sqrt())));
+        }
+        let _ = writeln!(md, "| {alpha} | {} |", cells.join(" | "));
+        layers.push(Layer::Points { label: format!("α = {alpha}"), color: PALETTE[k].into(), points });
+    }
     panels.push(Panel {
-        title: "Flow stress against transient".into(),
-        x: Axis::log("transient strain"),
-        y: Axis::linear("<σ> (window 4)"),
+        title: "Approach to the steady state (L = 64, γ̇ = 0.1)".into(),
+        x: Axis::linear("strain"),
+        y: Axis::linear("<σ> over seeds"),
+        layers,
+    });
+    // The old default against the new, at the point of the issue that started this study.
+    let old = PointSpec { seed: Some(1), ..fixed(0.4, 0.1, 64, 4.0, 2.0) };
+    let new = PointSpec { seed: Some(1), ..lattice(SceneKind::FlowCurve, 0.4, 0.1, 64) };
+    let pair = study.run_all(&[old, new]);
+    let reference = {
+        let runs = &done[2 * seeds as usize..];
+        let s: Vec<f64> = runs.iter().map(|d| interval_means(d, (100.0, 200.0), |r| r.stress)).collect();
+        let (m, sd) = mean_sd(&s);
+        Estimate { value: m, error: sd / (seeds as f64).sqrt() }
+    };
+    let _ = writeln!(
+        md,
+        "\nThe uniform start hardens (alpha = 0) or softens (alpha > 0) over a strain that grows with alpha, and at \
+         alpha = 0.4 a seed may sit in a metastable state (σ about 3.46) for a strain of 50-150 before it settles \
+         (about 3.38); the spread between seeds over 20-50 is that. Beyond the transient the lattice still ages \
+         slowly: at alpha = 0 its flow stress falls by about 0.15 % and its energy rises by about 1 % per doubling of \
+         the strain, out to a strain of 400 at least, at dt = 0.01 and 0.005 alike (so it is the model, not the \
+         integration). A run is therefore only as converged as the precision it is judged at (§4).\n\n\
+         At alpha = 0.4, gd = 0.1, L = 64, seed 1 (reference: the seeds above over strain 100-200, {}):\n\n| protocol | \
+         <σ> | Δ / σ | apart | converged | strain run | site-steps | s |\n|---|---|---|---|---|---|---|---|",
+        fmt_est(reference, 4)
+    );
+    for (label, d) in ["solver 0.9.0's default: transient 4, window 2, one run", "the default now (standard preset)"]
+        .iter()
+        .zip(&pair)
+    {
+        let s = scalar(d, "sigma");
+        let c = d.outcome.convergence.as_ref().expect("lattice runs say how they converged");
+        let _ = writeln!(
+            md,
+            "| {label} | {} | {:+.2e} | {:.1} | {} | {:.0} x {} | {:.3e} | {:.1} |",
+            fmt_est(s, 4),
+            (s.value - reference.value) / reference.value,
+            sigmas(s, reference),
+            if c.converged { "yes" } else { "no" },
+            c.run,
+            c.replicas,
+            d.site_steps,
+            d.seconds
+        );
+    }
+}
+
+fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
+    eprintln!("4. error bars against the spread of seeds");
+    let _ = writeln!(
+        md,
+        "\n## 4. Are the error bars honest?\n\n{COVERAGE_SEEDS} points of the standard preset (4 replicas each) per \
+         setting, independent seeds: the spread (standard deviation) of their means against the mean of their stated \
+         errors. An honest error gives a ratio near 1 (the target is 0.8-1.25; with {COVERAGE_SEEDS} points the ratio \
+         itself is uncertain by about ±15 %). The last columns are the same for one replica per point (the error \
+         each run's autocorrelation gives alone, 12 seeds): the lattice's slow modes (metastable band arrangements, \
+         the slow ageing of §3) outlast one run's window, so that error undercounts.\n\n| alpha | gd | L | converged | \
+         strain run | <σ> | spread / stated, σ | spread / stated, e1 | one replica: σ | one replica: e1 | s per point \
+         |\n|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    let mut ratios = Vec::new();
+    for (k, &(alpha, gd, l)) in COVERAGE_POINTS.iter().enumerate() {
+        let base = lattice(SceneKind::FlowCurve, alpha, gd, l);
+        let seeds = (1..=COVERAGE_SEEDS).map(|s| 1000 * (k as u64 + 1) + s);
+        let done = study.run_all(&seeded(&base, seeds.clone()));
+        let one = PointSpec { replicas: Some(1), ..base.clone() };
+        let single = study.run_all(&seeded(&one, seeds.take(12)));
+        let ratio = |runs: &[Done], name: &str| {
+            let values: Vec<f64> = runs.iter().map(|d| scalar(d, name).value).collect();
+            let stated = runs.iter().map(|d| scalar(d, name).error).sum::<f64>() / runs.len() as f64;
+            let (_, sd) = mean_sd(&values);
+            if stated > 0.0 {
+                Some(sd / stated)
+            } else {
+                None
+            }
+        };
+        let show = |r: Option<f64>| r.map_or("(e1 = 0)".into(), |r| format!("{r:.2}"));
+        let converged = done.iter().filter(|d| d.outcome.convergence.as_ref().is_some_and(|c| c.converged)).count();
+        let runs: Vec<f64> = done.iter().filter_map(|d| d.outcome.convergence.as_ref().map(|c| c.run)).collect();
+        let (mean_sigma, _) = mean_sd(&done.iter().map(|d| scalar(d, "sigma").value).collect::<Vec<_>>());
+        let (rs, re) = (ratio(&done, "sigma"), ratio(&done, "e1"));
+        ratios.push((k, rs, re, ratio(&single, "sigma")));
+        let _ = writeln!(
+            md,
+            "| {alpha} | {gd} | {l} | {converged} of {} | {:.0}-{:.0} | {mean_sigma:.4} | **{}** | **{}** | {} | {} | {:.0} |",
+            done.len(),
+            runs.iter().copied().fold(f64::INFINITY, f64::min),
+            runs.iter().copied().fold(0.0, f64::max),
+            show(rs),
+            show(re),
+            show(ratio(&single, "sigma")),
+            show(ratio(&single, "e1")),
+            median(done.iter().map(|d| d.seconds).collect())
+        );
+    }
+    panels.push(Panel {
+        title: "Seed spread / stated error (§4)".into(),
+        x: Axis::linear("setting"),
+        y: Axis::linear("ratio"),
         layers: vec![
-            Layer::Points { label: "Euler dt=0.01".into(), color: PALETTE[3].into(), points: tr_pts },
+            Layer::Points {
+                label: "σ, 4 replicas".into(),
+                color: PALETTE[0].into(),
+                points: ratios.iter().filter_map(|(k, r, _, _)| r.map(|r| (*k as f64 + 1.0, r, None))).collect(),
+            },
+            Layer::Points {
+                label: "e1, 4 replicas".into(),
+                color: PALETTE[1].into(),
+                points: ratios.iter().filter_map(|(k, _, r, _)| r.map(|r| (*k as f64 + 1.0, r, None))).collect(),
+            },
+            Layer::Points {
+                label: "σ, 1 replica".into(),
+                color: PALETTE[3].into(),
+                points: ratios.iter().filter_map(|(k, _, _, r)| r.map(|r| (*k as f64 + 1.0, r, None))).collect(),
+            },
             Layer::Line {
-                label: "converged".into(),
+                label: "honest".into(),
                 color: PALETTE[6].into(),
                 dashed: true,
-                points: vec![(transients[0], s_conv.value), (transients[transients.len() - 1], s_conv.value)],
+                points: vec![(1.0, 1.0), (4.0, 1.0)],
             },
         ],
     });
+}
 
+fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
+    eprintln!("5. the presets over the grid");
+    let grid: Vec<(f64, f64, i64)> = GRID_ALPHAS
+        .iter()
+        .flat_map(|&a| GRID_RATES.iter().flat_map(move |&g| GRID_SIZES.iter().map(move |&l| (a, g, l))))
+        .collect();
+    let (replicas, transient, window) = REFERENCE;
+    let reference = |&(a, g, l): &(f64, f64, i64)| PointSpec {
+        transient_strain: Some(transient),
+        window_strain: Some(window),
+        replicas: Some(replicas),
+        seed: Some(7),
+        ..lattice(SceneKind::FlowCurve, a, g, l)
+    };
+    let references = study.run_all(&grid.iter().map(reference).collect::<Vec<_>>());
+    let presets = [Preset::Draft, Preset::Standard, Preset::Fine];
     let _ = writeln!(
         md,
-        "\n## 4. Averaging window (flow point, Euler dt = 0.01, transient 4)\n\nThe statistical error of one point falls \
-         as the square root of the window; the cost grows linearly with it (plus the fixed transient).\n\n| window strain | <σ> | \
-         error / σ | <e1> | error / e1 | site-steps | s |\n|---|---|---|---|---|---|---|"
+        "\n## 5. The presets over a grid of points\n\nFor every alpha in {GRID_ALPHAS:?}, gd in {GRID_RATES:?} and L in \
+         {GRID_SIZES:?}: a reference of {replicas} replicas run to strain {} and averaged over strain {transient}-{} \
+         (Euler dt = 0.01; the ageing of §3 makes any reference a convention: this one is later than every preset's \
+         window), and one point (seed 1) of each preset. Δ is the preset's <σ> minus the reference's, relative; \
+         \"apart\" is |Δ| in units of the combined stated error; \"covered\" when that is at most 2.\n",
+        transient + window,
+        transient + window
     );
-    let mut win_pts = Vec::new();
-    for (g, w) in win_groups.iter().zip(windows) {
-        let (s, e) = (g.est("sigma"), g.est("e1"));
-        let (steps, secs) = g.cost();
-        // Per-run relative error (not of the mean over seeds): what one point of a sweep carries.
-        let per_run = s.error * (SEEDS.len() as f64).sqrt() / s.value;
-        win_pts.push((steps, per_run, None));
+    let mut worst = Vec::new();
+    let mut z_points = Vec::new();
+    for (p_index, &preset) in presets.iter().enumerate() {
+        let sizes: &[i64] = if preset == Preset::Fine { &FINE_SIZES } else { &GRID_SIZES };
+        let here: Vec<usize> = (0..grid.len()).filter(|&i| sizes.contains(&grid[i].2)).collect();
+        let specs: Vec<PointSpec> = here
+            .iter()
+            .map(|&i| {
+                let (a, g, l) = grid[i];
+                PointSpec { preset: Some(preset), seed: Some(1), ..lattice(SceneKind::FlowCurve, a, g, l) }
+            })
+            .collect();
+        let done = study.run_all(&specs);
         let _ = writeln!(
             md,
-            "| {w} | {} | {:.2e} | {} | {:.2e} | {steps:.3e} | {secs:.2} |",
-            fmt_est(s, 4),
-            per_run,
-            fmt_est(e, 5),
-            e.error * (SEEDS.len() as f64).sqrt() / e.value,
+            "### {}\n\n| alpha | gd | L | reference <σ> | <σ> | Δσ / σ | apart | Δe1 / e1 | apart | converged | strain \
+             run | site-steps | s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            preset.name()
+        );
+        let (mut max_rel, mut max_z, mut covered, mut total_steps, mut total_secs, mut converged) =
+            (0.0f64, 0.0f64, 0, 0.0, 0.0, 0);
+        for (&i, d) in here.iter().zip(&done) {
+            let (point, r) = (&grid[i], &references[i]);
+            let (s_ref, s) = (scalar(r, "sigma"), scalar(d, "sigma"));
+            let (e_ref, e) = (scalar(r, "e1"), scalar(d, "e1"));
+            let rel = (s.value - s_ref.value) / s_ref.value;
+            let z = sigmas(s, s_ref);
+            let e1_rel = if e_ref.value.abs() > 1e-12 {
+                format!("{:+.2e}", (e.value - e_ref.value) / e_ref.value)
+            } else {
+                "".into()
+            };
+            let e1_z = if e_ref.value.abs() > 1e-12 { format!("{:.1}", sigmas(e, e_ref)) } else { "".into() };
+            let c = d.outcome.convergence.as_ref().expect("lattice runs say how they converged");
+            max_rel = max_rel.max(rel.abs());
+            max_z = max_z.max(z);
+            covered += usize::from(z <= 2.0);
+            converged += usize::from(c.converged);
+            total_steps += d.site_steps;
+            total_secs += d.seconds;
+            z_points.push((p_index as f64 + 1.0 + 0.02 * (z_points.len() % 27) as f64, z, None));
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {rel:+.2e} | {z:.1} | {e1_rel} | {e1_z} | {} | {:.0} | {:.3e} | {:.1} |",
+                point.0,
+                point.1,
+                point.2,
+                fmt_est(s_ref, 4),
+                fmt_est(s, 4),
+                if c.converged { "yes" } else { "no" },
+                c.run,
+                d.site_steps,
+                d.seconds
+            );
+        }
+        worst.push((preset, max_rel, max_z, covered, converged, total_steps, total_secs, here.len()));
+        let _ = writeln!(md);
+    }
+    let _ = writeln!(
+        md,
+        "Over the grid (fine at L = {FINE_SIZES:?} only: at L = 128 it alone would take about three hours of these \
+         two cores):\n\n| preset | points | worst abs(Δσ) / σ | worst apart | covered | converged | site-steps in all | s \
+         in all |\n|---|---|---|---|---|---|---|---|"
+    );
+    for (preset, max_rel, max_z, covered, converged, steps, secs, n) in worst {
+        let _ = writeln!(
+            md,
+            "| {} | {n} | {max_rel:.2e} | {max_z:.1} | {covered} of {n} | {converged} of {n} | {steps:.3e} | {secs:.0} |",
+            preset.name(),
         );
     }
     panels.push(Panel {
-        title: "Statistical error of one point".into(),
-        x: Axis::log("cost (site-steps)"),
-        y: Axis::log("error of <σ> / <σ>"),
-        layers: vec![Layer::Points { label: "window 0.5-8".into(), color: PALETTE[0].into(), points: win_pts }],
+        title: "Preset against reference (§5): |Δσ| / error".into(),
+        x: Axis::linear("draft · standard · fine"),
+        y: Axis::linear("apart"),
+        layers: vec![
+            Layer::Points { label: "grid points".into(), color: PALETTE[0].into(), points: z_points },
+            Layer::Line {
+                label: "2 errors".into(),
+                color: PALETTE[6].into(),
+                dashed: true,
+                points: vec![(1.0, 2.0), (3.6, 2.0)],
+            },
+        ],
     });
+}
 
+fn section_slip(study: &Study, md: &mut String) {
+    eprintln!("6. slip deviation");
+    let slip = |preset: Preset| PointSpec { preset: Some(preset), ..lattice(SceneKind::SlipOrientation, 0.3, 0.1, 64) };
+    let reference = PointSpec { windows: Some(40), replicas: Some(8), seed: Some(7), ..slip(Preset::Standard) };
+    let r = &study.run_all(&[reference])[0];
+    let d_ref = scalar(r, "delta");
     let _ = writeln!(
         md,
-        "\n## 5. System size (flow point, Euler dt = 0.01, transient 4, window 4)\n\nReference: L = 128. The finite-size shift is physics, not \
-         integration error: it is listed so that L can be chosen with its cost in view.\n\n| setting | <σ> | Δσ / σ | apart | \
-         <e1> | Δe1 / e1 | apart | site-steps | s |\n|---|---|---|---|---|---|---|---|---|"
+        "\n## 6. Slip deviation\n\nδ = (θ+ − θ−)/2 − 45° at alpha = 0.3, gd = 0.1, L = 64, in degrees, each preset \
+         over 4 seeds (their mean and its error) against a reference of 8 replicas x 40 windows ({}).\n\n| preset | δ \
+         (deg) | Δδ (deg) | apart | spread of the seeds / mean stated error | site-steps | s |\n|---|---|---|---|---|---|---|",
+        fmt_est(d_ref, 2)
     );
-    mean_rows(&mut md, &l_groups, l_ref);
-    let l_pts: Vec<(f64, f64, Option<f64>)> =
-        l_groups.iter().zip(sizes).map(|(g, l)| (l as f64, g.est("sigma").value, Some(g.est("sigma").error))).collect();
-    panels.push(Panel {
-        title: "Flow stress against L".into(),
-        x: Axis::log("L"),
-        y: Axis::linear("<σ>"),
-        layers: vec![Layer::Points { label: "α=0.2, γ̇=0.1".into(), color: PALETTE[1].into(), points: l_pts }],
-    });
-
-    let _ = writeln!(
-        md,
-        "\n## 6. Slip deviation (slip point)\n\nδ = (θ+ − θ−)/2 − 45°, in degrees. Reference: {}.\n\n| setting | δ (deg) \
-         | Δδ (deg) | apart | site-steps | s |\n|---|---|---|---|---|---|",
-        slip_ref.label
-    );
-    let d_ref = slip_ref.est("delta");
-    let mut slip_pts = Vec::new();
-    for g in &slip_groups {
-        let d = g.est("delta");
-        let (steps, secs) = g.cost();
-        slip_pts.push((steps, d.value, Some(d.error)));
+    for preset in [Preset::Draft, Preset::Standard, Preset::Fine] {
+        let done = study.run_all(&seeded(&slip(preset), 1..=4));
+        let runs: Vec<&Done> = done.iter().collect();
+        let d = mean_of(&runs, "delta");
+        let values: Vec<f64> = runs.iter().map(|x| scalar(x, "delta").value).collect();
+        let stated = runs.iter().map(|x| scalar(x, "delta").error).sum::<f64>() / runs.len() as f64;
         let _ = writeln!(
             md,
-            "| {} | {} | {:+.2} | {:.1} | {steps:.3e} | {secs:.2} |",
-            g.label,
+            "| {} | {} | {:+.2} | {:.1} | {:.2} | {:.3e} | {:.1} |",
+            preset.name(),
             fmt_est(d, 2),
             d.value - d_ref.value,
-            sigmas(d, d_ref)
+            sigmas(d, d_ref),
+            mean_sd(&values).1 / stated,
+            runs[0].site_steps,
+            median(runs.iter().map(|x| x.seconds).collect())
         );
     }
-    // Settings that differ only in dt should agree; their scatter against the quoted errors says
-    // whether those errors are honest.
-    let same: Vec<Estimate> = slip_groups[..4].iter().map(|g| g.est("delta")).collect();
-    let w: f64 = same.iter().map(|e| 1.0 / e.error.powi(2)).sum();
-    let mean = same.iter().map(|e| e.value / e.error.powi(2)).sum::<f64>() / w;
-    let chi2 = same.iter().map(|e| ((e.value - mean) / e.error).powi(2)).sum::<f64>() / (same.len() - 1) as f64;
-    let _ = writeln!(
-        md,
-        "\nThe reference and the three Euler settings differ only in dt (an effect far below 0.1° by §1-2), yet their \
-         reduced χ² about their weighted mean is {chi2:.1}: the quoted error of δ (from the scatter of a run's windows, \
-         blocked, combined over seeds) understates the real scatter by about √χ² = {:.1}: a run's windows share its \
-         disorder and its slow evolution, so one run's δ stays off the ensemble mean by more than its windows say. \
-         Sweeps should run several seeds (the sweep fits then use the seeds' scatter); read δ differences below \
-         ~{:.1}° between single settings as noise.",
-        chi2.sqrt(),
-        3.0 * chi2.sqrt() * same[1].error
-    );
-    panels.push(Panel {
-        title: "Slip deviation δ (α=0.3)".into(),
-        x: Axis::log("cost (site-steps)"),
-        y: Axis::linear("δ (degrees)"),
-        layers: vec![Layer::Points { label: "settings of §5".into(), color: PALETTE[2].into(), points: slip_pts }],
-    });
+}
 
+fn section_precision(study: &Study, md: &mut String) {
+    eprintln!("7. precision");
     let _ = writeln!(
         md,
-        "\n## 7. Presets\n\nA sweep or point may name `\"preset\": \"draft\" | \"standard\" | \"fine\"` (default \
-         `standard`); fields given explicitly win over the preset. Each result records its preset (a column of \
-         `results.csv`) and the preset's expected systematic error as scalars `preset_error_sigma`, \
-         `preset_error_e1`, `preset_error_delta` (in the observable's units), beside the statistical error of every \
-         scalar.\n\n| preset | dt | integrator | lattice precision | transients | averaging windows | expected systematic error (σ, e1 relative; δ degrees) |\n|---|---|---|---|---|---|---|"
+        "\n## 7. Precision\n\n`\"precision\": \"f32\"` computes the lattice's forces, rates and FFTs in single precision \
+         on a double-precision state (strains and basins stay f64, so small increments of large strains are not \
+         rounded away); §1 shows it adds only round-off to a trajectory. Steady means of the standard preset at \
+         alpha = 0.2, gd = 0.1, L = 64, 4 seeds, in each precision (the step's speed in each is in \
+         `docs/PERFORMANCE.md`):\n\n| precision | <σ> | <e1> | σ apart | e1 apart | s |\n|---|---|---|---|---|---|"
     );
-    for preset in presets {
-        let e = preset.expected_error();
+    let point = lattice(SceneKind::FlowCurve, 0.2, 0.1, 64);
+    let f64_runs = study.run_all(&seeded(&PointSpec { precision: Some(Precision::F64), ..point.clone() }, 1..=4));
+    let f32_runs = study.run_all(&seeded(&PointSpec { precision: Some(Precision::F32), ..point }, 1..=4));
+    let a: Vec<&Done> = f64_runs.iter().collect();
+    let b: Vec<&Done> = f32_runs.iter().collect();
+    for (label, runs) in [("f64", &a), ("f32", &b)] {
+        let (s, e) = (mean_of(runs, "sigma"), mean_of(runs, "e1"));
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | x{} | x{} | {:.0e}, {:.0e}, {:.2} |",
+            "| {label} | {} | {} | {:.1} | {:.1} | {:.1} |",
+            fmt_est(s, 4),
+            fmt_est(e, 5),
+            sigmas(s, mean_of(&a, "sigma")),
+            sigmas(e, mean_of(&a, "e1")),
+            median(runs.iter().map(|x| x.seconds).collect())
+        );
+    }
+}
+
+fn section_presets(md: &mut String) {
+    let _ = writeln!(
+        md,
+        "\n## 8. The presets\n\nA sweep or point may name `\"preset\": \"draft\" | \"standard\" | \"fine\"` (default \
+         `standard`); fields given explicitly win. A lattice average runs each replica for the first run, checks \
+         where its transient ends, whether its averaged part still drifts and whether its targets are met, and \
+         doubles the run until they pass or the budget is spent; its result says which (`converged`, `target_met`, \
+         `stopped`), where the steady state began, and states its own measured errors.\n\n| preset | dt | integrator | \
+         lattice precision | replicas | first run (strain) | budget (strain) | targets |\n|---|---|---|---|---|---|---|---|"
+    );
+    for preset in Preset::ALL {
+        let targets = preset
+            .targets(yieldsweep_core::spec::Control::Strain)
+            .into_iter()
+            .map(|(k, v)| format!("{k} {}", serde_json::to_value(v).expect("serialises").as_str().unwrap_or("")))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {targets} |",
             preset.name(),
             preset.dt(),
             integrator_name(preset.integrator()),
             if preset.precision() == Precision::F32 { "f32" } else { "f64" },
-            preset.transient_factor(),
-            preset.window_factor(),
-            e.sigma_rel,
-            e.e1_rel,
-            e.delta_deg
+            preset.replicas(),
+            preset.min_strain(),
+            preset.max_strain()
         );
     }
-    let _ = writeln!(
-        md,
-        "\nMeasured on the reference points (mean over {} seeds, against the converged references of §3 and §6):\n\n| point | preset \
-         | <σ> or δ | Δ | Δ relative | apart | site-steps | s |\n|---|---|---|---|---|---|---|---|",
-        SEEDS.len()
-    );
-    for (i, g) in preset_groups.iter().enumerate() {
-        let (steps, secs) = g.cost();
-        let rows: Vec<(&str, Estimate, Estimate)> = if i < presets.len() {
-            vec![("flow <σ>", g.est("sigma"), s_conv), ("flow <e1>", g.est("e1"), e_conv)]
-        } else {
-            vec![("slip δ", g.est("delta"), d_ref)]
-        };
-        for (point, est, reference) in rows {
-            against_reference_row(&mut md, &format!("{point} | {}", g.label), est, reference, (steps, secs));
-        }
-    }
-    let _ = writeln!(
-        md,
-        "\n## 8. Precision\n\n`\"precision\": \"f32\"` computes the lattice's forces, rates and FFTs in single precision \
-         on a double-precision state (strains and basins stay f64, so small increments of large strains are not \
-         rounded away). On the deterministic start of §1 at dt = 0.01, the largest stress difference between f32 and \
-         f64 rates, relative to the stress, is the round-off alone, \
-         and small beside the time-step error of the same run (the last column):\n\n| integrator | f32 against f64, same dt | f32 against the reference of §1 |\n|---|---|---|"
-    );
-    for (integrator, gap, total) in &rounding {
-        let _ = writeln!(md, "| {} | {gap:.2e} | {total:.2e} |", integrator_name(*integrator));
-    }
-    let _ = writeln!(
-        md,
-        "\nSteady means at the standard settings (Euler dt = 0.01, transients x4), against the converged references of \
-         §3 (flow) and §6 (slip); the seconds column is the cost (same site-steps; the step's speed in each precision \
-         is in `docs/PERFORMANCE.md`):\n\n| setting | <σ> or δ | Δ | Δ relative | apart | site-steps | s |\n|---|---|---|---|---|---|---|"
-    );
-    for g in &precision_groups {
-        let (steps, secs) = g.cost();
-        let rows: Vec<(&str, Estimate, Estimate)> = if g.label.starts_with("flow") {
-            vec![("<σ>", g.est("sigma"), s_conv), ("<e1>", g.est("e1"), e_conv)]
-        } else {
-            vec![("δ", g.est("delta"), d_ref)]
-        };
-        for (observable, est, reference) in rows {
-            against_reference_row(&mut md, &format!("{} {observable}", g.label), est, reference, (steps, secs));
-        }
-    }
-
-    let elapsed = started.elapsed().as_secs_f64();
-    let md = md.replacen("(0 s on", &format!("({elapsed:.0} s on"), 1);
-    std::fs::create_dir_all(&out_dir).expect("output directory");
-    std::fs::write(format!("{out_dir}/ACCURACY.md"), md).expect("write ACCURACY.md");
-    std::fs::write(format!("{out_dir}/accuracy.svg"), render(&panels)).expect("write accuracy.svg");
-    eprintln!("wrote {out_dir}/ACCURACY.md and {out_dir}/accuracy.svg in {elapsed:.0} s");
 }

@@ -433,7 +433,7 @@ async fn result(
         "solver_version": outcome.solver_version,
         "seed": outcome.seed,
         "scalars": outcome.scalars,
-        "stationary": outcome.stationary,
+        "convergence": outcome.convergence,
         "warnings": outcome.warnings,
         "steps": outcome.steps,
         "maps": outcome.maps.iter().map(|m| &m.name).collect::<Vec<_>>(),

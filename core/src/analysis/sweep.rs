@@ -7,7 +7,7 @@
 //! | slip orientation | `delta(alpha)` slope, beside Mohr-Coulomb `phi/2` and Karimi-Barrat `pi/4 - acos(sin(phi0)/2)/2` |
 //! | failure envelope, local friction | `sigma_c(p)` slope `sin phi` (or `sin phi0`) per alpha, and `phi(alpha)` slope |
 //! | non-uniform yielding | frozen fraction, strain spread against alpha |
-//! | annealed | overshoot and band-width exponent against alpha |
+//! | annealed | overshoot (over the converged flow stress at the loading rate) and band-width exponent against alpha |
 
 use std::collections::BTreeMap;
 
@@ -205,7 +205,8 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
             }
         }
         SceneKind::Annealed => {
-            for name in ["overshoot", "sigma_peak", "sigma_plateau", "band_exponent", "band_width_final"] {
+            for name in ["overshoot", "sigma_peak", "sigma_flow", "sigma_plateau", "band_exponent", "band_width_final"]
+            {
                 for (alpha, data) in by_alpha(rows, |_| Some(0.0), name) {
                     for d in data {
                         out.push(row("annealed", Some(alpha.0), name, d.y, d.err, 1));

@@ -166,7 +166,7 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, parallelism: Parallelis
                         continue;
                     }
                 };
-                let PointRun::OneSite { params, protocol } = point.run else {
+                let PointRun::OneSite { params, protocol } = point.run.clone() else {
                     let result = run_prepared(normalized, &point, &mut *observer, parallelism);
                     source.done(key, result);
                     continue;
@@ -183,7 +183,7 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, parallelism: Parallelis
                     // A panic must still report, or the batch would wait for this lane forever
                     // (and a worker would keep its leases alive): the point fails instead.
                     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        scenes::steady::run(view, &point, &protocol, &[], &mut *observer)
+                        scenes::steady::run(vec![view], &point, &protocol, &[], &mut *observer)
                             .and_then(|r| finish(normalized, &point, r))
                     }))
                     .unwrap_or_else(|panic| Err(RunError::Panicked(panic_message(&*panic))));

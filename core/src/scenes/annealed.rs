@@ -1,15 +1,18 @@
-//! Annealed samples (Fig. 8-10): a steady state at the loading rate, then annealing at zero applied
-//! stress with
+//! Annealed samples (Fig. 8-10): a steady state at the loading rate (run until it is detected,
+//! or for a given `prep_strain`), then annealing at zero applied stress with
 //! `de0/dt = D lap(e0)` for the basin centres of e2 and e3 while the strains relax, optionally
 //! finished at the paper's long-annealing limit (e0 uniform, then a relaxation), then loading at
 //! the same rate.
 //!
-//! Reports the stress-strain curve of the loading (the series, strain from the loading start), the
-//! stress peak, plateau and overshoot, the accumulated-strain maps of windows A (ending at the
+//! Reports the flow stress of the steady state prepared (`sigma_flow`, `e1_flow`, with errors and
+//! how it converged), the stress-strain curve of the loading (the series, strain from the loading
+//! start), the stress peak, the plateau at the end of the loading, the overshoot over the flow
+//! stress (the loading of strain 1 is far too short to reach steady state again, so its end is not
+//! the reference), the accumulated-strain maps of windows A (ending at the
 //! peak), B (starting at it) and C (the last), the e1 map after C and its change over the loading,
 //! and the shear-band width against strain since the peak with its power-law exponent.
 
-use super::steady::WindowStats;
+use super::averaging::Averager;
 use super::{activity_since, scaled_difference};
 use crate::analysis::{band, fit};
 use crate::lattice::Lattice;
@@ -19,7 +22,7 @@ use crate::params::Drive;
 use crate::real::Real;
 use crate::run::{steps_for, Dynamics, RunError, Runner};
 use crate::spec::{AnnealProtocol, Point, Span};
-use crate::stats::BlockAverager;
+use crate::stats::autocorr;
 
 /// Relaxation after e0 is made uniform, in time units.
 const RELAX_TIME: f64 = 50.0;
@@ -65,7 +68,8 @@ pub fn run<R: Real>(
     let (drive, dt) = (model.drive(), model.dt());
     let Drive::Strain { gd } = drive else { unreachable!("validated: annealed is strain-controlled") };
     let l = model.size();
-    let n_prep = steps_for(Span::Strain(protocol.prep_strain), drive, dt);
+    let prep = &protocol.prep;
+    let n_prep = steps_for(prep.transient.unwrap_or(prep.first_run), drive, dt);
     let n_anneal = steps_for(Span::Time(protocol.anneal_time), drive, dt);
     let n_relax = if protocol.uniform { steps_for(Span::Time(RELAX_TIME), drive, dt) } else { 0 };
     let h = 0.5 * protocol.map_window;
@@ -73,51 +77,55 @@ pub fn run<R: Real>(
     let n_per_snapshot = steps_for(Span::Strain(h), drive, dt).max(1);
     let n_load = n_snapshots * n_per_snapshot;
     let total = n_prep + n_anneal + n_relax + n_load;
-    let mut runner = Runner::new(model, observer, total, n_load, point.series_points);
+    let mut runner = Runner::new(vec![model], observer, total, n_load, point.series_points);
     runner.recording = false;
-    runner.run("prepare", n_prep, |_, _| {})?;
+    let mut flow = Averager::new(prep, drive, dt, 1);
+    match prep.transient {
+        Some(_) => flow.run_fixed(&mut runner, "prepare", n_prep)?,
+        None => flow.search(&mut runner, true, n_anneal + n_relax + n_load, "prepare")?,
+    }
+    let flow = flow.finish(l * l, true);
+    runner.plan(runner.steps() + n_anneal + n_relax + n_load);
 
     // Annealing at gd = 0: strains relax while the basin centres diffuse.
-    let energy_before = runner.model.energy();
-    let jumps_before = runner.model.jumps;
+    let energy_before = runner.model().energy();
+    let jumps_before = runner.model().jumps;
     // "Stop driving": no applied stress, so the sample unloads while it anneals and the loading
     // starts from a stress-free state.
-    runner.model.set_drive(Drive::Stress { sigma: 0.0 });
+    runner.models[0].set_drive(Drive::Stress { sigma: 0.0 });
     let rate = protocol.diffusion * dt;
     let mut scratch = vec![0.0; l * l];
     for _ in 0..n_anneal {
-        runner.run("anneal", 1, |_, _| {})?;
+        runner.run("anneal", 1, |_, _, _| {})?;
         if rate > 0.0 {
-            let m = &mut runner.model;
+            let m = &mut runner.models[0];
             diffuse(&mut m.basins2.e0, &mut scratch, l, rate);
             diffuse(&mut m.basins3.e0, &mut scratch, l, rate);
             m.settle_basins();
         }
     }
     if protocol.uniform {
-        make_uniform(&mut runner.model);
-        runner.run("relax", n_relax, |_, _| {})?;
+        make_uniform(&mut runner.models[0]);
+        runner.run("relax", n_relax, |_, _, _| {})?;
     }
-    let energy_after = runner.model.energy();
-    let anneal_jumps = runner.model.jumps - jumps_before;
+    let energy_after = runner.model().energy();
+    let anneal_jumps = runner.model().jumps - jumps_before;
 
     // Loading, with snapshots every half map window.
-    runner.model.set_drive(drive);
+    runner.models[0].set_drive(drive);
     runner.recording = true;
-    runner.strain_origin = runner.model.strain();
-    let e1_start = runner.model.e[0].clone();
-    let mut e2_snaps = vec![runner.model.e[1].clone()];
-    let mut act_snaps = vec![runner.model.activity.clone()];
+    runner.strain_origin = runner.model().strain();
+    let e1_start = runner.model().e[0].clone();
+    let mut e2_snaps = vec![runner.model().e[1].clone()];
+    let mut act_snaps = vec![runner.model().activity.clone()];
     let bin_steps = steps_for(Span::Strain(protocol.map_window / BINS_PER_WINDOW), drive, dt).max(1);
     let mut bins = Vec::new();
     let mut bin = (0.0, 0u64);
     let plateau_start = ((1.0 - PLATEAU_FRACTION) * n_load as f64) as u64;
-    let mut plateau = BlockAverager::new(n_load - plateau_start);
-    let mut stats = WindowStats::new(n_load);
+    let mut plateau = Vec::new();
     let mut step = 0u64;
     for _ in 0..n_snapshots {
-        runner.run("load", n_per_snapshot, |m, s| {
-            stats.push(m, s);
+        runner.run("load", n_per_snapshot, |_, _, s| {
             bin.0 += s.stress;
             bin.1 += 1;
             if bin.1 == bin_steps {
@@ -129,8 +137,8 @@ pub fn run<R: Real>(
             }
             step += 1;
         })?;
-        e2_snaps.push(runner.model.e[1].clone());
-        act_snaps.push(runner.model.activity.clone());
+        e2_snaps.push(runner.model().e[1].clone());
+        act_snaps.push(runner.model().activity.clone());
     }
     runner.flush_row();
 
@@ -138,12 +146,14 @@ pub fn run<R: Real>(
     let (peak_bin, sigma_peak) =
         bins.iter().enumerate().fold((0, f64::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
     let strain_peak = (peak_bin as f64 + 0.5) * bin_width;
-    let plateau = plateau.estimate();
+    let plateau = autocorr::analyse(&plateau);
+    let plateau_mean = plateau.map_or(f64::NAN, |p| p.mean);
     // The peak is one bin: its uncertainty is the bins' scatter about the plateau, so an overshoot
-    // is only meaningful when it stands several of these above the plateau.
+    // is only meaningful when it stands several of these above the flow stress.
     let tail = &bins[((1.0 - PLATEAU_FRACTION) * bins.len() as f64) as usize..];
-    let bin_noise = (tail.iter().map(|b| (b - plateau.mean).powi(2)).sum::<f64>() / tail.len().max(2) as f64).sqrt();
-    let overshoot_err = (bin_noise.powi(2) + plateau.error.unwrap_or(0.0).powi(2)).sqrt();
+    let bin_noise = (tail.iter().map(|b| (b - plateau_mean).powi(2)).sum::<f64>() / tail.len().max(2) as f64).sqrt();
+    let sigma_flow = &flow.measured;
+    let overshoot_err = (bin_noise.powi(2) + sigma_flow.error.unwrap_or(0.0).powi(2)).sqrt();
     let k_peak = ((strain_peak / h).round() as usize).min(e2_snaps.len() - 1);
     let last = e2_snaps.len() - 1;
     let window = |a: usize, b: usize| scaled_difference(&e2_snaps[b], &e2_snaps[a], 1.0 / ((b - a) as f64 * h));
@@ -153,7 +163,7 @@ pub fn run<R: Real>(
         FieldMap { name: "window_b".into(), l, values: window(b1.saturating_sub(2).min(k_peak), b1) },
         FieldMap { name: "window_c".into(), l, values: window(last - 2, last) },
     ];
-    let e1_end = runner.model.e[0].clone();
+    let e1_end = runner.model().e[0].clone();
     maps.push(FieldMap { name: "e1_change".into(), l, values: scaled_difference(&e1_end, &e1_start, 1.0) });
     maps.push(FieldMap { name: "e1".into(), l, values: e1_end });
 
@@ -164,14 +174,14 @@ pub fn run<R: Real>(
     let exponent = fit::power_law(&widths);
 
     let sites = l * l;
-    let load_strain = runner.model.strain() - runner.strain_origin;
-    let (mut scalars, _) = stats.scalars(drive, true, sites, load_strain);
-    scalars.retain(|s| s.name != "sigma");
+    let renamed = |s: &Scalar, name: &str| Scalar { name: name.into(), ..s.clone() };
+    let mut scalars = vec![renamed(sigma_flow, "sigma_flow")];
+    scalars.extend(flow.scalars.iter().find(|s| s.name == "e1").map(|s| renamed(s, "e1_flow")));
     scalars.extend([
         Scalar::new("sigma_peak", sigma_peak, None),
         Scalar::new("strain_peak", strain_peak, None),
-        Scalar::new("sigma_plateau", plateau.mean, plateau.error),
-        Scalar::new("overshoot", sigma_peak - plateau.mean, Some(overshoot_err)),
+        Scalar::new("sigma_plateau", plateau_mean, plateau.map(|p| p.error)),
+        Scalar::new("overshoot", sigma_peak - sigma_flow.value, Some(overshoot_err)),
         Scalar::new("energy_before_anneal", energy_before, None),
         Scalar::new("energy_after_anneal", energy_after, None),
         Scalar::new("anneal_jumps_per_site", anneal_jumps as f64 / sites as f64, None),
@@ -180,7 +190,7 @@ pub fn run<R: Real>(
     if let Some(w) = widths.last() {
         scalars.push(Scalar::new("band_width_final", w[1], None));
     }
-    let mut warnings = Vec::new();
+    let mut warnings: Vec<String> = flow.warnings.iter().map(|w| format!("preparation: {w}")).collect();
     match exponent {
         Some(fit) => scalars.push(Scalar::new("band_exponent", fit.slope, Some(fit.slope_err))),
         None => warnings.push("too few windows after the peak to fit the band-width exponent".into()),
@@ -190,9 +200,9 @@ pub fn run<R: Real>(
     }
     Ok(SceneResult {
         scalars,
-        stationary: None,
+        convergence: Some(flow.convergence),
         warnings,
-        steps: total,
+        steps: runner.steps(),
         series: std::mem::take(&mut runner.rows),
         maps,
         curves: vec![Curve {

@@ -9,6 +9,7 @@
 //! | `annealed` | [`annealed`] |
 
 pub mod annealed;
+pub(crate) mod averaging;
 pub mod local_yield;
 pub mod slip;
 pub mod steady;

@@ -1,82 +1,105 @@
-//! Slip orientation (Fig. 4-5): after a transient, consecutive strain windows; in each, the map of
-//! accumulated e2 and its angles of maximum correlation near ±45° (rays out to `L/4`). Reports the
-//! angles and the deviation `delta` with their standard errors over windows, the flow averages,
-//! the last window's map and the window-averaged autocorrelation.
+//! Slip orientation (Fig. 4-5): the steady state reached (detected, or after a given transient),
+//! then consecutive strain windows of every replica; in each, the map of accumulated e2 and its
+//! angles of maximum correlation near ±45° (rays out to `L/4`). Reports the angles and the
+//! deviation `delta` with errors over windows and replicas, the flow averages, the last window's
+//! map (replica 0) and the autocorrelation averaged over windows and replicas.
 
+use super::averaging::Averager;
 use super::scaled_difference;
-use super::steady::{window_warnings, WindowStats};
+use super::steady::first_plan;
 use crate::analysis::correlation::{autocorrelation, slip_angles};
 use crate::lattice::Lattice;
 use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
 use crate::real::Real;
 use crate::run::{steps_for, Dynamics, RunError, Runner};
-use crate::spec::{Point, Protocol};
-use crate::stats::blocking_error_with;
+use crate::spec::{Point, Protocol, Span};
+use crate::stats::autocorr::{self, Correlated};
+use crate::stats::replicas;
 
-/// Fewest blocks a blocking level over the windows may keep: consecutive windows are correlated
-/// (the deviation drifts over strains of several windows), so the error of their mean is the
-/// largest standard error over blocking levels down to this many blocks (docs/ACCURACY.md §6).
-const MIN_WINDOW_BLOCKS: usize = 4;
-
-/// Mean and its standard error over windows (no error for fewer than two windows).
-fn mean_and_error(x: &[f64]) -> (f64, Option<f64>) {
-    let n = x.len() as f64;
-    let m = x.iter().sum::<f64>() / n;
-    (m, blocking_error_with(x, MIN_WINDOW_BLOCKS.min(x.len())))
+/// A window series' mean with its error over windows and replicas: each replica's windows are
+/// correlated (the deviation drifts over strains of several windows), so each replica's error
+/// is its autocorrelation-aware one, and the replicas' spread covers what one run cannot see.
+fn over_windows(name: &str, per_replica: &[Vec<f64>]) -> Scalar {
+    let analyses: Option<Vec<Correlated>> = per_replica
+        .iter()
+        .map(|x| {
+            autocorr::analyse(x).or_else(|| {
+                let mean = x.iter().sum::<f64>() / x.len().max(1) as f64;
+                Some(Correlated { mean, variance: 0.0, tau: 0.5, n_eff: 1.0, error: 0.0, settled: false })
+            })
+        })
+        .collect();
+    let n = per_replica.first().map_or(0, Vec::len);
+    match analyses.and_then(|a| replicas::combine(&a, n)) {
+        Some(c) if n >= 2 || per_replica.len() >= 2 => {
+            Scalar { name: name.into(), value: c.mean, error: Some(c.error), tau: None, n_eff: Some(c.n_eff) }
+        }
+        Some(c) => Scalar::new(name, c.mean, None),
+        None => Scalar::new(name, f64::NAN, None),
+    }
 }
 
 pub fn run<R: Real>(
-    model: Lattice<R>,
+    models: Vec<Lattice<R>>,
     point: &Point,
     protocol: &Protocol,
     windows: u32,
     observer: &mut dyn Observer,
 ) -> Result<SceneResult, RunError> {
-    let (drive, dt) = (model.drive(), model.dt());
-    let l = model.size();
-    let n_transient = steps_for(protocol.transient, drive, dt);
-    let n_window = steps_for(protocol.window, drive, dt).max(1);
-    let total = n_transient + u64::from(windows) * n_window;
-    let mut runner = Runner::new(model, observer, total, total, point.series_points);
-    runner.run("transient", n_transient, |_, _| {})?;
+    let (drive, dt) = (models[0].drive(), models[0].dt());
+    let l = models[0].size();
+    let window = protocol.window.expect("validated: slip windows are fixed");
+    let n_window = steps_for(window, drive, dt).max(1);
+    let all_windows = match window {
+        Span::Strain(w) => Span::Strain(w * f64::from(windows)),
+        Span::Time(w) => Span::Time(w * f64::from(windows)),
+    };
+    let plan = first_plan(&Protocol { window: Some(all_windows), ..protocol.clone() }, |sp| steps_for(sp, drive, dt));
+    let replicas = models.len();
+    let mut runner = Runner::new(models, observer, plan, plan, point.series_points);
+    let mut avg = Averager::new(protocol, drive, dt, replicas);
+    avg.transient(&mut runner, Some(all_windows))?;
     let radius = l as f64 / 4.0;
-    let mut stats = WindowStats::new(u64::from(windows) * n_window);
-    let start_strain = runner.model.strain();
-    let (mut plus, mut minus, mut delta) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut plus, mut minus, mut delta) =
+        (vec![Vec::new(); replicas], vec![Vec::new(); replicas], vec![Vec::new(); replicas]);
     let mut mean_corr = vec![0.0; l * l];
     let mut last_map = Vec::new();
+    let share = 1.0 / (f64::from(windows) * replicas as f64);
     for _ in 0..windows {
-        let e2_start = runner.model.e[1].clone();
-        let s0 = runner.model.strain();
-        runner.run("windows", n_window, |m, s| stats.push(m, s))?;
-        let done = runner.model.strain() - s0;
-        let map = scaled_difference(&runner.model.e[1], &e2_start, 1.0 / done);
-        let a = slip_angles(&map, l, radius);
-        plus.push(a.theta_plus);
-        minus.push(a.theta_minus);
-        delta.push(a.delta);
-        for (acc, c) in mean_corr.iter_mut().zip(autocorrelation(&map, l)) {
-            *acc += c / f64::from(windows);
+        let starts: Vec<(Vec<f64>, f64)> = runner.models.iter().map(|m| (m.e[1].clone(), m.strain())).collect();
+        avg.run_fixed(&mut runner, "windows", n_window)?;
+        for (r, (m, (e2_start, s0))) in runner.models.iter().zip(&starts).enumerate() {
+            let map = scaled_difference(&m.e[1], e2_start, 1.0 / (m.strain() - s0));
+            let a = slip_angles(&map, l, radius);
+            plus[r].push(a.theta_plus);
+            minus[r].push(a.theta_minus);
+            delta[r].push(a.delta);
+            for (acc, c) in mean_corr.iter_mut().zip(autocorrelation(&map, l)) {
+                *acc += c * share;
+            }
+            if r == 0 {
+                last_map = map;
+            }
         }
-        last_map = map;
     }
     runner.flush_row();
-    let strain = runner.model.strain() - start_strain;
-    let (mut scalars, stationary) = stats.scalars(drive, true, l * l, strain);
+    let averages = avg.finish(l * l, true);
+    let mut scalars = averages.scalars;
     for (name, values) in [("theta_plus", &plus), ("theta_minus", &minus), ("delta", &delta)] {
-        let (m, e) = mean_and_error(values);
-        scalars.push(Scalar::new(name, m, e));
+        scalars.push(over_windows(name, values));
     }
-    let mut warnings = window_warnings(&scalars, stationary);
-    if plus.iter().chain(&minus).any(|t| t.abs() < 2.0 || t.abs() > 88.0) {
+    let mut warnings = averages.warnings;
+    if plus.iter().chain(&minus).flatten().any(|t| t.abs() < 2.0 || t.abs() > 88.0) {
         warnings.push("an angle hit the edge of the search range: the window shows no clear slip lines".into());
     }
+    let delta_by_window: Vec<[f64; 2]> =
+        (0..windows as usize).map(|w| [w as f64, delta.iter().map(|d| d[w]).sum::<f64>() / replicas as f64]).collect();
     Ok(SceneResult {
         scalars,
-        stationary,
+        convergence: Some(averages.convergence),
         warnings,
-        steps: total,
+        steps: runner.steps(),
         series: std::mem::take(&mut runner.rows),
         maps: vec![
             FieldMap { name: "accumulated_e2".into(), l, values: last_map },
@@ -86,7 +109,7 @@ pub fn run<R: Real>(
             name: "delta_by_window".into(),
             x: "window".into(),
             y: "delta_deg".into(),
-            points: delta.iter().enumerate().map(|(i, d)| [i as f64, *d]).collect(),
+            points: delta_by_window,
         }],
     })
 }

@@ -1,131 +1,73 @@
-//! Steady-state scenes: a transient, then an averaging window. Reports the mean stress (or rate
-//! under stress control), volume, shear e3 and energy with block-averaging errors, the plastic
-//! rate, a stationarity check, and the requested maps; `non_uniform_yielding` adds its
-//! non-uniformity numbers and how the spread of accumulated strain depends on the window.
+//! Steady-state scenes: the steady state reached (a transient given, or detected) and averaged
+//! (over a fixed window, or until the targets are met), by the replicas together
+//! ([`super::averaging`]). Reports the mean stress (or rate under stress control), volume, shear
+//! e3 and energy with errors that include the replicas' spread, the plastic rate, how the steady
+//! state was reached, and the requested maps (of replica 0, over the fixed window);
+//! `non_uniform_yielding` adds its non-uniformity numbers and how the spread of accumulated
+//! strain depends on the window.
 
+use super::averaging::Averager;
 use super::{activity_since, scaled_difference, Fields};
 use crate::analysis::{band, fit};
 use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
-use crate::params::Drive;
 use crate::run::{steps_for, Dynamics, RunError, Runner};
-use crate::spec::{MapKind, Point, Protocol, SceneKind};
-use crate::stats::{BlockAverager, Estimate};
+use crate::spec::{MapKind, Point, Protocol, SceneKind, Span};
 
-/// Averages over a window of known length.
-pub(crate) struct WindowStats {
-    pub stress: BlockAverager,
-    pub rate: BlockAverager,
-    pub e1: BlockAverager,
-    pub e3: BlockAverager,
-    energy: BlockAverager,
-    every_energy: u64,
-    steps: u64,
-    pub jumps: u64,
-}
-
-impl WindowStats {
-    pub fn new(n: u64) -> Self {
-        // Energy costs a pass over the sites about as dear as the forces: sample it about a
-        // thousand times, and at most every tenth step (samples closer than that are so
-        // correlated that they add nothing to the block-averaged estimate).
-        let every_energy = n.div_ceil(1000).max(10);
-        Self {
-            stress: BlockAverager::new(n),
-            rate: BlockAverager::new(n),
-            e1: BlockAverager::new(n),
-            e3: BlockAverager::new(n),
-            energy: BlockAverager::new(n / every_energy + 1),
-            every_energy,
-            steps: 0,
-            jumps: 0,
-        }
+/// Steps a plan expects for `protocol` before it knows how long its search lasts: the first run
+/// (or the given spans) and a fixed window after it.
+pub(crate) fn first_plan(protocol: &Protocol, steps: impl Fn(Span) -> u64) -> u64 {
+    match (protocol.transient, protocol.window) {
+        (Some(t), Some(w)) => steps(t) + steps(w),
+        (_, w) => steps(protocol.first_run) + w.map_or(0, &steps),
     }
-
-    pub fn push<M: Dynamics>(&mut self, m: &M, s: crate::run::Sample) {
-        self.stress.push(s.stress);
-        self.rate.push(s.rate);
-        self.e1.push(m.mean_e1());
-        self.e3.push(m.mean_e3());
-        if self.steps % self.every_energy == 0 {
-            self.energy.push(m.energy());
-        }
-        self.steps += 1;
-        self.jumps += s.jumps;
-    }
-
-    /// The common scalars: `sigma` (or `gd` under stress control), `e1`, `e3` (lattice),
-    /// `energy`, `plastic_rate` (jumps per site per unit strain); and stationarity.
-    pub fn scalars(&self, drive: Drive, lattice: bool, sites: usize, strain: f64) -> (Vec<Scalar>, Option<bool>) {
-        let s = |name: &str, e: Estimate| Scalar::new(name, e.mean, e.error);
-        let (mut out, stationary) = match drive {
-            Drive::Strain { .. } => (vec![s("sigma", self.stress.estimate())], self.stress.stationary()),
-            Drive::Stress { .. } => (vec![s("gd", self.rate.estimate())], self.rate.stationary()),
-        };
-        out.push(s("e1", self.e1.estimate()));
-        if lattice {
-            out.push(s("e3", self.e3.estimate()));
-        }
-        out.push(s("energy", self.energy.estimate()));
-        let rate = if strain.abs() > 0.0 { self.jumps as f64 / sites as f64 / strain } else { 0.0 };
-        out.push(Scalar::new("plastic_rate", rate, None));
-        out.push(Scalar::new("window_strain_done", strain, None));
-        (out, stationary)
-    }
-}
-
-/// Warnings every averaging scene shares.
-pub(crate) fn window_warnings(scalars: &[Scalar], stationary: Option<bool>) -> Vec<String> {
-    let mut w = Vec::new();
-    if stationary == Some(false) {
-        w.push(
-            "the two halves of the averaging window disagree beyond 3 standard errors: not yet stationary; lengthen the transient".into(),
-        );
-    }
-    if scalars.iter().any(|s| s.error.is_none() && ["sigma", "gd", "e1"].contains(&s.name.as_str())) {
-        w.push("window too short for an error estimate".into());
-    }
-    w
 }
 
 pub fn run<M: Dynamics + Fields>(
-    model: M,
+    models: Vec<M>,
     point: &Point,
     protocol: &Protocol,
     maps: &[MapKind],
     observer: &mut dyn Observer,
 ) -> Result<SceneResult, RunError> {
-    let (drive, dt) = (model.drive(), model.dt());
-    let n_transient = steps_for(protocol.transient, drive, dt);
-    let n_window = steps_for(protocol.window, drive, dt).max(1);
-    let total = n_transient + n_window;
-    let mut runner = Runner::new(model, observer, total, total, point.series_points);
-    runner.run("transient", n_transient, |_, _| {})?;
-    let start = runner.model.fields().filter(|_| !maps.is_empty()).map(|(_, _, e2, act)| (e2.to_vec(), act.to_vec()));
-    let start_strain = runner.model.strain();
-    let mut stats = WindowStats::new(n_window);
-    // Non-uniform yielding also snapshots e2 at 1/16, 1/8, ..., 1 of the window, to see whether the
-    // spread of accumulated strain dies out with the window (uniform flow) or persists.
-    let nested = point.scene == SceneKind::NonUniformYielding && start.is_some();
-    let marks: Vec<u64> =
-        if nested { NESTED_WINDOWS.iter().map(|d| (n_window / d).max(1)).collect() } else { vec![n_window] };
+    let (drive, dt) = (models[0].drive(), models[0].dt());
+    let steps = |sp: Span| steps_for(sp, drive, dt);
+    let plan = first_plan(protocol, steps);
+    let replicas = models.len();
+    let mut runner = Runner::new(models, observer, plan, plan, point.series_points);
+    let mut avg = Averager::new(protocol, drive, dt, replicas);
+    avg.transient(&mut runner, protocol.window)?;
     let mut snapshots = Vec::new();
-    let mut done = 0;
-    for mark in marks {
-        runner.run("window", mark - done, |m, s| stats.push(m, s))?;
-        done = mark;
-        if let (true, Some((_, _, e2, _))) = (nested, runner.model.fields()) {
-            snapshots.push((runner.model.strain() - start_strain, e2.to_vec()));
+    let mut start = None;
+    let mut start_strain = runner.model().strain();
+    if let Some(window) = protocol.window {
+        let n_window = steps(window).max(1);
+        start = runner.model().fields().filter(|_| !maps.is_empty()).map(|(_, _, e2, act)| (e2.to_vec(), act.to_vec()));
+        start_strain = runner.model().strain();
+        // Non-uniform yielding also snapshots e2 at 1/16, 1/8, ..., 1 of the window, to see
+        // whether the spread of accumulated strain dies out with the window (uniform flow) or
+        // persists.
+        let nested = point.scene == SceneKind::NonUniformYielding && start.is_some();
+        let marks: Vec<u64> =
+            if nested { NESTED_WINDOWS.iter().map(|d| (n_window / d).max(1)).collect() } else { vec![n_window] };
+        let mut done = 0;
+        for mark in marks {
+            avg.run_fixed(&mut runner, "window", mark - done)?;
+            done = mark;
+            if let (true, Some((_, _, e2, _))) = (nested, runner.model().fields()) {
+                snapshots.push((runner.model().strain() - start_strain, e2.to_vec()));
+            }
         }
     }
     runner.flush_row();
-    let strain = runner.model.strain() - start_strain;
-    let fields = runner.model.fields();
+    let fields = runner.model().fields();
     let sites = fields.map_or(1, |(l, ..)| l * l);
-    let (mut scalars, stationary) = stats.scalars(drive, fields.is_some(), sites, strain);
+    let averages = avg.finish(sites, fields.is_some());
+    let mut scalars = averages.scalars;
     let mut out_maps = Vec::new();
     let mut curves = Vec::new();
     if let (Some((l, e1, e2, activity)), Some((e2_start, act_start))) = (fields, start) {
+        let strain = runner.model().strain() - start_strain;
         let norm = if strain.abs() > 0.0 { 1.0 / strain } else { 1.0 };
         for kind in maps {
             let values = match kind {
@@ -142,12 +84,11 @@ pub fn run<M: Dynamics + Fields>(
             curves.push(curve);
         }
     }
-    let warnings = window_warnings(&scalars, stationary);
     Ok(SceneResult {
         scalars,
-        stationary,
-        warnings,
-        steps: total,
+        convergence: Some(averages.convergence),
+        warnings: averages.warnings,
+        steps: runner.steps(),
         series: std::mem::take(&mut runner.rows),
         maps: out_maps,
         curves,
