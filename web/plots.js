@@ -211,13 +211,26 @@ export function stressStrain(curves) {
   return figure("stress-strain", plot, `Stress-strain curves of ${curves.length} points.`);
 }
 
-/** One time-series column against strain (strain control) or time (stress control). */
-export function seriesPlot(series, x, y) {
-  const plot = Plot.plot({
-    width: 380, height: 240, grid: true, x: { label: x }, y: { label: y },
-    marks: [Plot.line(series, { x, y, stroke: "#2c5d9e" })],
-  });
-  return figure(`series-${y}`, plot, null);
+/**
+ * One time-series column against strain (strain control) or time (stress control). With the
+ * point's `convergence`, the averaged part is shaded and the detected start of the steady state
+ * marked (a dashed red line; solid when the run converged).
+ */
+export function seriesPlot(series, x, y, convergence) {
+  const marks = [];
+  if (convergence) {
+    const [from, to] = convergence.window;
+    marks.push(Plot.rectX([{ from, to }], { x1: "from", x2: "to", fill: "#2c5d9e", fillOpacity: 0.08 }));
+    marks.push(Plot.ruleX([convergence.equilibration], {
+      stroke: "#c0392b", strokeWidth: 1.5, strokeDasharray: convergence.converged ? null : "4,3",
+    }));
+  }
+  marks.push(Plot.line(series, { x, y, stroke: "#2c5d9e" }));
+  const plot = Plot.plot({ width: 380, height: 240, grid: true, x: { label: x }, y: { label: y }, marks });
+  const caption = convergence && y === "stress"
+    ? `Steady from ${x} ${fmt(convergence.equilibration)} (red${convergence.converged ? "" : ", dashed: not converged"}); shaded: averaged.`
+    : null;
+  return figure(`series-${y}`, plot, caption);
 }
 
 const MAP_LABELS = {

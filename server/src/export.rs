@@ -1,8 +1,12 @@
 //! A sweep's results as a table, one row per point: CSV for papers and spreadsheets, JSON for
 //! programs. Columns: `point_id, status, attempts, reused`, then every parameter of the
-//! normalized point spec in its own column (`seed` among them; lists joined by `;`), then
-//! `solver_version, stationary`, each scalar observable `NAME` with its standard error
-//! `NAME_err`, and `warnings`, `error`. Empty cells are values that do not apply or are unknown.
+//! normalized point spec in its own column (`seed` among them; lists joined by `;`, the target
+//! as `name=value` pairs), then `solver_version`, how the steady state was reached (`converged`,
+//! `target_met`, `stopped`, `replicas`, and in the run's unit, strain or time,
+//! `equilibration_strain`, `window_start_strain`, `run_strain`), each scalar observable `NAME`
+//! with its standard error `NAME_err` and, for time averages, the correlation behind it
+//! (`NAME_tau` in the run's unit, `NAME_n_eff`), and `warnings`, `error`. Empty cells are values
+//! that do not apply or are unknown.
 
 use axum::extract::{Path, State};
 use axum::http::header;
@@ -67,6 +71,9 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
     .await?;
     let mut params: Vec<String> = Vec::new();
     let mut scalars: Vec<String> = Vec::new();
+    // Scalars with a correlation time in some row, and the units of the rows' convergence.
+    let mut correlated: Vec<String> = Vec::new();
+    let mut units: Vec<String> = Vec::new();
     let mut parsed = Vec::with_capacity(rows.len());
     for ResultRow { id, status, attempts, reused, spec_json, solver_version, result_json, last_error } in rows {
         let spec: Map<String, Value> = serde_json::from_str(&spec_json).map_err(anyhow::Error::from)?;
@@ -82,26 +89,52 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
         let names =
             result["scalars"].as_array().into_iter().flatten().filter_map(|s| s["name"].as_str().map(String::from));
         merge_columns(&mut scalars, names);
+        let with_tau = result["scalars"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter(|s| !s["tau"].is_null())
+            .filter_map(|s| s["name"].as_str().map(String::from));
+        merge_columns(&mut correlated, with_tau);
+        if let Some(unit) = result["convergence"]["unit"].as_str().filter(|u| !units.iter().any(|x| x == u)) {
+            units.push(unit.to_string());
+        }
         parsed.push((id, status, attempts, reused, spec, solver_version, result, last_error));
     }
     let mut table = Table::default();
     table.columns.extend(["point_id", "status", "attempts", "reused"].map(String::from));
     table.columns.extend(params.iter().cloned());
-    table.columns.extend(["solver_version", "stationary"].map(String::from));
+    table.columns.extend(["solver_version", "converged", "target_met", "stopped", "replicas"].map(String::from));
+    for unit in &units {
+        table.columns.extend(["equilibration", "window_start", "run"].map(|c| format!("{c}_{unit}")));
+    }
     for s in &scalars {
         table.columns.push(s.clone());
         table.columns.push(format!("{s}_err"));
+        if correlated.contains(s) {
+            table.columns.push(format!("{s}_tau"));
+            table.columns.push(format!("{s}_n_eff"));
+        }
     }
     table.columns.extend(["warnings", "error"].map(String::from));
     for (id, status, attempts, reused, spec, version, result, error) in parsed {
         let mut row: Vec<Value> = vec![id.into(), status.into(), attempts.into(), reused.into()];
         row.extend(params.iter().map(|p| spec.get(p).cloned().unwrap_or(Value::Null)));
         row.push(version.into());
-        row.push(result["stationary"].clone());
+        let c = &result["convergence"];
+        row.extend(["converged", "target_met", "stopped", "replicas"].map(|k| c[k].clone()));
+        for unit in &units {
+            let mine = c["unit"].as_str() == Some(unit.as_str());
+            let cell = |v: &Value| if mine { v.clone() } else { Value::Null };
+            row.extend([cell(&c["equilibration"]), cell(&c["window"][0]), cell(&c["run"])]);
+        }
         for s in &scalars {
             let found = result["scalars"].as_array().and_then(|a| a.iter().find(|x| x["name"] == s.as_str()));
-            row.push(found.map_or(Value::Null, |x| x["value"].clone()));
-            row.push(found.map_or(Value::Null, |x| x["error"].clone()));
+            let field = |k: &str| found.map_or(Value::Null, |x| x[k].clone());
+            row.extend([field("value"), field("error")]);
+            if correlated.contains(s) {
+                row.extend([field("tau"), field("n_eff")]);
+            }
         }
         let warnings: Vec<&str> =
             result["warnings"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
@@ -137,6 +170,7 @@ fn cell(v: &Value) -> String {
         Value::Null => String::new(),
         Value::String(s) => s.clone(),
         Value::Array(a) => a.iter().map(cell).collect::<Vec<_>>().join(";"),
+        Value::Object(o) => o.iter().map(|(k, v)| format!("{k}={}", cell(v))).collect::<Vec<_>>().join(";"),
         other => other.to_string(),
     }
 }

@@ -55,6 +55,12 @@ const ANNEALED = {
   base: { L: 16, gd: 0.01, prep_strain: 0.2, anneal_time: 1, anneal_diffusion: 0.2, load_strain: 0.3, map_window: 0.05 },
   axes: { alpha: [0, 0.4] }, seeds: 1,
 };
+/** One small open-ended lattice average: its steady state detected, its targets met. */
+const CONVERGING = {
+  name: "browser test: convergence", scene: "flow_curve",
+  base: { L: 16, gd: 0.3, alpha: 0.2, preset: "draft" },
+  axes: {}, seeds: 1,
+};
 /** One tiny lattice point with maps. */
 const MAPS = {
   name: "browser test: maps", scene: "steady_state",
@@ -329,6 +335,31 @@ test("a heatmap renders with its colour bar and is not blank", async () => {
     if (name === "point") await page.locator('figure[data-plot="series-stress"] g[aria-label="line"] path').waitFor();
     await shoot(name);
   }
+});
+
+test("a point says how it converged and marks its steady state on the stress series", async () => {
+  const created = await api("/api/sweeps", CONVERGING);
+  await until("the lattice point to finish", async () => (await api(`/api/sweeps/${created.id}`)).status === "done", 120);
+  const [point] = await api(`/api/sweeps/${created.id}/points`);
+  const result = (await api(`/api/points/${point.id}`)).result;
+  await page.goto(`${url}/points/${point.id}`);
+  const caption = page.locator('figure[data-plot="series-stress"] figcaption');
+  await caption.waitFor();
+  const steady = result.convergence.equilibration;
+  assert.match(await caption.textContent(), new RegExp(`Steady from strain ${String(Number(steady.toPrecision(4)))}`));
+  // The steady state's start is a rule on the stress series, the averaged part a shaded band.
+  assert.ok(await page.locator('figure[data-plot="series-stress"] g[aria-label="rule"]').count() === 1);
+  assert.ok(await page.locator('figure[data-plot="series-stress"] g[aria-label="rect"]').count() === 1);
+  const text = await page.locator("dl.params").last().textContent();
+  assert.match(text, new RegExp(`converged${result.convergence.converged ? "yes" : "no"}`));
+  assert.match(text, /replicas2/);
+  assert.match(text, /τ = /, "the correlation behind an error is shown");
+  await shoot("point-convergence");
+  // The sweep's table flags the point's convergence where its numbers are read.
+  await page.goto(`${url}/sweeps/${created.id}`);
+  const row = page.locator(`#points tr[data-point-id="${point.id}"]`);
+  await row.waitFor();
+  assert.match(await row.textContent(), new RegExp(result.convergence.converged ? "yes" : "no"));
 });
 
 test("a bad submission shows the server's error beside the offending field", async () => {

@@ -7,6 +7,27 @@ import * as plots from "../plots.js";
 
 const SERIES_SHOWN = ["stress", "e1", "energy", "plastic_events"];
 
+/** How the run reached its steady state, as definition rows. */
+function convergenceRows(c) {
+  if (!c) return [];
+  const span = (v) => `${fmt(v)} (${c.unit})`;
+  return [
+    ["converged", c.converged ? "yes" : "no"],
+    ["steady from", span(c.equilibration)],
+    ["averaged over", `${fmt(c.window[0])} to ${fmt(c.window[1])} (${c.unit})`],
+    ["replicas", c.replicas],
+    ["targets met", c.target_met === null || c.target_met === undefined ? "no targets" : (c.target_met ? "yes" : "no")],
+    ["stopped", c.stopped === "budget" ? `budget spent (max ${span(c.budget)})` : c.stopped],
+  ];
+}
+
+/** A scalar as `value ± error`, with the correlation behind the error when it has one. */
+function scalarText(s, unit) {
+  const err = s.error != null ? ` ± ${fmt(s.error)}` : "";
+  const tau = s.tau != null ? ` (τ = ${fmt(s.tau)} ${unit}, ${fmt(s.n_eff)} independent samples)` : "";
+  return `${fmt(s.value)}${err}${tau}`;
+}
+
 function definitions(entries) {
   return h("dl", { class: "params" }, entries.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, typeof v === "object" ? JSON.stringify(v) : fmt(v))]));
 }
@@ -34,18 +55,20 @@ export async function render(main, id) {
       h("h2", {}, "Parameters"), definitions(Object.entries(spec)),
       h("h2", {}, "Results"),
       point.result
-        ? definitions([...scalars.map((s) => [s.name, `${fmt(s.value)}${s.error != null ? ` ± ${fmt(s.error)}` : ""}`]),
-          ["seed", point.result.seed], ["solver_version", point.result.solver_version],
-          ["stationary", String(point.result.stationary)], ["steps", point.result.steps]])
+        ? definitions([...scalars.map((s) => [s.name, scalarText(s, point.result.convergence?.unit ?? "strain")]),
+          ...convergenceRows(point.result.convergence),
+          ["seed", point.result.seed], ["solver_version", point.result.solver_version], ["steps", point.result.steps]])
         : h("p", { class: "muted" }, "Not finished yet."),
       ...(point.result?.warnings ?? []).map((w) => h("p", { class: "muted" }, `warning: ${w}`)),
       h("p", { class: "downloads" }, h("a", { href: `/api/points/${id}/series.csv`, download: `point-${id}-series.csv` }, "series.csv")));
     const series = await getCSV(`/api/points/${id}/series.csv`);
     const x = spec.control === "stress" ? "t" : "strain";
+    // The annealed scene's series is its loading; its convergence is the preparation's.
+    const steady = spec.scene === "annealed" ? null : point.result?.convergence;
     // A column that never changes (no plastic event in a short elastic run) is said, not drawn.
     const constant = (y) => series.every((r) => r[y] === series[0][y]);
     seriesArea.replaceChildren(...(series.length
-      ? SERIES_SHOWN.map((y) => (constant(y) ? h("p", { class: "muted" }, `${y}: ${fmt(series[0][y])} throughout`) : plots.seriesPlot(series, x, y)))
+      ? SERIES_SHOWN.map((y) => (constant(y) ? h("p", { class: "muted" }, `${y}: ${fmt(series[0][y])} throughout`) : plots.seriesPlot(series, x, y, steady)))
       : [h("p", { class: "muted" }, "No series rows yet.")]));
     if (point.status === "done" && !mapsDrawn) {
       mapsDrawn = true;

@@ -52,7 +52,7 @@ function parameterColumns(rows) {
 function pointsTable(rows, points) {
   const progress = new Map(points.map((p) => [p.id, p.progress]));
   const columns = parameterColumns(rows);
-  const head = ["point", "status", "progress", ...columns, "seed", "⟨σ⟩", "⟨e1⟩"];
+  const head = ["point", "status", "progress", ...columns, "seed", "⟨σ⟩", "⟨e1⟩", "converged", "steady from"];
   const pm = (r, s) => (Number.isFinite(r[s]) ? `${fmt(r[s])} ± ${fmt(r[`${s}_err`])}` : "");
   return h("table", { id: "points" },
     h("thead", {}, h("tr", {}, head.map((t) => h("th", {}, t)))),
@@ -63,7 +63,10 @@ function pointsTable(rows, points) {
       columns.map((a) => h("td", { class: "num" }, fmt(r[a]))),
       h("td", { class: "num" }, r.seed),
       h("td", { class: "num" }, pm(r, "sigma")),
-      h("td", { class: "num" }, pm(r, "e1"))))));
+      h("td", { class: "num" }, pm(r, "e1")),
+      // A point that did not converge is flagged where its numbers are read.
+      h("td", { class: r.converged === false ? "form-error" : "" }, r.converged == null ? "" : (r.converged ? "yes" : "no")),
+      h("td", { class: "num" }, fmt(r.equilibration_strain ?? r.equilibration_time))))));
 }
 
 export async function render(main, id) {

@@ -110,34 +110,44 @@ async fn results_have_a_column_per_parameter_and_scalar() {
     assert_eq!(json_rows[0]["sigma"].as_f64().unwrap().to_string(), rows[0][col("sigma")]);
 }
 
-/// A result says how it was computed: its preset, the lattice precision the preset chose, and the
-/// preset's expected error, each a column of the export.
+/// A result says how it was computed: its preset and the lattice precision the preset chose, its
+/// replicas, and how it reached its steady state, each a column of the export; a time average
+/// says the correlation behind its error.
 #[tokio::test]
-async fn results_record_preset_precision_and_expected_error() {
+async fn results_record_preset_precision_and_convergence() {
     let app = spawn_app().await;
-    let base = json!({ "model": "lattice", "L": 8, "window_strain": 0.2, "transient_strain": 0.1 });
-    let spec = json!({ "base": base, "axes": { "preset": ["draft", "standard"] } });
+    let fixed = json!({ "model": "lattice", "L": 8, "window_strain": 0.2, "transient_strain": 0.1 });
+    let spec = json!({ "base": fixed, "axes": { "preset": ["draft", "standard"] } });
     let (_, sweep) = app.post("/api/sweeps", &spec).await;
     for _ in 0..2 {
         let (_, lease) = app.lease("w").await;
         assert_eq!(app.complete(&lease).await.0, StatusCode::OK);
     }
     let (_, rows) = app.get(&format!("/api/sweeps/{}/results.json", sweep["id"])).await;
-    let by_preset: Vec<(&str, &str, f64)> = rows
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| {
-            let error = r["preset_error_sigma"].as_f64().unwrap();
-            (r["preset"].as_str().unwrap(), r["precision"].as_str().unwrap(), error / r["sigma"].as_f64().unwrap())
-        })
-        .collect();
-    assert_eq!(by_preset.len(), 2);
-    for (preset, precision, relative) in by_preset {
-        let (want_precision, want_error) = if preset == "draft" { ("f32", 5e-2) } else { ("f64", 8e-3) };
-        assert_eq!(precision, want_precision, "{preset}");
-        assert!((relative - want_error).abs() < 1e-9, "{preset}: expected error {relative}");
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for r in rows {
+        let preset = r["preset"].as_str().unwrap();
+        let (precision, replicas) = if preset == "draft" { ("f32", 2) } else { ("f64", 4) };
+        assert_eq!((r["precision"].as_str().unwrap(), r["replicas"].as_i64().unwrap()), (precision, replicas), "{r}");
+        assert_eq!(r["stopped"], "fixed", "{r}");
+        assert!(r["converged"].is_boolean() && r["target_met"].is_null(), "{r}");
+        assert!(r["sigma_tau"].as_f64().unwrap() > 0.0 && r["sigma_n_eff"].as_f64().unwrap() > 0.0, "{r}");
+        assert!(r["window_start_strain"].as_f64().unwrap() > 0.09, "the window starts after the transient: {r}");
     }
+    // An open-ended average: detected equilibration, targets, a budget.
+    let adaptive = json!({ "scene": "flow_curve", "base": { "L": 8, "preset": "draft", "series_points": 0 } });
+    let (status, sweep) = app.post("/api/sweeps", &adaptive).await;
+    assert_eq!(status, StatusCode::CREATED, "{sweep}");
+    let (_, lease) = app.lease("w").await;
+    assert_eq!(app.complete(&lease).await.0, StatusCode::OK);
+    let (_, rows) = app.get(&format!("/api/sweeps/{}/results.json", sweep["id"])).await;
+    let r = &rows[0];
+    assert!(["steady", "budget"].contains(&r["stopped"].as_str().unwrap()), "{r}");
+    assert!(r["converged"].is_boolean() && r["target_met"].is_boolean(), "{r}");
+    let (eq, run) = (r["equilibration_strain"].as_f64().unwrap(), r["run_strain"].as_f64().unwrap());
+    assert!(eq >= 0.0 && run >= 20.0 && eq <= run, "{r}");
+    assert_eq!(r["target"], json!({ "e1": "5%", "sigma": "1%" }), "the preset's targets: {r}");
 }
 
 #[tokio::test]
