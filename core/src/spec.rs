@@ -927,34 +927,44 @@ impl Point {
     /// Site-steps (sites x steps x force evaluations x replicas) the point may take: its cost
     /// at most, with a search for the steady state that runs to its budget.
     pub fn site_steps(&self) -> f64 {
+        self.cost(|p| p.budget)
+    }
+
+    /// Site-steps the point takes at least: a search that ends after its first run.
+    pub fn least_site_steps(&self) -> f64 {
+        self.cost(|p| p.first_run)
+    }
+
+    /// The cost when a search runs for `searched(protocol)`.
+    fn cost(&self, searched: impl Fn(&Protocol) -> Span) -> f64 {
         let time = |sp: Span, drive: Drive| match (sp, drive) {
             (Span::Strain(x), Drive::Strain { gd }) => x / gd,
             (Span::Time(x), _) | (Span::Strain(x), Drive::Stress { .. }) => x,
         };
-        // The most a protocol runs: its fixed spans, or its budget where it searches.
-        let longest = |p: &Protocol, drive: Drive, windows: f64| {
+        // What a protocol runs: its fixed spans, and its search where it has one.
+        let length = |p: &Protocol, drive: Drive, windows: f64| {
             let fixed = |sp: Option<Span>| sp.map_or(0.0, |sp| time(sp, drive));
-            let budget = time(p.budget, drive);
+            let search = time(searched(p), drive);
             match (p.transient, p.window) {
                 (Some(_), Some(_)) => fixed(p.transient) + windows * fixed(p.window),
-                (None, Some(_)) => budget + windows * fixed(p.window),
-                (_, None) => budget.max(fixed(p.transient)),
+                (None, Some(_)) => search + windows * fixed(p.window),
+                (_, None) => search.max(fixed(p.transient)),
             }
         };
         let (params, total_time, replicas) = match &self.run {
             PointRun::LocalYield { .. } => return 0.0,
             PointRun::OneSite { params, protocol } => {
                 let stages = params.integrator.stages() as f64;
-                return longest(protocol, params.drive, 1.0) / params.dt.get() * stages;
+                return length(protocol, params.drive, 1.0) / params.dt.get() * stages;
             }
             PointRun::Lattice { params, protocol, .. } => {
-                (params, longest(protocol, params.drive, 1.0), protocol.replicas)
+                (params, length(protocol, params.drive, 1.0), protocol.replicas)
             }
             PointRun::Slip { params, protocol, windows } => {
-                (params, longest(protocol, params.drive, f64::from(*windows)), protocol.replicas)
+                (params, length(protocol, params.drive, f64::from(*windows)), protocol.replicas)
             }
             PointRun::Annealed { params, protocol } => {
-                let prep = longest(&protocol.prep, params.drive, 0.0);
+                let prep = length(&protocol.prep, params.drive, 0.0);
                 let load = time(Span::Strain(protocol.load_strain), params.drive);
                 (params, prep + protocol.anneal_time + load, 1)
             }

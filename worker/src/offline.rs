@@ -24,7 +24,9 @@ pub struct RunArgs {
     /// No progress on stderr.
     #[arg(long, short)]
     quiet: bool,
-    /// Validate only: print the point with every default filled in and its cost, run nothing.
+    /// Validate only: print the point with every default filled in and its cost in site-steps
+    /// (`site_steps` at most; `site_steps_at_least` if a search for the steady state ends after
+    /// its first run), run nothing.
     #[arg(long)]
     dry_run: bool,
     #[command(flatten)]
@@ -60,8 +62,14 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let spec = read_point(&args.point)?;
     if args.dry_run {
         let normalized = spec.normalized()?;
-        let site_steps = normalized.validate()?.site_steps();
-        let report = serde_json::json!({ "spec": normalized, "site_steps": site_steps });
+        let point = normalized.validate()?;
+        // A lattice point's search for its steady state ends between its first run and its
+        // budget: the cost is a range.
+        let report = serde_json::json!({
+            "spec": normalized,
+            "site_steps": point.site_steps(),
+            "site_steps_at_least": point.least_site_steps(),
+        });
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
