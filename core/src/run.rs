@@ -139,7 +139,6 @@ pub struct Runner<'a, M> {
     /// Steps per replica done, and replica-steps done.
     steps: u64,
     done: u64,
-    reported: f64,
     every_report: u64,
     every_row: u64,
     series_points: u32,
@@ -181,7 +180,6 @@ impl<'a, M: Dynamics> Runner<'a, M> {
             planned: 0,
             steps: 0,
             done: 0,
-            reported: 0.0,
             every_report: 1,
             every_row,
             series_points,
@@ -313,10 +311,10 @@ impl<'a, M: Dynamics> Runner<'a, M> {
     }
 
     fn report(&mut self, phase: &'static str) -> Result<(), RunError> {
+        // The fraction of the current plan: a search that doubles its run halves it, which is
+        // what a reader of the bar needs to know.
         let total = self.planned * self.models.len() as u64;
-        // Monotone: a plan that grows never moves the bar back.
-        self.reported = self.reported.max((self.done as f64 / total as f64).min(1.0));
-        let fraction = self.reported;
+        let fraction = (self.done as f64 / total as f64).min(1.0);
         let m = &self.models[0];
         self.observer.progress(&Progress { fraction, phase, t: m.time(), strain: m.strain() });
         if self.observer.cancelled() {

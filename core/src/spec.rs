@@ -287,11 +287,6 @@ pub enum Tolerance {
 }
 
 impl Tolerance {
-    /// Whether `error` meets the tolerance for a mean `value`.
-    pub fn met(self, value: f64, error: f64) -> bool {
-        error <= self.bound(value)
-    }
-
     /// The largest error the tolerance allows for a mean `value`.
     pub fn bound(self, value: f64) -> f64 {
         match self {

@@ -39,8 +39,11 @@ use crate::stats::track::{Observable, Track};
 
 /// Steps in a first block: the energy, one pass over the sites, is measured once a block.
 const FIRST_BLOCK_STEPS: u64 = 10;
-/// A spread below this (in the observable's units) is round-off: `e1` at `alpha = 0`.
-const NEGLIGIBLE_SPREAD: f64 = 1e-12;
+/// A spread or an error below this (in the observable's units) is round-off: `e1` at
+/// `alpha = 0` (1e-20 under strain control, 1e-12 under stress control), the rate of an arrested
+/// sample. Every observable here is of order 1e-3 or more when it is not zero, so no target is
+/// finer.
+const NEGLIGIBLE_SPREAD: f64 = 1e-9;
 /// Errors of their difference within which the two halves of the averaged part agree.
 pub const DRIFT_Z: f64 = 2.5;
 /// Standard errors of difference within which a fixed window's mean agrees with the steady part's.
