@@ -245,7 +245,8 @@ fn trajectory_errors(study: &Study) -> (Vec<TrajectoryError>, Vec<RoundingError>
 }
 
 /// The points of the error-bar study (§4): small and large alpha, slow and fast rates.
-const COVERAGE_POINTS: [(f64, f64, i64); 4] = [(0.0, 0.03, 64), (0.2, 0.3, 64), (0.4, 0.1, 64), (0.4, 0.03, 32)];
+/// L = 32 at the two costly rates keeps the section to about half an hour of two cores.
+const COVERAGE_POINTS: [(f64, f64, i64); 3] = [(0.0, 0.03, 32), (0.2, 0.3, 64), (0.4, 0.1, 32)];
 const COVERAGE_SEEDS: u64 = 24;
 /// The grid of §5.
 const GRID_ALPHAS: [f64; 3] = [0.0, 0.2, 0.4];
@@ -253,15 +254,18 @@ const GRID_RATES: [f64; 3] = [0.03, 0.1, 0.3];
 const GRID_SIZES: [i64; 3] = [32, 64, 128];
 /// The grid's reference: replicas, transient and window (strain).
 const REFERENCE: (u32, f64, f64) = (4, 100.0, 100.0);
-/// Sizes the fine preset is run at in the grid: at L = 128 it alone would take about three hours
-/// of this study's two cores (eight replicas, two force evaluations a step).
-const FINE_SIZES: [i64; 2] = [32, 64];
+/// Sizes the fine preset is run at in the grid: at L = 64 and 128 it would take hours of this
+/// study's two cores (eight replicas, two force evaluations a step).
+const FINE_SIZES: [i64; 1] = [32];
+/// Rates at which L = 128 is run (references and presets): at the slower ones its references
+/// alone would take about three hours of two cores.
+const RATES_AT_128: [f64; 1] = [0.3];
 
 fn sections() -> Vec<u32> {
     std::env::var("ACCURACY_SECTIONS")
         .ok()
         .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
-        .unwrap_or_else(|| (1..=8).collect())
+        .unwrap_or_else(|| (1..=9).collect())
 }
 
 fn main() {
@@ -311,6 +315,9 @@ fn main() {
     }
     if wanted.contains(&8) {
         section_presets(&mut md);
+    }
+    if wanted.contains(&9) {
+        section_fits(&study, &mut md);
     }
     std::fs::create_dir_all(&out_dir).expect("output directory");
     std::fs::write(format!("{out_dir}/ACCURACY.md"), md).expect("write ACCURACY.md");
@@ -363,7 +370,7 @@ fn section_dt(study: &Study, md: &mut String) {
     for integrator in [Integrator::Euler, Integrator::Heun] {
         for &dt in &DTS {
             labels.push(format!("{} dt={dt}", integrator_name(integrator)));
-            let base = PointSpec { dt: Some(dt), integrator: Some(integrator), ..fixed(0.2, 0.1, 64, 40.0, 20.0) };
+            let base = PointSpec { dt: Some(dt), integrator: Some(integrator), ..fixed(0.2, 0.1, 32, 40.0, 20.0) };
             specs.extend(seeded(&base, seeds.clone()));
         }
     }
@@ -374,7 +381,7 @@ fn section_dt(study: &Study, md: &mut String) {
     let (s_ref, e_ref) = (mean_of(reference, "sigma"), mean_of(reference, "e1"));
     let _ = writeln!(
         md,
-        "\n## 2. Steady means against dt and integrator\n\nalpha = 0.2, gd = 0.1, L = 64, one replica, transient 40 and \
+        "\n## 2. Steady means against dt and integrator\n\nalpha = 0.2, gd = 0.1, L = 32, one replica, transient 40 and \
          window 20 (fixed, equal for every setting), {n} seeds; reference {}. The time-step error of the means is \
          below a few parts in 10^4 for sigma and reaches a few parts in 10^3 for e1 at dt = 0.02.\n\n| setting | <σ> | Δσ / σ | \
          apart | <e1> | Δe1 / e1 | apart | site-steps | s |\n|---|---|---|---|---|---|---|---|---|",
@@ -510,28 +517,47 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
          |\n|---|---|---|---|---|---|---|---|---|---|---|"
     );
     let mut ratios = Vec::new();
+    let mut pulls = Vec::new();
     for (k, &(alpha, gd, l)) in COVERAGE_POINTS.iter().enumerate() {
         let base = lattice(SceneKind::FlowCurve, alpha, gd, l);
         let seeds = (1..=COVERAGE_SEEDS).map(|s| 1000 * (k as u64 + 1) + s);
         let done = study.run_all(&seeded(&base, seeds.clone()));
         let one = PointSpec { replicas: Some(1), ..base.clone() };
         let single = study.run_all(&seeded(&one, seeds.take(12)));
+        // The ratio and its own sampling error: that of a standard deviation of n values, and that
+        // of a mean of n stated errors which themselves scatter (each from 4 replicas).
         let ratio = |runs: &[Done], name: &str| {
             let values: Vec<f64> = runs.iter().map(|d| scalar(d, name).value).collect();
-            let stated = runs.iter().map(|d| scalar(d, name).error).sum::<f64>() / runs.len() as f64;
+            let errors: Vec<f64> = runs.iter().map(|d| scalar(d, name).error).collect();
             let (_, sd) = mean_sd(&values);
-            if stated > 0.0 {
-                Some(sd / stated)
-            } else {
-                None
-            }
+            let (stated, errors_sd) = mean_sd(&errors);
+            let n = runs.len() as f64;
+            (stated > 0.0).then(|| {
+                let r = sd / stated;
+                (r, r * (0.5 / (n - 1.0) + (errors_sd / stated).powi(2) / n).sqrt())
+            })
         };
-        let show = |r: Option<f64>| r.map_or("(e1 = 0)".into(), |r| format!("{r:.2}"));
+        let show = |r: Option<(f64, f64)>| r.map_or("(e1 = 0)".into(), |(r, e)| format!("{r:.2} ± {e:.2}"));
+        // Pulls: each point's deviation from its setting's mean in units of its own stated error.
+        for name in ["sigma", "e1"] {
+            let values: Vec<f64> = done.iter().map(|d| scalar(d, name).value).collect();
+            let (mean, _) = mean_sd(&values);
+            if mean.abs() < 1e-12 {
+                continue; // e1 at alpha = 0: round-off, nothing to pull
+            }
+            let n = values.len() as f64;
+            pulls.extend(done.iter().filter_map(|d| {
+                let e = scalar(d, name);
+                // The mean is the setting's own, so each deviation has n - 1 of n degrees of freedom.
+                (e.error > 0.0).then(|| (e.value - mean) / e.error * (n / (n - 1.0)).sqrt())
+            }));
+        }
         let converged = done.iter().filter(|d| d.outcome.convergence.as_ref().is_some_and(|c| c.converged)).count();
         let runs: Vec<f64> = done.iter().filter_map(|d| d.outcome.convergence.as_ref().map(|c| c.run)).collect();
         let (mean_sigma, _) = mean_sd(&done.iter().map(|d| scalar(d, "sigma").value).collect::<Vec<_>>());
         let (rs, re) = (ratio(&done, "sigma"), ratio(&done, "e1"));
-        ratios.push((k, rs, re, ratio(&single, "sigma")));
+        let first = |r: Option<(f64, f64)>| r.map(|r| r.0);
+        ratios.push((k, first(rs), first(re), first(ratio(&single, "sigma"))));
         let _ = writeln!(
             md,
             "| {alpha} | {gd} | {l} | {converged} of {} | {:.0}-{:.0} | {mean_sigma:.4} | **{}** | **{}** | {} | {} | {:.0} |",
@@ -545,6 +571,17 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
             median(done.iter().map(|d| d.seconds).collect())
         );
     }
+    let rms = (pulls.iter().map(|z| z * z).sum::<f64>() / pulls.len() as f64).sqrt();
+    let _ = writeln!(
+        md,
+        "\nPooled over every setting, the {} pulls (each point's deviation from its setting's mean over its own stated \
+         error, σ and e1) have an RMS of **{rms:.2} ± {:.2}** (1 for honest errors; the statistical uncertainty of an \
+         RMS of {} values is about 1/√(2n)). The seeds of the one-replica columns are those of the first 12 points: \
+         a one-replica point is those points' replica 0, judged alone.",
+        pulls.len(),
+        rms / (2.0 * pulls.len() as f64).sqrt(),
+        pulls.len()
+    );
     panels.push(Panel {
         title: "Seed spread / stated error (§4)".into(),
         x: Axis::linear("setting"),
@@ -580,6 +617,7 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     let grid: Vec<(f64, f64, i64)> = GRID_ALPHAS
         .iter()
         .flat_map(|&a| GRID_RATES.iter().flat_map(move |&g| GRID_SIZES.iter().map(move |&l| (a, g, l))))
+        .filter(|&(_, g, l)| l < 128 || RATES_AT_128.contains(&g))
         .collect();
     let (replicas, transient, window) = REFERENCE;
     let reference = |&(a, g, l): &(f64, f64, i64)| PointSpec {
@@ -594,7 +632,7 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     let _ = writeln!(
         md,
         "\n## 5. The presets over a grid of points\n\nFor every alpha in {GRID_ALPHAS:?}, gd in {GRID_RATES:?} and L in \
-         {GRID_SIZES:?}: a reference of {replicas} replicas run to strain {} and averaged over strain {transient}-{} \
+         {GRID_SIZES:?} (L = 128 at gd = {RATES_AT_128:?} only): a reference of {replicas} replicas run to strain {} and averaged over strain {transient}-{} \
          (Euler dt = 0.01; the ageing of §3 makes any reference a convention: this one is later than every preset's \
          window), and one point (seed 1) of each preset. Δ is the preset's <σ> minus the reference's, relative; \
          \"apart\" is |Δ| in units of the combined stated error; \"covered\" when that is at most 2.\n",
@@ -661,8 +699,8 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     }
     let _ = writeln!(
         md,
-        "Over the grid (fine at L = {FINE_SIZES:?} only: at L = 128 it alone would take about three hours of these \
-         two cores):\n\n| preset | points | worst abs(Δσ) / σ | worst apart | covered | converged | site-steps in all | s \
+        "Over the grid (L = 128 at gd = {RATES_AT_128:?} only, fine at L = {FINE_SIZES:?} only: the rest would take \
+         many hours of these two cores):\n\n| preset | points | worst abs(Δσ) / σ | worst apart | covered | converged | site-steps in all | s \
          in all |\n|---|---|---|---|---|---|---|---|"
     );
     for (preset, max_rel, max_z, covered, converged, steps, secs, n) in worst {
@@ -690,13 +728,13 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
 
 fn section_slip(study: &Study, md: &mut String) {
     eprintln!("6. slip deviation");
-    let slip = |preset: Preset| PointSpec { preset: Some(preset), ..lattice(SceneKind::SlipOrientation, 0.3, 0.1, 64) };
+    let slip = |preset: Preset| PointSpec { preset: Some(preset), ..lattice(SceneKind::SlipOrientation, 0.3, 0.1, 32) };
     let reference = PointSpec { windows: Some(40), replicas: Some(8), seed: Some(7), ..slip(Preset::Standard) };
     let r = &study.run_all(&[reference])[0];
     let d_ref = scalar(r, "delta");
     let _ = writeln!(
         md,
-        "\n## 6. Slip deviation\n\nδ = (θ+ − θ−)/2 − 45° at alpha = 0.3, gd = 0.1, L = 64, in degrees, each preset \
+        "\n## 6. Slip deviation\n\nδ = (θ+ − θ−)/2 − 45° at alpha = 0.3, gd = 0.1, L = 32, in degrees, each preset \
          over 4 seeds (their mean and its error) against a reference of 8 replicas x 40 windows ({}).\n\n| preset | δ \
          (deg) | Δδ (deg) | apart | spread of the seeds / mean stated error | site-steps | s |\n|---|---|---|---|---|---|---|",
         fmt_est(d_ref, 2)
@@ -728,10 +766,10 @@ fn section_precision(study: &Study, md: &mut String) {
         "\n## 7. Precision\n\n`\"precision\": \"f32\"` computes the lattice's forces, rates and FFTs in single precision \
          on a double-precision state (strains and basins stay f64, so small increments of large strains are not \
          rounded away); §1 shows it adds only round-off to a trajectory. Steady means of the standard preset at \
-         alpha = 0.2, gd = 0.1, L = 64, 4 seeds, in each precision (the step's speed in each is in \
+         alpha = 0.2, gd = 0.1, L = 32, 4 seeds, in each precision (the step's speed in each is in \
          `docs/PERFORMANCE.md`):\n\n| precision | <σ> | <e1> | σ apart | e1 apart | s |\n|---|---|---|---|---|---|"
     );
-    let point = lattice(SceneKind::FlowCurve, 0.2, 0.1, 64);
+    let point = lattice(SceneKind::FlowCurve, 0.2, 0.1, 32);
     let f64_runs = study.run_all(&seeded(&PointSpec { precision: Some(Precision::F64), ..point.clone() }, 1..=4));
     let f32_runs = study.run_all(&seeded(&PointSpec { precision: Some(Precision::F32), ..point }, 1..=4));
     let a: Vec<&Done> = f64_runs.iter().collect();
@@ -779,4 +817,91 @@ fn section_presets(md: &mut String) {
             preset.max_strain()
         );
     }
+}
+
+/// Seeds of the fit study (§9).
+const FIT_SEEDS: u64 = 16;
+
+fn section_fits(study: &Study, md: &mut String) {
+    use yieldsweep_core::analysis::fit::{herschel_bulkley, line, Datum};
+    eprintln!("9. fit errors against the scatter of seeds");
+    let _ = writeln!(
+        md,
+        "\n## 9. Fit errors against the scatter of seeds\n\nThe sweep-level fits state errors from the full \
+         covariance of their parameters and the points' errors (`analysis/fit.rs`). Here each of {FIT_SEEDS} seeds \
+         runs a whole draft sweep, is fitted alone, and the spread of the fitted parameters over the seeds is set \
+         against their mean stated error (honest: near 1; with about 3 degrees of freedom per fit, and errors \
+         inflated by max(chi2/dof, 1), about 0.9 is expected).\n\n| fit | parameter | mean over seeds | spread | mean \
+         stated error | spread / stated |\n|---|---|---|---|---|---|"
+    );
+    let draft = |spec: PointSpec| PointSpec { preset: Some(Preset::Draft), ..spec };
+    // Flow curves: alpha = 0.2, L = 32, six rates from 0.01 to 1.
+    let rates: Vec<f64> = (0..6).map(|i| 10f64.powf(-2.0 + 0.4 * f64::from(i))).collect();
+    let mut fits = Vec::new();
+    for seed in 1..=FIT_SEEDS {
+        let specs: Vec<PointSpec> = rates
+            .iter()
+            .map(|&gd| draft(PointSpec { seed: Some(seed), ..lattice(SceneKind::FlowCurve, 0.2, gd, 32) }))
+            .collect();
+        let done = study.run_all(&specs);
+        let data: Vec<Datum> = rates
+            .iter()
+            .zip(&done)
+            .map(|(&gd, d)| {
+                let s = scalar(d, "sigma");
+                Datum { x: gd, y: s.value, err: Some(s.error) }
+            })
+            .collect();
+        fits.extend(herschel_bulkley(&data));
+    }
+    let row = |md: &mut String, fit: &str, name: &str, pairs: Vec<(f64, f64)>| {
+        let (m, sd) = mean_sd(&pairs.iter().map(|p| p.0).collect::<Vec<_>>());
+        let stated = pairs.iter().map(|p| p.1).sum::<f64>() / pairs.len().max(1) as f64;
+        let _ = writeln!(
+            md,
+            "| {fit} ({} seeds) | {name} | {m:.4} | {sd:.4} | {stated:.4} | {:.2} |",
+            pairs.len(),
+            sd / stated
+        );
+    };
+    row(
+        md,
+        "Herschel-Bulkley, alpha = 0.2, L = 32",
+        "sigma_c",
+        fits.iter().map(|f| (f.sigma_c, f.sigma_c_err)).collect(),
+    );
+    row(md, "Herschel-Bulkley, alpha = 0.2, L = 32", "beta", fits.iter().map(|f| (f.beta, f.beta_err)).collect());
+    // Failure envelopes: alpha = 0.3, L = 16, gd = 0.01, three pressures, same seed at each.
+    let pressures = [0.0, 0.5, 1.0];
+    let mut slopes = Vec::new();
+    for seed in 1..=FIT_SEEDS {
+        let specs: Vec<PointSpec> = pressures
+            .iter()
+            .map(|&p| {
+                draft(PointSpec { p: Some(p), seed: Some(seed), ..lattice(SceneKind::FailureEnvelope, 0.3, 0.01, 16) })
+            })
+            .collect();
+        let done = study.run_all(&specs);
+        let data: Vec<Datum> = pressures
+            .iter()
+            .zip(&done)
+            .map(|(&p, d)| {
+                let s = scalar(d, "sigma");
+                Datum { x: p, y: s.value, err: Some(s.error) }
+            })
+            .collect();
+        slopes.extend(line(&data));
+    }
+    row(
+        md,
+        "failure envelope, alpha = 0.3, L = 16",
+        "sin phi (slope)",
+        slopes.iter().map(|l| (l.slope, l.slope_err)).collect(),
+    );
+    row(
+        md,
+        "failure envelope, alpha = 0.3, L = 16",
+        "sigma_c(0)",
+        slopes.iter().map(|l| (l.intercept, l.intercept_err)).collect(),
+    );
 }
