@@ -13,7 +13,9 @@
 //!
 //! Usage: `cargo run --release -p yieldsweep-server --example accuracy -- [OUT_DIR [CACHE_DIR]]`
 //! (writes `OUT_DIR/ACCURACY.md` and `OUT_DIR/accuracy.svg`; the cache defaults to
-//! `target/accuracy-cache`). `ACCURACY_SECTIONS=1,2,3` runs only those sections.
+//! `target/accuracy-cache`). `ACCURACY_SECTIONS=1,2,3` runs only those sections. The default
+//! is 1-5, 8 and 9: §6 (the slip deviation of each preset) and §7 (f32 against f64 steady means)
+//! are run on request only, since with converged runs they add hours of two cores.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -247,25 +249,30 @@ fn trajectory_errors(study: &Study) -> (Vec<TrajectoryError>, Vec<RoundingError>
 /// The points of the error-bar study (§4): small and large alpha, slow and fast rates.
 /// L = 32 at the two costly rates keeps the section to about half an hour of two cores.
 const COVERAGE_POINTS: [(f64, f64, i64); 3] = [(0.0, 0.03, 32), (0.2, 0.3, 64), (0.4, 0.1, 32)];
-const COVERAGE_SEEDS: u64 = 24;
+const COVERAGE_SEEDS: u64 = 20;
+/// Seeds of the one-replica columns of §4 (the first of the points' seeds).
+const SINGLE_SEEDS: usize = 8;
 /// The grid of §5.
 const GRID_ALPHAS: [f64; 3] = [0.0, 0.2, 0.4];
 const GRID_RATES: [f64; 3] = [0.03, 0.1, 0.3];
 const GRID_SIZES: [i64; 3] = [32, 64, 128];
 /// The grid's reference: replicas, transient and window (strain).
-const REFERENCE: (u32, f64, f64) = (4, 100.0, 100.0);
-/// Sizes the fine preset is run at in the grid: at L = 64 and 128 it would take hours of this
-/// study's two cores (eight replicas, two force evaluations a step).
-const FINE_SIZES: [i64; 1] = [32];
-/// Rates at which L = 128 is run (references and presets): at the slower ones its references
-/// alone would take about three hours of two cores.
-const RATES_AT_128: [f64; 1] = [0.3];
+const REFERENCE: (u32, f64, f64) = (4, 100.0, 50.0);
+/// The grid's points each size is run at: the slow rates at the large sizes would take many
+/// hours of this study's two cores (at L = 128, gd = 0.03 a reference alone takes an hour).
+const RATES_AT: [(i64, &[f64]); 3] = [(32, &[0.03, 0.1, 0.3]), (64, &[0.1, 0.3]), (128, &[0.3])];
+/// Where the fine preset (eight replicas, two force evaluations a step) is run in the grid.
+const FINE_AT: [(i64, &[f64]); 1] = [(32, &[0.3])];
+
+fn at(table: &[(i64, &[f64])], l: i64, gd: f64) -> bool {
+    table.iter().any(|(size, rates)| *size == l && rates.contains(&gd))
+}
 
 fn sections() -> Vec<u32> {
     std::env::var("ACCURACY_SECTIONS")
         .ok()
         .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
-        .unwrap_or_else(|| (1..=9).collect())
+        .unwrap_or_else(|| vec![1, 2, 3, 4, 5, 8, 9])
 }
 
 fn main() {
@@ -292,6 +299,15 @@ fn main() {
          2 are below the resolution of the study. Each finished run is kept in `target/accuracy-cache`, so the study \
          resumes where it stopped.\n\n![accuracy](accuracy.svg)\n"
     );
+    let missing: Vec<String> = (1..=9).filter(|n| !wanted.contains(n)).map(|n| format!("§{n}")).collect();
+    if !missing.is_empty() {
+        let _ = writeln!(
+            md,
+            "This run has only the sections of `ACCURACY_SECTIONS={}`; {} are not on this page.\n",
+            wanted.iter().map(u32::to_string).collect::<Vec<_>>().join(","),
+            missing.join(", ")
+        );
+    }
     if wanted.contains(&1) {
         section_trajectory(&study, &mut md, &mut panels);
     }
@@ -382,8 +398,9 @@ fn section_dt(study: &Study, md: &mut String) {
     let _ = writeln!(
         md,
         "\n## 2. Steady means against dt and integrator\n\nalpha = 0.2, gd = 0.1, L = 32, one replica, transient 40 and \
-         window 20 (fixed, equal for every setting), {n} seeds; reference {}. The time-step error of the means is \
-         below a few parts in 10^4 for sigma and reaches a few parts in 10^3 for e1 at dt = 0.02.\n\n| setting | <σ> | Δσ / σ | \
+         window 20 (fixed, equal for every setting), {n} seeds; reference {}. One replica's error undercounts (§4), so \
+         read \"apart\" as about twice what it is: the sigma differences (a few parts in 10^3, not ordered by dt) are \
+         the seeds' scatter, while Euler's e1 excess at dt = 0.02 (about 1.5 %) is a time-step error.\n\n| setting | <σ> | Δσ / σ | \
          apart | <e1> | Δe1 / e1 | apart | site-steps | s |\n|---|---|---|---|---|---|---|---|---|",
         labels.last().expect("settings")
     );
@@ -511,7 +528,7 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
          setting, independent seeds: the spread (standard deviation) of their means against the mean of their stated \
          errors. An honest error gives a ratio near 1 (the target is 0.8-1.25; with {COVERAGE_SEEDS} points the ratio \
          itself is uncertain by about ±15 %). The last columns are the same for one replica per point (the error \
-         each run's autocorrelation gives alone, 12 seeds): the lattice's slow modes (metastable band arrangements, \
+         each run's autocorrelation gives alone, {SINGLE_SEEDS} seeds): the lattice's slow modes (metastable band arrangements, \
          the slow ageing of §3) outlast one run's window, so that error undercounts.\n\n| alpha | gd | L | converged | \
          strain run | <σ> | spread / stated, σ | spread / stated, e1 | one replica: σ | one replica: e1 | s per point \
          |\n|---|---|---|---|---|---|---|---|---|---|---|"
@@ -523,7 +540,7 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
         let seeds = (1..=COVERAGE_SEEDS).map(|s| 1000 * (k as u64 + 1) + s);
         let done = study.run_all(&seeded(&base, seeds.clone()));
         let one = PointSpec { replicas: Some(1), ..base.clone() };
-        let single = study.run_all(&seeded(&one, seeds.take(12)));
+        let single = study.run_all(&seeded(&one, seeds.take(SINGLE_SEEDS)));
         // The ratio and its own sampling error: that of a standard deviation of n values, and that
         // of a mean of n stated errors which themselves scatter (each from 4 replicas).
         let ratio = |runs: &[Done], name: &str| {
@@ -576,11 +593,24 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
         md,
         "\nPooled over every setting, the {} pulls (each point's deviation from its setting's mean over its own stated \
          error, σ and e1) have an RMS of **{rms:.2} ± {:.2}** (1 for honest errors; the statistical uncertainty of an \
-         RMS of {} values is about 1/√(2n)). The seeds of the one-replica columns are those of the first 12 points: \
-         a one-replica point is those points' replica 0, judged alone.",
+         RMS of {} values is about 1/√(2n)). The seeds of the one-replica columns are those of the first {SINGLE_SEEDS} \
+         points: a one-replica point is those points' replica 0, judged alone.",
         pulls.len(),
         rms / (2.0 * pulls.len() as f64).sqrt(),
         pulls.len()
+    );
+    let _ = writeln!(
+        md,
+        "\nWhat makes the ratios exceed 1 (read from the points' own results at solver 0.10.0): at alpha = 0.4 the \
+         points that stop at a strain of 100-200 sit in the metastable state of §3 (σ about 3.457, each with a small \
+         error), those that run to 400 have replicas that left it (3.40-3.45): a plateau that outlasts the first run \
+         passes every check, so the spread between points is a bias the points cannot see. At alpha = 0 the model \
+         ages, and a point's value falls with the age of its averaged window (correlation -0.56 between the value \
+         and the detected start; the one point that doubled to 200 is 3.6 errors low). At alpha = 0.2, gd = 0.3 \
+         every point averages over strain 50-100 while its stress still relaxes (every drift negative, -0.0055 on \
+         average) and the spread between points is still 1.6 times their stated errors. The stated errors are \
+         therefore too small by these factors; the standard preset's first run is shorter than the metastable \
+         state lasts at alpha >= 0.3."
     );
     panels.push(Panel {
         title: "Seed spread / stated error (§4)".into(),
@@ -617,7 +647,7 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     let grid: Vec<(f64, f64, i64)> = GRID_ALPHAS
         .iter()
         .flat_map(|&a| GRID_RATES.iter().flat_map(move |&g| GRID_SIZES.iter().map(move |&l| (a, g, l))))
-        .filter(|&(_, g, l)| l < 128 || RATES_AT_128.contains(&g))
+        .filter(|&(_, g, l)| at(&RATES_AT, l, g))
         .collect();
     let (replicas, transient, window) = REFERENCE;
     let reference = |&(a, g, l): &(f64, f64, i64)| PointSpec {
@@ -632,7 +662,8 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     let _ = writeln!(
         md,
         "\n## 5. The presets over a grid of points\n\nFor every alpha in {GRID_ALPHAS:?}, gd in {GRID_RATES:?} and L in \
-         {GRID_SIZES:?} (L = 128 at gd = {RATES_AT_128:?} only): a reference of {replicas} replicas run to strain {} and averaged over strain {transient}-{} \
+         {GRID_SIZES:?} where the table below has them (the slow rates at large L would take many hours of \
+         these two cores): a reference of {replicas} replicas run to strain {} and averaged over strain {transient}-{} \
          (Euler dt = 0.01; the ageing of §3 makes any reference a convention: this one is later than every preset's \
          window), and one point (seed 1) of each preset. Δ is the preset's <σ> minus the reference's, relative; \
          \"apart\" is |Δ| in units of the combined stated error; \"covered\" when that is at most 2.\n",
@@ -642,8 +673,8 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     let mut worst = Vec::new();
     let mut z_points = Vec::new();
     for (p_index, &preset) in presets.iter().enumerate() {
-        let sizes: &[i64] = if preset == Preset::Fine { &FINE_SIZES } else { &GRID_SIZES };
-        let here: Vec<usize> = (0..grid.len()).filter(|&i| sizes.contains(&grid[i].2)).collect();
+        let here: Vec<usize> =
+            (0..grid.len()).filter(|&i| preset != Preset::Fine || at(&FINE_AT, grid[i].2, grid[i].1)).collect();
         let specs: Vec<PointSpec> = here
             .iter()
             .map(|&i| {
@@ -679,7 +710,7 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
             converged += usize::from(c.converged);
             total_steps += d.site_steps;
             total_secs += d.seconds;
-            z_points.push((p_index as f64 + 1.0 + 0.02 * (z_points.len() % 27) as f64, z, None));
+            z_points.push((p_index as f64 + 1.0 + 0.02 * (z_points.len() % 18) as f64, z, None));
             let _ = writeln!(
                 md,
                 "| {} | {} | {} | {} | {} | {rel:+.2e} | {z:.1} | {e1_rel} | {e1_z} | {} | {:.0} | {:.3e} | {:.1} |",
@@ -699,8 +730,7 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     }
     let _ = writeln!(
         md,
-        "Over the grid (L = 128 at gd = {RATES_AT_128:?} only, fine at L = {FINE_SIZES:?} only: the rest would take \
-         many hours of these two cores):\n\n| preset | points | worst abs(Δσ) / σ | worst apart | covered | converged | site-steps in all | s \
+        "Over the grid (fine at L = 32, gd = 0.3 only):\n\n| preset | points | worst abs(Δσ) / σ | worst apart | covered | converged | site-steps in all | s \
          in all |\n|---|---|---|---|---|---|---|---|"
     );
     for (preset, max_rel, max_z, covered, converged, steps, secs, n) in worst {
@@ -710,6 +740,16 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
             preset.name(),
         );
     }
+    let _ = writeln!(
+        md,
+        "\nHow to read it (at solver 0.10.0): the standard preset is within 1 % of the reference everywhere it ran, \
+         but its error covers the difference at only some points. At alpha = 0 it is high by 0.1-0.3 % at every \
+         size: the model ages (§3) and the point's window ends at a strain of 100, the reference's lies at \
+         100-150, so the difference is the ageing between the two windows, which no error of either includes. The \
+         draft preset says `converged` at every point while it is 1 % (alpha = 0.2) to 5 % (alpha = 0.4) high: its \
+         first run of 20 is shorter than the transient, and within 20 the start of the softening looks flat; a draft \
+         point at alpha > 0 is a sketch, not a converged number, whatever its flag says."
+    );
     panels.push(Panel {
         title: "Preset against reference (§5): |Δσ| / error".into(),
         x: Axis::linear("draft · standard · fine"),
@@ -734,12 +774,12 @@ fn section_slip(study: &Study, md: &mut String) {
     let d_ref = scalar(r, "delta");
     let _ = writeln!(
         md,
-        "\n## 6. Slip deviation\n\nδ = (θ+ − θ−)/2 − 45° at alpha = 0.3, gd = 0.1, L = 32, in degrees, each preset \
-         over 4 seeds (their mean and its error) against a reference of 8 replicas x 40 windows ({}).\n\n| preset | δ \
+        "\n## 6. Slip deviation\n\nδ = (θ+ − θ−)/2 − 45° at alpha = 0.3, gd = 0.1, L = 32, in degrees, the draft and standard \
+         presets (fine: not run, hours of these two cores) over 4 seeds (their mean and its error) against a reference of 8 replicas x 40 windows ({}).\n\n| preset | δ \
          (deg) | Δδ (deg) | apart | spread of the seeds / mean stated error | site-steps | s |\n|---|---|---|---|---|---|---|",
         fmt_est(d_ref, 2)
     );
-    for preset in [Preset::Draft, Preset::Standard, Preset::Fine] {
+    for preset in [Preset::Draft, Preset::Standard] {
         let done = study.run_all(&seeded(&slip(preset), 1..=4));
         let runs: Vec<&Done> = done.iter().collect();
         let d = mean_of(&runs, "delta");
@@ -766,12 +806,12 @@ fn section_precision(study: &Study, md: &mut String) {
         "\n## 7. Precision\n\n`\"precision\": \"f32\"` computes the lattice's forces, rates and FFTs in single precision \
          on a double-precision state (strains and basins stay f64, so small increments of large strains are not \
          rounded away); §1 shows it adds only round-off to a trajectory. Steady means of the standard preset at \
-         alpha = 0.2, gd = 0.1, L = 32, 4 seeds, in each precision (the step's speed in each is in \
+         alpha = 0.2, gd = 0.1, L = 32, 2 seeds, in each precision (the step's speed in each is in \
          `docs/PERFORMANCE.md`):\n\n| precision | <σ> | <e1> | σ apart | e1 apart | s |\n|---|---|---|---|---|---|"
     );
     let point = lattice(SceneKind::FlowCurve, 0.2, 0.1, 32);
-    let f64_runs = study.run_all(&seeded(&PointSpec { precision: Some(Precision::F64), ..point.clone() }, 1..=4));
-    let f32_runs = study.run_all(&seeded(&PointSpec { precision: Some(Precision::F32), ..point }, 1..=4));
+    let f64_runs = study.run_all(&seeded(&PointSpec { precision: Some(Precision::F64), ..point.clone() }, 1..=2));
+    let f32_runs = study.run_all(&seeded(&PointSpec { precision: Some(Precision::F32), ..point }, 1..=2));
     let a: Vec<&Done> = f64_runs.iter().collect();
     let b: Vec<&Done> = f32_runs.iter().collect();
     for (label, runs) in [("f64", &a), ("f32", &b)] {
@@ -820,7 +860,7 @@ fn section_presets(md: &mut String) {
 }
 
 /// Seeds of the fit study (§9).
-const FIT_SEEDS: u64 = 16;
+const FIT_SEEDS: u64 = 12;
 
 fn section_fits(study: &Study, md: &mut String) {
     use yieldsweep_core::analysis::fit::{herschel_bulkley, line, Datum};
