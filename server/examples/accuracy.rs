@@ -859,11 +859,28 @@ fn section_presets(md: &mut String) {
     }
 }
 
+/// One sweep's points, `spec_at(x)` for each `x`, run and read as the data of a fit of sigma.
+fn sigma_data(
+    study: &Study,
+    xs: &[f64],
+    spec_at: impl Fn(f64) -> PointSpec,
+) -> Vec<yieldsweep_core::analysis::fit::Datum> {
+    let specs: Vec<PointSpec> = xs.iter().map(|&x| spec_at(x)).collect();
+    let done = study.run_all(&specs);
+    xs.iter()
+        .zip(&done)
+        .map(|(&x, d)| {
+            let s = scalar(d, "sigma");
+            yieldsweep_core::analysis::fit::Datum { x, y: s.value, err: Some(s.error) }
+        })
+        .collect()
+}
+
 /// Seeds of the fit study (§9).
 const FIT_SEEDS: u64 = 12;
 
 fn section_fits(study: &Study, md: &mut String) {
-    use yieldsweep_core::analysis::fit::{herschel_bulkley, line, Datum};
+    use yieldsweep_core::analysis::fit::{herschel_bulkley, line};
     eprintln!("9. fit errors against the scatter of seeds");
     let _ = writeln!(
         md,
@@ -879,19 +896,9 @@ fn section_fits(study: &Study, md: &mut String) {
     let rates: Vec<f64> = (0..6).map(|i| 10f64.powf(-2.0 + 0.4 * f64::from(i))).collect();
     let mut fits = Vec::new();
     for seed in 1..=FIT_SEEDS {
-        let specs: Vec<PointSpec> = rates
-            .iter()
-            .map(|&gd| draft(PointSpec { seed: Some(seed), ..lattice(SceneKind::FlowCurve, 0.2, gd, 32) }))
-            .collect();
-        let done = study.run_all(&specs);
-        let data: Vec<Datum> = rates
-            .iter()
-            .zip(&done)
-            .map(|(&gd, d)| {
-                let s = scalar(d, "sigma");
-                Datum { x: gd, y: s.value, err: Some(s.error) }
-            })
-            .collect();
+        let data = sigma_data(study, &rates, |gd| {
+            draft(PointSpec { seed: Some(seed), ..lattice(SceneKind::FlowCurve, 0.2, gd, 32) })
+        });
         fits.extend(herschel_bulkley(&data));
     }
     let row = |md: &mut String, fit: &str, name: &str, pairs: Vec<(f64, f64)>| {
@@ -915,21 +922,9 @@ fn section_fits(study: &Study, md: &mut String) {
     let pressures = [0.0, 0.5, 1.0];
     let mut slopes = Vec::new();
     for seed in 1..=FIT_SEEDS {
-        let specs: Vec<PointSpec> = pressures
-            .iter()
-            .map(|&p| {
-                draft(PointSpec { p: Some(p), seed: Some(seed), ..lattice(SceneKind::FailureEnvelope, 0.3, 0.01, 16) })
-            })
-            .collect();
-        let done = study.run_all(&specs);
-        let data: Vec<Datum> = pressures
-            .iter()
-            .zip(&done)
-            .map(|(&p, d)| {
-                let s = scalar(d, "sigma");
-                Datum { x: p, y: s.value, err: Some(s.error) }
-            })
-            .collect();
+        let data = sigma_data(study, &pressures, |p| {
+            draft(PointSpec { p: Some(p), seed: Some(seed), ..lattice(SceneKind::FailureEnvelope, 0.3, 0.01, 16) })
+        });
         slopes.extend(line(&data));
     }
     row(

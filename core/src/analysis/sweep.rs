@@ -257,24 +257,25 @@ mod tests {
         assert!((mohr_coulomb_delta_deg(phi) - (phi / 2.0).to_degrees()).abs() < 1e-12);
     }
 
-    #[test]
-    fn replicas_are_averaged_with_their_spread() {
+    /// The slip-angle fit of replicas of one point whose deltas are `values`, each ± 0.1.
+    fn slip_fit_of_replicas(values: [f64; 2]) -> FitRow {
         let specs: Vec<(PointSpec, Vec<Scalar>)> =
-            [1.0, 3.0].iter().map(|&v| (spec(0.3, 0.0), vec![Scalar::new("delta", v, Some(0.1))])).collect();
+            values.iter().map(|&v| (spec(0.3, 0.0), vec![Scalar::new("delta", v, Some(0.1))])).collect();
         let rows: Vec<PointRow> = specs.iter().map(|(s, v)| PointRow { spec: s, scalars: v }).collect();
         let fits = sweep_fits(SceneKind::SlipOrientation, &rows, Friction::default());
-        let d = fits.iter().find(|f| f.fit == "slip_angle").unwrap();
+        fits.into_iter().find(|f| f.fit == "slip_angle").unwrap()
+    }
+
+    #[test]
+    fn replicas_are_averaged_with_their_spread() {
+        let d = slip_fit_of_replicas([1.0, 3.0]);
         assert_eq!(d.value, 2.0);
         assert!((d.error.unwrap() - 1.0).abs() < 1e-12);
     }
 
     #[test]
     fn agreeing_replicas_keep_their_stated_error() {
-        let specs: Vec<(PointSpec, Vec<Scalar>)> =
-            [2.0, 2.0].iter().map(|&v| (spec(0.3, 0.0), vec![Scalar::new("delta", v, Some(0.1))])).collect();
-        let rows: Vec<PointRow> = specs.iter().map(|(s, v)| PointRow { spec: s, scalars: v }).collect();
-        let fits = sweep_fits(SceneKind::SlipOrientation, &rows, Friction::default());
-        let d = fits.iter().find(|f| f.fit == "slip_angle").unwrap();
+        let d = slip_fit_of_replicas([2.0, 2.0]);
         // Zero spread, so the two stated errors combined: 0.1 / sqrt(2).
         assert!((d.error.unwrap() - 0.1 / 2f64.sqrt()).abs() < 1e-12, "{d:?}");
     }
