@@ -35,7 +35,8 @@ fn the_steady_state_is_detected_and_recorded() {
     );
     assert!(c.converged && c.stopped == "steady", "{c:?} {:?}", o.warnings);
     assert!(c.equilibration > 0.0 && 2.0 * c.equilibration <= c.run + 1e-9, "{c:?}");
-    assert_eq!(c.window[0], c.equilibration, "an open-ended average starts where the steady state does");
+    // Every point that stops at this strain averages over the same window, whatever its start.
+    assert!((c.window[0] - c.run / 2.0).abs() < 1e-3 * c.run, "the average is the run's second half: {c:?}");
     assert_eq!(c.target_met, Some(true));
     // The run is the first run doubled: 10, 20, 40, ...
     let doublings = (c.run / 10.0).log2();

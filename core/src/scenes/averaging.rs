@@ -11,6 +11,10 @@
 //!    with the replicas' errors, must agree within [`DRIFT_Z`] errors of their difference;
 //! 3. for an open-ended average, whether every target error is met.
 //!
+//! The averaged part is the second half of the final run (or the run after the detected start,
+//! when that lies later and the point has not converged): points of the same parameters that
+//! stop at the same strain share their window, whatever their detected starts.
+//!
 //! The lattice ages slowly (its flow stress falls by about 0.15 % per doubling of the strain at
 //! alpha = 0, to a strain of 400 at least; docs/ACCURACY.md), so at the precision of several
 //! replicas it is never quite stationary, and checks 1 and 2 alone would run every point to its
@@ -308,11 +312,24 @@ impl Averager {
         self.protocol.targets.iter().find(|t| observable_of(t) == o)
     }
 
+    /// The block the averaged part of a search starts at: the second half of the run, or the
+    /// detected start when that lies later (a run that has not equilibrated).
+    ///
+    /// Averaging from the half rather than from the detected start gives every point of the
+    /// same parameters that stops at the same strain the same window, so that the slow ageing
+    /// of the lattice biases them alike. From the detected start, a point's value followed the
+    /// age of its window (solver 0.10.0, alpha = 0, L = 32, gd = 0.03: correlation -0.56 between
+    /// value and start, seeds spreading 1.45 times their errors; from the half, 1.1 times:
+    /// docs/ACCURACY.md §4).
+    fn averaged_from(&self, start: usize) -> usize {
+        start.max(self.run[0].blocks().len() / 2)
+    }
+
     fn decide(&self, open_ended: bool) -> Decision {
         let starts = self.starts();
         let start = starts.iter().map(|s| s.block).max().unwrap_or(0);
         let ended = starts.iter().all(|s| s.ended) && !self.run[0].blocks().is_empty();
-        let region = self.region(start);
+        let region = self.region(self.averaged_from(start));
         let mut drifting = Vec::new();
         let mut too_drifting = false;
         for s in &starts {
@@ -384,13 +401,14 @@ impl Averager {
         let starts = self.starts();
         let t0 = starts.iter().map(|s| s.block).max().unwrap_or(0);
         let block = self.run[0].block_steps();
-        let region = self.region(t0);
+        let from = self.averaged_from(t0);
+        let region = self.region(from);
         let per_step = self.unit_per_step();
         let unit = self.unit();
         let at = |steps: u64| steps as f64 * per_step;
         let region_start = match &self.window {
             Some(_) => self.window_start,
-            None => t0 as u64 * block,
+            None => from as u64 * block,
         };
         let total = self.run[0].steps();
         let mut warnings = Vec::new();

@@ -7,7 +7,9 @@
 //! (docs/ACCURACY.md). Replicas started from independent seeds are independent, slow modes and
 //! all, so the spread of their means measures the whole error. With few replicas that spread is
 //! itself noisy; the error stated is the larger of the two estimates, which keeps the
-//! correlation-aware error of each replica as a floor.
+//! correlation-aware error of each replica as a floor. The spread's standard deviation is
+//! divided by `c4(R)`, which makes it unbiased for normal means (a sample standard deviation of
+//! `R` values is `c4(R) = 0.80, 0.92, 0.97` of the true one on average for `R = 2, 4, 8`).
 //!
 //! [`autocorr`]: super::autocorr
 
@@ -21,7 +23,7 @@ pub struct Combined {
     pub error: f64,
     /// From the replicas' own errors, `sqrt(sum e_r^2) / R`.
     pub within: f64,
-    /// From the spread of the replicas' means, `s / sqrt(R)` (`None` for one replica).
+    /// From the spread of the replicas' means, `s / (c4(R) sqrt(R))` (`None` for one replica).
     pub between: Option<f64>,
     /// Independent samples the stated error is worth in all replicas together: `var / error^2 + R`
     /// for a mean sample variance `var` (for one replica, its own `n / (2 tau)`; see
@@ -36,6 +38,18 @@ pub struct Combined {
     pub settled: bool,
 }
 
+/// The mean of the sample standard deviation of `n >= 2` normal values, in units of their
+/// standard deviation: `sqrt(2 / (n - 1)) Γ(n/2) / Γ((n-1)/2)`.
+pub fn c4(n: usize) -> f64 {
+    assert!(n >= 2, "a spread needs two values");
+    // g(k) = Γ(k/2) / Γ((k-1)/2): g(2) = 1/sqrt(pi), g(k+1) g(k) = (k-1)/2.
+    let mut g = 1.0 / std::f64::consts::PI.sqrt();
+    for k in 2..n {
+        g = (k as f64 - 1.0) / (2.0 * g);
+    }
+    (2.0 / (n as f64 - 1.0)).sqrt() * g
+}
+
 /// Combines the analyses of `R >= 1` replicas of `n` samples each.
 pub fn combine(replicas: &[Correlated], n: usize) -> Option<Combined> {
     let r = replicas.len();
@@ -47,7 +61,7 @@ pub fn combine(replicas: &[Correlated], n: usize) -> Option<Combined> {
     let within = replicas.iter().map(|c| c.error * c.error).sum::<f64>().sqrt() / rf;
     let between = (r > 1).then(|| {
         let s2 = replicas.iter().map(|c| (c.mean - mean).powi(2)).sum::<f64>() / (rf - 1.0);
-        (s2 / rf).sqrt()
+        (s2 / rf).sqrt() / c4(r)
     });
     let error = within.max(between.unwrap_or(0.0));
     let variance = replicas.iter().map(|c| c.variance).sum::<f64>() / rf;
@@ -98,6 +112,30 @@ mod tests {
         );
         assert!((0.8..1.25).contains(&(spread / stated)), "{spread} vs {stated}");
         assert!(spread / within > 1.3, "the slow part should hide from one run: {spread} vs {within}");
+    }
+
+    #[test]
+    fn c4_is_the_mean_sample_spread() {
+        // Tabulated values (e.g. ASTM E2587): c4(2) = 0.7979, c4(4) = 0.9213, c4(10) = 0.9727.
+        for (n, want) in [(2, 0.797_885), (3, 0.886_227), (4, 0.921_318), (10, 0.972_659)] {
+            assert!((c4(n) - want).abs() < 1e-6, "c4({n}) = {}", c4(n));
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let trials = 20_000;
+        let mean_s = (0..trials)
+            .map(|_| {
+                let x: Vec<f64> = (0..4).map(|_| normal(&mut rng)).collect();
+                let m = x.iter().sum::<f64>() / 4.0;
+                (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / 3.0).sqrt()
+            })
+            .sum::<f64>()
+            / trials as f64;
+        assert!((mean_s - c4(4)).abs() < 0.01, "{mean_s}");
+    }
+
+    fn normal(rng: &mut impl Rng) -> f64 {
+        let (u, v): (f64, f64) = (rng.gen_range(f64::EPSILON..1.0), rng.gen());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
     }
 
     #[test]
