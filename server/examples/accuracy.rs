@@ -246,10 +246,11 @@ fn trajectory_errors(study: &Study) -> (Vec<TrajectoryError>, Vec<RoundingError>
     (out, rounding)
 }
 
-/// The points of the error-bar study (§4): small and large alpha, slow and fast rates.
-/// L = 32 at the two costly rates keeps the section to about half an hour of two cores.
-const COVERAGE_POINTS: [(f64, f64, i64); 3] = [(0.0, 0.03, 32), (0.2, 0.3, 64), (0.4, 0.1, 32)];
-const COVERAGE_SEEDS: u64 = 20;
+/// The points of the error-bar study (§4): small and large alpha, slow and fast rates, each with
+/// its number of seeds (more where a point is cheap, to pin its ratio down). L = 32 at the two
+/// costly rates keeps the section to about 50 minutes of two cores.
+const COVERAGE_POINTS: [(f64, f64, i64, u64); 4] =
+    [(0.0, 0.03, 32, 20), (0.2, 0.3, 64, 60), (0.4, 0.1, 32, 20), (0.4, 0.3, 64, 20)];
 /// Seeds of the one-replica columns of §4 (the first of the points' seeds).
 const SINGLE_SEEDS: usize = 8;
 /// The grid of §5.
@@ -258,6 +259,21 @@ const GRID_RATES: [f64; 3] = [0.03, 0.1, 0.3];
 const GRID_SIZES: [i64; 3] = [32, 64, 128];
 /// The grid's reference: replicas, transient and window (strain).
 const REFERENCE: (u32, f64, f64) = (4, 100.0, 50.0);
+/// The strains the reference averages over.
+const REFERENCE_WINDOW: [f64; 2] = [REFERENCE.1, REFERENCE.1 + REFERENCE.2];
+
+/// How far a mean over `to` lies from one over `window`, in units of the drift between the
+/// halves of `window`, for a quantity that changes as the logarithm of the strain.
+fn ageing_between(window: [f64; 2], to: [f64; 2]) -> f64 {
+    // The mean of ln(t) over [a, b].
+    let mean_ln = |a: f64, b: f64| (b * b.ln() - a * a.ln()) / (b - a) - 1.0;
+    let [a, b] = window;
+    let mid = 0.5 * (a + b);
+    if a <= 0.0 || b <= a {
+        return 0.0;
+    }
+    (mean_ln(to[0], to[1]) - mean_ln(a, b)) / (mean_ln(mid, b) - mean_ln(a, mid))
+}
 /// The grid's points each size is run at: the slow rates at the large sizes would take many
 /// hours of this study's two cores (at L = 128, gd = 0.03 a reference alone takes an hour).
 const RATES_AT: [(i64, &[f64]); 3] = [(32, &[0.03, 0.1, 0.3]), (64, &[0.1, 0.3]), (128, &[0.3])];
@@ -524,10 +540,10 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     eprintln!("4. error bars against the spread of seeds");
     let _ = writeln!(
         md,
-        "\n## 4. Are the error bars honest?\n\n{COVERAGE_SEEDS} points of the standard preset (4 replicas each) per \
+        "\n## 4. Are the error bars honest?\n\n20-60 points of the standard preset (4 replicas each) per \
          setting, independent seeds: the spread (standard deviation) of their means against the mean of their stated \
-         errors. An honest error gives a ratio near 1 (the target is 0.8-1.25; with {COVERAGE_SEEDS} points the ratio \
-         itself is uncertain by about ±15 %). The last columns are the same for one replica per point (the error \
+         errors. An honest error gives a ratio near 1 (the target is 0.8-1.25; with 20 points the ratio \
+         itself is uncertain by about ±20 %, the ± given). The last columns are the same for one replica per point (the error \
          each run's autocorrelation gives alone, {SINGLE_SEEDS} seeds): the lattice's slow modes (metastable band arrangements, \
          the slow ageing of §3) outlast one run's window, so that error undercounts.\n\n| alpha | gd | L | converged | \
          strain run | <σ> | spread / stated, σ | spread / stated, e1 | one replica: σ | one replica: e1 | s per point \
@@ -535,9 +551,9 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     );
     let mut ratios = Vec::new();
     let mut pulls = Vec::new();
-    for (k, &(alpha, gd, l)) in COVERAGE_POINTS.iter().enumerate() {
+    for (k, &(alpha, gd, l, count)) in COVERAGE_POINTS.iter().enumerate() {
         let base = lattice(SceneKind::FlowCurve, alpha, gd, l);
-        let seeds = (1..=COVERAGE_SEEDS).map(|s| 1000 * (k as u64 + 1) + s);
+        let seeds = (1..=count).map(|s| 1000 * (k as u64 + 1) + s);
         let done = study.run_all(&seeded(&base, seeds.clone()));
         let one = PointSpec { replicas: Some(1), ..base.clone() };
         let single = study.run_all(&seeded(&one, seeds.take(SINGLE_SEEDS)));
@@ -546,10 +562,11 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
         let ratio = |runs: &[Done], name: &str| {
             let values: Vec<f64> = runs.iter().map(|d| scalar(d, name).value).collect();
             let errors: Vec<f64> = runs.iter().map(|d| scalar(d, name).error).collect();
-            let (_, sd) = mean_sd(&values);
+            let (mean, sd) = mean_sd(&values);
             let (stated, errors_sd) = mean_sd(&errors);
             let n = runs.len() as f64;
-            (stated > 0.0).then(|| {
+            // e1 at alpha = 0 is round-off: nothing to compare.
+            (mean.abs() > 1e-12 && stated > 0.0).then(|| {
                 let r = sd / stated;
                 (r, r * (0.5 / (n - 1.0) + (errors_sd / stated).powi(2) / n).sqrt())
             })
@@ -588,29 +605,34 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
             median(done.iter().map(|d| d.seconds).collect())
         );
     }
-    let rms = (pulls.iter().map(|z| z * z).sum::<f64>() / pulls.len() as f64).sqrt();
+    let within = |k: f64| pulls.iter().filter(|z| z.abs() < k).count() as f64 / pulls.len() as f64;
     let _ = writeln!(
         md,
-        "\nPooled over every setting, the {} pulls (each point's deviation from its setting's mean over its own stated \
-         error, σ and e1) have an RMS of **{rms:.2} ± {:.2}** (1 for honest errors; the statistical uncertainty of an \
-         RMS of {} values is about 1/√(2n)). The seeds of the one-replica columns are those of the first {SINGLE_SEEDS} \
-         points: a one-replica point is those points' replica 0, judged alone.",
+        "\nPooled over every setting, of the {} pulls (each point's deviation from its setting's mean over its own \
+         stated error, σ and e1) **{:.0} % lie within 1 and {:.0} % within 2** of their errors. An error estimated from \
+         the spread of 4 replicas has 3 degrees of freedom, so honest errors give a Student t with 3 degrees of \
+         freedom at worst (61 % and 86 %) and a normal at best (68 % and 95 %): the RMS of the pulls is no test, since \
+         it is √3 for honest 4-replica errors. The seeds of the one-replica columns are those of the first \
+         {SINGLE_SEEDS} points: a one-replica point is those points' replica 0, judged alone.",
         pulls.len(),
-        rms / (2.0 * pulls.len() as f64).sqrt(),
-        pulls.len()
+        100.0 * within(1.0),
+        100.0 * within(2.0),
     );
     let _ = writeln!(
         md,
-        "\nWhat makes the ratios exceed 1 (read from the points' own results at solver 0.10.0): at alpha = 0.4 the \
-         points that stop at a strain of 100-200 sit in the metastable state of §3 (σ about 3.457, each with a small \
-         error), those that run to 400 have replicas that left it (3.40-3.45): a plateau that outlasts the first run \
-         passes every check, so the spread between points is a bias the points cannot see. At alpha = 0 the model \
-         ages, and a point's value falls with the age of its averaged window (correlation -0.56 between the value \
-         and the detected start; the one point that doubled to 200 is 3.6 errors low). At alpha = 0.2, gd = 0.3 \
-         every point averages over strain 50-100 while its stress still relaxes (every drift negative, -0.0055 on \
-         average) and the spread between points is still 1.6 times their stated errors. The stated errors are \
-         therefore too small by these factors; the standard preset's first run is shorter than the metastable \
-         state lasts at alpha >= 0.3."
+        "\nWhat the ratios show (read from the points' own results at solver 0.11.0). Two changes since 0.10.0 \
+         (1.45, 1.62, 2.00 for σ at the first three settings) brought them down: a point averages over the second \
+         half of its final run, so points that stop at the same strain share their window (from the detected \
+         start, a point's value followed the age of its window: the lattice ages, §3), and the replicas' spread is \
+         divided by c4(4) = 0.92. At alpha = 0 the ratio is now 1.1 and at alpha = 0.4, L = 64, gd = 0.3 0.9 for \
+         σ and e1: honest. At alpha = 0.2, gd = 0.3 the first 30 seeds gave 1.35 ± 0.21 for σ, all 60 give \
+         1.29 ± 0.14 (and e1 1.23 ± 0.13): all but one point stop at 100 and share the window 50-100, so this is \
+         not the window, and the stated errors there are still small by about a quarter. At alpha = 0.4, L = 32, \
+         gd = 0.1 the ratio stays 1.7-1.8: that small lattice has long-lived states (σ about 3.46 and below 3.42); \
+         the points that stop at 100-200 all sit in the upper one with small errors, and those that run to 400 have \
+         replicas in both. A state that outlives the run passes every check, so the spread between points is a \
+         bias the points cannot see; honest errors there need runs many times that state's life or many more \
+         replicas (at L = 32 a replica costs a sixteenth of one at L = 128)."
     );
     panels.push(Panel {
         title: "Seed spread / stated error (§4)".into(),
@@ -691,6 +713,7 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
         );
         let (mut max_rel, mut max_z, mut covered, mut total_steps, mut total_secs, mut converged) =
             (0.0f64, 0.0f64, 0, 0.0, 0.0, 0);
+        let (mut falling, mut covered_aged) = (0, 0);
         for (&i, d) in here.iter().zip(&done) {
             let (point, r) = (&grid[i], &references[i]);
             let (s_ref, s) = (scalar(r, "sigma"), scalar(d, "sigma"));
@@ -707,6 +730,11 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
             max_rel = max_rel.max(rel.abs());
             max_z = max_z.max(z);
             covered += usize::from(z <= 2.0);
+            let drift = scalar(d, "sigma_drift");
+            falling += usize::from(drift.value < 0.0);
+            let allowance = ageing_between(c.window, REFERENCE_WINDOW) * drift.value;
+            covered_aged +=
+                usize::from((s.value - s_ref.value).abs() <= 2.0 * s.error.hypot(s_ref.error).hypot(allowance));
             converged += usize::from(c.converged);
             total_steps += d.site_steps;
             total_secs += d.seconds;
@@ -725,30 +753,54 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
                 d.seconds
             );
         }
-        worst.push((preset, max_rel, max_z, covered, converged, total_steps, total_secs, here.len()));
+        worst.push((
+            preset,
+            max_rel,
+            max_z,
+            covered,
+            covered_aged,
+            falling,
+            converged,
+            total_steps,
+            total_secs,
+            here.len(),
+        ));
         let _ = writeln!(md);
     }
     let _ = writeln!(
         md,
-        "Over the grid (fine at L = 32, gd = 0.3 only):\n\n| preset | points | worst abs(Δσ) / σ | worst apart | covered | converged | site-steps in all | s \
-         in all |\n|---|---|---|---|---|---|---|---|"
+        "Over the grid (fine at L = 32, gd = 0.3 only). \"σ falls\" counts the points whose σ drifts down between the \
+         halves of their averaged part; \"covered with ageing\" adds to the combined error the change that drift \
+         predicts between the point's window and the reference's if the stress falls as the logarithm of the strain \
+         (as the ageing of §3 does): a check of what a stated ageing error would have to be, not an error the points \
+         state.\n\n| preset | points | worst abs(Δσ) / σ | worst apart | covered | σ falls | covered with ageing | \
+         converged | site-steps in all | s in all |\n|---|---|---|---|---|---|---|---|---|---|"
     );
-    for (preset, max_rel, max_z, covered, converged, steps, secs, n) in worst {
+    for (preset, max_rel, max_z, covered, covered_aged, falling, converged, steps, secs, n) in worst {
         let _ = writeln!(
             md,
-            "| {} | {n} | {max_rel:.2e} | {max_z:.1} | {covered} of {n} | {converged} of {n} | {steps:.3e} | {secs:.0} |",
+            "| {} | {n} | {max_rel:.2e} | {max_z:.1} | {covered} of {n} | {falling} of {n} | {covered_aged} of {n} | \
+             {converged} of {n} | {steps:.3e} | {secs:.0} |",
             preset.name(),
         );
     }
     let _ = writeln!(
         md,
-        "\nHow to read it (at solver 0.10.0): the standard preset is within 1 % of the reference everywhere it ran, \
-         but its error covers the difference at only some points. At alpha = 0 it is high by 0.1-0.3 % at every \
-         size: the model ages (§3) and the point's window ends at a strain of 100, the reference's lies at \
-         100-150, so the difference is the ageing between the two windows, which no error of either includes. The \
-         draft preset says `converged` at every point while it is 1 % (alpha = 0.2) to 5 % (alpha = 0.4) high: its \
-         first run of 20 is shorter than the transient, and within 20 the start of the softening looks flat; a draft \
-         point at alpha > 0 is a sketch, not a converged number, whatever its flag says."
+        "\nHow to read it (at solver 0.11.0): the standard preset is within 0.6 % of the reference at every point it \
+         ran, but its error covers the difference only where the stress has stopped moving. Where it does not cover \
+         it, the point is high: at alpha = 0 and 0.2 the stress still falls slowly after the transient (the ageing \
+         of §3; the σ of every one of those points drifts down across its averaged part), and the reference \
+         averages later (strain 100-150) than the point (50-100), so the difference is the ageing between the two \
+         windows, which no statistical error includes. The drift each point measures predicts that difference: \
+         with it added (\"covered with ageing\"), the standard preset's errors cover the reference nearly \
+         everywhere, which is what a stated ageing error in the results would have to do (they do not state one \
+         yet). The column means most at alpha = 0 and 0.2, where each point's window (50-100) is followed by the \
+         reference's; where a point averages after the reference (alpha = 0.4, runs of 400) the extrapolation runs \
+         backwards over a long span and the allowance is large, and for the draft, whose windows end at a strain of \
+         20, it measures how far from steady the draft still is rather than ageing. The draft preset says `converged` at every point while it is 1 % (alpha = 0.2) to 5 % (alpha = 0.4) \
+         high: its first run of 20 is shorter than the transient, and within 20 the start of the softening looks \
+         flat at its 1 % target; a draft point at alpha > 0 is a sketch, not a converged number, whatever its flag \
+         says."
     );
     panels.push(Panel {
         title: "Preset against reference (§5): |Δσ| / error".into(),
