@@ -1,4 +1,4 @@
-//! Soak: a 100-point sweep while a worker is killed with SIGKILL every couple of seconds (and a
+//! Soak: a 100-point sweep while a worker is killed with SIGKILL every batch time or so (and a
 //! replacement started) and the server is killed and restarted once on the same data directory.
 //! Every point is done exactly once, and the results are bit-identical to an undisturbed run of
 //! the same sweep on a fresh data directory.
@@ -18,12 +18,11 @@ const POINTS: i64 = 100;
 const WORKERS: usize = 2;
 
 /// One-site points a worker batches. A batch's points progress together and finish together, so
-/// a worker killed every couple of seconds must be able to finish a batch between kills: with 16
-/// lanes (the default) a batch of these points takes about 3 s and the soak starves; with 4 it
-/// takes under 1 s, and kills still hit batches mid-run.
+/// a killed worker loses its whole batch; with 4 lanes rather than the default 16 each worker runs
+/// about 12 batches in the sweep, enough for kills spaced by a batch time to hit many mid-run.
 const BATCH: u32 = 4;
 
-/// 10 alphas x 10 seeds, about 0.35 s a point.
+/// 10 alphas x 10 seeds: the undisturbed run takes about 65 s on two cores.
 fn soak_sweep() -> Value {
     let alphas: Vec<f64> = (0..10).map(|i| f64::from(i) * 0.05).collect();
     one_site_sweep("soak", &alphas, 10, 60.0)
@@ -40,8 +39,8 @@ fn config(dir: &Path) -> ServerConfig {
     }
 }
 
-/// The same sweep with nothing disturbing it.
-fn undisturbed_results() -> Table {
+/// The same sweep with nothing disturbing it, and how long it took.
+fn undisturbed_results() -> (Table, Duration) {
     let dir = tempfile::tempdir().unwrap();
     let server = Server::start(&config(dir.path()));
     let token = write_worker_token(dir.path());
@@ -52,10 +51,18 @@ fn undisturbed_results() -> Table {
     let started = Instant::now();
     let sweep = server.api.submit(&soak_sweep());
     server.api.wait_done(sweep, 240);
-    eprintln!("soak: undisturbed run of {POINTS} points in {:.1} s", started.elapsed().as_secs_f64());
+    let elapsed = started.elapsed();
+    eprintln!("soak: undisturbed run of {POINTS} points in {:.1} s", elapsed.as_secs_f64());
     let results = server.api.results(sweep);
     assert!(server.terminate().success());
-    results
+    (results, elapsed)
+}
+
+/// How long one worker's batch took in the undisturbed run. Kills are spaced by this, not by a
+/// fixed time: on a loaded machine (CI measured 70 s for the undisturbed run, three times an idle
+/// one) a kill every couple of seconds left no batch time to finish and the soak starved.
+fn batch_time(undisturbed: Duration) -> Duration {
+    undisturbed.mul_f64(WORKERS as f64 * f64::from(BATCH) / POINTS as f64)
 }
 
 /// How many times each point's result was accepted, from the workers' logs ("point N: result sent").
@@ -72,7 +79,11 @@ fn accepted_results(log: &Path) -> BTreeMap<i64, usize> {
 #[test]
 fn soak_killed_workers_and_a_restarted_server_change_no_result() {
     let _serial = serial();
-    let reference = undisturbed_results();
+    let (reference, undisturbed) = undisturbed_results();
+    let batch = batch_time(undisturbed);
+    // Each worker is killed about every 2 batches on average: most batches finish, some are hit.
+    let between_kills = batch.max(Duration::from_millis(700));
+    let deadline = Duration::from_secs(300).max(undisturbed * 8);
 
     let dir = tempfile::tempdir().unwrap();
     let config = config(dir.path());
@@ -88,12 +99,18 @@ fn soak_killed_workers_and_a_restarted_server_change_no_result() {
     let mut rng = rand::rngs::StdRng::seed_from_u64(20);
     let (mut kills, mut restarted_at) = (0, None);
     loop {
-        std::thread::sleep(Duration::from_millis(rng.gen_range(1000..2500)));
+        std::thread::sleep(between_kills.mul_f64(rng.gen_range(0.6..1.6)));
         let summary = server.api.sweep(sweep);
         if summary["status"] == "done" {
             break;
         }
-        assert!(started.elapsed() < Duration::from_secs(300), "the soak did not finish in 300 s: {summary}");
+        assert!(
+            started.elapsed() < deadline,
+            "the soak did not finish in {:.0} s (kills {:.1}-{:.1} s apart): {summary}",
+            deadline.as_secs_f64(),
+            0.6 * between_kills.as_secs_f64(),
+            1.6 * between_kills.as_secs_f64()
+        );
         let victim = rng.gen_range(0..workers.len());
         workers.kill(victim);
         workers.spawn();
