@@ -19,6 +19,15 @@ pub struct Scalar {
     /// Independent samples the error is worth, all replicas together.
     #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
     pub n_eff: Option<f64>,
+    /// For a monitored time average of a lattice: how much a run twice as long would move the
+    /// mean, from the drift across the averaged part if the mean ages as the logarithm of the
+    /// strain ([`stats::ageing`]). A systematic error, apart from `error` (the statistical one,
+    /// which the spread of seeds measures); against a longer run, quote
+    /// `hypot(error, systematic)`.
+    ///
+    /// [`stats::ageing`]: crate::stats::ageing
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    pub systematic: Option<f64>,
 }
 
 /// How a run reached and measured its steady state.
@@ -100,7 +109,13 @@ pub struct Outcome {
 
 impl Scalar {
     pub fn new(name: &str, value: f64, error: Option<f64>) -> Self {
-        Self { name: name.to_string(), value, error, tau: None, n_eff: None }
+        Self { name: name.to_string(), value, error, tau: None, n_eff: None, systematic: None }
+    }
+
+    /// The error to compare with a longer run's mean: the statistical and systematic errors in
+    /// quadrature.
+    pub fn total_error(&self) -> Option<f64> {
+        self.error.map(|e| e.hypot(self.systematic.unwrap_or(0.0)))
     }
 }
 
@@ -118,7 +133,9 @@ impl Outcome {
     /// Every number in the outcome is finite (a non-finite one is a bug, never a result).
     pub fn all_finite(&self) -> bool {
         let opt = |v: Option<f64>| v.is_none_or(f64::is_finite);
-        self.scalars.iter().all(|s| s.value.is_finite() && opt(s.error) && opt(s.tau) && opt(s.n_eff))
+        self.scalars
+            .iter()
+            .all(|s| s.value.is_finite() && opt(s.error) && opt(s.tau) && opt(s.n_eff) && opt(s.systematic))
             && self.convergence.as_ref().is_none_or(|c| {
                 [c.equilibration, c.run, c.budget, c.window[0], c.window[1]].iter().all(|v| v.is_finite())
             })

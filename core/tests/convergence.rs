@@ -5,7 +5,7 @@
 use yieldsweep_core::observe::Silent;
 use yieldsweep_core::outcome::{Convergence, Outcome};
 use yieldsweep_core::run::run_point;
-use yieldsweep_core::spec::{PointSpec, SceneKind, TargetValue};
+use yieldsweep_core::spec::{ModelKind, PointSpec, SceneKind, TargetValue};
 
 fn small(alpha: f64, gd: f64) -> PointSpec {
     PointSpec {
@@ -43,7 +43,13 @@ fn the_steady_state_is_detected_and_recorded() {
     assert!((doublings - doublings.round()).abs() < 1e-3, "run {}", c.run);
     let sigma = o.scalar("sigma").unwrap();
     assert!(sigma.tau.unwrap() > 0.0 && sigma.n_eff.unwrap() > 10.0, "{sigma:?}");
-    assert!(o.scalar("sigma_drift").is_some() && o.warnings.is_empty(), "{:?}", o.warnings);
+    assert!(o.warnings.is_empty(), "{:?}", o.warnings);
+    // The drift across the averaged part, and what it predicts a run twice as long would change
+    // (a second-half window moves 2.04 times its drift if the mean ages as ln strain).
+    let drift = o.scalar("sigma_drift").unwrap().value;
+    let systematic = sigma.systematic.unwrap();
+    assert!((systematic - 2.0403 * drift.abs()).abs() <= 1e-3 * systematic + 1e-15, "{sigma:?} drift {drift}");
+    assert_eq!(sigma.total_error(), Some(sigma.error.unwrap().hypot(systematic)));
 }
 
 #[test]
@@ -108,4 +114,20 @@ fn every_lattice_scene_measures_after_its_steady_state() {
     let flow = o.scalar("sigma_flow").expect("the prepared flow stress").value;
     let (peak, overshoot) = (o.scalar("sigma_peak").unwrap().value, o.scalar("overshoot").unwrap().value);
     assert!((overshoot - (peak - flow)).abs() < 1e-12, "overshoot {overshoot}, peak {peak}, flow {flow}");
+}
+
+#[test]
+fn only_a_lattice_states_a_systematic_error() {
+    // One site renews itself at every jump: its drift is noise, not ageing, and is only reported.
+    let spec = PointSpec {
+        model: Some(ModelKind::OneSite),
+        scene: Some(SceneKind::SteadyState),
+        l: None,
+        replicas: None,
+        ..small(0.2, 0.3)
+    };
+    let o = run_point(&spec, &mut Silent).expect("point runs");
+    let sigma = o.scalar("sigma").unwrap();
+    assert!(sigma.error.is_some() && sigma.systematic.is_none(), "{sigma:?}");
+    assert!(o.scalar("sigma_drift").is_some());
 }

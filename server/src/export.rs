@@ -5,7 +5,8 @@
 //! `target_met`, `stopped`, `replicas`, and in the run's unit, strain or time,
 //! `equilibration_strain`, `window_start_strain`, `run_strain`), each scalar observable `NAME`
 //! with its standard error `NAME_err` and, for time averages, the correlation behind it
-//! (`NAME_tau` in the run's unit, `NAME_n_eff`), and `warnings`, `error`. Empty cells are values
+//! (`NAME_tau` in the run's unit, `NAME_n_eff`) and, for the monitored means, the systematic
+//! error a run twice as long would show (`NAME_sys`, from the drift), and `warnings`, `error`. Empty cells are values
 //! that do not apply or are unknown.
 
 use axum::extract::{Path, State};
@@ -73,6 +74,8 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
     let mut scalars: Vec<String> = Vec::new();
     // Scalars with a correlation time in some row, and the units of the rows' convergence.
     let mut correlated: Vec<String> = Vec::new();
+    // And those with a systematic error.
+    let mut systematic: Vec<String> = Vec::new();
     let mut units: Vec<String> = Vec::new();
     let mut parsed = Vec::with_capacity(rows.len());
     for ResultRow { id, status, attempts, reused, spec_json, solver_version, result_json, last_error } in rows {
@@ -86,16 +89,9 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
             Some(r) => serde_json::from_str(&r).map_err(anyhow::Error::from)?,
             None => Value::Null,
         };
-        let names =
-            result["scalars"].as_array().into_iter().flatten().filter_map(|s| s["name"].as_str().map(String::from));
-        merge_columns(&mut scalars, names);
-        let with_tau = result["scalars"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter(|s| !s["tau"].is_null())
-            .filter_map(|s| s["name"].as_str().map(String::from));
-        merge_columns(&mut correlated, with_tau);
+        merge_columns(&mut scalars, scalar_names(&result, None));
+        merge_columns(&mut correlated, scalar_names(&result, Some("tau")));
+        merge_columns(&mut systematic, scalar_names(&result, Some("systematic")));
         if let Some(unit) = result["convergence"]["unit"].as_str().filter(|u| !units.iter().any(|x| x == u)) {
             units.push(unit.to_string());
         }
@@ -114,6 +110,9 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
         if correlated.contains(s) {
             table.columns.push(format!("{s}_tau"));
             table.columns.push(format!("{s}_n_eff"));
+        }
+        if systematic.contains(s) {
+            table.columns.push(format!("{s}_sys"));
         }
     }
     table.columns.extend(["warnings", "error"].map(String::from));
@@ -135,6 +134,9 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
             if correlated.contains(s) {
                 row.extend([field("tau"), field("n_eff")]);
             }
+            if systematic.contains(s) {
+                row.push(field("systematic"));
+            }
         }
         let warnings: Vec<&str> =
             result["warnings"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
@@ -143,6 +145,16 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
         table.rows.push(row);
     }
     Ok(table)
+}
+
+/// The names of a result's scalars, in order: all of them, or those that have `field`.
+fn scalar_names<'a>(result: &'a Value, field: Option<&'a str>) -> impl Iterator<Item = String> + 'a {
+    result["scalars"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter(move |s| field.is_none_or(|f| !s[f].is_null()))
+        .filter_map(|s| s["name"].as_str().map(String::from))
 }
 
 /// Top-level keys of a JSON object text, in the order they appear.

@@ -354,6 +354,9 @@ test("a point says how it converged and marks its steady state on the stress ser
   assert.match(text, new RegExp(`converged${result.convergence.converged ? "yes" : "no"}`));
   assert.match(text, /replicas2/);
   assert.match(text, /τ = /, "the correlation behind an error is shown");
+  const sigma = result.scalars.find((s) => s.name === "sigma");
+  assert.ok(Number.isFinite(sigma.systematic), "a searched mean states its systematic error");
+  assert.match(text, /\(ageing\)/, "the systematic error is shown apart from the statistical one");
   await shoot("point-convergence");
   // The sweep's table flags the point's convergence where its numbers are read.
   await page.goto(`${url}/sweeps/${created.id}`);

@@ -21,11 +21,15 @@ function convergenceRows(c) {
   ];
 }
 
-/** A scalar as `value ± error`, with the correlation behind the error when it has one. */
+/**
+ * A scalar as `value ± error`, with the correlation behind the error when it has one, and the
+ * systematic error (what a run twice as long would move it by) apart from the statistical one.
+ */
 function scalarText(s, unit) {
   const err = s.error != null ? ` ± ${fmt(s.error)}` : "";
+  const sys = s.systematic != null ? ` ± ${fmt(s.systematic)} (ageing)` : "";
   const tau = s.tau != null ? ` (τ = ${fmt(s.tau)} ${unit}, ${fmt(s.n_eff)} independent samples)` : "";
-  return `${fmt(s.value)}${err}${tau}`;
+  return `${fmt(s.value)}${err}${sys}${tau}`;
 }
 
 function definitions(entries) {

@@ -52,8 +52,10 @@ function parameterColumns(rows) {
 function pointsTable(rows, points) {
   const progress = new Map(points.map((p) => [p.id, p.progress]));
   const columns = parameterColumns(rows);
-  const head = ["point", "status", "progress", ...columns, "seed", "⟨σ⟩", "⟨e1⟩", "converged", "steady from"];
-  const pm = (r, s) => (Number.isFinite(r[s]) ? `${fmt(r[s])} ± ${fmt(r[`${s}_err`])}` : "");
+  const head = ["point", "status", "progress", ...columns, "seed", "⟨σ⟩ ± stat ± sys", "⟨e1⟩ ± stat ± sys", "converged", "steady from"];
+  // Statistical error, then the systematic one (what a run twice as long would change) when stated.
+  const sys = (r, s) => (Number.isFinite(r[`${s}_sys`]) ? ` ± ${fmt(r[`${s}_sys`])}` : "");
+  const pm = (r, s) => (Number.isFinite(r[s]) ? `${fmt(r[s])} ± ${fmt(r[`${s}_err`])}${sys(r, s)}` : "");
   return h("table", { id: "points" },
     h("thead", {}, h("tr", {}, head.map((t) => h("th", {}, t)))),
     h("tbody", {}, rows.map((r) => h("tr", { "data-point-id": r.point_id },

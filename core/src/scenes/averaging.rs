@@ -24,6 +24,9 @@
 //! averaged part when half of it is below the target. Both are reported. Without a target the
 //! checks are statistical only.
 //!
+//! What the drift across the averaged part predicts a run twice as long would change is stated
+//! as each monitored mean's systematic error ([`ageing`]), apart from its statistical error.
+//!
 //! A run that fails a check doubles, up to the budget (`max_strain`). Doubling, rather than
 //! growing a little at a time, makes points of the same parameters stop at the same strain, so
 //! that a slow drift biases them alike instead of spreading them.
@@ -31,11 +34,13 @@
 //! [`Track`]: crate::stats::track::Track
 //! [`equilibration`]: crate::stats::equilibration
 //! [`replicas`]: crate::stats::replicas
+//! [`ageing`]: crate::stats::ageing
 
 use crate::outcome::{Convergence, Scalar};
 use crate::params::Drive;
 use crate::run::{steps_for, Dynamics, RunError, Runner, Sample};
 use crate::spec::{Protocol, Span, Target};
+use crate::stats::ageing;
 use crate::stats::autocorr::{self, Correlated};
 use crate::stats::equilibration;
 use crate::stats::replicas::{self, Combined};
@@ -396,7 +401,8 @@ impl Averager {
     }
 
     /// The averages with their errors, how the steady state was reached, and the warnings a
-    /// reader needs; `sites` per replica for the plastic rate, `lattice` for `e3`.
+    /// reader needs; `sites` per replica for the plastic rate, `lattice` for `e3` and the
+    /// systematic errors.
     pub fn finish(&self, sites: usize, lattice: bool) -> Averages {
         let starts = self.starts();
         let t0 = starts.iter().map(|s| s.block).max().unwrap_or(0);
@@ -414,6 +420,18 @@ impl Averager {
         let mut warnings = Vec::new();
 
         let block_unit = region.tracks[0].block_steps() as f64 * per_step;
+        let window = [at(region_start), at(total)];
+        // How much the monitored means still move across the averaged part, and, for a lattice
+        // (which ages; one site renews itself at every jump and does not), what that predicts
+        // for a run twice as long.
+        let drifts: Vec<(Observable, Drift)> = [self.measured(), Observable::E1]
+            .into_iter()
+            .filter_map(|o| self.drift(o, &region).map(|d| (o, d)))
+            .collect();
+        let systematic = |o: Observable| {
+            let (_, d) = drifts.iter().find(|(x, _)| *x == o).filter(|_| lattice)?;
+            Some(ageing::next_doubling(window, d.change).abs())
+        };
         let mut observables = vec![self.measured(), Observable::E1];
         if lattice {
             observables.push(Observable::E3);
@@ -429,6 +447,7 @@ impl Averager {
                     error: Some(c.error),
                     tau: Some(c.tau * block_unit),
                     n_eff: Some(c.n_eff),
+                    systematic: systematic(o),
                 }),
                 None => {
                     scalars.push(Scalar::new(name, region.tracks[0].mean_from(o, region.from), None));
@@ -438,11 +457,8 @@ impl Averager {
                 }
             }
         }
-        // How much the monitored means still move across the averaged part.
-        for o in [self.measured(), Observable::E1] {
-            if let Some(d) = self.drift(o, &region) {
-                scalars.push(Scalar::new(&format!("{}_drift", Self::name_of(o)), d.change, Some(d.error)));
-            }
+        for (o, d) in &drifts {
+            scalars.push(Scalar::new(&format!("{}_drift", Self::name_of(*o)), d.change, Some(d.error)));
         }
         let region_steps = region.tracks[0].steps_from(region.from);
         let strain_done = match self.drive {
@@ -493,10 +509,12 @@ impl Averager {
             }
             for (o, x) in &d.drifting {
                 warnings.push(format!(
-                    "{} drifts slowly, by {:+.3e} ± {:.1e} between the halves of the averaged part: below its target, so the run stopped; a longer run would move its mean by about half that",
+                    "{} drifts slowly, by {:+.3e} ± {:.1e} between the halves of the averaged part: below its target, so the run stopped; a run twice as long would move its mean by about {:+.3e}{}",
                     Self::name_of(*o),
                     x.change,
-                    x.error
+                    x.error,
+                    ageing::next_doubling(window, x.change),
+                    if lattice { " (stated as its systematic error)" } else { "" }
                 ));
             }
         }
@@ -574,7 +592,7 @@ impl Averager {
             run: at(total),
             budget,
             replicas: self.run.len() as u32,
-            window: [at(region_start), at(total)],
+            window,
             target_met: targets_met,
             stopped: stopped.into(),
         };

@@ -33,7 +33,7 @@ fn over_windows(name: &str, per_replica: &[Vec<f64>]) -> Scalar {
     let n = per_replica.first().map_or(0, Vec::len);
     match analyses.and_then(|a| replicas::combine(&a, n)) {
         Some(c) if n >= 2 || per_replica.len() >= 2 => {
-            Scalar { name: name.into(), value: c.mean, error: Some(c.error), tau: None, n_eff: Some(c.n_eff) }
+            Scalar { n_eff: Some(c.n_eff), ..Scalar::new(name, c.mean, Some(c.error)) }
         }
         Some(c) => Scalar::new(name, c.mean, None),
         None => Scalar::new(name, f64::NAN, None),

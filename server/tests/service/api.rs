@@ -133,6 +133,7 @@ async fn results_record_preset_precision_and_convergence() {
         assert_eq!(r["stopped"], "fixed", "{r}");
         assert!(r["converged"].is_boolean() && r["target_met"].is_null(), "{r}");
         assert!(r["sigma_tau"].as_f64().unwrap() > 0.0 && r["sigma_n_eff"].as_f64().unwrap() > 0.0, "{r}");
+        assert!(r["sigma_sys"].as_f64().unwrap() >= 0.0 && r["e1_sys"].as_f64().is_some(), "{r}");
         assert!(r["window_start_strain"].as_f64().unwrap() > 0.09, "the window starts after the transient: {r}");
     }
     // An open-ended average: detected equilibration, targets, a budget.
