@@ -134,6 +134,12 @@ fn scalar(d: &Done, name: &str) -> Estimate {
     Estimate { value: s.value, error: s.error.unwrap_or(0.0) }
 }
 
+/// A scalar with its statistical and systematic errors in quadrature, as against a longer run.
+fn with_systematic(d: &Done, name: &str) -> Estimate {
+    let s = d.outcome.scalar(name).unwrap_or_else(|| panic!("no scalar {name}"));
+    Estimate { value: s.value, error: s.total_error().unwrap_or(0.0) }
+}
+
 /// Mean over runs of a scalar, with the error of that mean from the runs' own errors.
 fn mean_of(runs: &[&Done], name: &str) -> Estimate {
     let n = runs.len() as f64;
@@ -259,24 +265,10 @@ const GRID_RATES: [f64; 3] = [0.03, 0.1, 0.3];
 const GRID_SIZES: [i64; 3] = [32, 64, 128];
 /// The grid's reference: replicas, transient and window (strain).
 const REFERENCE: (u32, f64, f64) = (4, 100.0, 50.0);
-/// The strains the reference averages over.
-const REFERENCE_WINDOW: [f64; 2] = [REFERENCE.1, REFERENCE.1 + REFERENCE.2];
 
-/// How far a mean over `to` lies from one over `window`, in units of the drift between the
-/// halves of `window`, for a quantity that changes as the logarithm of the strain.
-fn ageing_between(window: [f64; 2], to: [f64; 2]) -> f64 {
-    // The mean of ln(t) over [a, b].
-    let mean_ln = |a: f64, b: f64| (b * b.ln() - a * a.ln()) / (b - a) - 1.0;
-    let [a, b] = window;
-    let mid = 0.5 * (a + b);
-    if a <= 0.0 || b <= a {
-        return 0.0;
-    }
-    (mean_ln(to[0], to[1]) - mean_ln(a, b)) / (mean_ln(mid, b) - mean_ln(a, mid))
-}
-/// The grid's points each size is run at: the slow rates at the large sizes would take many
-/// hours of this study's two cores (at L = 128, gd = 0.03 a reference alone takes an hour).
-const RATES_AT: [(i64, &[f64]); 3] = [(32, &[0.03, 0.1, 0.3]), (64, &[0.1, 0.3]), (128, &[0.3])];
+/// The grid's points each size is run at: the slow rates at the largest size would take hours
+/// of this study's two cores (at L = 128, gd = 0.03 a reference alone takes an hour).
+const RATES_AT: [(i64, &[f64]); 3] = [(32, &[0.03, 0.1, 0.3]), (64, &[0.03, 0.1, 0.3]), (128, &[0.3])];
 /// Where the fine preset (eight replicas, two force evaluations a step) is run in the grid.
 const FINE_AT: [(i64, &[f64]); 1] = [(32, &[0.3])];
 
@@ -545,9 +537,11 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
          errors. An honest error gives a ratio near 1 (the target is 0.8-1.25; with 20 points the ratio \
          itself is uncertain by about ±20 %, the ± given). The last columns are the same for one replica per point (the error \
          each run's autocorrelation gives alone, {SINGLE_SEEDS} seeds): the lattice's slow modes (metastable band arrangements, \
-         the slow ageing of §3) outlast one run's window, so that error undercounts.\n\n| alpha | gd | L | converged | \
-         strain run | <σ> | spread / stated, σ | spread / stated, e1 | one replica: σ | one replica: e1 | s per point \
-         |\n|---|---|---|---|---|---|---|---|---|---|---|"
+         the slow ageing of §3) outlast one run's window, so that error undercounts. The bold columns take every \
+         point; \"converged\" takes the points that say `converged: true` alone (a result, in the project's sense: \
+         the others warn that they are not).\n\n| alpha | gd | L | converged | strain run | <σ> | spread / stated, \
+         σ | spread / stated, e1 | converged: σ | converged: e1 | one replica: σ | one replica: e1 | s per point \
+         |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     let mut ratios = Vec::new();
     let mut pulls = Vec::new();
@@ -559,7 +553,7 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
         let single = study.run_all(&seeded(&one, seeds.take(SINGLE_SEEDS)));
         // The ratio and its own sampling error: that of a standard deviation of n values, and that
         // of a mean of n stated errors which themselves scatter (each from 4 replicas).
-        let ratio = |runs: &[Done], name: &str| {
+        let ratio = |runs: &[&Done], name: &str| {
             let values: Vec<f64> = runs.iter().map(|d| scalar(d, name).value).collect();
             let errors: Vec<f64> = runs.iter().map(|d| scalar(d, name).error).collect();
             let (mean, sd) = mean_sd(&values);
@@ -586,20 +580,27 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
                 (e.error > 0.0).then(|| (e.value - mean) / e.error * (n / (n - 1.0)).sqrt())
             }));
         }
-        let converged = done.iter().filter(|d| d.outcome.convergence.as_ref().is_some_and(|c| c.converged)).count();
+        let all: Vec<&Done> = done.iter().collect();
+        let single: Vec<&Done> = single.iter().collect();
+        let results: Vec<&Done> =
+            done.iter().filter(|d| d.outcome.convergence.as_ref().is_some_and(|c| c.converged)).collect();
+        let converged = results.len();
         let runs: Vec<f64> = done.iter().filter_map(|d| d.outcome.convergence.as_ref().map(|c| c.run)).collect();
         let (mean_sigma, _) = mean_sd(&done.iter().map(|d| scalar(d, "sigma").value).collect::<Vec<_>>());
-        let (rs, re) = (ratio(&done, "sigma"), ratio(&done, "e1"));
+        let (rs, re) = (ratio(&all, "sigma"), ratio(&all, "e1"));
         let first = |r: Option<(f64, f64)>| r.map(|r| r.0);
         ratios.push((k, first(rs), first(re), first(ratio(&single, "sigma"))));
         let _ = writeln!(
             md,
-            "| {alpha} | {gd} | {l} | {converged} of {} | {:.0}-{:.0} | {mean_sigma:.4} | **{}** | **{}** | {} | {} | {:.0} |",
+            "| {alpha} | {gd} | {l} | {converged} of {} | {:.0}-{:.0} | {mean_sigma:.4} | **{}** | **{}** | {} | {} | {} | \
+             {} | {:.0} |",
             done.len(),
             runs.iter().copied().fold(f64::INFINITY, f64::min),
             runs.iter().copied().fold(0.0, f64::max),
             show(rs),
             show(re),
+            show(ratio(&results, "sigma")),
+            show(ratio(&results, "e1")),
             show(ratio(&single, "sigma")),
             show(ratio(&single, "e1")),
             median(done.iter().map(|d| d.seconds).collect())
@@ -620,19 +621,22 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     );
     let _ = writeln!(
         md,
-        "\nWhat the ratios show (read from the points' own results at solver 0.11.0). Two changes since 0.10.0 \
-         (1.45, 1.62, 2.00 for σ at the first three settings) brought them down: a point averages over the second \
-         half of its final run, so points that stop at the same strain share their window (from the detected \
-         start, a point's value followed the age of its window: the lattice ages, §3), and the replicas' spread is \
-         divided by c4(4) = 0.92. At alpha = 0 the ratio is now 1.1 and at alpha = 0.4, L = 64, gd = 0.3 0.9 for \
-         σ and e1: honest. At alpha = 0.2, gd = 0.3 the first 30 seeds gave 1.35 ± 0.21 for σ, all 60 give \
-         1.29 ± 0.14 (and e1 1.23 ± 0.13): all but one point stop at 100 and share the window 50-100, so this is \
-         not the window, and the stated errors there are still small by about a quarter. At alpha = 0.4, L = 32, \
-         gd = 0.1 the ratio stays 1.7-1.8: that small lattice has long-lived states (σ about 3.46 and below 3.42); \
-         the points that stop at 100-200 all sit in the upper one with small errors, and those that run to 400 have \
-         replicas in both. A state that outlives the run passes every check, so the spread between points is a \
-         bias the points cannot see; honest errors there need runs many times that state's life or many more \
-         replicas (at L = 32 a replica costs a sixteenth of one at L = 128)."
+        "\nWhat the ratios show (read from the points' own results at solver 0.12.0, whose values and statistical \
+         errors are those of 0.11.0 bit for bit; 0.12.0 adds the systematic error of §5, which the spread of seeds \
+         cannot show and these ratios leave out). Taking the converged points, the results in the project's sense, \
+         the ratio lies in 0.8-1.25 at three of the four settings for σ (alpha = 0, gd = 0.03, L = 32: 1.11; alpha \
+         = 0.4, gd = 0.1, L = 32: 1.06; alpha = 0.4, gd = 0.3, L = 64: 0.94) and at all three where e1 is not zero \
+         (1.04, 0.93, and 1.23 at alpha = 0.2). At alpha = 0.2, gd = 0.3, L = 64 σ's ratio is 1.29 ± 0.14 over 60 \
+         seeds: 59 points stop at 100 and share the window 50-100, one stops at 200 and sits low by the ageing \
+         between the windows (its systematic error covers that); over the 59 alone it is 1.19 ± 0.11 (and e1's \
+         1.22). So the 4-replica error there is small by about a sixth on average, a cause not yet pinned down: \
+         `c4` makes the replicas' spread unbiased for normal replica means, and replicas that now and then sit in \
+         another state (as at alpha = 0.4, L = 32) spread with heavier tails than normal, of which 4 understate \
+         the spread on average; testing that needs each replica's mean, which the results do not carry yet. At \
+         alpha = 0.4, L = 32, gd = 0.1, with the points that did not converge the ratio is 1.8: that small lattice \
+         has long-lived states (σ about 3.46 and below 3.42), and the 5 points that ran to their budget of 400 \
+         without converging average over their last 100-150 only, from 3.40 to 3.48; they say `converged: false` \
+         with a warning."
     );
     panels.push(Panel {
         title: "Seed spread / stated error (§4)".into(),
@@ -664,6 +668,39 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     });
 }
 
+/// One preset's worst case over the grid of §5.
+struct Worst {
+    preset: Preset,
+    points: usize,
+    max_rel: f64,
+    /// In statistical errors, and in statistical and systematic errors together.
+    max_z: f64,
+    max_z_stated: f64,
+    covered: usize,
+    covered_stated: usize,
+    falling: usize,
+    converged: usize,
+    site_steps: f64,
+    seconds: f64,
+}
+
+/// What §5's tables show, read from them at the solver version named.
+const GRID_READING: &str = "How to read it (at solver 0.12.0, whose values and statistical errors are those of \
+    0.11.0 bit for bit): the standard preset is within 0.9 % of the reference at every one of its 21 points, and its \
+    stated errors, statistical and systematic together, cover the difference at all 21 (1.3 combined errors apart at \
+    most); its statistical error alone covers it at 13. Where it alone does not, the difference is ageing: at alpha \
+    = 0 and 0.2 the stress still falls slowly after the transient (§3), and the reference averages later (strain \
+    100-150) than the point (50-100), so the point is high by the ageing between the two windows; at alpha = 0.4 \
+    the points that run to 400 average later than the reference and are low. No statistical error includes that; \
+    the systematic error, what the drift across a point's own window predicts a run twice as long would change, \
+    does. It is 0.1-1.6 % of σ for the standard preset, larger than the statistical error at most points: at the \
+    precision of 4 replicas the lattice's ageing, not its noise, limits a point, and the number to quote against \
+    another run is σ ± stat ± sys. The draft preset says `converged` at every point while it is up to 4.9 % high \
+    (alpha = 0.4), and its systematic error covers that at 12 of 21 points only: its first run of 20 is shorter \
+    than the transient, and the drift between the halves of 10-20 understates how far the stress still has to \
+    fall. A draft point at alpha > 0 is a sketch, not a converged number, whatever its flag says. The 6 points \
+    not run are L = 128 at gd = 0.03 and 0.1 (hours of these two cores).";
+
 fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     eprintln!("5. the presets over the grid");
     let grid: Vec<(f64, f64, i64)> = GRID_ALPHAS
@@ -684,11 +721,13 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     let _ = writeln!(
         md,
         "\n## 5. The presets over a grid of points\n\nFor every alpha in {GRID_ALPHAS:?}, gd in {GRID_RATES:?} and L in \
-         {GRID_SIZES:?} where the table below has them (the slow rates at large L would take many hours of \
+         {GRID_SIZES:?} where the table below has them (the slow rates at the largest L would take hours of \
          these two cores): a reference of {replicas} replicas run to strain {} and averaged over strain {transient}-{} \
          (Euler dt = 0.01; the ageing of §3 makes any reference a convention: this one is later than every preset's \
          window), and one point (seed 1) of each preset. Δ is the preset's <σ> minus the reference's, relative; \
-         \"apart\" is |Δ| in units of the combined stated error; \"covered\" when that is at most 2.\n",
+         \"apart\" is |Δ| in units of the combined statistical error, \"apart, stat ⊕ sys\" in units of the \
+         combined statistical and systematic errors (\"stat ⊕ sys\", the point's own); \"covered\" when that is at \
+         most 2.\n",
         transient + window,
         transient + window
     );
@@ -707,13 +746,13 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
         let done = study.run_all(&specs);
         let _ = writeln!(
             md,
-            "### {}\n\n| alpha | gd | L | reference <σ> | <σ> | Δσ / σ | apart | Δe1 / e1 | apart | converged | strain \
-             run | site-steps | s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "### {}\n\n| alpha | gd | L | reference <σ> | <σ> | stat ⊕ sys | Δσ / σ | apart | apart, stat ⊕ sys | Δe1 / e1 | \
+             apart | converged | strain run | site-steps | s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
             preset.name()
         );
         let (mut max_rel, mut max_z, mut covered, mut total_steps, mut total_secs, mut converged) =
             (0.0f64, 0.0f64, 0, 0.0, 0.0, 0);
-        let (mut falling, mut covered_aged) = (0, 0);
+        let (mut falling, mut covered_stated, mut max_z_stated) = (0, 0, 0.0f64);
         for (&i, d) in here.iter().zip(&done) {
             let (point, r) = (&grid[i], &references[i]);
             let (s_ref, s) = (scalar(r, "sigma"), scalar(d, "sigma"));
@@ -730,80 +769,77 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
             max_rel = max_rel.max(rel.abs());
             max_z = max_z.max(z);
             covered += usize::from(z <= 2.0);
-            let drift = scalar(d, "sigma_drift");
-            falling += usize::from(drift.value < 0.0);
-            let allowance = ageing_between(c.window, REFERENCE_WINDOW) * drift.value;
-            covered_aged +=
-                usize::from((s.value - s_ref.value).abs() <= 2.0 * s.error.hypot(s_ref.error).hypot(allowance));
+            falling += usize::from(scalar(d, "sigma_drift").value < 0.0);
+            let (t, t_ref) = (with_systematic(d, "sigma"), with_systematic(r, "sigma"));
+            let z_stated = sigmas(t, t_ref);
+            max_z_stated = max_z_stated.max(z_stated);
+            covered_stated += usize::from(z_stated <= 2.0);
             converged += usize::from(c.converged);
             total_steps += d.site_steps;
             total_secs += d.seconds;
-            z_points.push((p_index as f64 + 1.0 + 0.02 * (z_points.len() % 18) as f64, z, None));
+            z_points.push((p_index as f64 + 1.0 + 0.02 * (z_points.len() % grid.len()) as f64, z_stated, None));
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {rel:+.2e} | {z:.1} | {e1_rel} | {e1_z} | {} | {:.0} | {:.3e} | {:.1} |",
+                "| {} | {} | {} | {} | {} | {:.4} | {rel:+.2e} | {z:.1} | **{z_stated:.1}** | {e1_rel} | {e1_z} | {} | {:.0} | \
+                 {:.3e} | {:.1} |",
                 point.0,
                 point.1,
                 point.2,
                 fmt_est(s_ref, 4),
                 fmt_est(s, 4),
+                t.error,
                 if c.converged { "yes" } else { "no" },
                 c.run,
                 d.site_steps,
                 d.seconds
             );
         }
-        worst.push((
+        worst.push(Worst {
             preset,
+            points: here.len(),
             max_rel,
             max_z,
+            max_z_stated,
             covered,
-            covered_aged,
+            covered_stated,
             falling,
             converged,
-            total_steps,
-            total_secs,
-            here.len(),
-        ));
+            site_steps: total_steps,
+            seconds: total_secs,
+        });
         let _ = writeln!(md);
     }
     let _ = writeln!(
         md,
-        "Over the grid (fine at L = 32, gd = 0.3 only). \"σ falls\" counts the points whose σ drifts down between the \
-         halves of their averaged part; \"covered with ageing\" adds to the combined error the change that drift \
-         predicts between the point's window and the reference's if the stress falls as the logarithm of the strain \
-         (as the ageing of §3 does): a check of what a stated ageing error would have to be, not an error the points \
-         state.\n\n| preset | points | worst abs(Δσ) / σ | worst apart | covered | σ falls | covered with ageing | \
-         converged | site-steps in all | s in all |\n|---|---|---|---|---|---|---|---|---|---|"
+        "Over the grid (fine at L = 32, gd = 0.3 only). \"stat ⊕ sys\" is the point's stated statistical and \
+         systematic errors in quadrature: the systematic error is what the drift across the point's averaged part \
+         predicts a run twice as long would change, if σ falls as the logarithm of the strain (the ageing of §3). \
+         \"apart\" uses the statistical errors alone, \"apart, stat ⊕ sys\" both, for the point and the reference; \
+         \"covered\" when that is at most 2. \"σ falls\" counts the points whose σ drifts down between the halves \
+         of their averaged part.\n\n| preset | points | worst abs(Δσ) / σ | worst apart | covered, stat | worst \
+         apart, stat ⊕ sys | covered, stat ⊕ sys | σ falls | converged | site-steps in all | s in all \
+         |\n|---|---|---|---|---|---|---|---|---|---|---|"
     );
-    for (preset, max_rel, max_z, covered, covered_aged, falling, converged, steps, secs, n) in worst {
+    for w in worst {
+        let n = w.points;
         let _ = writeln!(
             md,
-            "| {} | {n} | {max_rel:.2e} | {max_z:.1} | {covered} of {n} | {falling} of {n} | {covered_aged} of {n} | \
-             {converged} of {n} | {steps:.3e} | {secs:.0} |",
-            preset.name(),
+            "| {} | {n} | {:.2e} | {:.1} | {} of {n} | {:.1} | **{} of {n}** | {} of {n} | {} of {n} | {:.3e} | {:.0} |",
+            w.preset.name(),
+            w.max_rel,
+            w.max_z,
+            w.covered,
+            w.max_z_stated,
+            w.covered_stated,
+            w.falling,
+            w.converged,
+            w.site_steps,
+            w.seconds
         );
     }
-    let _ = writeln!(
-        md,
-        "\nHow to read it (at solver 0.11.0): the standard preset is within 0.6 % of the reference at every point it \
-         ran, but its error covers the difference only where the stress has stopped moving. Where it does not cover \
-         it, the point is high: at alpha = 0 and 0.2 the stress still falls slowly after the transient (the ageing \
-         of §3; the σ of every one of those points drifts down across its averaged part), and the reference \
-         averages later (strain 100-150) than the point (50-100), so the difference is the ageing between the two \
-         windows, which no statistical error includes. The drift each point measures predicts that difference: \
-         with it added (\"covered with ageing\"), the standard preset's errors cover the reference nearly \
-         everywhere, which is what a stated ageing error in the results would have to do (they do not state one \
-         yet). The column means most at alpha = 0 and 0.2, where each point's window (50-100) is followed by the \
-         reference's; where a point averages after the reference (alpha = 0.4, runs of 400) the extrapolation runs \
-         backwards over a long span and the allowance is large, and for the draft, whose windows end at a strain of \
-         20, it measures how far from steady the draft still is rather than ageing. The draft preset says `converged` at every point while it is 1 % (alpha = 0.2) to 5 % (alpha = 0.4) \
-         high: its first run of 20 is shorter than the transient, and within 20 the start of the softening looks \
-         flat at its 1 % target; a draft point at alpha > 0 is a sketch, not a converged number, whatever its flag \
-         says."
-    );
+    let _ = writeln!(md, "\n{GRID_READING}");
     panels.push(Panel {
-        title: "Preset against reference (§5): |Δσ| / error".into(),
+        title: "Preset against reference (§5): |Δσ| / (stat ⊕ sys)".into(),
         x: Axis::linear("draft · standard · fine"),
         y: Axis::linear("apart"),
         layers: vec![
