@@ -187,9 +187,11 @@ fn assert_rows_match_the_cli(server: &Server, dir: &Path, sweep: &Value, header:
 fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_it() {
     let dir = tempfile::tempdir().unwrap();
     let server = Server::start(dir.path(), 2, 30.0);
-    let events_url = server.api("/api/events");
+    // Subscribed once the response's headers are in (the handler subscribes before it answers),
+    // so no event of the sweep can be missed, however slow the machine.
+    let subscription = ureq::get(&server.api("/api/events")).call().unwrap().into_reader();
     let events = std::thread::spawn(move || {
-        let reader = BufReader::new(ureq::get(&events_url).call().unwrap().into_reader());
+        let reader = BufReader::new(subscription);
         let mut kinds = Vec::new();
         for line in reader.lines() {
             let line = line.unwrap();
@@ -202,7 +204,6 @@ fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_
         }
         kinds
     });
-    std::thread::sleep(Duration::from_millis(200));
     let spec = tiny_sweep(&[0.0, 0.25, 0.5], 2);
     let (status, sweep) = server.post("/api/sweeps", &spec);
     assert_eq!((status, sweep["points"].as_i64(), sweep["new"].as_i64()), (201, Some(6), Some(6)), "{sweep}");
