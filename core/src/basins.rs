@@ -85,6 +85,18 @@ impl BasinField {
         &self.d
     }
 
+    /// Sets the half-widths (and their reciprocals) to `d`; refuses another count, giving it.
+    pub fn set_half_widths_from(&mut self, d: &[f64]) -> Result<(), usize> {
+        if d.len() != self.d.len() {
+            return Err(d.len());
+        }
+        self.d.copy_from_slice(d);
+        for (inv, d) in self.inv_d.iter_mut().zip(d) {
+            *inv = 1.0 / d;
+        }
+        Ok(())
+    }
+
     /// The reciprocals `1 / D`.
     pub fn inv_d(&self) -> &[f64] {
         &self.inv_d

@@ -25,6 +25,8 @@ use crate::params::{lattice_dt_bound, Drive, Dt, Material, ParamError, SystemSiz
 use crate::projection::Projector;
 use crate::real::{Precision, Real};
 use crate::rng::{replica_rng, SolverRng, Stream};
+
+mod state;
 use crate::simd::sum16;
 
 /// Validated parameters of a lattice run.

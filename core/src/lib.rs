@@ -24,6 +24,7 @@ pub mod rng;
 pub mod run;
 pub mod scenes;
 pub mod simd;
+pub mod snapshot;
 pub mod spec;
 pub mod stats;
 
