@@ -15,6 +15,7 @@
 //! [`open`] refuses bytes of another format, another solver version or another identity, and
 //! bytes whose checksum does not match, each with an error that says which.
 
+use crate::params::Drive;
 use crate::rng::SolverRng;
 
 /// The layout's version: bumped when the header or the encoding of a state changes.
@@ -99,6 +100,20 @@ impl Writer {
         self.buf.extend_from_slice(&rng.get_seed());
         self.u64(rng.get_stream());
         self.u128(rng.get_word_pos());
+    }
+
+    /// A drive: its kind and its rate or stress.
+    pub fn drive(&mut self, d: Drive) {
+        match d {
+            Drive::Strain { gd } => {
+                self.u32(0);
+                self.f64(gd);
+            }
+            Drive::Stress { sigma } => {
+                self.u32(1);
+                self.f64(sigma);
+            }
+        }
     }
 
     /// The payload written so far.
@@ -193,6 +208,14 @@ impl<'a> Reader<'a> {
         rng.set_stream(self.u64()?);
         rng.set_word_pos(self.u128()?);
         Ok(rng)
+    }
+
+    pub fn drive(&mut self) -> Result<Drive, SnapshotError> {
+        match self.u32()? {
+            0 => Ok(Drive::Strain { gd: self.f64()? }),
+            1 => Ok(Drive::Stress { sigma: self.f64()? }),
+            k => Err(SnapshotError::Mismatch(format!("drive kind {k}"))),
+        }
     }
 
     /// Refuses a payload with bytes left over: the state read was not the one written.
@@ -300,6 +323,7 @@ mod tests {
         w.u32s(&[0, u32::MAX]);
         w.str("ok");
         w.rng(&rng);
+        w.drive(Drive::Stress { sigma: 2.5 });
         let payload = w.into_payload();
         let mut r = Reader::new(&payload);
         assert_eq!(r.u32().unwrap(), 7);
@@ -308,6 +332,7 @@ mod tests {
         assert_eq!(r.u32s().unwrap(), vec![0, u32::MAX]);
         assert_eq!(r.str().unwrap(), "ok");
         let mut back = r.rng().unwrap();
+        assert_eq!(r.drive().unwrap(), Drive::Stress { sigma: 2.5 });
         r.finish().unwrap();
         for _ in 0..100 {
             assert_eq!(back.next_u64(), rng.next_u64());

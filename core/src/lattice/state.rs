@@ -1,6 +1,6 @@
 //! A lattice's state in a [`snapshot`](crate::snapshot) payload, and back.
 //!
-//! Between steps a lattice is its strains, its basins (centres and half-widths; the
+//! Between steps a lattice is its drive (scenes change it), its strains, its basins (centres and half-widths; the
 //! reciprocals are recomputed, bit for bit the same division), the jumps per site, time, step
 //! and jump counts, the means, and its generator's position. The rates and the projection's
 //! buffers are scratch that every step writes before it reads, so they are not saved.
@@ -13,6 +13,7 @@ impl<R: Real> Lattice<R> {
     /// Appends the state to `w`.
     pub fn save_state(&self, w: &mut Writer) {
         w.u64(self.params.size.get() as u64);
+        w.drive(self.params.drive);
         for field in &self.e {
             w.f64s(field);
         }
@@ -31,12 +32,13 @@ impl<R: Real> Lattice<R> {
     }
 
     /// Replaces the state by the one `r` holds, saved from a lattice of the same size by
-    /// [`Lattice::save_state`]; the parameters stay this lattice's own.
+    /// [`Lattice::save_state`]; the parameters other than the drive stay this lattice's own.
     pub fn restore_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
         let l = r.u64()?;
         if l != self.params.size.get() as u64 {
             return Err(SnapshotError::Mismatch(format!("a lattice of L = {l}, not {}", self.params.size.get())));
         }
+        self.set_drive(r.drive()?);
         for (field, name) in self.e.iter_mut().zip(["e1", "e2", "e3"]) {
             r.f64s_into(field, name)?;
         }

@@ -5,6 +5,8 @@
 //! doubles, so a track of any length keeps at most [`CAPACITY`] blocks and never forgets its start,
 //! which equilibration detection needs.
 
+use crate::snapshot::{Reader, SnapshotError, Writer};
+
 /// Blocks a track keeps (even, so that merging pairs leaves no odd one out).
 pub const CAPACITY: usize = 4096;
 
@@ -151,9 +153,76 @@ impl Track {
     }
 }
 
+impl Track {
+    /// Appends the track (block length, the partial block, every full block) to `w`.
+    pub fn save_state(&self, w: &mut Writer) {
+        w.u64(self.block_steps);
+        w.u64(self.in_block);
+        for s in self.sums {
+            w.f64(s);
+        }
+        w.u64(self.jumps);
+        w.u64(self.blocks.len() as u64);
+        for b in &self.blocks {
+            for m in b.means {
+                w.f64(m);
+            }
+            w.u64(b.jumps);
+        }
+    }
+
+    /// The track [`Track::save_state`] wrote.
+    pub fn restore_state(r: &mut Reader<'_>) -> Result<Self, SnapshotError> {
+        let block_steps = r.u64()?;
+        let in_block = r.u64()?;
+        let mut sums = [0.0; 4];
+        for s in &mut sums {
+            *s = r.f64()?;
+        }
+        let jumps = r.u64()?;
+        let n = r.u64()?;
+        if block_steps == 0 || in_block >= block_steps || n >= CAPACITY as u64 {
+            return Err(SnapshotError::Mismatch(format!(
+                "a track of {n} blocks of {block_steps} steps, {in_block} in the last"
+            )));
+        }
+        let mut blocks = Vec::with_capacity(CAPACITY);
+        for _ in 0..n {
+            let mut means = [0.0; 5];
+            for m in &mut means {
+                *m = r.f64()?;
+            }
+            blocks.push(Block { means, jumps: r.u64()? });
+        }
+        Ok(Self { block_steps, in_block, sums, jumps, blocks })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_restored_track_goes_on_as_the_original() {
+        let mut t = Track::new(5);
+        let push =
+            |t: &mut Track, i: u64| t.push([i as f64, 0.5, (i as f64).sin(), 1.0 / (1 + i) as f64], i % 3, || i as f64);
+        for i in 0..(5 * CAPACITY as u64 + 3) {
+            push(&mut t, i);
+        }
+        let mut w = Writer::new();
+        t.save_state(&mut w);
+        let payload = w.into_payload();
+        let mut r = Reader::new(&payload);
+        let mut back = Track::restore_state(&mut r).unwrap();
+        r.finish().unwrap();
+        assert_eq!(back, t);
+        for i in 0..10_000 {
+            push(&mut t, i);
+            push(&mut back, i);
+        }
+        assert_eq!(back, t);
+    }
 
     #[test]
     fn blocks_merge_and_keep_the_mean() {
