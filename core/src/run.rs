@@ -13,6 +13,7 @@ use crate::spec::{Point, PointRun, PointSpec, Span};
 use crate::SOLVER_VERSION;
 
 pub mod batch;
+mod state;
 
 /// Why a point produced no result.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
