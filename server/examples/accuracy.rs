@@ -28,6 +28,8 @@ use yieldsweep_core::observe::{Observer, Progress};
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::run::run_point;
 use yieldsweep_core::spec::{ModelKind, PointSpec, Precision, Preset, SceneKind};
+use yieldsweep_core::stats::autocorr::Correlated;
+use yieldsweep_core::stats::replicas;
 use yieldsweep_server::expand::plan;
 use yieldsweep_server::plot::{render, Axis, Layer, Panel, PALETTE};
 
@@ -85,7 +87,11 @@ impl Study {
     fn run_all(&self, specs: &[PointSpec]) -> Vec<Done> {
         std::fs::create_dir_all(&self.cache).expect("cache directory");
         let out: Mutex<Vec<Option<Done>>> = Mutex::new(specs.iter().map(|s| Self::load(&self.path(s))).collect());
-        let todo: Vec<usize> = (0..specs.len()).filter(|&i| out.lock().expect("lock")[i].is_none()).collect();
+        let mut todo: Vec<usize> = (0..specs.len()).filter(|&i| out.lock().expect("lock")[i].is_none()).collect();
+        // The longest first (by the least a run costs), so that the last runs of a batch are short
+        // and both cores stay busy to its end.
+        let least = |i: usize| specs[i].validate().map_or(0.0, |p| p.least_site_steps());
+        todo.sort_by(|&a, &b| least(b).total_cmp(&least(a)));
         if !todo.is_empty() {
             eprintln!("  {} of {} runs to do", todo.len(), specs.len());
         }
@@ -156,6 +162,41 @@ fn mean_sd(x: &[f64]) -> (f64, f64) {
     let n = x.len() as f64;
     let m = x.iter().sum::<f64>() / n;
     (m, (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt())
+}
+
+/// The spread of `values` over the mean of their stated `errors`, with the ratio's own sampling
+/// error: that of a standard deviation of n values, and that of a mean of n stated errors which
+/// themselves scatter (each from 4 replicas). `None` for e1 at alpha = 0 (round-off: nothing to
+/// compare) and for fewer than 3 values.
+fn spread_over_stated(values: &[f64], errors: &[f64]) -> Option<(f64, f64)> {
+    if values.len() < 3 {
+        return None;
+    }
+    let (mean, sd) = mean_sd(values);
+    let (stated, errors_sd) = mean_sd(errors);
+    let n = values.len() as f64;
+    (mean.abs() > 1e-12 && stated > 0.0).then(|| {
+        let r = sd / stated;
+        (r, r * (0.5 / (n - 1.0) + (errors_sd / stated).powi(2) / n).sqrt())
+    })
+}
+
+/// The strain a search ran, to the nearest unit.
+fn run_of(d: &Done) -> Option<i64> {
+    d.outcome.convergence.as_ref().map(|c| c.run.round() as i64)
+}
+
+/// The strain most of `runs` stopped at.
+fn modal_run(runs: &[Done]) -> Option<i64> {
+    let mut lengths: Vec<i64> = runs.iter().filter_map(run_of).collect();
+    lengths.sort_unstable();
+    lengths.chunk_by(|a, b| a == b).max_by_key(|c| c.len()).map(|c| c[0])
+}
+
+/// A one-replica run's mean and error as one replica's analysis, for [`replicas::combine`]
+/// (which reads only the mean and error to form a point's).
+fn as_replica(e: Estimate) -> Correlated {
+    Correlated { mean: e.value, variance: 0.0, tau: 0.5, n_eff: 1.0, error: e.error, settled: true }
 }
 
 fn median(mut x: Vec<f64>) -> f64 {
@@ -255,10 +296,13 @@ fn trajectory_errors(study: &Study) -> (Vec<TrajectoryError>, Vec<RoundingError>
 /// The points of the error-bar study (§4): small and large alpha, slow and fast rates, each with
 /// its number of seeds (more where a point is cheap, to pin its ratio down). L = 32 at the two
 /// costly rates keeps the section to about 50 minutes of two cores.
-const COVERAGE_POINTS: [(f64, f64, i64, u64); 4] =
-    [(0.0, 0.03, 32, 20), (0.2, 0.3, 64, 60), (0.4, 0.1, 32, 20), (0.4, 0.3, 64, 20)];
-/// Seeds of the one-replica columns of §4 (the first of the points' seeds).
-const SINGLE_SEEDS: usize = 8;
+/// The last number is the seeds of the one-replica columns (the first of the points' seeds,
+/// and more beyond them): where it is at least [`FOURS_FROM`], the one-replica runs are also
+/// combined four at a time as the solver combines a point's replicas.
+const COVERAGE_POINTS: [(f64, f64, i64, u64, u64); 4] =
+    [(0.0, 0.03, 32, 20, 8), (0.2, 0.3, 64, 120, 240), (0.4, 0.1, 32, 20, 8), (0.4, 0.3, 64, 20, 8)];
+/// One-replica runs from which §4 combines them in fours (ten groups at least).
+const FOURS_FROM: u64 = 40;
 /// The grid of §5.
 const GRID_ALPHAS: [f64; 3] = [0.0, 0.2, 0.4];
 const GRID_RATES: [f64; 3] = [0.03, 0.1, 0.3];
@@ -266,9 +310,10 @@ const GRID_SIZES: [i64; 3] = [32, 64, 128];
 /// The grid's reference: replicas, transient and window (strain).
 const REFERENCE: (u32, f64, f64) = (4, 100.0, 50.0);
 
-/// The grid's points each size is run at: the slow rates at the largest size would take hours
-/// of this study's two cores (at L = 128, gd = 0.03 a reference alone takes an hour).
-const RATES_AT: [(i64, &[f64]); 3] = [(32, &[0.03, 0.1, 0.3]), (64, &[0.03, 0.1, 0.3]), (128, &[0.3])];
+/// The grid's points each size is run at: the slowest rate at the largest size would take
+/// about 1.5 hours of this study's two cores more (at L = 128, gd = 0.03 a reference alone takes
+/// 25 minutes of both, and the standard preset at alpha = 0.4 runs to its budget of 400).
+const RATES_AT: [(i64, &[f64]); 3] = [(32, &[0.03, 0.1, 0.3]), (64, &[0.03, 0.1, 0.3]), (128, &[0.1, 0.3])];
 /// Where the fine preset (eight replicas, two force evaluations a step) is run in the grid.
 const FINE_AT: [(i64, &[f64]); 1] = [(32, &[0.3])];
 
@@ -532,40 +577,50 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     eprintln!("4. error bars against the spread of seeds");
     let _ = writeln!(
         md,
-        "\n## 4. Are the error bars honest?\n\n20-60 points of the standard preset (4 replicas each) per \
+        "\n## 4. Are the error bars honest?\n\n20-120 points of the standard preset (4 replicas each) per \
          setting, independent seeds: the spread (standard deviation) of their means against the mean of their stated \
          errors. An honest error gives a ratio near 1 (the target is 0.8-1.25; with 20 points the ratio \
-         itself is uncertain by about ±20 %, the ± given). The last columns are the same for one replica per point (the error \
-         each run's autocorrelation gives alone, {SINGLE_SEEDS} seeds): the lattice's slow modes (metastable band arrangements, \
-         the slow ageing of §3) outlast one run's window, so that error undercounts. The bold columns take every \
-         point; \"converged\" takes the points that say `converged: true` alone (a result, in the project's sense: \
-         the others warn that they are not).\n\n| alpha | gd | L | converged | strain run | <σ> | spread / stated, \
-         σ | spread / stated, e1 | converged: σ | converged: e1 | one replica: σ | one replica: e1 | s per point \
-         |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+         itself is uncertain by about ±20 %, the ± given). The \"one replica\" columns are the same for one replica per \
+         point (the error each run's autocorrelation gives alone; 8 seeds, 240 at alpha = 0.2): the lattice's slow \
+         modes (metastable band arrangements, the slow ageing of §3) outlast one run's window, so that error \
+         undercounts. The \"in fours\" columns are a control of the replica rule itself: those one-replica runs \
+         (independent seeds, so independent by construction) that stopped at the strain most stopped at, combined \
+         four at a time by the solver's own rule (`stats::replicas::combine`), as if they were one point's \
+         replicas. The bold columns take every point; \"converged\" takes the points that say `converged: true` \
+         alone (a result, in the project's sense: the others warn that they are not).\n\n| alpha | gd | L | \
+         converged | strain run | <σ> | spread / stated, σ | spread / stated, e1 | converged: σ | converged: e1 | \
+         one replica: σ | one replica: e1 | in fours: σ | in fours: e1 | s per point \
+         |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     let mut ratios = Vec::new();
     let mut pulls = Vec::new();
-    for (k, &(alpha, gd, l, count)) in COVERAGE_POINTS.iter().enumerate() {
+    for (k, &(alpha, gd, l, count, singles)) in COVERAGE_POINTS.iter().enumerate() {
         let base = lattice(SceneKind::FlowCurve, alpha, gd, l);
-        let seeds = (1..=count).map(|s| 1000 * (k as u64 + 1) + s);
-        let done = study.run_all(&seeded(&base, seeds.clone()));
+        let seed = |s: u64| 1000 * (k as u64 + 1) + s;
+        let done = study.run_all(&seeded(&base, (1..=count).map(seed)));
         let one = PointSpec { replicas: Some(1), ..base.clone() };
-        let single = study.run_all(&seeded(&one, seeds.take(SINGLE_SEEDS)));
-        // The ratio and its own sampling error: that of a standard deviation of n values, and that
-        // of a mean of n stated errors which themselves scatter (each from 4 replicas).
+        let single = study.run_all(&seeded(&one, (1..=singles).map(seed)));
         let ratio = |runs: &[&Done], name: &str| {
             let values: Vec<f64> = runs.iter().map(|d| scalar(d, name).value).collect();
             let errors: Vec<f64> = runs.iter().map(|d| scalar(d, name).error).collect();
-            let (mean, sd) = mean_sd(&values);
-            let (stated, errors_sd) = mean_sd(&errors);
-            let n = runs.len() as f64;
-            // e1 at alpha = 0 is round-off: nothing to compare.
-            (mean.abs() > 1e-12 && stated > 0.0).then(|| {
-                let r = sd / stated;
-                (r, r * (0.5 / (n - 1.0) + (errors_sd / stated).powi(2) / n).sqrt())
-            })
+            spread_over_stated(&values, &errors)
+        };
+        // The control: one-replica runs of different seeds, independent by construction, that
+        // stopped where most did, combined four at a time by the solver's own rule.
+        let fours = |name: &str| {
+            let modal = modal_run(&single)?;
+            let like: Vec<&Done> = single.iter().filter(|d| run_of(d) == Some(modal)).collect();
+            let (values, errors): (Vec<f64>, Vec<f64>) = like
+                .chunks_exact(4)
+                .filter_map(|four| {
+                    let per: Vec<Correlated> = four.iter().map(|d| as_replica(scalar(d, name))).collect();
+                    replicas::combine(&per, 1).map(|c| (c.mean, c.error))
+                })
+                .unzip();
+            (singles >= FOURS_FROM).then(|| spread_over_stated(&values, &errors)).flatten()
         };
         let show = |r: Option<(f64, f64)>| r.map_or("(e1 = 0)".into(), |(r, e)| format!("{r:.2} ± {e:.2}"));
+        let show_fours = |r: Option<(f64, f64)>| r.map_or("—".into(), |(r, e)| format!("{r:.2} ± {e:.2}"));
         // Pulls: each point's deviation from its setting's mean in units of its own stated error.
         for name in ["sigma", "e1"] {
             let values: Vec<f64> = done.iter().map(|d| scalar(d, name).value).collect();
@@ -593,7 +648,7 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
         let _ = writeln!(
             md,
             "| {alpha} | {gd} | {l} | {converged} of {} | {:.0}-{:.0} | {mean_sigma:.4} | **{}** | **{}** | {} | {} | {} | \
-             {} | {:.0} |",
+             {} | {} | {} | {:.0} |",
             done.len(),
             runs.iter().copied().fold(f64::INFINITY, f64::min),
             runs.iter().copied().fold(0.0, f64::max),
@@ -603,6 +658,8 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
             show(ratio(&results, "e1")),
             show(ratio(&single, "sigma")),
             show(ratio(&single, "e1")),
+            show_fours(fours("sigma")),
+            show_fours(fours("e1")),
             median(done.iter().map(|d| d.seconds).collect())
         );
     }
@@ -613,30 +670,30 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
          stated error, σ and e1) **{:.0} % lie within 1 and {:.0} % within 2** of their errors. An error estimated from \
          the spread of 4 replicas has 3 degrees of freedom, so honest errors give a Student t with 3 degrees of \
          freedom at worst (61 % and 86 %) and a normal at best (68 % and 95 %): the RMS of the pulls is no test, since \
-         it is √3 for honest 4-replica errors. The seeds of the one-replica columns are those of the first \
-         {SINGLE_SEEDS} points: a one-replica point is those points' replica 0, judged alone.",
+         it is √3 for honest 4-replica errors. The seeds of the one-replica columns begin with those of the \
+         points: a one-replica point is that point's replica 0, judged alone.",
         pulls.len(),
         100.0 * within(1.0),
         100.0 * within(2.0),
     );
     let _ = writeln!(
         md,
-        "\nWhat the ratios show (read from the points' own results at solver 0.12.0, whose values and statistical \
-         errors are those of 0.11.0 bit for bit; 0.12.0 adds the systematic error of §5, which the spread of seeds \
-         cannot show and these ratios leave out). Taking the converged points, the results in the project's sense, \
-         the ratio lies in 0.8-1.25 at three of the four settings for σ (alpha = 0, gd = 0.03, L = 32: 1.11; alpha \
-         = 0.4, gd = 0.1, L = 32: 1.06; alpha = 0.4, gd = 0.3, L = 64: 0.94) and at all three where e1 is not zero \
-         (1.04, 0.93, and 1.23 at alpha = 0.2). At alpha = 0.2, gd = 0.3, L = 64 σ's ratio is 1.29 ± 0.14 over 60 \
-         seeds: 59 points stop at 100 and share the window 50-100, one stops at 200 and sits low by the ageing \
-         between the windows (its systematic error covers that); over the 59 alone it is 1.19 ± 0.11 (and e1's \
-         1.22). So the 4-replica error there is small by about a sixth on average, a cause not yet pinned down: \
-         `c4` makes the replicas' spread unbiased for normal replica means, and replicas that now and then sit in \
-         another state (as at alpha = 0.4, L = 32) spread with heavier tails than normal, of which 4 understate \
-         the spread on average; testing that needs each replica's mean, which the results do not carry yet. At \
-         alpha = 0.4, L = 32, gd = 0.1, with the points that did not converge the ratio is 1.8: that small lattice \
-         has long-lived states (σ about 3.46 and below 3.42), and the 5 points that ran to their budget of 400 \
-         without converging average over their last 100-150 only, from 3.40 to 3.48; they say `converged: false` \
-         with a warning."
+        "\nWhat the ratios show (read from the points' own results at solver 0.12.0; the ratios leave out the \
+         systematic error of §5, which is common to every seed of a setting and no spread of seeds can show). \
+         Taking the converged points, the results in the project's sense, the ratio lies in 0.8-1.25 at all four \
+         settings for σ (alpha = 0, gd = 0.03, L = 32: 1.11; alpha = 0.2, gd = 0.3, L = 64: 1.21 over 120 seeds; \
+         alpha = 0.4, gd = 0.1, L = 32: 1.06; alpha = 0.4, gd = 0.3, L = 64: 0.94) and at all three where e1 is not \
+         zero (1.07, 1.04, 0.93). At alpha = 0.2 this page once gave 1.29 ± 0.14 from the first 60 seeds; the next \
+         60 bring it to 1.21 ± 0.09. The \"in fours\" control separates the replica rule from the lattice: 240 \
+         one-replica runs, independent by construction, combined four at a time by the solver's own rule give \
+         1.04 ± 0.12 for σ and 1.02 ± 0.12 for e1, so the rule (the larger of the replicas' own errors and their \
+         spread over c4) is unbiased for independent replicas; the replicas of one point are independent streams \
+         of its seed, and the rest of the 1.21, 1.1 of the two ratios' combined errors above the control, is not \
+         resolved by 120 seeds. One replica alone undercounts by 2.5-2.9x there (its own autocorrelation error \
+         cannot see the slow modes). At alpha = 0.4, L = 32, gd = 0.1, with the points that did not converge the \
+         ratio is 1.8: that small lattice has long-lived states (σ about 3.46 and below 3.42), and the 5 points \
+         that ran to their budget of 400 without converging average over their last 100-150 only, from 3.40 to \
+         3.48; they say `converged: false` with a warning."
     );
     panels.push(Panel {
         title: "Seed spread / stated error (§4)".into(),
@@ -686,9 +743,9 @@ struct Worst {
 
 /// What §5's tables show, read from them at the solver version named.
 const GRID_READING: &str = "How to read it (at solver 0.12.0, whose values and statistical errors are those of \
-    0.11.0 bit for bit): the standard preset is within 0.9 % of the reference at every one of its 21 points, and its \
-    stated errors, statistical and systematic together, cover the difference at all 21 (1.3 combined errors apart at \
-    most); its statistical error alone covers it at 13. Where it alone does not, the difference is ageing: at alpha \
+    0.11.0 bit for bit): the standard preset is within 0.9 % of the reference at every one of its 24 points, and its \
+    stated errors, statistical and systematic together, cover the difference at all 24 (1.3 combined errors apart at \
+    most); its statistical error alone covers it at 14. Where it alone does not, the difference is ageing: at alpha \
     = 0 and 0.2 the stress still falls slowly after the transient (§3), and the reference averages later (strain \
     100-150) than the point (50-100), so the point is high by the ageing between the two windows; at alpha = 0.4 \
     the points that run to 400 average later than the reference and are low. No statistical error includes that; \
@@ -696,10 +753,10 @@ const GRID_READING: &str = "How to read it (at solver 0.12.0, whose values and s
     does. It is 0.1-1.6 % of σ for the standard preset, larger than the statistical error at most points: at the \
     precision of 4 replicas the lattice's ageing, not its noise, limits a point, and the number to quote against \
     another run is σ ± stat ± sys. The draft preset says `converged` at every point while it is up to 4.9 % high \
-    (alpha = 0.4), and its systematic error covers that at 12 of 21 points only: its first run of 20 is shorter \
+    (alpha = 0.4), and its systematic error covers that at 13 of 24 points only: its first run of 20 is shorter \
     than the transient, and the drift between the halves of 10-20 understates how far the stress still has to \
-    fall. A draft point at alpha > 0 is a sketch, not a converged number, whatever its flag says. The 6 points \
-    not run are L = 128 at gd = 0.03 and 0.1 (hours of these two cores).";
+    fall. A draft point at alpha > 0 is a sketch, not a converged number, whatever its flag says. The 3 points \
+    not run are L = 128 at gd = 0.03 (1.5 hours more of these two cores).";
 
 fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     eprintln!("5. the presets over the grid");
@@ -716,13 +773,29 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
         seed: Some(7),
         ..lattice(SceneKind::FlowCurve, a, g, l)
     };
-    let references = study.run_all(&grid.iter().map(reference).collect::<Vec<_>>());
     let presets = [Preset::Draft, Preset::Standard, Preset::Fine];
+    let preset_specs = |preset: Preset| -> Vec<PointSpec> {
+        grid.iter()
+            .filter(|&&(_, g, l)| preset != Preset::Fine || at(&FINE_AT, l, g))
+            .map(|&(a, g, l)| PointSpec {
+                preset: Some(preset),
+                seed: Some(1),
+                ..lattice(SceneKind::FlowCurve, a, g, l)
+            })
+            .collect()
+    };
+    // Every run of the section in one batch (the references and each preset's points), so that
+    // the cores stay busy until the last; the tables below read them back.
+    let references: Vec<PointSpec> = grid.iter().map(reference).collect();
+    let mut batch = references.clone();
+    batch.extend(presets.iter().flat_map(|&p| preset_specs(p)));
+    study.run_all(&batch);
+    let references = study.run_all(&references);
     let _ = writeln!(
         md,
         "\n## 5. The presets over a grid of points\n\nFor every alpha in {GRID_ALPHAS:?}, gd in {GRID_RATES:?} and L in \
-         {GRID_SIZES:?} where the table below has them (the slow rates at the largest L would take hours of \
-         these two cores): a reference of {replicas} replicas run to strain {} and averaged over strain {transient}-{} \
+         {GRID_SIZES:?} where the table below has them (the slowest rate at the largest L would take 1.5 hours \
+         more of these two cores): a reference of {replicas} replicas run to strain {} and averaged over strain {transient}-{} \
          (Euler dt = 0.01; the ageing of §3 makes any reference a convention: this one is later than every preset's \
          window), and one point (seed 1) of each preset. Δ is the preset's <σ> minus the reference's, relative; \
          \"apart\" is |Δ| in units of the combined statistical error, \"apart, stat ⊕ sys\" in units of the \
@@ -736,14 +809,7 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     for (p_index, &preset) in presets.iter().enumerate() {
         let here: Vec<usize> =
             (0..grid.len()).filter(|&i| preset != Preset::Fine || at(&FINE_AT, grid[i].2, grid[i].1)).collect();
-        let specs: Vec<PointSpec> = here
-            .iter()
-            .map(|&i| {
-                let (a, g, l) = grid[i];
-                PointSpec { preset: Some(preset), seed: Some(1), ..lattice(SceneKind::FlowCurve, a, g, l) }
-            })
-            .collect();
-        let done = study.run_all(&specs);
+        let done = study.run_all(&preset_specs(preset));
         let _ = writeln!(
             md,
             "### {}\n\n| alpha | gd | L | reference <σ> | <σ> | stat ⊕ sys | Δσ / σ | apart | apart, stat ⊕ sys | Δe1 / e1 | \
@@ -948,9 +1014,11 @@ fn section_presets(md: &mut String) {
 }
 
 /// One sweep's points, `spec_at(x)` for each `x`, run and read as the data of a fit of sigma.
-fn sigma_data(
+/// The data of a fit: `name` of the point `spec_at(x)` at each `x`.
+fn fit_data(
     study: &Study,
     xs: &[f64],
+    name: &str,
     spec_at: impl Fn(f64) -> PointSpec,
 ) -> Vec<yieldsweep_core::analysis::fit::Datum> {
     let specs: Vec<PointSpec> = xs.iter().map(|&x| spec_at(x)).collect();
@@ -958,7 +1026,7 @@ fn sigma_data(
     xs.iter()
         .zip(&done)
         .map(|(&x, d)| {
-            let s = scalar(d, "sigma");
+            let s = scalar(d, name);
             yieldsweep_core::analysis::fit::Datum { x, y: s.value, err: Some(s.error) }
         })
         .collect()
@@ -966,6 +1034,17 @@ fn sigma_data(
 
 /// Seeds of the fit study (§9).
 const FIT_SEEDS: u64 = 12;
+
+/// For each of the [`FIT_SEEDS`] seeds, `fit` of `name` over the points `spec_at(seed, x)`.
+fn per_seed<T>(
+    study: &Study,
+    xs: &[f64],
+    name: &str,
+    spec_at: impl Fn(u64, f64) -> PointSpec,
+    fit: impl Fn(&[yieldsweep_core::analysis::fit::Datum]) -> Option<T>,
+) -> Vec<T> {
+    (1..=FIT_SEEDS).filter_map(|seed| fit(&fit_data(study, xs, name, |x| spec_at(seed, x)))).collect()
+}
 
 fn section_fits(study: &Study, md: &mut String) {
     use yieldsweep_core::analysis::fit::{herschel_bulkley, line};
@@ -982,13 +1061,13 @@ fn section_fits(study: &Study, md: &mut String) {
     let draft = |spec: PointSpec| PointSpec { preset: Some(Preset::Draft), ..spec };
     // Flow curves: alpha = 0.2, L = 32, six rates from 0.01 to 1.
     let rates: Vec<f64> = (0..6).map(|i| 10f64.powf(-2.0 + 0.4 * f64::from(i))).collect();
-    let mut fits = Vec::new();
-    for seed in 1..=FIT_SEEDS {
-        let data = sigma_data(study, &rates, |gd| {
-            draft(PointSpec { seed: Some(seed), ..lattice(SceneKind::FlowCurve, 0.2, gd, 32) })
-        });
-        fits.extend(herschel_bulkley(&data));
-    }
+    let fits = per_seed(
+        study,
+        &rates,
+        "sigma",
+        |seed, gd| draft(PointSpec { seed: Some(seed), ..lattice(SceneKind::FlowCurve, 0.2, gd, 32) }),
+        herschel_bulkley,
+    );
     let row = |md: &mut String, fit: &str, name: &str, pairs: Vec<(f64, f64)>| {
         let (m, sd) = mean_sd(&pairs.iter().map(|p| p.0).collect::<Vec<_>>());
         let stated = pairs.iter().map(|p| p.1).sum::<f64>() / pairs.len().max(1) as f64;
@@ -1008,13 +1087,15 @@ fn section_fits(study: &Study, md: &mut String) {
     row(md, "Herschel-Bulkley, alpha = 0.2, L = 32", "beta", fits.iter().map(|f| (f.beta, f.beta_err)).collect());
     // Failure envelopes: alpha = 0.3, L = 16, gd = 0.01, three pressures, same seed at each.
     let pressures = [0.0, 0.5, 1.0];
-    let mut slopes = Vec::new();
-    for seed in 1..=FIT_SEEDS {
-        let data = sigma_data(study, &pressures, |p| {
+    let slopes = per_seed(
+        study,
+        &pressures,
+        "sigma",
+        |seed, p| {
             draft(PointSpec { p: Some(p), seed: Some(seed), ..lattice(SceneKind::FailureEnvelope, 0.3, 0.01, 16) })
-        });
-        slopes.extend(line(&data));
-    }
+        },
+        line,
+    );
     row(
         md,
         "failure envelope, alpha = 0.3, L = 16",
@@ -1026,5 +1107,20 @@ fn section_fits(study: &Study, md: &mut String) {
         "failure envelope, alpha = 0.3, L = 16",
         "sigma_c(0)",
         slopes.iter().map(|l| (l.intercept, l.intercept_err)).collect(),
+    );
+    // Slip orientation: L = 32, gd = 0.1, five alphas; the slope of delta against alpha.
+    let alphas = [0.0, 0.1, 0.2, 0.3, 0.4];
+    let slips = per_seed(
+        study,
+        &alphas,
+        "delta",
+        |seed, a| draft(PointSpec { seed: Some(seed), ..lattice(SceneKind::SlipOrientation, a, 0.1, 32) }),
+        line,
+    );
+    row(
+        md,
+        "slip orientation, L = 32, gd = 0.1",
+        "d delta / d alpha (deg)",
+        slips.iter().map(|l| (l.slope, l.slope_err)).collect(),
     );
 }
