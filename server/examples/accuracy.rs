@@ -187,8 +187,8 @@ fn run_of(d: &Done) -> Option<i64> {
 }
 
 /// The strain most of `runs` stopped at.
-fn modal_run(runs: &[Done]) -> Option<i64> {
-    let mut lengths: Vec<i64> = runs.iter().filter_map(run_of).collect();
+fn modal_run<'a>(runs: impl IntoIterator<Item = &'a Done>) -> Option<i64> {
+    let mut lengths: Vec<i64> = runs.into_iter().filter_map(run_of).collect();
     lengths.sort_unstable();
     lengths.chunk_by(|a, b| a == b).max_by_key(|c| c.len()).map(|c| c[0])
 }
@@ -587,10 +587,13 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
          (independent seeds, so independent by construction) that stopped at the strain most stopped at, combined \
          four at a time by the solver's own rule (`stats::replicas::combine`), as if they were one point's \
          replicas. The bold columns take every point; \"converged\" takes the points that say `converged: true` \
-         alone (a result, in the project's sense: the others warn that they are not).\n\n| alpha | gd | L | \
+         alone (a result, in the project's sense: the others warn that they are not); \"one window\" the converged \
+         points that stopped at the strain most stopped at (given as \"points at strain\"): they share one \
+         averaged window, and so one age of a lattice that ages, while a point that doubled averages a later \
+         window, lower by about what its systematic error states.\n\n| alpha | gd | L | \
          converged | strain run | <σ> | spread / stated, σ | spread / stated, e1 | converged: σ | converged: e1 | \
-         one replica: σ | one replica: e1 | in fours: σ | in fours: e1 | s per point \
-         |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+         one window: points | one window: σ | one window: e1 | one replica: σ | one replica: e1 | in fours: σ | in fours: e1 | s per point \
+         |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     let mut ratios = Vec::new();
     let mut pulls = Vec::new();
@@ -640,6 +643,9 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
         let results: Vec<&Done> =
             done.iter().filter(|d| d.outcome.convergence.as_ref().is_some_and(|c| c.converged)).collect();
         let converged = results.len();
+        // The converged points that stopped where most did: one window, one age.
+        let modal = modal_run(results.iter().copied());
+        let same_window: Vec<&Done> = results.iter().copied().filter(|d| run_of(d) == modal).collect();
         let runs: Vec<f64> = done.iter().filter_map(|d| d.outcome.convergence.as_ref().map(|c| c.run)).collect();
         let (mean_sigma, _) = mean_sd(&done.iter().map(|d| scalar(d, "sigma").value).collect::<Vec<_>>());
         let (rs, re) = (ratio(&all, "sigma"), ratio(&all, "e1"));
@@ -647,8 +653,8 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
         ratios.push((k, first(rs), first(re), first(ratio(&single, "sigma"))));
         let _ = writeln!(
             md,
-            "| {alpha} | {gd} | {l} | {converged} of {} | {:.0}-{:.0} | {mean_sigma:.4} | **{}** | **{}** | {} | {} | {} | \
-             {} | {} | {} | {:.0} |",
+            "| {alpha} | {gd} | {l} | {converged} of {} | {:.0}-{:.0} | {mean_sigma:.4} | **{}** | **{}** | {} | {} | \
+             {} at {} | {} | {} | {} | {} | {} | {} | {:.0} |",
             done.len(),
             runs.iter().copied().fold(f64::INFINITY, f64::min),
             runs.iter().copied().fold(0.0, f64::max),
@@ -656,6 +662,10 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
             show(re),
             show(ratio(&results, "sigma")),
             show(ratio(&results, "e1")),
+            same_window.len(),
+            modal.unwrap_or(0),
+            show(ratio(&same_window, "sigma")),
+            show(ratio(&same_window, "e1")),
             show(ratio(&single, "sigma")),
             show(ratio(&single, "e1")),
             show_fours(fours("sigma")),
@@ -689,7 +699,14 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
          1.04 ± 0.12 for σ and 1.02 ± 0.12 for e1, so the rule (the larger of the replicas' own errors and their \
          spread over c4) is unbiased for independent replicas; the replicas of one point are independent streams \
          of its seed, and the rest of the 1.21, 1.1 of the two ratios' combined errors above the control, is not \
-         resolved by 120 seeds. One replica alone undercounts by 2.5-2.9x there (its own autocorrelation error \
+         resolved by 120 seeds. Taking only the points of one window (the \"one window\" columns), the ratios are 0.90, \
+         1.12, 0.56 and 0.98 for σ and 1.03, 0.67, 0.88 for e1: at alpha = 0.2 the two points that doubled to 200, \
+         lower by the ageing, make the step from 1.12 to 1.21, while at alpha = 0.4, L = 32 the six converged \
+         points at 400 spread less than their errors say (six points: 2.3 of that ratio's errors below 1). How \
+         many points double is itself random (README: a batch of 55 further seeds at alpha = 0.2 had 7 doubling, \
+         and 1.59 over all its converged points, 0.86 over those of one window): the statistical error is honest \
+         between points of one window; between windows, include the systematic errors. One replica alone \
+         undercounts by 2.5-2.9x there (its own autocorrelation error \
          cannot see the slow modes). At alpha = 0.4, L = 32, gd = 0.1, with the points that did not converge the \
          ratio is 1.8: that small lattice has long-lived states (σ about 3.46 and below 3.42), and the 5 points \
          that ran to their budget of 400 without converging average over their last 100-150 only, from 3.40 to \
