@@ -7,8 +7,8 @@
 //! |---|---|
 //! | 8 | magic `YSSNAP\0\0` |
 //! | 4 | format version ([`FORMAT`]) |
-//! | 4 + n | solver version ([`crate::SOLVER_VERSION`]), length-prefixed UTF-8 |
-//! | 4 + n | identity of what was saved (e.g. a point's key), length-prefixed UTF-8 |
+//! | 8 + n | solver version ([`crate::SOLVER_VERSION`]), length-prefixed UTF-8 |
+//! | 8 + n | identity of what was saved (e.g. a point's key), length-prefixed UTF-8 |
 //! | 8 + n | payload, length-prefixed: the state as its owner wrote it ([`Writer`]) |
 //! | 4 | CRC-32 (IEEE) of every byte before it |
 //!
@@ -230,13 +230,16 @@ impl<'a> Reader<'a> {
 
 /// The snapshot bytes of `payload`, saved by this solver for `identity`.
 pub fn seal(identity: &str, payload: &[u8]) -> Vec<u8> {
+    seal_as(crate::SOLVER_VERSION, identity, payload)
+}
+
+/// [`seal`] as solver `version` would write it.
+fn seal_as(version: &str, identity: &str, payload: &[u8]) -> Vec<u8> {
     let mut w = Writer::new();
     w.buf.extend_from_slice(MAGIC);
     w.u32(FORMAT);
-    w.u32(crate::SOLVER_VERSION.len() as u32);
-    w.buf.extend_from_slice(crate::SOLVER_VERSION.as_bytes());
-    w.u32(identity.len() as u32);
-    w.buf.extend_from_slice(identity.as_bytes());
+    w.str(version);
+    w.str(identity);
     w.bytes(payload);
     let crc = crc32(&w.buf);
     w.u32(crc);
@@ -261,15 +264,11 @@ pub fn open<'a>(bytes: &'a [u8], identity: &str) -> Result<&'a [u8], SnapshotErr
     if format != FORMAT {
         return Err(SnapshotError::Format { found: format, expected: FORMAT });
     }
-    let text = |r: &mut Reader<'a>, what| -> Result<&'a str, SnapshotError> {
-        let n = r.u32()? as usize;
-        std::str::from_utf8(r.take(n, what)?).map_err(|_| SnapshotError::Truncated(what))
-    };
-    let version = text(&mut r, "solver version")?;
+    let version = r.str()?;
     if version != crate::SOLVER_VERSION {
         return Err(SnapshotError::Version { found: version.into(), expected: crate::SOLVER_VERSION.into() });
     }
-    let found = text(&mut r, "identity")?;
+    let found = r.str()?;
     if found != identity {
         return Err(SnapshotError::Identity { found: found.into(), expected: identity.into() });
     }
@@ -355,19 +354,8 @@ mod tests {
 
     #[test]
     fn another_solver_version_is_refused_with_both_named() {
-        // A snapshot as another version would seal it: the same layout, another version text.
-        let mut w = Writer::new();
-        w.buf.extend_from_slice(MAGIC);
-        w.u32(FORMAT);
-        let other = "yieldsweep-core/0.0.1";
-        w.u32(other.len() as u32);
-        w.buf.extend_from_slice(other.as_bytes());
-        w.u32(1);
-        w.buf.push(b'p');
-        w.bytes(b"");
-        let crc = crc32(&w.buf);
-        w.u32(crc);
-        let e = open(&w.buf, "p").unwrap_err();
+        let bytes = seal_as("yieldsweep-core/0.0.1", "p", b"");
+        let e = open(&bytes, "p").unwrap_err();
         assert!(matches!(e, SnapshotError::Version { .. }), "{e}");
         assert!(e.to_string().contains("0.0.1") && e.to_string().contains(crate::SOLVER_VERSION), "{e}");
     }
