@@ -47,6 +47,28 @@ pub trait Observer: Send {
     fn cancelled(&mut self) -> bool {
         false
     }
+    /// Polled between chunks of steps (a fraction of a second of work, whatever the size);
+    /// `true` has the run hand [`Observer::checkpoint`] a snapshot of its state there. Scenes
+    /// that cannot be resumed yet (`slip_orientation`, `annealed`) never ask.
+    fn checkpoint_due(&mut self) -> bool {
+        false
+    }
+    /// A snapshot of the run's complete state, to resume from
+    /// ([`crate::run::run_point_from`]).
+    fn checkpoint(&mut self, _checkpoint: &Checkpoint) {}
+}
+
+/// A snapshot handed out by a run, with where it was taken.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checkpoint {
+    /// The sealed snapshot ([`crate::snapshot`]).
+    pub bytes: Vec<u8>,
+    /// Steps per replica done.
+    pub steps: u64,
+    /// The run's progress then, as [`Progress::fraction`].
+    pub fraction: f64,
+    /// The strain of the first replica then.
+    pub strain: f64,
 }
 
 /// An observer that ignores everything.

@@ -25,6 +25,7 @@ use crate::potential::PotentialKind;
 use crate::rng::{solver_rng, SolverRng, Stream};
 
 pub mod batch;
+mod state;
 
 /// Validated parameters of a one-site run.
 #[derive(Debug, Clone, Copy, PartialEq)]

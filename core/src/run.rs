@@ -3,16 +3,19 @@
 //! and cancellation to the caller's [`Observer`].
 
 use crate::lattice::{Lattice, Parallelism, StepError};
-use crate::observe::{Observer, Progress, SeriesRow};
+use crate::observe::{Checkpoint, Observer, Progress, SeriesRow};
 use crate::one_site::OneSite;
 use crate::outcome::{Outcome, SceneResult};
 use crate::params::{Drive, ParamError};
 use crate::real::{Precision, Real};
 use crate::scenes;
+use crate::snapshot::{self, Reader, SnapshotError, Writer};
 use crate::spec::{Point, PointRun, PointSpec, Span};
 use crate::SOLVER_VERSION;
 
 pub mod batch;
+#[cfg(test)]
+mod resume_tests;
 mod state;
 
 /// Why a point produced no result.
@@ -29,6 +32,8 @@ pub enum RunError {
     NonFiniteResult { what: String },
     #[error("the solver panicked: {0}; this is a bug, please report the point")]
     Panicked(String),
+    #[error("cannot resume from this snapshot: {0}")]
+    Snapshot(#[from] SnapshotError),
 }
 
 impl From<ParamError> for RunError {
@@ -58,6 +63,13 @@ pub trait Dynamics {
     fn energy(&self) -> f64;
     fn dt(&self) -> f64;
     fn drive(&self) -> Drive;
+    /// Sites stepped per step (1 for the one-site model).
+    fn sites(&self) -> usize;
+    /// Appends the model's state to a snapshot payload; `false` for a model whose state is not
+    /// its own to save (a lane of a one-site batch).
+    fn save_state(&self, w: &mut Writer) -> bool;
+    /// Replaces the model's state by the one [`Dynamics::save_state`] wrote.
+    fn restore_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError>;
 }
 
 impl Dynamics for OneSite {
@@ -88,6 +100,16 @@ impl Dynamics for OneSite {
     fn drive(&self) -> Drive {
         self.params().drive
     }
+    fn sites(&self) -> usize {
+        1
+    }
+    fn save_state(&self, w: &mut Writer) -> bool {
+        OneSite::save_state(self, w);
+        true
+    }
+    fn restore_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        OneSite::restore_state(self, r)
+    }
 }
 
 impl<R: Real> Dynamics for Lattice<R> {
@@ -116,6 +138,50 @@ impl<R: Real> Dynamics for Lattice<R> {
     fn drive(&self) -> Drive {
         self.params().drive
     }
+    fn sites(&self) -> usize {
+        self.size() * self.size()
+    }
+    fn save_state(&self, w: &mut Writer) -> bool {
+        Lattice::save_state(self, w);
+        true
+    }
+    fn restore_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        Lattice::restore_state(self, r)
+    }
+}
+
+/// What a scene's steps feed: its accumulators, saved in the snapshots taken while it runs.
+pub trait Sink<M> {
+    fn push(&mut self, r: usize, m: &M, s: Sample);
+    /// Appends the accumulators' state to a snapshot payload; `false` when they cannot be saved
+    /// (no snapshot is taken then).
+    fn save(&self, w: &mut Writer) -> bool;
+}
+
+/// A step callback as a [`Sink`] that cannot be saved.
+struct Unsaved<F>(F);
+
+impl<M, F: FnMut(usize, &M, Sample)> Sink<M> for Unsaved<F> {
+    fn push(&mut self, r: usize, m: &M, s: Sample) {
+        (self.0)(r, m, s);
+    }
+    fn save(&self, _w: &mut Writer) -> bool {
+        false
+    }
+}
+
+/// Site-steps of every replica between two polls for a checkpoint: a fraction of a second.
+#[cfg(not(test))]
+const CHUNK_SITE_STEPS: u64 = 1 << 22;
+/// Small chunks in unit tests, so that a short run takes many snapshots.
+#[cfg(test)]
+const CHUNK_SITE_STEPS: u64 = 1 << 14;
+
+/// How a scene that can be resumed seals its snapshots, and the snapshot it resumes from.
+#[derive(Debug, Clone, Copy)]
+pub struct Resume<'a> {
+    pub identity: &'a str,
+    pub from: Option<&'a [u8]>,
 }
 
 /// Steps a span lasts under `drive` with step `dt`.
@@ -130,7 +196,13 @@ pub fn steps_for(span: Span, drive: Drive, dt: f64) -> u64 {
 
 /// Steps the replicas of a point through the phases of a scene, each replica the same number of
 /// steps in turn, reporting progress over the plan, series rows every `every_row` steps (while
-/// recording; the mean over replicas), and polling for cancellation.
+/// recording; the mean over replicas), polling for cancellation, and, for a scene that can be
+/// resumed, for checkpoints between chunks of steps.
+///
+/// A snapshot's payload is the runner's state, its models', the scene's own state
+/// ([`Runner::scene_state`], which the scene keeps up to date at its stage boundaries) and its
+/// sink's. The replicas are independent and every accumulator is per replica, so stepping them
+/// chunk by chunk rather than one whole phase after another changes no number.
 pub struct Runner<'a, M> {
     /// The replicas (one for the one-site model and the single-sample scenes).
     pub models: Vec<M>,
@@ -153,6 +225,12 @@ pub struct Runner<'a, M> {
     /// Whether steps feed the series; the strain of rows is measured from `strain_origin`.
     pub recording: bool,
     pub strain_origin: f64,
+    /// Steps per replica between polls for a checkpoint.
+    chunk: u64,
+    /// What snapshots are sealed as, when the scene can be resumed.
+    identity: Option<String>,
+    /// The scene's state between its runs (its stage and what it keeps of earlier stages).
+    pub scene_state: Vec<u8>,
 }
 
 impl<M> std::fmt::Debug for Runner<'_, M> {
@@ -175,6 +253,7 @@ impl<'a, M: Dynamics> Runner<'a, M> {
         let r = models.len();
         assert!(r > 0, "a run has at least one replica");
         let every_row = if series_points == 0 { u64::MAX } else { recorded.div_ceil(u64::from(series_points)).max(1) };
+        let site_steps = (models[0].sites() * r) as u64;
         let mut runner = Self {
             models,
             observer,
@@ -189,9 +268,57 @@ impl<'a, M: Dynamics> Runner<'a, M> {
             rows: Vec::new(),
             recording: true,
             strain_origin: 0.0,
+            chunk: (CHUNK_SITE_STEPS / site_steps.max(1)).max(1),
+            identity: None,
+            scene_state: Vec::new(),
         };
         runner.plan(planned);
         runner
+    }
+
+    /// Lets the runner take snapshots sealed as `identity` when the observer asks; resumes from
+    /// `resume`, if given, and returns the reader of its sink's state (the caller restores the
+    /// sink, then [`Reader::finish`]es).
+    pub fn resumable<'s>(
+        &mut self,
+        identity: &str,
+        resume: Option<&'s [u8]>,
+    ) -> Result<Option<Reader<'s>>, SnapshotError> {
+        self.identity = Some(identity.to_string());
+        let Some(bytes) = resume else { return Ok(None) };
+        let mut r = Reader::new(snapshot::open(bytes, identity)?);
+        self.restore_state(&mut r)?;
+        for m in &mut self.models {
+            m.restore_state(&mut r)?;
+        }
+        self.scene_state = r.bytes()?.to_vec();
+        Ok(Some(r))
+    }
+
+    /// Hands the observer a snapshot if it asks for one and the scene can be resumed.
+    fn checkpoint(&mut self, sink: &dyn Sink<M>) {
+        let Some(identity) = &self.identity else { return };
+        if !self.observer.checkpoint_due() {
+            return;
+        }
+        let mut w = Writer::new();
+        self.save_state(&mut w);
+        for m in &self.models {
+            if !m.save_state(&mut w) {
+                return;
+            }
+        }
+        w.bytes(&self.scene_state);
+        if !sink.save(&mut w) {
+            return;
+        }
+        let total = self.planned * self.models.len() as u64;
+        self.observer.checkpoint(&Checkpoint {
+            bytes: snapshot::seal(identity, &w.into_payload()),
+            steps: self.steps,
+            fraction: (self.done as f64 / total as f64).min(1.0),
+            strain: self.models[0].strain(),
+        });
     }
 
     /// The first replica.
@@ -213,37 +340,49 @@ impl<'a, M: Dynamics> Runner<'a, M> {
     }
 
     /// Runs `n` steps of `phase` on every replica, handing each step's sample to `on_step` with
-    /// the replica's index.
-    pub fn run(
-        &mut self,
-        phase: &'static str,
-        n: u64,
-        mut on_step: impl FnMut(usize, &M, Sample),
-    ) -> Result<(), RunError> {
+    /// the replica's index; no snapshot is taken meanwhile.
+    pub fn run(&mut self, phase: &'static str, n: u64, on_step: impl FnMut(usize, &M, Sample)) -> Result<(), RunError> {
+        self.run_into(phase, n, &mut Unsaved(on_step))
+    }
+
+    /// Runs `n` steps of `phase` on every replica, handing each step's sample to `sink`, chunk
+    /// by chunk, with a snapshot between chunks when the observer asks for one.
+    pub fn run_into(&mut self, phase: &'static str, n: u64, sink: &mut impl Sink<M>) -> Result<(), RunError> {
         if self.steps + n > self.planned {
             self.plan(self.steps + n);
         }
-        for r in 0..self.models.len() {
-            for _ in 0..n {
-                let sample = self.models[r].advance()?;
-                on_step(r, &self.models[r], sample);
-                self.done += 1;
-                if self.recording {
-                    let p = &mut self.partial[r];
-                    p.0 += sample.stress;
-                    p.1 += 1;
-                    p.2 += sample.jumps;
-                    if p.1 == self.every_row {
-                        self.close_row(r);
+        let mut left = n;
+        while left > 0 {
+            let k = left.min(self.chunk);
+            for r in 0..self.models.len() {
+                for _ in 0..k {
+                    let sample = self.models[r].advance()?;
+                    sink.push(r, &self.models[r], sample);
+                    self.done += 1;
+                    if self.recording {
+                        let p = &mut self.partial[r];
+                        p.0 += sample.stress;
+                        p.1 += 1;
+                        p.2 += sample.jumps;
+                        if p.1 == self.every_row {
+                            self.close_row(r);
+                        }
+                    }
+                    if self.done % self.every_report == 0 {
+                        self.report(phase)?;
                     }
                 }
-                if self.done % self.every_report == 0 {
-                    self.report(phase)?;
-                }
+            }
+            self.steps += k;
+            left -= k;
+            // Rows wait for the end of the phase (as they did before chunks): where the kept
+            // rows are thinned depends on when they are emitted.
+            if left > 0 {
+                self.checkpoint(sink);
             }
         }
-        self.steps += n;
         self.emit_rows();
+        self.checkpoint(sink);
         Ok(())
     }
 
@@ -360,8 +499,23 @@ pub fn run_point_with(
     observer: &mut dyn Observer,
     parallelism: Parallelism,
 ) -> Result<Outcome, RunError> {
+    run_point_from(spec, observer, parallelism, None)
+}
+
+/// [`run_point_with`], resuming from `snapshot` (handed out by [`Observer::checkpoint`] of a
+/// run of the same point by the same solver version) when given: the outcome is the one the run
+/// would have had without the interruption, bit for bit. A snapshot of another point, another
+/// solver version or damaged bytes is refused, naming which.
+pub fn run_point_from(
+    spec: &PointSpec,
+    observer: &mut dyn Observer,
+    parallelism: Parallelism,
+    snapshot: Option<&[u8]>,
+) -> Result<Outcome, RunError> {
     let (normalized, point) = prepare(spec)?;
-    run_prepared(normalized, &point, observer, parallelism)
+    let identity = snapshot::identity_of(&normalized);
+    let resume = Resume { identity: &identity, from: snapshot };
+    run_prepared(normalized, &point, observer, parallelism, resume)
 }
 
 /// Runs a prepared point alone.
@@ -370,16 +524,25 @@ pub(crate) fn run_prepared(
     point: &Point,
     observer: &mut dyn Observer,
     parallelism: Parallelism,
+    resume: Resume<'_>,
 ) -> Result<Outcome, RunError> {
+    let resumable = matches!(point.run, PointRun::OneSite { .. } | PointRun::Lattice { .. });
+    if resume.from.is_some() && !resumable {
+        return Err(SnapshotError::Mismatch(format!(
+            "{} points are not resumed from snapshots yet",
+            point.scene.name()
+        ))
+        .into());
+    }
     let result = match &point.run {
         PointRun::OneSite { params, protocol } => {
-            scenes::steady::run(vec![OneSite::new(*params, point.seed)], point, protocol, &[], observer)?
+            scenes::steady::run(vec![OneSite::new(*params, point.seed)], point, protocol, &[], observer, resume)?
         }
         PointRun::LocalYield { material } => scenes::local_yield::run(*material),
         PointRun::Lattice { params, protocol, maps } => in_precision!(params.precision, |R| {
             let replicas = Lattice::<R>::replicas(*params, point.seed, parallelism, protocol.replicas);
             Lattice::replicas_with_own_threads(replicas, |lat| {
-                scenes::steady::run(lat, point, protocol, maps, observer)
+                scenes::steady::run(lat, point, protocol, maps, observer, resume)
             })?
         }),
         PointRun::Slip { params, protocol, windows } => in_precision!(params.precision, |R| {

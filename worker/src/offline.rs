@@ -2,9 +2,10 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use yieldsweep_core::observe::{Observer, Progress, SERIES_COLUMNS};
+use yieldsweep_core::observe::{Checkpoint, Observer, Progress, SERIES_COLUMNS};
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::spec::PointSpec;
 
@@ -29,17 +30,82 @@ pub struct RunArgs {
     /// its first run), run nothing.
     #[arg(long)]
     dry_run: bool,
+    /// Snapshot the run to FILE every --checkpoint-minutes, and resume from FILE when it
+    /// exists (a snapshot of another point or solver version is refused). The result is the
+    /// uninterrupted run's, bit for bit; FILE is removed when the point finishes.
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<PathBuf>,
+    /// Minutes between snapshots with --checkpoint (0.01 to 1440).
+    #[arg(long, value_name = "MINUTES", default_value_t = 5.0, value_parser = checkpoint_minutes)]
+    checkpoint_minutes: f64,
     #[command(flatten)]
     threads: crate::Threads,
 }
 
-/// Progress on stderr, at most every whole percent.
+/// Parses `--checkpoint-minutes`, naming the allowed range.
+pub fn checkpoint_minutes(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(m) if (0.01..=1440.0).contains(&m) => Ok(m),
+        _ => Err(format!("must be a number of minutes from 0.01 to 1440, got {text:?}")),
+    }
+}
+
+/// Progress on stderr, at most every whole percent, and snapshots to a file.
 struct StderrProgress {
     quiet: bool,
     last_percent: i64,
+    checkpoints: Option<Checkpoints>,
+}
+
+/// Where and how often a run's snapshots go.
+struct Checkpoints {
+    path: PathBuf,
+    every: Duration,
+    last: Instant,
+    /// Writing one failed: the run goes on without.
+    failed: bool,
+}
+
+impl Checkpoints {
+    fn write(&mut self, c: &Checkpoint) -> Result<()> {
+        write_atomically(&self.path, &c.bytes)?;
+        eprintln!(
+            "\rcheckpoint: step {} (strain {:.4}, {:.1}% of the plan) in {}",
+            c.steps,
+            c.strain,
+            100.0 * c.fraction,
+            self.path.display()
+        );
+        Ok(())
+    }
+}
+
+/// Writes `bytes` to a temporary file beside `path`, syncs it and renames it over `path`: a
+/// crash leaves the old file or the new one, never a torn one.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    let mut f = std::fs::File::create(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
+    f.write_all(bytes).and_then(|()| f.sync_all()).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
 }
 
 impl Observer for StderrProgress {
+    fn checkpoint_due(&mut self) -> bool {
+        self.checkpoints.as_ref().is_some_and(|c| !c.failed && c.last.elapsed() >= c.every)
+    }
+
+    fn checkpoint(&mut self, checkpoint: &Checkpoint) {
+        if let Some(c) = &mut self.checkpoints {
+            c.last = Instant::now();
+            if let Err(e) = c.write(checkpoint) {
+                eprintln!("\nwarning: no more checkpoints: {e:#}");
+                c.failed = true;
+            }
+        }
+    }
+
     fn progress(&mut self, p: &Progress) {
         let percent = (p.fraction * 100.0).floor() as i64;
         if !self.quiet && percent > self.last_percent {
@@ -73,8 +139,38 @@ pub fn run(args: &RunArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    let mut progress = StderrProgress { quiet: args.quiet, last_percent: -1 };
-    let outcome = yieldsweep_core::run::run_point_with(&spec, &mut progress, args.threads.parallelism())?;
+    let resume = match &args.checkpoint {
+        Some(path) if path.exists() => {
+            Some(std::fs::read(path).with_context(|| format!("reading the checkpoint {}", path.display()))?)
+        }
+        _ => None,
+    };
+    let checkpoints = args.checkpoint.as_ref().map(|path| Checkpoints {
+        path: path.clone(),
+        every: Duration::from_secs_f64(60.0 * args.checkpoint_minutes),
+        last: Instant::now(),
+        failed: false,
+    });
+    if let (Some(path), Some(_)) = (&args.checkpoint, &resume) {
+        if !args.quiet {
+            eprintln!("resuming from {}", path.display());
+        }
+    }
+    let mut progress = StderrProgress { quiet: args.quiet, last_percent: -1, checkpoints };
+    let run = yieldsweep_core::run::run_point_from(&spec, &mut progress, args.threads.parallelism(), resume.as_deref());
+    let outcome = match (run, &args.checkpoint) {
+        (Err(e), Some(path)) if resume.is_some() => {
+            return Err(e).with_context(|| {
+                format!("resuming from {} (delete it to run the point from its start)", path.display())
+            })
+        }
+        (run, _) => run?,
+    };
+    if let Some(path) = &args.checkpoint {
+        if path.exists() {
+            std::fs::remove_file(path).with_context(|| format!("removing the checkpoint {}", path.display()))?;
+        }
+    }
     if let Some(path) = &args.series {
         write_series(&outcome, path)?;
     }

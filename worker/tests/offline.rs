@@ -45,3 +45,81 @@ fn threads_change_no_result_and_zero_is_refused() {
     let why = String::from_utf8_lossy(&zero.stderr);
     assert!(why.contains("--threads") && why.contains("1..=256"), "{why}");
 }
+
+/// `run --checkpoint FILE`: a lattice point killed (SIGKILL) twice while it runs finishes from
+/// its snapshots with the uninterrupted run's result, byte for byte (series and maps included);
+/// each kill loses less than a checkpoint interval and a chunk of work.
+#[test]
+fn a_point_killed_twice_resumes_from_its_checkpoints_bit_identical() {
+    use std::time::{Duration, Instant, SystemTime};
+    let dir = tempfile::tempdir().unwrap();
+    let point = dir.path().join("point.json");
+    std::fs::write(
+        &point,
+        r#"{"model": "lattice", "L": 64, "alpha": 0.3, "gd": 0.1, "replicas": 2, "min_strain": 4,
+            "max_strain": 8, "window_strain": 4, "maps": ["accumulated_e2"]}"#,
+    )
+    .unwrap();
+    let snap = dir.path().join("point.snap");
+    let worker = || {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_yieldsweep-worker"));
+        c.args(["run", "--full"]).arg(&point);
+        c
+    };
+    let started = Instant::now();
+    let whole = worker().arg("--quiet").output().unwrap();
+    assert!(whole.status.success(), "{}", String::from_utf8_lossy(&whole.stderr));
+    let whole_secs = started.elapsed().as_secs_f64();
+    let interval = 0.6;
+    let resumable = || {
+        let mut c = worker();
+        c.arg("--checkpoint").arg(&snap).args(["--checkpoint-minutes", "0.01"]);
+        c.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped());
+        c
+    };
+    for kill in 1..=2 {
+        let before = std::fs::metadata(&snap).and_then(|m| m.modified()).ok();
+        let mut child = resumable().spawn().unwrap();
+        // Kill once this run has written a snapshot of its own, and a little after.
+        let deadline = Instant::now() + Duration::from_secs(120);
+        while std::fs::metadata(&snap).and_then(|m| m.modified()).ok() == before {
+            assert!(Instant::now() < deadline, "no checkpoint written");
+            assert!(child.try_wait().unwrap().is_none(), "the point ended before a checkpoint");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        std::thread::sleep(Duration::from_secs_f64(0.4 * interval));
+        child.kill().unwrap();
+        let killed_at = SystemTime::now();
+        let out = child.wait_with_output().unwrap();
+        assert!(!out.status.success(), "kill {kill}: the point finished first");
+        let written = std::fs::metadata(&snap).unwrap().modified().unwrap();
+        let lost = killed_at.duration_since(written).unwrap_or_default().as_secs_f64();
+        eprintln!(
+            "measured: kill {kill} lost {lost:.2} s of work (interval {interval} s; the whole run {whole_secs:.1} s)"
+        );
+        assert!(lost < interval + 1.0, "kill {kill} lost {lost:.2} s");
+        let log = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(log.contains("resuming from"), kill > 1, "{log}");
+    }
+    let last = resumable().output().unwrap();
+    assert!(last.status.success(), "{}", String::from_utf8_lossy(&last.stderr));
+    assert!(String::from_utf8_lossy(&last.stderr).contains("resuming from"));
+    assert!(last.stdout == whole.stdout, "the resumed result differs from the uninterrupted one");
+    assert!(!snap.exists(), "the checkpoint of a finished point is removed");
+
+    // A snapshot of another point is refused by name, and left as it was.
+    let mut child = resumable().spawn().unwrap();
+    while !snap.exists() {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let kept = std::fs::read(&snap).unwrap();
+    std::fs::write(&point, r#"{"model": "lattice", "L": 64, "alpha": 0.2, "window_strain": 1, "transient_strain": 1}"#)
+        .unwrap();
+    let other = resumable().output().unwrap();
+    assert!(!other.status.success());
+    let why = String::from_utf8_lossy(&other.stderr);
+    assert!(why.contains("resuming from") && why.contains("snapshot of point"), "{why}");
+    assert_eq!(std::fs::read(&snap).unwrap(), kept);
+}

@@ -24,8 +24,9 @@ use crate::one_site::batch::OneSiteBatch;
 use crate::one_site::{self, Lane, LaneState, OneSite, OneSiteParams};
 use crate::outcome::Outcome;
 use crate::params::Drive;
-use crate::run::{finish, prepare, run_prepared, Dynamics, RunError, Sample};
+use crate::run::{finish, prepare, run_prepared, Dynamics, Resume, RunError, Sample};
 use crate::scenes::{self, FieldView, Fields};
+use crate::snapshot::{Reader, SnapshotError, Writer};
 use crate::spec::{PointRun, PointSpec};
 
 /// Steps the batch takes between hand-overs to the lanes' scenes.
@@ -107,6 +108,16 @@ impl Dynamics for LaneView {
     fn drive(&self) -> Drive {
         self.params.drive
     }
+    fn sites(&self) -> usize {
+        1
+    }
+    /// A lane's generator is the batch's: a batch point takes no snapshots.
+    fn save_state(&self, _w: &mut Writer) -> bool {
+        false
+    }
+    fn restore_state(&mut self, _r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        Err(SnapshotError::Mismatch("a lane of a one-site batch is not resumed".into()))
+    }
 }
 
 impl Fields for LaneView {
@@ -167,7 +178,9 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, parallelism: Parallelis
                     }
                 };
                 let PointRun::OneSite { params, protocol } = point.run.clone() else {
-                    let result = run_prepared(normalized, &point, &mut *observer, parallelism);
+                    let identity = crate::snapshot::identity_of(&normalized);
+                    let resume = Resume { identity: &identity, from: None };
+                    let result = run_prepared(normalized, &point, &mut *observer, parallelism, resume);
                     source.done(key, result);
                     continue;
                 };
@@ -183,7 +196,8 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, parallelism: Parallelis
                     // A panic must still report, or the batch would wait for this lane forever
                     // (and a worker would keep its leases alive): the point fails instead.
                     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        scenes::steady::run(vec![view], &point, &protocol, &[], &mut *observer)
+                        let resume = Resume { identity: "", from: None };
+                        scenes::steady::run(vec![view], &point, &protocol, &[], &mut *observer, resume)
                             .and_then(|r| finish(normalized, &point, r))
                     }))
                     .unwrap_or_else(|panic| Err(RunError::Panicked(panic_message(&*panic))));

@@ -46,6 +46,8 @@ use crate::stats::equilibration;
 use crate::stats::replicas::{self, Combined};
 use crate::stats::track::{Observable, Track};
 
+mod state;
+
 /// Steps in a first block: the energy, one pass over the sites, is measured once a block.
 const FIRST_BLOCK_STEPS: u64 = 10;
 /// A spread or an error below this (in the observable's units) is round-off: `e1` at
@@ -120,6 +122,9 @@ pub(crate) struct Averager {
     window: Option<Vec<Track>>,
     /// Steps of the run tracks before the window tracks began.
     window_start: u64,
+    /// Steps of the run tracks the search's current run lasts (0 before a search), so that a
+    /// resumed search goes on with the run it was in.
+    search_length: u64,
     decision: Option<Decision>,
     stopped_by_budget: bool,
 }
@@ -163,6 +168,7 @@ impl Averager {
             run: (0..replicas).map(|_| Track::new(FIRST_BLOCK_STEPS)).collect(),
             window: None,
             window_start: 0,
+            search_length: 0,
             decision: None,
             stopped_by_budget: false,
         }
@@ -221,7 +227,12 @@ impl Averager {
         phase: &'static str,
         n: u64,
     ) -> Result<(), RunError> {
-        runner.run(phase, n, |r, m, s| self.push(r, m, s))
+        runner.run_into(phase, n, self)
+    }
+
+    /// Steps of the window tracks so far (0 before a window is opened).
+    pub fn window_steps(&self) -> u64 {
+        self.window.as_ref().map_or(0, |w| w[0].steps())
     }
 
     /// Starts the fixed averaged part here (after a given transient, or a search).
@@ -231,25 +242,30 @@ impl Averager {
     }
 
     /// The transient: the given one, or a search for the steady state. An open-ended average
-    /// (no fixed `window` to follow) also runs until its targets are met.
+    /// (no fixed `window` to follow) also runs until its targets are met. A restored averager
+    /// goes on where it was.
     pub fn transient<M: Dynamics>(&mut self, runner: &mut Runner<'_, M>, window: Option<Span>) -> Result<(), RunError> {
         let then = window.map_or(0, |w| self.steps(w));
         match self.protocol.transient {
             Some(t) => {
-                self.run_fixed(runner, "transient", self.steps(t))?;
-                self.open_window();
+                if self.window.is_none() {
+                    let left = self.steps(t).saturating_sub(self.run[0].steps());
+                    self.run_fixed(runner, "transient", left)?;
+                    self.open_window();
+                }
                 if window.is_none() {
                     // An open-ended window after a given transient: a search whose averaged part
                     // is the window.
                     self.search(runner, true, 0, "window")?;
                 }
             }
-            None => {
+            None if self.window.is_none() => {
                 self.search(runner, window.is_none(), then, "equilibrate")?;
                 if window.is_some() {
                     self.open_window();
                 }
             }
+            None => {}
         }
         Ok(())
     }
@@ -265,8 +281,12 @@ impl Averager {
         phase: &'static str,
     ) -> Result<(), RunError> {
         let budget = self.steps(self.protocol.budget).max(1);
-        let mut length = self.steps(self.protocol.first_run).clamp(1, budget);
+        let mut length = match self.search_length {
+            0 => self.steps(self.protocol.first_run).clamp(1, budget),
+            resumed => resumed,
+        };
         loop {
+            self.search_length = length;
             runner.plan(length + then);
             let done = self.run[0].steps();
             self.run_fixed(runner, phase, length.saturating_sub(done))?;

@@ -11,7 +11,8 @@ use super::{activity_since, scaled_difference, Fields};
 use crate::analysis::{band, fit};
 use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
-use crate::run::{steps_for, Dynamics, RunError, Runner};
+use crate::run::{steps_for, Dynamics, Resume, RunError, Runner};
+use crate::snapshot::{Reader, SnapshotError, Writer};
 use crate::spec::{MapKind, Point, Protocol, SceneKind, Span};
 
 /// Steps a plan expects for `protocol` before it knows how long its search lasts: the first run
@@ -23,12 +24,61 @@ pub(crate) fn first_plan(protocol: &Protocol, steps: impl Fn(Span) -> u64) -> u6
     }
 }
 
+/// What the scene keeps of its window beside the averager, saved in its snapshots.
+#[derive(Debug, Default)]
+struct Kept {
+    /// The window has been opened.
+    opened: bool,
+    /// Replica 0's e2 and jump counts when the window opened (when maps are asked for).
+    start: Option<(Vec<f64>, Vec<u32>)>,
+    start_strain: f64,
+    /// Non-uniform yielding: e2 at the nested windows' ends, with their strains.
+    snapshots: Vec<(f64, Vec<f64>)>,
+}
+
+impl Kept {
+    fn save(&self) -> Vec<u8> {
+        let mut w = Writer::new();
+        w.u32(u32::from(self.opened));
+        match &self.start {
+            Some((e2, activity)) => {
+                w.u32(1);
+                w.f64s(e2);
+                w.u32s(activity);
+            }
+            None => w.u32(0),
+        }
+        w.f64(self.start_strain);
+        w.u64(self.snapshots.len() as u64);
+        for (strain, e2) in &self.snapshots {
+            w.f64(*strain);
+            w.f64s(e2);
+        }
+        w.into_payload()
+    }
+
+    fn restore(bytes: &[u8]) -> Result<Self, SnapshotError> {
+        let mut r = Reader::new(bytes);
+        let opened = r.u32()? != 0;
+        let start = match r.u32()? {
+            0 => None,
+            _ => Some((r.f64s()?, r.u32s()?)),
+        };
+        let start_strain = r.f64()?;
+        let n = r.u64()?;
+        let snapshots = (0..n).map(|_| Ok((r.f64()?, r.f64s()?))).collect::<Result<_, SnapshotError>>()?;
+        r.finish()?;
+        Ok(Self { opened, start, start_strain, snapshots })
+    }
+}
+
 pub fn run<M: Dynamics + Fields>(
     models: Vec<M>,
     point: &Point,
     protocol: &Protocol,
     maps: &[MapKind],
     observer: &mut dyn Observer,
+    resume: Resume<'_>,
 ) -> Result<SceneResult, RunError> {
     let (drive, dt) = (models[0].drive(), models[0].dt());
     let steps = |sp: Span| steps_for(sp, drive, dt);
@@ -36,26 +86,34 @@ pub fn run<M: Dynamics + Fields>(
     let replicas = models.len();
     let mut runner = Runner::new(models, observer, plan, plan, point.series_points);
     let mut avg = Averager::new(protocol, drive, dt, replicas);
+    let mut kept = Kept { start_strain: runner.model().strain(), ..Kept::default() };
+    runner.scene_state = kept.save();
+    if let Some(mut r) = runner.resumable(resume.identity, resume.from)? {
+        avg.restore_state(&mut r)?;
+        r.finish()?;
+        kept = Kept::restore(&runner.scene_state)?;
+    }
     avg.transient(&mut runner, protocol.window)?;
-    let mut snapshots = Vec::new();
-    let mut start = None;
-    let mut start_strain = runner.model().strain();
     if let Some(window) = protocol.window {
         let n_window = steps(window).max(1);
-        start = runner.model().fields().filter(|_| !maps.is_empty()).map(|(_, _, e2, act)| (e2.to_vec(), act.to_vec()));
-        start_strain = runner.model().strain();
+        if !kept.opened {
+            kept.start =
+                runner.model().fields().filter(|_| !maps.is_empty()).map(|(_, _, e2, act)| (e2.to_vec(), act.to_vec()));
+            kept.start_strain = runner.model().strain();
+            kept.opened = true;
+            runner.scene_state = kept.save();
+        }
         // Non-uniform yielding also snapshots e2 at 1/16, 1/8, ..., 1 of the window, to see
         // whether the spread of accumulated strain dies out with the window (uniform flow) or
         // persists.
-        let nested = point.scene == SceneKind::NonUniformYielding && start.is_some();
+        let nested = point.scene == SceneKind::NonUniformYielding && kept.start.is_some();
         let marks: Vec<u64> =
             if nested { NESTED_WINDOWS.iter().map(|d| (n_window / d).max(1)).collect() } else { vec![n_window] };
-        let mut done = 0;
-        for mark in marks {
-            avg.run_fixed(&mut runner, "window", mark - done)?;
-            done = mark;
-            if let (true, Some((_, _, e2, _))) = (nested, runner.model().fields()) {
-                snapshots.push((runner.model().strain() - start_strain, e2.to_vec()));
+        for (i, mark) in marks.into_iter().enumerate() {
+            avg.run_fixed(&mut runner, "window", mark.saturating_sub(avg.window_steps()))?;
+            if let (true, Some((_, _, e2, _))) = (nested && kept.snapshots.len() == i, runner.model().fields()) {
+                kept.snapshots.push((runner.model().strain() - kept.start_strain, e2.to_vec()));
+                runner.scene_state = kept.save();
             }
         }
     }
@@ -66,6 +124,7 @@ pub fn run<M: Dynamics + Fields>(
     let mut scalars = averages.scalars;
     let mut out_maps = Vec::new();
     let mut curves = Vec::new();
+    let Kept { start, start_strain, snapshots, .. } = kept;
     if let (Some((l, e1, e2, activity)), Some((e2_start, act_start))) = (fields, start) {
         let strain = runner.model().strain() - start_strain;
         let norm = if strain.abs() > 0.0 { 1.0 / strain } else { 1.0 };

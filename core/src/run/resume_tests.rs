@@ -1,0 +1,113 @@
+//! Resuming from snapshots: a run resumed from any of its snapshots ends with the outcome of the
+//! run never stopped, bit for bit, at every stage of the steady scenes (the search and its
+//! doublings, a given transient, the window and its nested marks, an open-ended average).
+
+use crate::lattice::Parallelism;
+use crate::observe::{Checkpoint, Observer, Silent};
+use crate::outcome::Outcome;
+use crate::run::{run_point_from, RunError};
+use crate::snapshot::SnapshotError;
+use crate::spec::{MapKind, ModelKind, PointSpec, SceneKind, TargetValue};
+
+/// Takes a snapshot at every `every`-th poll and keeps them all.
+struct Keeper {
+    every: u64,
+    polls: u64,
+    kept: Vec<Checkpoint>,
+}
+
+impl Observer for Keeper {
+    fn checkpoint_due(&mut self) -> bool {
+        self.polls += 1;
+        self.polls % self.every == 0
+    }
+    fn checkpoint(&mut self, checkpoint: &Checkpoint) {
+        self.kept.push(checkpoint.clone());
+    }
+}
+
+fn lattice(scene: SceneKind) -> PointSpec {
+    PointSpec {
+        scene: Some(scene),
+        model: Some(ModelKind::Lattice),
+        l: Some(16),
+        alpha: Some(0.3),
+        gd: Some(0.3),
+        replicas: Some(2),
+        min_strain: Some(0.5),
+        max_strain: Some(4.0),
+        series_points: Some(40),
+        ..Default::default()
+    }
+}
+
+/// Runs `spec` once whole, taking snapshots every `every` polls, then resumes from each of
+/// `picks` of them; returns the snapshots' strains.
+fn resumes_as_whole(spec: &PointSpec, every: u64, picks: usize) -> Vec<f64> {
+    let mut keeper = Keeper { every, polls: 0, kept: Vec::new() };
+    let whole = run_point_from(spec, &mut keeper, Parallelism::Serial, None).unwrap();
+    let plain: Outcome = run_point_from(spec, &mut Silent, Parallelism::Serial, None).unwrap();
+    assert_eq!(whole, plain, "taking snapshots changes no number");
+    let n = keeper.kept.len();
+    assert!(n >= picks, "{n} snapshots");
+    for k in (0..picks).map(|i| i * (n - 1) / (picks - 1).max(1)) {
+        let snap = &keeper.kept[k];
+        let resumed = run_point_from(spec, &mut Silent, Parallelism::Serial, Some(&snap.bytes)).unwrap();
+        assert_eq!(resumed, whole, "resumed from snapshot {k} of {n} (strain {:.3})", snap.strain);
+    }
+    eprintln!(
+        "{n} snapshots, run {:?}, steps {}",
+        whole.convergence.as_ref().map(|c| (c.run, c.window, &c.stopped)),
+        whole.steps
+    );
+    keeper.kept.iter().map(|c| c.strain).collect()
+}
+
+#[test]
+fn a_searched_steady_state_resumes_at_every_stage() {
+    let mut spec = lattice(SceneKind::NonUniformYielding);
+    spec.replicas = Some(1);
+    spec.window_strain = Some(1.0);
+    spec.maps = Some(vec![MapKind::AccumulatedE2, MapKind::E1, MapKind::Activity]);
+    let strains = resumes_as_whole(&spec, 1, 12);
+    let end = *strains.last().unwrap();
+    assert!(strains.iter().any(|&s| s < 0.5) && strains.iter().any(|&s| s > end - 0.5), "{strains:?}");
+}
+
+#[test]
+fn a_given_transient_and_an_open_ended_average_resume() {
+    let mut spec = lattice(SceneKind::SteadyState);
+    spec.transient_strain = Some(0.5);
+    spec.min_strain = Some(1.0);
+    spec.target = Some([("sigma".to_string(), TargetValue::Text("0.01%".into()))].into());
+    let strains = resumes_as_whole(&spec, 2, 6);
+    assert!(strains.len() >= 6, "{strains:?}");
+}
+
+#[test]
+fn a_one_site_point_resumes() {
+    let spec = PointSpec {
+        model: Some(ModelKind::OneSite),
+        alpha: Some(0.5),
+        gd: Some(0.1),
+        potential: Some(crate::potential::PotentialKind::Stochastic),
+        ..Default::default()
+    };
+    resumes_as_whole(&spec, 1, 4);
+}
+
+#[test]
+fn a_snapshot_of_another_point_or_scene_is_refused() {
+    let spec = lattice(SceneKind::SteadyState);
+    let mut keeper = Keeper { every: 1, polls: 0, kept: Vec::new() };
+    run_point_from(&spec, &mut keeper, Parallelism::Serial, None).unwrap();
+    let bytes = &keeper.kept[0].bytes;
+    let mut other = spec.clone();
+    other.seed = Some(2);
+    let e = run_point_from(&other, &mut Silent, Parallelism::Serial, Some(bytes)).unwrap_err();
+    assert!(matches!(e, RunError::Snapshot(SnapshotError::Identity { .. })), "{e}");
+    let mut slip = lattice(SceneKind::SlipOrientation);
+    slip.window_strain = Some(0.5);
+    let e = run_point_from(&slip, &mut Silent, Parallelism::Serial, Some(bytes)).unwrap_err();
+    assert!(e.to_string().contains("slip_orientation points are not resumed"), "{e}");
+}
