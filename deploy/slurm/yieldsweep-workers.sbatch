@@ -9,9 +9,11 @@
 #
 # --array=1-N%K starts N workers, at most K at once. The worker is exec'd, so it is the job's
 # batch process and receives Slurm's signals itself: on SIGTERM (scancel, or the --signal below
-# before the time limit) it stops its point at the next progress report, hands it back to the
-# queue and exits 0. A worker killed outright loses nothing either: its lease expires on the
-# server and the point is run again.
+# before the time limit) it sends the server a snapshot of its point, hands the point back to the
+# queue and exits 0; the next worker to lease it resumes from the snapshot, so a point longer
+# than the time limit completes across tasks. A worker killed outright loses at most
+# $YIELDSWEEP_CHECKPOINT_MINUTES of work: its lease expires on the server and the point resumes
+# from its last snapshot.
 #
 # The token is read from a file only you can read, never from the command line or the job's
 # environment (sbatch stores a job's environment in the controller's state).
@@ -24,6 +26,7 @@
 #   YIELDSWEEP_POLL_MS            milliseconds between lease requests while idle (default 1000)
 #   YIELDSWEEP_WORKER_NAME        name shown by the server (default HOST:slurm-JOBID_TASKID)
 #   YIELDSWEEP_WORKER_BATCH       one-site points the worker runs at once as one batch (its default 16)
+#   YIELDSWEEP_CHECKPOINT_MINUTES minutes between the snapshots of a running point (default 5)
 #   YIELDSWEEP_WORKER_THREADS     threads within each step of a lattice point (default: the task's
 #                                 --cpus-per-task, else 1); the results do not depend on it
 #

@@ -44,6 +44,11 @@ pub struct Config {
     #[arg(long, env = "YIELDSWEEP_MAX_BODY_MIB", default_value_t = 256)]
     pub max_body_mib: usize,
 
+    /// Largest point snapshot a worker may upload, in MiB (a lattice point of L = 1024 with 4
+    /// replicas is about 250 MiB).
+    #[arg(long, env = "YIELDSWEEP_MAX_SNAPSHOT_MIB", default_value_t = 4096)]
+    pub max_snapshot_mib: usize,
+
     /// Largest sweep spec accepted by `POST /api/sweeps`, in KiB.
     #[arg(long, env = "YIELDSWEEP_MAX_SPEC_KIB", default_value_t = 1024)]
     pub max_spec_kib: usize,

@@ -27,6 +27,7 @@ use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::events::Event;
 use crate::expand::{canonical_json, SpecError};
+use crate::snapshots;
 use crate::sweeps::{counts, parse_id};
 use crate::AppState;
 
@@ -162,8 +163,15 @@ pub async fn expire_leases(conn: &mut SqliteConnection, max_attempts: i64) -> Re
     Ok(expired)
 }
 
-/// After expiring leases: logs each, counts them, announces the changes.
+/// After expiring leases: forgets the snapshots of points that failed for good, logs each,
+/// counts them, announces the changes.
 async fn expired(state: &AppState, expired: &[Expired]) -> Result<(), sqlx::Error> {
+    for e in expired.iter().filter(|e| e.status == "failed") {
+        let mut conn = state.db.write.acquire().await?;
+        if let Err(err) = snapshots::forget(&mut conn, &state.config.data_dir, e.point_id).await {
+            tracing::error!(point_id = e.point_id, error = %err, "forgetting a snapshot");
+        }
+    }
     for e in expired {
         let sweep_id = first_sweep(&state.db.read, e.point_id).await;
         tracing::warn!(
@@ -297,27 +305,42 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     let mut leases = Vec::with_capacity(points.len());
     for (point_id, spec, attempts) in points {
         let lease_id = uuid::Uuid::new_v4().to_string();
+        let snapshot = snapshots::info(&mut tx, point_id).await?;
+        // A resumed lease starts where its snapshot was taken.
+        let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
         sqlx::query(
             "UPDATE points SET status = 'leased', lease_id = ?, worker = ?, lease_expires_at = ?, leased_at = ?,
-             progress = 0, phase = NULL, updated_at = ? WHERE id = ?",
+             progress = ?, phase = NULL, updated_at = ?, resumes = resumes + ? WHERE id = ?",
         )
         .bind(&lease_id)
         .bind(&req.worker)
         .bind(now + lease_ms)
         .bind(now)
+        .bind(progress)
         .bind(now)
+        .bind(i64::from(snapshot.is_some()))
         .bind(point_id)
         .execute(&mut *tx)
         .await?;
-        leases.push((point_id, lease_id, spec, attempts));
+        leases.push((point_id, lease_id, spec, attempts, snapshot));
     }
     tx.commit().await?;
     expired(&state, &stale).await?;
     let mut replies = Vec::with_capacity(leases.len());
-    for (point_id, lease_id, spec, attempts) in leases {
-        state.events.send(Event::Point { point_id, status: "leased".into(), progress: 0.0, attempts });
+    for (point_id, lease_id, spec, attempts, snapshot) in leases {
+        let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
+        state.events.send(Event::Point { point_id, status: "leased".into(), progress, attempts });
         let sweep_id = first_sweep(&state.db.read, point_id).await;
-        tracing::info!(point_id, lease_id, worker = req.worker, sweep_id, attempt = attempts + 1, "leased");
+        let resume_steps = snapshot.as_ref().and_then(|s| s["steps"].as_i64());
+        tracing::info!(
+            point_id,
+            lease_id,
+            worker = req.worker,
+            sweep_id,
+            attempt = attempts + 1,
+            resume_steps,
+            "leased"
+        );
         let spec: Value = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
         replies.push(json!({
             "point_id": point_id,
@@ -326,6 +349,11 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
             "attempt": attempts + 1,
             "lease_ms": lease_ms,
             "heartbeat_ms": lease_ms / 3,
+            // Where the point resumes: download the snapshot from this path with the lease id.
+            "snapshot": snapshot.map(|mut s| {
+                s["url"] = json!(format!("/api/worker/points/{point_id}/snapshot"));
+                s
+            }),
         }));
     }
     if req.max_points.is_none() {
@@ -335,15 +363,15 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
 }
 
 /// A report's point, under a lease checked to be its current one.
-struct Report<'a> {
-    point_id: i64,
+pub(crate) struct Report<'a> {
+    pub point_id: i64,
     /// The worker the lease was given to.
-    worker: String,
-    tx: Transaction<'a, Sqlite>,
+    pub worker: String,
+    pub tx: Transaction<'a, Sqlite>,
 }
 
 /// Starts the transaction of a report on point `id` under `lease_id`, refusing a stale lease.
-async fn open_report<'a>(state: &'a AppState, id: &str, lease_id: &str) -> Result<Report<'a>, ApiError> {
+pub(crate) async fn open_report<'a>(state: &'a AppState, id: &str, lease_id: &str) -> Result<Report<'a>, ApiError> {
     let point_id = parse_id("point", id)?;
     let mut tx = state.db.write.begin().await?;
     let worker = check_lease(&mut tx, point_id, lease_id).await.inspect_err(|e| {
@@ -452,6 +480,7 @@ async fn result(
     .execute(&mut *tx)
     .await?;
     sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *tx).await?;
+    snapshots::forget(&mut tx, &state.config.data_dir, point_id).await?;
     for map in &outcome.maps {
         sqlx::query("INSERT OR REPLACE INTO maps (point_id, name, l, npy) VALUES (?, ?, ?, ?)")
             .bind(point_id)
@@ -491,6 +520,9 @@ async fn failure(
     .fetch_one(&mut *tx)
     .await?;
     sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *tx).await?;
+    if status == "failed" {
+        snapshots::forget(&mut tx, &state.config.data_dir, point_id).await?;
+    }
     tx.commit().await?;
     state.metrics.failure_reported();
     let sweep_id = first_sweep(&state.db.read, point_id).await;

@@ -20,6 +20,7 @@ pub mod local_workers;
 pub mod metrics;
 pub mod plot;
 pub mod points;
+pub mod snapshots;
 pub mod sweeps;
 
 use std::sync::Arc;
@@ -92,6 +93,7 @@ pub fn app(state: AppState) -> Router {
         .merge(fits::router())
         .merge(points::router())
         .merge(lease::router())
+        .merge(snapshots::router(state.config.max_snapshot_mib * 1024 * 1024))
         .merge(events::router())
         .merge(metrics::router())
         .layer(DefaultBodyLimit::max(body_limit))

@@ -34,19 +34,21 @@ type PointRow = (
     i64,
     Option<i64>,
     String,
+    i64,
 );
 
 async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Value>, ApiError> {
     let id = parse_id("point", &id)?;
     let row: Option<PointRow> = sqlx::query_as(
-        "SELECT key, status, attempts, progress, phase, worker, last_error, result_json, created_at, finished_at, spec_json
-         FROM points WHERE id = ?",
+        "SELECT key, status, attempts, progress, phase, worker, last_error, result_json, created_at, finished_at, spec_json,
+         resumes FROM points WHERE id = ?",
     )
     .bind(id)
     .fetch_optional(&state.db.read)
     .await?;
-    let (key, status, attempts, progress, phase, worker, last_error, result, created_at, finished_at, spec) =
+    let (key, status, attempts, progress, phase, worker, last_error, result, created_at, finished_at, spec, resumes) =
         row.ok_or_else(|| ApiError::not_found("point", id))?;
+    let snapshot = crate::snapshots::info(&mut *state.db.read.acquire().await?, id).await?;
     let sweeps: Vec<(i64,)> = sqlx::query_as("SELECT sweep_id FROM sweep_points WHERE point_id = ? ORDER BY sweep_id")
         .bind(id)
         .fetch_all(&state.db.read)
@@ -58,6 +60,9 @@ async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
         "spec": parse(&spec)?,
         "result": result.as_deref().map(parse).transpose()?,
         "sweeps": sweeps.into_iter().map(|(s,)| s).collect::<Vec<_>>(),
+        // The newest snapshot kept while the point runs, and how many leases resumed from one.
+        "snapshot": snapshot,
+        "resumes": resumes,
         "series_url": format!("/api/points/{id}/series.csv"),
     })))
 }

@@ -211,6 +211,8 @@ pub struct Workers {
     log: PathBuf,
     /// `--batch` of the workers spawned (the worker's default if `None`).
     batch: Option<u32>,
+    /// More arguments of `work` for the workers spawned.
+    args: Vec<String>,
 }
 
 impl Workers {
@@ -222,7 +224,14 @@ impl Workers {
             token_file: token_file.to_path_buf(),
             log: log.to_path_buf(),
             batch: None,
+            args: Vec::new(),
         }
+    }
+
+    /// Workers spawned from now on also get `args`.
+    pub fn with_args(mut self, args: &[&str]) -> Workers {
+        self.args.extend(args.iter().map(|a| a.to_string()));
+        self
     }
 
     /// Workers spawned from now on run up to `lanes` one-site points as one batch.
@@ -237,6 +246,7 @@ impl Workers {
         let child = Command::new(&binaries().worker)
             .args(["work", "--server", &self.url, "--poll-ms", "100"])
             .args(batch)
+            .args(&self.args)
             .env("YIELDSWEEP_WORKER_TOKEN_FILE", &self.token_file)
             .env_remove("YIELDSWEEP_WORKER_TOKEN")
             .stdin(Stdio::null())
@@ -255,6 +265,12 @@ impl Workers {
 
     pub fn is_empty(&self) -> bool {
         self.children.is_empty()
+    }
+
+    /// SIGTERMs the `index`-th live worker and waits for its exit.
+    pub fn terminate(&mut self, index: usize) -> ExitStatus {
+        let mut child = self.children.swap_remove(index);
+        crate::terminate(&mut child)
     }
 
     /// SIGKILLs the `index`-th live worker; returns its pid.

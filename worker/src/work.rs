@@ -12,6 +12,10 @@
 //! cancellation and report, exactly as a point run alone; its result is bit for bit the same.
 //! Lattice points are never batched. Every request carries the server's worker token as
 //! `Authorization: Bearer` (`--token`, or `--token-file`, e.g. the server's `data/worker.token`).
+//!
+//! A point run alone uploads a snapshot of its state every `--checkpoint-minutes` and, on
+//! SIGTERM, one more before it releases the point; a lease of a point with a snapshot resumes
+//! from it (`yieldsweep_core::run::run_point_from`), with the result of a run never stopped.
 
 use std::collections::HashMap;
 use std::io::Read;
@@ -27,7 +31,7 @@ use anyhow::{Context, Result};
 use serde::Deserialize;
 use serde_json::{json, Value};
 use yieldsweep_core::lattice::Parallelism;
-use yieldsweep_core::observe::{Observer, Progress, SeriesRow};
+use yieldsweep_core::observe::{Checkpoint, Observer, Progress, SeriesRow};
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::run::batch::{run_batch, Job, Source};
 use yieldsweep_core::run::RunError;
@@ -63,6 +67,11 @@ pub struct WorkArgs {
     #[arg(long, env = "YIELDSWEEP_WORKER_BATCH", default_value_t = 16,
           value_parser = clap::value_parser!(u32).range(1..=1024))]
     batch: u32,
+    /// Minutes between the snapshots a point run alone uploads (0.01 to 1440); a shorter point
+    /// takes none. One more is taken on SIGTERM, before the point is released.
+    #[arg(long, env = "YIELDSWEEP_CHECKPOINT_MINUTES", default_value_t = 5.0,
+          value_parser = crate::offline::checkpoint_minutes)]
+    checkpoint_minutes: f64,
     #[command(flatten)]
     threads: crate::Threads,
 }
@@ -97,6 +106,51 @@ struct Lease {
     lease_id: String,
     spec: PointSpec,
     heartbeat_ms: u64,
+    /// The snapshot the point resumes from, if the server keeps one.
+    #[serde(default)]
+    snapshot: Option<KeptSnapshot>,
+}
+
+#[derive(Debug, Deserialize)]
+struct KeptSnapshot {
+    url: String,
+    steps: u64,
+}
+
+/// When a point run alone takes its snapshots, and where it leaves them for the upload.
+struct Snapshots {
+    every: Duration,
+    last: Instant,
+    /// The newest snapshot not yet uploaded.
+    slot: Arc<Mutex<Option<Checkpoint>>>,
+    /// SIGTERM (or SIGINT) came: take one more snapshot, then stop.
+    stop: Arc<AtomicBool>,
+    stop_seen: Option<Instant>,
+    /// The run asked for checkpoints (its scene can be resumed).
+    polled: bool,
+    /// The snapshot after the stop is taken.
+    last_taken: bool,
+}
+
+/// How long a stopping run waits for its last snapshot before it stops without.
+const LAST_SNAPSHOT_WAIT: Duration = Duration::from_secs(10);
+
+impl Snapshots {
+    fn stopping(&mut self) -> bool {
+        let stop = self.stop.load(Ordering::Relaxed);
+        if stop && self.stop_seen.is_none() {
+            self.stop_seen = Some(Instant::now());
+        }
+        stop
+    }
+
+    /// Whether a stopping run should wait for its last snapshot.
+    fn waiting(&mut self) -> bool {
+        self.stopping()
+            && self.polled
+            && !self.last_taken
+            && self.stop_seen.is_some_and(|at| at.elapsed() < LAST_SNAPSHOT_WAIT)
+    }
 }
 
 /// What the solver thread shares with the heartbeat loop.
@@ -110,6 +164,7 @@ struct Shared {
 struct LeaseObserver {
     shared: Arc<Mutex<Shared>>,
     stop: Arc<AtomicBool>,
+    snapshots: Option<Snapshots>,
 }
 
 impl Observer for LeaseObserver {
@@ -122,7 +177,19 @@ impl Observer for LeaseObserver {
         self.shared.lock().expect("lock").rows.push(*row);
     }
     fn cancelled(&mut self) -> bool {
-        self.stop.load(Ordering::Relaxed)
+        self.stop.load(Ordering::Relaxed) && !self.snapshots.as_mut().is_some_and(Snapshots::waiting)
+    }
+    fn checkpoint_due(&mut self) -> bool {
+        let Some(s) = &mut self.snapshots else { return false };
+        s.polled = true;
+        (s.stopping() && !s.last_taken) || s.last.elapsed() >= s.every
+    }
+    fn checkpoint(&mut self, checkpoint: &Checkpoint) {
+        if let Some(s) = &mut self.snapshots {
+            s.last = Instant::now();
+            s.last_taken |= s.stopping();
+            *s.slot.lock().expect("lock") = Some(checkpoint.clone());
+        }
     }
 }
 
@@ -140,6 +207,36 @@ struct Client {
 }
 
 impl Client {
+    /// Uploads a snapshot of the point under `lease_id`.
+    fn put_snapshot(&self, point_id: i64, lease_id: &str, c: &Checkpoint) -> Result<Reply> {
+        let url = format!("{}/api/worker/points/{point_id}/snapshot", self.base);
+        let request = self
+            .agent
+            .put(&url)
+            .set("Authorization", &self.authorization)
+            .set("Content-Type", "application/octet-stream")
+            .query("lease_id", lease_id)
+            .query("steps", &c.steps.to_string())
+            .query("strain", &c.strain.to_string())
+            .query("fraction", &c.fraction.to_string());
+        match request.send_bytes(&c.bytes) {
+            Ok(_) => Ok(Reply::Ok(None)),
+            Err(ureq::Error::Status(code, r)) if (400..500).contains(&code) => {
+                Ok(Reply::Refused(code, r.into_string().unwrap_or_default()))
+            }
+            Err(e) => Err(anyhow::Error::from(e).context(format!("PUT {url}"))),
+        }
+    }
+
+    /// Downloads the snapshot a lease resumes from.
+    fn get_snapshot(&self, path: &str, lease_id: &str) -> Result<Vec<u8>> {
+        let url = format!("{}{path}", self.base);
+        let r = self.agent.get(&url).set("Authorization", &self.authorization).query("lease_id", lease_id).call()?;
+        let mut bytes = Vec::new();
+        r.into_reader().read_to_end(&mut bytes).with_context(|| format!("reading {url}"))?;
+        Ok(bytes)
+    }
+
     fn post(&self, path: &str, body: &Value) -> Result<Reply> {
         let url = format!("{}{path}", self.base);
         match self.agent.post(&url).set("Authorization", &self.authorization).send_json(body) {
@@ -243,7 +340,8 @@ pub fn work(args: &WorkArgs) -> Result<()> {
                 let lone = leases.len() == 1 && leases[0].spec.model != Some(ModelKind::OneSite);
                 if batch == 1 || lone {
                     for lease in leases.drain(..) {
-                        run_leased(&client, lease, args.threads.parallelism(), &stop)?;
+                        let every = Duration::from_secs_f64(60.0 * args.checkpoint_minutes);
+                        run_leased(&client, lease, args.threads.parallelism(), &stop, every)?;
                     }
                 } else {
                     let mut refill = request.clone();
@@ -282,14 +380,44 @@ struct Running {
     halt: Arc<AtomicBool>,
     /// The server refused a heartbeat: the point is no longer ours, report nothing.
     lost: bool,
+    /// The newest snapshot not yet uploaded (a point run alone).
+    snapshot: Arc<Mutex<Option<Checkpoint>>>,
 }
 
 impl Running {
-    fn new(lease: Lease) -> (Self, LeaseObserver) {
+    /// A leased point and its observer; `snapshots` (their interval, and the worker's stop
+    /// flag) for a point run alone.
+    fn new(lease: Lease, snapshots: Option<(Duration, &Arc<AtomicBool>)>) -> (Self, LeaseObserver) {
         let shared = Arc::new(Mutex::new(Shared::default()));
         let halt = Arc::new(AtomicBool::new(false));
-        let observer = LeaseObserver { shared: Arc::clone(&shared), stop: Arc::clone(&halt) };
-        (Self { lease, shared, halt, lost: false }, observer)
+        let snapshot = Arc::new(Mutex::new(None));
+        let snapshots = snapshots.map(|(every, stop)| Snapshots {
+            every,
+            last: Instant::now(),
+            slot: Arc::clone(&snapshot),
+            stop: Arc::clone(stop),
+            stop_seen: None,
+            polled: false,
+            last_taken: false,
+        });
+        let observer = LeaseObserver { shared: Arc::clone(&shared), stop: Arc::clone(&halt), snapshots };
+        (Self { lease, shared, halt, lost: false, snapshot }, observer)
+    }
+
+    /// Uploads the newest snapshot, if there is one the server has not got.
+    fn upload_snapshot(&mut self, client: &Client) {
+        let Some(c) = self.snapshot.lock().expect("lock").take() else { return };
+        if self.lost {
+            return;
+        }
+        let id = self.lease.point_id;
+        match client.put_snapshot(id, &self.lease.lease_id, &c) {
+            Ok(Reply::Ok(_)) => {
+                eprintln!("worker: point {id}: snapshot at step {} sent ({} bytes)", c.steps, c.bytes.len())
+            }
+            Ok(Reply::Refused(code, why)) => eprintln!("worker: point {id}: snapshot refused ({code}): {why}"),
+            Err(e) => eprintln!("worker: point {id}: snapshot not delivered: {e:#}"),
+        }
     }
 
     fn path(&self) -> String {
@@ -343,12 +471,39 @@ impl Running {
     }
 }
 
-/// Runs one leased point to its end: result, failure, release (on stop) or abandonment (lease lost).
-fn run_leased(client: &Client, lease: Lease, parallelism: Parallelism, stop: &Arc<AtomicBool>) -> Result<()> {
-    let (mut running, mut observer) = Running::new(lease);
+/// Runs one leased point to its end (from its snapshot, if the server keeps one), uploading
+/// snapshots as it goes: result, failure, release (on stop, after a last snapshot) or
+/// abandonment (lease lost).
+fn run_leased(
+    client: &Client,
+    lease: Lease,
+    parallelism: Parallelism,
+    stop: &Arc<AtomicBool>,
+    checkpoint_every: Duration,
+) -> Result<()> {
+    let resume = lease.snapshot.as_ref().and_then(|kept| match client.get_snapshot(&kept.url, &lease.lease_id) {
+        Ok(bytes) => {
+            eprintln!("worker: point {}: resuming from its snapshot at step {}", lease.point_id, kept.steps);
+            Some(bytes)
+        }
+        Err(e) => {
+            eprintln!("worker: point {}: no snapshot ({e:#}); running it from its start", lease.point_id);
+            None
+        }
+    });
+    let (mut running, mut observer) = Running::new(lease, Some((checkpoint_every, stop)));
     let solver = {
         let spec = running.lease.spec.clone();
-        thread::spawn(move || yieldsweep_core::run::run_point_with(&spec, &mut observer, parallelism))
+        thread::spawn(move || {
+            use yieldsweep_core::run::run_point_from;
+            match run_point_from(&spec, &mut observer, parallelism, resume.as_deref()) {
+                Err(RunError::Snapshot(e)) => {
+                    eprintln!("worker: the point's snapshot cannot be used ({e}); running it from its start");
+                    run_point_from(&spec, &mut observer, parallelism, None)
+                }
+                other => other,
+            }
+        })
     };
     let every = Duration::from_millis(running.lease.heartbeat_ms.max(50));
     let mut next_beat = Instant::now() + every;
@@ -361,8 +516,13 @@ fn run_leased(client: &Client, lease: Lease, parallelism: Parallelism, stop: &Ar
             next_beat = Instant::now() + every;
             running.heartbeat(client);
         }
+        running.upload_snapshot(client);
     }
     let outcome = solver.join().map_err(|_| anyhow::anyhow!("the solver thread panicked"))?;
+    if outcome.is_err() {
+        // The last snapshot of a stopped run, before the point is released.
+        running.upload_snapshot(client);
+    }
     running.report(client, outcome);
     Ok(())
 }
@@ -408,7 +568,7 @@ fn run_batched(
     let mut feed = Some(jobs_tx);
     let mut running: HashMap<i64, Running> = HashMap::new();
     let add = |running: &mut HashMap<i64, Running>, feed: &mpsc::Sender<Job<'static, i64>>, lease: Lease| {
-        let (r, observer) = Running::new(lease);
+        let (r, observer) = Running::new(lease, None);
         let job = Job { key: r.lease.point_id, spec: r.lease.spec.clone(), observer: Box::new(observer) };
         running.insert(r.lease.point_id, r);
         // The batch thread outlives the feed.

@@ -50,26 +50,30 @@ impl Setup {
     /// Submits the batch script as array `array` (`1-4%2`) with more sbatch options `extra`,
     /// with the environment a user would export.
     fn submit_workers(&self, array: &str, idle_exit: u64, extra: &[&str]) -> u32 {
+        self.submit_workers_with(array, idle_exit, extra, &[])
+    }
+
+    /// [`Setup::submit_workers`] with more variables exported to the tasks.
+    fn submit_workers_with(&self, array: &str, idle_exit: u64, extra: &[&str], env: &[(&str, &str)]) -> u32 {
         let jobs = self.cluster.jobs_dir();
         let array = format!("--array={array}");
         let output = format!("--output={}/%A_%a.log", jobs.display());
         let chdir = format!("--chdir={}", jobs.display());
         let args: Vec<&str> = [array.as_str(), &output, &chdir].into_iter().chain(extra.iter().copied()).collect();
-        let job = self.cluster.sbatch(
-            &repo_root().join("deploy/slurm/yieldsweep-workers.sbatch"),
-            &args,
-            &[
-                ("YIELDSWEEP_SERVER", &self.server.api.url),
-                ("YIELDSWEEP_WORKER_TOKEN_FILE", self.token.to_str().unwrap()),
-                ("YIELDSWEEP_WORKER_BIN", binaries().worker.to_str().unwrap()),
-                ("YIELDSWEEP_IDLE_EXIT", &idle_exit.to_string()),
-                ("YIELDSWEEP_POLL_MS", "200"),
-                // One point per worker, so that a signal to a task hits exactly one point and the
-                // attempts can be counted point by point; batches of one-site points under
-                // kills are the soak test's.
-                ("YIELDSWEEP_WORKER_BATCH", "1"),
-            ],
-        );
+        let idle_exit = idle_exit.to_string();
+        let common = [
+            ("YIELDSWEEP_SERVER", self.server.api.url.as_str()),
+            ("YIELDSWEEP_WORKER_TOKEN_FILE", self.token.to_str().unwrap()),
+            ("YIELDSWEEP_WORKER_BIN", binaries().worker.to_str().unwrap()),
+            ("YIELDSWEEP_IDLE_EXIT", idle_exit.as_str()),
+            ("YIELDSWEEP_POLL_MS", "200"),
+            // One point per worker, so that a signal to a task hits exactly one point and the
+            // attempts can be counted point by point; batches of one-site points under
+            // kills are the soak test's.
+            ("YIELDSWEEP_WORKER_BATCH", "1"),
+        ];
+        let vars: Vec<(&str, &str)> = common.into_iter().chain(env.iter().copied()).collect();
+        let job = self.cluster.sbatch(&repo_root().join("deploy/slurm/yieldsweep-workers.sbatch"), &args, &vars);
         eprintln!("sbatch {} deploy/slurm/yieldsweep-workers.sbatch: job {job}", args.join(" "));
         job
     }
@@ -268,4 +272,50 @@ fn a_worker_signalled_before_its_time_limit_hands_its_point_back_and_completes()
     eprintln!("point {released} after the signal: {} with attempts {}", point["status"], point["attempts"]);
     assert_eq!((point["status"].as_str(), point["attempts"].as_i64()), (Some("queued"), Some(0)), "{point}");
     assert_eq!(api.post(&format!("/api/sweeps/{sweep}/cancel"), &serde_json::json!({})).0, 200);
+}
+
+/// A lattice point that needs about three tasks' worth of time under a one-minute limit (each
+/// task is signalled 10 to 40 s after it starts) completes across successive array tasks: each
+/// leaves a snapshot before it hands the point back, the next resumes from it, and the result is
+/// the one of the same point run offline without interruption.
+#[test]
+fn a_point_longer_than_the_time_limit_completes_across_array_tasks_bit_identical() {
+    let Some(setup) =
+        Setup::start("a_point_longer_than_the_time_limit_completes_across_array_tasks_bit_identical", 60.0)
+    else {
+        return;
+    };
+    let (cluster, api) = (&setup.cluster, &setup.server.api);
+    // About 60 s of one core.
+    let spec = serde_json::json!({ "model": "lattice", "L": 64, "gd": 0.1, "replicas": 2,
+                                   "transient_strain": 40, "window_strain": 120, "series_points": 100 });
+    let sweep = api.submit(&serde_json::json!({ "name": "time limits", "base": spec, "axes": { "alpha": [0.3] } }));
+    let id = api.points(sweep)[0]["id"].as_i64().unwrap();
+    // The uninterrupted run, offline, on the other core meanwhile.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("point.json");
+    std::fs::write(&file, api.point(id)["spec"].to_string()).unwrap();
+    let offline = std::process::Command::new(&binaries().worker)
+        .args(["run", "--quiet"])
+        .arg(&file)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // One task at a time, each with a one-minute limit and SIGTERM 50 s before it.
+    let limits = ["--time=1", "--signal=B:TERM@50"];
+    let job = setup.submit_workers_with("1-8%1", 2, &limits, &[("YIELDSWEEP_CHECKPOINT_MINUTES", "0.1")]);
+    let started = std::time::Instant::now();
+    let done = wait_for(400, "the point to be done", || Some(api.point(id)).filter(|p| p["status"] == "done"));
+    eprintln!("the point done after {:.0} s, resumed {} times", started.elapsed().as_secs_f64(), done["resumes"]);
+    assert!(done["resumes"].as_i64() >= Some(2), "it took three tasks at least: {done}");
+    assert_eq!(done["attempts"], 0, "every hand-over was a release, not an expiry: {done}");
+    wait_for_array(cluster, job, 120);
+    let whole: Value = serde_json::from_slice(&offline.wait_with_output().unwrap().stdout).unwrap();
+    for field in ["scalars", "convergence", "warnings", "steps"] {
+        assert_eq!(done["result"][field], whole[field], "{field} differs from the uninterrupted run");
+    }
+    let records = completions(cluster, job, 1);
+    for r in &records {
+        assert_ne!(r.state, "TIMEOUT", "every task left before its limit: {}", r.line);
+    }
 }

@@ -1,0 +1,97 @@
+//! Checkpoints through the service: a lattice point whose worker is killed (SIGKILL) twice and
+//! stopped (SIGTERM) once while it runs finishes from the snapshots the server kept, with the
+//! result of a run never interrupted; each kill loses less than a checkpoint interval of work.
+
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use serde_json::{json, Value};
+use yieldsweep_systest::binaries::binaries;
+use yieldsweep_systest::service::{write_worker_token, Server, ServerConfig, Workers};
+use yieldsweep_systest::{free_port, serial, wait_for};
+
+/// Seconds between snapshots (`--checkpoint-minutes 0.01`).
+const INTERVAL: f64 = 0.6;
+
+/// About 8 s of one core: long enough for three interruptions.
+fn point() -> Value {
+    json!({ "model": "lattice", "L": 64, "gd": 0.1, "replicas": 2, "min_strain": 4,
+            "max_strain": 8, "window_strain": 8, "series_points": 100 })
+}
+
+fn now_ms() -> i64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_millis() as i64
+}
+
+fn saved_at(point: &Value) -> i64 {
+    point["snapshot"]["saved_at"].as_i64().unwrap_or(0)
+}
+
+#[test]
+fn a_point_killed_and_stopped_resumes_from_its_snapshots_bit_identical() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let config = ServerConfig {
+        data_dir: dir.path().join("data"),
+        port: free_port(),
+        lease_seconds: 2.0,
+        max_attempts: 10,
+        log: dir.path().join("server.log"),
+    };
+    let server = Server::start(&config);
+    let token = write_worker_token(dir.path());
+    let log = dir.path().join("workers.log");
+    let mut workers = Workers::new(&server.api.url, &token, &log).with_args(&["--checkpoint-minutes", "0.01"]);
+    workers.spawn();
+    let sweep = server.api.submit(&json!({ "name": "checkpoints", "base": point(), "axes": { "alpha": [0.3] } }));
+    let id = server.api.points(sweep)[0]["id"].as_i64().unwrap();
+    let mut last = 0;
+    for interruption in ["SIGKILL", "SIGKILL", "SIGTERM"] {
+        let p = wait_for(120, "a new snapshot", || {
+            let p = server.api.point(id);
+            assert_ne!(p["status"], "done", "the point finished before the {interruption}");
+            (saved_at(&p) > last).then_some(p)
+        });
+        std::thread::sleep(Duration::from_secs_f64(0.4 * INTERVAL));
+        if interruption == "SIGKILL" {
+            workers.kill(0);
+            let killed_at = now_ms();
+            let kept = server.api.point(id);
+            let lost = (killed_at - saved_at(&kept)) as f64 / 1000.0;
+            eprintln!(
+                "measured: SIGKILL at step {} of the snapshot kept lost {lost:.2} s of work (interval {INTERVAL} s)",
+                kept["snapshot"]["steps"]
+            );
+            assert!(lost < INTERVAL + 1.0, "a kill lost {lost:.2} s");
+        } else {
+            let before = saved_at(&server.api.point(id));
+            assert!(workers.terminate(0).success(), "a worker stopped by SIGTERM exits 0");
+            let stopped = server.api.point(id);
+            assert_eq!(stopped["status"], "queued", "released: {stopped}");
+            assert!(saved_at(&stopped) > before, "a last snapshot before the release: {stopped}");
+            eprintln!("measured: SIGTERM left a snapshot at step {}", stopped["snapshot"]["steps"]);
+        }
+        last = saved_at(&server.api.point(id));
+        assert!(p["snapshot"]["bytes"].as_i64().unwrap() > 0);
+        workers.spawn();
+    }
+    server.api.wait_done(sweep, 300);
+    let done = server.api.point(id);
+    assert_eq!(done["resumes"], 3, "{done}");
+    assert!(done["snapshot"].is_null(), "a done point's snapshot is forgotten: {done}");
+    assert!(!config.data_dir.join("snapshots").join(format!("{id}.snap")).exists());
+    let logs = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(logs.matches("resuming from its snapshot").count(), 3, "{logs}");
+
+    // The same point, uninterrupted, offline.
+    let spec = dir.path().join("point.json");
+    std::fs::write(&spec, done["spec"].to_string()).unwrap();
+    let out = std::process::Command::new(&binaries().worker).args(["run", "--quiet"]).arg(&spec).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let whole: Value = serde_json::from_slice(&out.stdout).unwrap();
+    for field in ["scalars", "convergence", "warnings", "steps"] {
+        assert_eq!(done["result"][field], whole[field], "{field} differs from the uninterrupted run");
+    }
+    let series = server.api.get_text(&format!("/api/points/{id}/series.csv"));
+    assert_eq!(series.lines().count(), whole["series"]["rows"].as_u64().unwrap() as usize + 1, "{series}");
+    assert!(server.terminate().success());
+}
