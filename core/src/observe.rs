@@ -49,7 +49,7 @@ pub trait Observer: Send {
     }
     /// Polled between chunks of steps (a fraction of a second of work, whatever the size);
     /// `true` has the run hand [`Observer::checkpoint`] a snapshot of its state there. Scenes
-    /// that cannot be resumed yet (`slip_orientation`, `annealed`) never ask.
+    /// that cannot be resumed yet (`annealed`) never ask.
     fn checkpoint_due(&mut self) -> bool {
         false
     }

@@ -526,7 +526,7 @@ pub(crate) fn run_prepared(
     parallelism: Parallelism,
     resume: Resume<'_>,
 ) -> Result<Outcome, RunError> {
-    let resumable = matches!(point.run, PointRun::OneSite { .. } | PointRun::Lattice { .. });
+    let resumable = matches!(point.run, PointRun::OneSite { .. } | PointRun::Lattice { .. } | PointRun::Slip { .. });
     if resume.from.is_some() && !resumable {
         return Err(SnapshotError::Mismatch(format!(
             "{} points are not resumed from snapshots yet",
@@ -548,7 +548,7 @@ pub(crate) fn run_prepared(
         PointRun::Slip { params, protocol, windows } => in_precision!(params.precision, |R| {
             let replicas = Lattice::<R>::replicas(*params, point.seed, parallelism, protocol.replicas);
             Lattice::replicas_with_own_threads(replicas, |lat| {
-                scenes::slip::run(lat, point, protocol, *windows, observer)
+                scenes::slip::run(lat, point, protocol, *windows, observer, resume)
             })?
         }),
         PointRun::Annealed { params, protocol } => in_precision!(params.precision, |R| {

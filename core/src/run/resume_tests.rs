@@ -1,6 +1,7 @@
 //! Resuming from snapshots: a run resumed from any of its snapshots ends with the outcome of the
 //! run never stopped, bit for bit, at every stage of the steady scenes (the search and its
-//! doublings, a given transient, the window and its nested marks, an open-ended average).
+//! doublings, a given transient, the window and its nested marks, an open-ended average) and of
+//! slip orientation (any of its windows).
 
 use crate::lattice::Parallelism;
 use crate::observe::{Checkpoint, Observer, Silent};
@@ -85,6 +86,15 @@ fn a_given_transient_and_an_open_ended_average_resume() {
 }
 
 #[test]
+fn a_slip_orientation_point_resumes_in_any_window() {
+    let mut spec = lattice(SceneKind::SlipOrientation);
+    spec.window_strain = Some(0.3);
+    spec.windows = Some(4);
+    let strains = resumes_as_whole(&spec, 1, 10);
+    assert!(strains.len() >= 10, "{strains:?}");
+}
+
+#[test]
 fn a_one_site_point_resumes() {
     let spec = PointSpec {
         model: Some(ModelKind::OneSite),
@@ -106,8 +116,7 @@ fn a_snapshot_of_another_point_or_scene_is_refused() {
     other.seed = Some(2);
     let e = run_point_from(&other, &mut Silent, Parallelism::Serial, Some(bytes)).unwrap_err();
     assert!(matches!(e, RunError::Snapshot(SnapshotError::Identity { .. })), "{e}");
-    let mut slip = lattice(SceneKind::SlipOrientation);
-    slip.window_strain = Some(0.5);
-    let e = run_point_from(&slip, &mut Silent, Parallelism::Serial, Some(bytes)).unwrap_err();
-    assert!(e.to_string().contains("slip_orientation points are not resumed"), "{e}");
+    let annealed = PointSpec { scene: Some(SceneKind::Annealed), l: Some(16), ..PointSpec::default() };
+    let e = run_point_from(&annealed, &mut Silent, Parallelism::Serial, Some(bytes)).unwrap_err();
+    assert!(e.to_string().contains("annealed points are not resumed"), "{e}");
 }

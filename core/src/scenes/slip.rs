@@ -12,7 +12,8 @@ use crate::lattice::Lattice;
 use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
 use crate::real::Real;
-use crate::run::{steps_for, Dynamics, RunError, Runner};
+use crate::run::{steps_for, Dynamics, Resume, RunError, Runner};
+use crate::snapshot::{Reader, SnapshotError, Writer};
 use crate::spec::{Point, Protocol, Span};
 use crate::stats::autocorr::{self, Correlated};
 use crate::stats::replicas;
@@ -40,12 +41,60 @@ fn over_windows(name: &str, per_replica: &[Vec<f64>]) -> Scalar {
     }
 }
 
+/// What the scene keeps of its windows beside the averager, saved in its snapshots: per replica
+/// the current window's starting e2 and strain (empty between windows), the angles of the
+/// windows done, and the accumulated correlation and last map.
+#[derive(Debug)]
+struct Kept {
+    starts: Vec<(Vec<f64>, f64)>,
+    plus: Vec<Vec<f64>>,
+    minus: Vec<Vec<f64>>,
+    delta: Vec<Vec<f64>>,
+    mean_corr: Vec<f64>,
+    last_map: Vec<f64>,
+}
+
+impl Kept {
+    fn save(&self) -> Vec<u8> {
+        let mut w = Writer::new();
+        w.u64(self.starts.len() as u64);
+        for (e2, strain) in &self.starts {
+            w.f64s(e2);
+            w.f64(*strain);
+        }
+        for series in [&self.plus, &self.minus, &self.delta] {
+            w.u64(series.len() as u64);
+            for x in series {
+                w.f64s(x);
+            }
+        }
+        w.f64s(&self.mean_corr);
+        w.f64s(&self.last_map);
+        w.into_payload()
+    }
+
+    fn restore(bytes: &[u8]) -> Result<Self, SnapshotError> {
+        let mut r = Reader::new(bytes);
+        let n = r.u64()?;
+        let starts = (0..n).map(|_| Ok((r.f64s()?, r.f64()?))).collect::<Result<_, SnapshotError>>()?;
+        let mut series = || -> Result<Vec<Vec<f64>>, SnapshotError> {
+            let n = r.u64()?;
+            (0..n).map(|_| r.f64s()).collect()
+        };
+        let (plus, minus, delta) = (series()?, series()?, series()?);
+        let (mean_corr, last_map) = (r.f64s()?, r.f64s()?);
+        r.finish()?;
+        Ok(Self { starts, plus, minus, delta, mean_corr, last_map })
+    }
+}
+
 pub fn run<R: Real>(
     models: Vec<Lattice<R>>,
     point: &Point,
     protocol: &Protocol,
     windows: u32,
     observer: &mut dyn Observer,
+    resume: Resume<'_>,
 ) -> Result<SceneResult, RunError> {
     let (drive, dt) = (models[0].drive(), models[0].dt());
     let l = models[0].size();
@@ -59,30 +108,46 @@ pub fn run<R: Real>(
     let replicas = models.len();
     let mut runner = Runner::new(models, observer, plan, plan, point.series_points);
     let mut avg = Averager::new(protocol, drive, dt, replicas);
+    let mut kept = Kept {
+        starts: Vec::new(),
+        plus: vec![Vec::new(); replicas],
+        minus: vec![Vec::new(); replicas],
+        delta: vec![Vec::new(); replicas],
+        mean_corr: vec![0.0; l * l],
+        last_map: Vec::new(),
+    };
+    runner.scene_state = kept.save();
+    if let Some(mut r) = runner.resumable(resume.identity, resume.from)? {
+        avg.restore_state(&mut r)?;
+        r.finish()?;
+        kept = Kept::restore(&runner.scene_state)?;
+    }
     avg.transient(&mut runner, Some(all_windows))?;
     let radius = l as f64 / 4.0;
-    let (mut plus, mut minus, mut delta) =
-        (vec![Vec::new(); replicas], vec![Vec::new(); replicas], vec![Vec::new(); replicas]);
-    let mut mean_corr = vec![0.0; l * l];
-    let mut last_map = Vec::new();
     let share = 1.0 / (f64::from(windows) * replicas as f64);
-    for _ in 0..windows {
-        let starts: Vec<(Vec<f64>, f64)> = runner.models.iter().map(|m| (m.e[1].clone(), m.strain())).collect();
-        avg.run_fixed(&mut runner, "windows", n_window)?;
+    for k in kept.plus[0].len() as u64..u64::from(windows) {
+        if kept.starts.is_empty() {
+            kept.starts = runner.models.iter().map(|m| (m.e[1].clone(), m.strain())).collect();
+            runner.scene_state = kept.save();
+        }
+        avg.run_fixed(&mut runner, "windows", ((k + 1) * n_window).saturating_sub(avg.window_steps()))?;
+        let starts = std::mem::take(&mut kept.starts);
         for (r, (m, (e2_start, s0))) in runner.models.iter().zip(&starts).enumerate() {
             let map = scaled_difference(&m.e[1], e2_start, 1.0 / (m.strain() - s0));
             let a = slip_angles(&map, l, radius);
-            plus[r].push(a.theta_plus);
-            minus[r].push(a.theta_minus);
-            delta[r].push(a.delta);
-            for (acc, c) in mean_corr.iter_mut().zip(autocorrelation(&map, l)) {
+            kept.plus[r].push(a.theta_plus);
+            kept.minus[r].push(a.theta_minus);
+            kept.delta[r].push(a.delta);
+            for (acc, c) in kept.mean_corr.iter_mut().zip(autocorrelation(&map, l)) {
                 *acc += c * share;
             }
             if r == 0 {
-                last_map = map;
+                kept.last_map = map;
             }
         }
+        runner.scene_state = kept.save();
     }
+    let Kept { plus, minus, delta, mean_corr, last_map, .. } = kept;
     runner.flush_row();
     let averages = avg.finish(l * l, true);
     let mut scalars = averages.scalars;
