@@ -310,10 +310,6 @@ const GRID_SIZES: [i64; 3] = [32, 64, 128];
 /// The grid's reference: replicas, transient and window (strain).
 const REFERENCE: (u32, f64, f64) = (4, 100.0, 50.0);
 
-/// The grid's points each size is run at: the slowest rate at the largest size would take
-/// about 1.5 hours of this study's two cores more (at L = 128, gd = 0.03 a reference alone takes
-/// 25 minutes of both, and the standard preset at alpha = 0.4 runs to its budget of 400).
-const RATES_AT: [(i64, &[f64]); 3] = [(32, &[0.03, 0.1, 0.3]), (64, &[0.03, 0.1, 0.3]), (128, &[0.1, 0.3])];
 /// Where the fine preset (eight replicas, two force evaluations a step) is run in the grid.
 const FINE_AT: [(i64, &[f64]); 1] = [(32, &[0.3])];
 
@@ -760,27 +756,27 @@ struct Worst {
 
 /// What §5's tables show, read from them at the solver version named.
 const GRID_READING: &str = "How to read it (at solver 0.12.0, whose values and statistical errors are those of \
-    0.11.0 bit for bit): the standard preset is within 0.9 % of the reference at every one of its 24 points, and its \
-    stated errors, statistical and systematic together, cover the difference at all 24 (1.3 combined errors apart at \
-    most); its statistical error alone covers it at 14. Where it alone does not, the difference is ageing: at alpha \
-    = 0 and 0.2 the stress still falls slowly after the transient (§3), and the reference averages later (strain \
-    100-150) than the point (50-100), so the point is high by the ageing between the two windows; at alpha = 0.4 \
-    the points that run to 400 average later than the reference and are low. No statistical error includes that; \
-    the systematic error, what the drift across a point's own window predicts a run twice as long would change, \
-    does. It is 0.1-1.6 % of σ for the standard preset, larger than the statistical error at most points: at the \
-    precision of 4 replicas the lattice's ageing, not its noise, limits a point, and the number to quote against \
-    another run is σ ± stat ± sys. The draft preset says `converged` at every point while it is up to 4.9 % high \
-    (alpha = 0.4), and its systematic error covers that at 13 of 24 points only: its first run of 20 is shorter \
-    than the transient, and the drift between the halves of 10-20 understates how far the stress still has to \
-    fall. A draft point at alpha > 0 is a sketch, not a converged number, whatever its flag says. The 3 points \
-    not run are L = 128 at gd = 0.03 (1.5 hours more of these two cores).";
+    0.11.0 bit for bit): the standard preset is within 0.9 % of the reference at every one of the 27 points (at L = \
+    128, gd = 0.03: +0.15 %, +0.40 % and -0.27 % at alpha = 0, 0.2 and 0.4), and its stated errors, statistical and \
+    systematic together, cover the difference at all 27 (1.3 combined errors apart at most); its statistical error \
+    alone covers it at 15. Where it alone does not, the difference is ageing: at alpha = 0 and 0.2 the stress still \
+    falls slowly after the transient (§3), and the reference averages later (strain 100-150) than the point (50-100), \
+    so the point is high by the ageing between the two windows; at alpha = 0.4 the points that run to 400 average \
+    later than the reference and are low. No statistical error includes that; the systematic error, what the drift \
+    across a point's own window predicts a run twice as long would change, does. It is 0.1-1.6 % of σ for the \
+    standard preset, larger than the statistical error at most points: at the precision of 4 replicas the lattice's \
+    ageing, not its noise, limits a point, and the number to quote against another run is σ ± stat ± sys. One \
+    standard point says `converged: false` (alpha = 0.4, gd = 0.3, L = 32, at its budget of 400, 0.59 % high and \
+    covered). The draft preset says `converged` at every point while it is up to 4.9 % high (alpha = 0.4), and its \
+    systematic error covers that at 15 of 27 points only: its first run of 20 is shorter than the transient, and the \
+    drift between the halves of 10-20 understates how far the stress still has to fall. A draft point at alpha > 0 \
+    is a sketch, not a converged number, whatever its flag says.";
 
 fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     eprintln!("5. the presets over the grid");
     let grid: Vec<(f64, f64, i64)> = GRID_ALPHAS
         .iter()
         .flat_map(|&a| GRID_RATES.iter().flat_map(move |&g| GRID_SIZES.iter().map(move |&l| (a, g, l))))
-        .filter(|&(_, g, l)| at(&RATES_AT, l, g))
         .collect();
     let (replicas, transient, window) = REFERENCE;
     let reference = |&(a, g, l): &(f64, f64, i64)| PointSpec {
@@ -811,8 +807,7 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     let _ = writeln!(
         md,
         "\n## 5. The presets over a grid of points\n\nFor every alpha in {GRID_ALPHAS:?}, gd in {GRID_RATES:?} and L in \
-         {GRID_SIZES:?} where the table below has them (the slowest rate at the largest L would take 1.5 hours \
-         more of these two cores): a reference of {replicas} replicas run to strain {} and averaged over strain {transient}-{} \
+         {GRID_SIZES:?} (27 points; at L = 128, gd = 0.03 a reference alone takes 25 minutes of both cores): a reference of {replicas} replicas run to strain {} and averaged over strain {transient}-{} \
          (Euler dt = 0.01; the ageing of §3 makes any reference a convention: this one is later than every preset's \
          window), and one point (seed 1) of each preset. Δ is the preset's <σ> minus the reference's, relative; \
          \"apart\" is |Δ| in units of the combined statistical error, \"apart, stat ⊕ sys\" in units of the \
