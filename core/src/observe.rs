@@ -47,9 +47,10 @@ pub trait Observer: Send {
     fn cancelled(&mut self) -> bool {
         false
     }
-    /// Polled between chunks of steps (a fraction of a second of work, whatever the size);
-    /// `true` has the run hand [`Observer::checkpoint`] a snapshot of its state there. Scenes
-    /// that cannot be resumed yet (`annealed`) never ask.
+    /// Polled between chunks of steps (a fraction of a second of work, whatever the size, or
+    /// after each annealing step); `true` has the run hand [`Observer::checkpoint`] a snapshot
+    /// of its state there. Points that run no steps (local friction by quasi-static yielding)
+    /// never ask.
     fn checkpoint_due(&mut self) -> bool {
         false
     }

@@ -153,9 +153,22 @@ impl<R: Real> Dynamics for Lattice<R> {
 /// What a scene's steps feed: its accumulators, saved in the snapshots taken while it runs.
 pub trait Sink<M> {
     fn push(&mut self, r: usize, m: &M, s: Sample);
-    /// Appends the accumulators' state to a snapshot payload; `false` when they cannot be saved
-    /// (no snapshot is taken then).
-    fn save(&self, w: &mut Writer) -> bool;
+    /// Whether the accumulators can be saved (no snapshot is taken while they cannot).
+    fn saves(&self) -> bool {
+        true
+    }
+    /// Appends the accumulators' state to a snapshot payload.
+    fn save(&self, w: &mut Writer);
+}
+
+/// A sink of nothing: for steps whose samples the scene does not keep, between its own polls
+/// for a checkpoint ([`Runner::checkpoint`]).
+#[derive(Debug)]
+pub struct Nothing;
+
+impl<M> Sink<M> for Nothing {
+    fn push(&mut self, _r: usize, _m: &M, _s: Sample) {}
+    fn save(&self, _w: &mut Writer) {}
 }
 
 /// A step callback as a [`Sink`] that cannot be saved.
@@ -165,9 +178,10 @@ impl<M, F: FnMut(usize, &M, Sample)> Sink<M> for Unsaved<F> {
     fn push(&mut self, r: usize, m: &M, s: Sample) {
         (self.0)(r, m, s);
     }
-    fn save(&self, _w: &mut Writer) -> bool {
+    fn saves(&self) -> bool {
         false
     }
+    fn save(&self, _w: &mut Writer) {}
 }
 
 /// Site-steps of every replica between two polls for a checkpoint: a fraction of a second.
@@ -295,10 +309,12 @@ impl<'a, M: Dynamics> Runner<'a, M> {
         Ok(Some(r))
     }
 
-    /// Hands the observer a snapshot if it asks for one and the scene can be resumed.
-    fn checkpoint(&mut self, sink: &dyn Sink<M>) {
+    /// Hands the observer a snapshot if it asks for one and the scene can be resumed: between
+    /// chunks of [`Runner::run_into`], and where a scene that steps through [`Runner::run`]
+    /// knows its state is whole.
+    pub fn checkpoint(&mut self, sink: &dyn Sink<M>) {
         let Some(identity) = &self.identity else { return };
-        if !self.observer.checkpoint_due() {
+        if !sink.saves() || !self.observer.checkpoint_due() {
             return;
         }
         let mut w = Writer::new();
@@ -309,9 +325,7 @@ impl<'a, M: Dynamics> Runner<'a, M> {
             }
         }
         w.bytes(&self.scene_state);
-        if !sink.save(&mut w) {
-            return;
-        }
+        sink.save(&mut w);
         let total = self.planned * self.models.len() as u64;
         self.observer.checkpoint(&Checkpoint {
             bytes: snapshot::seal(identity, &w.into_payload()),
@@ -526,13 +540,10 @@ pub(crate) fn run_prepared(
     parallelism: Parallelism,
     resume: Resume<'_>,
 ) -> Result<Outcome, RunError> {
-    let resumable = matches!(point.run, PointRun::OneSite { .. } | PointRun::Lattice { .. } | PointRun::Slip { .. });
-    if resume.from.is_some() && !resumable {
-        return Err(SnapshotError::Mismatch(format!(
-            "{} points are not resumed from snapshots yet",
-            point.scene.name()
-        ))
-        .into());
+    if resume.from.is_some() && matches!(point.run, PointRun::LocalYield { .. }) {
+        let why =
+            format!("{} points by quasi-static yielding run no steps: there is nothing to resume", point.scene.name());
+        return Err(SnapshotError::Mismatch(why).into());
     }
     let result = match &point.run {
         PointRun::OneSite { params, protocol } => {
@@ -553,7 +564,7 @@ pub(crate) fn run_prepared(
         }),
         PointRun::Annealed { params, protocol } => in_precision!(params.precision, |R| {
             Lattice::<R>::with_parallelism(*params, point.seed, parallelism)
-                .with_own_threads(|lat| scenes::annealed::run(lat, point, protocol, observer))?
+                .with_own_threads(|lat| scenes::annealed::run(lat, point, protocol, observer, resume))?
         }),
     };
     finish(normalized, point, result)

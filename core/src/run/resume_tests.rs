@@ -1,7 +1,8 @@
 //! Resuming from snapshots: a run resumed from any of its snapshots ends with the outcome of the
 //! run never stopped, bit for bit, at every stage of the steady scenes (the search and its
-//! doublings, a given transient, the window and its nested marks, an open-ended average) and of
-//! slip orientation (any of its windows).
+//! doublings, a given transient, the window and its nested marks, an open-ended average), of
+//! slip orientation (any of its windows) and of annealed samples (preparation, annealing,
+//! relaxation, loading).
 
 use crate::lattice::Parallelism;
 use crate::observe::{Checkpoint, Observer, Silent};
@@ -95,6 +96,26 @@ fn a_slip_orientation_point_resumes_in_any_window() {
 }
 
 #[test]
+fn an_annealed_point_resumes_in_any_stage() {
+    let spec = PointSpec {
+        scene: Some(SceneKind::Annealed),
+        l: Some(16),
+        alpha: Some(0.3),
+        gd: Some(0.3),
+        min_strain: Some(0.5),
+        max_strain: Some(2.0),
+        anneal_time: Some(1.0),
+        anneal_uniform: Some(true),
+        series_points: Some(40),
+        ..Default::default()
+    };
+    // Snapshots in every stage: a few of the preparation's chunks, one after each of the 100
+    // annealing steps, the relaxation's chunks, the loading's; every tenth is resumed from.
+    let strains = resumes_as_whole(&spec, 1, 20);
+    assert!(strains.len() >= 150, "{}", strains.len());
+}
+
+#[test]
 fn a_one_site_point_resumes() {
     let spec = PointSpec {
         model: Some(ModelKind::OneSite),
@@ -116,7 +137,7 @@ fn a_snapshot_of_another_point_or_scene_is_refused() {
     other.seed = Some(2);
     let e = run_point_from(&other, &mut Silent, Parallelism::Serial, Some(bytes)).unwrap_err();
     assert!(matches!(e, RunError::Snapshot(SnapshotError::Identity { .. })), "{e}");
-    let annealed = PointSpec { scene: Some(SceneKind::Annealed), l: Some(16), ..PointSpec::default() };
-    let e = run_point_from(&annealed, &mut Silent, Parallelism::Serial, Some(bytes)).unwrap_err();
-    assert!(e.to_string().contains("annealed points are not resumed"), "{e}");
+    let quasi_static = PointSpec { scene: Some(SceneKind::LocalFriction), ..PointSpec::default() };
+    let e = run_point_from(&quasi_static, &mut Silent, Parallelism::Serial, Some(bytes)).unwrap_err();
+    assert!(e.to_string().contains("nothing to resume"), "{e}");
 }

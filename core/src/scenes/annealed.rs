@@ -20,7 +20,8 @@ use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
 use crate::params::Drive;
 use crate::real::Real;
-use crate::run::{steps_for, Dynamics, RunError, Runner};
+use crate::run::{steps_for, Dynamics, Nothing, Resume, RunError, Runner, Sample, Sink};
+use crate::snapshot::{Reader, SnapshotError, Writer};
 use crate::spec::{AnnealProtocol, Point, Span};
 use crate::stats::autocorr;
 
@@ -59,11 +60,132 @@ fn make_uniform<R: Real>(m: &mut Lattice<R>) {
     }
 }
 
+/// The stages of an annealed run.
+const PREPARE: u32 = 0;
+const ANNEAL: u32 = 1;
+const RELAX: u32 = 2;
+const LOAD: u32 = 3;
+
+/// Where an annealed run is and what it keeps of its earlier stages, saved in its snapshots.
+#[derive(Debug, Default)]
+struct Kept {
+    stage: u32,
+    /// The preparation's averager as it ended (it is finished again on resume).
+    flow: Vec<u8>,
+    /// The runner's steps when the annealing and the relaxation began.
+    anneal_start: u64,
+    relax_start: u64,
+    energy_before: f64,
+    jumps_before: u64,
+    energy_after: f64,
+    anneal_jumps: u64,
+    /// The loading's e1 at its start, and e2 and the jump counts at its start and at every
+    /// half map window.
+    e1_start: Vec<f64>,
+    e2_snaps: Vec<Vec<f64>>,
+    act_snaps: Vec<Vec<u32>>,
+}
+
+impl Kept {
+    fn save(&self) -> Vec<u8> {
+        let mut w = Writer::new();
+        w.u32(self.stage);
+        w.bytes(&self.flow);
+        for x in [self.anneal_start, self.relax_start, self.jumps_before, self.anneal_jumps] {
+            w.u64(x);
+        }
+        w.f64(self.energy_before);
+        w.f64(self.energy_after);
+        w.f64s(&self.e1_start);
+        w.u64(self.e2_snaps.len() as u64);
+        for (e2, act) in self.e2_snaps.iter().zip(&self.act_snaps) {
+            w.f64s(e2);
+            w.u32s(act);
+        }
+        w.into_payload()
+    }
+
+    fn restore(bytes: &[u8]) -> Result<Self, SnapshotError> {
+        let mut r = Reader::new(bytes);
+        let stage = r.u32()?;
+        let flow = r.bytes()?.to_vec();
+        let (anneal_start, relax_start, jumps_before, anneal_jumps) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
+        let (energy_before, energy_after) = (r.f64()?, r.f64()?);
+        let e1_start = r.f64s()?;
+        let n = r.u64()?;
+        let (mut e2_snaps, mut act_snaps) = (Vec::new(), Vec::new());
+        for _ in 0..n {
+            e2_snaps.push(r.f64s()?);
+            act_snaps.push(r.u32s()?);
+        }
+        r.finish()?;
+        Ok(Self {
+            stage,
+            flow,
+            anneal_start,
+            relax_start,
+            energy_before,
+            jumps_before,
+            energy_after,
+            anneal_jumps,
+            e1_start,
+            e2_snaps,
+            act_snaps,
+        })
+    }
+}
+
+/// The loading's stress bins (for the peak) and the plateau's samples.
+#[derive(Debug)]
+struct Loading {
+    bin_steps: u64,
+    plateau_start: u64,
+    bins: Vec<f64>,
+    bin: (f64, u64),
+    plateau: Vec<f64>,
+    /// Loading steps so far.
+    step: u64,
+}
+
+impl<M> Sink<M> for Loading {
+    fn push(&mut self, _r: usize, _m: &M, s: Sample) {
+        self.bin.0 += s.stress;
+        self.bin.1 += 1;
+        if self.bin.1 == self.bin_steps {
+            self.bins.push(self.bin.0 / self.bin.1 as f64);
+            self.bin = (0.0, 0);
+        }
+        if self.step >= self.plateau_start {
+            self.plateau.push(s.stress);
+        }
+        self.step += 1;
+    }
+
+    fn save(&self, w: &mut Writer) {
+        w.f64s(&self.bins);
+        w.f64(self.bin.0);
+        w.u64(self.bin.1);
+        w.f64s(&self.plateau);
+        w.u64(self.step);
+    }
+}
+
+impl Loading {
+    fn restore(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        self.bins = r.f64s()?;
+        self.bin = (r.f64()?, r.u64()?);
+        self.plateau = r.f64s()?;
+        self.step = r.u64()?;
+        Ok(())
+    }
+}
+
 pub fn run<R: Real>(
     model: Lattice<R>,
     point: &Point,
     protocol: &AnnealProtocol,
     observer: &mut dyn Observer,
+    resume: Resume<'_>,
 ) -> Result<SceneResult, RunError> {
     let (drive, dt) = (model.drive(), model.dt());
     let Drive::Strain { gd } = drive else { unreachable!("validated: annealed is strain-controlled") };
@@ -80,66 +202,93 @@ pub fn run<R: Real>(
     let mut runner = Runner::new(vec![model], observer, total, n_load, point.series_points);
     runner.recording = false;
     let mut flow = Averager::new(prep, drive, dt, 1);
-    match prep.transient {
-        Some(_) => flow.run_fixed(&mut runner, "prepare", n_prep)?,
-        None => flow.search(&mut runner, true, n_anneal + n_relax + n_load, "prepare")?,
-    }
-    let flow = flow.finish(l * l, true);
-    runner.plan(runner.steps() + n_anneal + n_relax + n_load);
-
-    // Annealing at gd = 0: strains relax while the basin centres diffuse.
-    let energy_before = runner.model().energy();
-    let jumps_before = runner.model().jumps;
-    // "Stop driving": no applied stress, so the sample unloads while it anneals and the loading
-    // starts from a stress-free state.
-    runner.models[0].set_drive(Drive::Stress { sigma: 0.0 });
-    let rate = protocol.diffusion * dt;
-    let mut scratch = vec![0.0; l * l];
-    for _ in 0..n_anneal {
-        runner.run("anneal", 1, |_, _, _| {})?;
-        if rate > 0.0 {
-            let m = &mut runner.models[0];
-            diffuse(&mut m.basins2.e0, &mut scratch, l, rate);
-            diffuse(&mut m.basins3.e0, &mut scratch, l, rate);
-            m.settle_basins();
+    let bin_steps = steps_for(Span::Strain(protocol.map_window / BINS_PER_WINDOW), drive, dt).max(1);
+    let plateau_start = ((1.0 - PLATEAU_FRACTION) * n_load as f64) as u64;
+    let mut loading =
+        Loading { bin_steps, plateau_start, bins: Vec::new(), bin: (0.0, 0), plateau: Vec::new(), step: 0 };
+    let mut kept = Kept::default();
+    runner.scene_state = kept.save();
+    if let Some(mut r) = runner.resumable(resume.identity, resume.from)? {
+        kept = Kept::restore(&runner.scene_state)?;
+        match kept.stage {
+            PREPARE => flow.restore_state(&mut r)?,
+            LOAD => loading.restore(&mut r)?,
+            _ => {}
+        }
+        r.finish()?;
+        if kept.stage != PREPARE {
+            let mut saved = Reader::new(&kept.flow);
+            flow.restore_state(&mut saved)?;
+            saved.finish()?;
         }
     }
-    if protocol.uniform {
-        make_uniform(&mut runner.models[0]);
-        runner.run("relax", n_relax, |_, _, _| {})?;
+    if kept.stage == PREPARE {
+        match prep.transient {
+            Some(_) => {
+                let left = n_prep.saturating_sub(runner.steps());
+                flow.run_fixed(&mut runner, "prepare", left)?;
+            }
+            None => flow.search(&mut runner, true, n_anneal + n_relax + n_load, "prepare")?,
+        }
+        let mut w = Writer::new();
+        flow.save_state(&mut w);
+        kept.flow = w.into_payload();
+        kept.energy_before = runner.model().energy();
+        kept.jumps_before = runner.model().jumps;
+        // "Stop driving": no applied stress, so the sample unloads while it anneals and the
+        // loading starts from a stress-free state.
+        runner.models[0].set_drive(Drive::Stress { sigma: 0.0 });
+        kept.anneal_start = runner.steps();
+        kept.stage = ANNEAL;
+        runner.scene_state = kept.save();
     }
-    let energy_after = runner.model().energy();
-    let anneal_jumps = runner.model().jumps - jumps_before;
+    let flow = flow.finish(l * l, true);
+    runner.plan(kept.anneal_start + n_anneal + n_relax + n_load);
 
-    // Loading, with snapshots every half map window.
-    runner.models[0].set_drive(drive);
-    runner.recording = true;
-    runner.strain_origin = runner.model().strain();
-    let e1_start = runner.model().e[0].clone();
-    let mut e2_snaps = vec![runner.model().e[1].clone()];
-    let mut act_snaps = vec![runner.model().activity.clone()];
-    let bin_steps = steps_for(Span::Strain(protocol.map_window / BINS_PER_WINDOW), drive, dt).max(1);
-    let mut bins = Vec::new();
-    let mut bin = (0.0, 0u64);
-    let plateau_start = ((1.0 - PLATEAU_FRACTION) * n_load as f64) as u64;
-    let mut plateau = Vec::new();
-    let mut step = 0u64;
-    for _ in 0..n_snapshots {
-        runner.run("load", n_per_snapshot, |_, _, s| {
-            bin.0 += s.stress;
-            bin.1 += 1;
-            if bin.1 == bin_steps {
-                bins.push(bin.0 / bin.1 as f64);
-                bin = (0.0, 0);
+    // Annealing at gd = 0: strains relax while the basin centres diffuse.
+    if kept.stage == ANNEAL {
+        let rate = protocol.diffusion * dt;
+        let mut scratch = vec![0.0; l * l];
+        for _ in runner.steps() - kept.anneal_start..n_anneal {
+            runner.run("anneal", 1, |_, _, _| {})?;
+            if rate > 0.0 {
+                let m = &mut runner.models[0];
+                diffuse(&mut m.basins2.e0, &mut scratch, l, rate);
+                diffuse(&mut m.basins3.e0, &mut scratch, l, rate);
+                m.settle_basins();
             }
-            if step >= plateau_start {
-                plateau.push(s.stress);
-            }
-            step += 1;
-        })?;
-        e2_snaps.push(runner.model().e[1].clone());
-        act_snaps.push(runner.model().activity.clone());
+            // Here the state is whole: the step and its diffusion are done.
+            runner.checkpoint(&Nothing);
+        }
+        if protocol.uniform {
+            make_uniform(&mut runner.models[0]);
+        }
+        kept.relax_start = runner.steps();
+        kept.stage = RELAX;
+        runner.scene_state = kept.save();
     }
+    if kept.stage == RELAX {
+        runner.run_into("relax", (kept.relax_start + n_relax).saturating_sub(runner.steps()), &mut Nothing)?;
+        kept.energy_after = runner.model().energy();
+        kept.anneal_jumps = runner.model().jumps - kept.jumps_before;
+        // Loading, with snapshots every half map window.
+        runner.models[0].set_drive(drive);
+        runner.recording = true;
+        runner.strain_origin = runner.model().strain();
+        kept.e1_start = runner.model().e[0].clone();
+        kept.e2_snaps = vec![runner.model().e[1].clone()];
+        kept.act_snaps = vec![runner.model().activity.clone()];
+        kept.stage = LOAD;
+        runner.scene_state = kept.save();
+    }
+    for k in kept.e2_snaps.len() as u64 - 1..n_snapshots {
+        runner.run_into("load", ((k + 1) * n_per_snapshot).saturating_sub(loading.step), &mut loading)?;
+        kept.e2_snaps.push(runner.model().e[1].clone());
+        kept.act_snaps.push(runner.model().activity.clone());
+        runner.scene_state = kept.save();
+    }
+    let Kept { energy_before, energy_after, anneal_jumps, e1_start, e2_snaps, act_snaps, .. } = kept;
+    let Loading { bins, plateau, .. } = loading;
     runner.flush_row();
 
     let bin_width = protocol.map_window / BINS_PER_WINDOW;

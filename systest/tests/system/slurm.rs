@@ -275,7 +275,7 @@ fn a_worker_signalled_before_its_time_limit_hands_its_point_back_and_completes()
 }
 
 /// A lattice point that needs about three tasks' worth of time under a one-minute limit (each
-/// task is signalled 10 to 40 s after it starts) completes across successive array tasks: each
+/// task is signalled 10 to 40 s after it starts: Slurm checks the limits every 30 s) completes across successive array tasks: each
 /// leaves a snapshot before it hands the point back, the next resumes from it, and the result is
 /// the one of the same point run offline without interruption.
 #[test]
@@ -286,9 +286,9 @@ fn a_point_longer_than_the_time_limit_completes_across_array_tasks_bit_identical
         return;
     };
     let (cluster, api) = (&setup.cluster, &setup.server.api);
-    // About 60 s of one core.
+    // About 100 s of one core: more than two tasks' 40 s at most.
     let spec = serde_json::json!({ "model": "lattice", "L": 64, "gd": 0.1, "replicas": 2,
-                                   "transient_strain": 40, "window_strain": 120, "series_points": 100 });
+                                   "transient_strain": 40, "window_strain": 240, "series_points": 100 });
     let sweep = api.submit(&serde_json::json!({ "name": "time limits", "base": spec, "axes": { "alpha": [0.3] } }));
     let id = api.points(sweep)[0]["id"].as_i64().unwrap();
     // The uninterrupted run, offline, on the other core meanwhile.

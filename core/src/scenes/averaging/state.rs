@@ -34,9 +34,8 @@ impl<M: Dynamics> Sink<M> for Averager {
     fn push(&mut self, r: usize, m: &M, s: Sample) {
         Averager::push(self, r, m, s);
     }
-    fn save(&self, w: &mut Writer) -> bool {
+    fn save(&self, w: &mut Writer) {
         self.save_state(w);
-        true
     }
 }
 
