@@ -362,6 +362,12 @@ impl<'a, M: Dynamics> Runner<'a, M> {
     /// Runs `n` steps of `phase` on every replica, handing each step's sample to `sink`, chunk
     /// by chunk, with a snapshot between chunks when the observer asks for one.
     pub fn run_into(&mut self, phase: &'static str, n: u64, sink: &mut impl Sink<M>) -> Result<(), RunError> {
+        if n == 0 {
+            // Nothing to step, so nothing to emit: a resumed scene passes the stages it had
+            // finished with no steps, and rows the snapshot held pending must wait for the end
+            // of the phase they belong to, as they did in the run that was never interrupted.
+            return Ok(());
+        }
         if self.steps + n > self.planned {
             self.plan(self.steps + n);
         }
