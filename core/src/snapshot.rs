@@ -254,6 +254,25 @@ fn seal_as(version: &str, identity: &str, payload: &[u8]) -> Vec<u8> {
     w.buf
 }
 
+/// Writes snapshot `bytes` to a temporary file beside `path` (creating its directory), syncs it,
+/// renames it over `path` and syncs the directory: a crash leaves the old file or the new one,
+/// never a torn one.
+pub fn write_file(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+    if let Some(dir) = dir {
+        std::fs::create_dir_all(dir)?;
+    }
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = std::path::PathBuf::from(tmp);
+    let mut f = std::fs::File::create(&tmp)?;
+    f.write_all(bytes)?;
+    f.sync_all()?;
+    std::fs::rename(&tmp, path)?;
+    std::fs::File::open(dir.unwrap_or(std::path::Path::new(".")))?.sync_all()
+}
+
 /// The payload of snapshot `bytes`, if they are intact, of this format and solver version, and
 /// of `identity`.
 pub fn open<'a>(bytes: &'a [u8], identity: &str) -> Result<&'a [u8], SnapshotError> {

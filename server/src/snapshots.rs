@@ -81,23 +81,6 @@ pub async fn forget(conn: &mut SqliteConnection, data_dir: &FsPath, point_id: i6
     }
 }
 
-/// Writes `bytes` to `path` through a synced temporary file renamed over it.
-fn write_atomically(path: &FsPath, bytes: &[u8]) -> std::io::Result<()> {
-    use std::io::Write;
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    let tmp = path.with_extension("snap.tmp");
-    let mut f = std::fs::File::create(&tmp)?;
-    f.write_all(bytes)?;
-    f.sync_all()?;
-    std::fs::rename(&tmp, path)?;
-    if let Some(dir) = path.parent() {
-        std::fs::File::open(dir)?.sync_all()?;
-    }
-    Ok(())
-}
-
 /// The identity the solver seals a point's snapshots with.
 fn identity(spec_json: &str) -> Result<String, ApiError> {
     let spec: PointSpec = serde_json::from_str(spec_json).map_err(anyhow::Error::from)?;
@@ -131,7 +114,7 @@ async fn upload(
         return Err(SpecError::query("strain", "strain and fraction must be finite numbers", "finite").into());
     }
     let path = file(&state.config.data_dir, point_id);
-    write_atomically(&path, &body)
+    yieldsweep_core::snapshot::write_file(&path, &body)
         .map_err(|e| anyhow::Error::from(e).context(format!("writing {}", path.display())))?;
     sqlx::query(
         "INSERT OR REPLACE INTO snapshots (point_id, steps, strain, fraction, bytes, worker, saved_at)

@@ -68,7 +68,8 @@ struct Checkpoints {
 
 impl Checkpoints {
     fn write(&mut self, c: &Checkpoint) -> Result<()> {
-        write_atomically(&self.path, &c.bytes)?;
+        yieldsweep_core::snapshot::write_file(&self.path, &c.bytes)
+            .with_context(|| format!("writing {}", self.path.display()))?;
         eprintln!(
             "\rcheckpoint: step {} (strain {:.4}, {:.1}% of the plan) in {}",
             c.steps,
@@ -78,17 +79,6 @@ impl Checkpoints {
         );
         Ok(())
     }
-}
-
-/// Writes `bytes` to a temporary file beside `path`, syncs it and renames it over `path`: a
-/// crash leaves the old file or the new one, never a torn one.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    let mut f = std::fs::File::create(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
-    f.write_all(bytes).and_then(|()| f.sync_all()).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
 }
 
 impl Observer for StderrProgress {

@@ -219,13 +219,7 @@ impl Client {
             .query("steps", &c.steps.to_string())
             .query("strain", &c.strain.to_string())
             .query("fraction", &c.fraction.to_string());
-        match request.send_bytes(&c.bytes) {
-            Ok(_) => Ok(Reply::Ok(None)),
-            Err(ureq::Error::Status(code, r)) if (400..500).contains(&code) => {
-                Ok(Reply::Refused(code, r.into_string().unwrap_or_default()))
-            }
-            Err(e) => Err(anyhow::Error::from(e).context(format!("PUT {url}"))),
-        }
+        Self::reply(request.send_bytes(&c.bytes), "PUT", &url)
     }
 
     /// Downloads the snapshot a lease resumes from.
@@ -239,13 +233,19 @@ impl Client {
 
     fn post(&self, path: &str, body: &Value) -> Result<Reply> {
         let url = format!("{}{path}", self.base);
-        match self.agent.post(&url).set("Authorization", &self.authorization).send_json(body) {
+        Self::reply(self.agent.post(&url).set("Authorization", &self.authorization).send_json(body), "POST", &url)
+    }
+
+    /// What a report's response means: its JSON body (none for 204), a refusal
+    /// (4xx: stop working on the point), or an error to retry.
+    fn reply(response: Result<ureq::Response, ureq::Error>, method: &str, url: &str) -> Result<Reply> {
+        match response {
             Ok(r) if r.status() == 204 => Ok(Reply::Ok(None)),
             Ok(r) => Ok(Reply::Ok(Some(r.into_json().with_context(|| format!("reading the reply of {url}"))?))),
             Err(ureq::Error::Status(code, r)) if (400..500).contains(&code) => {
                 Ok(Reply::Refused(code, r.into_string().unwrap_or_default()))
             }
-            Err(e) => Err(anyhow::Error::from(e).context(format!("POST {url}"))),
+            Err(e) => Err(anyhow::Error::from(e).context(format!("{method} {url}"))),
         }
     }
 
