@@ -57,6 +57,15 @@ pub trait Observer: Send {
     /// A snapshot of the run's complete state, to resume from
     /// ([`crate::run::run_point_from`]).
     fn checkpoint(&mut self, _checkpoint: &Checkpoint) {}
+    /// Whether the run hands [`Observer::final_state`] its first replica's state when its
+    /// stepping ends (a copy of every field: ask only when it is kept).
+    fn wants_final_state(&self) -> bool {
+        false
+    }
+    /// The first replica's state at the end of the run, as arrays
+    /// ([`crate::scenes::Fields::final_arrays`]; none for the one-site model), e.g. for
+    /// [`crate::npy::archive`].
+    fn final_state(&mut self, _arrays: &[crate::npy::Array]) {}
 }
 
 /// A snapshot handed out by a run, with where it was taken.

@@ -335,6 +335,15 @@ impl<'a, M: Dynamics> Runner<'a, M> {
         });
     }
 
+    /// Hands the observer the first replica's state as `arrays` give it, if it asks for it (at
+    /// the end of a scene's stepping).
+    pub fn hand_over_final_state(&mut self, arrays: impl FnOnce(&M) -> Vec<crate::npy::Array>) {
+        if self.observer.wants_final_state() {
+            let arrays = arrays(&self.models[0]);
+            self.observer.final_state(&arrays);
+        }
+    }
+
     /// The first replica.
     pub fn model(&self) -> &M {
         &self.models[0]

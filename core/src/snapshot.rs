@@ -254,9 +254,9 @@ fn seal_as(version: &str, identity: &str, payload: &[u8]) -> Vec<u8> {
     w.buf
 }
 
-/// Writes snapshot `bytes` to a temporary file beside `path` (creating its directory), syncs it,
-/// renames it over `path` and syncs the directory: a crash leaves the old file or the new one,
-/// never a torn one.
+/// Writes `bytes` (a snapshot, an archive) to a temporary file beside `path` (creating its
+/// directory), syncs it, renames it over `path` and syncs the directory: a crash leaves the old
+/// file or the new one, never a torn one.
 pub fn write_file(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty());

@@ -5,9 +5,10 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
+use yieldsweep_core::npy::{self, Array};
 use yieldsweep_core::observe::{Checkpoint, Observer, Progress, SERIES_COLUMNS};
 use yieldsweep_core::outcome::Outcome;
-use yieldsweep_core::spec::PointSpec;
+use yieldsweep_core::spec::{ModelKind, PointSpec};
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
@@ -38,6 +39,11 @@ pub struct RunArgs {
     /// Minutes between snapshots with --checkpoint (0.01 to 1440).
     #[arg(long, value_name = "MINUTES", default_value_t = 5.0, value_parser = checkpoint_minutes)]
     checkpoint_minutes: f64,
+    /// Write the first replica's final state as a NumPy archive to FILE (lattice points):
+    /// `e1`, `e2`, `e3`, `e2_centre`, `e2_half_width`, `e3_centre`, `e3_half_width`,
+    /// `plastic_events` (L x L, axis 0 = x), `time` and `strain`.
+    #[arg(long, value_name = "FILE.npz")]
+    state: Option<PathBuf>,
     #[command(flatten)]
     threads: crate::Threads,
 }
@@ -55,6 +61,8 @@ struct StderrProgress {
     quiet: bool,
     last_percent: i64,
     checkpoints: Option<Checkpoints>,
+    /// The final state, once handed over (asked for with `--state`).
+    final_state: Option<Option<Vec<Array>>>,
 }
 
 /// Where and how often a run's snapshots go.
@@ -82,6 +90,14 @@ impl Checkpoints {
 }
 
 impl Observer for StderrProgress {
+    fn wants_final_state(&self) -> bool {
+        self.final_state.is_some()
+    }
+
+    fn final_state(&mut self, arrays: &[Array]) {
+        self.final_state = Some(Some(arrays.to_vec()));
+    }
+
     fn checkpoint_due(&mut self) -> bool {
         self.checkpoints.as_ref().is_some_and(|c| !c.failed && c.last.elapsed() >= c.every)
     }
@@ -146,7 +162,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
             eprintln!("resuming from {}", path.display());
         }
     }
-    let mut progress = StderrProgress { quiet: args.quiet, last_percent: -1, checkpoints };
+    if args.state.is_some() && spec.normalized()?.model != Some(ModelKind::Lattice) {
+        anyhow::bail!("--state: the point is a one-site point, which has no fields; --state applies to lattice points");
+    }
+    let final_state = args.state.as_ref().map(|_| None);
+    let mut progress = StderrProgress { quiet: args.quiet, last_percent: -1, checkpoints, final_state };
     let run = yieldsweep_core::run::run_point_from(&spec, &mut progress, args.threads.parallelism(), resume.as_deref());
     let outcome = match (run, &args.checkpoint) {
         (Err(e), Some(path)) if resume.is_some() => {
@@ -166,6 +186,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     if let Some(dir) = &args.maps {
         write_maps(&outcome, dir)?;
+    }
+    if let (Some(path), Some(Some(arrays))) = (&args.state, &progress.final_state) {
+        yieldsweep_core::snapshot::write_file(path, &npy::archive(arrays))
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
@@ -201,8 +225,7 @@ fn write_maps(outcome: &Outcome, dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for map in &outcome.maps {
         let path = dir.join(format!("{}.npy", map.name));
-        std::fs::write(&path, yieldsweep_core::npy::encode(map))
-            .with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(&path, npy::encode(map)).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }

@@ -18,6 +18,64 @@ fn run_prints_the_outcome_of_a_one_site_point() {
     assert!(v["scalars"].as_array().unwrap().iter().any(|s| s["name"] == "sigma" && s["value"].is_f64()));
 }
 
+/// `run --state FILE.npz` writes the lattice's final state as a NumPy archive: every array by
+/// name, the final e1 field byte for byte what `--maps` writes; a one-site point is refused by
+/// name before it runs.
+#[test]
+fn state_writes_the_final_fields_as_an_npz_archive() {
+    let dir = tempfile::tempdir().unwrap();
+    let point = dir.path().join("point.json");
+    std::fs::write(
+        &point,
+        r#"{"model": "lattice", "L": 16, "alpha": 0.3, "window_strain": 0.5, "transient_strain": 0.5, "maps": ["e1"]}"#,
+    )
+    .unwrap();
+    let state = dir.path().join("out/state.npz");
+    let out = Command::new(env!("CARGO_BIN_EXE_yieldsweep-worker"))
+        .args(["run", "--quiet", "--state"])
+        .arg(&state)
+        .arg("--maps")
+        .arg(dir.path().join("maps"))
+        .arg(&point)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let zip = std::fs::read(&state).unwrap();
+    assert_eq!(&zip[..4], b"PK\x03\x04");
+    let names = [
+        "e1",
+        "e2",
+        "e3",
+        "e2_centre",
+        "e2_half_width",
+        "e3_centre",
+        "e3_half_width",
+        "plastic_events",
+        "time",
+        "strain",
+    ];
+    let has = |needle: &[u8]| zip.windows(needle.len()).any(|w| w == needle);
+    for name in names {
+        assert!(has(format!("{name}.npy").as_bytes()), "{name} missing");
+    }
+    // Ten arrays: eight L x L maps of float64 and two scalars, each with a 128-byte header at most.
+    assert!(zip.len() > 8 * 16 * 16 * 8 && zip.len() < 8 * 16 * 16 * 8 + 10 * 400, "{} bytes", zip.len());
+    let e1 = std::fs::read(dir.path().join("maps/e1.npy")).unwrap();
+    assert!(has(&e1), "the archive's e1 is not the final e1 map");
+
+    std::fs::write(&point, r#"{"model": "one_site", "alpha": 0.3, "window_strain": 20, "transient_strain": 5}"#)
+        .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_yieldsweep-worker"))
+        .args(["run", "--state"])
+        .arg(&state)
+        .arg(&point)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let why = String::from_utf8_lossy(&out.stderr);
+    assert!(why.contains("--state") && why.contains("lattice"), "{why}");
+}
+
 /// `--threads` spreads a lattice point's steps over threads without changing its result, and a
 /// count out of range is refused by name before anything runs.
 #[test]

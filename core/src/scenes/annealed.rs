@@ -13,6 +13,7 @@
 //! and the shear-band width against strain since the peak with its power-law exponent.
 
 use super::averaging::Averager;
+use super::Fields;
 use super::{activity_since, scaled_difference};
 use crate::analysis::{band, fit};
 use crate::lattice::Lattice;
@@ -289,6 +290,7 @@ pub fn run<R: Real>(
     }
     let Kept { energy_before, energy_after, anneal_jumps, e1_start, e2_snaps, act_snaps, .. } = kept;
     let Loading { bins, plateau, .. } = loading;
+    runner.hand_over_final_state(Lattice::final_arrays);
     runner.flush_row();
 
     let bin_width = protocol.map_window / BINS_PER_WINDOW;

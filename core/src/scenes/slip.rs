@@ -7,6 +7,7 @@
 use super::averaging::Averager;
 use super::scaled_difference;
 use super::steady::first_plan;
+use super::Fields;
 use crate::analysis::correlation::{autocorrelation, slip_angles};
 use crate::lattice::Lattice;
 use crate::observe::Observer;
@@ -148,6 +149,7 @@ pub fn run<R: Real>(
         runner.scene_state = kept.save();
     }
     let Kept { plus, minus, delta, mean_corr, last_map, .. } = kept;
+    runner.hand_over_final_state(Lattice::final_arrays);
     runner.flush_row();
     let averages = avg.finish(l * l, true);
     let mut scalars = averages.scalars;

@@ -117,6 +117,7 @@ pub fn run<M: Dynamics + Fields>(
             }
         }
     }
+    runner.hand_over_final_state(M::final_arrays);
     runner.flush_row();
     let fields = runner.model().fields();
     let sites = fields.map_or(1, |(l, ..)| l * l);
