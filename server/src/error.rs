@@ -19,6 +19,10 @@ pub enum ApiError {
     Unauthorized(TokenKind),
     #[error("{what} {id} not found")]
     NotFound { what: &'static str, id: String },
+    /// Something a found resource has only in some states (a point's final state), and why it
+    /// is not there.
+    #[error("{0}")]
+    Absent(String),
     /// A worker report under a lease that is not the point's current one.
     #[error("{0}")]
     ForeignLease(String),
@@ -45,7 +49,7 @@ impl ApiError {
             ApiError::Invalid(e) if e.malformed => StatusCode::BAD_REQUEST,
             ApiError::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
-            ApiError::NotFound { .. } => StatusCode::NOT_FOUND,
+            ApiError::NotFound { .. } | ApiError::Absent(_) => StatusCode::NOT_FOUND,
             ApiError::ForeignLease(_) => StatusCode::CONFLICT,
             ApiError::ExpiredLease(_) => StatusCode::GONE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,

@@ -1,6 +1,6 @@
 //! Sweep specs: parsed from JSON, validated whole, and expanded into points.
 //!
-//! A sweep is `{"name", "scene", "base", "axes", "seeds"}`; each point is `base` ⊕ one
+//! A sweep is `{"name", "scene", "base", "axes", "seeds", "keep_state"}`; each point is `base` ⊕ one
 //! combination of the axes ⊕ a seed ⊕ the scene. Every point is parsed into a
 //! [`PointSpec`] and validated by the core, so the server holds no parameter ranges of its own;
 //! an error names the path of the offending input (`base.alpha`, `axes.gd[2]`,
@@ -12,7 +12,7 @@ use yieldsweep_core::params::ParamError;
 use yieldsweep_core::spec::PointSpec;
 use yieldsweep_core::SOLVER_VERSION;
 
-const SWEEP_FIELDS: [&str; 5] = ["name", "scene", "base", "axes", "seeds"];
+const SWEEP_FIELDS: [&str; 6] = ["name", "scene", "base", "axes", "seeds", "keep_state"];
 
 /// Why a sweep spec was refused: the path of the bad input, what is wrong, what is allowed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -60,6 +60,8 @@ pub struct Sweep {
     pub points: Vec<PlannedPoint>,
     /// Combinations that gave a point already in the sweep (counted once).
     pub duplicates: usize,
+    /// Keep each point's final state (its fields), for `/api/points/{id}/state.npz`.
+    pub keep_state: bool,
 }
 
 /// One axis: its values, and how to name one of them in an error.
@@ -281,6 +283,15 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
         Some(Value::String(s)) => s.clone(),
         Some(v) => return Err(SpecError::new("name", format!("expected a string, got {v}")).allowed("a string")),
     };
+    let keep_state = match top.get("keep_state") {
+        None => false,
+        Some(Value::Bool(b)) => *b,
+        Some(v) => {
+            return Err(
+                SpecError::new("keep_state", format!("expected true or false, got {v}")).allowed("true or false")
+            )
+        }
+    };
     let scene = top.get("scene").cloned();
     if let Some(v) = &scene {
         probe("scene", v, "scene")?;
@@ -375,7 +386,7 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
             index[d] = 0;
         }
     }
-    Ok(Sweep { name, points, duplicates })
+    Ok(Sweep { name, points, duplicates, keep_state })
 }
 
 /// Names the input a core validation error came from.

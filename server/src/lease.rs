@@ -306,6 +306,8 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     for (point_id, spec, attempts) in points {
         let lease_id = uuid::Uuid::new_v4().to_string();
         let snapshot = snapshots::info(&mut tx, point_id).await?;
+        let (keep_state,): (bool,) =
+            sqlx::query_as("SELECT keep_state FROM points WHERE id = ?").bind(point_id).fetch_one(&mut *tx).await?;
         // A resumed lease starts where its snapshot was taken.
         let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
         sqlx::query(
@@ -322,12 +324,12 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
         .bind(point_id)
         .execute(&mut *tx)
         .await?;
-        leases.push((point_id, lease_id, spec, attempts, snapshot));
+        leases.push((point_id, lease_id, spec, attempts, snapshot, keep_state));
     }
     tx.commit().await?;
     expired(&state, &stale).await?;
     let mut replies = Vec::with_capacity(leases.len());
-    for (point_id, lease_id, spec, attempts, snapshot) in leases {
+    for (point_id, lease_id, spec, attempts, snapshot, keep_state) in leases {
         let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
         state.events.send(Event::Point { point_id, status: "leased".into(), progress, attempts });
         let sweep_id = first_sweep(&state.db.read, point_id).await;
@@ -354,6 +356,8 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
                 s["url"] = json!(format!("/api/worker/points/{point_id}/snapshot"));
                 s
             }),
+            // Upload the final state (PUT /api/worker/points/{id}/state) before the result.
+            "keep_state": keep_state,
         }));
     }
     if req.max_points.is_none() {

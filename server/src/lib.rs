@@ -21,6 +21,7 @@ pub mod metrics;
 pub mod plot;
 pub mod points;
 pub mod snapshots;
+pub mod states;
 pub mod sweeps;
 
 use std::sync::Arc;
@@ -94,6 +95,7 @@ pub fn app(state: AppState) -> Router {
         .merge(points::router())
         .merge(lease::router())
         .merge(snapshots::router(state.config.max_snapshot_mib * 1024 * 1024))
+        .merge(states::router(state.config.max_snapshot_mib * 1024 * 1024))
         .merge(events::router())
         .merge(metrics::router())
         .layer(DefaultBodyLimit::max(body_limit))

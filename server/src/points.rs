@@ -64,6 +64,9 @@ async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
         "snapshot": snapshot,
         "resumes": resumes,
         "series_url": format!("/api/points/{id}/series.csv"),
+        // The final fields, when a sweep asked to keep them.
+        "state": crate::states::kept(&state.config.data_dir, id)
+            .map(|bytes| json!({ "bytes": bytes, "url": format!("/api/points/{id}/state.npz") })),
     })))
 }
 

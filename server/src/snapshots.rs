@@ -52,10 +52,11 @@ struct Upload {
     fraction: f64,
 }
 
+/// A worker request under a lease, with nothing else to say.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct Download {
-    lease_id: String,
+pub(crate) struct LeaseQuery {
+    pub lease_id: String,
 }
 
 /// What is known of a point's kept snapshot, for a lease reply and the point's page.
@@ -144,7 +145,7 @@ async fn upload(
 async fn download(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    Query(q): Query<Download>,
+    Query(q): Query<LeaseQuery>,
 ) -> Result<Response, ApiError> {
     let report = open_report(&state, &id, &q.lease_id).await?;
     let point_id = report.point_id;

@@ -173,6 +173,9 @@ async fn create(State(state): State<AppState>, body: Bytes) -> Result<(StatusCod
                 }
             },
         };
+        if sweep.keep_state && !was_done {
+            sqlx::query("UPDATE points SET keep_state = 1 WHERE id = ?").bind(point_id).execute(&mut *tx).await?;
+        }
         sqlx::query("INSERT INTO sweep_points (sweep_id, point_id, position, reused) VALUES (?, ?, ?, ?)")
             .bind(sweep_id)
             .bind(point_id)

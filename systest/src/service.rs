@@ -127,6 +127,13 @@ impl Api {
         reply.into_string().unwrap_or_else(|e| panic!("GET {path}: {e}"))
     }
 
+    pub fn get_bytes(&self, path: &str) -> Vec<u8> {
+        let reply = self.request("GET", path).call().unwrap_or_else(|e| panic!("GET {path}: {e}"));
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(&mut reply.into_reader(), &mut bytes).unwrap_or_else(|e| panic!("GET {path}: {e}"));
+        bytes
+    }
+
     pub fn get(&self, path: &str) -> Value {
         let text = self.get_text(path);
         serde_json::from_str(&text).unwrap_or_else(|e| panic!("GET {path}: {e}: {text}"))

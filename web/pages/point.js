@@ -64,7 +64,8 @@ export async function render(main, id) {
           ["seed", point.result.seed], ["solver_version", point.result.solver_version], ["steps", point.result.steps]])
         : h("p", { class: "muted" }, "Not finished yet."),
       ...(point.result?.warnings ?? []).map((w) => h("p", { class: "muted" }, `warning: ${w}`)),
-      h("p", { class: "downloads" }, h("a", { href: `/api/points/${id}/series.csv`, download: `point-${id}-series.csv` }, "series.csv")));
+      h("p", { class: "downloads" }, h("a", { href: `/api/points/${id}/series.csv`, download: `point-${id}-series.csv` }, "series.csv"),
+        point.state ? [" · ", h("a", { href: point.state.url, download: `point-${id}-state.npz` }, "final state (npz)")] : ""));
     const series = await getCSV(`/api/points/${id}/series.csv`);
     const x = spec.control === "stress" ? "t" : "strain";
     // The annealed scene's series is its loading; its convergence is the preparation's.

@@ -31,6 +31,7 @@ use anyhow::{Context, Result};
 use serde::Deserialize;
 use serde_json::{json, Value};
 use yieldsweep_core::lattice::Parallelism;
+use yieldsweep_core::npy::Array;
 use yieldsweep_core::observe::{Checkpoint, Observer, Progress, SeriesRow};
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::run::batch::{run_batch, Job, Source};
@@ -109,6 +110,9 @@ struct Lease {
     /// The snapshot the point resumes from, if the server keeps one.
     #[serde(default)]
     snapshot: Option<KeptSnapshot>,
+    /// A sweep asked to keep the point's final state: upload it before the result.
+    #[serde(default)]
+    keep_state: bool,
 }
 
 #[derive(Debug, Deserialize)]
@@ -165,9 +169,19 @@ struct LeaseObserver {
     shared: Arc<Mutex<Shared>>,
     stop: Arc<AtomicBool>,
     snapshots: Option<Snapshots>,
+    /// Where the final state goes when the lease asks to keep it.
+    final_state: Option<Arc<Mutex<Option<Vec<Array>>>>>,
 }
 
 impl Observer for LeaseObserver {
+    fn wants_final_state(&self) -> bool {
+        self.final_state.is_some()
+    }
+    fn final_state(&mut self, arrays: &[Array]) {
+        if let Some(slot) = &self.final_state {
+            *slot.lock().expect("lock") = Some(arrays.to_vec());
+        }
+    }
     fn progress(&mut self, p: &Progress) {
         let mut s = self.shared.lock().expect("lock");
         s.progress = p.fraction;
@@ -209,17 +223,23 @@ struct Client {
 impl Client {
     /// Uploads a snapshot of the point under `lease_id`.
     fn put_snapshot(&self, point_id: i64, lease_id: &str, c: &Checkpoint) -> Result<Reply> {
-        let url = format!("{}/api/worker/points/{point_id}/snapshot", self.base);
-        let request = self
+        let (steps, strain, fraction) = (c.steps.to_string(), c.strain.to_string(), c.fraction.to_string());
+        let query = [("lease_id", lease_id), ("steps", &steps), ("strain", &strain), ("fraction", &fraction)];
+        self.put_bytes(&format!("/api/worker/points/{point_id}/snapshot"), &query, &c.bytes)
+    }
+
+    /// PUTs `bytes` to `path` with `query`.
+    fn put_bytes(&self, path: &str, query: &[(&str, &str)], bytes: &[u8]) -> Result<Reply> {
+        let url = format!("{}{path}", self.base);
+        let mut request = self
             .agent
             .put(&url)
             .set("Authorization", &self.authorization)
-            .set("Content-Type", "application/octet-stream")
-            .query("lease_id", lease_id)
-            .query("steps", &c.steps.to_string())
-            .query("strain", &c.strain.to_string())
-            .query("fraction", &c.fraction.to_string());
-        Self::reply(request.send_bytes(&c.bytes), "PUT", &url)
+            .set("Content-Type", "application/octet-stream");
+        for (k, v) in query {
+            request = request.query(k, v);
+        }
+        Self::reply(request.send_bytes(bytes), "PUT", &url)
     }
 
     /// Downloads the snapshot a lease resumes from.
@@ -382,6 +402,8 @@ struct Running {
     lost: bool,
     /// The newest snapshot not yet uploaded (a point run alone).
     snapshot: Arc<Mutex<Option<Checkpoint>>>,
+    /// The final state, when the lease asks to keep it.
+    final_state: Option<Arc<Mutex<Option<Vec<Array>>>>>,
 }
 
 impl Running {
@@ -400,8 +422,31 @@ impl Running {
             polled: false,
             last_taken: false,
         });
-        let observer = LeaseObserver { shared: Arc::clone(&shared), stop: Arc::clone(&halt), snapshots };
-        (Self { lease, shared, halt, lost: false, snapshot }, observer)
+        let final_state = lease.keep_state.then(|| Arc::new(Mutex::new(None)));
+        let observer = LeaseObserver {
+            shared: Arc::clone(&shared),
+            stop: Arc::clone(&halt),
+            snapshots,
+            final_state: final_state.clone(),
+        };
+        (Self { lease, shared, halt, lost: false, snapshot, final_state }, observer)
+    }
+
+    /// Uploads the final state as an `.npz` archive, if the lease asks to keep it and the run
+    /// handed it over; the result goes on without it when that fails.
+    fn upload_final_state(&self, client: &Client) {
+        let Some(arrays) = self.final_state.as_ref().and_then(|s| s.lock().expect("lock").take()) else { return };
+        if self.lost || arrays.is_empty() {
+            return;
+        }
+        let id = self.lease.point_id;
+        let bytes = yieldsweep_core::npy::archive(&arrays);
+        match client.put_bytes(&format!("/api/worker/points/{id}/state"), &[("lease_id", &self.lease.lease_id)], &bytes)
+        {
+            Ok(Reply::Ok(_)) => eprintln!("worker: point {id}: final state sent ({} bytes)", bytes.len()),
+            Ok(Reply::Refused(code, why)) => eprintln!("worker: point {id}: final state refused ({code}): {why}"),
+            Err(e) => eprintln!("worker: point {id}: final state not delivered: {e:#}"),
+        }
     }
 
     /// Uploads the newest snapshot, if there is one the server has not got.
@@ -522,6 +567,9 @@ fn run_leased(
     if outcome.is_err() {
         // The last snapshot of a stopped run, before the point is released.
         running.upload_snapshot(client);
+    } else {
+        // While the lease is still the point's: the result ends it.
+        running.upload_final_state(client);
     }
     running.report(client, outcome);
     Ok(())

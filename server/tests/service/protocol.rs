@@ -3,7 +3,7 @@
 use std::time::Duration;
 
 use axum::http::StatusCode;
-use serde_json::json;
+use serde_json::{json, Value};
 
 use crate::harness::{spawn_app, spawn_app_with, tiny_sweep};
 
@@ -124,4 +124,63 @@ async fn a_batch_lease_takes_a_fair_share_of_one_site_points_each_with_its_own_l
     }
     let (_, rest) = app.post("/api/worker/lease", &ask("a", 16)).await;
     assert_eq!(rest["leases"].as_array().unwrap().len(), 1, "{rest}");
+}
+
+/// A sweep that asks to keep its points' final states: the lease says so, the worker's archive
+/// is kept and served at `/api/points/{id}/state.npz` and named on the point's page; without the
+/// ask, or before the upload, the download says why there is none; a bad ask, an upload that is
+/// no archive and one under another lease are refused.
+#[tokio::test]
+async fn final_states_are_kept_on_request_and_served() {
+    use yieldsweep_core::npy::{archive, Array};
+    let app = spawn_app().await;
+    let lattice = |seed: u64, keep: Value| {
+        let base = json!({ "model": "lattice", "L": 16, "transient_strain": 0.2, "window_strain": 0.2, "replicas": 1 });
+        let mut sweep = json!({ "base": base, "seeds": [seed] });
+        if !keep.is_null() {
+            sweep["keep_state"] = keep;
+        }
+        sweep
+    };
+    let (status, body) = app.post("/api/sweeps", &lattice(1, json!("yes"))).await;
+    assert_eq!((status, body["field"].as_str()), (StatusCode::UNPROCESSABLE_ENTITY, Some("keep_state")), "{body}");
+    assert_eq!(app.post("/api/sweeps", &lattice(1, json!(true))).await.0, StatusCode::CREATED);
+    let (_, lease) = app.lease("a").await;
+    assert_eq!(lease["keep_state"], true, "{lease}");
+    let id = lease["point_id"].as_i64().unwrap();
+    let state = format!("/api/points/{id}/state.npz");
+    let (status, body) = app.get(&state).await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+    assert!(body["error"].as_str().unwrap().contains("it is leased"), "{body}");
+
+    let worker = format!("Bearer {}", app.token_for("/api/worker/"));
+    let put = |lease_id: &str| format!("/api/worker/points/{id}/state?lease_id={lease_id}");
+    let npz = archive(&[Array { name: "e1".into(), shape: vec![2], values: vec![1.0, 2.0] }]);
+    let own = lease["lease_id"].as_str().unwrap();
+    assert_eq!(app.request("PUT", &put("not-mine"), Some(&npz), Some(&worker)).await.status, StatusCode::CONFLICT);
+    let not_zip = app.request("PUT", &put(own), Some(b"not an archive"), Some(&worker)).await;
+    assert_eq!((not_zip.status, not_zip.json()["field"].as_str()), (StatusCode::UNPROCESSABLE_ENTITY, Some("state")));
+    assert_eq!(app.request("PUT", &put(own), Some(&npz), Some(&worker)).await.status, StatusCode::OK);
+    assert_eq!(app.complete(&lease).await.0, StatusCode::OK);
+    let api = format!("Bearer {}", app.token_for("/api/points/"));
+    let reply = app.request("GET", &state, None, Some(&api)).await;
+    assert_eq!(reply.status, StatusCode::OK);
+    assert_eq!(reply.body, npz, "the archive as the worker sent it");
+    let disposition = reply.headers["content-disposition"].to_str().unwrap();
+    assert!(disposition.contains(&format!("point-{id}-state.npz")), "{disposition}");
+    let (_, point) = app.get(&format!("/api/points/{id}")).await;
+    assert_eq!(
+        (point["state"]["url"].as_str(), point["state"]["bytes"].as_u64()),
+        (Some(state.as_str()), Some(npz.len() as u64))
+    );
+
+    // Not asked for: the lease does not ask, and the download says how to ask.
+    assert_eq!(app.post("/api/sweeps", &lattice(2, Value::Null)).await.0, StatusCode::CREATED);
+    let (_, lease) = app.lease("a").await;
+    assert_eq!(lease["keep_state"], false);
+    assert_eq!(app.complete(&lease).await.0, StatusCode::OK);
+    let (status, body) = app.get(&format!("/api/points/{}/state.npz", lease["point_id"])).await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+    assert!(body["error"].as_str().unwrap().contains("\"keep_state\": true"), "{body}");
+    assert!(point["state"].is_object() && app.get("/api/points/99/state.npz").await.0 == StatusCode::NOT_FOUND);
 }

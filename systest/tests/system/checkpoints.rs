@@ -1,6 +1,7 @@
 //! Checkpoints through the service: a lattice point whose worker is killed (SIGKILL) twice and
 //! stopped (SIGTERM) once while it runs finishes from the snapshots the server kept, with the
 //! result of a run never interrupted; each kill loses less than a checkpoint interval of work.
+//! Its sweep keeps the final state, which equals the uninterrupted run's byte for byte.
 
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
@@ -42,7 +43,9 @@ fn a_point_killed_and_stopped_resumes_from_its_snapshots_bit_identical() {
     let log = dir.path().join("workers.log");
     let mut workers = Workers::new(&server.api.url, &token, &log).with_args(&["--checkpoint-minutes", "0.01"]);
     workers.spawn();
-    let sweep = server.api.submit(&json!({ "name": "checkpoints", "base": point(), "axes": { "alpha": [0.3] } }));
+    let sweep = server
+        .api
+        .submit(&json!({ "name": "checkpoints", "base": point(), "axes": { "alpha": [0.3] }, "keep_state": true }));
     let id = server.api.points(sweep)[0]["id"].as_i64().unwrap();
     let mut last = 0;
     for interruption in ["SIGKILL", "SIGKILL", "SIGTERM"] {
@@ -85,7 +88,13 @@ fn a_point_killed_and_stopped_resumes_from_its_snapshots_bit_identical() {
     // The same point, uninterrupted, offline.
     let spec = dir.path().join("point.json");
     std::fs::write(&spec, done["spec"].to_string()).unwrap();
-    let out = std::process::Command::new(&binaries().worker).args(["run", "--quiet"]).arg(&spec).output().unwrap();
+    let state = dir.path().join("state.npz");
+    let out = std::process::Command::new(&binaries().worker)
+        .args(["run", "--quiet", "--state"])
+        .arg(&state)
+        .arg(&spec)
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let whole: Value = serde_json::from_slice(&out.stdout).unwrap();
     for field in ["scalars", "convergence", "warnings", "steps"] {
@@ -93,5 +102,8 @@ fn a_point_killed_and_stopped_resumes_from_its_snapshots_bit_identical() {
     }
     let series = server.api.get_text(&format!("/api/points/{id}/series.csv"));
     assert_eq!(series.lines().count(), whole["series"]["rows"].as_u64().unwrap() as usize + 1, "{series}");
+    let kept = server.api.get_bytes(done["state"]["url"].as_str().expect("the final state is kept"));
+    assert!(kept == std::fs::read(&state).unwrap(), "the final state differs from the uninterrupted run's");
+    eprintln!("measured: the final state ({} bytes) equals the uninterrupted run's", kept.len());
     assert!(server.terminate().success());
 }
