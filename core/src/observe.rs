@@ -66,6 +66,13 @@ pub trait Observer: Send {
     /// ([`crate::scenes::Fields::final_arrays`]; none for the one-site model), e.g. for
     /// [`crate::npy::archive`].
     fn final_state(&mut self, _arrays: &[crate::npy::Array]) {}
+    /// Whether the run hands [`Observer::end_state`] its replicas' state when its stepping
+    /// ends, for a point that continues from it (`start_from`; lattice steady-state scenes).
+    fn wants_end_state(&self) -> bool {
+        false
+    }
+    /// The replicas' sealed end state ([`crate::run::run_point_continuing`] takes it).
+    fn end_state(&mut self, _bytes: Vec<u8>) {}
 }
 
 /// A snapshot handed out by a run, with where it was taken.

@@ -15,6 +15,8 @@ use crate::SOLVER_VERSION;
 
 pub mod batch;
 #[cfg(test)]
+mod chain_tests;
+#[cfg(test)]
 mod resume_tests;
 mod state;
 
@@ -344,6 +346,25 @@ impl<'a, M: Dynamics> Runner<'a, M> {
         }
     }
 
+    /// Hands the observer the replicas' state, sealed as the end state of this point for a
+    /// point that continues from it (`start_from`), if it asks for it (at the end of a scene
+    /// that can be resumed).
+    pub fn hand_over_end_state(&mut self) {
+        let Some(identity) = &self.identity else { return };
+        if !self.observer.wants_end_state() {
+            return;
+        }
+        let mut w = Writer::new();
+        w.u64(self.models.len() as u64);
+        for m in &self.models {
+            if !m.save_state(&mut w) {
+                return;
+            }
+        }
+        let bytes = snapshot::seal(&snapshot::end_identity(identity), &w.into_payload());
+        self.observer.end_state(bytes);
+    }
+
     /// The first replica.
     pub fn model(&self) -> &M {
         &self.models[0]
@@ -541,10 +562,55 @@ pub fn run_point_from(
     parallelism: Parallelism,
     snapshot: Option<&[u8]>,
 ) -> Result<Outcome, RunError> {
+    run_point_continuing(spec, observer, parallelism, snapshot, None)
+}
+
+/// [`run_point_from`] for a point that may start from another's end state: `start` is the end
+/// state that [`Observer::end_state`] handed out at the end of the point its `start_from`
+/// names (needed whenever it names one, also to resume). An end state of another point, or one
+/// given to a point that names none, is refused.
+pub fn run_point_continuing(
+    spec: &PointSpec,
+    observer: &mut dyn Observer,
+    parallelism: Parallelism,
+    snapshot: Option<&[u8]>,
+    start: Option<&[u8]>,
+) -> Result<Outcome, RunError> {
     let (normalized, point) = prepare(spec)?;
     let identity = snapshot::identity_of(&normalized);
     let resume = Resume { identity: &identity, from: snapshot };
-    run_prepared(normalized, &point, observer, parallelism, resume)
+    run_prepared(normalized, &point, observer, parallelism, resume, start)
+}
+
+/// The payload of the end state a point starts from: required when it names a `start_from`,
+/// refused when it does not.
+fn start_payload<'s>(normalized: &PointSpec, start: Option<&'s [u8]>) -> Result<Option<&'s [u8]>, SnapshotError> {
+    match (&normalized.start_from, start) {
+        (Some(from), Some(bytes)) => Ok(Some(snapshot::open(bytes, &snapshot::end_identity(from))?)),
+        (Some(from), None) => Err(SnapshotError::Mismatch(format!(
+            "the point starts from {from} (start_from): give that point's end state"
+        ))),
+        (None, Some(_)) => {
+            Err(SnapshotError::Mismatch("an end state was given, but the point names no start_from".into()))
+        }
+        (None, None) => Ok(None),
+    }
+}
+
+/// Puts the end state of the point a chained point continues from (its payload) into the
+/// chained point's replicas, each keeping its own drive and parameters.
+fn continue_from<R: Real>(replicas: &mut [Lattice<R>], payload: &[u8]) -> Result<(), SnapshotError> {
+    let mut r = Reader::new(payload);
+    let n = r.u64()?;
+    if n != replicas.len() as u64 {
+        return Err(SnapshotError::Mismatch(format!("an end state of {n} replicas, not {}", replicas.len())));
+    }
+    for lattice in replicas {
+        let drive = lattice.params().drive;
+        lattice.restore_state(&mut r)?;
+        lattice.set_drive(drive);
+    }
+    r.finish()
 }
 
 /// Runs a prepared point alone.
@@ -554,7 +620,9 @@ pub(crate) fn run_prepared(
     observer: &mut dyn Observer,
     parallelism: Parallelism,
     resume: Resume<'_>,
+    start: Option<&[u8]>,
 ) -> Result<Outcome, RunError> {
+    let start = start_payload(&normalized, start)?;
     if resume.from.is_some() && matches!(point.run, PointRun::LocalYield { .. }) {
         let why =
             format!("{} points by quasi-static yielding run no steps: there is nothing to resume", point.scene.name());
@@ -566,7 +634,10 @@ pub(crate) fn run_prepared(
         }
         PointRun::LocalYield { material } => scenes::local_yield::run(*material),
         PointRun::Lattice { params, protocol, maps } => in_precision!(params.precision, |R| {
-            let replicas = Lattice::<R>::replicas(*params, point.seed, parallelism, protocol.replicas);
+            let mut replicas = Lattice::<R>::replicas(*params, point.seed, parallelism, protocol.replicas);
+            if let Some(payload) = start {
+                continue_from(&mut replicas, payload)?;
+            }
             Lattice::replicas_with_own_threads(replicas, |lat| {
                 scenes::steady::run(lat, point, protocol, maps, observer, resume)
             })?

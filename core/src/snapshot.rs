@@ -236,6 +236,23 @@ pub fn identity_of(normalized: &crate::spec::PointSpec) -> String {
     format!("point {digest:016x}")
 }
 
+/// The identity a point's end state is sealed as, for the point that continues from it.
+pub fn end_identity(identity: &str) -> String {
+    format!("end of {identity}")
+}
+
+/// The identity snapshot `bytes` were sealed as, read without checking anything else (to name
+/// the point an end state belongs to).
+pub fn identity_in(bytes: &[u8]) -> Result<String, SnapshotError> {
+    if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
+        return Err(SnapshotError::NotASnapshot);
+    }
+    let mut r = Reader::new(&bytes[MAGIC.len()..]);
+    r.u32()?;
+    r.str()?;
+    Ok(r.str()?.to_string())
+}
+
 /// The snapshot bytes of `payload`, saved by this solver for `identity`.
 pub fn seal(identity: &str, payload: &[u8]) -> Vec<u8> {
     seal_as(crate::SOLVER_VERSION, identity, payload)

@@ -220,6 +220,12 @@ pub struct PointSpec {
     /// local_friction: how the critical stress is measured.
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub critical: Option<Critical>,
+    /// Lattice steady-state scenes: the identity of the point whose end state this one starts
+    /// from (`"point <16 hex digits>"`, [`crate::snapshot::identity_of`]), instead of the
+    /// uniform start: a chain along one axis (a rate down-sweep) pays the transient from the
+    /// uniform state once. Part of the point: dedup stays exact.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub start_from: Option<String>,
 }
 
 /// How long a phase lasts: a strain (strain control) or a time (stress control).
@@ -446,6 +452,40 @@ pub mod defaults {
     pub const MAP_WINDOW: f64 = 0.1;
 }
 
+/// The first run of a chained point (`start_from`), as a fraction of the preset's.
+pub const CHAINED_FIRST_RUN: f64 = 0.25;
+
+/// Whether points of `scene` may start from another's end state and hand on their own: those
+/// that reach a lattice's steady state and average it ([`crate::scenes::steady`]).
+pub fn chains(scene: SceneKind, model: ModelKind) -> bool {
+    model == ModelKind::Lattice
+        && matches!(
+            scene,
+            SceneKind::SteadyState | SceneKind::FlowCurve | SceneKind::FailureEnvelope | SceneKind::NonUniformYielding
+        )
+}
+
+fn check_start_from(scene: SceneKind, model: ModelKind, from: &str) -> Result<(), ParamError> {
+    if !chains(scene, model) {
+        return Err(ParamError::new(
+            "start_from",
+            format!(
+                "not a parameter of scene {} with model {}: only lattice steady_state, flow_curve, failure_envelope and non_uniform_yielding points continue from another's end state",
+                scene.name(),
+                if model == ModelKind::Lattice { "lattice" } else { "one_site" }
+            ),
+        ));
+    }
+    let hex = from.strip_prefix("point ").filter(|h| h.len() == 16 && h.bytes().all(|b| b.is_ascii_hexdigit()));
+    if hex.is_none() {
+        return Err(ParamError::new(
+            "start_from",
+            format!("must be a point's identity, \"point \" and 16 hex digits, got {from:?}"),
+        ));
+    }
+    Ok(())
+}
+
 fn refuse_field<T>(field: &str, value: &Option<T>, why: &str) -> Result<(), ParamError> {
     match value {
         Some(_) => Err(ParamError::new(field, format!("not a parameter of {why}; remove it"))),
@@ -493,6 +533,9 @@ impl PointSpec {
         }
         if scene != SceneKind::SlipOrientation {
             refuse_field("windows", &self.windows, &of_scene)?;
+        }
+        if let Some(from) = &self.start_from {
+            check_start_from(scene, model, from)?;
         }
         if scene != SceneKind::Annealed {
             for (name, v) in [
@@ -623,18 +666,21 @@ impl PointSpec {
                     ));
                 }
                 s.replicas.get_or_insert(if single { 1 } else { preset.replicas() });
+                // A chained point starts near its steady state: its first run need only hold the
+                // transient of the change and a window.
+                let first_run_factor = if self.start_from.is_some() { CHAINED_FIRST_RUN } else { 1.0 };
                 match control {
                     Control::Strain => {
                         refuse_field("max_time", &self.max_time, "strain control (use max_strain)")?;
                         refuse_field("min_time", &self.min_time, "strain control (use min_strain)")?;
                         s.max_strain.get_or_insert(preset.max_strain());
-                        s.min_strain.get_or_insert(preset.min_strain());
+                        s.min_strain.get_or_insert(preset.min_strain() * first_run_factor);
                     }
                     Control::Stress => {
                         refuse_field("max_strain", &self.max_strain, "stress control (use max_time)")?;
                         refuse_field("min_strain", &self.min_strain, "stress control (use min_time)")?;
                         s.max_time.get_or_insert(preset.max_time());
-                        s.min_time.get_or_insert(preset.min_time());
+                        s.min_time.get_or_insert(preset.min_time() * first_run_factor);
                     }
                 }
                 let maps = s.maps.as_ref().is_some_and(|m| !m.is_empty());
@@ -711,6 +757,7 @@ impl PointSpec {
             ("load_strain", self.load_strain.is_some()),
             ("map_window", self.map_window.is_some()),
             ("series_points", self.series_points.is_some_and(|n| n > 0)),
+            ("start_from", self.start_from.is_some()),
         ] {
             if given {
                 return Err(ParamError::new(name, format!("does not apply to {why}")));

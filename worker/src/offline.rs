@@ -8,6 +8,7 @@ use anyhow::{Context, Result};
 use yieldsweep_core::npy::{self, Array};
 use yieldsweep_core::observe::{Checkpoint, Observer, Progress, SERIES_COLUMNS};
 use yieldsweep_core::outcome::Outcome;
+use yieldsweep_core::snapshot;
 use yieldsweep_core::spec::{ModelKind, PointSpec};
 
 #[derive(Debug, clap::Args)]
@@ -44,6 +45,15 @@ pub struct RunArgs {
     /// `plastic_events` (L x L, axis 0 = x), `time` and `strain`.
     #[arg(long, value_name = "FILE.npz")]
     state: Option<PathBuf>,
+    /// Write the replicas' end state to FILE (lattice steady-state scenes), for a point that
+    /// continues from this one with --start-from.
+    #[arg(long, value_name = "FILE")]
+    end_state: Option<PathBuf>,
+    /// Start the point from the end state in FILE (another point's --end-state, e.g. at a
+    /// faster rate) instead of the uniform state; the point's `start_from` becomes that point's
+    /// identity (one given in the JSON must be it). Needed again to resume with --checkpoint.
+    #[arg(long, value_name = "FILE")]
+    start_from: Option<PathBuf>,
     #[command(flatten)]
     threads: crate::Threads,
 }
@@ -63,6 +73,8 @@ struct StderrProgress {
     checkpoints: Option<Checkpoints>,
     /// The final state, once handed over (asked for with `--state`).
     final_state: Option<Option<Vec<Array>>>,
+    /// The end state, once handed over (asked for with `--end-state`).
+    end_state: Option<Option<Vec<u8>>>,
 }
 
 /// Where and how often a run's snapshots go.
@@ -98,6 +110,14 @@ impl Observer for StderrProgress {
         self.final_state = Some(Some(arrays.to_vec()));
     }
 
+    fn wants_end_state(&self) -> bool {
+        self.end_state.is_some()
+    }
+
+    fn end_state(&mut self, bytes: Vec<u8>) {
+        self.end_state = Some(Some(bytes));
+    }
+
     fn checkpoint_due(&mut self) -> bool {
         self.checkpoints.as_ref().is_some_and(|c| !c.failed && c.last.elapsed() >= c.every)
     }
@@ -130,8 +150,33 @@ pub fn read_point(path: &Path) -> Result<PointSpec> {
     serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
 }
 
+/// The end state in `path` and the identity of the point it ends; sets `spec.start_from` to
+/// that identity, or checks the one it names.
+fn read_start(path: &Path, spec: &mut PointSpec) -> Result<Vec<u8>> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading the end state {}", path.display()))?;
+    let sealed = snapshot::identity_in(&bytes).with_context(|| format!("reading {}", path.display()))?;
+    let Some(of) = sealed.strip_prefix("end of ") else {
+        anyhow::bail!(
+            "--start-from: {} is a snapshot of {sealed}, not an end state (write one with --end-state)",
+            path.display()
+        )
+    };
+    match &spec.start_from {
+        Some(named) if named != of => anyhow::bail!(
+            "--start-from: {} is the end state of {of}, but the point's start_from names {named}",
+            path.display()
+        ),
+        _ => spec.start_from = Some(of.to_string()),
+    }
+    Ok(bytes)
+}
+
 pub fn run(args: &RunArgs) -> Result<()> {
-    let spec = read_point(&args.point)?;
+    let mut spec = read_point(&args.point)?;
+    let start = match &args.start_from {
+        Some(path) => Some(read_start(path, &mut spec)?),
+        None => None,
+    };
     if args.dry_run {
         let normalized = spec.normalized()?;
         let point = normalized.validate()?;
@@ -162,12 +207,27 @@ pub fn run(args: &RunArgs) -> Result<()> {
             eprintln!("resuming from {}", path.display());
         }
     }
-    if args.state.is_some() && spec.normalized()?.model != Some(ModelKind::Lattice) {
+    let normalized = spec.normalized()?;
+    let (scene, model) = (normalized.scene.unwrap_or_default(), normalized.model.unwrap_or(ModelKind::OneSite));
+    if args.end_state.is_some() && !yieldsweep_core::spec::chains(scene, model) {
+        anyhow::bail!(
+            "--end-state: scene {} hands on no end state; lattice steady_state, flow_curve, failure_envelope and non_uniform_yielding points do",
+            scene.name()
+        );
+    }
+    if args.state.is_some() && model != ModelKind::Lattice {
         anyhow::bail!("--state: the point is a one-site point, which has no fields; --state applies to lattice points");
     }
     let final_state = args.state.as_ref().map(|_| None);
-    let mut progress = StderrProgress { quiet: args.quiet, last_percent: -1, checkpoints, final_state };
-    let run = yieldsweep_core::run::run_point_from(&spec, &mut progress, args.threads.parallelism(), resume.as_deref());
+    let end_state = args.end_state.as_ref().map(|_| None);
+    let mut progress = StderrProgress { quiet: args.quiet, last_percent: -1, checkpoints, final_state, end_state };
+    let run = yieldsweep_core::run::run_point_continuing(
+        &spec,
+        &mut progress,
+        args.threads.parallelism(),
+        resume.as_deref(),
+        start.as_deref(),
+    );
     let outcome = match (run, &args.checkpoint) {
         (Err(e), Some(path)) if resume.is_some() => {
             return Err(e).with_context(|| {
@@ -190,6 +250,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
     if let (Some(path), Some(Some(arrays))) = (&args.state, &progress.final_state) {
         yieldsweep_core::snapshot::write_file(path, &npy::archive(arrays))
             .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let (Some(path), Some(Some(bytes))) = (&args.end_state, &progress.end_state) {
+        snapshot::write_file(path, bytes).with_context(|| format!("writing {}", path.display()))?;
     }
     let stdout = std::io::stdout();
     let mut out = stdout.lock();

@@ -180,7 +180,7 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, parallelism: Parallelis
                 let PointRun::OneSite { params, protocol } = point.run.clone() else {
                     let identity = crate::snapshot::identity_of(&normalized);
                     let resume = Resume { identity: &identity, from: None };
-                    let result = run_prepared(normalized, &point, &mut *observer, parallelism, resume);
+                    let result = run_prepared(normalized, &point, &mut *observer, parallelism, resume, None);
                     source.done(key, result);
                     continue;
                 };

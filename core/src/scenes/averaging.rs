@@ -127,6 +127,9 @@ pub(crate) struct Averager {
     search_length: u64,
     decision: Option<Decision>,
     stopped_by_budget: bool,
+    /// Strain (or time) the replicas had already run when the phase began (a chained point's
+    /// predecessors'), from which the lattice's ageing counts.
+    age: f64,
 }
 
 /// The averages of a phase: scalars, and how the steady state was reached.
@@ -171,7 +174,13 @@ impl Averager {
             search_length: 0,
             decision: None,
             stopped_by_budget: false,
+            age: 0.0,
         }
+    }
+
+    /// The averager of replicas that had run a strain (or time) `age` before the phase.
+    pub fn aged(self, age: f64) -> Self {
+        Self { age, ..self }
     }
 
     fn steps(&self, span: Span) -> u64 {
@@ -441,6 +450,7 @@ impl Averager {
 
         let block_unit = region.tracks[0].block_steps() as f64 * per_step;
         let window = [at(region_start), at(total)];
+        let aged_window = window.map(|x| self.age + x);
         // How much the monitored means still move across the averaged part, and, for a lattice
         // (which ages; one site renews itself at every jump and does not), what that predicts
         // for a run twice as long.
@@ -450,7 +460,7 @@ impl Averager {
             .collect();
         let systematic = |o: Observable| {
             let (_, d) = drifts.iter().find(|(x, _)| *x == o).filter(|_| lattice)?;
-            Some(ageing::next_doubling(window, d.change).abs())
+            Some(ageing::next_doubling(aged_window, d.change).abs())
         };
         let mut observables = vec![self.measured(), Observable::E1];
         if lattice {
@@ -533,7 +543,7 @@ impl Averager {
                     Self::name_of(*o),
                     x.change,
                     x.error,
-                    ageing::next_doubling(window, x.change),
+                    ageing::next_doubling(aged_window, x.change),
                     if lattice { " (stated as its systematic error)" } else { "" }
                 ));
             }

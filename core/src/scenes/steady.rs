@@ -11,6 +11,7 @@ use super::{activity_since, scaled_difference, Fields};
 use crate::analysis::{band, fit};
 use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
+use crate::params::Drive;
 use crate::run::{steps_for, Dynamics, Resume, RunError, Runner};
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use crate::spec::{MapKind, Point, Protocol, SceneKind, Span};
@@ -84,8 +85,15 @@ pub fn run<M: Dynamics + Fields>(
     let steps = |sp: Span| steps_for(sp, drive, dt);
     let plan = first_plan(protocol, steps);
     let replicas = models.len();
+    // A chained point (`start_from`) starts from its predecessor's state: its series count
+    // strain from its own start, its ageing from the lattice's (the chain's) start.
+    let age = match drive {
+        Drive::Strain { .. } => models[0].strain(),
+        Drive::Stress { .. } => models[0].time(),
+    };
     let mut runner = Runner::new(models, observer, plan, plan, point.series_points);
-    let mut avg = Averager::new(protocol, drive, dt, replicas);
+    runner.strain_origin = runner.model().strain();
+    let mut avg = Averager::new(protocol, drive, dt, replicas).aged(age);
     let mut kept = Kept { start_strain: runner.model().strain(), ..Kept::default() };
     runner.scene_state = kept.save();
     if let Some(mut r) = runner.resumable(resume.identity, resume.from)? {
@@ -118,6 +126,7 @@ pub fn run<M: Dynamics + Fields>(
         }
     }
     runner.hand_over_final_state(M::final_arrays);
+    runner.hand_over_end_state();
     runner.flush_row();
     let fields = runner.model().fields();
     let sites = fields.map_or(1, |(l, ..)| l * l);
