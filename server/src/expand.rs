@@ -1,7 +1,10 @@
 //! Sweep specs: parsed from JSON, validated whole, and expanded into points.
 //!
-//! A sweep is `{"name", "scene", "base", "axes", "seeds", "keep_state"}`; each point is `base` ⊕ one
-//! combination of the axes ⊕ a seed ⊕ the scene. Every point is parsed into a
+//! A sweep is `{"name", "scene", "base", "axes", "seeds", "keep_state", "continue_along"}`; each
+//! point is `base` ⊕ one combination of the axes ⊕ a seed ⊕ the scene. With `continue_along`
+//! naming an axis, the points along it run as chains, one per combination of the other axes and
+//! seed: each starts from the end state of the one before (`start_from`), in the axis's order,
+//! except `gd`, which runs from the fastest rate down. Every point is parsed into a
 //! [`PointSpec`] and validated by the core, so the server holds no parameter ranges of its own;
 //! an error names the path of the offending input (`base.alpha`, `axes.gd[2]`,
 //! `axes.gd.logspace`, `seeds`, `scene`).
@@ -12,7 +15,7 @@ use yieldsweep_core::params::ParamError;
 use yieldsweep_core::spec::PointSpec;
 use yieldsweep_core::SOLVER_VERSION;
 
-const SWEEP_FIELDS: [&str; 6] = ["name", "scene", "base", "axes", "seeds", "keep_state"];
+const SWEEP_FIELDS: [&str; 7] = ["name", "scene", "base", "axes", "seeds", "keep_state", "continue_along"];
 
 /// Why a sweep spec was refused: the path of the bad input, what is wrong, what is allowed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -51,6 +54,8 @@ pub struct PlannedPoint {
     /// sha256 of the canonical JSON and the solver version, hex.
     pub key: String,
     pub seed: u64,
+    /// The point of the sweep (its index) whose end state this one starts from, in a chain.
+    pub after: Option<usize>,
 }
 
 /// A validated, expanded sweep.
@@ -267,7 +272,7 @@ pub fn plan(spec: PointSpec) -> PlannedPoint {
     let canonical = canonical_json(&serde_json::to_value(&spec).expect("a point spec serialises"));
     let key = point_key(&canonical);
     let seed = spec.seed.unwrap_or_default();
-    PlannedPoint { spec, canonical, key, seed }
+    PlannedPoint { spec, canonical, key, seed, after: None }
 }
 
 /// Validates a whole sweep spec and expands it into its points (at most `max_points`).
@@ -305,6 +310,10 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
         }
     };
     for (k, v) in &base {
+        if k == "start_from" {
+            return Err(SpecError::new("base.start_from", "set for each point of a chain by the server")
+                .allowed("\"continue_along\": an axis, to run its points as chains"));
+        }
         if k == "scene" {
             return Err(
                 SpecError::new("base.scene", "the scene is set once, at the top level").allowed("top-level \"scene\"")
@@ -337,6 +346,26 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
         }
         Some(v) => Some(parse_seeds(v, max_points)?),
     };
+    let chain = match top.get("continue_along") {
+        None => None,
+        Some(v) => {
+            let names: Vec<&str> = axes.iter().map(|a| a.field.as_str()).collect();
+            let allowed = format!("the name of an axis of the sweep (one of: {})", names.join(", "));
+            match v.as_str().and_then(|f| axes.iter().position(|a| a.field == f)) {
+                Some(c) => Some(c),
+                None => return Err(SpecError::new("continue_along", format!("{v} is not an axis")).allowed(allowed)),
+            }
+        }
+    };
+    if axes.iter().any(|a| a.field == "start_from") {
+        return Err(SpecError::new("axes.start_from", "set for each point of a chain by the server")
+            .allowed("\"continue_along\": an axis, to run its points as chains"));
+    }
+    // The values of a chain's axis in the order the chain visits them (one pass without a chain).
+    let links: Vec<usize> = match chain {
+        Some(c) => chain_order(&axes[c]),
+        None => vec![0],
+    };
     let seed_count = seeds.as_ref().map_or(1, Vec::len);
     let total = axes.iter().try_fold(seed_count, |n, a| n.checked_mul(a.values.len()));
     match total {
@@ -350,35 +379,63 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
     }
     let total = total.expect("checked");
     let mut points: Vec<PlannedPoint> = Vec::with_capacity(total);
-    let mut keys = std::collections::HashSet::with_capacity(total);
+    let mut keys = std::collections::HashMap::with_capacity(total);
     let mut duplicates = 0;
     let mut index = vec![0usize; axes.len()];
-    for _ in 0..total / seed_count {
+    for _ in 0..total / seed_count / links.len() {
         for s in 0..seed_count {
-            let mut obj = base.clone();
-            for (axis, &i) in axes.iter().zip(&index) {
-                obj.insert(axis.field.clone(), axis.values[i].clone());
-            }
-            if let Some(seeds) = &seeds {
-                obj.insert("seed".into(), Value::from(seeds[s]));
-            }
-            if let Some(scene) = &scene {
-                obj.insert("scene".into(), scene.clone());
-            }
-            let where_ = |e: ParamError| locate(e, &axes, &index, seeds.is_some());
-            let spec: PointSpec = serde_json::from_value(Value::Object(obj))
-                .map_err(|e| SpecError::new("base", e.to_string()).allowed("point fields (see the README's table)"))?;
-            let normalized = spec.normalized().map_err(where_)?;
-            normalized.validate().map_err(where_)?;
-            let planned = plan(normalized);
-            if keys.insert(planned.key.clone()) {
-                points.push(planned);
-            } else {
-                duplicates += 1;
+            // The point before in the chain: its identity and its index in `points`.
+            let mut before: Option<(String, usize)> = None;
+            for &link in &links {
+                if let Some(c) = chain {
+                    index[c] = link;
+                }
+                let mut obj = base.clone();
+                for (axis, &i) in axes.iter().zip(&index) {
+                    obj.insert(axis.field.clone(), axis.values[i].clone());
+                }
+                if let Some(seeds) = &seeds {
+                    obj.insert("seed".into(), Value::from(seeds[s]));
+                }
+                if let Some(scene) = &scene {
+                    obj.insert("scene".into(), scene.clone());
+                }
+                if let Some((identity, _)) = &before {
+                    obj.insert("start_from".into(), Value::from(identity.as_str()));
+                }
+                let where_ = |e: ParamError| locate(e, &axes, &index, seeds.is_some());
+                let spec: PointSpec = serde_json::from_value(Value::Object(obj)).map_err(|e| {
+                    SpecError::new("base", e.to_string()).allowed("point fields (see the README's table)")
+                })?;
+                let normalized = spec.normalized().map_err(where_)?;
+                normalized.validate().map_err(where_)?;
+                if chain.is_some() && before.is_none() {
+                    // The chain's first point must be able to hand on its end state.
+                    let probe = PointSpec { start_from: Some(format!("point {:016x}", 0)), ..normalized.clone() };
+                    probe.normalized().map_err(where_)?;
+                }
+                let identity = yieldsweep_core::snapshot::identity_of(&normalized);
+                let mut planned = plan(normalized);
+                planned.after = before.as_ref().map(|(_, at)| *at);
+                let at = match keys.get(&planned.key) {
+                    Some(&at) => {
+                        duplicates += 1;
+                        at
+                    }
+                    None => {
+                        keys.insert(planned.key.clone(), points.len());
+                        points.push(planned);
+                        points.len() - 1
+                    }
+                };
+                before = chain.map(|_| (identity, at));
             }
         }
-        // Advance the odometer, last axis fastest.
+        // Advance the odometer, last axis fastest (a chain's axis runs inside).
         for (d, axis) in axes.iter().enumerate().rev() {
+            if Some(d) == chain {
+                continue;
+            }
             index[d] += 1;
             if index[d] < axis.values.len() {
                 break;
@@ -387,6 +444,17 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
         }
     }
     Ok(Sweep { name, points, duplicates, keep_state })
+}
+
+/// The order a chain visits the values of its axis: `gd` from the fastest rate down (as a
+/// rheometer's down-sweep), any other axis as listed.
+fn chain_order(axis: &Axis) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..axis.values.len()).collect();
+    if axis.field == "gd" {
+        let rate = |i: usize| axis.values[i].as_f64().unwrap_or(f64::NAN);
+        order.sort_by(|&a, &b| rate(b).total_cmp(&rate(a)));
+    }
+    order
 }
 
 /// Names the input a core validation error came from.
@@ -399,6 +467,7 @@ fn locate(e: ParamError, axes: &[Axis], index: &[usize], has_seeds: bool) -> Spe
         Some((axis, &i)) => axis.path(i),
         None if e.field == "seed" && has_seeds => "seeds".to_string(),
         None if e.field == "scene" => "scene".to_string(),
+        None if e.field == "start_from" => "continue_along".to_string(),
         None => format!("base.{}", e.field),
     };
     SpecError::new(field, e.reason.clone()).allowed(e.reason)

@@ -27,9 +27,9 @@ use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::events::Event;
 use crate::expand::{canonical_json, SpecError};
-use crate::snapshots;
 use crate::sweeps::{counts, parse_id};
 use crate::AppState;
+use crate::{snapshots, states};
 
 pub fn router() -> Router<AppState> {
     Router::new()
@@ -186,7 +186,11 @@ async fn expired(state: &AppState, expired: &[Expired]) -> Result<(), sqlx::Erro
     }
     state.metrics.leases_expired(expired.len());
     let changed: Vec<(i64, String, i64)> = expired.iter().map(|e| (e.point_id, e.status.clone(), e.attempts)).collect();
-    announce(state, &changed).await
+    announce(state, &changed).await?;
+    for e in expired.iter().filter(|e| e.status == "failed") {
+        fail_successors(state, e.point_id).await?;
+    }
+    Ok(())
 }
 
 /// The first sweep that asked for a point, for the logs (a point may be shared by several).
@@ -268,6 +272,7 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     let first: Option<(i64, String, i64, Option<String>)> = sqlx::query_as(
         "SELECT id, spec_json, attempts, json_extract(spec_json, '$.model') FROM points
          WHERE status = 'queued' AND solver_version = ?1 AND (?2 IS NULL OR json_extract(spec_json, '$.model') = ?2)
+         AND (after_point IS NULL OR (SELECT q.status FROM points q WHERE q.id = points.after_point) = 'done')
          ORDER BY id LIMIT 1",
     )
     .bind(&req.solver_version)
@@ -306,8 +311,11 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     for (point_id, spec, attempts) in points {
         let lease_id = uuid::Uuid::new_v4().to_string();
         let snapshot = snapshots::info(&mut tx, point_id).await?;
-        let (keep_state,): (bool,) =
-            sqlx::query_as("SELECT keep_state FROM points WHERE id = ?").bind(point_id).fetch_one(&mut *tx).await?;
+        let hand: (bool, Option<i64>, bool) =
+            sqlx::query_as("SELECT keep_state, after_point, hand_on FROM points WHERE id = ?")
+                .bind(point_id)
+                .fetch_one(&mut *tx)
+                .await?;
         // A resumed lease starts where its snapshot was taken.
         let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
         sqlx::query(
@@ -324,12 +332,12 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
         .bind(point_id)
         .execute(&mut *tx)
         .await?;
-        leases.push((point_id, lease_id, spec, attempts, snapshot, keep_state));
+        leases.push((point_id, lease_id, spec, attempts, snapshot, hand));
     }
     tx.commit().await?;
     expired(&state, &stale).await?;
     let mut replies = Vec::with_capacity(leases.len());
-    for (point_id, lease_id, spec, attempts, snapshot, keep_state) in leases {
+    for (point_id, lease_id, spec, attempts, snapshot, (keep_state, after_point, hand_on)) in leases {
         let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
         state.events.send(Event::Point { point_id, status: "leased".into(), progress, attempts });
         let sweep_id = first_sweep(&state.db.read, point_id).await;
@@ -358,6 +366,14 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
             }),
             // Upload the final state (PUT /api/worker/points/{id}/state) before the result.
             "keep_state": keep_state,
+            // A point of a chain starts from the end state of the one before: download it here.
+            "start_state": after_point.map(|before| json!({
+                "url": format!("/api/worker/points/{point_id}/start-state"),
+                "after_point": before,
+            })),
+            // A later point of a chain waits: upload the end state
+            // (PUT /api/worker/points/{id}/end-state) before the result.
+            "hand_on": hand_on,
         }));
     }
     if req.max_points.is_none() {
@@ -485,6 +501,7 @@ async fn result(
     .await?;
     sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *tx).await?;
     snapshots::forget(&mut tx, &state.config.data_dir, point_id).await?;
+    let (status, attempts, handed_on) = chain_links(&mut tx, &state.config, point_id, attempts, now).await?;
     for map in &outcome.maps {
         sqlx::query("INSERT OR REPLACE INTO maps (point_id, name, l, npy) VALUES (?, ?, ?, ?)")
             .bind(point_id)
@@ -495,11 +512,89 @@ async fn result(
             .await?;
     }
     tx.commit().await?;
+    if let Some(before) = handed_on {
+        if let Err(e) = states::forget_end_state(&state.config.data_dir, before) {
+            tracing::error!(point_id = before, error = %e, "removing an end state");
+        }
+    }
     state.metrics.result_accepted();
     let sweep_id = first_sweep(&state.db.read, point_id).await;
-    tracing::info!(point_id, lease_id = report.lease_id, worker, sweep_id, "done");
-    announce(&state, &[(point_id, "done".into(), attempts)]).await?;
-    Ok(Json(json!({ "status": "done" })))
+    tracing::info!(point_id, lease_id = report.lease_id, worker, sweep_id, status, "done");
+    announce(&state, &[(point_id, status.clone(), attempts)]).await?;
+    if status == "failed" {
+        fail_successors(&state, point_id).await?;
+    }
+    Ok(Json(json!({ "status": status })))
+}
+
+/// A point's links in a chain when its result comes: a point whose successor waits must have
+/// handed on its end state (else it runs again, as an attempt, to hand it on); the end state it
+/// started from is no longer needed once no other successor of that point waits. Returns the
+/// point's status now, its attempts, and the point whose end state can go.
+async fn chain_links(
+    tx: &mut SqliteConnection,
+    config: &crate::config::Config,
+    point_id: i64,
+    attempts: i64,
+    now: i64,
+) -> Result<(String, i64, Option<i64>), sqlx::Error> {
+    let (hand_on, after): (bool, Option<i64>) = sqlx::query_as("SELECT hand_on, after_point FROM points WHERE id = ?")
+        .bind(point_id)
+        .fetch_one(&mut *tx)
+        .await?;
+    let mut now_status = ("done".to_string(), attempts);
+    if hand_on && states::end_state(&config.data_dir, point_id).is_none() {
+        now_status = sqlx::query_as(
+            "UPDATE points SET attempts = attempts + 1,
+                 status = CASE WHEN attempts + 1 >= ?1 THEN 'failed' ELSE 'queued' END,
+                 finished_at = CASE WHEN attempts + 1 >= ?1 THEN ?2 ELSE NULL END,
+                 progress = 0, last_error = 'its worker handed on no end state, which the next point of its chain needs'
+             WHERE id = ?3 RETURNING status, attempts",
+        )
+        .bind(config.max_attempts)
+        .bind(now)
+        .bind(point_id)
+        .fetch_one(&mut *tx)
+        .await?;
+    }
+    let mut done_with = None;
+    if let Some(before) = after {
+        let (waiting,): (i64,) = sqlx::query_as(
+            "SELECT COUNT(*) FROM points WHERE after_point = ? AND id != ? AND status IN ('queued', 'leased')",
+        )
+        .bind(before)
+        .bind(point_id)
+        .fetch_one(&mut *tx)
+        .await?;
+        if waiting == 0 && now_status.0 == "done" {
+            sqlx::query("UPDATE points SET hand_on = 0 WHERE id = ?").bind(before).execute(&mut *tx).await?;
+            done_with = Some(before);
+        }
+    }
+    Ok((now_status.0, now_status.1, done_with))
+}
+
+/// Fails, for good, the points of the chains that wait for `point_id`, which failed: they can
+/// never start. A new sweep asking for them queues them again, with the point they wait for.
+pub async fn fail_successors(state: &AppState, point_id: i64) -> Result<(), sqlx::Error> {
+    let now = now_ms();
+    let changed: Vec<(i64, String, i64)> = sqlx::query_as(
+        "WITH RECURSIVE chain(id) AS (
+             SELECT id FROM points WHERE after_point = ?1
+             UNION SELECT p.id FROM points p JOIN chain c ON p.after_point = c.id)
+         UPDATE points SET status = 'failed', finished_at = ?2, updated_at = ?2,
+             last_error = 'point ' || ?1 || ', earlier in its chain, failed: this point cannot start'
+         WHERE id IN (SELECT id FROM chain) AND status = 'queued'
+         RETURNING id, status, attempts",
+    )
+    .bind(point_id)
+    .bind(now)
+    .fetch_all(&state.db.write)
+    .await?;
+    if !changed.is_empty() {
+        tracing::warn!(point_id, points = changed.len(), "a chain broke: its later points failed");
+    }
+    announce(state, &changed).await
 }
 
 async fn failure(
@@ -540,6 +635,9 @@ async fn failure(
         "point failed"
     );
     announce(&state, &[(point_id, status.clone(), attempts)]).await?;
+    if status == "failed" {
+        fail_successors(&state, point_id).await?;
+    }
     Ok(Json(json!({ "status": status })))
 }
 

@@ -53,6 +53,12 @@ async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
         .bind(id)
         .fetch_all(&state.db.read)
         .await?;
+    let (after_point,): (Option<i64>,) =
+        sqlx::query_as("SELECT after_point FROM points WHERE id = ?").bind(id).fetch_one(&state.db.read).await?;
+    let next: Vec<(i64,)> = sqlx::query_as("SELECT id FROM points WHERE after_point = ? ORDER BY id")
+        .bind(id)
+        .fetch_all(&state.db.read)
+        .await?;
     let parse = |s: &str| serde_json::from_str::<Value>(s).map_err(anyhow::Error::from);
     Ok(Json(json!({
         "id": id, "key": key, "status": status, "attempts": attempts, "progress": progress, "phase": phase,
@@ -67,6 +73,10 @@ async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
         // The final fields, when a sweep asked to keep them.
         "state": crate::states::kept(&state.config.data_dir, id)
             .map(|bytes| json!({ "bytes": bytes, "url": format!("/api/points/{id}/state.npz") })),
+        // Chains: the point whose end state this one started from, and those that start from
+        // this one's.
+        "after_point": after_point,
+        "next_points": next.into_iter().map(|(n,)| n).collect::<Vec<_>>(),
     })))
 }
 

@@ -7,6 +7,12 @@
 //!
 //! The archive is a file beside the database, `<data-dir>/states/<point_id>.npz`, written
 //! atomically; it stays as long as the database does.
+//!
+//! End states of chains: a point whose successor in a chain (`continue_along`) waits for it
+//! hands on its replicas' end state, a sealed snapshot, before its result
+//! (`PUT /api/worker/points/{id}/end-state`), kept as `<data-dir>/states/<point_id>.end` until
+//! no successor waits; the successor's worker downloads it
+//! (`GET /api/worker/points/{id}/start-state`, under the successor's lease).
 
 use std::path::{Path as FsPath, PathBuf};
 
@@ -28,6 +34,8 @@ use crate::AppState;
 pub fn router(max_bytes: usize) -> Router<AppState> {
     Router::new()
         .route("/api/worker/points/{id}/state", put(upload))
+        .route("/api/worker/points/{id}/end-state", put(upload_end_state))
+        .route("/api/worker/points/{id}/start-state", get(download_start_state))
         .route("/api/points/{id}/state.npz", get(download))
         .layer(DefaultBodyLimit::max(max_bytes))
 }
@@ -42,26 +50,100 @@ pub fn kept(data_dir: &FsPath, point_id: i64) -> Option<u64> {
     std::fs::metadata(file(data_dir, point_id)).ok().map(|m| m.len())
 }
 
+/// Where a point's end state is kept for its successors in a chain.
+pub fn end_file(data_dir: &FsPath, point_id: i64) -> PathBuf {
+    data_dir.join("states").join(format!("{point_id}.end"))
+}
+
+/// The size of a point's kept end state, if there is one.
+pub fn end_state(data_dir: &FsPath, point_id: i64) -> Option<u64> {
+    std::fs::metadata(end_file(data_dir, point_id)).ok().map(|m| m.len())
+}
+
+/// Removes a point's end state once no successor waits for it.
+pub fn forget_end_state(data_dir: &FsPath, point_id: i64) -> std::io::Result<()> {
+    match std::fs::remove_file(end_file(data_dir, point_id)) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+        _ => Ok(()),
+    }
+}
+
+async fn upload_end_state(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Query(q): Query<LeaseQuery>,
+    body: Bytes,
+) -> Result<Json<Value>, ApiError> {
+    let sealed = yieldsweep_core::snapshot::identity_in(&body).ok();
+    let valid = sealed
+        .is_some_and(|i| i.starts_with("end of "))
+        .then_some(())
+        .ok_or_else(|| SpecError::query("end_state", "not an end state", "the point's sealed end state"));
+    keep_upload(&state, &id, &q, &body, valid, end_file, "end state kept").await
+}
+
+/// Keeps what a worker uploads for the point it leases (refused unless `valid`), written
+/// atomically where `path_of` puts it.
+async fn keep_upload(
+    state: &AppState,
+    id: &str,
+    q: &LeaseQuery,
+    body: &[u8],
+    valid: Result<(), SpecError>,
+    path_of: fn(&FsPath, i64) -> PathBuf,
+    what: &'static str,
+) -> Result<Json<Value>, ApiError> {
+    let report = open_report(state, id, &q.lease_id).await?;
+    let point_id = report.point_id;
+    drop(report);
+    valid?;
+    let path = path_of(&state.config.data_dir, point_id);
+    yieldsweep_core::snapshot::write_file(&path, body)
+        .map_err(|e| anyhow::Error::from(e).context(format!("writing {}", path.display())))?;
+    tracing::info!(point_id, lease_id = q.lease_id, bytes = body.len(), "{what}");
+    Ok(Json(json!({ "kept": true, "bytes": body.len() })))
+}
+
+/// The end state a leased point of a chain starts from: its predecessor's.
+async fn download_start_state(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Query(q): Query<LeaseQuery>,
+) -> Result<Response, ApiError> {
+    let mut report = open_report(&state, &id, &q.lease_id).await?;
+    let (after,): (Option<i64>,) = sqlx::query_as("SELECT after_point FROM points WHERE id = ?")
+        .bind(report.point_id)
+        .fetch_one(&mut *report.tx)
+        .await?;
+    let point_id = report.point_id;
+    drop(report);
+    let Some(before) = after else {
+        return Err(ApiError::Absent(format!(
+            "point {point_id} starts from the uniform state, not from another point"
+        )));
+    };
+    let path = end_file(&state.config.data_dir, before);
+    match std::fs::read(&path) {
+        Ok(bytes) => Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes).into_response()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            Err(ApiError::Absent(format!("point {before}, which point {point_id} starts from, kept no end state")))
+        }
+        Err(e) => Err(anyhow::Error::from(e).context(format!("reading {}", path.display())).into()),
+    }
+}
+
 async fn upload(
     State(state): State<AppState>,
     Path(id): Path<String>,
     Query(q): Query<LeaseQuery>,
     body: Bytes,
 ) -> Result<Json<Value>, ApiError> {
-    let report = open_report(&state, &id, &q.lease_id).await?;
-    let point_id = report.point_id;
-    drop(report);
     // A zip archive begins with a local file header.
-    if !body.starts_with(b"PK\x03\x04") {
-        return Err(
-            SpecError::query("state", "not an .npz archive", "the point's final state as an .npz archive").into()
-        );
-    }
-    let path = file(&state.config.data_dir, point_id);
-    yieldsweep_core::snapshot::write_file(&path, &body)
-        .map_err(|e| anyhow::Error::from(e).context(format!("writing {}", path.display())))?;
-    tracing::info!(point_id, lease_id = q.lease_id, bytes = body.len(), "final state kept");
-    Ok(Json(json!({ "kept": true, "bytes": body.len() })))
+    let valid = body
+        .starts_with(b"PK\x03\x04")
+        .then_some(())
+        .ok_or_else(|| SpecError::query("state", "not an .npz archive", "the point's final state as an .npz archive"));
+    keep_upload(&state, &id, &q, &body, valid, file, "final state kept").await
 }
 
 async fn download(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {

@@ -129,14 +129,16 @@ async fn create(State(state): State<AppState>, body: Bytes) -> Result<(StatusCod
             .fetch_one(&mut *tx)
             .await?;
     let (mut new, mut reused, mut running, mut requeued) = (0, 0, 0, 0);
+    // Per point of the sweep: its id, and whether it was done.
+    let mut stored: Vec<(i64, bool)> = Vec::with_capacity(sweep.points.len());
     for (position, p) in sweep.points.iter().enumerate() {
         let existing: Option<(i64, String)> =
             sqlx::query_as("SELECT id, status FROM points WHERE key = ?").bind(&p.key).fetch_optional(&mut *tx).await?;
         let (point_id, was_done) = match existing {
             None => {
                 let (id,): (i64,) = sqlx::query_as(
-                    "INSERT INTO points (key, spec_json, seed, solver_version, created_at, updated_at)
-                     VALUES (?, ?, ?, ?, ?, ?) RETURNING id",
+                    "INSERT INTO points (key, spec_json, seed, solver_version, created_at, updated_at, after_point)
+                     VALUES (?, ?, ?, ?, ?, ?, ?) RETURNING id",
                 )
                 .bind(&p.key)
                 .bind(&p.canonical)
@@ -144,6 +146,7 @@ async fn create(State(state): State<AppState>, body: Bytes) -> Result<(StatusCod
                 .bind(SOLVER_VERSION)
                 .bind(now)
                 .bind(now)
+                .bind(p.after.map(|a| stored[a].0))
                 .fetch_one(&mut *tx)
                 .await?;
                 new += 1;
@@ -176,6 +179,29 @@ async fn create(State(state): State<AppState>, body: Bytes) -> Result<(StatusCod
         if sweep.keep_state && !was_done {
             sqlx::query("UPDATE points SET keep_state = 1 WHERE id = ?").bind(point_id).execute(&mut *tx).await?;
         }
+        if let (Some(a), false) = (p.after, was_done) {
+            // The point before in the chain hands on its end state; done without one kept (it
+            // was run before this chain asked), it runs again: same bits, and its end state.
+            let (before, before_done) = stored[a];
+            sqlx::query("UPDATE points SET hand_on = 1 WHERE id = ?").bind(before).execute(&mut *tx).await?;
+            if before_done && crate::states::end_state(&state.config.data_dir, before).is_none() {
+                sqlx::query(
+                    "UPDATE points SET status = 'queued', progress = 0, finished_at = NULL, updated_at = ? WHERE id = ?",
+                )
+                .bind(now)
+                .bind(before)
+                .execute(&mut *tx)
+                .await?;
+                sqlx::query("UPDATE sweep_points SET reused = 0 WHERE sweep_id = ? AND point_id = ?")
+                    .bind(sweep_id)
+                    .bind(before)
+                    .execute(&mut *tx)
+                    .await?;
+                stored[a].1 = false;
+                (reused, requeued) = (reused - 1, requeued + 1);
+            }
+        }
+        stored.push((point_id, was_done));
         sqlx::query("INSERT INTO sweep_points (sweep_id, point_id, position, reused) VALUES (?, ?, ?, ?)")
             .bind(sweep_id)
             .bind(point_id)

@@ -113,6 +113,18 @@ struct Lease {
     /// A sweep asked to keep the point's final state: upload it before the result.
     #[serde(default)]
     keep_state: bool,
+    /// A point of a chain: the end state of the point before, to start from.
+    #[serde(default)]
+    start_state: Option<StartState>,
+    /// The next point of a chain waits: upload the end state before the result.
+    #[serde(default)]
+    hand_on: bool,
+}
+
+#[derive(Debug, Deserialize)]
+struct StartState {
+    url: String,
+    after_point: i64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -171,9 +183,19 @@ struct LeaseObserver {
     snapshots: Option<Snapshots>,
     /// Where the final state goes when the lease asks to keep it.
     final_state: Option<Arc<Mutex<Option<Vec<Array>>>>>,
+    /// Where the end state goes when a later point of a chain waits for it.
+    end_state: Option<Arc<Mutex<Option<Vec<u8>>>>>,
 }
 
 impl Observer for LeaseObserver {
+    fn wants_end_state(&self) -> bool {
+        self.end_state.is_some()
+    }
+    fn end_state(&mut self, bytes: Vec<u8>) {
+        if let Some(slot) = &self.end_state {
+            *slot.lock().expect("lock") = Some(bytes);
+        }
+    }
     fn wants_final_state(&self) -> bool {
         self.final_state.is_some()
     }
@@ -404,6 +426,8 @@ struct Running {
     snapshot: Arc<Mutex<Option<Checkpoint>>>,
     /// The final state, when the lease asks to keep it.
     final_state: Option<Arc<Mutex<Option<Vec<Array>>>>>,
+    /// The end state, when a later point of a chain waits for it.
+    end_state: Option<Arc<Mutex<Option<Vec<u8>>>>>,
 }
 
 impl Running {
@@ -423,13 +447,31 @@ impl Running {
             last_taken: false,
         });
         let final_state = lease.keep_state.then(|| Arc::new(Mutex::new(None)));
+        let end_state = lease.hand_on.then(|| Arc::new(Mutex::new(None)));
         let observer = LeaseObserver {
             shared: Arc::clone(&shared),
             stop: Arc::clone(&halt),
             snapshots,
             final_state: final_state.clone(),
+            end_state: end_state.clone(),
         };
-        (Self { lease, shared, halt, lost: false, snapshot, final_state }, observer)
+        (Self { lease, shared, halt, lost: false, snapshot, final_state, end_state }, observer)
+    }
+
+    /// Uploads the end state, if a later point of a chain waits for it and the run handed it
+    /// over (without it, the server runs the point again).
+    fn upload_end_state(&self, client: &Client) {
+        let Some(bytes) = self.end_state.as_ref().and_then(|s| s.lock().expect("lock").take()) else { return };
+        if self.lost {
+            return;
+        }
+        let id = self.lease.point_id;
+        let path = format!("/api/worker/points/{id}/end-state");
+        match client.put_bytes(&path, &[("lease_id", &self.lease.lease_id)], &bytes) {
+            Ok(Reply::Ok(_)) => eprintln!("worker: point {id}: end state sent ({} bytes)", bytes.len()),
+            Ok(Reply::Refused(code, why)) => eprintln!("worker: point {id}: end state refused ({code}): {why}"),
+            Err(e) => eprintln!("worker: point {id}: end state not delivered: {e:#}"),
+        }
     }
 
     /// Uploads the final state as an `.npz` archive, if the lease asks to keep it and the run
@@ -536,15 +578,41 @@ fn run_leased(
             None
         }
     });
+    // A point of a chain cannot start without the end state of the one before.
+    let start = match &lease.start_state {
+        None => None,
+        Some(from) => match client.get_snapshot(&from.url, &lease.lease_id) {
+            Ok(bytes) => {
+                eprintln!(
+                    "worker: point {}: starting from the end state of point {}",
+                    lease.point_id, from.after_point
+                );
+                Some(bytes)
+            }
+            Err(e) => {
+                // Another attempt may find it (the server restarting): a failure to retry.
+                let reason = format!("no end state of point {} to start from: {e:#}", from.after_point);
+                eprintln!("worker: point {}: {reason}", lease.point_id);
+                let body = json!({ "lease_id": lease.lease_id, "reason": reason, "retry": true });
+                let patience = Duration::from_millis(lease.heartbeat_ms * 3);
+                let path = format!("/api/worker/points/{}/failure", lease.point_id);
+                if let Err(e) = client.post_patiently(&path, &body, patience) {
+                    eprintln!("worker: point {}: failure not delivered: {e:#}", lease.point_id);
+                }
+                return Ok(());
+            }
+        },
+    };
     let (mut running, mut observer) = Running::new(lease, Some((checkpoint_every, stop)));
     let solver = {
         let spec = running.lease.spec.clone();
         thread::spawn(move || {
-            use yieldsweep_core::run::run_point_from;
-            match run_point_from(&spec, &mut observer, parallelism, resume.as_deref()) {
-                Err(RunError::Snapshot(e)) => {
+            use yieldsweep_core::run::run_point_continuing;
+            let start = start.as_deref();
+            match run_point_continuing(&spec, &mut observer, parallelism, resume.as_deref(), start) {
+                Err(RunError::Snapshot(e)) if resume.is_some() => {
                     eprintln!("worker: the point's snapshot cannot be used ({e}); running it from its start");
-                    run_point_from(&spec, &mut observer, parallelism, None)
+                    run_point_continuing(&spec, &mut observer, parallelism, None, start)
                 }
                 other => other,
             }
@@ -570,6 +638,7 @@ fn run_leased(
     } else {
         // While the lease is still the point's: the result ends it.
         running.upload_final_state(client);
+        running.upload_end_state(client);
     }
     running.report(client, outcome);
     Ok(())

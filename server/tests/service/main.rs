@@ -1,9 +1,10 @@
 //! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
-//! `fits`, `metrics`), access control (`auth`), sweep specs fuzzed (`fuzz`), and the real
+//! `chains`, `fits`, `metrics`), access control (`auth`), sweep specs fuzzed (`fuzz`), and the real
 //! binaries across processes (`processes`).
 
 mod api;
 mod auth;
+mod chains;
 mod fits;
 mod fuzz;
 mod harness;

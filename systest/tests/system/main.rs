@@ -1,7 +1,9 @@
-//! System tests, one binary: checkpoints through the service (`checkpoints.rs`), the deploy files (`deploy.rs`), workers as a job array under a real
+//! System tests, one binary: checkpoints through the service (`checkpoints.rs`), chains on two
+//! workers (`chains.rs`), the deploy files (`deploy.rs`), workers as a job array under a real
 //! single-node Slurm (`slurm.rs`), and a soak with killed workers and a restarted server
 //! (`soak.rs`). They run one at a time (`yieldsweep_systest::serial`).
 
+mod chains;
 mod checkpoints;
 mod deploy;
 mod slurm;
