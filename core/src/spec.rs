@@ -452,8 +452,16 @@ pub mod defaults {
     pub const MAP_WINDOW: f64 = 0.1;
 }
 
-/// The first run of a chained point (`start_from`), as a fraction of the preset's.
+/// The first run of a chained point (`start_from`), as a fraction of the preset's: it starts
+/// near its steady state, and the checks double the run while they fail.
 pub const CHAINED_FIRST_RUN: f64 = 0.25;
+/// From this `alpha` on, a chained point's first run is the preset's whole first run: the
+/// volume-shear coupling keeps the state handed on from the faster rate (dilated) for strains
+/// longer than a quarter run, flat to every check (docs/CONTINUATION.md: at alpha = 0.4, L = 64,
+/// gd 1 -> 0.3, a first run of 25 stopped 3.9 % high, 7 errors from the reference, with the volume
+/// 5 % above its steady value); the lattice started uniform has long-lived states there too
+/// ([`crate::preset::Preset::min_strain`]).
+pub const CHAINED_LONG_LIVED_ALPHA: f64 = 0.3;
 
 /// Whether points of `scene` may start from another's end state and hand on their own: those
 /// that reach a lattice's steady state and average it ([`crate::scenes::steady`]).
@@ -668,7 +676,8 @@ impl PointSpec {
                 s.replicas.get_or_insert(if single { 1 } else { preset.replicas() });
                 // A chained point starts near its steady state: its first run need only hold the
                 // transient of the change and a window.
-                let first_run_factor = if self.start_from.is_some() { CHAINED_FIRST_RUN } else { 1.0 };
+                let short = self.start_from.is_some() && get_f(s.alpha) < CHAINED_LONG_LIVED_ALPHA;
+                let first_run_factor = if short { CHAINED_FIRST_RUN } else { 1.0 };
                 match control {
                     Control::Strain => {
                         refuse_field("max_time", &self.max_time, "strain control (use max_strain)")?;

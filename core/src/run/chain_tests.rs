@@ -120,7 +120,20 @@ fn only_lattice_steady_state_points_chain() {
     let e = bad.validate().unwrap_err();
     assert!(e.field == "start_from" && e.to_string().contains("16 hex digits"), "{e}");
     assert!(PointSpec { start_from: from.clone(), ..flow(0.1, 1) }.validate().is_ok());
-    // A chained point's first run is a quarter of the preset's.
-    let chained = PointSpec { start_from: from, min_strain: None, max_strain: None, ..flow(0.1, 1) };
-    assert_eq!(chained.normalized().unwrap().min_strain, Some(25.0));
+    // A chained point's first run is a quarter of the preset's, below the alpha of long-lived
+    // states; the whole of it from there on.
+    let chained = |alpha: f64| {
+        let spec = PointSpec {
+            start_from: from.clone(),
+            alpha: Some(alpha),
+            min_strain: None,
+            max_strain: None,
+            ..flow(0.1, 1)
+        };
+        spec.normalized().unwrap().min_strain
+    };
+    assert_eq!(
+        (chained(0.0), chained(0.2), chained(0.3), chained(0.4)),
+        (Some(25.0), Some(25.0), Some(100.0), Some(100.0))
+    );
 }

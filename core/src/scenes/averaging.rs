@@ -450,7 +450,6 @@ impl Averager {
 
         let block_unit = region.tracks[0].block_steps() as f64 * per_step;
         let window = [at(region_start), at(total)];
-        let aged_window = window.map(|x| self.age + x);
         // How much the monitored means still move across the averaged part, and, for a lattice
         // (which ages; one site renews itself at every jump and does not), what that predicts
         // for a run twice as long.
@@ -460,7 +459,7 @@ impl Averager {
             .collect();
         let systematic = |o: Observable| {
             let (_, d) = drifts.iter().find(|(x, _)| *x == o).filter(|_| lattice)?;
-            Some(ageing::next_doubling(aged_window, d.change).abs())
+            Some(ageing::next_doubling(window, self.age, d.change).abs())
         };
         let mut observables = vec![self.measured(), Observable::E1];
         if lattice {
@@ -543,7 +542,7 @@ impl Averager {
                     Self::name_of(*o),
                     x.change,
                     x.error,
-                    ageing::next_doubling(aged_window, x.change),
+                    ageing::next_doubling(window, self.age, x.change),
                     if lattice { " (stated as its systematic error)" } else { "" }
                 ));
             }

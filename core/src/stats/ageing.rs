@@ -27,10 +27,13 @@ pub fn change_per_drift(window: [f64; 2], to: [f64; 2]) -> f64 {
     (mean_ln(to[0], to[1]) - mean_ln(a, b)) / (mean_ln(mid, b) - mean_ln(a, mid))
 }
 
-/// The change of a mean over `window` that a run twice as long (to `2b`, averaged over its
-/// second half `[b, 2b]`) would make, from the `drift` measured between the halves of `window`.
-pub fn next_doubling(window: [f64; 2], drift: f64) -> f64 {
-    change_per_drift(window, [window[1], 2.0 * window[1]]) * drift
+/// The change of a mean over `window` (strain or time from the start of its run) that a run
+/// twice as long (to `2b`, averaged over its second half `[b, 2b]`) would make, from the `drift`
+/// measured between the halves of `window`, for a lattice that had aged `age` before the run
+/// began (a chained point's predecessors; 0 for a uniform start).
+pub fn next_doubling(window: [f64; 2], age: f64, drift: f64) -> f64 {
+    let [a, b] = window;
+    change_per_drift([age + a, age + b], [age + b, age + 2.0 * b]) * drift
 }
 
 #[cfg(test)]
@@ -50,7 +53,7 @@ mod tests {
         for window in [[50.0, 100.0], [20.0, 40.0], [100.0, 200.0], [37.5, 90.0], [0.0, 40.0]] {
             let mid = 0.5 * (window[0] + window[1]);
             let drift = mean_of(x, mid, window[1]) - mean_of(x, window[0], mid);
-            let predicted = next_doubling(window, drift);
+            let predicted = next_doubling(window, 0.0, drift);
             let seen = mean_of(x, window[1], 2.0 * window[1]) - mean_of(x, window[0], window[1]);
             assert!((predicted - seen).abs() < 1e-6 * seen.abs(), "{window:?}: {predicted} against {seen}");
         }
@@ -65,8 +68,21 @@ mod tests {
     }
 
     #[test]
+    fn an_aged_lattice_is_predicted_from_its_own_clock() {
+        // A run that starts at age 200 and averages [12.5, 25] of its own strain: the law in
+        // the lattice's clock, and the run doubled to 50.
+        let x = |t: f64| 3.4 - 0.007 * t.ln();
+        let (age, window) = (200.0, [12.5, 25.0]);
+        let of_run = |a: f64, b: f64| mean_of(x, age + a, age + b);
+        let drift = of_run(18.75, 25.0) - of_run(12.5, 18.75);
+        let seen = of_run(25.0, 50.0) - of_run(12.5, 25.0);
+        let predicted = next_doubling(window, age, drift);
+        assert!((predicted - seen).abs() < 1e-6 * seen.abs(), "{predicted} against {seen}");
+    }
+
+    #[test]
     fn an_empty_window_predicts_nothing() {
-        assert_eq!(next_doubling([10.0, 10.0], 1.0), 0.0);
-        assert_eq!(next_doubling([0.0, 0.0], 1.0), 0.0);
+        assert_eq!(next_doubling([10.0, 10.0], 0.0, 1.0), 0.0);
+        assert_eq!(next_doubling([0.0, 0.0], 5.0, 1.0), 0.0);
     }
 }
