@@ -73,6 +73,13 @@ pub trait Observer: Send {
     }
     /// The replicas' sealed end state ([`crate::run::run_point_continuing`] takes it).
     fn end_state(&mut self, _bytes: Vec<u8>) {}
+    /// Whether the run hands [`Observer::final_snapshot`] the snapshot of its finished search
+    /// (lattice steady-state scenes with an open-ended average), for a point that extends it.
+    fn wants_final_snapshot(&self) -> bool {
+        false
+    }
+    /// The sealed final snapshot ([`crate::run::run_point_extending`] takes it).
+    fn final_snapshot(&mut self, _bytes: Vec<u8>) {}
 }
 
 /// A snapshot handed out by a run, with where it was taken.

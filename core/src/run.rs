@@ -17,6 +17,8 @@ pub mod batch;
 #[cfg(test)]
 mod chain_tests;
 #[cfg(test)]
+mod extend_tests;
+#[cfg(test)]
 mod resume_tests;
 mod state;
 
@@ -193,11 +195,13 @@ const CHUNK_SITE_STEPS: u64 = 1 << 22;
 #[cfg(test)]
 const CHUNK_SITE_STEPS: u64 = 1 << 14;
 
-/// How a scene that can be resumed seals its snapshots, and the snapshot it resumes from.
+/// How a scene that can be resumed seals its snapshots, and the snapshot it resumes from (sealed
+/// as `opened_as` when that is given: the final snapshot of a point it extends).
 #[derive(Debug, Clone, Copy)]
 pub struct Resume<'a> {
     pub identity: &'a str,
     pub from: Option<&'a [u8]>,
+    pub opened_as: Option<&'a str>,
 }
 
 /// Steps a span lasts under `drive` with step `dt`.
@@ -295,14 +299,10 @@ impl<'a, M: Dynamics> Runner<'a, M> {
     /// Lets the runner take snapshots sealed as `identity` when the observer asks; resumes from
     /// `resume`, if given, and returns the reader of its sink's state (the caller restores the
     /// sink, then [`Reader::finish`]es).
-    pub fn resumable<'s>(
-        &mut self,
-        identity: &str,
-        resume: Option<&'s [u8]>,
-    ) -> Result<Option<Reader<'s>>, SnapshotError> {
-        self.identity = Some(identity.to_string());
-        let Some(bytes) = resume else { return Ok(None) };
-        let mut r = Reader::new(snapshot::open(bytes, identity)?);
+    pub fn resumable<'s>(&mut self, resume: Resume<'s>) -> Result<Option<Reader<'s>>, SnapshotError> {
+        self.identity = Some(resume.identity.to_string());
+        let Some(bytes) = resume.from else { return Ok(None) };
+        let mut r = Reader::new(snapshot::open(bytes, resume.opened_as.unwrap_or(resume.identity))?);
         self.restore_state(&mut r)?;
         for m in &mut self.models {
             m.restore_state(&mut r)?;
@@ -319,18 +319,10 @@ impl<'a, M: Dynamics> Runner<'a, M> {
         if !sink.saves() || !self.observer.checkpoint_due() {
             return;
         }
-        let mut w = Writer::new();
-        self.save_state(&mut w);
-        for m in &self.models {
-            if !m.save_state(&mut w) {
-                return;
-            }
-        }
-        w.bytes(&self.scene_state);
-        sink.save(&mut w);
+        let Some(payload) = self.payload(sink) else { return };
         let total = self.planned * self.models.len() as u64;
         self.observer.checkpoint(&Checkpoint {
-            bytes: snapshot::seal(identity, &w.into_payload()),
+            bytes: snapshot::seal(identity, &payload),
             steps: self.steps,
             fraction: (self.done as f64 / total as f64).min(1.0),
             strain: self.models[0].strain(),
@@ -343,6 +335,35 @@ impl<'a, M: Dynamics> Runner<'a, M> {
         if self.observer.wants_final_state() {
             let arrays = arrays(&self.models[0]);
             self.observer.final_state(&arrays);
+        }
+    }
+
+    /// A snapshot's payload: the runner's state, its models', the scene's and its sink's (`None`
+    /// when a model's state is not its own to save).
+    fn payload(&self, sink: &dyn Sink<M>) -> Option<Vec<u8>> {
+        let mut w = Writer::new();
+        self.save_state(&mut w);
+        for m in &self.models {
+            if !m.save_state(&mut w) {
+                return None;
+            }
+        }
+        w.bytes(&self.scene_state);
+        sink.save(&mut w);
+        Some(w.into_payload())
+    }
+
+    /// Hands the observer, if it asks, the snapshot of a finished search (sealed as the final
+    /// snapshot of this point), from which a point that extends it (a tighter target, a larger
+    /// budget) goes on instead of running again ([`run_point_extending`]).
+    pub fn hand_over_final_snapshot(&mut self, sink: &dyn Sink<M>) {
+        let Some(identity) = &self.identity else { return };
+        if !self.observer.wants_final_snapshot() {
+            return;
+        }
+        if let Some(payload) = self.payload(sink) {
+            let bytes = snapshot::seal(&snapshot::final_identity(identity), &payload);
+            self.observer.final_snapshot(bytes);
         }
     }
 
@@ -567,8 +588,8 @@ pub fn run_point_from(
 
 /// [`run_point_from`] for a point that may start from another's end state: `start` is the end
 /// state that [`Observer::end_state`] handed out at the end of the point its `start_from`
-/// names (needed whenever it names one, also to resume). An end state of another point, or one
-/// given to a point that names none, is refused.
+/// names (needed whenever it names one and does not resume from a snapshot). An end state of
+/// another point, or one given to a point that names none, is refused.
 pub fn run_point_continuing(
     spec: &PointSpec,
     observer: &mut dyn Observer,
@@ -578,15 +599,42 @@ pub fn run_point_continuing(
 ) -> Result<Outcome, RunError> {
     let (normalized, point) = prepare(spec)?;
     let identity = snapshot::identity_of(&normalized);
-    let resume = Resume { identity: &identity, from: snapshot };
+    let resume = Resume { identity: &identity, from: snapshot, opened_as: None };
     run_prepared(normalized, &point, observer, parallelism, resume, start)
 }
 
-/// The payload of the end state a point starts from: required when it names a `start_from`,
-/// refused when it does not.
-fn start_payload<'s>(normalized: &PointSpec, start: Option<&'s [u8]>) -> Result<Option<&'s [u8]>, SnapshotError> {
+/// Runs `spec`, a point that extends the finished point `old` (the same point with tighter
+/// targets or a larger budget, [`PointSpec::check_extension`]), from `old`'s final snapshot
+/// ([`Observer::final_snapshot`]) instead of from its start: the outcome is the one a run of
+/// `spec` from its start would have, bit for bit. `start` as for [`run_point_continuing`] (the
+/// end state a chained point started from). A final snapshot of another point is refused.
+pub fn run_point_extending(
+    spec: &PointSpec,
+    observer: &mut dyn Observer,
+    parallelism: Parallelism,
+    old: &PointSpec,
+    final_snapshot: &[u8],
+    start: Option<&[u8]>,
+) -> Result<Outcome, RunError> {
+    let (normalized, point) = prepare(spec)?;
+    let old = old.normalized()?;
+    old.check_extension(&normalized)?;
+    let identity = snapshot::identity_of(&normalized);
+    let sealed = snapshot::final_identity(&snapshot::identity_of(&old));
+    let resume = Resume { identity: &identity, from: Some(final_snapshot), opened_as: Some(&sealed) };
+    run_prepared(normalized, &point, observer, parallelism, resume, start)
+}
+
+/// The payload of the end state a point starts from: required when it names a `start_from` and
+/// does not resume from a snapshot (which holds the state), refused when it names none.
+fn start_payload<'s>(
+    normalized: &PointSpec,
+    start: Option<&'s [u8]>,
+    resuming: bool,
+) -> Result<Option<&'s [u8]>, SnapshotError> {
     match (&normalized.start_from, start) {
         (Some(from), Some(bytes)) => Ok(Some(snapshot::open(bytes, &snapshot::end_identity(from))?)),
+        (Some(_), None) if resuming => Ok(None),
         (Some(from), None) => Err(SnapshotError::Mismatch(format!(
             "the point starts from {from} (start_from): give that point's end state"
         ))),
@@ -622,7 +670,7 @@ pub(crate) fn run_prepared(
     resume: Resume<'_>,
     start: Option<&[u8]>,
 ) -> Result<Outcome, RunError> {
-    let start = start_payload(&normalized, start)?;
+    let start = start_payload(&normalized, start, resume.from.is_some())?;
     if resume.from.is_some() && matches!(point.run, PointRun::LocalYield { .. }) {
         let why =
             format!("{} points by quasi-static yielding run no steps: there is nothing to resume", point.scene.name());

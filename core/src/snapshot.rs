@@ -236,6 +236,11 @@ pub fn identity_of(normalized: &crate::spec::PointSpec) -> String {
     format!("point {digest:016x}")
 }
 
+/// The identity a point's final snapshot is sealed as, for a point that extends it.
+pub fn final_identity(identity: &str) -> String {
+    format!("final of {identity}")
+}
+
 /// The identity a point's end state is sealed as, for the point that continues from it.
 pub fn end_identity(identity: &str) -> String {
     format!("end of {identity}")

@@ -311,11 +311,13 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     for (point_id, spec, attempts) in points {
         let lease_id = uuid::Uuid::new_v4().to_string();
         let snapshot = snapshots::info(&mut tx, point_id).await?;
-        let hand: (bool, Option<i64>, bool) =
-            sqlx::query_as("SELECT keep_state, after_point, hand_on FROM points WHERE id = ?")
-                .bind(point_id)
-                .fetch_one(&mut *tx)
-                .await?;
+        let hand: (bool, Option<i64>, bool, Option<String>) = sqlx::query_as(
+            "SELECT p.keep_state, p.after_point, p.hand_on, o.spec_json FROM points p
+             LEFT JOIN points o ON o.id = p.extends_point WHERE p.id = ?",
+        )
+        .bind(point_id)
+        .fetch_one(&mut *tx)
+        .await?;
         // A resumed lease starts where its snapshot was taken.
         let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
         sqlx::query(
@@ -337,7 +339,7 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     tx.commit().await?;
     expired(&state, &stale).await?;
     let mut replies = Vec::with_capacity(leases.len());
-    for (point_id, lease_id, spec, attempts, snapshot, (keep_state, after_point, hand_on)) in leases {
+    for (point_id, lease_id, spec, attempts, snapshot, (keep_state, after_point, hand_on, extends)) in leases {
         let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
         state.events.send(Event::Point { point_id, status: "leased".into(), progress, attempts });
         let sweep_id = first_sweep(&state.db.read, point_id).await;
@@ -352,6 +354,15 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
             "leased"
         );
         let spec: Value = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
+        // An extension with no snapshot of its own goes on from the final snapshot of the point
+        // it extends (`spec`), downloaded from `url`.
+        let extends = match extends.filter(|_| snapshot.is_none()) {
+            Some(old) => Some(json!({
+                "spec": serde_json::from_str::<Value>(&old).map_err(anyhow::Error::from)?,
+                "url": format!("/api/worker/points/{point_id}/extend-from"),
+            })),
+            None => None,
+        };
         replies.push(json!({
             "point_id": point_id,
             "lease_id": lease_id,
@@ -374,6 +385,7 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
             // A later point of a chain waits: upload the end state
             // (PUT /api/worker/points/{id}/end-state) before the result.
             "hand_on": hand_on,
+            "extends": extends,
         }));
     }
     if req.max_points.is_none() {

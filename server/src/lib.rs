@@ -13,6 +13,7 @@ pub mod error;
 pub mod events;
 pub mod expand;
 pub mod export;
+pub mod extend;
 pub mod figure;
 pub mod fits;
 pub mod lease;
@@ -93,6 +94,7 @@ pub fn app(state: AppState) -> Router {
         .merge(export::router())
         .merge(fits::router())
         .merge(points::router())
+        .merge(extend::router())
         .merge(lease::router())
         .merge(snapshots::router(state.config.max_snapshot_mib * 1024 * 1024))
         .merge(states::router(state.config.max_snapshot_mib * 1024 * 1024))

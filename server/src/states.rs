@@ -33,11 +33,73 @@ use crate::AppState;
 
 pub fn router(max_bytes: usize) -> Router<AppState> {
     Router::new()
-        .route("/api/worker/points/{id}/state", put(upload))
-        .route("/api/worker/points/{id}/end-state", put(upload_end_state))
+        .route("/api/worker/points/{id}/state", put(|s, p, q, b| upload(&FINAL_STATE, s, p, q, b)))
+        .route("/api/worker/points/{id}/end-state", put(|s, p, q, b| upload(&END_STATE, s, p, q, b)))
         .route("/api/worker/points/{id}/start-state", get(download_start_state))
+        .route("/api/worker/points/{id}/final-snapshot", put(|s, p, q, b| upload(&FINAL_SNAPSHOT, s, p, q, b)))
+        .route("/api/worker/points/{id}/extend-from", get(download_extended))
         .route("/api/points/{id}/state.npz", get(download))
         .layer(DefaultBodyLimit::max(max_bytes))
+}
+
+/// What a worker uploads for the point it leases, before the result.
+struct Upload {
+    /// The field a refusal names, and what the body must be.
+    field: &'static str,
+    allowed: &'static str,
+    valid: fn(&[u8]) -> bool,
+    path_of: fn(&FsPath, i64) -> PathBuf,
+    /// What the log says when it is kept.
+    kept: &'static str,
+}
+
+fn sealed_as(bytes: &[u8], prefix: &str) -> bool {
+    yieldsweep_core::snapshot::identity_in(bytes).is_ok_and(|i| i.starts_with(prefix))
+}
+
+const FINAL_STATE: Upload = Upload {
+    field: "state",
+    allowed: "the point's final state as an .npz archive",
+    // A zip archive begins with a local file header.
+    valid: |b| b.starts_with(b"PK\x03\x04"),
+    path_of: file,
+    kept: "final state kept",
+};
+const END_STATE: Upload = Upload {
+    field: "end_state",
+    allowed: "the point's sealed end state",
+    valid: |b| sealed_as(b, "end of "),
+    path_of: end_file,
+    kept: "end state kept",
+};
+const FINAL_SNAPSHOT: Upload = Upload {
+    field: "final_snapshot",
+    allowed: "the point's sealed final snapshot",
+    valid: |b| sealed_as(b, "final of "),
+    path_of: final_file,
+    kept: "final snapshot kept",
+};
+
+/// Keeps what a worker uploads for the point it leases, written atomically; refused (422,
+/// naming the field) when it is not what `kind` takes.
+async fn upload(
+    kind: &'static Upload,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Query(q): Query<LeaseQuery>,
+    body: Bytes,
+) -> Result<Json<Value>, ApiError> {
+    let report = open_report(&state, &id, &q.lease_id).await?;
+    let point_id = report.point_id;
+    drop(report);
+    if !(kind.valid)(&body) {
+        return Err(SpecError::query(kind.field, format!("not {}", kind.allowed), kind.allowed).into());
+    }
+    let path = (kind.path_of)(&state.config.data_dir, point_id);
+    yieldsweep_core::snapshot::write_file(&path, &body)
+        .map_err(|e| anyhow::Error::from(e).context(format!("writing {}", path.display())))?;
+    tracing::info!(point_id, lease_id = q.lease_id, bytes = body.len(), "{}", kind.kept);
+    Ok(Json(json!({ "kept": true, "bytes": body.len() })))
 }
 
 /// Where a point's final state is kept.
@@ -60,48 +122,52 @@ pub fn end_state(data_dir: &FsPath, point_id: i64) -> Option<u64> {
     std::fs::metadata(end_file(data_dir, point_id)).ok().map(|m| m.len())
 }
 
+/// Where a point's final snapshot is kept, for a point that extends it.
+pub fn final_file(data_dir: &FsPath, point_id: i64) -> PathBuf {
+    data_dir.join("states").join(format!("{point_id}.final"))
+}
+
+/// The size of a point's kept final snapshot, if there is one.
+pub fn final_snapshot(data_dir: &FsPath, point_id: i64) -> Option<u64> {
+    std::fs::metadata(final_file(data_dir, point_id)).ok().map(|m| m.len())
+}
+
+/// The final snapshot a leased extension goes on from: that of the point it extends.
+async fn download_extended(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Query(q): Query<LeaseQuery>,
+) -> Result<Response, ApiError> {
+    let mut report = open_report(&state, &id, &q.lease_id).await?;
+    let (extends,): (Option<i64>,) = sqlx::query_as("SELECT extends_point FROM points WHERE id = ?")
+        .bind(report.point_id)
+        .fetch_one(&mut *report.tx)
+        .await?;
+    let point_id = report.point_id;
+    drop(report);
+    let Some(old) = extends else {
+        return Err(ApiError::Absent(format!("point {point_id} extends no other point")));
+    };
+    serve_file(&final_file(&state.config.data_dir, old), || {
+        format!("point {old}, which point {point_id} extends, kept no final snapshot")
+    })
+}
+
+/// A kept file's bytes, or 404 with `absent` as the reason.
+fn serve_file(path: &FsPath, absent: impl FnOnce() -> String) -> Result<Response, ApiError> {
+    match std::fs::read(path) {
+        Ok(bytes) => Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes).into_response()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(ApiError::Absent(absent())),
+        Err(e) => Err(anyhow::Error::from(e).context(format!("reading {}", path.display())).into()),
+    }
+}
+
 /// Removes a point's end state once no successor waits for it.
 pub fn forget_end_state(data_dir: &FsPath, point_id: i64) -> std::io::Result<()> {
     match std::fs::remove_file(end_file(data_dir, point_id)) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
         _ => Ok(()),
     }
-}
-
-async fn upload_end_state(
-    State(state): State<AppState>,
-    Path(id): Path<String>,
-    Query(q): Query<LeaseQuery>,
-    body: Bytes,
-) -> Result<Json<Value>, ApiError> {
-    let sealed = yieldsweep_core::snapshot::identity_in(&body).ok();
-    let valid = sealed
-        .is_some_and(|i| i.starts_with("end of "))
-        .then_some(())
-        .ok_or_else(|| SpecError::query("end_state", "not an end state", "the point's sealed end state"));
-    keep_upload(&state, &id, &q, &body, valid, end_file, "end state kept").await
-}
-
-/// Keeps what a worker uploads for the point it leases (refused unless `valid`), written
-/// atomically where `path_of` puts it.
-async fn keep_upload(
-    state: &AppState,
-    id: &str,
-    q: &LeaseQuery,
-    body: &[u8],
-    valid: Result<(), SpecError>,
-    path_of: fn(&FsPath, i64) -> PathBuf,
-    what: &'static str,
-) -> Result<Json<Value>, ApiError> {
-    let report = open_report(state, id, &q.lease_id).await?;
-    let point_id = report.point_id;
-    drop(report);
-    valid?;
-    let path = path_of(&state.config.data_dir, point_id);
-    yieldsweep_core::snapshot::write_file(&path, body)
-        .map_err(|e| anyhow::Error::from(e).context(format!("writing {}", path.display())))?;
-    tracing::info!(point_id, lease_id = q.lease_id, bytes = body.len(), "{what}");
-    Ok(Json(json!({ "kept": true, "bytes": body.len() })))
 }
 
 /// The end state a leased point of a chain starts from: its predecessor's.
@@ -122,28 +188,9 @@ async fn download_start_state(
             "point {point_id} starts from the uniform state, not from another point"
         )));
     };
-    let path = end_file(&state.config.data_dir, before);
-    match std::fs::read(&path) {
-        Ok(bytes) => Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes).into_response()),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            Err(ApiError::Absent(format!("point {before}, which point {point_id} starts from, kept no end state")))
-        }
-        Err(e) => Err(anyhow::Error::from(e).context(format!("reading {}", path.display())).into()),
-    }
-}
-
-async fn upload(
-    State(state): State<AppState>,
-    Path(id): Path<String>,
-    Query(q): Query<LeaseQuery>,
-    body: Bytes,
-) -> Result<Json<Value>, ApiError> {
-    // A zip archive begins with a local file header.
-    let valid = body
-        .starts_with(b"PK\x03\x04")
-        .then_some(())
-        .ok_or_else(|| SpecError::query("state", "not an .npz archive", "the point's final state as an .npz archive"));
-    keep_upload(&state, &id, &q, &body, valid, file, "final state kept").await
+    serve_file(&end_file(&state.config.data_dir, before), || {
+        format!("point {before}, which point {point_id} starts from, kept no end state")
+    })
 }
 
 async fn download(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {

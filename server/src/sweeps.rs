@@ -8,13 +8,13 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde::Serialize;
 use serde_json::{json, Value};
-use sqlx::SqlitePool;
+use sqlx::{SqliteConnection, SqlitePool};
 use yieldsweep_core::SOLVER_VERSION;
 
 use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::events::Event;
-use crate::expand::{expand, parse_body};
+use crate::expand::{expand, parse_body, PlannedPoint};
 use crate::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -111,6 +111,40 @@ pub async fn summary(pool: &SqlitePool, id: i64) -> Result<Summary, ApiError> {
     Ok(Summary { id, name, scene, created_at, cancelled_at, status, counts, reused })
 }
 
+/// What a new point is linked to: the point a chained one starts from, the point an extension
+/// goes on from (and keeps its state to be extended again).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Links {
+    pub after_point: Option<i64>,
+    pub extends_point: Option<i64>,
+}
+
+/// Stores a new, queued point; returns its id.
+pub async fn insert_point(
+    conn: &mut SqliteConnection,
+    p: &PlannedPoint,
+    now: i64,
+    links: Links,
+) -> Result<i64, sqlx::Error> {
+    let (id,): (i64,) = sqlx::query_as(
+        "INSERT INTO points (key, spec_json, seed, solver_version, created_at, updated_at, after_point, extends_point,
+                             keep_state)
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
+    )
+    .bind(&p.key)
+    .bind(&p.canonical)
+    .bind(p.seed as i64)
+    .bind(SOLVER_VERSION)
+    .bind(now)
+    .bind(now)
+    .bind(links.after_point)
+    .bind(links.extends_point)
+    .bind(links.extends_point.is_some())
+    .fetch_one(conn)
+    .await?;
+    Ok(id)
+}
+
 /// Parses `{id}` of a route, answering 404 for anything that is not an id.
 pub fn parse_id(what: &'static str, raw: &str) -> Result<i64, ApiError> {
     raw.parse().map_err(|_| ApiError::not_found(what, raw))
@@ -136,19 +170,8 @@ async fn create(State(state): State<AppState>, body: Bytes) -> Result<(StatusCod
             sqlx::query_as("SELECT id, status FROM points WHERE key = ?").bind(&p.key).fetch_optional(&mut *tx).await?;
         let (point_id, was_done) = match existing {
             None => {
-                let (id,): (i64,) = sqlx::query_as(
-                    "INSERT INTO points (key, spec_json, seed, solver_version, created_at, updated_at, after_point)
-                     VALUES (?, ?, ?, ?, ?, ?, ?) RETURNING id",
-                )
-                .bind(&p.key)
-                .bind(&p.canonical)
-                .bind(p.seed as i64)
-                .bind(SOLVER_VERSION)
-                .bind(now)
-                .bind(now)
-                .bind(p.after.map(|a| stored[a].0))
-                .fetch_one(&mut *tx)
-                .await?;
+                let links = Links { after_point: p.after.map(|a| stored[a].0), ..Links::default() };
+                let id = insert_point(&mut tx, p, now, links).await?;
                 new += 1;
                 (id, false)
             }

@@ -119,6 +119,15 @@ struct Lease {
     /// The next point of a chain waits: upload the end state before the result.
     #[serde(default)]
     hand_on: bool,
+    /// An extension: the point it extends, whose final snapshot it goes on from.
+    #[serde(default)]
+    extends: Option<Extends>,
+}
+
+#[derive(Debug, Deserialize)]
+struct Extends {
+    spec: PointSpec,
+    url: String,
 }
 
 #[derive(Debug, Deserialize)]
@@ -185,9 +194,19 @@ struct LeaseObserver {
     final_state: Option<Arc<Mutex<Option<Vec<Array>>>>>,
     /// Where the end state goes when a later point of a chain waits for it.
     end_state: Option<Arc<Mutex<Option<Vec<u8>>>>>,
+    /// Where the final snapshot goes when the lease asks to keep the state.
+    final_snapshot: Option<Arc<Mutex<Option<Vec<u8>>>>>,
 }
 
 impl Observer for LeaseObserver {
+    fn wants_final_snapshot(&self) -> bool {
+        self.final_snapshot.is_some()
+    }
+    fn final_snapshot(&mut self, bytes: Vec<u8>) {
+        if let Some(slot) = &self.final_snapshot {
+            *slot.lock().expect("lock") = Some(bytes);
+        }
+    }
     fn wants_end_state(&self) -> bool {
         self.end_state.is_some()
     }
@@ -428,6 +447,8 @@ struct Running {
     final_state: Option<Arc<Mutex<Option<Vec<Array>>>>>,
     /// The end state, when a later point of a chain waits for it.
     end_state: Option<Arc<Mutex<Option<Vec<u8>>>>>,
+    /// The final snapshot, when the lease asks to keep the state.
+    final_snapshot: Option<Arc<Mutex<Option<Vec<u8>>>>>,
 }
 
 impl Running {
@@ -448,30 +469,16 @@ impl Running {
         });
         let final_state = lease.keep_state.then(|| Arc::new(Mutex::new(None)));
         let end_state = lease.hand_on.then(|| Arc::new(Mutex::new(None)));
+        let final_snapshot = lease.keep_state.then(|| Arc::new(Mutex::new(None)));
         let observer = LeaseObserver {
             shared: Arc::clone(&shared),
             stop: Arc::clone(&halt),
             snapshots,
             final_state: final_state.clone(),
             end_state: end_state.clone(),
+            final_snapshot: final_snapshot.clone(),
         };
-        (Self { lease, shared, halt, lost: false, snapshot, final_state, end_state }, observer)
-    }
-
-    /// Uploads the end state, if a later point of a chain waits for it and the run handed it
-    /// over (without it, the server runs the point again).
-    fn upload_end_state(&self, client: &Client) {
-        let Some(bytes) = self.end_state.as_ref().and_then(|s| s.lock().expect("lock").take()) else { return };
-        if self.lost {
-            return;
-        }
-        let id = self.lease.point_id;
-        let path = format!("/api/worker/points/{id}/end-state");
-        match client.put_bytes(&path, &[("lease_id", &self.lease.lease_id)], &bytes) {
-            Ok(Reply::Ok(_)) => eprintln!("worker: point {id}: end state sent ({} bytes)", bytes.len()),
-            Ok(Reply::Refused(code, why)) => eprintln!("worker: point {id}: end state refused ({code}): {why}"),
-            Err(e) => eprintln!("worker: point {id}: end state not delivered: {e:#}"),
-        }
+        (Self { lease, shared, halt, lost: false, snapshot, final_state, end_state, final_snapshot }, observer)
     }
 
     /// Uploads the final state as an `.npz` archive, if the lease asks to keep it and the run
@@ -488,6 +495,27 @@ impl Running {
             Ok(Reply::Ok(_)) => eprintln!("worker: point {id}: final state sent ({} bytes)", bytes.len()),
             Ok(Reply::Refused(code, why)) => eprintln!("worker: point {id}: final state refused ({code}): {why}"),
             Err(e) => eprintln!("worker: point {id}: final state not delivered: {e:#}"),
+        }
+    }
+
+    /// Uploads the end state, if a later point of a chain waits for it (without it, the server
+    /// runs the point again), and the final snapshot, if the lease asks to keep the state; each
+    /// only if the run handed it over.
+    fn upload_sealed_states(&self, client: &Client) {
+        let id = self.lease.point_id;
+        for (slot, route, what) in
+            [(&self.end_state, "end-state", "end state"), (&self.final_snapshot, "final-snapshot", "final snapshot")]
+        {
+            let Some(bytes) = slot.as_ref().and_then(|s| s.lock().expect("lock").take()) else { continue };
+            if self.lost {
+                return;
+            }
+            let path = format!("/api/worker/points/{id}/{route}");
+            match client.put_bytes(&path, &[("lease_id", &self.lease.lease_id)], &bytes) {
+                Ok(Reply::Ok(_)) => eprintln!("worker: point {id}: {what} sent ({} bytes)", bytes.len()),
+                Ok(Reply::Refused(code, why)) => eprintln!("worker: point {id}: {what} refused ({code}): {why}"),
+                Err(e) => eprintln!("worker: point {id}: {what} not delivered: {e:#}"),
+            }
         }
     }
 
@@ -578,7 +606,8 @@ fn run_leased(
             None
         }
     });
-    // A point of a chain cannot start without the end state of the one before.
+    // A point of a chain cannot start without the end state of the one before, nor an
+    // extension without the final snapshot of the point it extends (unless it resumes).
     let start = match &lease.start_state {
         None => None,
         Some(from) => match client.get_snapshot(&from.url, &lease.lease_id) {
@@ -590,25 +619,30 @@ fn run_leased(
                 Some(bytes)
             }
             Err(e) => {
-                // Another attempt may find it (the server restarting): a failure to retry.
                 let reason = format!("no end state of point {} to start from: {e:#}", from.after_point);
-                eprintln!("worker: point {}: {reason}", lease.point_id);
-                let body = json!({ "lease_id": lease.lease_id, "reason": reason, "retry": true });
-                let patience = Duration::from_millis(lease.heartbeat_ms * 3);
-                let path = format!("/api/worker/points/{}/failure", lease.point_id);
-                if let Err(e) = client.post_patiently(&path, &body, patience) {
-                    eprintln!("worker: point {}: failure not delivered: {e:#}", lease.point_id);
-                }
-                return Ok(());
+                return fail_to_retry(client, &lease, &reason);
             }
         },
+    };
+    let extended = match (&lease.extends, &resume) {
+        (Some(old), None) => match client.get_snapshot(&old.url, &lease.lease_id) {
+            Ok(bytes) => {
+                eprintln!("worker: point {}: going on from the final snapshot of the point it extends", lease.point_id);
+                Some((old.spec.clone(), bytes))
+            }
+            Err(e) => return fail_to_retry(client, &lease, &format!("no final snapshot to go on from: {e:#}")),
+        },
+        _ => None,
     };
     let (mut running, mut observer) = Running::new(lease, Some((checkpoint_every, stop)));
     let solver = {
         let spec = running.lease.spec.clone();
         thread::spawn(move || {
-            use yieldsweep_core::run::run_point_continuing;
+            use yieldsweep_core::run::{run_point_continuing, run_point_extending};
             let start = start.as_deref();
+            if let Some((old, bytes)) = &extended {
+                return run_point_extending(&spec, &mut observer, parallelism, old, bytes, start);
+            }
             match run_point_continuing(&spec, &mut observer, parallelism, resume.as_deref(), start) {
                 Err(RunError::Snapshot(e)) if resume.is_some() => {
                     eprintln!("worker: the point's snapshot cannot be used ({e}); running it from its start");
@@ -638,9 +672,22 @@ fn run_leased(
     } else {
         // While the lease is still the point's: the result ends it.
         running.upload_final_state(client);
-        running.upload_end_state(client);
+        running.upload_sealed_states(client);
     }
     running.report(client, outcome);
+    Ok(())
+}
+
+/// Reports that a leased point cannot start now (what it starts from could not be downloaded),
+/// as a failure another attempt may not have (the server restarting).
+fn fail_to_retry(client: &Client, lease: &Lease, reason: &str) -> Result<()> {
+    eprintln!("worker: point {}: {reason}", lease.point_id);
+    let body = json!({ "lease_id": lease.lease_id, "reason": reason, "retry": true });
+    let patience = Duration::from_millis(lease.heartbeat_ms * 3);
+    let path = format!("/api/worker/points/{}/failure", lease.point_id);
+    if let Err(e) = client.post_patiently(&path, &body, patience) {
+        eprintln!("worker: point {}: failure not delivered: {e:#}", lease.point_id);
+    }
     Ok(())
 }
 

@@ -179,7 +179,7 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, parallelism: Parallelis
                 };
                 let PointRun::OneSite { params, protocol } = point.run.clone() else {
                     let identity = crate::snapshot::identity_of(&normalized);
-                    let resume = Resume { identity: &identity, from: None };
+                    let resume = Resume { identity: &identity, from: None, opened_as: None };
                     let result = run_prepared(normalized, &point, &mut *observer, parallelism, resume, None);
                     source.done(key, result);
                     continue;
@@ -196,7 +196,7 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, parallelism: Parallelis
                     // A panic must still report, or the batch would wait for this lane forever
                     // (and a worker would keep its leases alive): the point fails instead.
                     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        let resume = Resume { identity: "", from: None };
+                        let resume = Resume { identity: "", from: None, opened_as: None };
                         scenes::steady::run(vec![view], &point, &protocol, &[], &mut *observer, resume)
                             .and_then(|r| finish(normalized, &point, r))
                     }))

@@ -88,6 +88,9 @@ fn a_chained_point_resumes_from_its_snapshots() {
     for snap in [&keeper.kept[0], &keeper.kept[keeper.kept.len() / 2], keeper.kept.last().unwrap()] {
         let resumed = run_point_continuing(&next, &mut Silent, Parallelism::Serial, Some(&snap.bytes), Some(&end));
         assert_eq!(resumed.unwrap(), whole, "resumed at strain {:.3}", snap.strain);
+        // The snapshot holds the state: the end state is not needed to resume.
+        let resumed = run_point_continuing(&next, &mut Silent, Parallelism::Serial, Some(&snap.bytes), None);
+        assert_eq!(resumed.unwrap(), whole, "resumed at strain {:.3} without the end state", snap.strain);
     }
 }
 

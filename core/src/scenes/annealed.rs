@@ -209,7 +209,7 @@ pub fn run<R: Real>(
         Loading { bin_steps, plateau_start, bins: Vec::new(), bin: (0.0, 0), plateau: Vec::new(), step: 0 };
     let mut kept = Kept::default();
     runner.scene_state = kept.save();
-    if let Some(mut r) = runner.resumable(resume.identity, resume.from)? {
+    if let Some(mut r) = runner.resumable(resume)? {
         kept = Kept::restore(&runner.scene_state)?;
         match kept.stage {
             PREPARE => flow.restore_state(&mut r)?,

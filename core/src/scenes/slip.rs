@@ -118,7 +118,7 @@ pub fn run<R: Real>(
         last_map: Vec::new(),
     };
     runner.scene_state = kept.save();
-    if let Some(mut r) = runner.resumable(resume.identity, resume.from)? {
+    if let Some(mut r) = runner.resumable(resume)? {
         avg.restore_state(&mut r)?;
         r.finish()?;
         kept = Kept::restore(&runner.scene_state)?;

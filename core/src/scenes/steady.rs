@@ -96,12 +96,17 @@ pub fn run<M: Dynamics + Fields>(
     let mut avg = Averager::new(protocol, drive, dt, replicas).aged(age);
     let mut kept = Kept { start_strain: runner.model().strain(), ..Kept::default() };
     runner.scene_state = kept.save();
-    if let Some(mut r) = runner.resumable(resume.identity, resume.from)? {
+    if let Some(mut r) = runner.resumable(resume)? {
         avg.restore_state(&mut r)?;
         r.finish()?;
         kept = Kept::restore(&runner.scene_state)?;
     }
     avg.transient(&mut runner, protocol.window)?;
+    if protocol.window.is_none() {
+        // A finished open-ended average: a point with tighter targets or a larger budget goes
+        // on from here.
+        runner.hand_over_final_snapshot(&avg);
+    }
     if let Some(window) = protocol.window {
         let n_window = steps(window).max(1);
         if !kept.opened {

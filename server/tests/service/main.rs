@@ -1,10 +1,11 @@
 //! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
-//! `chains`, `fits`, `metrics`), access control (`auth`), sweep specs fuzzed (`fuzz`), and the real
+//! `chains`, `extend`, `fits`, `metrics`), access control (`auth`), sweep specs fuzzed (`fuzz`), and the real
 //! binaries across processes (`processes`).
 
 mod api;
 mod auth;
 mod chains;
+mod extend;
 mod fits;
 mod fuzz;
 mod harness;

@@ -1,6 +1,6 @@
 //! An averager's state in a [`snapshot`](crate::snapshot) payload, and back: its tracks, where
-//! its window began, how far its search got, the last check's decision and whether the budget
-//! stopped it. The protocol, drive and time step are the point's, given again on restore.
+//! its window began, how far its search got, the last check's decision, whether the budget
+//! stopped it, and the age of the replicas when it began (a chained point's). The protocol, drive and time step are the point's, given again on restore.
 
 use super::{Averager, Decision, Drift};
 use crate::run::{Dynamics, Sample, Sink};
@@ -73,6 +73,7 @@ impl Averager {
             None => w.u32(0),
         }
         w.u32(u32::from(self.stopped_by_budget));
+        w.f64(self.age);
     }
 
     /// Replaces the state by the one [`Averager::save_state`] wrote (for an averager of the
@@ -109,6 +110,7 @@ impl Averager {
             }
         };
         self.stopped_by_budget = r.u32()? != 0;
+        self.age = r.f64()?;
         Ok(())
     }
 }
