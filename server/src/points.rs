@@ -53,8 +53,11 @@ async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
         .bind(id)
         .fetch_all(&state.db.read)
         .await?;
-    let (after_point,): (Option<i64>,) =
-        sqlx::query_as("SELECT after_point FROM points WHERE id = ?").bind(id).fetch_one(&state.db.read).await?;
+    let (after_point, extends_point): (Option<i64>, Option<i64>) =
+        sqlx::query_as("SELECT after_point, extends_point FROM points WHERE id = ?")
+            .bind(id)
+            .fetch_one(&state.db.read)
+            .await?;
     let next: Vec<(i64,)> = sqlx::query_as("SELECT id FROM points WHERE after_point = ? ORDER BY id")
         .bind(id)
         .fetch_all(&state.db.read)
@@ -77,6 +80,8 @@ async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
         // this one's.
         "after_point": after_point,
         "next_points": next.into_iter().map(|(n,)| n).collect::<Vec<_>>(),
+        // An extension: the point whose final snapshot it went on from.
+        "extends_point": extends_point,
     })))
 }
 

@@ -32,6 +32,16 @@ function scalarText(s, unit) {
   return `${fmt(s.value)}${err}${sys}${tau}`;
 }
 
+/** Where a point of a chain started, what continued it, what it extends. */
+function chainLinks(point) {
+  const link = (n) => h("a", { href: `/points/${n}` }, n);
+  const parts = [];
+  if (point.after_point != null) parts.push("starts from the end state of point ", link(point.after_point));
+  if (point.next_points?.length) parts.push(parts.length ? " · " : "", "continued by point ", point.next_points.map(link));
+  if (point.extends_point != null) parts.push(parts.length ? " · " : "", "extends point ", link(point.extends_point));
+  return parts.length ? h("p", { class: "muted chain" }, ...parts) : "";
+}
+
 function definitions(entries) {
   return h("dl", { class: "params" }, entries.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, typeof v === "object" ? JSON.stringify(v) : fmt(v))]));
 }
@@ -53,6 +63,7 @@ export async function render(main, id) {
         point.phase ? ` · ${point.phase}` : "", ` · attempts ${point.attempts}`, " · ",
         progressBar(point.status === "done" ? 1 : point.progress, `progress of point ${id}`),
         point.sweeps?.length ? h("span", {}, " · sweep ", point.sweeps.map((s) => h("a", { href: `/sweeps/${s}` }, s))) : ""),
+      chainLinks(point),
       point.last_error ? h("p", { class: "form-error" }, point.last_error) : "");
     const scalars = point.result?.scalars ?? [];
     results.replaceChildren(
