@@ -2,7 +2,7 @@
 with tokens of its own (given by environment, so it writes no token files), and JSON over HTTP
 with the API token.
 
-Used by scripts/reproduce-paper and scripts/bench-throughput.
+Used by scripts/reproduce-paper, scripts/bench-throughput and scripts/continuation-study.
 """
 import json
 import os
@@ -14,10 +14,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 class Service:
-    """yieldsweep-server on 127.0.0.1 (a free port) with `workers` local workers; `stop()` ends it."""
+    """yieldsweep-server on 127.0.0.1 (a free port) with `workers` local workers, on the data
+    directory `data` (a fresh one by default); `stop()` ends it."""
 
-    def __init__(self, workers, prefix="yieldsweep-", stderr=None):
-        self.data = tempfile.mkdtemp(prefix=prefix)
+    def __init__(self, workers, prefix="yieldsweep-", stderr=None, data=None):
+        self.data = data or tempfile.mkdtemp(prefix=prefix)
         self.token = "script-api-" + os.urandom(16).hex()
         env = dict(os.environ, YIELDSWEEP_API_TOKEN=self.token, YIELDSWEEP_WORKER_TOKEN="script-worker-" + os.urandom(16).hex())
         self.process = subprocess.Popen(
