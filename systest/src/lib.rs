@@ -17,6 +17,29 @@ pub fn serial() -> MutexGuard<'static, ()> {
     LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
+/// Steps per second at which the worker runs a lattice point of `replicas` replicas at L = 64 on
+/// this machine, on one core, measured on a short point (process start included). Tests that
+/// count on a point outlasting some intervals size it from this rather than from the machine
+/// they were written on (this one ran them twice as fast as that one).
+pub fn lattice_steps_per_second(replicas: u32) -> f64 {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let file = dir.path().join("calibration.json");
+    // 4000 steps: gd 0.1, dt 0.01, a strain of 4.
+    let spec = serde_json::json!({ "model": "lattice", "L": 64, "gd": 0.1, "replicas": replicas,
+                                   "transient_strain": 0, "window_strain": 4, "series_points": 0 });
+    std::fs::write(&file, spec.to_string()).expect("writing the calibration point");
+    let started = Instant::now();
+    let out = std::process::Command::new(&binaries::binaries().worker)
+        .args(["run", "--quiet"])
+        .arg(&file)
+        .output()
+        .expect("running the worker");
+    assert!(out.status.success(), "the calibration point failed: {}", String::from_utf8_lossy(&out.stderr));
+    let rate = 4000.0 / started.elapsed().as_secs_f64();
+    eprintln!("measured: {rate:.0} lattice steps per second (L = 64, {replicas} replicas, one core)");
+    rate
+}
+
 /// Polls `check` every 100 ms until it returns `Some`, for at most `seconds`.
 pub fn wait_for<T>(seconds: u64, what: &str, mut check: impl FnMut() -> Option<T>) -> T {
     let deadline = Instant::now() + Duration::from_secs(seconds);

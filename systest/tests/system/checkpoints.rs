@@ -8,15 +8,18 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use serde_json::{json, Value};
 use yieldsweep_systest::binaries::binaries;
 use yieldsweep_systest::service::{write_worker_token, Server, ServerConfig, Workers};
-use yieldsweep_systest::{free_port, serial, wait_for};
+use yieldsweep_systest::{free_port, lattice_steps_per_second, serial, wait_for};
 
 /// Seconds between snapshots (`--checkpoint-minutes 0.01`).
 const INTERVAL: f64 = 0.6;
 
-/// About 8 s of one core: long enough for three interruptions.
-fn point() -> Value {
+/// About 8 s of one core on this machine (at `rate` steps per second): long enough for three
+/// interruptions.
+fn point(rate: f64) -> Value {
+    // The search runs a strain of 4 (or 8), the window the rest; a step is a strain of 0.001.
+    let window = (8.0 * rate * 0.001 - 4.0).max(8.0).round();
     json!({ "model": "lattice", "L": 64, "gd": 0.1, "replicas": 2, "min_strain": 4,
-            "max_strain": 8, "window_strain": 8, "series_points": 100 })
+            "max_strain": 8, "window_strain": window, "series_points": 100 })
 }
 
 fn now_ms() -> i64 {
@@ -30,6 +33,7 @@ fn saved_at(point: &Value) -> i64 {
 #[test]
 fn a_point_killed_and_stopped_resumes_from_its_snapshots_bit_identical() {
     let _serial = serial();
+    let rate = lattice_steps_per_second(2);
     let dir = tempfile::tempdir().unwrap();
     let config = ServerConfig {
         data_dir: dir.path().join("data"),
@@ -45,7 +49,7 @@ fn a_point_killed_and_stopped_resumes_from_its_snapshots_bit_identical() {
     workers.spawn();
     let sweep = server
         .api
-        .submit(&json!({ "name": "checkpoints", "base": point(), "axes": { "alpha": [0.3] }, "keep_state": true }));
+        .submit(&json!({ "name": "checkpoints", "base": point(rate), "axes": { "alpha": [0.3] }, "keep_state": true }));
     let id = server.api.points(sweep)[0]["id"].as_i64().unwrap();
     let mut last = 0;
     for interruption in ["SIGKILL", "SIGKILL", "SIGTERM"] {

@@ -286,9 +286,10 @@ fn a_point_longer_than_the_time_limit_completes_across_array_tasks_bit_identical
         return;
     };
     let (cluster, api) = (&setup.cluster, &setup.server.api);
-    // About 100 s of one core: more than two tasks' 40 s at most.
+    // About 100 s of one core on this machine: more than two tasks' 40 s at most.
+    let window = (100.0 * yieldsweep_systest::lattice_steps_per_second(2) * 0.001 - 40.0).max(240.0).round();
     let spec = serde_json::json!({ "model": "lattice", "L": 64, "gd": 0.1, "replicas": 2,
-                                   "transient_strain": 40, "window_strain": 240, "series_points": 100 });
+                                   "transient_strain": 40, "window_strain": window, "series_points": 100 });
     let sweep = api.submit(&serde_json::json!({ "name": "time limits", "base": spec, "axes": { "alpha": [0.3] } }));
     let id = api.points(sweep)[0]["id"].as_i64().unwrap();
     // The uninterrupted run, offline, on the other core meanwhile.
