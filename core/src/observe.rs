@@ -65,7 +65,7 @@ pub trait Observer: Send {
     /// The first replica's state at the end of the run, as arrays
     /// ([`crate::scenes::Fields::final_arrays`]; none for the one-site model), e.g. for
     /// [`crate::npy::archive`].
-    fn final_state(&mut self, _arrays: &[crate::npy::Array]) {}
+    fn final_state(&mut self, _arrays: Vec<crate::npy::Array>) {}
     /// Whether the run hands [`Observer::end_state`] its replicas' state when its stepping
     /// ends, for a point that continues from it (`start_from`; lattice steady-state scenes).
     fn wants_end_state(&self) -> bool {

@@ -334,7 +334,7 @@ impl<'a, M: Dynamics> Runner<'a, M> {
     pub fn hand_over_final_state(&mut self, arrays: impl FnOnce(&M) -> Vec<crate::npy::Array>) {
         if self.observer.wants_final_state() {
             let arrays = arrays(&self.models[0]);
-            self.observer.final_state(&arrays);
+            self.observer.final_state(arrays);
         }
     }
 

@@ -106,8 +106,8 @@ impl Observer for StderrProgress {
         self.final_state.is_some()
     }
 
-    fn final_state(&mut self, arrays: &[Array]) {
-        self.final_state = Some(Some(arrays.to_vec()));
+    fn final_state(&mut self, arrays: Vec<Array>) {
+        self.final_state = Some(Some(arrays));
     }
 
     fn wants_end_state(&self) -> bool {

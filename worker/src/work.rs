@@ -218,9 +218,9 @@ impl Observer for LeaseObserver {
     fn wants_final_state(&self) -> bool {
         self.final_state.is_some()
     }
-    fn final_state(&mut self, arrays: &[Array]) {
+    fn final_state(&mut self, arrays: Vec<Array>) {
         if let Some(slot) = &self.final_state {
-            *slot.lock().expect("lock") = Some(arrays.to_vec());
+            *slot.lock().expect("lock") = Some(arrays);
         }
     }
     fn progress(&mut self, p: &Progress) {
