@@ -109,7 +109,7 @@ pub fn file(data_dir: &FsPath, point_id: i64) -> PathBuf {
 
 /// The size of a point's kept final state, if there is one.
 pub fn kept(data_dir: &FsPath, point_id: i64) -> Option<u64> {
-    std::fs::metadata(file(data_dir, point_id)).ok().map(|m| m.len())
+    size(file(data_dir, point_id))
 }
 
 /// Where a point's end state is kept for its successors in a chain.
@@ -119,7 +119,7 @@ pub fn end_file(data_dir: &FsPath, point_id: i64) -> PathBuf {
 
 /// The size of a point's kept end state, if there is one.
 pub fn end_state(data_dir: &FsPath, point_id: i64) -> Option<u64> {
-    std::fs::metadata(end_file(data_dir, point_id)).ok().map(|m| m.len())
+    size(end_file(data_dir, point_id))
 }
 
 /// Where a point's final snapshot is kept, for a point that extends it.
@@ -129,7 +129,7 @@ pub fn final_file(data_dir: &FsPath, point_id: i64) -> PathBuf {
 
 /// The size of a point's kept final snapshot, if there is one.
 pub fn final_snapshot(data_dir: &FsPath, point_id: i64) -> Option<u64> {
-    std::fs::metadata(final_file(data_dir, point_id)).ok().map(|m| m.len())
+    size(final_file(data_dir, point_id))
 }
 
 /// The final snapshot a leased extension goes on from: that of the point it extends.
@@ -138,19 +138,45 @@ async fn download_extended(
     Path(id): Path<String>,
     Query(q): Query<LeaseQuery>,
 ) -> Result<Response, ApiError> {
-    let mut report = open_report(&state, &id, &q.lease_id).await?;
-    let (extends,): (Option<i64>,) = sqlx::query_as("SELECT extends_point FROM points WHERE id = ?")
-        .bind(report.point_id)
-        .fetch_one(&mut *report.tx)
-        .await?;
+    serve_linked(&state, &id, &q, Link::Extends).await
+}
+
+/// The point a leased point goes on from, and what of it the lease downloads.
+#[derive(Clone, Copy)]
+enum Link {
+    /// A chained point: its predecessor's end state.
+    After,
+    /// An extension: the final snapshot of the point it extends.
+    Extends,
+}
+
+/// Serves, under the lease of point `id`, the file of the point it is linked to.
+async fn serve_linked(state: &AppState, id: &str, q: &LeaseQuery, link: Link) -> Result<Response, ApiError> {
+    let mut report = open_report(state, id, &q.lease_id).await?;
+    let query = match link {
+        Link::After => "SELECT after_point FROM points WHERE id = ?",
+        Link::Extends => "SELECT extends_point FROM points WHERE id = ?",
+    };
+    let (linked,): (Option<i64>,) = sqlx::query_as(query).bind(report.point_id).fetch_one(&mut *report.tx).await?;
     let point_id = report.point_id;
     drop(report);
-    let Some(old) = extends else {
-        return Err(ApiError::Absent(format!("point {point_id} extends no other point")));
+    let (none, path_of, what): (String, fn(&FsPath, i64) -> PathBuf, &str) = match link {
+        Link::After => (
+            format!("point {point_id} starts from the uniform state, not from another point"),
+            end_file,
+            "starts from, kept no end state",
+        ),
+        Link::Extends => {
+            (format!("point {point_id} extends no other point"), final_file, "extends, kept no final snapshot")
+        }
     };
-    serve_file(&final_file(&state.config.data_dir, old), || {
-        format!("point {old}, which point {point_id} extends, kept no final snapshot")
-    })
+    let Some(other) = linked else { return Err(ApiError::Absent(none)) };
+    serve_file(&path_of(&state.config.data_dir, other), || format!("point {other}, which point {point_id} {what}"))
+}
+
+/// The size of a kept file, if there is one.
+fn size(path: PathBuf) -> Option<u64> {
+    std::fs::metadata(path).ok().map(|m| m.len())
 }
 
 /// A kept file's bytes, or 404 with `absent` as the reason.
@@ -176,21 +202,7 @@ async fn download_start_state(
     Path(id): Path<String>,
     Query(q): Query<LeaseQuery>,
 ) -> Result<Response, ApiError> {
-    let mut report = open_report(&state, &id, &q.lease_id).await?;
-    let (after,): (Option<i64>,) = sqlx::query_as("SELECT after_point FROM points WHERE id = ?")
-        .bind(report.point_id)
-        .fetch_one(&mut *report.tx)
-        .await?;
-    let point_id = report.point_id;
-    drop(report);
-    let Some(before) = after else {
-        return Err(ApiError::Absent(format!(
-            "point {point_id} starts from the uniform state, not from another point"
-        )));
-    };
-    serve_file(&end_file(&state.config.data_dir, before), || {
-        format!("point {before}, which point {point_id} starts from, kept no end state")
-    })
+    serve_linked(&state, &id, &q, Link::After).await
 }
 
 async fn download(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
