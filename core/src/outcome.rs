@@ -54,6 +54,13 @@ pub struct Convergence {
     /// Why the run stopped: `"steady"` (converged and every target met), `"budget"` (spent
     /// first), or `"fixed"` (the spans were given).
     pub stopped: String,
+    /// The chance that a run of the same parameters and another seed stops at another doubling
+    /// (0 for a run at its budget or with fixed spans): the mixture of windows that makes is in
+    /// each monitored mean's error ([`stats::stopping`]).
+    ///
+    /// [`stats::stopping`]: crate::stats::stopping
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub stop_chance: f64,
 }
 
 /// An `L x L` field, row-major (`values[i * L + j]`, `i` along x).

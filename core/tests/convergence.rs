@@ -38,6 +38,8 @@ fn the_steady_state_is_detected_and_recorded() {
     // Every point that stops at this strain averages over the same window, whatever its start.
     assert!((c.window[0] - c.run / 2.0).abs() < 1e-3 * c.run, "the average is the run's second half: {c:?}");
     assert_eq!(c.target_met, Some(true));
+    // The chance another seed stops at another doubling is a probability (in the errors).
+    assert!((0.0..1.0).contains(&c.stop_chance), "{c:?}");
     // The run is the first run doubled: 10, 20, 40, ...
     let doublings = (c.run / 10.0).log2();
     assert!((doublings - doublings.round()).abs() < 1e-3, "run {}", c.run);
@@ -57,6 +59,8 @@ fn a_run_that_cannot_equilibrate_within_its_budget_says_so() {
     // Strain 1 is the elastic loading and the first yielding: no steady state yet.
     let (o, c) = run(PointSpec { min_strain: Some(0.5), max_strain: Some(1.0), ..small(0.4, 0.1) });
     assert!(!c.converged && c.stopped == "budget" && c.run == 1.0, "{c:?}");
+    // It could not have run longer: no other stop to mix with.
+    assert_eq!(c.stop_chance, 0.0);
     assert!(
         o.warnings.iter().any(|w| w.starts_with("not converged") && w.contains("max_strain = 1")),
         "{:?}",
@@ -79,7 +83,7 @@ fn a_tighter_target_runs_longer_and_says_when_it_is_not_met() {
 fn a_fixed_window_in_the_transient_is_diagnosed() {
     let spec = PointSpec { transient_strain: Some(0.3), window_strain: Some(3.0), ..small(0.4, 0.1) };
     let (o, c) = run(spec);
-    assert_eq!(c.stopped, "fixed");
+    assert_eq!((c.stopped.as_str(), c.stop_chance), ("fixed", 0.0));
     assert!((c.window[0] - 0.3).abs() < 1e-9, "the window starts where it was told to: {c:?}");
     assert!(!c.converged, "{c:?}");
     assert!(o.warnings.iter().any(|w| w.starts_with("not converged")), "{:?}", o.warnings);

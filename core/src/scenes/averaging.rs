@@ -26,6 +26,8 @@
 //!
 //! What the drift across the averaged part predicts a run twice as long would change is stated
 //! as each monitored mean's systematic error ([`ageing`]), apart from its statistical error.
+//! Another seed may stop one doubling from where this one did, and average an older or a younger
+//! window: the statistical error includes what that mixture of windows adds ([`stopping`]).
 //!
 //! A run that fails a check doubles, up to the budget (`max_strain`). Doubling, rather than
 //! growing a little at a time, makes points of the same parameters stop at the same strain, so
@@ -35,6 +37,7 @@
 //! [`equilibration`]: crate::stats::equilibration
 //! [`replicas`]: crate::stats::replicas
 //! [`ageing`]: crate::stats::ageing
+//! [`stopping`]: crate::stats::stopping
 
 use crate::outcome::{Convergence, Scalar};
 use crate::params::Drive;
@@ -44,6 +47,7 @@ use crate::stats::ageing;
 use crate::stats::autocorr::{self, Correlated};
 use crate::stats::equilibration;
 use crate::stats::replicas::{self, Combined};
+use crate::stats::stopping;
 use crate::stats::track::{Observable, Track};
 
 mod state;
@@ -93,6 +97,8 @@ struct Start {
     /// When accepted at the half of the run: how much what is left of the transient after the
     /// half moves the mean (mean from the half minus mean from the detected start).
     relaxing: Option<f64>,
+    /// The noise of `relaxing`, from the spread of the replicas' own (`None` for one replica).
+    relaxing_noise: Option<f64>,
 }
 
 /// The change of a mean between the halves of the averaged part.
@@ -325,21 +331,47 @@ impl Averager {
                 }
                 let detection = equilibration::detect(&mean)?;
                 if detection.equilibrated() {
-                    return Some(Start { observable: o, block: detection.start, ended: true, relaxing: None });
+                    return Some(Start {
+                        observable: o,
+                        block: detection.start,
+                        ended: true,
+                        relaxing: None,
+                        relaxing_noise: None,
+                    });
                 }
                 let mean_from = |from: usize| self.combined(o, &Region { tracks: &self.run, from }).map(|c| c.mean);
                 let (Some(late), Some(from_half)) = (mean_from(detection.start), mean_from(half)) else {
-                    return Some(Start { observable: o, block: detection.start, ended: false, relaxing: None });
+                    return Some(Start {
+                        observable: o,
+                        block: detection.start,
+                        ended: false,
+                        relaxing: None,
+                        relaxing_noise: None,
+                    });
                 };
                 let left = from_half - late;
                 let within = self.target_of(o).is_some_and(|t| left.abs() <= 0.5 * t.tolerance.bound(late));
                 Some(if within {
-                    Start { observable: o, block: half, ended: true, relaxing: Some(left) }
+                    let noise = self.replica_noise(|t| t.mean_from(o, half) - t.mean_from(o, detection.start));
+                    Start { observable: o, block: half, ended: true, relaxing: Some(left), relaxing_noise: noise }
                 } else {
-                    Start { observable: o, block: detection.start, ended: false, relaxing: None }
+                    Start { observable: o, block: detection.start, ended: false, relaxing: None, relaxing_noise: None }
                 })
             })
             .collect()
+    }
+
+    /// The noise of the mean over replicas of a statistic each replica's track gives: the
+    /// spread of theirs over `c4(R) sqrt(R)` (`None` for one replica).
+    fn replica_noise(&self, of: impl Fn(&Track) -> f64) -> Option<f64> {
+        let r = self.run.len();
+        if r < 2 {
+            return None;
+        }
+        let values: Vec<f64> = self.run.iter().map(of).collect();
+        let mean = values.iter().sum::<f64>() / r as f64;
+        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (r - 1) as f64;
+        Some(var.sqrt() / (replicas::c4(r) * (r as f64).sqrt()))
     }
 
     fn target_of(&self, o: Observable) -> Option<&Target> {
@@ -380,6 +412,46 @@ impl Averager {
             self.protocol.targets.iter().all(|t| self.combined(observable_of(t), &region).is_some_and(|c| met(t, &c)))
         });
         Decision { start, ended, drifting, too_drifting, targets_met }
+    }
+
+    /// The chance that a search of the same parameters and another seed stops at another
+    /// doubling than this one did: that one of the checks its last run passed fails, each with
+    /// the chance its statistic's noise carries it across the threshold. Zero for a run that
+    /// stopped at its budget, did not search, or did not pass.
+    fn stopping_chance(&self, starts: &[Start], region: &Region) -> f64 {
+        let Some(decision) = self.decision.as_ref().filter(|d| d.steady()) else { return 0.0 };
+        if self.stopped_by_budget || self.search_length >= self.steps(self.protocol.budget) {
+            return 0.0;
+        }
+        let mut chances = Vec::new();
+        for s in starts {
+            let Some(c) = self.combined(s.observable, region) else { continue };
+            let tolerance = self.target_of(s.observable).map(|t| t.tolerance.bound(c.mean));
+            // What is left of the transient, the difference of two nested means (from the half
+            // and from the detected start): its noise is the replicas' spread of theirs, which
+            // the slow modes common to both means leave out (with one replica, the error of the
+            // longer mean, that of a difference of nested means half as long).
+            if let (Some(left), Some(t)) = (s.relaxing, tolerance) {
+                chances.push(stopping::fails(left.abs(), 0.5 * t, s.relaxing_noise.unwrap_or(c.error)));
+            }
+            if let Some(drift) = self.drift(s.observable, region) {
+                let threshold = tolerance.map_or(0.0, |t| 2.0 * t).max(DRIFT_Z * drift.error);
+                chances.push(stopping::fails(drift.change.abs(), threshold, drift.error));
+            }
+        }
+        if decision.targets_met.is_some() {
+            // An error from R replicas is uncertain by about 1 / sqrt(2 (R - 1)) of itself.
+            let relative = 1.0 / (2.0 * (self.run.len().max(2) - 1) as f64).sqrt();
+            for t in &self.protocol.targets {
+                let Some(c) = self.combined(observable_of(t), region) else { continue };
+                chances.push(stopping::fails(
+                    c.error,
+                    t.tolerance.bound(c.mean).max(NEGLIGIBLE_SPREAD),
+                    relative * c.error,
+                ));
+            }
+        }
+        stopping::any(chances)
     }
 
     /// The replicas' mean series of `o` over the run tracks.
@@ -461,6 +533,13 @@ impl Averager {
             let (_, d) = drifts.iter().find(|(x, _)| *x == o).filter(|_| lattice)?;
             Some(ageing::next_doubling(window, self.age, d.change).abs())
         };
+        // What stopping at another doubling would change, with the chance of it.
+        let chance = if lattice { self.stopping_chance(&starts, &region) } else { 0.0 };
+        let mixture = |o: Observable| {
+            let (_, d) = drifts.iter().find(|(x, _)| *x == o).filter(|_| chance > 0.0)?;
+            let per_drift = ageing::next_doubling(window, self.age, 1.0);
+            Some(stopping::mixture_error(chance, per_drift * d.change, per_drift.abs() * d.error))
+        };
         let mut observables = vec![self.measured(), Observable::E1];
         if lattice {
             observables.push(Observable::E3);
@@ -473,7 +552,7 @@ impl Averager {
                 Some(c) => scalars.push(Scalar {
                     name: name.into(),
                     value: c.mean,
-                    error: Some(c.error),
+                    error: Some(mixture(o).map_or(c.error, |m| c.error.hypot(m))),
                     tau: Some(c.tau * block_unit),
                     n_eff: Some(c.n_eff),
                     systematic: systematic(o),
@@ -624,6 +703,7 @@ impl Averager {
             window,
             target_met: targets_met,
             stopped: stopped.into(),
+            stop_chance: chance,
         };
         let measured = scalars[0].clone();
         Averages { scalars, convergence, warnings, measured }
