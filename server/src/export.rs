@@ -2,7 +2,7 @@
 //! programs. Columns: `point_id, status, attempts, reused`, then every parameter of the
 //! normalized point spec in its own column (`seed` among them; lists joined by `;`, the target
 //! as `name=value` pairs), then `solver_version`, how the steady state was reached (`converged`,
-//! `target_met`, `stopped`, `replicas`, and in the run's unit, strain or time,
+//! `target_met`, `stopped`, `stop_chance`, `replicas`, and in the run's unit, strain or time,
 //! `equilibration_strain`, `window_start_strain`, `run_strain`), each scalar observable `NAME`
 //! with its standard error `NAME_err` and, for time averages, the correlation behind it
 //! (`NAME_tau` in the run's unit, `NAME_n_eff`) and, for the monitored means, the systematic
@@ -100,7 +100,9 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
     let mut table = Table::default();
     table.columns.extend(["point_id", "status", "attempts", "reused"].map(String::from));
     table.columns.extend(params.iter().cloned());
-    table.columns.extend(["solver_version", "converged", "target_met", "stopped", "replicas"].map(String::from));
+    table
+        .columns
+        .extend(["solver_version", "converged", "target_met", "stopped", "stop_chance", "replicas"].map(String::from));
     for unit in &units {
         table.columns.extend(["equilibration", "window_start", "run"].map(|c| format!("{c}_{unit}")));
     }
@@ -121,7 +123,7 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
         row.extend(params.iter().map(|p| spec.get(p).cloned().unwrap_or(Value::Null)));
         row.push(version.into());
         let c = &result["convergence"];
-        row.extend(["converged", "target_met", "stopped", "replicas"].map(|k| c[k].clone()));
+        row.extend(["converged", "target_met", "stopped", "stop_chance", "replicas"].map(|k| c[k].clone()));
         for unit in &units {
             let mine = c["unit"].as_str() == Some(unit.as_str());
             let cell = |v: &Value| if mine { v.clone() } else { Value::Null };

@@ -18,6 +18,7 @@ function convergenceRows(c) {
     ["replicas", c.replicas],
     ["targets met", c.target_met === null || c.target_met === undefined ? "no targets" : (c.target_met ? "yes" : "no")],
     ["stopped", c.stopped === "budget" ? `budget spent (max ${span(c.budget)})` : c.stopped],
+    ["another seed stops elsewhere", c.stop_chance != null ? `${fmt(100 * c.stop_chance)} % (in the errors)` : "—"],
   ];
 }
 
