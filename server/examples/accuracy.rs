@@ -684,28 +684,35 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     );
     let _ = writeln!(
         md,
-        "\nWhat the ratios show (read from the points' own results at solver 0.12.0; the ratios leave out the \
+        "\nWhat the ratios show (read from the points' own results at solver 0.13.0; the ratios leave out the \
          systematic error of §5, which is common to every seed of a setting and no spread of seeds can show). \
-         Taking the converged points, the results in the project's sense, the ratio lies in 0.8-1.25 at all four \
-         settings for σ (alpha = 0, gd = 0.03, L = 32: 1.11; alpha = 0.2, gd = 0.3, L = 64: 1.21 over 120 seeds; \
-         alpha = 0.4, gd = 0.1, L = 32: 1.06; alpha = 0.4, gd = 0.3, L = 64: 0.94) and at all three where e1 is not \
-         zero (1.07, 1.04, 0.93). At alpha = 0.2 this page once gave 1.29 ± 0.14 from the first 60 seeds; the next \
-         60 bring it to 1.21 ± 0.09. The \"in fours\" control separates the replica rule from the lattice: 240 \
-         one-replica runs, independent by construction, combined four at a time by the solver's own rule give \
-         1.04 ± 0.12 for σ and 1.02 ± 0.12 for e1, so the rule (the larger of the replicas' own errors and their \
-         spread over c4) is unbiased for independent replicas; the replicas of one point are independent streams \
-         of its seed, and the rest of the 1.21, 1.1 of the two ratios' combined errors above the control, is not \
-         resolved by 120 seeds. Taking only the points of one window (the \"one window\" columns), the ratios are 0.90, \
-         1.12, 0.56 and 0.98 for σ and 1.03, 0.67, 0.88 for e1: at alpha = 0.2 the two points that doubled to 200, \
-         lower by the ageing, make the step from 1.12 to 1.21, while at alpha = 0.4, L = 32 the six converged \
-         points at 400 spread less than their errors say (six points: 2.3 of that ratio's errors below 1). How \
-         many points double is itself random (README: a batch of 55 further seeds at alpha = 0.2 had 7 doubling, \
-         and 1.59 over all its converged points, 0.86 over those of one window): the statistical error is honest \
-         between points of one window; between windows, include the systematic errors. One replica alone \
-         undercounts by 2.5-2.9x there (its own autocorrelation error \
-         cannot see the slow modes). At alpha = 0.4, L = 32, gd = 0.1, with the points that did not converge the \
-         ratio is 1.8: that small lattice has long-lived states (σ about 3.46 and below 3.42), and the 5 points \
-         that ran to their budget of 400 without converging average over their last 100-150 only, from 3.40 to \
+         Taking the converged points, the results in the project's sense, the ratio is 0.91 for σ at alpha = 0 \
+         (gd = 0.03, L = 32), 0.77 ± 0.07 at alpha = 0.2 (gd = 0.3, L = 64, 120 seeds), 1.02 and 0.94 at \
+         alpha = 0.4 (gd = 0.1, L = 32; gd = 0.3, L = 64), and 0.87, 0.94, 0.89 for e1 where it is not zero. \
+         The lattice ages, so a point that doubles averages a later window, lower by about its systematic error, \
+         and how many of a batch double is random: at 0.12.0, whose values are those of 0.13.0 bit for bit and \
+         whose errors left the mixture out, these 120 seeds had 2 doubling and spread 1.21x their errors, 110 \
+         more (seeds 6001-6110, README) 9 doubling and 1.44x. Since 0.13.0 each point states, in its \
+         statistical error, the spread that mixture of windows adds (`stop_chance`, `stats::stopping`): the \
+         chance that another seed stops at another doubling, from how near its own checks came to failing, \
+         times the change the ageing law predicts between the windows. Over those 230 seeds the chances sum to \
+         11.2 for 11 points that doubled, and the ratios become 0.77 and 1.03 (0.90 ± 0.04 pooled) for σ, \
+         0.87 and 1.21 (1.04 ± 0.05) for e1. The stated mixture overstates at the points near a threshold: \
+         their own drift, from which the change is taken, is large (σ: 0.018 where the chance is above 0.1, \
+         0.009 elsewhere, against 0.008 between the two windows' means) partly by the noise that put their \
+         check near its threshold. So the errors now err on the side of caution where the old ones undercounted. \
+         Taking only the points of one window (the \"one window\" columns), the ratios are 0.73, 0.71, 0.56 and \
+         0.98 for σ and 0.84, 0.67, 0.88 for e1: below 1, since the mixture term is the spread over windows, \
+         and points of one window share theirs (at alpha = 0.4, L = 32 the six converged points at 400 spread \
+         less than their errors say, six points: 2.3 of that ratio's errors below 1). The \"in fours\" control \
+         separates the replica rule from the lattice: 240 one-replica runs, independent by construction, \
+         combined four at a time by the solver's own rule give 0.90 ± 0.10 for σ and 0.89 ± 0.11 for e1 \
+         (1.04 and 1.02 at 0.12.0, before the one-replica runs' errors, which the rule takes in, included their \
+         mixture), so the rule (the larger of the replicas' own errors and their spread over c4) is unbiased for \
+         independent replicas. One replica alone undercounts by 1.9-3.2x (its own autocorrelation error cannot \
+         see the slow modes). At alpha = 0.4, L = 32, gd = 0.1, with the points that did not converge the ratio \
+         is 1.7: that small lattice has long-lived states (σ about 3.46 and below 3.42), and the 5 points that \
+         ran to their budget of 400 without converging average over their last 100-150 only, from 3.40 to \
          3.48; they say `converged: false` with a warning."
     );
     panels.push(Panel {
@@ -755,8 +762,10 @@ struct Worst {
 }
 
 /// What §5's tables show, read from them at the solver version named.
-const GRID_READING: &str = "How to read it (at solver 0.12.0, whose values and statistical errors are those of \
-    0.11.0 bit for bit): the standard preset is within 0.9 % of the reference at every one of the 27 points (at L = \
+const GRID_READING: &str = "How to read it (measured at solver 0.12.0, whose values and statistical errors are those \
+    of 0.11.0 bit for bit; at 0.13.0 every value is the same and each monitored mean's statistical error also \
+    includes the mixture of windows of §4, so it is at least the one read here and covers at least as many \
+    points): the standard preset is within 0.9 % of the reference at every one of the 27 points (at L = \
     128, gd = 0.03: +0.15 %, +0.40 % and -0.27 % at alpha = 0, 0.2 and 0.4), and its stated errors, statistical and \
     systematic together, cover the difference at all 27 (1.3 combined errors apart at most); its statistical error \
     alone covers it at 15. Where it alone does not, the difference is ageing: at alpha = 0 and 0.2 the stress still \
