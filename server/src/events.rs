@@ -13,6 +13,7 @@ use tokio::sync::broadcast;
 use tokio_stream::wrappers::BroadcastStream;
 use tokio_stream::{Stream, StreamExt};
 
+use crate::status::{PointStatus, SweepStatus};
 use crate::AppState;
 
 /// What the server announces. Serialised with a `type` tag; the SSE event name is the same tag.
@@ -20,9 +21,9 @@ use crate::AppState;
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Event {
     /// A point changed status or reported progress.
-    Point { point_id: i64, status: String, progress: f64, attempts: i64 },
+    Point { point_id: i64, status: PointStatus, progress: f64, attempts: i64 },
     /// Every point of a sweep reached a final status (done, failed or cancelled).
-    Sweep { sweep_id: i64, status: String },
+    Sweep { sweep_id: i64, status: SweepStatus },
 }
 
 impl Event {

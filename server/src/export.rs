@@ -18,6 +18,7 @@ use serde_json::{Map, Value};
 use yieldsweep_core::spec::PointSpec;
 
 use crate::error::ApiError;
+use crate::status::PointStatus;
 use crate::sweeps::{parse_id, summary};
 use crate::AppState;
 
@@ -52,7 +53,7 @@ fn merge_columns(columns: &mut Vec<String>, names: impl Iterator<Item = String>)
 #[derive(Debug, sqlx::FromRow)]
 struct ResultRow {
     id: i64,
-    status: String,
+    status: PointStatus,
     attempts: i64,
     reused: bool,
     spec_json: String,
@@ -119,7 +120,7 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
     }
     table.columns.extend(["warnings", "error"].map(String::from));
     for (id, status, attempts, reused, spec, version, result, error) in parsed {
-        let mut row: Vec<Value> = vec![id.into(), status.into(), attempts.into(), reused.into()];
+        let mut row: Vec<Value> = vec![id.into(), status.as_str().into(), attempts.into(), reused.into()];
         row.extend(params.iter().map(|p| spec.get(p).cloned().unwrap_or(Value::Null)));
         row.push(version.into());
         let c = &result["convergence"];

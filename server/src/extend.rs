@@ -16,6 +16,7 @@ use yieldsweep_core::spec::PointSpec;
 use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::expand::{parse_body, plan, SpecError};
+use crate::status::PointStatus;
 use crate::sweeps::{insert_point, parse_id, Links};
 use crate::AppState;
 
@@ -43,13 +44,13 @@ async fn extend(
     if let Some(k) = changes.keys().find(|k| !EXTENDED.contains(&k.as_str())) {
         return Err(SpecError::query(k, "not a field an extension changes", &allowed()).into());
     }
-    let row: Option<(String, String, bool)> =
+    let row: Option<(PointStatus, String, bool)> =
         sqlx::query_as("SELECT status, spec_json, keep_state FROM points WHERE id = ?")
             .bind(id)
             .fetch_optional(&state.db.read)
             .await?;
     let (status, spec, keep) = row.ok_or_else(|| ApiError::not_found("point", id))?;
-    if status != "done" {
+    if status != PointStatus::Done {
         return Err(ApiError::Absent(format!("point {id} is {status}: a point is extended once it is done")));
     }
     if crate::states::final_snapshot(&state.config.data_dir, id).is_none() {
@@ -74,7 +75,7 @@ async fn extend(
     let planned = plan(new);
     let now = now_ms();
     let mut tx = state.db.write.begin().await?;
-    let existing: Option<(i64, String)> = sqlx::query_as("SELECT id, status FROM points WHERE key = ?")
+    let existing: Option<(i64, PointStatus)> = sqlx::query_as("SELECT id, status FROM points WHERE key = ?")
         .bind(&planned.key)
         .fetch_optional(&mut *tx)
         .await?;
@@ -83,7 +84,7 @@ async fn extend(
         None => {
             let links = Links { extends_point: Some(id), ..Links::default() };
             let point_id = insert_point(&mut tx, &planned, now, links).await?;
-            (point_id, "queued".to_string(), true)
+            (point_id, PointStatus::Queued, true)
         }
     };
     tx.commit().await?;

@@ -19,6 +19,7 @@ use yieldsweep_core::spec::{PointSpec, SceneKind};
 
 use crate::error::ApiError;
 use crate::figure::{self, FigurePoint};
+use crate::status::PointStatus;
 use crate::sweeps::{parse_id, summary};
 use crate::{plot, AppState};
 
@@ -44,10 +45,11 @@ async fn done_points(
         .map_err(anyhow::Error::from)?;
     let rows: Vec<(String, Option<String>, Option<String>)> = sqlx::query_as(
         "SELECT p.spec_json, p.result_json, CASE WHEN ? THEN p.series_json END FROM sweep_points sp
-         JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? AND p.status = 'done' ORDER BY sp.position",
+         JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? AND p.status = ? ORDER BY sp.position",
     )
     .bind(with_series)
     .bind(sweep_id)
+    .bind(PointStatus::Done)
     .fetch_all(&state.db.read)
     .await?;
     let mut points = Vec::with_capacity(rows.len());

@@ -27,6 +27,7 @@ use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::events::Event;
 use crate::expand::{canonical_json, SpecError};
+use crate::status::{PointStatus, SweepStatus};
 use crate::sweeps::{counts, parse_id};
 use crate::AppState;
 use crate::{snapshots, states};
@@ -118,7 +119,7 @@ struct Release {
 pub struct Expired {
     pub point_id: i64,
     /// `queued` again, or `failed` after `max_attempts`.
-    pub status: String,
+    pub status: PointStatus,
     pub attempts: i64,
     pub lease_id: Option<String>,
     pub worker: Option<String>,
@@ -129,25 +130,29 @@ pub struct Expired {
 pub async fn expire_leases(conn: &mut SqliteConnection, max_attempts: i64) -> Result<Vec<Expired>, sqlx::Error> {
     let now = now_ms();
     let leases: Vec<(i64, Option<String>, Option<String>)> =
-        sqlx::query_as("SELECT id, lease_id, worker FROM points WHERE status = 'leased' AND lease_expires_at < ?")
+        sqlx::query_as("SELECT id, lease_id, worker FROM points WHERE status = ? AND lease_expires_at < ?")
+            .bind(PointStatus::Leased)
             .bind(now)
             .fetch_all(&mut *conn)
             .await?;
     if leases.is_empty() {
         return Ok(Vec::new());
     }
-    let changed: Vec<(i64, String, i64)> = sqlx::query_as(
+    let changed: Vec<(i64, PointStatus, i64)> = sqlx::query_as(
         "UPDATE points SET
              attempts = attempts + 1,
-             status = CASE WHEN attempts + 1 >= ?1 THEN 'failed' ELSE 'queued' END,
+             status = CASE WHEN attempts + 1 >= ?1 THEN ?3 ELSE ?4 END,
              finished_at = CASE WHEN attempts + 1 >= ?1 THEN ?2 ELSE NULL END,
              last_error = 'lease expired: worker ' || COALESCE(worker, '?') || ' stopped sending heartbeats',
              lease_id = NULL, lease_expires_at = NULL, progress = 0, updated_at = ?2
-         WHERE status = 'leased' AND lease_expires_at < ?2
+         WHERE status = ?5 AND lease_expires_at < ?2
          RETURNING id, status, attempts",
     )
     .bind(max_attempts)
     .bind(now)
+    .bind(PointStatus::Failed)
+    .bind(PointStatus::Queued)
+    .bind(PointStatus::Leased)
     .fetch_all(&mut *conn)
     .await?;
     let mut expired = Vec::with_capacity(changed.len());
@@ -166,7 +171,7 @@ pub async fn expire_leases(conn: &mut SqliteConnection, max_attempts: i64) -> Re
 /// After expiring leases: forgets the snapshots of points that failed for good, logs each,
 /// counts them, announces the changes.
 async fn expired(state: &AppState, expired: &[Expired]) -> Result<(), sqlx::Error> {
-    for e in expired.iter().filter(|e| e.status == "failed") {
+    for e in expired.iter().filter(|e| e.status == PointStatus::Failed) {
         let mut conn = state.db.write.acquire().await?;
         if let Err(err) = snapshots::forget(&mut conn, &state.config.data_dir, e.point_id).await {
             tracing::error!(point_id = e.point_id, error = %err, "forgetting a snapshot");
@@ -179,15 +184,15 @@ async fn expired(state: &AppState, expired: &[Expired]) -> Result<(), sqlx::Erro
             lease_id = e.lease_id,
             worker = e.worker,
             sweep_id,
-            status = e.status,
+            status = %e.status,
             attempts = e.attempts,
             "lease expired"
         );
     }
     state.metrics.leases_expired(expired.len());
-    let changed: Vec<(i64, String, i64)> = expired.iter().map(|e| (e.point_id, e.status.clone(), e.attempts)).collect();
+    let changed: Vec<(i64, PointStatus, i64)> = expired.iter().map(|e| (e.point_id, e.status, e.attempts)).collect();
     announce(state, &changed).await?;
-    for e in expired.iter().filter(|e| e.status == "failed") {
+    for e in expired.iter().filter(|e| e.status == PointStatus::Failed) {
         fail_successors(state, e.point_id).await?;
     }
     Ok(())
@@ -204,11 +209,11 @@ async fn first_sweep(pool: &SqlitePool, point_id: i64) -> Option<i64> {
 }
 
 /// Announces status changes, and the sweeps they finished.
-pub async fn announce(state: &AppState, changed: &[(i64, String, i64)]) -> Result<(), sqlx::Error> {
-    for (point_id, status, attempts) in changed {
-        let progress = if status == "done" { 1.0 } else { 0.0 };
-        state.events.send(Event::Point { point_id: *point_id, status: status.clone(), progress, attempts: *attempts });
-        if status == "queued" {
+pub async fn announce(state: &AppState, changed: &[(i64, PointStatus, i64)]) -> Result<(), sqlx::Error> {
+    for &(point_id, status, attempts) in changed {
+        let progress = if status == PointStatus::Done { 1.0 } else { 0.0 };
+        state.events.send(Event::Point { point_id, status, progress, attempts });
+        if !status.is_final() {
             continue;
         }
         let sweeps: Vec<(i64, Option<i64>)> = sqlx::query_as(
@@ -219,7 +224,7 @@ pub async fn announce(state: &AppState, changed: &[(i64, String, i64)]) -> Resul
         .await?;
         for (sweep_id, cancelled_at) in sweeps {
             if cancelled_at.is_none() && counts(&state.db.read, sweep_id).await?.finished() {
-                state.events.send(Event::Sweep { sweep_id, status: "done".into() });
+                state.events.send(Event::Sweep { sweep_id, status: SweepStatus::Done });
             }
         }
     }
@@ -271,12 +276,14 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     let stale = expire_leases(&mut tx, state.config.max_attempts).await?;
     let first: Option<(i64, String, i64, Option<String>)> = sqlx::query_as(
         "SELECT id, spec_json, attempts, json_extract(spec_json, '$.model') FROM points
-         WHERE status = 'queued' AND solver_version = ?1 AND (?2 IS NULL OR json_extract(spec_json, '$.model') = ?2)
-         AND (after_point IS NULL OR (SELECT q.status FROM points q WHERE q.id = points.after_point) = 'done')
+         WHERE status = ?3 AND solver_version = ?1 AND (?2 IS NULL OR json_extract(spec_json, '$.model') = ?2)
+         AND (after_point IS NULL OR (SELECT q.status FROM points q WHERE q.id = points.after_point) = ?4)
          ORDER BY id LIMIT 1",
     )
     .bind(&req.solver_version)
     .bind(&req.model)
+    .bind(PointStatus::Queued)
+    .bind(PointStatus::Done)
     .fetch_optional(&mut *tx)
     .await?;
     let Some(first) = first else {
@@ -288,17 +295,19 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     if max_points > 1 && first.3.as_deref() == Some("one_site") {
         // The worker's share: the queued one-site points split among the workers asking.
         let (queued,): (i64,) = sqlx::query_as(
-            "SELECT COUNT(*) FROM points WHERE status = 'queued' AND solver_version = ?
+            "SELECT COUNT(*) FROM points WHERE status = ? AND solver_version = ?
              AND json_extract(spec_json, '$.model') = 'one_site'",
         )
+        .bind(PointStatus::Queued)
         .bind(&req.solver_version)
         .fetch_one(&mut *tx)
         .await?;
         let share = max_points.min((queued + live - 1) / live);
         let more: Vec<(i64, String, i64)> = sqlx::query_as(
-            "SELECT id, spec_json, attempts FROM points WHERE status = 'queued' AND solver_version = ?
+            "SELECT id, spec_json, attempts FROM points WHERE status = ? AND solver_version = ?
              AND json_extract(spec_json, '$.model') = 'one_site' AND id > ? ORDER BY id LIMIT ?",
         )
+        .bind(PointStatus::Queued)
         .bind(&req.solver_version)
         .bind(first.0)
         .bind(share - 1)
@@ -321,9 +330,10 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
         // A resumed lease starts where its snapshot was taken.
         let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
         sqlx::query(
-            "UPDATE points SET status = 'leased', lease_id = ?, worker = ?, lease_expires_at = ?, leased_at = ?,
+            "UPDATE points SET status = ?, lease_id = ?, worker = ?, lease_expires_at = ?, leased_at = ?,
              progress = ?, phase = NULL, updated_at = ?, resumes = resumes + ? WHERE id = ?",
         )
+        .bind(PointStatus::Leased)
         .bind(&lease_id)
         .bind(&req.worker)
         .bind(now + lease_ms)
@@ -341,7 +351,7 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     let mut replies = Vec::with_capacity(leases.len());
     for (point_id, lease_id, spec, attempts, snapshot, (keep_state, after_point, hand_on, extends)) in leases {
         let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
-        state.events.send(Event::Point { point_id, status: "leased".into(), progress, attempts });
+        state.events.send(Event::Point { point_id, status: PointStatus::Leased, progress, attempts });
         let sweep_id = first_sweep(&state.db.read, point_id).await;
         let resume_steps = snapshot.as_ref().and_then(|s| s["steps"].as_i64());
         tracing::info!(
@@ -414,14 +424,14 @@ pub(crate) async fn open_report<'a>(state: &'a AppState, id: &str, lease_id: &st
 
 /// Checks that `lease_id` is the point's current, unexpired lease; returns its worker.
 async fn check_lease(tx: &mut Transaction<'_, Sqlite>, point_id: i64, lease_id: &str) -> Result<String, ApiError> {
-    type LeaseRow = (String, Option<String>, Option<i64>, Option<String>);
+    type LeaseRow = (PointStatus, Option<String>, Option<i64>, Option<String>);
     let row: Option<LeaseRow> =
         sqlx::query_as("SELECT status, lease_id, lease_expires_at, worker FROM points WHERE id = ?")
             .bind(point_id)
             .fetch_optional(&mut **tx)
             .await?;
     let (status, current, expires, worker) = row.ok_or_else(|| ApiError::not_found("point", point_id))?;
-    if status != "leased" || current.as_deref() != Some(lease_id) {
+    if status != PointStatus::Leased || current.as_deref() != Some(lease_id) {
         return Err(ApiError::ForeignLease(format!(
             "lease {lease_id} is not the current lease of point {point_id} (now {status}); report refused"
         )));
@@ -466,7 +476,7 @@ async fn heartbeat(
     }
     tx.commit().await?;
     tracing::debug!(point_id, lease_id = hb.lease_id, worker, progress, rows = hb.series.len(), "heartbeat");
-    state.events.send(Event::Point { point_id, status: "leased".into(), progress, attempts });
+    state.events.send(Event::Point { point_id, status: PointStatus::Leased, progress, attempts });
     Ok(Json(json!({ "lease_ms": state.config.lease_ms() })))
 }
 
@@ -501,9 +511,10 @@ async fn result(
     });
     let now = now_ms();
     sqlx::query(
-        "UPDATE points SET status = 'done', result_json = ?, series_json = ?, progress = 1, phase = NULL,
+        "UPDATE points SET status = ?, result_json = ?, series_json = ?, progress = 1, phase = NULL,
          lease_id = NULL, lease_expires_at = NULL, last_error = NULL, finished_at = ?, updated_at = ? WHERE id = ?",
     )
+    .bind(PointStatus::Done)
     .bind(summary.to_string())
     .bind(serde_json::to_string(&outcome.series).map_err(anyhow::Error::from)?)
     .bind(now)
@@ -531,9 +542,9 @@ async fn result(
     }
     state.metrics.result_accepted();
     let sweep_id = first_sweep(&state.db.read, point_id).await;
-    tracing::info!(point_id, lease_id = report.lease_id, worker, sweep_id, status, "done");
-    announce(&state, &[(point_id, status.clone(), attempts)]).await?;
-    if status == "failed" {
+    tracing::info!(point_id, lease_id = report.lease_id, worker, sweep_id, %status, "done");
+    announce(&state, &[(point_id, status, attempts)]).await?;
+    if status == PointStatus::Failed {
         fail_successors(&state, point_id).await?;
     }
     Ok(Json(json!({ "status": status })))
@@ -549,16 +560,16 @@ async fn chain_links(
     point_id: i64,
     attempts: i64,
     now: i64,
-) -> Result<(String, i64, Option<i64>), sqlx::Error> {
+) -> Result<(PointStatus, i64, Option<i64>), sqlx::Error> {
     let (hand_on, after): (bool, Option<i64>) = sqlx::query_as("SELECT hand_on, after_point FROM points WHERE id = ?")
         .bind(point_id)
         .fetch_one(&mut *tx)
         .await?;
-    let mut now_status = ("done".to_string(), attempts);
+    let mut now_status = (PointStatus::Done, attempts);
     if hand_on && states::end_state(&config.data_dir, point_id).is_none() {
         now_status = sqlx::query_as(
             "UPDATE points SET attempts = attempts + 1,
-                 status = CASE WHEN attempts + 1 >= ?1 THEN 'failed' ELSE 'queued' END,
+                 status = CASE WHEN attempts + 1 >= ?1 THEN ?4 ELSE ?5 END,
                  finished_at = CASE WHEN attempts + 1 >= ?1 THEN ?2 ELSE NULL END,
                  progress = 0, last_error = 'its worker handed on no end state, which the next point of its chain needs'
              WHERE id = ?3 RETURNING status, attempts",
@@ -566,19 +577,22 @@ async fn chain_links(
         .bind(config.max_attempts)
         .bind(now)
         .bind(point_id)
+        .bind(PointStatus::Failed)
+        .bind(PointStatus::Queued)
         .fetch_one(&mut *tx)
         .await?;
     }
     let mut done_with = None;
     if let Some(before) = after {
-        let (waiting,): (i64,) = sqlx::query_as(
-            "SELECT COUNT(*) FROM points WHERE after_point = ? AND id != ? AND status IN ('queued', 'leased')",
-        )
-        .bind(before)
-        .bind(point_id)
-        .fetch_one(&mut *tx)
-        .await?;
-        if waiting == 0 && now_status.0 == "done" {
+        let (waiting,): (i64,) =
+            sqlx::query_as("SELECT COUNT(*) FROM points WHERE after_point = ? AND id != ? AND status IN (?, ?)")
+                .bind(before)
+                .bind(point_id)
+                .bind(PointStatus::Queued)
+                .bind(PointStatus::Leased)
+                .fetch_one(&mut *tx)
+                .await?;
+        if waiting == 0 && now_status.0 == PointStatus::Done {
             sqlx::query("UPDATE points SET hand_on = 0 WHERE id = ?").bind(before).execute(&mut *tx).await?;
             done_with = Some(before);
         }
@@ -590,17 +604,19 @@ async fn chain_links(
 /// never start. A new sweep asking for them queues them again, with the point they wait for.
 pub async fn fail_successors(state: &AppState, point_id: i64) -> Result<(), sqlx::Error> {
     let now = now_ms();
-    let changed: Vec<(i64, String, i64)> = sqlx::query_as(
+    let changed: Vec<(i64, PointStatus, i64)> = sqlx::query_as(
         "WITH RECURSIVE chain(id) AS (
              SELECT id FROM points WHERE after_point = ?1
              UNION SELECT p.id FROM points p JOIN chain c ON p.after_point = c.id)
-         UPDATE points SET status = 'failed', finished_at = ?2, updated_at = ?2,
+         UPDATE points SET status = ?3, finished_at = ?2, updated_at = ?2,
              last_error = 'point ' || ?1 || ', earlier in its chain, failed: this point cannot start'
-         WHERE id IN (SELECT id FROM chain) AND status = 'queued'
+         WHERE id IN (SELECT id FROM chain) AND status = ?4
          RETURNING id, status, attempts",
     )
     .bind(point_id)
     .bind(now)
+    .bind(PointStatus::Failed)
+    .bind(PointStatus::Queued)
     .fetch_all(&state.db.write)
     .await?;
     if !changed.is_empty() {
@@ -616,9 +632,9 @@ async fn failure(
 ) -> Result<Json<Value>, ApiError> {
     let Report { point_id, worker, mut tx } = open_report(&state, &id, &report.lease_id).await?;
     let now = now_ms();
-    let (status, attempts): (String, i64) = sqlx::query_as(
+    let (status, attempts): (PointStatus, i64) = sqlx::query_as(
         "UPDATE points SET attempts = attempts + 1,
-             status = CASE WHEN ?1 AND attempts + 1 < ?2 THEN 'queued' ELSE 'failed' END,
+             status = CASE WHEN ?1 AND attempts + 1 < ?2 THEN ?6 ELSE ?7 END,
              finished_at = CASE WHEN ?1 AND attempts + 1 < ?2 THEN NULL ELSE ?3 END,
              last_error = ?4, lease_id = NULL, lease_expires_at = NULL, progress = 0, updated_at = ?3
          WHERE id = ?5 RETURNING status, attempts",
@@ -628,10 +644,12 @@ async fn failure(
     .bind(now)
     .bind(&report.reason)
     .bind(point_id)
+    .bind(PointStatus::Queued)
+    .bind(PointStatus::Failed)
     .fetch_one(&mut *tx)
     .await?;
     sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *tx).await?;
-    if status == "failed" {
+    if status == PointStatus::Failed {
         snapshots::forget(&mut tx, &state.config.data_dir, point_id).await?;
     }
     tx.commit().await?;
@@ -643,11 +661,11 @@ async fn failure(
         worker,
         sweep_id,
         reason = report.reason,
-        status,
+        %status,
         "point failed"
     );
-    announce(&state, &[(point_id, status.clone(), attempts)]).await?;
-    if status == "failed" {
+    announce(&state, &[(point_id, status, attempts)]).await?;
+    if status == PointStatus::Failed {
         fail_successors(&state, point_id).await?;
     }
     Ok(Json(json!({ "status": status })))
@@ -661,9 +679,10 @@ async fn release(
 ) -> Result<Json<Value>, ApiError> {
     let Report { point_id, worker, mut tx } = open_report(&state, &id, &report.lease_id).await?;
     let (attempts,): (i64,) = sqlx::query_as(
-        "UPDATE points SET status = 'queued', lease_id = NULL, lease_expires_at = NULL, progress = 0, phase = NULL,
+        "UPDATE points SET status = ?, lease_id = NULL, lease_expires_at = NULL, progress = 0, phase = NULL,
          updated_at = ? WHERE id = ? RETURNING attempts",
     )
+    .bind(PointStatus::Queued)
     .bind(now_ms())
     .bind(point_id)
     .fetch_one(&mut *tx)
@@ -672,6 +691,6 @@ async fn release(
     tx.commit().await?;
     let sweep_id = first_sweep(&state.db.read, point_id).await;
     tracing::info!(point_id, lease_id = report.lease_id, worker, sweep_id, "released");
-    announce(&state, &[(point_id, "queued".into(), attempts)]).await?;
-    Ok(Json(json!({ "status": "queued" })))
+    announce(&state, &[(point_id, PointStatus::Queued, attempts)]).await?;
+    Ok(Json(json!({ "status": PointStatus::Queued })))
 }

@@ -23,6 +23,7 @@ pub mod plot;
 pub mod points;
 pub mod snapshots;
 pub mod states;
+pub mod status;
 pub mod sweeps;
 
 use std::sync::Arc;

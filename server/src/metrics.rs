@@ -17,6 +17,7 @@ use axum::routing::get;
 use axum::Router;
 
 use crate::error::ApiError;
+use crate::status::PointStatus;
 use crate::AppState;
 
 /// Upper bounds of the duration histogram's buckets, in seconds (points run from milliseconds
@@ -24,8 +25,13 @@ use crate::AppState;
 const DURATION_BUCKETS: [f64; 12] = [0.01, 0.1, 1.0, 10.0, 30.0, 60.0, 300.0, 600.0, 1800.0, 3600.0, 14400.0, 86400.0];
 
 /// The point states as exported, with the database status each counts (`leased` is `running`).
-const STATES: [(&str, &str); 5] =
-    [("queued", "queued"), ("running", "leased"), ("done", "done"), ("failed", "failed"), ("cancelled", "cancelled")];
+const STATES: [(&str, PointStatus); 5] = [
+    ("queued", PointStatus::Queued),
+    ("running", PointStatus::Leased),
+    ("done", PointStatus::Done),
+    ("failed", PointStatus::Failed),
+    ("cancelled", PointStatus::Cancelled),
+];
 
 /// The in-memory counters.
 #[derive(Debug, Default)]
@@ -66,10 +72,11 @@ pub async fn count_responses(State(state): State<AppState>, request: Request, ne
 }
 
 async fn scrape(State(state): State<AppState>) -> Result<Response, ApiError> {
-    let by_status: Vec<(String, i64)> =
+    let by_status: Vec<(PointStatus, i64)> =
         sqlx::query_as("SELECT status, COUNT(*) FROM points GROUP BY status").fetch_all(&state.db.read).await?;
     let durations: Vec<(i64,)> =
-        sqlx::query_as("SELECT finished_at - leased_at FROM points WHERE status = 'done' AND leased_at IS NOT NULL")
+        sqlx::query_as("SELECT finished_at - leased_at FROM points WHERE status = ? AND leased_at IS NOT NULL")
+            .bind(PointStatus::Done)
             .fetch_all(&state.db.read)
             .await?;
     let durations: Vec<f64> = durations.into_iter().map(|(ms,)| ms.max(0) as f64 / 1000.0).collect();
@@ -82,11 +89,11 @@ fn family(out: &mut String, name: &str, kind: &str, help: &str) {
 }
 
 /// The exposition text of the database's figures and the counters.
-fn render(by_status: &[(String, i64)], durations: &[f64], m: &Metrics) -> String {
+fn render(by_status: &[(PointStatus, i64)], durations: &[f64], m: &Metrics) -> String {
     let mut out = String::new();
     family(&mut out, "yieldsweep_points", "gauge", "Points by state, from the database.");
     for (state, status) in STATES {
-        let n: i64 = by_status.iter().filter(|(s, _)| s == status).map(|(_, n)| n).sum();
+        let n: i64 = by_status.iter().filter(|(s, _)| *s == status).map(|(_, n)| n).sum();
         let _ = writeln!(out, "yieldsweep_points{{state=\"{state}\"}} {n}");
     }
     family(
@@ -129,7 +136,7 @@ mod tests {
         m.response(200);
         m.response(401);
         m.response(401);
-        let text = render(&[("leased".into(), 3), ("done".into(), 2)], &[0.05, 20.0], &m);
+        let text = render(&[(PointStatus::Leased, 3), (PointStatus::Done, 2)], &[0.05, 20.0], &m);
         for line in [
             "yieldsweep_points{state=\"queued\"} 0",
             "yieldsweep_points{state=\"running\"} 3",

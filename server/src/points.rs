@@ -12,6 +12,7 @@ use yieldsweep_core::outcome::FieldMap;
 
 use crate::colormap;
 use crate::error::ApiError;
+use crate::status::PointStatus;
 use crate::sweeps::parse_id;
 use crate::AppState;
 
@@ -24,7 +25,7 @@ pub fn router() -> Router<AppState> {
 
 type PointRow = (
     String,
-    String,
+    PointStatus,
     i64,
     f64,
     Option<String>,

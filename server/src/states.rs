@@ -28,6 +28,7 @@ use crate::error::ApiError;
 use crate::expand::SpecError;
 use crate::lease::open_report;
 use crate::snapshots::LeaseQuery;
+use crate::status::PointStatus;
 use crate::sweeps::parse_id;
 use crate::AppState;
 
@@ -207,7 +208,7 @@ async fn download_start_state(
 
 async fn download(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let point_id = parse_id("point", &id)?;
-    let row: Option<(String, bool, String)> =
+    let row: Option<(PointStatus, bool, String)> =
         sqlx::query_as("SELECT status, keep_state, json_extract(spec_json, '$.model') FROM points WHERE id = ?")
             .bind(point_id)
             .fetch_optional(&state.db.read)
@@ -223,7 +224,7 @@ async fn download(State(state): State<AppState>, Path(id): Path<String>) -> Resu
                 "no sweep asked to keep it: submit the sweep with \"keep_state\": true (a point done before \
                  that is not run again)"
                     .to_string()
-            } else if status != "done" {
+            } else if status != PointStatus::Done {
                 format!("it is {status}: the state is kept when the point is done")
             } else {
                 "its worker did not deliver it (see the worker's log)".to_string()

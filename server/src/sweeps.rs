@@ -15,6 +15,7 @@ use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::events::Event;
 use crate::expand::{expand, parse_body, PlannedPoint};
+use crate::status::{PointStatus, SweepStatus};
 use crate::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -54,14 +55,14 @@ pub struct Summary {
     pub created_at: i64,
     pub cancelled_at: Option<i64>,
     /// `queued`, `running`, `done` (no point left to run) or `cancelled`.
-    pub status: &'static str,
+    pub status: SweepStatus,
     pub counts: Counts,
     /// Points that were already done when the sweep was submitted (not rerun).
     pub reused: i64,
 }
 
 pub async fn counts(pool: &SqlitePool, sweep_id: i64) -> Result<Counts, sqlx::Error> {
-    let rows: Vec<(String, i64, f64)> = sqlx::query_as(
+    let rows: Vec<(PointStatus, i64, f64)> = sqlx::query_as(
         "SELECT p.status, COUNT(*), COALESCE(SUM(p.progress), 0) FROM sweep_points sp
          JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? GROUP BY p.status",
     )
@@ -72,15 +73,15 @@ pub async fn counts(pool: &SqlitePool, sweep_id: i64) -> Result<Counts, sqlx::Er
     let mut work = 0.0;
     for (status, n, progress) in rows {
         c.total += n;
-        match status.as_str() {
-            "queued" => c.queued = n,
-            "leased" => {
+        match status {
+            PointStatus::Queued => c.queued = n,
+            PointStatus::Leased => {
                 c.leased = n;
                 work += progress;
             }
-            "done" => c.done = n,
-            "failed" => c.failed = n,
-            _ => c.cancelled = n,
+            PointStatus::Done => c.done = n,
+            PointStatus::Failed => c.failed = n,
+            PointStatus::Cancelled => c.cancelled = n,
         }
     }
     work += (c.done + c.failed + c.cancelled) as f64;
@@ -100,13 +101,13 @@ pub async fn summary(pool: &SqlitePool, id: i64) -> Result<Summary, ApiError> {
     let (name, scene, created_at, cancelled_at, reused) = row.ok_or_else(|| ApiError::not_found("sweep", id))?;
     let counts = counts(pool, id).await?;
     let status = if cancelled_at.is_some() {
-        "cancelled"
+        SweepStatus::Cancelled
     } else if counts.finished() {
-        "done"
+        SweepStatus::Done
     } else if counts.leased + counts.done + counts.failed > 0 {
-        "running"
+        SweepStatus::Running
     } else {
-        "queued"
+        SweepStatus::Queued
     };
     Ok(Summary { id, name, scene, created_at, cancelled_at, status, counts, reused })
 }
@@ -166,7 +167,7 @@ async fn create(State(state): State<AppState>, body: Bytes) -> Result<(StatusCod
     // Per point of the sweep: its id, and whether it was done.
     let mut stored: Vec<(i64, bool)> = Vec::with_capacity(sweep.points.len());
     for (position, p) in sweep.points.iter().enumerate() {
-        let existing: Option<(i64, String)> =
+        let existing: Option<(i64, PointStatus)> =
             sqlx::query_as("SELECT id, status FROM points WHERE key = ?").bind(&p.key).fetch_optional(&mut *tx).await?;
         let (point_id, was_done) = match existing {
             None => {
@@ -175,21 +176,22 @@ async fn create(State(state): State<AppState>, body: Bytes) -> Result<(StatusCod
                 new += 1;
                 (id, false)
             }
-            Some((id, status)) => match status.as_str() {
-                "done" => {
+            Some((id, status)) => match status {
+                PointStatus::Done => {
                     reused += 1;
                     (id, true)
                 }
-                "queued" | "leased" => {
+                PointStatus::Queued | PointStatus::Leased => {
                     running += 1;
                     (id, false)
                 }
-                _ => {
+                PointStatus::Failed | PointStatus::Cancelled => {
                     // Failed or cancelled before: asked for again, it gets a fresh start.
                     sqlx::query(
-                        "UPDATE points SET status = 'queued', attempts = 0, last_error = NULL, progress = 0,
+                        "UPDATE points SET status = ?, attempts = 0, last_error = NULL, progress = 0,
                          finished_at = NULL, updated_at = ? WHERE id = ?",
                     )
+                    .bind(PointStatus::Queued)
                     .bind(now)
                     .bind(id)
                     .execute(&mut *tx)
@@ -209,8 +211,9 @@ async fn create(State(state): State<AppState>, body: Bytes) -> Result<(StatusCod
             sqlx::query("UPDATE points SET hand_on = 1 WHERE id = ?").bind(before).execute(&mut *tx).await?;
             if before_done && crate::states::end_state(&state.config.data_dir, before).is_none() {
                 sqlx::query(
-                    "UPDATE points SET status = 'queued', progress = 0, finished_at = NULL, updated_at = ? WHERE id = ?",
+                    "UPDATE points SET status = ?, progress = 0, finished_at = NULL, updated_at = ? WHERE id = ?",
                 )
+                .bind(PointStatus::Queued)
                 .bind(now)
                 .bind(before)
                 .execute(&mut *tx)
@@ -236,7 +239,7 @@ async fn create(State(state): State<AppState>, body: Bytes) -> Result<(StatusCod
     tx.commit().await?;
     tracing::info!(sweep_id, points = sweep.points.len(), new, reused, "sweep submitted");
     if new + running + requeued == 0 {
-        state.events.send(Event::Sweep { sweep_id, status: "done".into() });
+        state.events.send(Event::Sweep { sweep_id, status: SweepStatus::Done });
     }
     let body = json!({
         "id": sweep_id,
@@ -278,33 +281,34 @@ async fn cancel(State(state): State<AppState>, Path(id): Path<String>) -> Result
         .execute(&mut *tx)
         .await?;
     let cancelled: Vec<(i64, i64)> = sqlx::query_as(
-        "UPDATE points SET status = 'cancelled', lease_id = NULL, lease_expires_at = NULL, finished_at = ?, updated_at = ?
-         WHERE status IN ('queued', 'leased')
-           AND id IN (SELECT point_id FROM sweep_points WHERE sweep_id = ?)
+        "UPDATE points SET status = ?1, lease_id = NULL, lease_expires_at = NULL, finished_at = ?2, updated_at = ?2
+         WHERE status IN (?3, ?4)
+           AND id IN (SELECT point_id FROM sweep_points WHERE sweep_id = ?5)
            AND NOT EXISTS (SELECT 1 FROM sweep_points sp JOIN sweeps s ON s.id = sp.sweep_id
-                           WHERE sp.point_id = points.id AND s.id != ? AND s.cancelled_at IS NULL)
+                           WHERE sp.point_id = points.id AND s.id != ?5 AND s.cancelled_at IS NULL)
          RETURNING id, attempts",
     )
+    .bind(PointStatus::Cancelled)
     .bind(now)
-    .bind(now)
-    .bind(id)
+    .bind(PointStatus::Queued)
+    .bind(PointStatus::Leased)
     .bind(id)
     .fetch_all(&mut *tx)
     .await?;
     tx.commit().await?;
     let cancelled_count = cancelled.len();
     for (point_id, attempts) in cancelled {
-        state.events.send(Event::Point { point_id, status: "cancelled".into(), progress: 0.0, attempts });
+        state.events.send(Event::Point { point_id, status: PointStatus::Cancelled, progress: 0.0, attempts });
     }
     tracing::info!(sweep_id = id, points_cancelled = cancelled_count, "sweep cancelled");
-    state.events.send(Event::Sweep { sweep_id: id, status: "cancelled".into() });
+    state.events.send(Event::Sweep { sweep_id: id, status: SweepStatus::Cancelled });
     Ok(Json(summary(&state.db.read, id).await?))
 }
 
 #[derive(Debug, sqlx::FromRow)]
 struct PointListRow {
     id: i64,
-    status: String,
+    status: PointStatus,
     attempts: i64,
     progress: f64,
     worker: Option<String>,

@@ -1,0 +1,92 @@
+//! The statuses of points and sweeps, as the `points.status` column stores them and the API
+//! and the events name them (DESIGN.md's point lifecycle).
+
+use std::fmt;
+
+use serde::Serialize;
+
+/// Where a point is in its lifecycle. Stored lowercase in `points.status`, whose CHECK
+/// constraint (migration 0001) allows exactly these.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, sqlx::Type)]
+#[serde(rename_all = "lowercase")]
+#[sqlx(rename_all = "lowercase")]
+pub enum PointStatus {
+    /// Waiting for a worker (again, after an expired lease or a release).
+    Queued,
+    /// A worker holds its lease.
+    Leased,
+    /// Its result is stored.
+    Done,
+    /// Failed `max_attempts` times, or its chain's predecessor failed for good.
+    Failed,
+    /// Its sweeps were cancelled before it ran.
+    Cancelled,
+}
+
+impl PointStatus {
+    pub const ALL: [PointStatus; 5] =
+        [PointStatus::Queued, PointStatus::Leased, PointStatus::Done, PointStatus::Failed, PointStatus::Cancelled];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PointStatus::Queued => "queued",
+            PointStatus::Leased => "leased",
+            PointStatus::Done => "done",
+            PointStatus::Failed => "failed",
+            PointStatus::Cancelled => "cancelled",
+        }
+    }
+
+    /// Whether no worker will run the point again (unless it is submitted again).
+    pub fn is_final(self) -> bool {
+        matches!(self, PointStatus::Done | PointStatus::Failed | PointStatus::Cancelled)
+    }
+}
+
+impl fmt::Display for PointStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Where a sweep is, from its points: `running` once any point was leased or finished.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SweepStatus {
+    Queued,
+    Running,
+    /// Every point reached a final status.
+    Done,
+    Cancelled,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The names the database, the API and the dashboard use: serde's, sqlx's and `as_str`
+    /// agree, and the schema's CHECK constraint allows exactly them.
+    #[test]
+    fn every_status_has_one_name() {
+        let schema = include_str!("../../migrations/0001_sweeps_and_points.sql");
+        let check = schema.lines().find(|l| l.contains("CHECK (status IN")).expect("the status constraint");
+        let allowed: Vec<&str> = check.split('\'').skip(1).step_by(2).collect();
+        let names: Vec<&str> = PointStatus::ALL.iter().map(|s| s.as_str()).collect();
+        assert_eq!(allowed, names);
+        for s in PointStatus::ALL {
+            assert_eq!(serde_json::to_value(s).unwrap(), serde_json::json!(s.as_str()));
+            assert_eq!(s.to_string(), s.as_str());
+        }
+        assert_eq!(serde_json::to_value(SweepStatus::Running).unwrap(), serde_json::json!("running"));
+    }
+
+    #[tokio::test]
+    async fn the_database_reads_and_writes_the_same_names() {
+        let pool = sqlx::SqlitePool::connect("sqlite::memory:").await.unwrap();
+        for s in PointStatus::ALL {
+            let (text, back): (String, PointStatus) =
+                sqlx::query_as("SELECT ?1, ?1").bind(s).fetch_one(&pool).await.unwrap();
+            assert_eq!((text.as_str(), back), (s.as_str(), s));
+        }
+    }
+}
