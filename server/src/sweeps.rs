@@ -1,8 +1,10 @@
 //! Sweeps: submitted, expanded into points (reusing identical points already stored), listed,
 //! summarised and cancelled.
 
+use std::collections::HashMap;
+
 use axum::body::Bytes;
-use axum::extract::{Path, State};
+use axum::extract::{Path, Query, State};
 use axum::http::StatusCode;
 use axum::routing::{get, post};
 use axum::{Json, Router};
@@ -14,7 +16,7 @@ use yieldsweep_core::SOLVER_VERSION;
 use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::events::Event;
-use crate::expand::{expand, parse_body, PlannedPoint};
+use crate::expand::{expand, parse_body, PlannedPoint, SpecError};
 use crate::status::{PointStatus, SweepStatus};
 use crate::AppState;
 
@@ -151,9 +153,53 @@ pub fn parse_id(what: &'static str, raw: &str) -> Result<i64, ApiError> {
     raw.parse().map_err(|_| ApiError::not_found(what, raw))
 }
 
-async fn create(State(state): State<AppState>, body: Bytes) -> Result<(StatusCode, Json<Value>), ApiError> {
+/// `?dry_run=true`: the sweep's points as a submission would store them, written nowhere.
+fn dry_run(query: &HashMap<String, String>) -> Result<bool, ApiError> {
+    if let Some(k) = query.keys().find(|k| k.as_str() != "dry_run") {
+        return Err(SpecError::query(k, "not a query parameter of a submission", "dry_run").into());
+    }
+    match query.get("dry_run").map(String::as_str) {
+        None | Some("false") => Ok(false),
+        Some("true") => Ok(true),
+        Some(v) => Err(SpecError::query("dry_run", format!("must be true or false, got {v:?}"), "true, false").into()),
+    }
+}
+
+/// What submitting `sweep` would do: each point's normalized spec, key, chain link and cost in
+/// site-steps (at most, and if each search ends after its first run), and the status of the
+/// point already stored under its key (`null` for a new one), with the totals.
+async fn plan_only(state: &AppState, sweep: &crate::expand::Sweep) -> Result<Value, ApiError> {
+    let (mut most, mut least) = (0.0, 0.0);
+    let mut points = Vec::with_capacity(sweep.points.len());
+    for p in &sweep.points {
+        let point = p.spec.validate().map_err(|e| anyhow::anyhow!("a planned point fails validation: {e}"))?;
+        let (at_most, at_least) = (point.site_steps(), point.least_site_steps());
+        (most, least) = (most + at_most, least + at_least);
+        let stored: Option<(PointStatus,)> = sqlx::query_as("SELECT status FROM points WHERE key = ?")
+            .bind(&p.key)
+            .fetch_optional(&state.db.read)
+            .await?;
+        points.push(json!({
+            "spec": p.spec, "key": p.key, "seed": p.seed, "after": p.after, "stored": stored.map(|(s,)| s),
+            "site_steps": at_most, "site_steps_at_least": at_least,
+        }));
+    }
+    Ok(json!({
+        "dry_run": true, "name": sweep.name, "total": sweep.points.len(), "duplicates_collapsed": sweep.duplicates,
+        "keep_state": sweep.keep_state, "site_steps": most, "site_steps_at_least": least, "points": points,
+    }))
+}
+
+async fn create(
+    State(state): State<AppState>,
+    Query(query): Query<HashMap<String, String>>,
+    body: Bytes,
+) -> Result<(StatusCode, Json<Value>), ApiError> {
     let spec = parse_body(&body)?;
     let sweep = expand(&spec, state.config.max_points)?;
+    if dry_run(&query)? {
+        return Ok((StatusCode::OK, Json(plan_only(&state, &sweep).await?)));
+    }
     let now = now_ms();
     let mut tx = state.db.write.begin().await?;
     let (sweep_id,): (i64,) =

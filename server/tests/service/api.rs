@@ -56,6 +56,44 @@ async fn bad_specs_are_refused_naming_the_field_and_write_nothing() {
     }
 }
 
+/// A dry run answers how a sweep expands and what it would cost, and writes nothing; a
+/// submission after it stores exactly the points it named.
+#[tokio::test]
+async fn a_dry_run_expands_and_writes_nothing() {
+    let app = spawn_app().await;
+    let spec = json!({
+        "name": "planned", "base": { "model": "one_site", "window_strain": 20, "transient_strain": 5 },
+        "axes": { "gd": { "logspace": [-2, 0, 3] }, "alpha": { "linspace": [0, 0.4, 1] } }, "seeds": 2,
+    });
+    let before = app.row_counts().await;
+    let (status, plan) = app.post("/api/sweeps?dry_run=true", &spec).await;
+    assert_eq!(status, StatusCode::OK, "{plan}");
+    assert_eq!(app.row_counts().await, before, "a dry run wrote to the database");
+    assert_eq!((plan["dry_run"].as_bool(), plan["total"].as_i64()), (Some(true), Some(6)), "{plan}");
+    let points = plan["points"].as_array().unwrap();
+    // A linspace of one value is its start; a logspace runs over decades.
+    let gds: Vec<f64> = points.iter().map(|p| p["spec"]["gd"].as_f64().unwrap()).collect();
+    assert!(points.iter().all(|p| p["spec"]["alpha"] == 0.0 && p["stored"].is_null()), "{plan}");
+    for want in [0.01, 0.1, 1.0] {
+        assert_eq!(gds.iter().filter(|g| (*g / want - 1.0).abs() < 1e-12).count(), 2, "{gds:?}");
+    }
+    let cost: f64 = points.iter().map(|p| p["site_steps"].as_f64().unwrap()).sum();
+    assert!(cost > 0.0 && (plan["site_steps"].as_f64().unwrap() - cost).abs() <= 1e-9 * cost, "{plan}");
+    let (status, stored) = app.post("/api/sweeps", &spec).await;
+    assert_eq!((status, stored["new"].as_i64()), (StatusCode::CREATED, Some(6)), "{stored}");
+    let (_, again) = app.post("/api/sweeps?dry_run=true", &spec).await;
+    assert!(again["points"].as_array().unwrap().iter().all(|p| p["stored"] == "queued"), "{again}");
+    let keys = |v: &Value| v["points"].as_array().unwrap().iter().map(|p| p["key"].clone()).collect::<Vec<_>>();
+    assert_eq!(keys(&plan), keys(&again));
+    let after = app.row_counts().await;
+    for (query, field) in [("dry_run=yes", "dry_run"), ("dryrun=true", "dryrun")] {
+        let (status, reply) = app.post(&format!("/api/sweeps?{query}"), &spec).await;
+        assert!(status.is_client_error() && reply["field"] == field, "{query}: {status} {reply}");
+        assert!(!reply["allowed"].is_null(), "{reply}");
+    }
+    assert_eq!(app.row_counts().await, after, "a refused dry run wrote to the database");
+}
+
 #[tokio::test]
 async fn identical_points_are_reused_not_rerun() {
     let app = spawn_app().await;
