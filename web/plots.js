@@ -12,11 +12,17 @@ const WIDTH = 560;
 const HEIGHT = 340;
 const ALPHA_COLOURS = { type: "ordinal", scheme: "tableau10", legend: true, label: "α" };
 
+/** The colour key of a value of alpha: the legend names the variable (`α = 0.2`). */
+const alphaKey = (alpha) => `α = ${fmt(alpha ?? 0)}`;
+
+/** A log axis with plain tick labels (0.95, not Plot's SI `950m`). */
+const logAxis = (label) => ({ type: "log", label, tickFormat: (v) => String(Number(v.toPrecision(3))) });
+
 /** The done rows that have every named column as a finite number, with `alphaKey` for colour. */
 export function usable(rows, ...columns) {
   return rows
     .filter((r) => r.status === "done" && columns.every((c) => Number.isFinite(r[c])))
-    .map((r) => ({ ...r, alphaKey: fmt(r.alpha ?? 0) }));
+    .map((r) => ({ ...r, alphaKey: alphaKey(r.alpha) }));
 }
 
 function figure(kind, plot, caption) {
@@ -62,7 +68,7 @@ function hbCurves(fits, gds) {
   for (const [alpha, f] of fitsByAlpha(fits, "herschel_bulkley")) {
     if (![f.sigma_c, f.beta, f.A].every(Number.isFinite)) continue;
     for (const gd of d3.range(41).map((i) => lo * (hi / lo) ** (i / 40))) {
-      out.push({ gd, sigma: f.sigma_c + (gd / f.A) ** (1 / f.beta), alphaKey: fmt(alpha) });
+      out.push({ gd, sigma: f.sigma_c + (gd / f.A) ** (1 / f.beta), alphaKey: alphaKey(alpha) });
     }
   }
   return out;
@@ -75,8 +81,8 @@ export function flowCurve(rows, fits) {
   const fit = hbCurves(fits, data.map((d) => d.gd));
   const plot = Plot.plot({
     width: WIDTH, height: HEIGHT, grid: true, color: ALPHA_COLOURS,
-    x: { type: "log", label: "strain rate γ̇" },
-    y: { type: log ? "log" : "linear", label: "stress ⟨σ⟩" },
+    x: logAxis("strain rate γ̇"),
+    y: log ? logAxis("stress ⟨σ⟩") : { label: "stress ⟨σ⟩" },
     marks: [
       errorBars(data, "gd", "sigma", log),
       meanLine(data, "gd", "sigma"),
@@ -93,7 +99,7 @@ export function volumeCurve(rows) {
   const data = usable(rows, "gd", "e1");
   const plot = Plot.plot({
     width: WIDTH, height: HEIGHT, grid: true, color: ALPHA_COLOURS,
-    x: { type: "log", label: "strain rate γ̇" }, y: { label: "volume ⟨e1⟩" },
+    x: logAxis("strain rate γ̇"), y: { label: "volume ⟨e1⟩" },
     marks: [errorBars(data, "gd", "e1", false), meanLine(data, "gd", "e1"),
       Plot.dot(data, { x: "gd", y: "e1", fill: "alphaKey", r: 3.5, tip: true })],
   });
@@ -126,7 +132,7 @@ export function envelope(rows, fits) {
   const shifted = data.map((d) => ({ ...d, delta: d.sigma - zero(d.alpha ?? 0) }));
   const [p0, p1] = d3.extent(shifted, (d) => d.p);
   const lines = [...fitted].filter(([, f]) => Number.isFinite(f.sin_phi))
-    .flatMap(([alpha, f]) => [p0, p1].map((p) => ({ p, delta: f.sin_phi * p, alphaKey: fmt(alpha) })));
+    .flatMap(([alpha, f]) => [p0, p1].map((p) => ({ p, delta: f.sin_phi * p, alphaKey: alphaKey(alpha) })));
   const plot = Plot.plot({
     width: WIDTH, height: HEIGHT, grid: true, color: ALPHA_COLOURS,
     x: { label: "pressure p" }, y: { label: "Δσc = σc(p) − σc(0)" },
@@ -166,7 +172,7 @@ const FITTED = "fitted line";
  * without them, the lines use the paper's phi = phi0 = 1.1 alpha and a least-squares fit.
  */
 export function slipOrientation(rows, fits) {
-  const data = rows.filter((r) => r.status === "done").map((r) => ({ ...r, theta: slipAngle(r), alphaKey: fmt(r.alpha ?? 0) }))
+  const data = rows.filter((r) => r.status === "done").map((r) => ({ ...r, theta: slipAngle(r), alphaKey: alphaKey(r.alpha) }))
     .filter((r) => Number.isFinite(r.theta) && Number.isFinite(r.alpha));
   const [a0, a1] = d3.extent(data, (d) => d.alpha);
   const deg = 180 / Math.PI;
@@ -202,7 +208,7 @@ export function slipOrientation(rows, fits) {
 
 /** Stress-strain curves, one per point (annealed samples: the overshoot). */
 export function stressStrain(curves) {
-  const data = curves.flatMap(({ row, series }) => series.map((s) => ({ ...s, alphaKey: fmt(row.alpha ?? 0), point: row.point_id })));
+  const data = curves.flatMap(({ row, series }) => series.map((s) => ({ ...s, alphaKey: alphaKey(row.alpha), point: row.point_id })));
   const plot = Plot.plot({
     width: WIDTH, height: HEIGHT, grid: true, color: ALPHA_COLOURS,
     x: { label: "strain" }, y: { label: "stress σ" },

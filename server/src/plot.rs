@@ -95,11 +95,22 @@ impl Scale {
         let v = if self.log { v.max(1e-300).log10() } else { v };
         self.a + (v - self.lo) / (self.hi - self.lo) * (self.b - self.a)
     }
+    /// Round numbers within the axis: on a log axis the decades, with 2 and 5 of each when it
+    /// spans at most three, and a linear axis's ticks of the values when it spans less than two
+    /// decades' ticks (a stress from 3.4 to 4.2 gets 3.4, 3.6, ... rather than none).
     fn ticks(&self) -> Vec<f64> {
-        if self.log {
-            (self.lo.ceil() as i64..=self.hi.floor() as i64).map(|e| 10f64.powi(e as i32)).collect()
-        } else {
-            linear_ticks(self.lo, self.hi)
+        if !self.log {
+            return linear_ticks(self.lo, self.hi);
+        }
+        let (lo, hi) = (10f64.powf(self.lo), 10f64.powf(self.hi));
+        let decades: Vec<i32> = (self.lo.ceil() as i32..=self.hi.floor() as i32).collect();
+        match decades.len() {
+            0 | 1 => linear_ticks(lo, hi).into_iter().filter(|v| *v > 0.0).collect(),
+            2 | 3 => (self.lo.floor() as i32..=self.hi.floor() as i32)
+                .flat_map(|e| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(e)))
+                .filter(|v| (lo..=hi).contains(v))
+                .collect(),
+            _ => decades.into_iter().map(|e| 10f64.powi(e)).collect(),
         }
     }
 }
@@ -284,5 +295,18 @@ mod tests {
         assert_eq!(linear_ticks(0.0, 1.0), vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]);
         assert_eq!(format_tick(0.25), "0.25");
         assert_eq!(format_tick(1e-4), "1e-4");
+    }
+
+    #[test]
+    fn a_log_axis_has_round_ticks_at_any_span() {
+        let ticks = |lo: f64, hi: f64| Scale::new([lo, hi].into_iter(), true, 0.0, 1.0).ticks();
+        // Less than a decade: the values' round numbers, printed plainly.
+        let narrow = ticks(3.4, 4.2);
+        assert!(narrow.len() >= 3 && narrow.iter().all(|v| (3.3..4.3).contains(v)), "{narrow:?}");
+        assert_eq!(format_tick(narrow[1]), "3.6");
+        // Two decades: 1, 2 and 5 of each; many: the decades.
+        assert_eq!(ticks(0.01, 1.0), vec![0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0]);
+        assert_eq!(ticks(1e-3, 10.0), vec![1e-3, 0.01, 0.1, 1.0, 10.0]);
+        assert_eq!(format_tick(0.95), "0.95");
     }
 }
