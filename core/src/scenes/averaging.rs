@@ -94,11 +94,17 @@ struct Start {
     block: usize,
     /// Whether the start lies in the first half of the run (or is accepted there).
     ended: bool,
-    /// When accepted at the half of the run: how much what is left of the transient after the
-    /// half moves the mean (mean from the half minus mean from the detected start).
-    relaxing: Option<f64>,
-    /// The noise of `relaxing`, from the spread of the replicas' own (`None` for one replica).
-    relaxing_noise: Option<f64>,
+    /// When accepted at the half of the run: what is left of the transient after it.
+    relaxing: Option<Relaxing>,
+}
+
+/// How much what is left of a transient after the half of the run moves the mean.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Relaxing {
+    /// The mean from the half minus the mean from the detected start.
+    left: f64,
+    /// Its noise, from the spread of the replicas' own (`None` for one replica).
+    noise: Option<f64>,
 }
 
 /// The change of a mean between the halves of the averaged part.
@@ -331,47 +337,24 @@ impl Averager {
                 }
                 let detection = equilibration::detect(&mean)?;
                 if detection.equilibrated() {
-                    return Some(Start {
-                        observable: o,
-                        block: detection.start,
-                        ended: true,
-                        relaxing: None,
-                        relaxing_noise: None,
-                    });
+                    return Some(Start { observable: o, block: detection.start, ended: true, relaxing: None });
                 }
                 let mean_from = |from: usize| self.combined(o, &Region { tracks: &self.run, from }).map(|c| c.mean);
                 let (Some(late), Some(from_half)) = (mean_from(detection.start), mean_from(half)) else {
-                    return Some(Start {
-                        observable: o,
-                        block: detection.start,
-                        ended: false,
-                        relaxing: None,
-                        relaxing_noise: None,
-                    });
+                    return Some(Start { observable: o, block: detection.start, ended: false, relaxing: None });
                 };
                 let left = from_half - late;
                 let within = self.target_of(o).is_some_and(|t| left.abs() <= 0.5 * t.tolerance.bound(late));
                 Some(if within {
-                    let noise = self.replica_noise(|t| t.mean_from(o, half) - t.mean_from(o, detection.start));
-                    Start { observable: o, block: half, ended: true, relaxing: Some(left), relaxing_noise: noise }
+                    let lefts: Vec<f64> =
+                        self.run.iter().map(|t| t.mean_from(o, half) - t.mean_from(o, detection.start)).collect();
+                    let relaxing = Relaxing { left, noise: replicas::spread_error(&lefts) };
+                    Start { observable: o, block: half, ended: true, relaxing: Some(relaxing) }
                 } else {
-                    Start { observable: o, block: detection.start, ended: false, relaxing: None, relaxing_noise: None }
+                    Start { observable: o, block: detection.start, ended: false, relaxing: None }
                 })
             })
             .collect()
-    }
-
-    /// The noise of the mean over replicas of a statistic each replica's track gives: the
-    /// spread of theirs over `c4(R) sqrt(R)` (`None` for one replica).
-    fn replica_noise(&self, of: impl Fn(&Track) -> f64) -> Option<f64> {
-        let r = self.run.len();
-        if r < 2 {
-            return None;
-        }
-        let values: Vec<f64> = self.run.iter().map(of).collect();
-        let mean = values.iter().sum::<f64>() / r as f64;
-        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (r - 1) as f64;
-        Some(var.sqrt() / (replicas::c4(r) * (r as f64).sqrt()))
     }
 
     fn target_of(&self, o: Observable) -> Option<&Target> {
@@ -417,8 +400,8 @@ impl Averager {
     /// The chance that a search of the same parameters and another seed stops at another
     /// doubling than this one did: that one of the checks its last run passed fails, each with
     /// the chance its statistic's noise carries it across the threshold. Zero for a run that
-    /// stopped at its budget, did not search, or did not pass.
-    fn stopping_chance(&self, starts: &[Start], region: &Region) -> f64 {
+    /// stopped at its budget, did not search, or did not pass. `drifts` are the region's.
+    fn stopping_chance(&self, starts: &[Start], region: &Region, drifts: &[(Observable, Drift)]) -> f64 {
         let Some(decision) = self.decision.as_ref().filter(|d| d.steady()) else { return 0.0 };
         if self.stopped_by_budget || self.search_length >= self.steps(self.protocol.budget) {
             return 0.0;
@@ -431,10 +414,10 @@ impl Averager {
             // and from the detected start): its noise is the replicas' spread of theirs, which
             // the slow modes common to both means leave out (with one replica, the error of the
             // longer mean, that of a difference of nested means half as long).
-            if let (Some(left), Some(t)) = (s.relaxing, tolerance) {
-                chances.push(stopping::fails(left.abs(), 0.5 * t, s.relaxing_noise.unwrap_or(c.error)));
+            if let (Some(r), Some(t)) = (s.relaxing, tolerance) {
+                chances.push(stopping::fails(r.left.abs(), 0.5 * t, r.noise.unwrap_or(c.error)));
             }
-            if let Some(drift) = self.drift(s.observable, region) {
+            if let Some((_, drift)) = drifts.iter().find(|(x, _)| *x == s.observable) {
                 let threshold = tolerance.map_or(0.0, |t| 2.0 * t).max(DRIFT_Z * drift.error);
                 chances.push(stopping::fails(drift.change.abs(), threshold, drift.error));
             }
@@ -534,10 +517,10 @@ impl Averager {
             Some(ageing::next_doubling(window, self.age, d.change).abs())
         };
         // What stopping at another doubling would change, with the chance of it.
-        let chance = if lattice { self.stopping_chance(&starts, &region) } else { 0.0 };
+        let chance = if lattice { self.stopping_chance(&starts, &region, &drifts) } else { 0.0 };
+        let per_drift = ageing::next_doubling(window, self.age, 1.0);
         let mixture = |o: Observable| {
             let (_, d) = drifts.iter().find(|(x, _)| *x == o).filter(|_| chance > 0.0)?;
-            let per_drift = ageing::next_doubling(window, self.age, 1.0);
             Some(stopping::mixture_error(chance, per_drift * d.change, per_drift.abs() * d.error))
         };
         let mut observables = vec![self.measured(), Observable::E1];
@@ -607,7 +590,7 @@ impl Averager {
             ));
         } else if let Some(d) = &self.decision {
             for s in &starts {
-                if let Some(left) = s.relaxing {
+                if let Some(Relaxing { left, .. }) = s.relaxing {
                     warnings.push(format!(
                         "{} still relaxes after the first half of the run, by less than half its target: averaged from the half ({unit} {:.4}), where what is left of the transient moves the mean by {left:+.3e}",
                         Self::name_of(s.observable),

@@ -50,6 +50,18 @@ pub fn c4(n: usize) -> f64 {
     (2.0 / (n as f64 - 1.0)).sqrt() * g
 }
 
+/// The error of the mean of `R` independent values from their spread, `s / (c4(R) sqrt(R))`
+/// (`None` for one value).
+pub fn spread_error(values: &[f64]) -> Option<f64> {
+    let r = values.len();
+    (r > 1).then(|| {
+        let rf = r as f64;
+        let mean = values.iter().sum::<f64>() / rf;
+        let s2 = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (rf - 1.0);
+        (s2 / rf).sqrt() / c4(r)
+    })
+}
+
 /// Combines the analyses of `R >= 1` replicas of `n` samples each.
 pub fn combine(replicas: &[Correlated], n: usize) -> Option<Combined> {
     let r = replicas.len();
@@ -59,10 +71,7 @@ pub fn combine(replicas: &[Correlated], n: usize) -> Option<Combined> {
     let rf = r as f64;
     let mean = replicas.iter().map(|c| c.mean).sum::<f64>() / rf;
     let within = replicas.iter().map(|c| c.error * c.error).sum::<f64>().sqrt() / rf;
-    let between = (r > 1).then(|| {
-        let s2 = replicas.iter().map(|c| (c.mean - mean).powi(2)).sum::<f64>() / (rf - 1.0);
-        (s2 / rf).sqrt() / c4(r)
-    });
+    let between = spread_error(&replicas.iter().map(|c| c.mean).collect::<Vec<_>>());
     let error = within.max(between.unwrap_or(0.0));
     let variance = replicas.iter().map(|c| c.variance).sum::<f64>() / rf;
     let n_eff = if error > 0.0 { variance / (error * error) + rf } else { rf * n as f64 };
