@@ -21,7 +21,7 @@ use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
 use crate::params::Drive;
 use crate::real::Real;
-use crate::run::{steps_for, Dynamics, Nothing, Resume, RunError, Runner, Sample, Sink};
+use crate::scenes::runner::{steps_for, Dynamics, Nothing, Resume, RunError, Runner, Sample, Sink};
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use crate::spec::{AnnealProtocol, Point, Span};
 use crate::stats::autocorr;

@@ -41,7 +41,7 @@
 
 use crate::outcome::{Convergence, Scalar};
 use crate::params::Drive;
-use crate::run::{steps_for, Dynamics, RunError, Runner, Sample};
+use crate::scenes::runner::{steps_for, Dynamics, RunError, Runner, Sample};
 use crate::spec::{Protocol, Span, Target};
 use crate::stats::ageing;
 use crate::stats::autocorr::{self, Correlated};

@@ -11,6 +11,7 @@
 pub mod annealed;
 pub(crate) mod averaging;
 pub mod local_yield;
+pub mod runner;
 pub mod slip;
 pub mod steady;
 
@@ -18,7 +19,7 @@ use crate::lattice::Lattice;
 use crate::npy::Array;
 use crate::one_site::OneSite;
 use crate::real::Real;
-use crate::run::Dynamics;
+use crate::scenes::runner::Dynamics;
 
 /// A view of a lattice's fields: `(L, e1, e2, activity)`.
 pub type FieldView<'a> = (usize, &'a [f64], &'a [f64], &'a [u32]);

@@ -13,7 +13,7 @@ use crate::lattice::Lattice;
 use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
 use crate::real::Real;
-use crate::run::{steps_for, Dynamics, Resume, RunError, Runner};
+use crate::scenes::runner::{steps_for, Dynamics, Resume, RunError, Runner};
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use crate::spec::{Point, Protocol, Span};
 use crate::stats::autocorr::{self, Correlated};

@@ -12,7 +12,7 @@ use crate::analysis::{band, fit};
 use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
 use crate::params::Drive;
-use crate::run::{steps_for, Dynamics, Resume, RunError, Runner};
+use crate::scenes::runner::{steps_for, Dynamics, Resume, RunError, Runner};
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use crate::spec::{MapKind, Point, Protocol, SceneKind, Span};
 

@@ -3,7 +3,7 @@
 //! stopped it, and the age of the replicas when it began (a chained point's). The protocol, drive and time step are the point's, given again on restore.
 
 use super::{Averager, Decision, Drift};
-use crate::run::{Dynamics, Sample, Sink};
+use crate::scenes::runner::{Dynamics, Sample, Sink};
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use crate::stats::track::{Observable, Track};
 

@@ -90,7 +90,7 @@ mod tests {
     use crate::lattice::{Lattice, LatticeParams};
     use crate::observe::Observer;
     use crate::params::{Drive, Material, SystemSize};
-    use crate::run::Runner;
+    use crate::scenes::runner::Runner;
     use crate::snapshot::{Reader, Writer};
 
     struct Quiet;
