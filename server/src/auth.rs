@@ -23,48 +23,11 @@ use sha2::{Digest, Sha256};
 use subtle::ConstantTimeEq;
 
 use crate::error::ApiError;
+use crate::token_kind::TokenKind;
 use crate::{AppState, Config};
 
 /// Shortest token accepted, from a flag, a variable or a file.
 pub const MIN_TOKEN_LEN: usize = 16;
-
-/// The two kinds of token.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TokenKind {
-    Api,
-    Worker,
-}
-
-impl TokenKind {
-    pub fn file_name(self) -> &'static str {
-        match self {
-            TokenKind::Api => "api.token",
-            TokenKind::Worker => "worker.token",
-        }
-    }
-
-    /// How a refusal names it.
-    pub fn describe(self) -> &'static str {
-        match self {
-            TokenKind::Api => "the API token",
-            TokenKind::Worker => "the worker token",
-        }
-    }
-
-    fn label(self) -> &'static str {
-        match self {
-            TokenKind::Api => "api token",
-            TokenKind::Worker => "worker token",
-        }
-    }
-
-    fn source(self) -> &'static str {
-        match self {
-            TokenKind::Api => "--api-token / YIELDSWEEP_API_TOKEN",
-            TokenKind::Worker => "--worker-token / YIELDSWEEP_WORKER_TOKEN",
-        }
-    }
-}
 
 /// A token's text: at least [`MIN_TOKEN_LEN`] visible ASCII characters (it travels in an HTTP
 /// header). Its `Debug` does not show it, so configs and states can be logged.

@@ -6,8 +6,8 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde_json::json;
 
-use crate::auth::TokenKind;
 use crate::expand::SpecError;
+use crate::token_kind::TokenKind;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ApiError {

@@ -25,6 +25,7 @@ pub mod snapshots;
 pub mod states;
 pub mod status;
 pub mod sweeps;
+pub mod token_kind;
 
 use std::sync::Arc;
 
