@@ -55,6 +55,32 @@ fn value_of(scalars: &[Scalar], name: &str) -> Option<(f64, Option<f64>)> {
 /// Values (with errors) of the replicas at each `x`.
 type Replicas = BTreeMap<OrdF64, Vec<(f64, Option<f64>)>>;
 
+/// The one rule for "the same alpha", in the sweep fits and the figures alike: alphas that agree
+/// to 1e-9 are one coupling (a grid value and its float-rounded copy group together).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct AlphaKey(i64);
+
+impl AlphaKey {
+    pub fn of(alpha: f64) -> Self {
+        Self((alpha * 1e9).round() as i64)
+    }
+    /// The alpha of the group, rounded to 1e-9 (for its name in a legend).
+    pub fn alpha(self) -> f64 {
+        self.0 as f64 / 1e9
+    }
+}
+
+/// `items` grouped by their alpha under [`AlphaKey`], in increasing alpha; each group is named by
+/// its first item's alpha and keeps the items' order.
+pub fn group_by_alpha<T>(items: impl IntoIterator<Item = T>, alpha: impl Fn(&T) -> f64) -> Vec<(f64, Vec<T>)> {
+    let mut groups: BTreeMap<AlphaKey, (f64, Vec<T>)> = BTreeMap::new();
+    for item in items {
+        let a = alpha(&item);
+        groups.entry(AlphaKey::of(a)).or_insert_with(|| (a, Vec::new())).1.push(item);
+    }
+    groups.into_values().collect()
+}
+
 /// Averages replicas (points with the same `alpha` and `x`) into one datum each: the mean, with
 /// the larger of two errors of it, the standard error across replicas (when there are several)
 /// and the replicas' own errors combined, `sqrt(sum err_i^2) / n` (when every one has one).
@@ -65,16 +91,16 @@ type Replicas = BTreeMap<OrdF64, Vec<(f64, Option<f64>)>>;
 /// block-averaged error of each run's time average), so it is never thrown away; the spread in
 /// turn catches what one run's error cannot see, such as the variation between disorder
 /// realisations.
-fn by_alpha(rows: &[PointRow], x_of: impl Fn(&PointSpec) -> Option<f64>, y: &str) -> BTreeMap<OrdF64, Vec<Datum>> {
-    let mut groups: BTreeMap<OrdF64, Replicas> = BTreeMap::new();
-    for r in rows {
-        let (Some(x), Some(v)) = (x_of(r.spec), value_of(r.scalars, y)) else { continue };
-        let alpha = r.spec.alpha.unwrap_or(0.0);
-        groups.entry(OrdF64(alpha)).or_default().entry(OrdF64(x)).or_default().push(v);
-    }
-    groups
+fn by_alpha(rows: &[PointRow], x_of: impl Fn(&PointSpec) -> Option<f64>, y: &str) -> Vec<(f64, Vec<Datum>)> {
+    let measured =
+        rows.iter().filter_map(|r| Some((r.spec.alpha.unwrap_or(0.0), x_of(r.spec)?, value_of(r.scalars, y)?)));
+    group_by_alpha(measured, |m| m.0)
         .into_iter()
-        .map(|(a, xs)| {
+        .map(|(a, group)| {
+            let mut xs: Replicas = BTreeMap::new();
+            for (_, x, v) in group {
+                xs.entry(OrdF64(x)).or_default().push(v);
+            }
             let data = xs
                 .into_iter()
                 .map(|(x, vs)| {
@@ -95,7 +121,7 @@ fn by_alpha(rows: &[PointRow], x_of: impl Fn(&PointSpec) -> Option<f64>, y: &str
         .collect()
 }
 
-/// `f64` with a total order, for grouping by parameter values.
+/// `f64` with a total order, for grouping by parameter values other than alpha.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct OrdF64(f64);
 impl Eq for OrdF64 {}
@@ -131,7 +157,7 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
         SceneKind::OneSiteFlowCurve | SceneKind::FlowCurve | SceneKind::SteadyState => {
             for (alpha, data) in by_alpha(rows, |s| s.gd, "sigma") {
                 if let Some(hb) = fit::herschel_bulkley(&data) {
-                    let a = Some(alpha.0);
+                    let a = Some(alpha);
                     out.push(row("herschel_bulkley", a, "sigma_c", hb.sigma_c, Some(hb.sigma_c_err), data.len()));
                     out.push(row("herschel_bulkley", a, "beta", hb.beta, Some(hb.beta_err), data.len()));
                     out.push(row("herschel_bulkley", a, "A", hb.a, Some(hb.a_err), data.len()));
@@ -143,7 +169,7 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
         SceneKind::SlipOrientation => {
             let data: Vec<Datum> = by_alpha(rows, |_| Some(0.0), "delta")
                 .into_iter()
-                .flat_map(|(a, d)| d.into_iter().map(move |d| Datum { x: a.0, ..d }))
+                .flat_map(|(a, d)| d.into_iter().map(move |d| Datum { x: a, ..d }))
                 .collect();
             for d in &data {
                 out.push(row("slip_angle", Some(d.x), "delta_deg", d.y, d.err, 1));
@@ -178,7 +204,7 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
             let mut angles = Vec::new();
             for (alpha, data) in by_alpha(rows, |s| s.p, "sigma") {
                 let Some(l) = fit::line(&data) else { continue };
-                let a = Some(alpha.0);
+                let a = Some(alpha);
                 out.push(row(fit_name, a, "sigma_c0", l.intercept, Some(l.intercept_err), data.len()));
                 out.push(row(fit_name, a, "sin_phi", l.slope, Some(l.slope_err), data.len()));
                 out.push(row(fit_name, a, "corr_slope_intercept", l.correlation(), None, data.len()));
@@ -188,7 +214,7 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
                     // alone, so it inherits the slope's correlation with `sigma_c0`.
                     let err = l.slope_err / (1.0 - l.slope * l.slope).sqrt();
                     out.push(row(fit_name, a, angle, phi, Some(err), data.len()));
-                    angles.push(Datum { x: alpha.0, y: phi, err: Some(err) });
+                    angles.push(Datum { x: alpha, y: phi, err: Some(err) });
                 }
             }
             if let Some(l) = fit::line(&angles) {
@@ -199,7 +225,7 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
             for name in ["frozen_fraction", "strain_cv", "strain_cv_exponent", "strain_e1_correlation"] {
                 for (alpha, data) in by_alpha(rows, |_| Some(0.0), name) {
                     for d in data {
-                        out.push(row("non_uniformity", Some(alpha.0), name, d.y, d.err, 1));
+                        out.push(row("non_uniformity", Some(alpha), name, d.y, d.err, 1));
                     }
                 }
             }
@@ -209,7 +235,7 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
             {
                 for (alpha, data) in by_alpha(rows, |_| Some(0.0), name) {
                     for d in data {
-                        out.push(row("annealed", Some(alpha.0), name, d.y, d.err, 1));
+                        out.push(row("annealed", Some(alpha), name, d.y, d.err, 1));
                     }
                 }
             }
@@ -247,6 +273,15 @@ mod tests {
         // correlation -mx / sqrt(mx^2 + sxx / n) = -sqrt(3/5) with the slope.
         let corr = get(Some(0.2), "corr_slope_intercept");
         assert!((corr + 0.6f64.sqrt()).abs() < 1e-9, "{corr}");
+    }
+
+    #[test]
+    fn nearly_equal_alphas_are_one_group_named_by_the_first() {
+        let groups = group_by_alpha([0.3, 0.1, 0.1 + 0.2, 0.1, -0.0, 0.0], |a| *a);
+        assert_eq!(groups, vec![(-0.0, vec![-0.0, 0.0]), (0.1, vec![0.1, 0.1]), (0.3, vec![0.3, 0.1 + 0.2])]);
+        assert_ne!(0.3, 0.1 + 0.2);
+        assert_eq!(AlphaKey::of(0.3), AlphaKey::of(0.1 + 0.2));
+        assert_eq!(AlphaKey::of(0.1 + 0.2).alpha().to_string(), "0.3");
     }
 
     #[test]
