@@ -30,8 +30,8 @@ use yieldsweep_core::run::run_point;
 use yieldsweep_core::spec::{ModelKind, PointSpec, Precision, Preset, SceneKind};
 use yieldsweep_core::stats::autocorr::Correlated;
 use yieldsweep_core::stats::replicas;
+use yieldsweep_figure::plot::{render, Axis, Layer, Panel, PALETTE};
 use yieldsweep_server::expand::plan;
-use yieldsweep_server::plot::{render, Axis, Layer, Panel, PALETTE};
 
 const DTS: [f64; 4] = [0.02, 0.01, 0.005, 0.0025];
 const REFERENCE_DT: f64 = 0.000625;

@@ -1,6 +1,7 @@
 //! Sweep-level fits and figures, recomputed from the done points on every request (so they follow
-//! the sweep as points complete): `GET /api/sweeps/{id}/fits` (JSON), `/fits.csv`, and
-//! `/figure.svg`, `/figure.png` (the scene's paper figure with fits and theory lines).
+//! the sweep as points complete): `GET /api/sweeps/{id}/fits` (JSON), `/fits.csv`, and the
+//! scene's paper figure with fits and theory lines (`yieldsweep-figure`) as data, `/figure.json`
+//! (what the dashboard draws), and rendered, `/figure.svg`, `/figure.png`.
 //!
 //! The slip-angle theories use the friction angles measured in this same model: the newest
 //! failure-envelope sweep gives `phi(alpha)`, the newest local-friction sweep `phi0(alpha)`; the
@@ -17,16 +18,20 @@ use yieldsweep_core::observe::SeriesRow;
 use yieldsweep_core::outcome::Scalar;
 use yieldsweep_core::spec::{PointSpec, SceneKind};
 
+use yieldsweep_figure::model::Figure;
+use yieldsweep_figure::plot;
+use yieldsweep_figure::scenes::{self, FigurePoint};
+
 use crate::error::ApiError;
-use crate::figure::{self, FigurePoint};
 use crate::status::PointStatus;
 use crate::sweeps::{parse_id, summary};
-use crate::{plot, AppState};
+use crate::AppState;
 
 pub fn router() -> Router<AppState> {
     Router::new()
         .route("/api/sweeps/{id}/fits", get(fits_json))
         .route("/api/sweeps/{id}/fits.csv", get(fits_csv))
+        .route("/api/sweeps/{id}/figure.json", get(figure_json))
         .route("/api/sweeps/{id}/figure.svg", get(figure_svg))
         .route("/api/sweeps/{id}/figure.png", get(figure_png))
 }
@@ -43,8 +48,8 @@ async fn done_points(
     let spec: Value = serde_json::from_str(&spec_json).map_err(anyhow::Error::from)?;
     let scene: SceneKind = serde_json::from_value(spec.get("scene").cloned().unwrap_or(json!("steady_state")))
         .map_err(anyhow::Error::from)?;
-    let rows: Vec<(String, Option<String>, Option<String>)> = sqlx::query_as(
-        "SELECT p.spec_json, p.result_json, CASE WHEN ? THEN p.series_json END FROM sweep_points sp
+    let rows: Vec<(i64, String, Option<String>, Option<String>)> = sqlx::query_as(
+        "SELECT p.id, p.spec_json, p.result_json, CASE WHEN ? THEN p.series_json END FROM sweep_points sp
          JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? AND p.status = ? ORDER BY sp.position",
     )
     .bind(with_series)
@@ -53,7 +58,7 @@ async fn done_points(
     .fetch_all(&state.db.read)
     .await?;
     let mut points = Vec::with_capacity(rows.len());
-    for (spec, result, series) in rows {
+    for (id, spec, result, series) in rows {
         let spec: PointSpec = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
         let result: Value = result
             .as_deref()
@@ -65,7 +70,7 @@ async fn done_points(
             serde_json::from_value(result.get("scalars").cloned().unwrap_or(json!([]))).map_err(anyhow::Error::from)?;
         let series: Vec<SeriesRow> =
             series.as_deref().map(serde_json::from_str).transpose().map_err(anyhow::Error::from)?.unwrap_or_default();
-        points.push(FigurePoint { spec, scalars, series });
+        points.push(FigurePoint { id, spec, scalars, series });
     }
     Ok((scene, points))
 }
@@ -136,19 +141,23 @@ async fn fits_csv(State(state): State<AppState>, Path(id): Path<String>) -> Resu
     Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], text).into_response())
 }
 
-async fn svg(state: &AppState, id: &str) -> Result<String, ApiError> {
+async fn figure(state: &AppState, id: &str) -> Result<Figure, ApiError> {
     let id = parse_id("sweep", id)?;
     let (scene, points, fits) = compute(state, id, true).await?;
-    Ok(plot::render(&figure::panels(scene, &points, &fits)))
+    Ok(scenes::figure(scene, &points, &fits))
+}
+
+async fn figure_json(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Figure>, ApiError> {
+    Ok(Json(figure(&state, &id).await?))
 }
 
 async fn figure_svg(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
-    let svg = svg(&state, &id).await?;
+    let svg = figure(&state, &id).await?.svg();
     Ok(([(header::CONTENT_TYPE, "image/svg+xml")], svg).into_response())
 }
 
 async fn figure_png(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
-    let svg = svg(&state, &id).await?;
+    let svg = figure(&state, &id).await?.svg();
     let png = tokio::task::spawn_blocking(move || plot::rasterize(&svg)).await.map_err(anyhow::Error::from)??;
     Ok(([(header::CONTENT_TYPE, "image/png")], png).into_response())
 }

@@ -157,6 +157,7 @@ async fn reads_are_open_by_default_and_locked_with_lock_reads() {
         "/api/sweeps/1/results.json",
         "/api/sweeps/1/fits",
         "/api/sweeps/1/figure.svg",
+        "/api/sweeps/1/figure.json",
         "/api/points/1",
         "/api/points/1/series.csv",
         "/api/events",

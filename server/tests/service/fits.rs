@@ -56,7 +56,22 @@ async fn flow_curve_sweep_gets_herschel_bulkley_fits_and_a_figure() {
     let svg = String::from_utf8(svg).unwrap();
     // Ten points per panel, two panels, plus legend markers.
     assert!(svg.matches("<circle").count() >= 20, "{svg}");
-    assert!(svg.contains("Flow curves") && svg.contains("HB: sc="));
+    assert!(svg.contains("Flow curves") && svg.contains("HB: σc="));
+    // figure.json is the data figure.svg draws: per alpha the points (each naming its point) and
+    // the Herschel-Bulkley curve; the axes with the SVG's ticks.
+    let (status, figure) = app.get(&format!("/api/sweeps/{id}/figure.json")).await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(figure["scene"], "one_site_flow_curve");
+    let flow = &figure["panels"][0];
+    assert_eq!(flow["id"], "flow");
+    assert_eq!(flow["x"]["log"], true);
+    assert!(flow["x"]["ticks"].as_array().unwrap().len() >= 2, "{flow}");
+    let layers = flow["layers"].as_array().unwrap();
+    let of = |kind: &str| layers.iter().filter(|l| l["kind"] == kind).collect::<Vec<_>>();
+    assert_eq!(of("points").iter().map(|l| l["label"].as_str().unwrap()).collect::<Vec<_>>(), ["α = 0", "α = 0.5"]);
+    assert!(of("points").iter().all(|l| l["points"].as_array().unwrap().iter().all(|p| p["point_id"].is_i64())));
+    assert!(of("line").iter().all(|l| l["dashed"] == true && l["points"].as_array().unwrap().len() == 41), "{flow}");
+    assert_eq!(of("line").len(), 2, "{flow}");
     let (status, png) = app.send_raw("GET", &format!("/api/sweeps/{id}/figure.png"), None).await;
     assert_eq!(status, StatusCode::OK);
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
@@ -67,6 +82,8 @@ async fn unknown_sweep_has_no_fits() {
     let app = spawn_app().await;
     let (status, _) = app.get("/api/sweeps/999/fits").await;
     assert_eq!(status, StatusCode::NOT_FOUND);
-    let (status, _) = app.get("/api/sweeps/999/figure.svg").await;
-    assert_eq!(status, StatusCode::NOT_FOUND);
+    for figure in ["figure.svg", "figure.json"] {
+        let (status, _) = app.get(&format!("/api/sweeps/999/{figure}")).await;
+        assert_eq!(status, StatusCode::NOT_FOUND);
+    }
 }

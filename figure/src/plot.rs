@@ -3,6 +3,8 @@
 
 use std::fmt::Write;
 
+use serde::Serialize;
+
 /// Colours for successive groups (Okabe-Ito, readable by colour-blind readers).
 pub const PALETTE: [&str; 8] = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442"];
 
@@ -115,6 +117,44 @@ impl Scale {
     }
 }
 
+/// A tick of an axis: where it is and what it prints.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Tick {
+    pub value: f64,
+    pub label: String,
+}
+
+/// How [`render`] draws an axis: the range it spans (the data's, padded) and its ticks.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AxisExtent {
+    pub domain: [f64; 2],
+    pub ticks: Vec<Tick>,
+}
+
+impl Scale {
+    fn extent(&self) -> AxisExtent {
+        let unlog = |v: f64| if self.log { 10f64.powf(v) } else { v };
+        AxisExtent {
+            domain: [unlog(self.lo), unlog(self.hi)],
+            ticks: self.ticks().into_iter().map(|value| Tick { value, label: format_tick(value) }).collect(),
+        }
+    }
+}
+
+/// The x and y scales of `panel` drawn at horizontal offset `ox`.
+fn scales(panel: &Panel, ox: f64) -> (Scale, Scale) {
+    let all: Vec<(f64, f64)> = panel.layers.iter().flat_map(layer_points).collect();
+    let xs = Scale::new(all.iter().map(|p| p.0), panel.x.log, ox + LEFT, ox + W - RIGHT);
+    let ys = Scale::new(all.iter().map(|p| p.1), panel.y.log, H - BOTTOM, TOP);
+    (xs, ys)
+}
+
+/// The x and y axes of `panel` as [`render`] draws them.
+pub fn extents(panel: &Panel) -> (AxisExtent, AxisExtent) {
+    let (xs, ys) = scales(panel, 0.0);
+    (xs.extent(), ys.extent())
+}
+
 fn layer_points(layer: &Layer) -> Vec<(f64, f64)> {
     match layer {
         Layer::Points { points, .. } => {
@@ -125,9 +165,7 @@ fn layer_points(layer: &Layer) -> Vec<(f64, f64)> {
 }
 
 fn draw_panel(svg: &mut String, panel: &Panel, ox: f64) {
-    let all: Vec<(f64, f64)> = panel.layers.iter().flat_map(layer_points).collect();
-    let xs = Scale::new(all.iter().map(|p| p.0), panel.x.log, ox + LEFT, ox + W - RIGHT);
-    let ys = Scale::new(all.iter().map(|p| p.1), panel.y.log, H - BOTTOM, TOP);
+    let (xs, ys) = scales(panel, ox);
     let (x0, x1, y0, y1) = (ox + LEFT, ox + W - RIGHT, H - BOTTOM, TOP);
     let _ = write!(
         svg,

@@ -1,0 +1,8 @@
+//! A sweep's figure, computed once as data: [`scenes::figure`] builds, per scene, the panels of
+//! the paper's plot (axes, measured points, fit curves, theory lines, colours) as a
+//! [`model::Figure`]. The server serves it as JSON for the dashboard to draw and renders the same
+//! data with [`plot`] as SVG or PNG; tools draw their own panels with [`plot`]. No IO.
+
+pub mod model;
+pub mod plot;
+pub mod scenes;
