@@ -211,7 +211,7 @@ test("the list shows a new sweep and its progress bar advances", async () => {
   await page.locator(`tr[data-sweep-id="${flowId}"] td`, { hasText: "one_site_flow_curve" }).waitFor();
 });
 
-test("the sweep page draws the flow curve with one dot per point and the server's fits", async () => {
+test("the sweep page draws the flow curve from figure.json: a dot per point and the server's fit curves", async () => {
   await page.goto(`${url}/sweeps/${flowId}`);
   const dots = page.locator('figure[data-plot="flow"] g[aria-label="dot"] circle');
   await until("sixteen dots in the flow curve", async () => (await dots.count()) === 16, 30);
@@ -219,9 +219,18 @@ test("the sweep page draws the flow curve with one dot per point and the server'
   const { fits } = await api(`/api/sweeps/${flowId}/fits`);
   const fitted = new Set(fits.filter((f) => f.fit === "herschel_bulkley").map((f) => f.alpha));
   assert.equal(fitted.size, 2, `Herschel-Bulkley fits for both alphas: ${JSON.stringify(fits)}`);
-  // Per alpha: the mean line and the fitted curve.
-  assert.equal(await page.locator('figure[data-plot="flow"] g[aria-label="line"] path').count(), 4);
-  assert.match(await page.locator('figure[data-plot="flow"] figcaption').textContent(), /dashed: Herschel-Bulkley fit/);
+  // Per alpha, the Herschel-Bulkley curve of figure.json, drawn through each of its points in its
+  // colour, dashed.
+  const { panels } = await api(`/api/sweeps/${flowId}/figure.json`);
+  const curves = panels.find((p) => p.id === "flow").layers.filter((l) => l.kind === "line");
+  assert.equal(curves.length, 2, JSON.stringify(panels));
+  const drawn = await page.locator('figure[data-plot="flow"] g[aria-label="line"]').evaluateAll((gs) => gs.map((g) => ({
+    color: g.getAttribute("stroke"), dashed: g.getAttribute("stroke-dasharray") !== null,
+    vertices: g.querySelector("path").getAttribute("d").split(/[ML]/).filter(Boolean).length })));
+  assert.deepEqual(drawn, curves.map((c) => ({ color: c.color, dashed: true, vertices: c.points.length })));
+  const legend = await page.locator('figure[data-plot="flow"] .legend').textContent();
+  assert.ok(curves.every((c) => legend.includes(c.label)) && legend.includes("α = 0.5"), legend);
+  assert.match(await page.locator('figure[data-plot="flow"] figcaption').textContent(), /16 points; .*dashed: HB: σc=/);
   for (const kind of ["fits", "figure"]) {
     const href = await page.locator(`a[data-download="${kind}"]`).getAttribute("href");
     const r = await fetch(`${url}${href}`);
@@ -241,7 +250,7 @@ test("the envelope page draws Delta sigma_c vs p with the server's fitted line p
   const { fits } = await api(`/api/sweeps/${created.id}/fits`);
   assert.equal(fits.filter((f) => f.fit === "local_friction" && f.name === "sin_phi").length, 2, JSON.stringify(fits));
   assert.equal(await page.locator('figure[data-plot="envelope"] g[aria-label="line"] path').count(), 2, "the fitted line per alpha");
-  assert.match(await page.locator('figure[data-plot="envelope"] figcaption').textContent(), /the server's fits, slopes sin φ = /);
+  assert.match(await page.locator('figure[data-plot="envelope"] figcaption').textContent(), /6 points; .*dashed: slope -?[\d.]+; slope/);
   await shoot("envelope");
 });
 
@@ -258,7 +267,7 @@ test("scene sweeps draw their plots: slip angle vs alpha, annealed stress-strain
   assert.ok(fits.some((f) => f.fit === "slip_slope"), `a fitted slope: ${JSON.stringify(fits)}`);
   assert.equal(await page.locator('figure[data-plot="slip"] g[aria-label="line"] path').count(), 3,
     "Mohr-Coulomb, Karimi-Barrat and the server's fitted line");
-  assert.match(await page.locator('figure[data-plot="slip"] figcaption').textContent(), /fitted slope -?[\d.]+°\/α/);
+  assert.match(await page.locator('figure[data-plot="slip"] .legend').textContent(), /fit: -?[\d.]+°\/α.*Mohr-Coulomb.*Karimi-Barrat/);
   await shoot("slip");
   await page.goto(`${url}/sweeps/${annealed.id}`);
   const curves = page.locator('figure[data-plot="stress-strain"] g[aria-label="line"] path');
@@ -394,40 +403,37 @@ test("a bad submission shows the server's error beside the offending field", asy
   assert.equal(await error.textContent(), "");
 });
 
-test("plots the scenes will feed (slip angle, fits, stress-strain) draw from synthetic rows", async () => {
-  // The core does not report theta, fits or annealed series yet; this checks the plots' code on
-  // rows of the documented shape, in the real page, so they are ready when the data lands.
+test("a panel of figure.json draws as the server gave it: linked dots, error bars, lines, ticks, legend", async () => {
   await page.goto(`${url}/`);
-  const counts = await page.evaluate(async () => {
+  const drawn = await page.evaluate(async () => {
     const plots = await import("/assets/plots.js");
-    const count = (fig, mark) => fig.querySelectorAll(`g[aria-label="${mark}"] > *`).length;
-    const slipRows = [0, 0.1, 0.2, 0.3].map((alpha, i) => ({
-      point_id: i, status: "done", alpha, theta_plus: 45 + 15 * alpha, theta_minus: -45 + 5 * alpha }));
-    const slip = plots.slipOrientation(slipRows, null);
-    const slipFits = [{ fit: "slip_slope", alpha: null, name: "ddelta_dalpha_deg", value: 10, error: 1, points: 4 },
-      { fit: "slip_slope", alpha: null, name: "delta_at_alpha0_deg", value: 0, error: 0.1, points: 4 },
-      { fit: "friction_used", alpha: null, name: "phi_per_alpha", value: 0.8, error: null, points: 0 }];
-    const slipFitted = plots.slipOrientation(slipRows.map((r) => ({ ...r, delta: 10 * r.alpha })), slipFits);
-    const flowRows = [0.01, 0.1, 1].map((gd, i) => ({ point_id: i, status: "done", alpha: 0, gd, sigma: 0.5 + gd ** 0.5, sigma_err: 0.01 }));
-    const hb = (name, value) => ({ fit: "herschel_bulkley", alpha: 0, name, value, error: null, points: 3 });
-    const flow = plots.flowCurve(flowRows, [hb("sigma_c", 0.5), hb("beta", 2), hb("A", 1)]);
-    const series = [0, 0.5, 1, 1.5].map((strain) => ({ strain, stress: Math.min(strain, 1.2 - 0.2 * strain) }));
-    const annealed = plots.stressStrain([{ row: { point_id: 1, alpha: 0 }, series }, { row: { point_id: 2, alpha: 0.4 }, series }]);
+    const ticks = (values) => values.map((value) => ({ value, label: String(value) }));
+    const fig = plots.panel({
+      id: "test", title: "A test panel",
+      x: { label: "rate", log: true, domain: [0.9, 1.1], ticks: ticks([0.95, 1, 1.05]) },
+      y: { label: "stress", log: false, domain: [0, 3], ticks: ticks([0, 1, 2, 3]) },
+      layers: [
+        { kind: "points", label: "α = 0.2", color: "#0072B2", points: [
+          { x: 0.95, y: 1, error: 0.1, point_id: 7 }, { x: 1.05, y: 2, error: null, point_id: 8 }, { x: -1, y: 2, error: null, point_id: 9 }] },
+        { kind: "line", label: "fit", color: "#D55E00", dashed: true, points: [[0.95, 1], [1, 1.5], [1.05, 2]] },
+      ],
+    });
+    document.body.append(fig);
+    const count = (mark) => fig.querySelectorAll(`g[aria-label="${mark}"] > *`).length;
     return {
-      slipDots: count(slip, "dot"), slipTheory: count(slip, "line"), slipFit: count(slip, "linear-regression"),
-      slipFittedLines: count(slipFitted, "line"), slipFittedCaption: slipFitted.querySelector("figcaption").textContent,
-      flowLines: count(flow, "line"), flowCaption: flow.querySelector("figcaption").textContent,
-      annealedLines: count(annealed, "line"),
+      dots: fig.querySelectorAll('g[aria-label="dot"] circle').length, bars: count("rule"), lines: count("line"),
+      links: [...fig.querySelectorAll('g[aria-label="dot"] a')].map((a) => a.getAttribute("href")),
+      xTicks: [...fig.querySelectorAll('g[aria-label="x-axis tick label"] text')].map((t) => t.textContent),
+      legend: fig.querySelector(".legend").textContent, caption: fig.querySelector("figcaption").textContent,
     };
   });
-  assert.equal(counts.slipDots, 4);
-  assert.equal(counts.slipTheory, 2, "Mohr-Coulomb and Karimi-Barrat lines");
-  assert.equal(counts.slipFit, 1);
-  assert.equal(counts.slipFittedLines, 3, "two theories and the server's fitted line");
-  assert.match(counts.slipFittedCaption, /φ = 0\.8 α, .*as the server's fits used them.*fitted slope 10°\/α/);
-  assert.equal(counts.flowLines, 2, "the mean line and the Herschel-Bulkley curve");
-  assert.match(counts.flowCaption, /Herschel-Bulkley fit γ̇ = A/);
-  assert.equal(counts.annealedLines, 2);
+  assert.equal(drawn.dots, 2, "the point off the log axis is left out");
+  assert.equal(drawn.bars, 1);
+  assert.equal(drawn.lines, 1);
+  assert.deepEqual(drawn.links, ["/points/7", "/points/8"]);
+  assert.deepEqual(drawn.xTicks, ["0.95", "1", "1.05"]);
+  assert.equal(drawn.legend, "α = 0.2fit");
+  assert.equal(drawn.caption, "A test panel: 3 points; bars: ±1 standard error; dashed: fit.");
 });
 
 test("with --lock-reads the dashboard reads with its token, the event stream and downloads included", async () => {

@@ -1,40 +1,14 @@
-// A sweep's page: its progress, the plots its scene calls for (redrawn as points finish), maps,
-// downloads, and every point.
+// A sweep's page: its progress, its figure (the server's `figure.json`, redrawn as points
+// finish), maps, downloads, and every point.
 
-import { getJSON, getCSV, getNpy, listen, coalesce } from "../api.js";
+import { getJSON, getNpy, listen, coalesce } from "../api.js";
 import { h, fmt, statusCounts } from "../dom.js";
 import * as plots from "../plots.js";
 import { cancelButton } from "./list.js";
 
-const FLOW_SCENES = ["flow_curve", "one_site_flow_curve"];
-const ENVELOPE_SCENES = ["failure_envelope", "local_friction"];
-/** Parameters a sweep may vary, in the order a plot picks its x axis when no scene plot applies. */
+/** Parameters a sweep may vary, in the order the points table shows them. */
 const AXES = ["alpha", "gd", "p", "sigma", "B", "k", "L", "dt"];
 const MAPS_SHOWN = 8;
-/** The numbers a scene exists to show beyond sigma and e1, plotted against alpha. */
-const SCENE_SCALARS = {
-  non_uniform_yielding: ["frozen_fraction", "strain_cv"],
-  annealed: ["overshoot", "band_exponent"],
-};
-
-const varies = (rows, column) => new Set(rows.map((r) => r[column]).filter((v) => v !== null && v !== undefined)).size > 1;
-
-/** The plots for a sweep's scene and for what its rows vary. */
-function choosePlots(scene, rows, fits, curves) {
-  const out = [];
-  if (FLOW_SCENES.includes(scene) || varies(rows, "gd")) out.push(plots.flowCurve(rows, fits), plots.volumeCurve(rows));
-  if (ENVELOPE_SCENES.includes(scene) || varies(rows, "p")) out.push(plots.envelope(rows, fits));
-  if (scene === "slip_orientation" || plots.hasSlipAngle(rows)) out.push(plots.slipOrientation(rows, fits));
-  if (scene === "annealed" && curves.length) out.push(plots.stressStrain(curves));
-  for (const name of SCENE_SCALARS[scene] ?? []) {
-    if (varies(rows, "alpha") && rows.some((r) => Number.isFinite(r[name]))) out.push(plots.scalarVs(rows, "alpha", name));
-  }
-  if (!out.length) {
-    const x = AXES.find((a) => varies(rows, a));
-    if (x) out.push(plots.scalarVs(rows, x, "sigma"), plots.scalarVs(rows, x, "e1"));
-  }
-  return out;
-}
 
 function describe(row) {
   return parameterColumns([row]).map((a) => `${a}=${fmt(row[a])}`).join(", ");
@@ -81,7 +55,8 @@ export async function render(main, id) {
     h("a", { href: `/api/sweeps/${id}/results.json`, download: `sweep-${id}-results.json` }, "results.json"),
     h("a", { href: `/api/sweeps/${id}/fits.csv`, download: `sweep-${id}-fits.csv`, "data-download": "fits" }, "fits.csv"),
     h("a", { href: `/api/sweeps/${id}/fits`, download: `sweep-${id}-fits.json` }, "fits.json"),
-    h("a", { href: `/api/sweeps/${id}/figure.svg`, download: `sweep-${id}-figure.svg`, "data-download": "figure" }, "figure.svg"));
+    h("a", { href: `/api/sweeps/${id}/figure.svg`, download: `sweep-${id}-figure.svg`, "data-download": "figure" }, "figure.svg"),
+    h("a", { href: `/api/sweeps/${id}/figure.json`, download: `sweep-${id}-figure.json`, "data-download": "figure-json" }, "figure.json"));
   const plotArea = h("div", { class: "plots", id: "plots" });
   const mapArea = h("div", { class: "maps", id: "maps" });
   const noMaps = h("p", { class: "muted" }, "No maps yet (lattice points list the ones they record in \"maps\").");
@@ -90,12 +65,10 @@ export async function render(main, id) {
   main.replaceChildren(title, status, h("p", {}, progress, " ", pct, " ", actions), downloads,
     h("h2", {}, "Plots"), plotArea, h("h2", {}, "Maps"), mapArea, h("h2", {}, "Points"), tableArea);
 
-  const series = new Map();
   const maps = new Map();
   const mapNames = new Map();
-  let fits = null;
-  /** Fits were fetched after the sweep had finished, so they cannot change any more. */
-  let fitsFinal = false;
+  /** The figure was fetched after the sweep had finished, so it cannot change any more. */
+  let figureFinal = false;
   let cancel = null;
   const refresh = coalesce(async () => {
     const [summary, rows, points] = await Promise.all([
@@ -108,17 +81,11 @@ export async function render(main, id) {
     pct.textContent = `${Math.round(100 * summary.counts.progress)}%`;
     if (!cancel) { cancel = cancelButton(summary, () => refresh()); actions.append(cancel); }
     cancel.disabled = !(summary.status === "queued" || summary.status === "running");
-    if (!fitsFinal) {
-      fitsFinal = summary.status === "done";
-      fits = (await getJSON(`/api/sweeps/${id}/fits`)).fits;
+    if (!figureFinal) {
+      figureFinal = summary.status === "done";
+      const { panels } = await getJSON(`/api/sweeps/${id}/figure.json`);
+      plotArea.replaceChildren(...panels.map(plots.panel));
     }
-    const done = rows.filter((r) => r.status === "done");
-    if (scene === "annealed") {
-      for (const r of done) if (!series.has(r.point_id)) series.set(r.point_id, await getCSV(`/api/points/${r.point_id}/series.csv`));
-    }
-    const curves = done.filter((r) => series.has(r.point_id)).map((r) => ({ row: r, series: series.get(r.point_id) }));
-    const drawn = choosePlots(scene, rows, fits, curves);
-    plotArea.replaceChildren(...(drawn.length ? drawn : [h("p", { class: "muted" }, "Nothing varies across this sweep's points yet; see the table below.")]));
     // Only lattice points have maps; which ones, the point's result says (scenes add their own).
     const mapped = points.filter((p) => p.status === "done" && p.spec?.model !== "one_site").slice(0, MAPS_SHOWN);
     for (const p of mapped) {
