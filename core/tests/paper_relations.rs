@@ -1,6 +1,8 @@
 //! The paper's relations that a short run can show (MODEL.md §3), each through the public API
-//! exactly as a sweep point would run it.
+//! exactly as a sweep point would run it, and judged by the same functions as `docs/PAPER.md`
+//! (`analysis::relations`), with a margin of errors where a sweep's verdict has none.
 
+use yieldsweep_core::analysis::relations::{self as rel, Measured, NonUniformity, Series, Verdict};
 use yieldsweep_core::observe::Silent;
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::run::run_point;
@@ -15,13 +17,21 @@ fn scalar(o: &Outcome, name: &str) -> (f64, f64) {
     (s.value, s.error.unwrap_or(0.0))
 }
 
+fn at(at: f64, (value, error): (f64, f64)) -> Measured {
+    Measured { at, value, error }
+}
+
+fn assert_held(v: Verdict) {
+    assert!(v.held, "did not hold: {}. Measured: {}", v.relation, v.measured);
+}
+
 /// A short search for the steady state (two replicas, strain 20, at most 40): these relations
 /// show well before the slow ageing matters.
 fn short(spec: PointSpec) -> PointSpec {
     PointSpec { replicas: spec.replicas.or(Some(2)), min_strain: Some(20.0), max_strain: Some(40.0), ..spec }
 }
 
-fn slip(alpha: f64) -> (f64, f64) {
+fn slip(alpha: f64) -> Measured {
     let o = run(short(PointSpec {
         scene: Some(SceneKind::SlipOrientation),
         alpha: Some(alpha),
@@ -30,25 +40,21 @@ fn slip(alpha: f64) -> (f64, f64) {
         ..Default::default()
     }));
     assert!(o.all_finite());
-    scalar(&o, "delta")
+    at(alpha, scalar(&o, "delta"))
 }
 
 #[test]
 fn slip_lines_at_45_degrees_without_coupling() {
-    let (delta, err) = slip(0.0);
-    assert!(delta.abs() < 2.0, "delta = {delta} ± {err} at alpha = 0");
+    assert_held(rel::slip_at_45_without_coupling(&[slip(0.0)]));
 }
 
 #[test]
 fn slip_deviation_is_antisymmetric_in_alpha() {
-    let (plus, e_plus) = slip(0.3);
-    let (minus, e_minus) = slip(-0.3);
-    assert!(
-        plus > 2.0 * e_plus && minus < -2.0 * e_minus,
-        "delta(+0.3) = {plus} ± {e_plus}, delta(-0.3) = {minus} ± {e_minus}"
-    );
+    let (plus, minus) = (slip(0.3), slip(-0.3));
+    assert_held(rel::slip_antisymmetric(&[minus, plus], 2.0));
     // Antisymmetric: the two magnitudes agree within their errors (3 sigma).
-    assert!((plus + minus).abs() < 3.0 * (e_plus.powi(2) + e_minus.powi(2)).sqrt() + 0.5, "{plus} vs {minus}");
+    let (p, m) = (plus.value, minus.value);
+    assert!((p + m).abs() < 3.0 * plus.error.hypot(minus.error) + 0.5, "{p} vs {m}");
 }
 
 #[test]
@@ -66,17 +72,15 @@ fn volume_grows_with_rate_and_with_alpha() {
         });
         scalar(&o, "e1")
     };
-    let grid: Vec<Vec<(f64, f64)>> =
-        [0.2, 0.4].iter().map(|&a| [0.03, 0.3].iter().map(|&g| e1(a, g)).collect()).collect();
-    for row in &grid {
-        assert!(row[1].0 > row[0].0 + 2.0 * (row[0].1 + row[1].1), "e1 not rising with gd: {grid:?}");
-    }
-    for g in 0..2 {
-        assert!(
-            grid[1][g].0 > grid[0][g].0 + 2.0 * (grid[0][g].1 + grid[1][g].1),
-            "e1 not rising with alpha: {grid:?}"
-        );
-    }
+    let (alphas, rates) = ([0.2, 0.4], [0.03, 0.3]);
+    let grid: Vec<Vec<(f64, f64)>> = alphas.iter().map(|&a| rates.iter().map(|&g| e1(a, g)).collect()).collect();
+    let by_alpha: Vec<Series> =
+        (0..2).map(|i| Series { at: alphas[i], points: (0..2).map(|j| at(rates[j], grid[i][j])).collect() }).collect();
+    let by_gd: Vec<Series> =
+        (0..2).map(|j| Series { at: rates[j], points: (0..2).map(|i| at(alphas[i], grid[i][j])).collect() }).collect();
+    // Three combined errors: at least the 2 (e_a + e_b) this test asked before the relations.
+    assert_held(rel::e1_rises_with_rate(&by_alpha, 3.0));
+    assert_held(rel::e1_rises_with_alpha(&by_gd, 3.0));
 }
 
 #[test]
@@ -100,15 +104,11 @@ fn envelope_slope_grows_with_alpha() {
         };
         let (s0, e0) = sigma(0.0);
         let (s1, e1) = sigma(1.0);
-        (s1 - s0, (e0 * e0 + e1 * e1).sqrt())
+        at(alpha, (s1 - s0, e0.hypot(e1)))
     };
-    let (small, e_small) = delta_sigma(0.1);
-    let (large, e_large) = delta_sigma(0.5);
-    assert!(
-        large - small > 2.0 * (e_small.powi(2) + e_large.powi(2)).sqrt(),
-        "slope(0.1) = {small} ± {e_small}, slope(0.5) = {large} ± {e_large}"
-    );
-    assert!(small > 0.0 && large > 0.0);
+    let slopes = [delta_sigma(0.1), delta_sigma(0.5)];
+    assert_held(rel::friction_grows_with_alpha("phi", &slopes, 2.0));
+    assert!(slopes.iter().all(|s| s.value > 0.0), "{slopes:?}");
 }
 
 #[test]
@@ -126,8 +126,7 @@ fn local_friction_angle_is_close_to_the_envelope_angle() {
     };
     for alpha in [0.1, 0.2, 0.4] {
         let sin_phi0 = sigma(alpha, 0.5) - sigma(alpha, -0.5);
-        let phi0_per_alpha = sin_phi0.asin() / alpha;
-        assert!((phi0_per_alpha - 1.1).abs() < 0.1, "phi0 = {phi0_per_alpha} alpha at alpha = {alpha}");
+        assert_held(rel::friction_near_paper("phi0", sin_phi0.asin() / alpha, None, 0.1));
     }
     // The flow protocol (spring k = 0.1, slow rate) gives a larger slope: its time average
     // weights the strongest basins (docs/paper-notes.md).
@@ -190,10 +189,9 @@ fn annealed_sample_overshoots_its_plateau_when_volume_is_stiff() {
         ..Default::default()
     });
     let (peak, _) = scalar(&o, "sigma_peak");
-    let (plateau, _) = scalar(&o, "sigma_plateau");
-    let (overshoot, err) = scalar(&o, "overshoot");
+    let overshoot = at(0.0, scalar(&o, "overshoot"));
     let (strain_peak, _) = scalar(&o, "strain_peak");
-    assert!(overshoot > 3.0 * err, "peak {peak}, plateau {plateau}: overshoot {overshoot} ± {err}");
+    assert_held(rel::overshoot_in_every_sample(&[overshoot]));
     assert!(strain_peak < 0.5, "the peak comes early, at {strain_peak}");
     assert!((0.8 * std::f64::consts::PI..1.3 * std::f64::consts::PI).contains(&peak), "peak {peak} is not near pi");
 }
@@ -230,12 +228,9 @@ fn coupling_makes_the_strain_spread_persist() {
             ..Default::default()
         }));
         assert!(o.curves.iter().any(|c| c.name == "strain_cv_by_window" && c.points.len() == 5));
-        scalar(&o, "strain_cv_exponent")
+        at(alpha, scalar(&o, "strain_cv_exponent"))
     };
-    let ((uniform, e0), (coupled, e4)) = (nu(0.0), nu(0.4));
-    assert!(uniform > 0.3, "nu = {uniform} ± {e0} at alpha = 0");
-    assert!(
-        uniform - coupled > 5.0 * (e0 * e0 + e4 * e4).sqrt(),
-        "nu: {uniform} ± {e0} (alpha 0), {coupled} ± {e4} (alpha 0.4)"
-    );
+    let m = NonUniformity { nu: vec![nu(0.0), nu(0.4)], ..Default::default() };
+    assert!(m.nu[0].value > 0.3, "nu = {:?} at alpha = 0", m.nu[0]);
+    assert_held(rel::non_uniformity_grows_with_alpha(&m, 5.0));
 }
