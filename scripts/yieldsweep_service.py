@@ -2,7 +2,7 @@
 with tokens of its own (given by environment, so it writes no token files), and JSON over HTTP
 with the API token.
 
-Used by scripts/reproduce-paper, scripts/bench-throughput and scripts/continuation-study.
+Used by scripts/continuation-study.
 """
 import json
 import os

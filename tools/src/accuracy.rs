@@ -11,7 +11,7 @@
 //! directory keyed by its point key (normalized spec and solver version): an interrupted study
 //! resumes where it stopped, and a page can be rewritten from the cache alone.
 //!
-//! Usage: `cargo run --release -p yieldsweep-server --example accuracy -- [OUT_DIR [CACHE_DIR]]`
+//! Usage: `cargo run --release -p yieldsweep-tools -- accuracy [OUT_DIR [CACHE_DIR]]`
 //! (writes `OUT_DIR/ACCURACY.md` and `OUT_DIR/accuracy.svg`; the cache defaults to
 //! `target/accuracy-cache`). `ACCURACY_SECTIONS=1,2,3` runs only those sections. The default
 //! is 1-5, 8 and 9: §6 (the slip deviation of each preset) and §7 (f32 against f64 steady means)
@@ -317,16 +317,12 @@ fn at(table: &[(i64, &[f64])], l: i64, gd: f64) -> bool {
     table.iter().any(|(size, rates)| *size == l && rates.contains(&gd))
 }
 
-fn sections() -> Vec<u32> {
-    std::env::var("ACCURACY_SECTIONS")
-        .ok()
-        .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
-        .unwrap_or_else(|| vec![1, 2, 3, 4, 5, 8, 9])
-}
+/// The sections run when none are named: §6 and §7 add hours.
+pub const DEFAULT_SECTIONS: [u32; 7] = [1, 2, 3, 4, 5, 8, 9];
 
-fn main() {
-    let out_dir = std::env::args().nth(1).unwrap_or_else(|| "docs".into());
-    let cache = std::env::args().nth(2).unwrap_or_else(|| "target/accuracy-cache".into());
+/// Runs the sections `wanted` (each in 1-9) and writes `OUT_DIR/ACCURACY.md` and
+/// `OUT_DIR/accuracy.svg`, keeping every run in `cache`.
+pub fn run(out_dir: &str, cache: &str, wanted: &[u32]) {
     let machine = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|c| {
@@ -337,7 +333,6 @@ fn main() {
         .unwrap_or_else(|| "unknown CPU".into());
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let study = Study { cache: PathBuf::from(cache), threads: cores };
-    let wanted = sections();
     let mut md = String::new();
     let mut panels = Vec::new();
     let _ = writeln!(
@@ -384,7 +379,7 @@ fn main() {
     if wanted.contains(&9) {
         section_fits(&study, &mut md);
     }
-    std::fs::create_dir_all(&out_dir).expect("output directory");
+    std::fs::create_dir_all(out_dir).expect("output directory");
     std::fs::write(format!("{out_dir}/ACCURACY.md"), md).expect("write ACCURACY.md");
     std::fs::write(format!("{out_dir}/accuracy.svg"), render(&panels)).expect("write accuracy.svg");
     eprintln!("wrote {out_dir}/ACCURACY.md and {out_dir}/accuracy.svg");
