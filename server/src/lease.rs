@@ -17,11 +17,13 @@ use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use axum::routing::post;
 use axum::{Json, Router};
-use serde::Deserialize;
-use serde_json::{json, Value};
+use serde_json::json;
 use sqlx::{Sqlite, SqliteConnection, SqlitePool, Transaction};
-use yieldsweep_core::observe::SeriesRow;
-use yieldsweep_core::outcome::Outcome;
+use yieldsweep_core::spec::PointSpec;
+use yieldsweep_protocol::{
+    Extends, FailureReport, Heartbeat, HeartbeatReply, KeptSnapshot, Lease, LeaseRequest, Leases, Release,
+    ResultReport, StartState, StatusReply, MAX_BATCH,
+};
 
 use crate::db::now_ms;
 use crate::error::ApiError;
@@ -41,27 +43,6 @@ pub fn router() -> Router<AppState> {
         .route("/api/worker/points/{id}/release", post(release))
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct LeaseRequest {
-    /// Who asks (shown in the API; `host:pid` by default).
-    worker: String,
-    /// The worker's `SOLVER_VERSION`: it is only given points of that version.
-    solver_version: String,
-    /// Points the worker can take at once (1 to [`MAX_BATCH`]). Given, the reply is
-    /// `{"leases": [...]}`: the oldest queued point, and if it is a one-site point, up to
-    /// `max_points - 1` more one-site points, never more than the worker's fair share of the
-    /// queue (lattice points always come alone). Absent, the reply is one lease, as before.
-    #[serde(default)]
-    max_points: Option<u32>,
-    /// Only points of this model (`one_site` or `lattice`), e.g. to refill a batch.
-    #[serde(default)]
-    model: Option<String>,
-}
-
-/// Most points one lease request may take.
-pub const MAX_BATCH: u32 = 1024;
-
 /// Workers that asked for points lately, so that a batching worker takes only its share of the
 /// queue and leaves the rest to the others. In memory: after a restart, shares start from the
 /// workers that ask again.
@@ -76,42 +57,6 @@ impl LiveWorkers {
         seen.retain(|_, at| now - *at <= window);
         seen.len() as i64
     }
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Heartbeat {
-    lease_id: String,
-    progress: f64,
-    #[serde(default)]
-    phase: Option<String>,
-    /// Series rows produced since the previous heartbeat.
-    #[serde(default)]
-    series: Vec<SeriesRow>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ResultReport {
-    lease_id: String,
-    outcome: Outcome,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FailureReport {
-    lease_id: String,
-    reason: String,
-    /// The failure may pass on another try (the worker ran out of memory...): counts as an
-    /// attempt. Otherwise the point fails now (the solver is deterministic).
-    #[serde(default)]
-    retry: bool,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Release {
-    lease_id: String,
 }
 
 /// A lease that expired, and what became of its point.
@@ -328,7 +273,7 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
         .fetch_one(&mut *tx)
         .await?;
         // A resumed lease starts where its snapshot was taken.
-        let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
+        let progress = snapshot.as_ref().map_or(0.0, |s| s.fraction);
         sqlx::query(
             "UPDATE points SET status = ?, lease_id = ?, worker = ?, lease_expires_at = ?, leased_at = ?,
              progress = ?, phase = NULL, updated_at = ?, resumes = resumes + ? WHERE id = ?",
@@ -350,10 +295,10 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     expired(&state, &stale).await?;
     let mut replies = Vec::with_capacity(leases.len());
     for (point_id, lease_id, spec, attempts, snapshot, (keep_state, after_point, hand_on, extends)) in leases {
-        let progress = snapshot.as_ref().and_then(|s| s["fraction"].as_f64()).unwrap_or(0.0);
+        let progress = snapshot.as_ref().map_or(0.0, |s| s.fraction);
         state.events.send(Event::Point { point_id, status: PointStatus::Leased, progress, attempts });
         let sweep_id = first_sweep(&state.db.read, point_id).await;
-        let resume_steps = snapshot.as_ref().and_then(|s| s["steps"].as_i64());
+        let resume_steps = snapshot.as_ref().map(|s| s.steps);
         tracing::info!(
             point_id,
             lease_id,
@@ -363,45 +308,36 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
             resume_steps,
             "leased"
         );
-        let spec: Value = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
-        // An extension with no snapshot of its own goes on from the final snapshot of the point
-        // it extends (`spec`), downloaded from `url`.
+        let spec: PointSpec = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
         let extends = match extends.filter(|_| snapshot.is_none()) {
-            Some(old) => Some(json!({
-                "spec": serde_json::from_str::<Value>(&old).map_err(anyhow::Error::from)?,
-                "url": format!("/api/worker/points/{point_id}/extend-from"),
-            })),
+            Some(old) => Some(Extends {
+                spec: serde_json::from_str(&old).map_err(anyhow::Error::from)?,
+                url: format!("/api/worker/points/{point_id}/extend-from"),
+            }),
             None => None,
         };
-        replies.push(json!({
-            "point_id": point_id,
-            "lease_id": lease_id,
-            "spec": spec,
-            "attempt": attempts + 1,
-            "lease_ms": lease_ms,
-            "heartbeat_ms": lease_ms / 3,
-            // Where the point resumes: download the snapshot from this path with the lease id.
-            "snapshot": snapshot.map(|mut s| {
-                s["url"] = json!(format!("/api/worker/points/{point_id}/snapshot"));
-                s
+        replies.push(Lease {
+            point_id,
+            lease_id,
+            spec,
+            attempt: attempts + 1,
+            lease_ms: lease_ms.unsigned_abs(),
+            heartbeat_ms: (lease_ms / 3).unsigned_abs(),
+            snapshot: snapshot
+                .map(|info| KeptSnapshot { info, url: format!("/api/worker/points/{point_id}/snapshot") }),
+            keep_state,
+            start_state: after_point.map(|before| StartState {
+                url: format!("/api/worker/points/{point_id}/start-state"),
+                after_point: before,
             }),
-            // Upload the final state (PUT /api/worker/points/{id}/state) before the result.
-            "keep_state": keep_state,
-            // A point of a chain starts from the end state of the one before: download it here.
-            "start_state": after_point.map(|before| json!({
-                "url": format!("/api/worker/points/{point_id}/start-state"),
-                "after_point": before,
-            })),
-            // A later point of a chain waits: upload the end state
-            // (PUT /api/worker/points/{id}/end-state) before the result.
-            "hand_on": hand_on,
-            "extends": extends,
-        }));
+            hand_on,
+            extends,
+        });
     }
     if req.max_points.is_none() {
         return Ok(Json(replies.swap_remove(0)).into_response());
     }
-    Ok(Json(json!({ "leases": replies })).into_response())
+    Ok(Json(Leases { leases: replies }).into_response())
 }
 
 /// A report's point, under a lease checked to be its current one.
@@ -446,7 +382,7 @@ async fn heartbeat(
     State(state): State<AppState>,
     Path(id): Path<String>,
     Json(hb): Json<Heartbeat>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<HeartbeatReply>, ApiError> {
     let Report { point_id, worker, mut tx } = open_report(&state, &id, &hb.lease_id).await?;
     let progress = if hb.progress.is_finite() { hb.progress.clamp(0.0, 1.0) } else { 0.0 };
     let now = now_ms();
@@ -477,14 +413,14 @@ async fn heartbeat(
     tx.commit().await?;
     tracing::debug!(point_id, lease_id = hb.lease_id, worker, progress, rows = hb.series.len(), "heartbeat");
     state.events.send(Event::Point { point_id, status: PointStatus::Leased, progress, attempts });
-    Ok(Json(json!({ "lease_ms": state.config.lease_ms() })))
+    Ok(Json(HeartbeatReply { lease_ms: state.config.lease_ms().unsigned_abs() }))
 }
 
 async fn result(
     State(state): State<AppState>,
     Path(id): Path<String>,
     Json(report): Json<ResultReport>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<StatusReply>, ApiError> {
     let Report { point_id, worker, mut tx } = open_report(&state, &id, &report.lease_id).await?;
     let outcome = report.outcome;
     let (spec, version, attempts): (String, String, i64) =
@@ -547,7 +483,7 @@ async fn result(
     if status == PointStatus::Failed {
         fail_successors(&state, point_id).await?;
     }
-    Ok(Json(json!({ "status": status })))
+    Ok(Json(StatusReply { status }))
 }
 
 /// A point's links in a chain when its result comes: a point whose successor waits must have
@@ -629,7 +565,7 @@ async fn failure(
     State(state): State<AppState>,
     Path(id): Path<String>,
     Json(report): Json<FailureReport>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<StatusReply>, ApiError> {
     let Report { point_id, worker, mut tx } = open_report(&state, &id, &report.lease_id).await?;
     let now = now_ms();
     let (status, attempts): (PointStatus, i64) = sqlx::query_as(
@@ -668,7 +604,7 @@ async fn failure(
     if status == PointStatus::Failed {
         fail_successors(&state, point_id).await?;
     }
-    Ok(Json(json!({ "status": status })))
+    Ok(Json(StatusReply { status }))
 }
 
 /// The worker gives the point back (it was told to stop): queued again, the attempt not counted.
@@ -676,7 +612,7 @@ async fn release(
     State(state): State<AppState>,
     Path(id): Path<String>,
     Json(report): Json<Release>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<StatusReply>, ApiError> {
     let Report { point_id, worker, mut tx } = open_report(&state, &id, &report.lease_id).await?;
     let (attempts,): (i64,) = sqlx::query_as(
         "UPDATE points SET status = ?, lease_id = NULL, lease_expires_at = NULL, progress = 0, phase = NULL,
@@ -692,5 +628,5 @@ async fn release(
     let sweep_id = first_sweep(&state.db.read, point_id).await;
     tracing::info!(point_id, lease_id = report.lease_id, worker, sweep_id, "released");
     announce(&state, &[(point_id, PointStatus::Queued, attempts)]).await?;
-    Ok(Json(json!({ "status": PointStatus::Queued })))
+    Ok(Json(StatusReply { status: PointStatus::Queued }))
 }

@@ -17,10 +17,9 @@ use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::routing::put;
 use axum::{Json, Router};
-use serde::Deserialize;
-use serde_json::{json, Value};
 use sqlx::SqliteConnection;
 use yieldsweep_core::spec::PointSpec;
+use yieldsweep_protocol::{LeaseQuery, SnapshotInfo, SnapshotKept, SnapshotQuery};
 
 use crate::db::now_ms;
 use crate::error::ApiError;
@@ -42,32 +41,20 @@ pub fn file(data_dir: &FsPath, point_id: i64) -> PathBuf {
     data_dir.join("snapshots").join(format!("{point_id}.snap"))
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Upload {
-    lease_id: String,
-    /// Steps per replica done when it was taken.
-    steps: u64,
-    strain: f64,
-    fraction: f64,
-}
-
-/// A worker request under a lease, with nothing else to say.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct LeaseQuery {
-    pub lease_id: String,
-}
-
 /// What is known of a point's kept snapshot, for a lease reply and the point's page.
-pub async fn info(conn: &mut SqliteConnection, point_id: i64) -> Result<Option<Value>, sqlx::Error> {
+pub async fn info(conn: &mut SqliteConnection, point_id: i64) -> Result<Option<SnapshotInfo>, sqlx::Error> {
     let row: Option<(i64, f64, f64, i64, Option<String>, i64)> =
         sqlx::query_as("SELECT steps, strain, fraction, bytes, worker, saved_at FROM snapshots WHERE point_id = ?")
             .bind(point_id)
             .fetch_optional(&mut *conn)
             .await?;
-    Ok(row.map(|(steps, strain, fraction, bytes, worker, saved_at)| {
-        json!({ "steps": steps, "strain": strain, "fraction": fraction, "bytes": bytes, "worker": worker, "saved_at": saved_at })
+    Ok(row.map(|(steps, strain, fraction, bytes, worker, saved_at)| SnapshotInfo {
+        steps,
+        strain,
+        fraction,
+        bytes,
+        worker,
+        saved_at,
     }))
 }
 
@@ -92,9 +79,9 @@ fn identity(spec_json: &str) -> Result<String, ApiError> {
 async fn upload(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    Query(q): Query<Upload>,
+    Query(q): Query<SnapshotQuery>,
     body: Bytes,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<SnapshotKept>, ApiError> {
     let mut report = open_report(&state, &id, &q.lease_id).await?;
     let point_id = report.point_id;
     let (spec_json, version): (String, String) =
@@ -139,7 +126,7 @@ async fn upload(
         bytes = body.len(),
         "snapshot kept"
     );
-    Ok(Json(json!({ "kept": true, "steps": q.steps })))
+    Ok(Json(SnapshotKept { kept: true, steps: q.steps }))
 }
 
 async fn download(

@@ -22,12 +22,11 @@ use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, put};
 use axum::{Json, Router};
-use serde_json::{json, Value};
+use yieldsweep_protocol::{LeaseQuery, StateKept};
 
 use crate::error::ApiError;
 use crate::expand::SpecError;
 use crate::lease::open_report;
-use crate::snapshots::LeaseQuery;
 use crate::status::PointStatus;
 use crate::sweeps::parse_id;
 use crate::AppState;
@@ -89,7 +88,7 @@ async fn upload(
     Path(id): Path<String>,
     Query(q): Query<LeaseQuery>,
     body: Bytes,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<StateKept>, ApiError> {
     let report = open_report(&state, &id, &q.lease_id).await?;
     let point_id = report.point_id;
     drop(report);
@@ -100,7 +99,7 @@ async fn upload(
     yieldsweep_core::snapshot::write_file(&path, &body)
         .map_err(|e| anyhow::Error::from(e).context(format!("writing {}", path.display())))?;
     tracing::info!(point_id, lease_id = q.lease_id, bytes = body.len(), "{}", kind.kept);
-    Ok(Json(json!({ "kept": true, "bytes": body.len() })))
+    Ok(Json(StateKept { kept: true, bytes: body.len() as u64 }))
 }
 
 /// Where a point's final state is kept.

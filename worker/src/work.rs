@@ -28,16 +28,19 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use serde::Deserialize;
-use serde_json::{json, Value};
+use serde::Serialize;
+use serde_json::Value;
 use yieldsweep_core::lattice::Parallelism;
 use yieldsweep_core::npy::Array;
 use yieldsweep_core::observe::{Checkpoint, Observer, Progress, SeriesRow};
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::run::batch::{run_batch, Job, Source};
 use yieldsweep_core::run::RunError;
-use yieldsweep_core::spec::{ModelKind, PointSpec};
+use yieldsweep_core::spec::ModelKind;
 use yieldsweep_core::SOLVER_VERSION;
+use yieldsweep_protocol::{
+    FailureReport, Heartbeat, Lease, LeaseQuery, LeaseRequest, Leases, Release, ResultReport, SnapshotQuery, MAX_BATCH,
+};
 
 #[derive(Debug, clap::Args)]
 pub struct WorkArgs {
@@ -66,7 +69,7 @@ pub struct WorkArgs {
     /// One-site points run at once as one vectorised batch (1 to 1024; 1: one point at a time).
     /// Each keeps its own lease and result, identical to a run alone. Lattice points run alone.
     #[arg(long, env = "YIELDSWEEP_WORKER_BATCH", default_value_t = 16,
-          value_parser = clap::value_parser!(u32).range(1..=1024))]
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_BATCH)))]
     batch: u32,
     /// Minutes between the snapshots a point run alone uploads (0.01 to 1440); a shorter point
     /// takes none. One more is taken on SIGTERM, before the point is released.
@@ -94,52 +97,6 @@ impl WorkArgs {
         anyhow::ensure!(!token.is_empty(), "the worker token is empty");
         Ok(format!("Bearer {token}"))
     }
-}
-
-#[derive(Debug, Deserialize)]
-struct Leases {
-    leases: Vec<Lease>,
-}
-
-#[derive(Debug, Deserialize)]
-struct Lease {
-    point_id: i64,
-    lease_id: String,
-    spec: PointSpec,
-    heartbeat_ms: u64,
-    /// The snapshot the point resumes from, if the server keeps one.
-    #[serde(default)]
-    snapshot: Option<KeptSnapshot>,
-    /// A sweep asked to keep the point's final state: upload it before the result.
-    #[serde(default)]
-    keep_state: bool,
-    /// A point of a chain: the end state of the point before, to start from.
-    #[serde(default)]
-    start_state: Option<StartState>,
-    /// The next point of a chain waits: upload the end state before the result.
-    #[serde(default)]
-    hand_on: bool,
-    /// An extension: the point it extends, whose final snapshot it goes on from.
-    #[serde(default)]
-    extends: Option<Extends>,
-}
-
-#[derive(Debug, Deserialize)]
-struct Extends {
-    spec: PointSpec,
-    url: String,
-}
-
-#[derive(Debug, Deserialize)]
-struct StartState {
-    url: String,
-    after_point: i64,
-}
-
-#[derive(Debug, Deserialize)]
-struct KeptSnapshot {
-    url: String,
-    steps: u64,
 }
 
 /// When a point run alone takes its snapshots, and where it leaves them for the upload.
@@ -264,35 +221,38 @@ struct Client {
 impl Client {
     /// Uploads a snapshot of the point under `lease_id`.
     fn put_snapshot(&self, point_id: i64, lease_id: &str, c: &Checkpoint) -> Result<Reply> {
-        let (steps, strain, fraction) = (c.steps.to_string(), c.strain.to_string(), c.fraction.to_string());
-        let query = [("lease_id", lease_id), ("steps", &steps), ("strain", &strain), ("fraction", &fraction)];
+        let query =
+            SnapshotQuery { lease_id: lease_id.to_string(), steps: c.steps, strain: c.strain, fraction: c.fraction };
         self.put_bytes(&format!("/api/worker/points/{point_id}/snapshot"), &query, &c.bytes)
     }
 
     /// PUTs `bytes` to `path` with `query`.
-    fn put_bytes(&self, path: &str, query: &[(&str, &str)], bytes: &[u8]) -> Result<Reply> {
-        let url = format!("{}{path}", self.base);
-        let mut request = self
+    fn put_bytes(&self, path: &str, query: &impl Serialize, bytes: &[u8]) -> Result<Reply> {
+        let url = self.url(path, query)?;
+        let request = self
             .agent
             .put(&url)
             .set("Authorization", &self.authorization)
             .set("Content-Type", "application/octet-stream");
-        for (k, v) in query {
-            request = request.query(k, v);
-        }
         Self::reply(request.send_bytes(bytes), "PUT", &url)
     }
 
-    /// Downloads the snapshot a lease resumes from.
+    /// Downloads what a lease starts from (a snapshot, an end state, a final snapshot).
     fn get_snapshot(&self, path: &str, lease_id: &str) -> Result<Vec<u8>> {
-        let url = format!("{}{path}", self.base);
-        let r = self.agent.get(&url).set("Authorization", &self.authorization).query("lease_id", lease_id).call()?;
+        let url = self.url(path, &LeaseQuery { lease_id: lease_id.to_string() })?;
+        let r = self.agent.get(&url).set("Authorization", &self.authorization).call()?;
         let mut bytes = Vec::new();
         r.into_reader().read_to_end(&mut bytes).with_context(|| format!("reading {url}"))?;
         Ok(bytes)
     }
 
-    fn post(&self, path: &str, body: &Value) -> Result<Reply> {
+    /// The URL of `path` on the server, with `query`.
+    fn url(&self, path: &str, query: &impl Serialize) -> Result<String> {
+        let query = serde_urlencoded::to_string(query).context("encoding a query")?;
+        Ok(format!("{}{path}?{query}", self.base))
+    }
+
+    fn post(&self, path: &str, body: &impl Serialize) -> Result<Reply> {
         let url = format!("{}{path}", self.base);
         Self::reply(self.agent.post(&url).set("Authorization", &self.authorization).send_json(body), "POST", &url)
     }
@@ -311,7 +271,7 @@ impl Client {
     }
 
     /// Posts until the server answers (it may be restarting), for at most `patience`.
-    fn post_patiently(&self, path: &str, body: &Value, patience: Duration) -> Result<Reply> {
+    fn post_patiently(&self, path: &str, body: &impl Serialize, patience: Duration) -> Result<Reply> {
         let start = Instant::now();
         loop {
             match self.post(path, body) {
@@ -384,10 +344,12 @@ pub fn work(args: &WorkArgs) -> Result<()> {
     };
     let name = args.name.clone().unwrap_or_else(default_name);
     let batch = args.batch as usize;
-    let mut request = json!({ "worker": name, "solver_version": SOLVER_VERSION });
-    if batch > 1 {
-        request["max_points"] = json!(batch);
-    }
+    let request = LeaseRequest {
+        worker: name.clone(),
+        solver_version: SOLVER_VERSION.to_string(),
+        max_points: (batch > 1).then_some(args.batch),
+        model: None,
+    };
     eprintln!("worker {name}: serving {}", client.base);
     let mut idle_since = Instant::now();
     while !stop.load(Ordering::Relaxed) {
@@ -405,8 +367,7 @@ pub fn work(args: &WorkArgs) -> Result<()> {
                         run_leased(&client, lease, args.threads.parallelism(), &stop, every)?;
                     }
                 } else {
-                    let mut refill = request.clone();
-                    refill["model"] = json!("one_site");
+                    let refill = LeaseRequest { model: Some("one_site".to_string()), ..request.clone() };
                     let poll = Duration::from_millis(args.poll_ms);
                     run_batched(&client, leases, batch, &refill, poll, args.threads.parallelism(), &stop);
                 }
@@ -490,8 +451,7 @@ impl Running {
         }
         let id = self.lease.point_id;
         let bytes = yieldsweep_core::npy::archive(&arrays);
-        match client.put_bytes(&format!("/api/worker/points/{id}/state"), &[("lease_id", &self.lease.lease_id)], &bytes)
-        {
+        match client.put_bytes(&format!("/api/worker/points/{id}/state"), &self.lease_query(), &bytes) {
             Ok(Reply::Ok(_)) => eprintln!("worker: point {id}: final state sent ({} bytes)", bytes.len()),
             Ok(Reply::Refused(code, why)) => eprintln!("worker: point {id}: final state refused ({code}): {why}"),
             Err(e) => eprintln!("worker: point {id}: final state not delivered: {e:#}"),
@@ -511,7 +471,7 @@ impl Running {
                 return;
             }
             let path = format!("/api/worker/points/{id}/{route}");
-            match client.put_bytes(&path, &[("lease_id", &self.lease.lease_id)], &bytes) {
+            match client.put_bytes(&path, &self.lease_query(), &bytes) {
                 Ok(Reply::Ok(_)) => eprintln!("worker: point {id}: {what} sent ({} bytes)", bytes.len()),
                 Ok(Reply::Refused(code, why)) => eprintln!("worker: point {id}: {what} refused ({code}): {why}"),
                 Err(e) => eprintln!("worker: point {id}: {what} not delivered: {e:#}"),
@@ -535,8 +495,13 @@ impl Running {
         }
     }
 
-    fn path(&self) -> String {
-        format!("/api/worker/points/{}", self.lease.point_id)
+    /// The route of a report on the point.
+    fn path(&self, report: &str) -> String {
+        format!("/api/worker/points/{}/{report}", self.lease.point_id)
+    }
+
+    fn lease_query(&self) -> LeaseQuery {
+        LeaseQuery { lease_id: self.lease.lease_id.clone() }
     }
 
     /// Sends progress and the series rows since the last heartbeat; a refusal halts the run.
@@ -548,8 +513,9 @@ impl Running {
             let mut s = self.shared.lock().expect("lock");
             (s.progress, s.phase, std::mem::take(&mut s.rows))
         };
-        let body = json!({ "lease_id": self.lease.lease_id, "progress": progress, "phase": phase, "series": rows });
-        match client.post(&format!("{}/heartbeat", self.path()), &body) {
+        let beat =
+            Heartbeat { lease_id: self.lease.lease_id.clone(), progress, phase: Some(phase.to_string()), series: rows };
+        match client.post(&self.path("heartbeat"), &beat) {
             Ok(Reply::Ok(_)) => {}
             Ok(Reply::Refused(code, why)) => {
                 eprintln!("worker: heartbeat for point {} refused ({code}): {why}; abandoning it", self.lease.point_id);
@@ -559,7 +525,7 @@ impl Running {
             // The server may be restarting: keep the rows for the next heartbeat.
             Err(e) => {
                 eprintln!("worker: {e:#}");
-                self.shared.lock().expect("lock").rows.splice(0..0, rows);
+                self.shared.lock().expect("lock").rows.splice(0..0, beat.series);
             }
         }
     }
@@ -571,12 +537,20 @@ impl Running {
         }
         let lease = &self.lease;
         let patience = Duration::from_millis(lease.heartbeat_ms * 3);
-        let (path, body) = match outcome {
-            Ok(outcome) => ("result", json!({ "lease_id": lease.lease_id, "outcome": outcome })),
-            Err(RunError::Cancelled { .. }) => ("release", json!({ "lease_id": lease.lease_id })),
-            Err(e) => ("failure", json!({ "lease_id": lease.lease_id, "reason": e.to_string() })),
+        let lease_id = lease.lease_id.clone();
+        let (path, sent) = match outcome {
+            Ok(outcome) => {
+                ("result", client.post_patiently(&self.path("result"), &ResultReport { lease_id, outcome }, patience))
+            }
+            Err(RunError::Cancelled { .. }) => {
+                ("release", client.post_patiently(&self.path("release"), &Release { lease_id }, patience))
+            }
+            Err(e) => {
+                let failure = FailureReport { lease_id, reason: e.to_string(), retry: false };
+                ("failure", client.post_patiently(&self.path("failure"), &failure, patience))
+            }
         };
-        match client.post_patiently(&format!("{}/{path}", self.path()), &body, patience) {
+        match sent {
             Ok(Reply::Ok(_)) => eprintln!("worker: point {}: {path} sent", lease.point_id),
             Ok(Reply::Refused(code, why)) => {
                 eprintln!("worker: point {}: {path} refused ({code}): {why}", lease.point_id)
@@ -598,7 +572,7 @@ fn run_leased(
 ) -> Result<()> {
     let resume = lease.snapshot.as_ref().and_then(|kept| match client.get_snapshot(&kept.url, &lease.lease_id) {
         Ok(bytes) => {
-            eprintln!("worker: point {}: resuming from its snapshot at step {}", lease.point_id, kept.steps);
+            eprintln!("worker: point {}: resuming from its snapshot at step {}", lease.point_id, kept.info.steps);
             Some(bytes)
         }
         Err(e) => {
@@ -682,7 +656,7 @@ fn run_leased(
 /// as a failure another attempt may not have (the server restarting).
 fn fail_to_retry(client: &Client, lease: &Lease, reason: &str) -> Result<()> {
     eprintln!("worker: point {}: {reason}", lease.point_id);
-    let body = json!({ "lease_id": lease.lease_id, "reason": reason, "retry": true });
+    let body = FailureReport { lease_id: lease.lease_id.clone(), reason: reason.to_string(), retry: true };
     let patience = Duration::from_millis(lease.heartbeat_ms * 3);
     let path = format!("/api/worker/points/{}/failure", lease.point_id);
     if let Err(e) = client.post_patiently(&path, &body, patience) {
@@ -718,7 +692,7 @@ fn run_batched(
     client: &Client,
     leases: Vec<Lease>,
     lanes: usize,
-    refill: &Value,
+    refill: &LeaseRequest,
     poll: Duration,
     parallelism: Parallelism,
     stop: &Arc<AtomicBool>,
@@ -772,8 +746,7 @@ fn run_batched(
         }
         if feed.is_some() && running.len() < lanes && Instant::now() >= next_refill {
             next_refill = Instant::now() + poll;
-            let mut request = refill.clone();
-            request["max_points"] = json!(lanes - running.len());
+            let request = LeaseRequest { max_points: Some((lanes - running.len()) as u32), ..refill.clone() };
             let more = match client.post("/api/worker/lease", &request) {
                 Ok(Reply::Ok(Some(v))) => serde_json::from_value::<Leases>(v).map(|l| l.leases).unwrap_or_else(|e| {
                     eprintln!("worker: reading leases: {e}");
