@@ -26,6 +26,25 @@ pub struct LeaseRequest {
     pub model: Option<String>,
 }
 
+/// The reply to a [`LeaseRequest`]: one [`Lease`] without `max_points`, [`Leases`] with it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(untagged)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub enum LeaseReply {
+    One(Box<Lease>),
+    Batch(Leases),
+}
+
+impl LeaseReply {
+    /// The leased points, whichever the form.
+    pub fn into_leases(self) -> Vec<Lease> {
+        match self {
+            LeaseReply::One(lease) => vec![*lease],
+            LeaseReply::Batch(batch) => batch.leases,
+        }
+    }
+}
+
 /// The reply to a [`LeaseRequest`] with `max_points`: one lease per point.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

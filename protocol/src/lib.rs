@@ -1,6 +1,6 @@
 //! The worker protocol: every message a worker and the server exchange, request and reply, as
 //! types both sides compile against (`server` parses and builds them, `worker` builds and parses
-//! them). A worker leases points ([`LeaseRequest`] → [`Lease`] or [`Leases`]), sends
+//! them). A worker leases points ([`LeaseRequest`] → [`LeaseReply`]), sends
 //! [`Heartbeat`]s, uploads and downloads bytes under its lease ([`LeaseQuery`],
 //! [`SnapshotQuery`]), and ends each lease with a [`ResultReport`], a [`FailureReport`] or a
 //! [`Release`], each answered with a [`StatusReply`].
@@ -18,7 +18,7 @@ mod report;
 mod status;
 mod upload;
 
-pub use lease::{Extends, KeptSnapshot, Lease, LeaseRequest, Leases, SnapshotInfo, StartState, MAX_BATCH};
+pub use lease::{Extends, KeptSnapshot, Lease, LeaseReply, LeaseRequest, Leases, SnapshotInfo, StartState, MAX_BATCH};
 pub use report::{FailureReport, Heartbeat, HeartbeatReply, Release, ResultReport, StatusReply};
 pub use status::PointStatus;
 pub use upload::{LeaseQuery, SnapshotKept, SnapshotQuery, StateKept};

@@ -37,8 +37,13 @@ fn a_lease_says_null_for_each_absent_link() {
     });
     let read: Lease = round_trip(lease.clone());
     assert_eq!(read.spec.alpha, Some(0.2));
-    let leases: Leases = round_trip(json!({ "leases": [lease] }));
-    assert_eq!(leases.leases.len(), 1);
+    let leases: Leases = round_trip(json!({ "leases": [lease.clone(), lease.clone()] }));
+    assert_eq!(leases.leases.len(), 2);
+    let one: LeaseReply = round_trip(lease.clone());
+    assert!(matches!(one, LeaseReply::One(_)));
+    let batch: LeaseReply = round_trip(json!({ "leases": [lease] }));
+    assert!(matches!(&batch, LeaseReply::Batch(b) if b.leases.len() == 1));
+    assert_eq!(batch.into_leases()[0].point_id, 3);
 }
 
 #[test]

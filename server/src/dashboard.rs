@@ -4,16 +4,16 @@
 //! Pages are client-side: `/`, `/submit`, `/sweeps/{id}` and `/points/{id}` all answer the same
 //! `index.html`, whose script reads the path and asks the JSON API for the data. Everything else
 //! of `web/` is under `/assets/`. The example sweep specs of `examples/sweeps/`, which the submit
-//! form starts from, are embedded too: `/examples` lists them, `/examples/{file}` is one. The router
-//! holds no state, so it merges into any app.
+//! form starts from, are embedded too: `/examples` lists them, `/examples/{file}` is one.
 
 use axum::extract::Path;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
-use axum::routing::get;
-use axum::{Json, Router};
+use axum::Json;
 use rust_embed::Embed;
 use serde_json::{json, Value};
+
+use crate::routes::Routes;
 
 #[derive(Embed)]
 #[folder = "../web/"]
@@ -23,26 +23,34 @@ struct Assets;
 #[folder = "../examples/sweeps/"]
 struct Examples;
 
-pub fn router<S: Clone + Send + Sync + 'static>() -> Router<S> {
-    Router::new()
-        .route("/", get(page))
-        .route("/submit", get(page))
-        .route("/sweeps/{id}", get(page))
-        .route("/points/{id}", get(page))
-        .route("/assets/{*path}", get(asset))
-        .route("/examples", get(examples))
-        .route("/examples/{file}", get(example))
+/// The pages, each `index.html` (the OpenAPI document lists them from here).
+pub const PAGES: [&str; 4] = ["/", "/submit", "/sweeps/{id}", "/points/{id}"];
+
+pub fn routes() -> Routes {
+    PAGES
+        .into_iter()
+        .fold(Routes::new(), |routes, path| routes.get(path, page))
+        .get("/assets/{*path}", asset)
+        .get("/examples", examples)
+        .get("/examples/{file}", example)
 }
 
 async fn page() -> Response {
     file("index.html")
 }
 
+#[utoipa::path(get, path = "/assets/{path}", tag = "dashboard",
+    params(("path" = String, Path, description = "A file of `web/`")),
+    responses(
+        (status = 200, description = "The file, typed by its extension"),
+        (status = 404, description = "No such file")))]
 async fn asset(Path(path): Path<String>) -> Response {
     file(&path)
 }
 
 /// `[{file, name, scene}]` of every example spec, drafts (small, quick) first.
+#[utoipa::path(get, path = "/examples", tag = "dashboard",
+    responses((status = 200, description = "`[{file, name, scene}]` of every example sweep spec", body = Vec<Object>)))]
 async fn examples() -> Json<Vec<Value>> {
     let mut files: Vec<String> = Examples::iter().filter(|f| f.ends_with(".json")).map(|f| f.into_owned()).collect();
     files.sort_by_key(|f| (!f.contains(".draft."), f.clone()));
@@ -58,6 +66,10 @@ async fn examples() -> Json<Vec<Value>> {
     )
 }
 
+#[utoipa::path(get, path = "/examples/{file}", tag = "dashboard",
+    params(("file" = String, Path, description = "A `file` of `/examples`")),
+    responses((status = 200, description = "The example sweep spec", body = Object),
+              (status = 404, description = "No such example", content_type = "text/plain", body = String)))]
 async fn example(Path(file): Path<String>) -> Response {
     match Examples::get(&file) {
         Some(f) => ([(header::CONTENT_TYPE, "application/json")], f.data).into_response(),

@@ -4,10 +4,27 @@
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use serde_json::json;
+use serde::Serialize;
 
 use crate::auth::TokenKind;
 use crate::expand::SpecError;
+
+/// The body of every error reply: what went wrong and, for bad input, which field and what it
+/// allows.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct ErrorBody {
+    pub error: String,
+    #[serde(flatten)]
+    pub bad: Option<BadField>,
+}
+
+/// The input an error reply refuses: a JSON path of the body, a query parameter, or
+/// `authorization`, and what it allows (`null` when the error says it).
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct BadField {
+    pub field: String,
+    pub allowed: Option<String>,
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum ApiError {
@@ -61,21 +78,24 @@ impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status = self.status();
         let body = match &self {
-            ApiError::Invalid(e) => json!({ "error": e.to_string(), "field": e.field, "allowed": e.allowed }),
+            ApiError::Invalid(e) => ErrorBody {
+                error: e.to_string(),
+                bad: Some(BadField { field: e.field.clone(), allowed: e.allowed.clone() }),
+            },
             ApiError::Internal(e) => {
                 tracing::error!(error = format!("{e:#}"), "internal error");
-                json!({ "error": "internal server error" })
+                ErrorBody { error: "internal server error".into(), bad: None }
             }
             ApiError::Unauthorized(kind) => {
-                let body = json!({
-                    "error": self.to_string(),
-                    "field": "authorization",
-                    "allowed": format!("Bearer <{}>", kind.describe().trim_start_matches("the ")),
-                });
+                let allowed = format!("Bearer <{}>", kind.describe().trim_start_matches("the "));
+                let body = ErrorBody {
+                    error: self.to_string(),
+                    bad: Some(BadField { field: "authorization".into(), allowed: Some(allowed) }),
+                };
                 return (status, [(header::WWW_AUTHENTICATE, "Bearer realm=\"yieldsweep\"")], Json(body))
                     .into_response();
             }
-            other => json!({ "error": other.to_string() }),
+            other => ErrorBody { error: other.to_string(), bad: None },
         };
         (status, Json(body)).into_response()
     }

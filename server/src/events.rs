@@ -6,18 +6,17 @@ use std::time::Duration;
 
 use axum::extract::State;
 use axum::response::sse::{Event as SseEvent, KeepAlive, Sse};
-use axum::routing::get;
-use axum::Router;
 use serde::Serialize;
 use tokio::sync::broadcast;
 use tokio_stream::wrappers::BroadcastStream;
 use tokio_stream::{Stream, StreamExt};
 
+use crate::routes::Routes;
 use crate::status::{PointStatus, SweepStatus};
 use crate::AppState;
 
 /// What the server announces. Serialised with a `type` tag; the SSE event name is the same tag.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Event {
     /// A point changed status or reported progress.
@@ -56,10 +55,18 @@ impl Events {
     }
 }
 
-pub fn router() -> Router<AppState> {
-    Router::new().route("/api/events", get(stream))
+pub fn routes() -> Routes {
+    Routes::new().get("/api/events", stream)
 }
 
+#[utoipa::path(get, path = "/api/events", tag = "service",
+    params(
+        ("token" = Option<String>, Query,
+         description = "The API token, for a browser's `EventSource` (with `--lock-reads`)")),
+    responses(
+        (status = 200,
+         description = "Server-sent events, each named by its `type`, with the event as JSON data",
+         content_type = "text/event-stream", body = Event)))]
 async fn stream(State(state): State<AppState>) -> Sse<impl Stream<Item = Result<SseEvent, Infallible>>> {
     let events = BroadcastStream::new(state.events.subscribe()).filter_map(|e| {
         let e = e.ok()?;

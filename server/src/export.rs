@@ -12,20 +12,18 @@
 use axum::extract::{Path, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
-use axum::routing::get;
-use axum::{Json, Router};
+use axum::Json;
 use serde_json::{Map, Value};
 use yieldsweep_core::spec::PointSpec;
 
 use crate::error::ApiError;
+use crate::routes::Routes;
 use crate::status::PointStatus;
 use crate::sweeps::{parse_id, summary};
 use crate::AppState;
 
-pub fn router() -> Router<AppState> {
-    Router::new()
-        .route("/api/sweeps/{id}/results.csv", get(csv_results))
-        .route("/api/sweeps/{id}/results.json", get(json_results))
+pub fn routes() -> Routes {
+    Routes::new().get("/api/sweeps/{id}/results.csv", csv_results).get("/api/sweeps/{id}/results.json", json_results)
 }
 
 /// Column names and rows of the table, in order.
@@ -190,6 +188,12 @@ fn cell(v: &Value) -> String {
     }
 }
 
+#[utoipa::path(get, path = "/api/sweeps/{id}/results.csv", tag = "sweeps",
+    params(("id" = i64, Path, description = "The sweep's id")),
+    responses(
+        (status = 200,
+         description = "One row per point (the module doc of `export.rs` lists the columns)",
+         content_type = "text/csv", body = String)))]
 async fn csv_results(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let id = parse_id("sweep", &id)?;
     let table = table(&state, id).await?;
@@ -202,6 +206,9 @@ async fn csv_results(State(state): State<AppState>, Path(id): Path<String>) -> R
     Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], body).into_response())
 }
 
+#[utoipa::path(get, path = "/api/sweeps/{id}/results.json", tag = "sweeps",
+    params(("id" = i64, Path, description = "The sweep's id")),
+    responses((status = 200, description = "The rows of `results.csv` as objects", body = Vec<Object>)))]
 async fn json_results(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Vec<Value>>, ApiError> {
     let id = parse_id("sweep", &id)?;
     let table = table(&state, id).await?;

@@ -8,14 +8,14 @@
 use axum::body::Bytes;
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
-use axum::routing::post;
-use axum::{Json, Router};
+use axum::Json;
 use serde_json::{json, Value};
 use yieldsweep_core::spec::PointSpec;
 
 use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::expand::{parse_body, plan, SpecError};
+use crate::routes::Routes;
 use crate::status::PointStatus;
 use crate::sweeps::{insert_point, parse_id, Links};
 use crate::AppState;
@@ -23,10 +23,15 @@ use crate::AppState;
 /// The fields an extension may change.
 const EXTENDED: [&str; 3] = ["target", "max_strain", "max_time"];
 
-pub fn router() -> Router<AppState> {
-    Router::new().route("/api/points/{id}/extend", post(extend))
+pub fn routes() -> Routes {
+    Routes::new().post("/api/points/{id}/extend", extend)
 }
 
+#[utoipa::path(post, path = "/api/points/{id}/extend", tag = "points",
+    params(("id" = i64, Path, description = "The point's id")),
+    request_body(content = Object, description = "What changes: `target`, `max_strain`, `max_time`"),
+    responses((status = 201, description = "The extended point, queued", body = Object),
+              (status = 200, description = "The extended point, already stored", body = Object)))]
 async fn extend(
     State(state): State<AppState>,
     Path(id): Path<String>,

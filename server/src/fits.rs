@@ -9,8 +9,7 @@
 use axum::extract::{Path, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
-use axum::routing::get;
-use axum::{Json, Router};
+use axum::Json;
 use serde_json::{json, Value};
 use yieldsweep_core::analysis::sweep::{sweep_fits, FitRow, Friction, PointRow};
 use yieldsweep_core::observe::SeriesRow;
@@ -19,16 +18,17 @@ use yieldsweep_core::spec::{PointSpec, SceneKind};
 
 use crate::error::ApiError;
 use crate::figure::{self, FigurePoint};
+use crate::routes::Routes;
 use crate::status::PointStatus;
 use crate::sweeps::{parse_id, summary};
 use crate::{plot, AppState};
 
-pub fn router() -> Router<AppState> {
-    Router::new()
-        .route("/api/sweeps/{id}/fits", get(fits_json))
-        .route("/api/sweeps/{id}/fits.csv", get(fits_csv))
-        .route("/api/sweeps/{id}/figure.svg", get(figure_svg))
-        .route("/api/sweeps/{id}/figure.png", get(figure_png))
+pub fn routes() -> Routes {
+    Routes::new()
+        .get("/api/sweeps/{id}/fits", fits_json)
+        .get("/api/sweeps/{id}/fits.csv", fits_csv)
+        .get("/api/sweeps/{id}/figure.svg", figure_svg)
+        .get("/api/sweeps/{id}/figure.png", figure_png)
 }
 
 /// A sweep's scene (from its stored spec) and its done points.
@@ -113,6 +113,9 @@ fn fit_json(f: &FitRow) -> Value {
     json!({ "fit": f.fit, "alpha": f.alpha, "name": f.name, "value": f.value, "error": f.error, "points": f.points })
 }
 
+#[utoipa::path(get, path = "/api/sweeps/{id}/fits", tag = "sweeps",
+    params(("id" = i64, Path, description = "The sweep's id")),
+    responses((status = 200, description = "The sweep's fits, from its done points", body = Object)))]
 async fn fits_json(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Value>, ApiError> {
     let id = parse_id("sweep", &id)?;
     let (scene, points, fits) = compute(&state, id, false).await?;
@@ -126,6 +129,9 @@ fn cell(v: Option<f64>) -> String {
     v.map(|x| x.to_string()).unwrap_or_default()
 }
 
+#[utoipa::path(get, path = "/api/sweeps/{id}/fits.csv", tag = "sweeps",
+    params(("id" = i64, Path, description = "The sweep's id")),
+    responses((status = 200, description = "The fits as a table", content_type = "text/csv", body = String)))]
 async fn fits_csv(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let id = parse_id("sweep", &id)?;
     let (_, _, fits) = compute(&state, id, false).await?;
@@ -142,11 +148,19 @@ async fn svg(state: &AppState, id: &str) -> Result<String, ApiError> {
     Ok(plot::render(&figure::panels(scene, &points, &fits)))
 }
 
+#[utoipa::path(get, path = "/api/sweeps/{id}/figure.svg", tag = "sweeps",
+    params(("id" = i64, Path, description = "The sweep's id")),
+    responses(
+        (status = 200, description = "The scene's figure with fits and theory lines",
+         content_type = "image/svg+xml", body = String)))]
 async fn figure_svg(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let svg = svg(&state, &id).await?;
     Ok(([(header::CONTENT_TYPE, "image/svg+xml")], svg).into_response())
 }
 
+#[utoipa::path(get, path = "/api/sweeps/{id}/figure.png", tag = "sweeps",
+    params(("id" = i64, Path, description = "The sweep's id")),
+    responses((status = 200, description = "`figure.svg` as a PNG", content_type = "image/png", body = [u8])))]
 async fn figure_png(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let svg = svg(&state, &id).await?;
     let png = tokio::task::spawn_blocking(move || plot::rasterize(&svg)).await.map_err(anyhow::Error::from)??;

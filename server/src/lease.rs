@@ -15,13 +15,12 @@ use std::time::Duration;
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
-use axum::routing::post;
-use axum::{Json, Router};
+use axum::Json;
 use serde_json::json;
 use sqlx::{Sqlite, SqliteConnection, SqlitePool, Transaction};
 use yieldsweep_core::spec::PointSpec;
 use yieldsweep_protocol::{
-    Extends, FailureReport, Heartbeat, HeartbeatReply, KeptSnapshot, Lease, LeaseRequest, Leases, Release,
+    Extends, FailureReport, Heartbeat, HeartbeatReply, KeptSnapshot, Lease, LeaseReply, LeaseRequest, Leases, Release,
     ResultReport, StartState, StatusReply, MAX_BATCH,
 };
 
@@ -29,18 +28,19 @@ use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::events::Event;
 use crate::expand::{canonical_json, SpecError};
+use crate::routes::Routes;
 use crate::status::{PointStatus, SweepStatus};
 use crate::sweeps::{counts, parse_id};
 use crate::AppState;
 use crate::{snapshots, states};
 
-pub fn router() -> Router<AppState> {
-    Router::new()
-        .route("/api/worker/lease", post(lease))
-        .route("/api/worker/points/{id}/heartbeat", post(heartbeat))
-        .route("/api/worker/points/{id}/result", post(result))
-        .route("/api/worker/points/{id}/failure", post(failure))
-        .route("/api/worker/points/{id}/release", post(release))
+pub fn routes() -> Routes {
+    Routes::new()
+        .post("/api/worker/lease", lease)
+        .post("/api/worker/points/{id}/heartbeat", heartbeat)
+        .post("/api/worker/points/{id}/result", result)
+        .post("/api/worker/points/{id}/failure", failure)
+        .post("/api/worker/points/{id}/release", release)
 }
 
 /// Workers that asked for points lately, so that a batching worker takes only its share of the
@@ -197,6 +197,10 @@ pub async fn expiry_loop(state: AppState) {
     }
 }
 
+#[utoipa::path(post, path = "/api/worker/lease", tag = "worker", request_body = LeaseRequest,
+    responses(
+        (status = 200, description = "The leased point, or with `max_points` the leased points", body = LeaseReply),
+              (status = 204, description = "No point to run")))]
 async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> Result<Response, ApiError> {
     let max_points = match req.max_points {
         None => 1,
@@ -334,10 +338,11 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
             extends,
         });
     }
-    if req.max_points.is_none() {
-        return Ok(Json(replies.swap_remove(0)).into_response());
-    }
-    Ok(Json(Leases { leases: replies }).into_response())
+    let reply = match req.max_points {
+        None => LeaseReply::One(Box::new(replies.swap_remove(0))),
+        Some(_) => LeaseReply::Batch(Leases { leases: replies }),
+    };
+    Ok(Json(reply).into_response())
 }
 
 /// A report's point, under a lease checked to be its current one.
@@ -378,6 +383,9 @@ async fn check_lease(tx: &mut Transaction<'_, Sqlite>, point_id: i64, lease_id: 
     Ok(worker.unwrap_or_default())
 }
 
+#[utoipa::path(post, path = "/api/worker/points/{id}/heartbeat", tag = "worker",
+    params(("id" = i64, Path, description = "The point's id")),
+    request_body = Heartbeat, responses((status = 200, description = "The lease is renewed", body = HeartbeatReply)))]
 async fn heartbeat(
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -416,6 +424,12 @@ async fn heartbeat(
     Ok(Json(HeartbeatReply { lease_ms: state.config.lease_ms().unsigned_abs() }))
 }
 
+#[utoipa::path(post, path = "/api/worker/points/{id}/result", tag = "worker",
+    params(("id" = i64, Path, description = "The point's id")),
+    request_body = ResultReport,
+    responses(
+        (status = 200, description = "Stored: the point is done (or queued again to hand on its end state)",
+         body = StatusReply)))]
 async fn result(
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -561,6 +575,10 @@ pub async fn fail_successors(state: &AppState, point_id: i64) -> Result<(), sqlx
     announce(state, &changed).await
 }
 
+#[utoipa::path(post, path = "/api/worker/points/{id}/failure", tag = "worker",
+    params(("id" = i64, Path, description = "The point's id")),
+    request_body = FailureReport,
+    responses((status = 200, description = "Queued again (`retry`, attempts left) or failed", body = StatusReply)))]
 async fn failure(
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -608,6 +626,10 @@ async fn failure(
 }
 
 /// The worker gives the point back (it was told to stop): queued again, the attempt not counted.
+#[utoipa::path(post, path = "/api/worker/points/{id}/release", tag = "worker",
+    params(("id" = i64, Path, description = "The point's id")),
+    request_body = Release,
+    responses((status = 200, description = "Queued again, the attempt not counted", body = StatusReply)))]
 async fn release(
     State(state): State<AppState>,
     Path(id): Path<String>,

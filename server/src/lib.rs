@@ -19,8 +19,10 @@ pub mod fits;
 pub mod lease;
 pub mod local_workers;
 pub mod metrics;
+pub mod openapi;
 pub mod plot;
 pub mod points;
+pub mod routes;
 pub mod snapshots;
 pub mod states;
 pub mod status;
@@ -32,7 +34,6 @@ use anyhow::Context;
 use axum::extract::DefaultBodyLimit;
 use axum::http::Request;
 use axum::middleware::from_fn_with_state;
-use axum::routing::get;
 use axum::Router;
 use tower_http::trace::TraceLayer;
 
@@ -41,6 +42,7 @@ pub use config::Config;
 use db::Db;
 use events::Events;
 use metrics::Metrics;
+use routes::Routes;
 
 /// What every handler shares.
 #[derive(Debug, Clone)]
@@ -80,27 +82,43 @@ impl AppState {
     }
 }
 
-/// The whole HTTP app. Every request passes, outermost first: the response counter of
-/// `/metrics`, the request log (path only: a query may hold the event stream's token), the
-/// token guard (`auth::guard`, before any body is read), then the body limits: `--max-spec-kib`
-/// for the sweeps API, `--max-body-mib` for the rest (worker results carry series and maps).
+/// Every route of the app, each listed (the OpenAPI document is checked against the list), with
+/// the body limits of their own: `--max-spec-kib` for the sweeps API, `--max-snapshot-mib` for
+/// the worker's uploads.
+pub fn routes(config: &Config) -> Routes {
+    let upload_limit = config.max_snapshot_mib * 1024 * 1024;
+    Routes::new()
+        .merge(dashboard::routes())
+        .get("/healthz", healthz)
+        .merge(sweeps::routes().body_limit(config.max_spec_bytes()))
+        .merge(export::routes())
+        .merge(fits::routes())
+        .merge(points::routes())
+        .merge(extend::routes())
+        .merge(lease::routes())
+        .merge(snapshots::routes(upload_limit))
+        .merge(states::routes(upload_limit))
+        .merge(events::routes())
+        .merge(metrics::routes())
+        .merge(openapi::routes())
+}
+
+#[utoipa::path(get, path = "/healthz", tag = "service",
+    responses((status = 200, description = "The server is up", content_type = "text/plain", body = String)))]
+async fn healthz() -> &'static str {
+    "ok"
+}
+
+/// The whole HTTP app: [`routes`], and for every request, outermost first: the response counter
+/// of `/metrics`, the request log (path only: a query may hold the event stream's token), the
+/// token guard (`auth::guard`, before any body is read), then the body limits: the routes' own,
+/// `--max-body-mib` for the rest (worker results carry series and maps).
 pub fn app(state: AppState) -> Router {
     let body_limit = state.config.max_body_mib * 1024 * 1024;
     let trace = TraceLayer::new_for_http()
         .make_span_with(|r: &Request<_>| tracing::info_span!("http", method = %r.method(), path = r.uri().path()));
-    Router::new()
-        .merge(dashboard::router())
-        .route("/healthz", get(|| async { "ok" }))
-        .merge(sweeps::router().layer(DefaultBodyLimit::max(state.config.max_spec_bytes())))
-        .merge(export::router())
-        .merge(fits::router())
-        .merge(points::router())
-        .merge(extend::router())
-        .merge(lease::router())
-        .merge(snapshots::router(state.config.max_snapshot_mib * 1024 * 1024))
-        .merge(states::router(state.config.max_snapshot_mib * 1024 * 1024))
-        .merge(events::router())
-        .merge(metrics::router())
+    routes(&state.config)
+        .into_router()
         .layer(DefaultBodyLimit::max(body_limit))
         .layer(from_fn_with_state(state.clone(), auth::guard))
         .layer(trace)

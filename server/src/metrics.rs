@@ -13,10 +13,9 @@ use axum::extract::{Request, State};
 use axum::http::header;
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
-use axum::routing::get;
-use axum::Router;
 
 use crate::error::ApiError;
+use crate::routes::Routes;
 use crate::status::PointStatus;
 use crate::AppState;
 
@@ -60,8 +59,8 @@ impl Metrics {
     }
 }
 
-pub fn router() -> Router<AppState> {
-    Router::new().route("/metrics", get(scrape))
+pub fn routes() -> Routes {
+    Routes::new().get("/metrics", scrape)
 }
 
 /// Counts every response by status (the outermost layer, so refusals count too).
@@ -71,6 +70,10 @@ pub async fn count_responses(State(state): State<AppState>, request: Request, ne
     response
 }
 
+#[utoipa::path(get, path = "/metrics", tag = "service",
+    responses(
+        (status = 200, description = "Prometheus text exposition (format 0.0.4)",
+         content_type = "text/plain", body = String)))]
 async fn scrape(State(state): State<AppState>) -> Result<Response, ApiError> {
     let by_status: Vec<(PointStatus, i64)> =
         sqlx::query_as("SELECT status, COUNT(*) FROM points GROUP BY status").fetch_all(&state.db.read).await?;

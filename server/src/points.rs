@@ -3,8 +3,7 @@
 use axum::extract::{Path, Query, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
-use axum::routing::get;
-use axum::{Json, Router};
+use axum::Json;
 use serde::Deserialize;
 use serde_json::{json, Value};
 use yieldsweep_core::observe::{SeriesRow, SERIES_COLUMNS};
@@ -12,15 +11,16 @@ use yieldsweep_core::outcome::FieldMap;
 
 use crate::colormap;
 use crate::error::ApiError;
+use crate::routes::Routes;
 use crate::status::PointStatus;
 use crate::sweeps::parse_id;
 use crate::AppState;
 
-pub fn router() -> Router<AppState> {
-    Router::new()
-        .route("/api/points/{id}", get(show))
-        .route("/api/points/{id}/series.csv", get(series_csv))
-        .route("/api/points/{id}/maps/{name}", get(map))
+pub fn routes() -> Routes {
+    Routes::new()
+        .get("/api/points/{id}", show)
+        .get("/api/points/{id}/series.csv", series_csv)
+        .get("/api/points/{id}/maps/{name}", map)
 }
 
 type PointRow = (
@@ -38,6 +38,9 @@ type PointRow = (
     i64,
 );
 
+#[utoipa::path(get, path = "/api/points/{id}", tag = "points",
+    params(("id" = i64, Path, description = "The point's id")),
+    responses((status = 200, description = "The point: status, spec, result, snapshot, links", body = Object)))]
 async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Value>, ApiError> {
     let id = parse_id("point", &id)?;
     let row: Option<PointRow> = sqlx::query_as(
@@ -87,6 +90,11 @@ async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
 }
 
 /// The series: the full one once done, the rows heartbeats brought so far while running.
+#[utoipa::path(get, path = "/api/points/{id}/series.csv", tag = "points",
+    params(("id" = i64, Path, description = "The point's id")),
+    responses(
+        (status = 200, description = "The point's time series (live while it runs)",
+         content_type = "text/csv", body = String)))]
 async fn series_csv(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let id = parse_id("point", &id)?;
     let stored: Option<(Option<String>,)> =
@@ -120,6 +128,14 @@ struct MapQuery {
 }
 
 /// `maps/NAME` (PNG, viridis), `maps/NAME?format=npy` or `maps/NAME.npy` (float64 `.npy`).
+#[utoipa::path(get, path = "/api/points/{id}/maps/{name}", tag = "points",
+    params(
+        ("id" = i64, Path, description = "The point's id"),
+        ("name" = String, Path, description = "A map's name; `NAME.npy` for the `.npy`"),
+        ("format" = Option<String>, Query, description = "`png` (default) or `npy`")),
+    responses(
+        (status = 200, description = "The map: a viridis PNG, or float64 `.npy`",
+         content(([u8] = "image/png"), ([u8] = "application/octet-stream")))))]
 async fn map(
     State(state): State<AppState>,
     Path((id, name)): Path<(String, String)>,

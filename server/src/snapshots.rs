@@ -12,11 +12,10 @@
 use std::path::{Path as FsPath, PathBuf};
 
 use axum::body::Bytes;
-use axum::extract::{DefaultBodyLimit, Path, Query, State};
+use axum::extract::{Path, Query, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
-use axum::routing::put;
-use axum::{Json, Router};
+use axum::Json;
 use sqlx::SqliteConnection;
 use yieldsweep_core::spec::PointSpec;
 use yieldsweep_protocol::{LeaseQuery, SnapshotInfo, SnapshotKept, SnapshotQuery};
@@ -25,12 +24,14 @@ use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::expand::SpecError;
 use crate::lease::open_report;
+use crate::routes::Routes;
 use crate::AppState;
 
-pub fn router(max_bytes: usize) -> Router<AppState> {
-    Router::new()
-        .route("/api/worker/points/{id}/snapshot", put(upload).get(download))
-        .layer(DefaultBodyLimit::max(max_bytes))
+pub fn routes(max_bytes: usize) -> Routes {
+    Routes::new()
+        .put("/api/worker/points/{id}/snapshot", upload)
+        .get("/api/worker/points/{id}/snapshot", download)
+        .body_limit(max_bytes)
 }
 
 /// What an upload must be.
@@ -76,6 +77,10 @@ fn identity(spec_json: &str) -> Result<String, ApiError> {
     Ok(yieldsweep_core::snapshot::identity_of(&normalized))
 }
 
+#[utoipa::path(put, path = "/api/worker/points/{id}/snapshot", tag = "worker",
+    params(("id" = i64, Path, description = "The point's id"), SnapshotQuery),
+    request_body(content = [u8], description = "A sealed snapshot of the point by this solver version"),
+    responses((status = 200, description = "Kept: the point's newest snapshot", body = SnapshotKept)))]
 async fn upload(
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -129,6 +134,9 @@ async fn upload(
     Ok(Json(SnapshotKept { kept: true, steps: q.steps }))
 }
 
+#[utoipa::path(get, path = "/api/worker/points/{id}/snapshot", tag = "worker",
+    params(("id" = i64, Path, description = "The point's id"), LeaseQuery),
+    responses((status = 200, description = "The snapshot the lease resumes from", body = [u8])))]
 async fn download(
     State(state): State<AppState>,
     Path(id): Path<String>,

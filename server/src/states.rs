@@ -17,30 +17,66 @@
 use std::path::{Path as FsPath, PathBuf};
 
 use axum::body::Bytes;
-use axum::extract::{DefaultBodyLimit, Path, Query, State};
+use axum::extract::{Path, Query, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, put};
-use axum::{Json, Router};
+use axum::Json;
 use yieldsweep_protocol::{LeaseQuery, StateKept};
 
 use crate::error::ApiError;
 use crate::expand::SpecError;
 use crate::lease::open_report;
+use crate::routes::Routes;
 use crate::status::PointStatus;
 use crate::sweeps::parse_id;
 use crate::AppState;
 
-pub fn router(max_bytes: usize) -> Router<AppState> {
-    Router::new()
-        .route("/api/worker/points/{id}/state", put(|s, p, q, b| upload(&FINAL_STATE, s, p, q, b)))
-        .route("/api/worker/points/{id}/end-state", put(|s, p, q, b| upload(&END_STATE, s, p, q, b)))
-        .route("/api/worker/points/{id}/start-state", get(download_start_state))
-        .route("/api/worker/points/{id}/final-snapshot", put(|s, p, q, b| upload(&FINAL_SNAPSHOT, s, p, q, b)))
-        .route("/api/worker/points/{id}/extend-from", get(download_extended))
-        .route("/api/points/{id}/state.npz", get(download))
-        .layer(DefaultBodyLimit::max(max_bytes))
+pub fn routes(max_bytes: usize) -> Routes {
+    Routes::new()
+        .put("/api/worker/points/{id}/state", upload_final_state)
+        .put("/api/worker/points/{id}/end-state", upload_end_state)
+        .get("/api/worker/points/{id}/start-state", download_start_state)
+        .put("/api/worker/points/{id}/final-snapshot", upload_final_snapshot)
+        .get("/api/worker/points/{id}/extend-from", download_extended)
+        .get("/api/points/{id}/state.npz", download)
+        .body_limit(max_bytes)
 }
+
+/// A documented handler uploading `$kind` at `$path`: the three uploads differ in nothing else.
+// rustfmt re-indents an attribute inside a macro on every run.
+#[rustfmt::skip]
+macro_rules! upload_handler {
+    ($name:ident, $kind:ident, $path:literal, $what:literal) => {
+        #[utoipa::path(put, path = $path, tag = "worker",
+            params(("id" = i64, Path, description = "The point's id"), LeaseQuery),
+            request_body(content = [u8], description = $what),
+            responses((status = 200, description = "Kept", body = StateKept)))]
+        async fn $name(s: State<AppState>, p: Path<String>, q: Query<LeaseQuery>, b: Bytes) -> Uploaded {
+            upload(&$kind, s, p, q, b).await
+        }
+    };
+}
+upload_handler!(
+    upload_final_state,
+    FINAL_STATE,
+    "/api/worker/points/{id}/state",
+    "The point's final state, an `.npz` archive"
+);
+upload_handler!(
+    upload_end_state,
+    END_STATE,
+    "/api/worker/points/{id}/end-state",
+    "The point's sealed end state, for the next point of its chain"
+);
+upload_handler!(
+    upload_final_snapshot,
+    FINAL_SNAPSHOT,
+    "/api/worker/points/{id}/final-snapshot",
+    "The point's sealed final snapshot, for a point that extends it"
+);
+
+/// The reply to an upload.
+type Uploaded = Result<Json<StateKept>, ApiError>;
 
 /// What a worker uploads for the point it leases, before the result.
 struct Upload {
@@ -88,7 +124,7 @@ async fn upload(
     Path(id): Path<String>,
     Query(q): Query<LeaseQuery>,
     body: Bytes,
-) -> Result<Json<StateKept>, ApiError> {
+) -> Uploaded {
     let report = open_report(&state, &id, &q.lease_id).await?;
     let point_id = report.point_id;
     drop(report);
@@ -133,6 +169,11 @@ pub fn final_snapshot(data_dir: &FsPath, point_id: i64) -> Option<u64> {
 }
 
 /// The final snapshot a leased extension goes on from: that of the point it extends.
+#[utoipa::path(get, path = "/api/worker/points/{id}/extend-from", tag = "worker",
+    params(("id" = i64, Path, description = "The point's id"), LeaseQuery),
+    responses(
+        (status = 200, description = "The final snapshot of the point the leased extension goes on from",
+         body = [u8])))]
 async fn download_extended(
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -197,6 +238,10 @@ pub fn forget_end_state(data_dir: &FsPath, point_id: i64) -> std::io::Result<()>
 }
 
 /// The end state a leased point of a chain starts from: its predecessor's.
+#[utoipa::path(get, path = "/api/worker/points/{id}/start-state", tag = "worker",
+    params(("id" = i64, Path, description = "The point's id"), LeaseQuery),
+    responses(
+        (status = 200, description = "The end state of the point before the leased one in its chain", body = [u8])))]
 async fn download_start_state(
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -205,6 +250,11 @@ async fn download_start_state(
     serve_linked(&state, &id, &q, Link::After).await
 }
 
+#[utoipa::path(get, path = "/api/points/{id}/state.npz", tag = "points",
+    params(("id" = i64, Path, description = "The point's id")),
+    responses(
+        (status = 200, description = "The point's final state, an `.npz` archive (kept when its sweep asked)",
+         body = [u8])))]
 async fn download(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let point_id = parse_id("point", &id)?;
     let row: Option<(PointStatus, bool, String)> =

@@ -6,7 +6,7 @@ use serde::Serialize;
 pub use yieldsweep_protocol::PointStatus;
 
 /// Where a sweep is, from its points: `running` once any point was leased or finished.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, utoipa::ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum SweepStatus {
     Queued,

@@ -6,8 +6,7 @@ use std::collections::HashMap;
 use axum::body::Bytes;
 use axum::extract::{Path, Query, State};
 use axum::http::StatusCode;
-use axum::routing::{get, post};
-use axum::{Json, Router};
+use axum::Json;
 use serde::Serialize;
 use serde_json::{json, Value};
 use sqlx::{SqliteConnection, SqlitePool};
@@ -17,19 +16,21 @@ use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::events::Event;
 use crate::expand::{expand, parse_body, PlannedPoint, SpecError};
+use crate::routes::Routes;
 use crate::status::{PointStatus, SweepStatus};
 use crate::AppState;
 
-pub fn router() -> Router<AppState> {
-    Router::new()
-        .route("/api/sweeps", post(create).get(list))
-        .route("/api/sweeps/{id}", get(show))
-        .route("/api/sweeps/{id}/cancel", post(cancel))
-        .route("/api/sweeps/{id}/points", get(points))
+pub fn routes() -> Routes {
+    Routes::new()
+        .post("/api/sweeps", create)
+        .get("/api/sweeps", list)
+        .get("/api/sweeps/{id}", show)
+        .post("/api/sweeps/{id}/cancel", cancel)
+        .get("/api/sweeps/{id}/points", points)
 }
 
 /// How many of a sweep's points are in each status, and how far it has got.
-#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, PartialEq, utoipa::ToSchema)]
 pub struct Counts {
     pub total: i64,
     pub queued: i64,
@@ -48,7 +49,7 @@ impl Counts {
     }
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct Summary {
     pub id: i64,
     pub name: String,
@@ -190,6 +191,15 @@ async fn plan_only(state: &AppState, sweep: &crate::expand::Sweep) -> Result<Val
     }))
 }
 
+#[utoipa::path(post, path = "/api/sweeps", tag = "sweeps",
+    params(("dry_run" = Option<bool>, Query, description = "`true`: plan the sweep and write nothing")),
+    request_body(content = Object, description = "A sweep spec (README, \"Sweep specs\")"),
+    responses(
+        (status = 201,
+         description = "Stored: the sweep's id and url, its points new, reused, running and requeued", body = Object),
+        (status = 200,
+         description = "A dry run: each point's spec, key, chain link, cost and stored status, and the totals",
+         body = Object)))]
 async fn create(
     State(state): State<AppState>,
     Query(query): Query<HashMap<String, String>>,
@@ -301,6 +311,8 @@ async fn create(
     Ok((StatusCode::CREATED, Json(body)))
 }
 
+#[utoipa::path(get, path = "/api/sweeps", tag = "sweeps",
+    responses((status = 200, description = "Every sweep", body = Vec<Summary>)))]
 async fn list(State(state): State<AppState>) -> Result<Json<Vec<Summary>>, ApiError> {
     let ids: Vec<(i64,)> = sqlx::query_as("SELECT id FROM sweeps ORDER BY id").fetch_all(&state.db.read).await?;
     let mut out = Vec::with_capacity(ids.len());
@@ -310,12 +322,18 @@ async fn list(State(state): State<AppState>) -> Result<Json<Vec<Summary>>, ApiEr
     Ok(Json(out))
 }
 
+#[utoipa::path(get, path = "/api/sweeps/{id}", tag = "sweeps",
+    params(("id" = i64, Path, description = "The sweep's id")),
+    responses((status = 200, description = "The sweep", body = Summary)))]
 async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Summary>, ApiError> {
     Ok(Json(summary(&state.db.read, parse_id("sweep", &id)?).await?))
 }
 
 /// Marks the sweep cancelled and cancels its waiting and running points, except those another
 /// live sweep also asked for. Running points stop at their worker's next heartbeat.
+#[utoipa::path(post, path = "/api/sweeps/{id}/cancel", tag = "sweeps",
+    params(("id" = i64, Path, description = "The sweep's id")),
+    responses((status = 200, description = "The sweep, cancelled", body = Summary)))]
 async fn cancel(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Summary>, ApiError> {
     let id = parse_id("sweep", &id)?;
     summary(&state.db.read, id).await?;
@@ -363,6 +381,12 @@ struct PointListRow {
     reused: bool,
 }
 
+#[utoipa::path(get, path = "/api/sweeps/{id}/points", tag = "sweeps",
+    params(("id" = i64, Path, description = "The sweep's id")),
+    responses(
+        (status = 200,
+         description = "The sweep's points: id, status, attempts, progress, worker, spec, last error",
+         body = Vec<Object>)))]
 async fn points(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Vec<Value>>, ApiError> {
     let id = parse_id("sweep", &id)?;
     summary(&state.db.read, id).await?;

@@ -39,7 +39,8 @@ use yieldsweep_core::run::RunError;
 use yieldsweep_core::spec::ModelKind;
 use yieldsweep_core::SOLVER_VERSION;
 use yieldsweep_protocol::{
-    FailureReport, Heartbeat, Lease, LeaseQuery, LeaseRequest, Leases, Release, ResultReport, SnapshotQuery, MAX_BATCH,
+    FailureReport, Heartbeat, Lease, LeaseQuery, LeaseReply, LeaseRequest, Release, ResultReport, SnapshotQuery,
+    MAX_BATCH,
 };
 
 #[derive(Debug, clap::Args)]
@@ -355,11 +356,7 @@ pub fn work(args: &WorkArgs) -> Result<()> {
     while !stop.load(Ordering::Relaxed) {
         match client.post("/api/worker/lease", &request) {
             Ok(Reply::Ok(Some(v))) => {
-                let mut leases = if batch > 1 {
-                    serde_json::from_value::<Leases>(v).context("reading leases")?.leases
-                } else {
-                    vec![serde_json::from_value(v).context("reading a lease")?]
-                };
+                let mut leases = serde_json::from_value::<LeaseReply>(v).context("reading leases")?.into_leases();
                 let lone = leases.len() == 1 && leases[0].spec.model != Some(ModelKind::OneSite);
                 if batch == 1 || lone {
                     for lease in leases.drain(..) {
@@ -748,7 +745,7 @@ fn run_batched(
             next_refill = Instant::now() + poll;
             let request = LeaseRequest { max_points: Some((lanes - running.len()) as u32), ..refill.clone() };
             let more = match client.post("/api/worker/lease", &request) {
-                Ok(Reply::Ok(Some(v))) => serde_json::from_value::<Leases>(v).map(|l| l.leases).unwrap_or_else(|e| {
+                Ok(Reply::Ok(Some(v))) => serde_json::from_value(v).map(LeaseReply::into_leases).unwrap_or_else(|e| {
                     eprintln!("worker: reading leases: {e}");
                     Vec::new()
                 }),
