@@ -12,26 +12,26 @@
 use std::path::{Path as FsPath, PathBuf};
 
 use axum::body::Bytes;
-use axum::extract::{DefaultBodyLimit, Path, Query, State};
+use axum::extract::{Path, Query, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
-use axum::routing::put;
-use axum::{Json, Router};
-use serde::Deserialize;
-use serde_json::{json, Value};
+use axum::Json;
 use sqlx::SqliteConnection;
 use yieldsweep_core::spec::PointSpec;
+use yieldsweep_protocol::{LeaseQuery, SnapshotInfo, SnapshotKept, SnapshotQuery};
 
 use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::expand::SpecError;
 use crate::lease::open_report;
+use crate::routes::Routes;
 use crate::AppState;
 
-pub fn router(max_bytes: usize) -> Router<AppState> {
-    Router::new()
-        .route("/api/worker/points/{id}/snapshot", put(upload).get(download))
-        .layer(DefaultBodyLimit::max(max_bytes))
+pub fn routes(max_bytes: usize) -> Routes {
+    Routes::new()
+        .put("/api/worker/points/{id}/snapshot", upload)
+        .get("/api/worker/points/{id}/snapshot", download)
+        .body_limit(max_bytes)
 }
 
 /// What an upload must be.
@@ -42,32 +42,20 @@ pub fn file(data_dir: &FsPath, point_id: i64) -> PathBuf {
     data_dir.join("snapshots").join(format!("{point_id}.snap"))
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Upload {
-    lease_id: String,
-    /// Steps per replica done when it was taken.
-    steps: u64,
-    strain: f64,
-    fraction: f64,
-}
-
-/// A worker request under a lease, with nothing else to say.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct LeaseQuery {
-    pub lease_id: String,
-}
-
 /// What is known of a point's kept snapshot, for a lease reply and the point's page.
-pub async fn info(conn: &mut SqliteConnection, point_id: i64) -> Result<Option<Value>, sqlx::Error> {
+pub async fn info(conn: &mut SqliteConnection, point_id: i64) -> Result<Option<SnapshotInfo>, sqlx::Error> {
     let row: Option<(i64, f64, f64, i64, Option<String>, i64)> =
         sqlx::query_as("SELECT steps, strain, fraction, bytes, worker, saved_at FROM snapshots WHERE point_id = ?")
             .bind(point_id)
             .fetch_optional(&mut *conn)
             .await?;
-    Ok(row.map(|(steps, strain, fraction, bytes, worker, saved_at)| {
-        json!({ "steps": steps, "strain": strain, "fraction": fraction, "bytes": bytes, "worker": worker, "saved_at": saved_at })
+    Ok(row.map(|(steps, strain, fraction, bytes, worker, saved_at)| SnapshotInfo {
+        steps,
+        strain,
+        fraction,
+        bytes,
+        worker,
+        saved_at,
     }))
 }
 
@@ -89,12 +77,16 @@ fn identity(spec_json: &str) -> Result<String, ApiError> {
     Ok(yieldsweep_core::snapshot::identity_of(&normalized))
 }
 
+#[utoipa::path(put, path = "/api/worker/points/{id}/snapshot", tag = "worker",
+    params(("id" = i64, Path, description = "The point's id"), SnapshotQuery),
+    request_body(content = [u8], description = "A sealed snapshot of the point by this solver version"),
+    responses((status = 200, description = "Kept: the point's newest snapshot", body = SnapshotKept)))]
 async fn upload(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    Query(q): Query<Upload>,
+    Query(q): Query<SnapshotQuery>,
     body: Bytes,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<SnapshotKept>, ApiError> {
     let mut report = open_report(&state, &id, &q.lease_id).await?;
     let point_id = report.point_id;
     let (spec_json, version): (String, String) =
@@ -139,9 +131,12 @@ async fn upload(
         bytes = body.len(),
         "snapshot kept"
     );
-    Ok(Json(json!({ "kept": true, "steps": q.steps })))
+    Ok(Json(SnapshotKept { kept: true, steps: q.steps }))
 }
 
+#[utoipa::path(get, path = "/api/worker/points/{id}/snapshot", tag = "worker",
+    params(("id" = i64, Path, description = "The point's id"), LeaseQuery),
+    responses((status = 200, description = "The snapshot the lease resumes from", body = [u8])))]
 async fn download(
     State(state): State<AppState>,
     Path(id): Path<String>,
