@@ -564,3 +564,53 @@ mod tests {
         assert!(seen > 0);
     }
 }
+
+#[cfg(test)]
+mod key_fixture {
+    //! Point keys may never change: every point of every example, its canonical JSON and key as
+    //! computed before the spec was typed (`example_points.json`), reproduced exactly.
+
+    use super::*;
+    use std::path::{Path, PathBuf};
+
+    fn examples() -> Vec<PathBuf> {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut files: Vec<PathBuf> = ["examples", "examples/sweeps"]
+            .iter()
+            .flat_map(|dir| std::fs::read_dir(root.join(dir)).unwrap())
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "json"))
+            .collect();
+        files.sort();
+        files
+    }
+
+    /// `{file: [{canonical, key}]}` for every example: a sweep's points in order, a point spec's one.
+    fn example_points() -> Value {
+        let mut out = Map::new();
+        for path in examples() {
+            let spec: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            let points: Vec<PlannedPoint> = if path.parent().unwrap().ends_with("sweeps") {
+                expand(&spec, 100_000).unwrap().points
+            } else {
+                let point: PointSpec = serde_json::from_value(spec).unwrap();
+                vec![plan(point.normalized().unwrap())]
+            };
+            let rows = points.iter().map(|p| serde_json::json!({ "canonical": p.canonical, "key": p.key }));
+            let name = path.strip_prefix(Path::new(env!("CARGO_MANIFEST_DIR")).join("..")).unwrap();
+            out.insert(name.display().to_string(), Value::Array(rows.collect()));
+        }
+        Value::Object(out)
+    }
+
+    #[test]
+    fn every_example_point_keeps_its_canonical_json_and_key() {
+        let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/expand/example_points.json");
+        let actual = example_points();
+        let expected: Value = serde_json::from_str(&std::fs::read_to_string(&fixture).unwrap()).unwrap();
+        assert_eq!(expected.as_object().unwrap().len(), examples().len());
+        for (file, rows) in expected.as_object().unwrap() {
+            assert_eq!(&actual[file], rows, "{file}: a point's canonical JSON or key changed");
+        }
+    }
+}
