@@ -3,6 +3,10 @@
 //! MODEL.md §1 explains the sign: the paper prints `1 + tanh`, but only `1 - tanh` with
 //! `U2 >= 0` makes dilation soften the material, as its text and results say.
 
+/// `B > UNIQUE_E1 alpha^2` makes `f1(e1)` strictly decreasing for every `U <= 2`, so the volume
+/// equilibrium is unique: `max |d/de1 alpha sech^2(alpha e1)| = (4 / (3 sqrt 3)) alpha^2`, times 2.
+pub const UNIQUE_E1: f64 = 8.0 / (3.0 * 1.732_050_807_568_877_2);
+
 /// The coupling constant and the bulk modulus, both already validated.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coupling {

@@ -150,9 +150,9 @@ impl Preset {
 mod tests {
     use super::*;
     use crate::integrator::Integrator;
-    use crate::spec::{PointSpec, SceneKind};
+    use crate::spec::{NormalizedSpec, PointSpec, SceneKind};
 
-    fn flow(preset: Option<Preset>) -> PointSpec {
+    fn flow(preset: Option<Preset>) -> NormalizedSpec {
         PointSpec { scene: Some(SceneKind::FlowCurve), preset, ..Default::default() }.normalized().expect("valid")
     }
 
@@ -172,7 +172,7 @@ mod tests {
         assert_eq!((draft.replicas, standard.replicas, fine.replicas), (Some(2), Some(4), Some(8)));
         assert_eq!((draft.min_strain, standard.min_strain), (Some(20.0), Some(100.0)));
         assert_eq!((draft.max_strain, standard.max_strain), (Some(40.0), Some(400.0)));
-        let target = standard.target.unwrap();
+        let target = standard.target.clone().unwrap();
         assert_eq!(target["sigma"], TargetValue::Text("0.25%".into()));
         assert_eq!(target["e1"], TargetValue::Text("1%".into()));
         let slip = |preset| {
@@ -221,7 +221,7 @@ mod tests {
         let n = s.normalized().unwrap();
         let bound = crate::params::lattice_dt_bound(100.0, 0.0);
         assert!((n.dt.unwrap() - 0.8 * bound).abs() < 1e-15, "dt {:?}, bound {bound}", n.dt);
-        assert!(s.validate().is_ok());
+        assert!(s.normalized().and_then(|n| n.validate()).is_ok());
         for preset in Preset::ALL {
             for b in [0.05, 4.0, 50.0, 100.0] {
                 for alpha in [-1.0, 0.0, 1.0] {
@@ -232,7 +232,11 @@ mod tests {
                         alpha: Some(alpha),
                         ..Default::default()
                     };
-                    assert!(s.validate().is_ok(), "{preset:?} B = {b} alpha = {alpha}: {:?}", s.validate().err());
+                    assert!(
+                        s.normalized().and_then(|n| n.validate()).is_ok(),
+                        "{preset:?} B = {b} alpha = {alpha}: {:?}",
+                        s.normalized().and_then(|n| n.validate()).err()
+                    );
                 }
             }
         }

@@ -10,7 +10,7 @@ use crate::params::{Drive, ParamError};
 use crate::real::{Precision, Real};
 use crate::scenes;
 use crate::snapshot::{self, Reader, SnapshotError, Writer};
-use crate::spec::{Point, PointRun, PointSpec, Span};
+use crate::spec::{NormalizedSpec, Point, PointRun, PointSpec, Span};
 use crate::SOLVER_VERSION;
 
 pub mod batch;
@@ -552,7 +552,7 @@ macro_rules! in_precision {
 }
 
 /// A point's spec with every default filled in, and the validated point.
-pub(crate) fn prepare(spec: &PointSpec) -> Result<(PointSpec, Point), RunError> {
+pub(crate) fn prepare(spec: &PointSpec) -> Result<(NormalizedSpec, Point), RunError> {
     let normalized = spec.normalized()?;
     let point = normalized.validate()?;
     Ok((normalized, point))
@@ -604,7 +604,7 @@ pub fn run_point_continuing(
 }
 
 /// Runs `spec`, a point that extends the finished point `old` (the same point with tighter
-/// targets or a larger budget, [`PointSpec::check_extension`]), from `old`'s final snapshot
+/// targets or a larger budget, [`NormalizedSpec::check_extension`]), from `old`'s final snapshot
 /// ([`Observer::final_snapshot`]) instead of from its start: the outcome is the one a run of
 /// `spec` from its start would have, bit for bit. `start` as for [`run_point_continuing`] (the
 /// end state a chained point started from). A final snapshot of another point is refused.
@@ -663,7 +663,7 @@ fn continue_from<R: Real>(replicas: &mut [Lattice<R>], payload: &[u8]) -> Result
 
 /// Runs a prepared point alone.
 pub(crate) fn run_prepared(
-    normalized: PointSpec,
+    normalized: NormalizedSpec,
     point: &Point,
     observer: &mut dyn Observer,
     parallelism: Parallelism,
@@ -706,11 +706,11 @@ pub(crate) fn run_prepared(
 
 /// The outcome of a point from its scene's result: adds the spec, seed and version, and refuses
 /// a non-finite number.
-pub(crate) fn finish(normalized: PointSpec, point: &Point, result: SceneResult) -> Result<Outcome, RunError> {
+pub(crate) fn finish(normalized: NormalizedSpec, point: &Point, result: SceneResult) -> Result<Outcome, RunError> {
     let scalars = result.scalars;
     let outcome = Outcome {
         solver_version: SOLVER_VERSION.to_string(),
-        spec: normalized,
+        spec: normalized.into_spec(),
         seed: point.seed,
         scalars,
         convergence: result.convergence,
@@ -898,6 +898,6 @@ mod tests {
             window_strain: Some(1e4),
             ..Default::default()
         };
-        assert!(matches!(s.validate(), Err(e) if e.field == "window_strain"));
+        assert!(matches!(s.normalized().and_then(|n| n.validate()), Err(e) if e.field == "window_strain"));
     }
 }

@@ -229,9 +229,11 @@ impl<'a> Reader<'a> {
 }
 
 /// The identity snapshots of a point are sealed as: a digest (64-bit FNV-1a) of its spec with
-/// every default filled in, exactly as this solver version prints it.
-pub fn identity_of(normalized: &crate::spec::PointSpec) -> String {
-    let text = format!("{normalized:?}");
+/// every default filled in, exactly as this solver version prints it (the spec's `Debug`, not
+/// its wrapper's).
+pub fn identity_of(normalized: &crate::spec::NormalizedSpec) -> String {
+    let spec: &crate::spec::PointSpec = normalized;
+    let text = format!("{spec:?}");
     let digest = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3));
     format!("point {digest:016x}")
 }

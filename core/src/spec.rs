@@ -228,6 +228,27 @@ pub struct PointSpec {
     pub start_from: Option<String>,
 }
 
+/// A point spec with every default filled in and every field that does not apply refused: made
+/// only by [`PointSpec::normalized`], so what is validated, hashed and run is normalized exactly
+/// once. It serializes as the spec it wraps (the canonical JSON a point's key hashes).
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize), serde(transparent))]
+pub struct NormalizedSpec(PointSpec);
+
+impl std::ops::Deref for NormalizedSpec {
+    type Target = PointSpec;
+    fn deref(&self) -> &PointSpec {
+        &self.0
+    }
+}
+
+impl NormalizedSpec {
+    /// The spec itself (for a reply or an outcome, which carry the normalized fields as written).
+    pub fn into_spec(self) -> PointSpec {
+        self.0
+    }
+}
+
 /// How long a phase lasts: a strain (strain control) or a time (stress control).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Span {
@@ -473,7 +494,8 @@ pub fn chains(scene: SceneKind, model: ModelKind) -> bool {
         )
 }
 
-fn check_start_from(scene: SceneKind, model: ModelKind, from: &str) -> Result<(), ParamError> {
+/// [`chains`], or why a point of `scene` and `model` cannot continue from another's end state.
+pub fn can_chain(scene: SceneKind, model: ModelKind) -> Result<(), ParamError> {
     if !chains(scene, model) {
         return Err(ParamError::new(
             "start_from",
@@ -484,6 +506,11 @@ fn check_start_from(scene: SceneKind, model: ModelKind, from: &str) -> Result<()
             ),
         ));
     }
+    Ok(())
+}
+
+fn check_start_from(scene: SceneKind, model: ModelKind, from: &str) -> Result<(), ParamError> {
+    can_chain(scene, model)?;
     let hex = from.strip_prefix("point ").filter(|h| h.len() == 16 && h.bytes().all(|b| b.is_ascii_hexdigit()));
     if hex.is_none() {
         return Err(ParamError::new(
@@ -509,13 +536,13 @@ fn span(field: &str, value: f64, allow_zero: bool) -> Result<f64, ParamError> {
     Ok(v)
 }
 
-impl PointSpec {
-    /// Whether `new` extends this point, both normalized: the same lattice steady-state point
+impl NormalizedSpec {
+    /// Whether `new` extends this point: the same lattice steady-state point
     /// with an open-ended average (no fixed window), every target of the same observables and
     /// kind and no looser, the budget no smaller. Such a point's run goes through the same
     /// checks at the same lengths, each failing whenever this one's did, so going on from this
     /// point's final snapshot gives the bits of a run of `new` from its start.
-    pub fn check_extension(&self, new: &PointSpec) -> Result<(), ParamError> {
+    pub fn check_extension(&self, new: &NormalizedSpec) -> Result<(), ParamError> {
         let (scene, model) = (self.scene.unwrap_or_default(), self.model.unwrap_or(ModelKind::OneSite));
         if !chains(scene, model) || self.window_strain.is_some() || self.window_time.is_some() {
             return Err(ParamError::new(
@@ -527,7 +554,7 @@ impl PointSpec {
             ));
         }
         let strip = |s: &PointSpec| PointSpec { target: None, max_strain: None, max_time: None, ..s.clone() };
-        if strip(self) != strip(new) {
+        if strip(&self.0) != strip(&new.0) {
             return Err(ParamError::new(
                 "target",
                 "an extension changes only the targets (tighter) and the budget (larger: max_strain or max_time)",
@@ -574,10 +601,12 @@ impl PointSpec {
         }
         Ok(())
     }
+}
 
+impl PointSpec {
     /// The spec with every default filled in; fields that do not apply are refused. Validation of
-    /// values is not implied (call [`PointSpec::validate`]).
-    pub fn normalized(&self) -> Result<PointSpec, ParamError> {
+    /// values is not implied (call [`NormalizedSpec::validate`]).
+    pub fn normalized(&self) -> Result<NormalizedSpec, ParamError> {
         use defaults::*;
         // Values are checked by `validate`; here a missing one only needs a stand-in.
         let get_f = |v: Option<f64>| v.unwrap_or(0.0);
@@ -796,12 +825,12 @@ impl PointSpec {
                 s.dt.get_or_insert(preset.dt_for(lattice_dt_bound(get_f(s.b), get_f(s.alpha))));
             }
         }
-        Ok(s)
+        Ok(NormalizedSpec(s))
     }
 
     /// `local_friction` by quasi-static yielding uses the material only: every field of the
     /// dynamics is refused rather than silently ignored.
-    fn normalized_quasi_static(&self) -> Result<PointSpec, ParamError> {
+    fn normalized_quasi_static(&self) -> Result<NormalizedSpec, ParamError> {
         let why = "local_friction with \"critical\": \"quasi_static\" (no time stepping; set \"critical\": \"flow\" to use it)";
         for (name, given) in [
             ("control", self.control.is_some()),
@@ -840,7 +869,7 @@ impl PointSpec {
         if self.potential.is_some_and(|p| p != PotentialKind::Stochastic) {
             return Err(ParamError::new("potential", "scene local_friction uses the stochastic potential only"));
         }
-        Ok(PointSpec {
+        Ok(NormalizedSpec(PointSpec {
             scene: Some(SceneKind::LocalFriction),
             model: Some(ModelKind::OneSite),
             seed: Some(self.seed.unwrap_or(defaults::SEED)),
@@ -852,18 +881,20 @@ impl PointSpec {
             series_points: Some(0),
             critical: Some(Critical::QuasiStatic),
             ..Default::default()
-        })
+        }))
     }
+}
 
+impl NormalizedSpec {
     /// Validates the whole spec into typed parameters. The error names the first bad field.
     pub fn validate(&self) -> Result<Point, ParamError> {
-        let s = self.normalized()?;
+        let s = self;
         let get = |v: Option<f64>| v.expect("filled by normalized");
         let scene = s.scene.unwrap_or_default();
         let material = Material::new(get(s.alpha), get(s.b), get(s.p))?;
         if s.critical == Some(Critical::QuasiStatic) {
             let (alpha, b) = (get(s.alpha), get(s.b));
-            let least = crate::scenes::local_yield::UNIQUE_E1 * alpha * alpha;
+            let least = crate::coupling::UNIQUE_E1 * alpha * alpha;
             if b <= least {
                 return Err(ParamError::new(
                     "B",

@@ -119,7 +119,7 @@ fn out_of_range_values_are_refused_by_name() {
     for (field, mutate) in cases {
         let mut s = lattice(8);
         mutate(&mut s);
-        match s.validate() {
+        match s.normalized().and_then(|n| n.validate()) {
             Err(e) => assert_eq!(e.field, field, "{e}"),
             Ok(_) => panic!("{field}: accepted {s:?}"),
         }

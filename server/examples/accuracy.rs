@@ -90,7 +90,7 @@ impl Study {
         let mut todo: Vec<usize> = (0..specs.len()).filter(|&i| out.lock().expect("lock")[i].is_none()).collect();
         // The longest first (by the least a run costs), so that the last runs of a batch are short
         // and both cores stay busy to its end.
-        let least = |i: usize| specs[i].validate().map_or(0.0, |p| p.least_site_steps());
+        let least = |i: usize| specs[i].normalized().and_then(|n| n.validate()).map_or(0.0, |p| p.least_site_steps());
         todo.sort_by(|&a, &b| least(b).total_cmp(&least(a)));
         if !todo.is_empty() {
             eprintln!("  {} of {} runs to do", todo.len(), specs.len());

@@ -1,21 +1,150 @@
-//! Sweep specs: parsed from JSON, validated whole, and expanded into points.
+//! Sweep specs: parsed from JSON into a [`SweepSpec`], validated whole, and expanded into points.
 //!
 //! A sweep is `{"name", "scene", "base", "axes", "seeds", "keep_state", "continue_along"}`; each
 //! point is `base` ⊕ one combination of the axes ⊕ a seed ⊕ the scene. With `continue_along`
 //! naming an axis, the points along it run as chains, one per combination of the other axes and
 //! seed: each starts from the end state of the one before (`start_from`), in the axis's order,
 //! except `gd`, which runs from the fastest rate down. Every point is parsed into a
-//! [`PointSpec`] and validated by the core, so the server holds no parameter ranges of its own;
-//! an error names the path of the offending input (`base.alpha`, `axes.gd[2]`,
-//! `axes.gd.logspace`, `seeds`, `scene`).
+//! [`PointSpec`], normalized once and validated by the core, so the server holds no parameter
+//! ranges of its own; an error names the path of the offending input (`base.alpha`,
+//! `axes.gd[2]`, `axes.gd.logspace`, `seeds`, `scene`).
 
+use std::collections::BTreeMap;
+use std::fmt;
+
+use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
+use serde::Deserialize;
 use serde_json::{Map, Value};
 use sha2::{Digest, Sha256};
 use yieldsweep_core::params::ParamError;
-use yieldsweep_core::spec::PointSpec;
+use yieldsweep_core::spec::{NormalizedSpec, PointSpec, SceneKind};
 use yieldsweep_core::SOLVER_VERSION;
 
-const SWEEP_FIELDS: [&str; 7] = ["name", "scene", "base", "axes", "seeds", "keep_state", "continue_along"];
+/// A sweep spec as submitted. Each point field keeps its JSON name (`B`, `L`) in the paths of
+/// errors.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    #[serde(default)]
+    pub name: String,
+    /// The scene of every point (set once, here).
+    pub scene: Option<SceneKind>,
+    /// The fields every point shares.
+    #[serde(default, deserialize_with = "point_fields")]
+    pub base: PointSpec,
+    /// Point fields that vary, in the order of their names (the last varies fastest).
+    #[serde(default)]
+    pub axes: BTreeMap<String, AxisSpec>,
+    pub seeds: Option<Seeds>,
+    /// Keep each point's final state (its fields), for `/api/points/{id}/state.npz`.
+    #[serde(default)]
+    pub keep_state: bool,
+    /// The axis whose points run as chains, each from the end state of the one before.
+    pub continue_along: Option<String>,
+}
+
+/// The fields of a sweep spec, for errors and the schema.
+pub const SWEEP_FIELDS: [&str; 7] = ["name", "scene", "base", "axes", "seeds", "keep_state", "continue_along"];
+
+/// The values an axis takes: a list of a point field's values, or generated.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AxisSpec {
+    List(Vec<Value>),
+    /// `{"linspace": [start, stop, count]}`: `count` evenly spaced values, both ends included.
+    Linspace(f64, f64, u64),
+    /// `{"logspace": [start_exp, stop_exp, count]}`: `10^x` of a linspace of exponents.
+    Logspace(f64, f64, u64),
+}
+
+/// The seeds of every combination: `N` for seeds `1..=N`, or a list.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Seeds {
+    Count(u64),
+    List(Vec<u64>),
+}
+
+const AXIS_ALLOWED: &str =
+    "a non-empty list of values, {\"linspace\": [start, stop, count]} or {\"logspace\": [start_exp, stop_exp, count]}";
+
+impl<'de> Deserialize<'de> for AxisSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct AxisVisitor;
+        impl<'de> Visitor<'de> for AxisVisitor {
+            type Value = AxisSpec;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(AXIS_ALLOWED)
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<AxisSpec, A::Error> {
+                let mut values = Vec::new();
+                while let Some(v) = seq.next_element()? {
+                    values.push(v);
+                }
+                Ok(AxisSpec::List(values))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<AxisSpec, A::Error> {
+                let generator: String = map.next_key()?.ok_or_else(|| de::Error::invalid_length(0, &self))?;
+                let axis = match generator.as_str() {
+                    "linspace" => map.next_value().map(|(a, b, n)| AxisSpec::Linspace(a, b, n))?,
+                    "logspace" => map.next_value().map(|(a, b, n)| AxisSpec::Logspace(a, b, n))?,
+                    _ => return Err(de::Error::unknown_variant(&generator, &["linspace", "logspace"])),
+                };
+                match map.next_key::<String>()? {
+                    Some(_) => Err(de::Error::invalid_length(2, &self)),
+                    None => Ok(axis),
+                }
+            }
+        }
+        d.deserialize_any(AxisVisitor)
+    }
+}
+
+impl<'de> Deserialize<'de> for Seeds {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct SeedsVisitor;
+        impl<'de> Visitor<'de> for SeedsVisitor {
+            type Value = Seeds;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an integer N (seeds 1..=N) or a non-empty list of distinct unsigned integers")
+            }
+            fn visit_u64<E: de::Error>(self, n: u64) -> Result<Seeds, E> {
+                Ok(Seeds::Count(n))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Seeds, A::Error> {
+                let mut seeds = Vec::new();
+                while let Some(s) = seq.next_element()? {
+                    seeds.push(s);
+                }
+                Ok(Seeds::List(seeds))
+            }
+        }
+        d.deserialize_any(SeedsVisitor)
+    }
+}
+
+/// Point fields from an object only (serde's derive would read a struct from a list too).
+fn point_fields<'de, D: Deserializer<'de>>(d: D) -> Result<PointSpec, D::Error> {
+    struct Fields;
+    impl<'de> Visitor<'de> for Fields {
+        type Value = PointSpec;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("an object of point fields (see the README's table)")
+        }
+        fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<PointSpec, A::Error> {
+            PointSpec::deserialize(de::value::MapAccessDeserializer::new(map))
+        }
+    }
+    d.deserialize_map(Fields)
+}
+
+/// Parses a sweep spec, naming the path of the first bad field.
+pub fn parse_sweep(spec: &Value) -> Result<SweepSpec, SpecError> {
+    serde_path_to_error::deserialize(spec).map_err(|e| {
+        let reason = e.inner().to_string();
+        let field = e.path().to_string().trim_start_matches('.').to_string();
+        let allowed = reason.split_once("expected ").map_or_else(|| reason.clone(), |(_, a)| a.to_string());
+        SpecError::new(field, reason).allowed(allowed)
+    })
+}
 
 /// Why a sweep spec was refused: the path of the bad input, what is wrong, what is allowed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -48,7 +177,7 @@ impl SpecError {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannedPoint {
     /// The normalized spec (every default filled in).
-    pub spec: PointSpec,
+    pub spec: NormalizedSpec,
     /// Canonical JSON of `spec`: sorted keys, no whitespace.
     pub canonical: String,
     /// sha256 of the canonical JSON and the solver version, hex.
@@ -123,15 +252,15 @@ fn probe(field: &str, value: &Value, path: &str) -> Result<(), SpecError> {
     })
 }
 
-fn count_arg(field: &str, value: &Value, max: usize) -> Result<usize, SpecError> {
-    match value.as_u64() {
-        Some(n) if n >= 1 && n as usize <= max => Ok(n as usize),
-        _ => Err(SpecError::new(field, format!("must be an integer in [1, {max}], got {value}"))
+fn count_arg(field: &str, n: u64, max: usize) -> Result<usize, SpecError> {
+    match usize::try_from(n) {
+        Ok(n) if n >= 1 && n <= max => Ok(n),
+        _ => Err(SpecError::new(field, format!("must be an integer in [1, {max}], got {n}"))
             .allowed(format!("an integer in [1, {max}]"))),
     }
 }
 
-fn parse_axis(field: &str, value: &Value, max_points: usize) -> Result<Axis, SpecError> {
+fn axis(field: &str, spec: &AxisSpec, max_points: usize) -> Result<Axis, SpecError> {
     let path = format!("axes.{field}");
     if field == "seed" {
         return Err(SpecError::new(path, "seeds are not an axis").allowed("\"seeds\": N or [s1, s2, ...]"));
@@ -139,28 +268,19 @@ fn parse_axis(field: &str, value: &Value, max_points: usize) -> Result<Axis, Spe
     if field == "scene" {
         return Err(SpecError::new(path, "the scene is set once, at the top level").allowed("top-level \"scene\""));
     }
-    let allowed = "a non-empty list of values, {\"linspace\": [start, stop, count]} or {\"logspace\": [start_exp, stop_exp, count]}";
-    let axis = match value {
-        Value::Array(values) if values.is_empty() => {
-            return Err(SpecError::new(path, "empty axis").allowed(allowed));
+    if field == "start_from" {
+        return Err(SpecError::new(path, "set for each point of a chain by the server")
+            .allowed("\"continue_along\": an axis, to run its points as chains"));
+    }
+    let axis = match *spec {
+        AxisSpec::List(ref values) if values.is_empty() => {
+            return Err(SpecError::new(path, "empty axis").allowed(AXIS_ALLOWED));
         }
-        Value::Array(values) => Axis { field: field.to_string(), values: values.clone(), generator: None },
-        Value::Object(m) if m.len() == 1 => {
-            let (kind, args) = m.iter().next().expect("one entry");
-            let generator = match kind.as_str() {
-                "linspace" => "linspace",
-                "logspace" => "logspace",
-                _ => return Err(SpecError::new(format!("{path}.{kind}"), "unknown axis generator").allowed(allowed)),
-            };
+        AxisSpec::List(ref values) => Axis { field: field.to_string(), values: values.clone(), generator: None },
+        AxisSpec::Linspace(a, b, n) | AxisSpec::Logspace(a, b, n) => {
+            let generator = if matches!(spec, AxisSpec::Linspace(..)) { "linspace" } else { "logspace" };
             let gpath = format!("{path}.{generator}");
-            let args = args.as_array().filter(|a| a.len() == 3).ok_or_else(|| {
-                SpecError::new(&gpath, format!("expected [start, stop, count], got {args}")).allowed(allowed)
-            })?;
-            let number = |v: &Value| {
-                v.as_f64().ok_or_else(|| SpecError::new(&gpath, format!("{v} is not a number")).allowed(allowed))
-            };
-            let (a, b) = (number(&args[0])?, number(&args[1])?);
-            let n = count_arg(&gpath, &args[2], max_points)?;
+            let n = count_arg(&gpath, n, max_points)?;
             let values = (0..n)
                 .map(|i| {
                     let x = if n == 1 {
@@ -178,10 +298,11 @@ fn parse_axis(field: &str, value: &Value, max_points: usize) -> Result<Axis, Spe
                 })
                 .map(json_number)
                 .collect::<Result<Vec<_>, _>>()
-                .map_err(|x| SpecError::new(&gpath, format!("generates {x}, not a finite number")).allowed(allowed))?;
+                .map_err(|x| {
+                    SpecError::new(&gpath, format!("generates {x}, not a finite number")).allowed(AXIS_ALLOWED)
+                })?;
             Axis { field: field.to_string(), values, generator: Some(generator) }
         }
-        _ => return Err(SpecError::new(path, format!("expected an axis, got {value}")).allowed(allowed)),
     };
     for (i, v) in axis.values.iter().enumerate() {
         probe(field, v, &axis.path(i))?;
@@ -198,25 +319,22 @@ fn json_number(x: f64) -> Result<Value, f64> {
     }
 }
 
-fn parse_seeds(value: &Value, max_points: usize) -> Result<Vec<u64>, SpecError> {
+fn seeds(seeds: &Seeds, max_points: usize) -> Result<Vec<u64>, SpecError> {
     let allowed =
         format!("an integer N in [1, {max_points}] (seeds 1..=N) or a non-empty list of distinct unsigned integers");
-    match value {
-        Value::Number(_) => Ok((1..=count_arg("seeds", value, max_points)? as u64).collect()),
-        Value::Array(list) if !list.is_empty() => {
-            let mut seeds = Vec::with_capacity(list.len());
-            for (i, v) in list.iter().enumerate() {
-                let s = v.as_u64().ok_or_else(|| {
-                    SpecError::new(format!("seeds[{i}]"), format!("{v} is not an unsigned integer")).allowed(&allowed)
-                })?;
-                if seeds.contains(&s) {
-                    return Err(SpecError::new(format!("seeds[{i}]"), format!("seed {s} repeated")).allowed(&allowed));
-                }
-                seeds.push(s);
-            }
-            Ok(seeds)
+    match seeds {
+        Seeds::Count(n) => Ok((1..=count_arg("seeds", *n, max_points)? as u64).collect()),
+        Seeds::List(list) if list.is_empty() => {
+            Err(SpecError::new("seeds", "expected seeds, got an empty list").allowed(allowed))
         }
-        _ => Err(SpecError::new("seeds", format!("expected seeds, got {value}")).allowed(allowed)),
+        Seeds::List(list) => {
+            if let Some(i) = (1..list.len()).find(|&i| list[..i].contains(&list[i])) {
+                return Err(
+                    SpecError::new(format!("seeds[{i}]"), format!("seed {} repeated", list[i])).allowed(allowed)
+                );
+            }
+            Ok(list.clone())
+        }
     }
 }
 
@@ -268,7 +386,7 @@ pub fn point_key(canonical: &str) -> String {
 }
 
 /// A normalized spec, ready to store.
-pub fn plan(spec: PointSpec) -> PlannedPoint {
+pub fn plan(spec: NormalizedSpec) -> PlannedPoint {
     let canonical = canonical_json(&serde_json::to_value(&spec).expect("a point spec serialises"));
     let key = point_key(&canonical);
     let seed = spec.seed.unwrap_or_default();
@@ -277,90 +395,48 @@ pub fn plan(spec: PointSpec) -> PlannedPoint {
 
 /// Validates a whole sweep spec and expands it into its points (at most `max_points`).
 pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
-    let top = spec.as_object().ok_or_else(|| {
-        SpecError::new("", "a sweep spec is a JSON object").allowed(format!("fields {}", SWEEP_FIELDS.join(", ")))
-    })?;
-    if let Some(k) = top.keys().find(|k| !SWEEP_FIELDS.contains(&k.as_str())) {
-        return Err(SpecError::new(k.as_str(), "unknown field").allowed(format!("fields {}", SWEEP_FIELDS.join(", "))));
+    let spec = parse_sweep(spec)?;
+    let base = &spec.base;
+    if base.start_from.is_some() {
+        return Err(SpecError::new("base.start_from", "set for each point of a chain by the server")
+            .allowed("\"continue_along\": an axis, to run its points as chains"));
     }
-    let name = match top.get("name") {
-        None => String::new(),
-        Some(Value::String(s)) => s.clone(),
-        Some(v) => return Err(SpecError::new("name", format!("expected a string, got {v}")).allowed("a string")),
-    };
-    let keep_state = match top.get("keep_state") {
-        None => false,
-        Some(Value::Bool(b)) => *b,
-        Some(v) => {
-            return Err(
-                SpecError::new("keep_state", format!("expected true or false, got {v}")).allowed("true or false")
-            )
-        }
-    };
-    let scene = top.get("scene").cloned();
-    if let Some(v) = &scene {
-        probe("scene", v, "scene")?;
+    if base.scene.is_some() {
+        return Err(
+            SpecError::new("base.scene", "the scene is set once, at the top level").allowed("top-level \"scene\"")
+        );
     }
-    let base = match top.get("base") {
-        None => Map::new(),
-        Some(Value::Object(m)) => m.clone(),
-        Some(v) => {
-            return Err(SpecError::new("base", format!("expected an object of point fields, got {v}"))
-                .allowed("an object of point fields (see the README's table)"));
-        }
+    // The base as the fields it sets, for the axes to add theirs to.
+    let Value::Object(mut base) = serde_json::to_value(base).expect("a point spec serialises") else {
+        unreachable!("a point spec serialises as an object")
     };
-    for (k, v) in &base {
-        if k == "start_from" {
-            return Err(SpecError::new("base.start_from", "set for each point of a chain by the server")
-                .allowed("\"continue_along\": an axis, to run its points as chains"));
+    base.retain(|_, v| !v.is_null());
+    let mut axes = Vec::with_capacity(spec.axes.len());
+    for (k, v) in &spec.axes {
+        if base.contains_key(k) {
+            return Err(SpecError::new(format!("axes.{k}"), format!("also set in base.{k}"))
+                .allowed("each field in base or in axes, not both"));
         }
-        if k == "scene" {
-            return Err(
-                SpecError::new("base.scene", "the scene is set once, at the top level").allowed("top-level \"scene\"")
-            );
-        }
-        probe(k, v, &format!("base.{k}"))?;
+        axes.push(axis(k, v, max_points)?);
     }
-    let axes = match top.get("axes") {
-        None => Vec::new(),
-        Some(Value::Object(m)) => {
-            let mut axes = Vec::with_capacity(m.len());
-            for (k, v) in m {
-                if base.contains_key(k) {
-                    return Err(SpecError::new(format!("axes.{k}"), format!("also set in base.{k}"))
-                        .allowed("each field in base or in axes, not both"));
-                }
-                axes.push(parse_axis(k, v, max_points)?);
-            }
-            axes
-        }
-        Some(v) => {
-            return Err(SpecError::new("axes", format!("expected an object of axes, got {v}"))
-                .allowed("an object mapping point fields to axes"));
-        }
-    };
-    let seeds = match top.get("seeds") {
+    let seeds = match &spec.seeds {
         None => None,
         Some(_) if base.contains_key("seed") => {
             return Err(SpecError::new("seeds", "conflicts with base.seed").allowed("seeds or base.seed, not both"));
         }
-        Some(v) => Some(parse_seeds(v, max_points)?),
+        Some(s) => Some(seeds(s, max_points)?),
     };
-    let chain = match top.get("continue_along") {
+    let chain = match &spec.continue_along {
         None => None,
-        Some(v) => {
+        Some(f) => {
             let names: Vec<&str> = axes.iter().map(|a| a.field.as_str()).collect();
             let allowed = format!("the name of an axis of the sweep (one of: {})", names.join(", "));
-            match v.as_str().and_then(|f| axes.iter().position(|a| a.field == f)) {
+            match axes.iter().position(|a| &a.field == f) {
                 Some(c) => Some(c),
-                None => return Err(SpecError::new("continue_along", format!("{v} is not an axis")).allowed(allowed)),
+                None => return Err(SpecError::new("continue_along", format!("{f:?} is not an axis")).allowed(allowed)),
             }
         }
     };
-    if axes.iter().any(|a| a.field == "start_from") {
-        return Err(SpecError::new("axes.start_from", "set for each point of a chain by the server")
-            .allowed("\"continue_along\": an axis, to run its points as chains"));
-    }
     // The values of a chain's axis in the order the chain visits them (one pass without a chain).
     let links: Vec<usize> = match chain {
         Some(c) => chain_order(&axes[c]),
@@ -378,6 +454,7 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
         }
     }
     let total = total.expect("checked");
+    let scene = spec.scene.map(|s| Value::from(s.name()));
     let mut points: Vec<PlannedPoint> = Vec::with_capacity(total);
     let mut keys = std::collections::HashMap::with_capacity(total);
     let mut duplicates = 0;
@@ -404,15 +481,15 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
                     obj.insert("start_from".into(), Value::from(identity.as_str()));
                 }
                 let where_ = |e: ParamError| locate(e, &axes, &index, seeds.is_some());
-                let spec: PointSpec = serde_json::from_value(Value::Object(obj)).map_err(|e| {
+                let point: PointSpec = serde_json::from_value(Value::Object(obj)).map_err(|e| {
                     SpecError::new("base", e.to_string()).allowed("point fields (see the README's table)")
                 })?;
-                let normalized = spec.normalized().map_err(where_)?;
+                let normalized = point.normalized().map_err(where_)?;
                 normalized.validate().map_err(where_)?;
                 if chain.is_some() && before.is_none() {
                     // The chain's first point must be able to hand on its end state.
-                    let probe = PointSpec { start_from: Some(format!("point {:016x}", 0)), ..normalized.clone() };
-                    probe.normalized().map_err(where_)?;
+                    let (scene, model) = (normalized.scene.unwrap_or_default(), normalized.model.expect("normalized"));
+                    yieldsweep_core::spec::can_chain(scene, model).map_err(where_)?;
                 }
                 let identity = yieldsweep_core::snapshot::identity_of(&normalized);
                 let mut planned = plan(normalized);
@@ -443,7 +520,7 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
             index[d] = 0;
         }
     }
-    Ok(Sweep { name, points, duplicates, keep_state })
+    Ok(Sweep { name: spec.name, points, duplicates, keep_state: spec.keep_state })
 }
 
 /// The order a chain visits the values of its axis: `gd` from the fastest rate down (as a

@@ -67,6 +67,7 @@ async fn extend(
     }
     let invalid = |e: yieldsweep_core::params::ParamError| SpecError::query(&e.field, e.reason.clone(), &e.reason);
     let old: PointSpec = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
+    let old = old.normalized().map_err(|e| anyhow::anyhow!("the stored spec does not normalise: {e}"))?;
     let new: PointSpec =
         serde_json::from_value(extended).map_err(|e| SpecError::query("target", e.to_string(), &allowed()))?;
     let new = new.normalized().map_err(invalid)?;

@@ -116,13 +116,13 @@ fn only_lattice_steady_state_points_chain() {
         [SceneKind::SlipOrientation, SceneKind::Annealed, SceneKind::OneSiteFlowCurve, SceneKind::LocalFriction]
     {
         let spec = PointSpec { scene: Some(scene), start_from: from.clone(), ..Default::default() };
-        let e = spec.validate().unwrap_err();
+        let e = spec.normalized().and_then(|n| n.validate()).unwrap_err();
         assert_eq!(e.field, "start_from", "{scene:?}: {e}");
     }
     let bad = PointSpec { start_from: Some("point 12".into()), ..flow(0.1, 1) };
-    let e = bad.validate().unwrap_err();
+    let e = bad.normalized().and_then(|n| n.validate()).unwrap_err();
     assert!(e.field == "start_from" && e.to_string().contains("16 hex digits"), "{e}");
-    assert!(PointSpec { start_from: from.clone(), ..flow(0.1, 1) }.validate().is_ok());
+    assert!(PointSpec { start_from: from.clone(), ..flow(0.1, 1) }.normalized().and_then(|n| n.validate()).is_ok());
     // A chained point's first run is a quarter of the preset's, below the alpha of long-lived
     // states; the whole of it from there on.
     let chained = |alpha: f64| {

@@ -24,10 +24,6 @@ use crate::coupling::Coupling;
 use crate::outcome::{Scalar, SceneResult};
 use crate::params::Material;
 
-/// `B > UNIQUE_E1 alpha^2` makes `f1(e1)` strictly decreasing for every `U <= 2`, so the volume
-/// equilibrium is unique: `max |d/de1 alpha sech^2(alpha e1)| = (4 / (3 sqrt 3)) alpha^2`, times 2.
-pub const UNIQUE_E1: f64 = 8.0 / (3.0 * 1.732_050_807_568_877_2);
-
 /// The volume equilibrium `e1` at shear energy `u` (Newton from the small-alpha solution).
 fn volume_equilibrium(c: Coupling, u: f64, p: f64) -> f64 {
     let mut e1 = (c.alpha * u - p) / c.b;

@@ -90,7 +90,7 @@ async fn a_chain_runs_down_its_axis_from_each_end_state() {
     assert_eq!(next["spec"]["gd"].as_f64(), Some(0.1));
     assert_eq!(next["spec"]["seed"], a["spec"]["seed"]);
     assert_eq!(next["hand_on"], false, "the chain ends here");
-    let identity = yieldsweep_core::snapshot::identity_of(&first.spec);
+    let identity = yieldsweep_core::snapshot::identity_of(&first.spec.normalized().unwrap());
     assert_eq!(next["spec"]["start_from"].as_str(), Some(identity.as_str()));
     let (status, _, chained, start) = run_lease(&app, &next, true).await;
     assert_eq!(status, StatusCode::OK);
