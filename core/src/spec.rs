@@ -435,6 +435,8 @@ pub const MAX_SITE_STEPS: f64 = 2e12;
 pub const MAX_SERIES_POINTS: u32 = 100_000;
 /// Most slip windows a point may ask for.
 pub const MAX_WINDOWS: u32 = 10_000;
+/// Largest `anneal_diffusion * dt` allowed (the annealing integrates the diffusion explicitly).
+pub const MAX_DIFFUSION_DT: f64 = 0.2;
 
 /// Defaults (MODEL.md §1-§3): lattice `B = 4`, one-site `B = 1`, `k = 0.1`, `dt = 0.01`.
 pub mod defaults {
@@ -528,10 +530,13 @@ fn refuse_field<T>(field: &str, value: &Option<T>, why: &str) -> Result<(), Para
     }
 }
 
+/// Longest span (strain or time) of any phase.
+pub const MAX_SPAN: f64 = 1e9;
+
 fn span(field: &str, value: f64, allow_zero: bool) -> Result<f64, ParamError> {
-    let v = in_range(field, value, 0.0, 1e9)?;
+    let v = in_range(field, value, 0.0, MAX_SPAN)?;
     if !allow_zero && v == 0.0 {
-        return Err(ParamError::new(field, format!("must be in (0, 1e9], got {v}")));
+        return Err(ParamError::new(field, format!("must be in (0, {MAX_SPAN:e}], got {v}")));
     }
     Ok(v)
 }
@@ -967,7 +972,7 @@ impl NormalizedSpec {
                             format!("must be in (0, load_strain / 2 = {}], got {map_window}", 0.5 * load_strain),
                         ));
                     }
-                    let diffusion = in_range("anneal_diffusion", get(s.anneal_diffusion), 0.0, 0.2 / dt)?;
+                    let diffusion = in_range("anneal_diffusion", get(s.anneal_diffusion), 0.0, MAX_DIFFUSION_DT / dt)?;
                     let mut prep = s.protocol(drive)?;
                     prep.transient = s.prep_strain.map(|x| span("prep_strain", x, true)).transpose()?.map(Span::Strain);
                     let protocol = AnnealProtocol {

@@ -21,6 +21,7 @@ pub mod local_workers;
 pub mod metrics;
 pub mod plot;
 pub mod points;
+pub mod schema;
 pub mod snapshots;
 pub mod states;
 pub mod status;
@@ -95,6 +96,7 @@ pub fn app(state: AppState) -> Router {
         .merge(export::router())
         .merge(fits::router())
         .merge(points::router())
+        .merge(schema::router())
         .merge(extend::router())
         .merge(lease::router())
         .merge(snapshots::router(state.config.max_snapshot_mib * 1024 * 1024))

@@ -142,7 +142,7 @@ async fn tokens_given_by_flag_write_no_file_and_short_ones_are_refused() {
 #[tokio::test]
 async fn reads_are_open_by_default_and_locked_with_lock_reads() {
     let open = spawn_app().await;
-    for uri in ["/api/sweeps", "/metrics", "/healthz", "/", "/assets/app.js", "/api/events"] {
+    for uri in ["/api/sweeps", "/api/schema", "/metrics", "/healthz", "/", "/assets/app.js", "/api/events"] {
         assert_eq!(open.status(uri, None).await, StatusCode::OK, "{uri} without a token");
     }
     let app = spawn_app_with(|c| c.lock_reads = true).await;
@@ -160,6 +160,7 @@ async fn reads_are_open_by_default_and_locked_with_lock_reads() {
         "/api/points/1",
         "/api/points/1/series.csv",
         "/api/events",
+        "/api/schema",
         "/metrics",
     ] {
         assert_eq!(app.status(uri, None).await, StatusCode::UNAUTHORIZED, "{uri} without a token");

@@ -1,0 +1,444 @@
+//! `GET /api/schema`: every point and sweep field, machine-readable, for the submit form and
+//! the docs: its JSON type (and values), allowed range, unit, meaning, the scenes and models it
+//! applies to and its default in each.
+//!
+//! The ranges are the constants the core's checks use; where a field applies and what its
+//! default is come from running the core's normalization itself, so the schema cannot drift
+//! from what a submission meets.
+
+use std::sync::OnceLock;
+
+use axum::routing::get;
+use axum::{Json, Router};
+use serde_json::{json, Map, Value};
+use yieldsweep_core::params::limits;
+use yieldsweep_core::spec::{
+    Control, Critical, MapKind, ModelKind, PointSpec, Precision, Preset, SceneKind, MAX_REPLICAS, MAX_SERIES_POINTS,
+    MAX_SPAN, MAX_WINDOWS,
+};
+use yieldsweep_core::{integrator::Integrator, potential::PotentialKind};
+
+use crate::AppState;
+
+pub fn router() -> Router<AppState> {
+    Router::new().route("/api/schema", get(|| async { Json(schema().clone()) }))
+}
+
+/// A numeric range: `[min, max]`, either end open or unbounded; `max_rule` names a bound that
+/// depends on other fields.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Range {
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    pub min_open: bool,
+    pub integer: bool,
+    pub even: bool,
+    pub max_rule: Option<&'static str>,
+}
+
+const fn closed(min: f64, max: f64) -> Range {
+    Range { min: Some(min), max: Some(max), min_open: false, integer: false, even: false, max_rule: None }
+}
+
+const fn above_zero(max: f64) -> Range {
+    Range { min_open: true, ..closed(0.0, max) }
+}
+
+const fn count(min: u32, max: u32) -> Range {
+    Range { integer: true, ..closed(min as f64, max as f64) }
+}
+
+const SPAN: Range = above_zero(MAX_SPAN);
+const SPAN_OR_ZERO: Range = closed(0.0, MAX_SPAN);
+
+/// One point field as the schema describes it.
+#[derive(Debug, Clone, Copy)]
+pub struct Field {
+    /// The JSON name.
+    pub name: &'static str,
+    /// The JSON type (`number`, `integer`, `string`, `boolean`, `array`, `object`).
+    pub kind: &'static str,
+    pub range: Option<Range>,
+    pub unit: &'static str,
+    pub meaning: &'static str,
+    /// A value to try the field with where it has no default (to learn where it applies).
+    pub example: Option<&'static str>,
+}
+
+const fn field(
+    name: &'static str,
+    kind: &'static str,
+    range: Option<Range>,
+    unit: &'static str,
+    meaning: &'static str,
+) -> Field {
+    Field { name, kind, range, unit, meaning, example: None }
+}
+
+const fn tried(f: Field, example: &'static str) -> Field {
+    Field { example: Some(example), ..f }
+}
+
+/// Every field of [`PointSpec`] (a test checks none is missing).
+pub const POINT_FIELDS: [Field; 37] = [
+    field("scene", "string", None, "", "what the point runs and reports (MODEL.md §3)"),
+    field("model", "string", None, "", "the one-site model or the L x L lattice"),
+    field("seed", "integer", None, "", "the random seed of the basins and the start"),
+    field(
+        "preset",
+        "string",
+        None,
+        "",
+        "the speed/accuracy trade that fills dt, integrator, precision, budgets and targets",
+    ),
+    field("alpha", "number", Some(closed(limits::ALPHA.0, limits::ALPHA.1)), "", "volume-shear coupling constant"),
+    field("B", "number", Some(closed(limits::B_MIN, limits::B_MAX)), "stress", "bulk modulus"),
+    field("p", "number", Some(closed(limits::P.0, limits::P.1)), "stress", "imposed pressure"),
+    field("control", "string", None, "", "strain control (gd imposed) or stress control (sigma imposed)"),
+    field("gd", "number", Some(above_zero(limits::GD_MAX)), "1/time", "imposed shear rate"),
+    tried(
+        field(
+            "sigma",
+            "number",
+            Some(closed(limits::SIGMA.0, limits::SIGMA.1)),
+            "stress",
+            "imposed shear stress (stress control)",
+        ),
+        "1",
+    ),
+    field("k", "number", Some(above_zero(limits::K_MAX)), "stress", "stiffness of the spring that drives the one site"),
+    field("potential", "string", None, "", "the one site's shear potential"),
+    field(
+        "L",
+        "integer",
+        Some(Range { integer: true, even: true, ..closed(limits::L.0 as f64, limits::L.1 as f64) }),
+        "sites",
+        "linear size of the periodic L x L lattice",
+    ),
+    field(
+        "dt",
+        "number",
+        Some(Range {
+            max_rule: Some("the explicit stability bound 2/lambda_max of B and alpha"),
+            ..above_zero(f64::INFINITY)
+        }),
+        "time",
+        "time step",
+    ),
+    field("integrator", "string", None, "", "explicit Euler (one force evaluation a step) or Heun (two, second order)"),
+    field("precision", "string", None, "", "precision of forces, rates and FFTs (the state is always f64)"),
+    field(
+        "transient_strain",
+        "number",
+        Some(SPAN_OR_ZERO),
+        "strain",
+        "discarded start (detected when not given, lattice)",
+    ),
+    field(
+        "window_strain",
+        "number",
+        Some(SPAN),
+        "strain",
+        "averaging window (open-ended until the targets are met when not given, lattice)",
+    ),
+    field("transient_time", "number", Some(SPAN_OR_ZERO), "time", "discarded start under stress control"),
+    field("window_time", "number", Some(SPAN), "time", "averaging window under stress control"),
+    field("replicas", "integer", Some(count(1, MAX_REPLICAS)), "", "independent replicas averaged into one result"),
+    field("max_strain", "number", Some(SPAN), "strain", "the most strain a replica runs"),
+    field("max_time", "number", Some(SPAN), "time", "the most time a replica runs (stress control)"),
+    field(
+        "min_strain",
+        "number",
+        Some(Range { max_rule: Some("max_strain"), ..SPAN }),
+        "strain",
+        "strain of a replica's first run (doubled while the checks fail)",
+    ),
+    field(
+        "min_time",
+        "number",
+        Some(Range { max_rule: Some("max_time"), ..SPAN }),
+        "time",
+        "time of a replica's first run (stress control)",
+    ),
+    field("target", "object", None, "", "standard error wanted per observable: absolute (1e-4) or relative (\"0.5%\")"),
+    tried(
+        field(
+            "series_points",
+            "integer",
+            Some(count(0, MAX_SERIES_POINTS)),
+            "rows",
+            "rows of the decimated time series (0 for none)",
+        ),
+        "100",
+    ),
+    field("maps", "array", None, "", "maps to return: accumulated_e2, e1, activity"),
+    field("windows", "integer", Some(count(1, MAX_WINDOWS)), "", "number of consecutive slip windows of window_strain"),
+    tried(
+        field(
+            "prep_strain",
+            "number",
+            Some(SPAN_OR_ZERO),
+            "strain",
+            "strain of the steady state prepared before annealing (detected when not given)",
+        ),
+        "1",
+    ),
+    field("anneal_time", "number", Some(SPAN_OR_ZERO), "time", "duration of the annealing at gd = 0"),
+    field(
+        "anneal_diffusion",
+        "number",
+        Some(Range { max_rule: Some("0.2 / dt"), ..closed(0.0, f64::INFINITY) }),
+        "1/time",
+        "diffusion constant D of de0/dt = D lap e0",
+    ),
+    field("anneal_uniform", "boolean", None, "", "finish at the uniform-e0 limit (e0 set to its mean)"),
+    field("load_strain", "number", Some(SPAN), "strain", "strain applied at gd after annealing"),
+    field(
+        "map_window",
+        "number",
+        Some(Range { max_rule: Some("load_strain / 2"), ..SPAN }),
+        "strain",
+        "strain width of the map windows A, B, C",
+    ),
+    field("critical", "string", None, "", "local_friction: quasi-static yield stress or flow stress at a slow rate"),
+    tried(
+        field(
+            "start_from",
+            "string",
+            None,
+            "",
+            "the point whose end state this one starts from (set by continue_along)",
+        ),
+        "\"point 0000000000000000\"",
+    ),
+];
+
+/// The sweep's own fields.
+const SWEEP_MEANINGS: [(&str, &str, &str); 7] = [
+    ("name", "string", "a name for the sweep"),
+    ("scene", "string", "the scene of every point"),
+    ("base", "object", "the point fields every point shares"),
+    ("axes", "object", "point fields that vary: a list of values, {\"linspace\": [start, stop, count]} or {\"logspace\": [start_exp, stop_exp, count]}"),
+    ("seeds", "integer", "N for seeds 1..=N, or a list of distinct seeds"),
+    ("keep_state", "boolean", "keep each point's final state, for /api/points/{id}/state.npz"),
+    ("continue_along", "string", "an axis whose points run as chains, each from the end state of the one before"),
+];
+
+/// The JSON names of an enum's values.
+fn names<T: serde::Serialize>(values: &[T]) -> Value {
+    values.iter().map(|v| serde_json::to_value(v).expect("an enum serialises")).collect()
+}
+
+fn values_of(name: &str) -> Option<Value> {
+    Some(match name {
+        "scene" => names(&SceneKind::ALL),
+        "model" => names(&[ModelKind::OneSite, ModelKind::Lattice]),
+        "preset" => names(&Preset::ALL),
+        "control" => names(&[Control::Strain, Control::Stress]),
+        "potential" => names(&[PotentialKind::Smooth, PotentialKind::Cuspy, PotentialKind::Stochastic]),
+        "integrator" => names(&[Integrator::Euler, Integrator::Heun]),
+        "precision" => names(&[Precision::F64, Precision::F32]),
+        "maps" => names(&[MapKind::AccumulatedE2, MapKind::E1, MapKind::Activity]),
+        "critical" => names(&[Critical::QuasiStatic, Critical::Flow]),
+        _ => return None,
+    })
+}
+
+/// The settings a point can be in: each scene with each model it runs, strain-controlled,
+/// steady_state also under stress control, local_friction also by flow.
+pub fn contexts() -> Vec<Map<String, Value>> {
+    let mut out = Vec::new();
+    for scene in SceneKind::ALL {
+        let models = match scene.model() {
+            Some(m) => vec![m],
+            None => vec![ModelKind::OneSite, ModelKind::Lattice],
+        };
+        for model in models {
+            let base = json!({ "scene": scene, "model": model });
+            let Value::Object(base) = base else { unreachable!() };
+            out.push(base.clone());
+            if scene == SceneKind::SteadyState {
+                let mut stress = base.clone();
+                stress.extend([("control".into(), json!("stress")), ("sigma".into(), json!(1))]);
+                out.push(stress);
+            }
+            if scene == SceneKind::LocalFriction {
+                let mut flow = base;
+                flow.insert("critical".into(), json!("flow"));
+                out.push(flow);
+            }
+        }
+    }
+    out
+}
+
+/// The normalized spec of `fields`, as JSON, or the field it was refused for.
+fn normalized(fields: &Map<String, Value>) -> Result<Map<String, Value>, String> {
+    let spec: PointSpec = serde_json::from_value(Value::Object(fields.clone())).map_err(|e| e.to_string())?;
+    let normalized = spec.normalized().map_err(|e| e.field)?;
+    match serde_json::to_value(&normalized).expect("a spec serialises") {
+        Value::Object(m) => Ok(m),
+        _ => unreachable!("a spec serialises as an object"),
+    }
+}
+
+fn schema() -> &'static Value {
+    static SCHEMA: OnceLock<Value> = OnceLock::new();
+    SCHEMA.get_or_init(build)
+}
+
+fn build() -> Value {
+    let contexts = contexts();
+    // Each context's defaults under each preset (the first is the default preset).
+    let presets: Vec<Value> = std::iter::once(Preset::default())
+        .chain(Preset::ALL.into_iter().filter(|p| *p != Preset::default()))
+        .map(|p| json!(p))
+        .collect();
+    let defaults: Vec<Vec<Map<String, Value>>> = contexts
+        .iter()
+        .map(|c| {
+            presets
+                .iter()
+                .map(|p| {
+                    let mut with = c.clone();
+                    with.insert("preset".into(), p.clone());
+                    normalized(&with).expect("every context normalizes")
+                })
+                .collect()
+        })
+        .collect();
+    let fields: Vec<Value> = POINT_FIELDS
+        .iter()
+        .map(|f| {
+            let mut applies = Vec::new();
+            let mut default_values = Vec::new();
+            for (context, by_preset) in contexts.iter().zip(&defaults) {
+                let value = &by_preset[0].get(f.name);
+                let example = f
+                    .example
+                    .map(|e| serde_json::from_str(e).expect("an example is JSON"))
+                    .or_else(|| value.cloned())
+                    .or_else(|| defaults.iter().find_map(|d| d[0].get(f.name).cloned()));
+                let mut with = context.clone();
+                if let Some(example) = example {
+                    with.insert(f.name.into(), example);
+                }
+                if normalized(&with).err().as_deref() == Some(f.name) {
+                    continue;
+                }
+                applies.push(Value::Object(context.clone()));
+                if let Some(value) = value {
+                    let mut entry = context.clone();
+                    entry.insert("value".into(), (*value).clone());
+                    let varies = by_preset.iter().any(|d| d.get(f.name) != Some(value));
+                    if varies && f.name != "preset" {
+                        let per: Map<String, Value> = presets
+                            .iter()
+                            .zip(by_preset)
+                            .map(|(p, d)| {
+                                (p.as_str().unwrap().to_string(), d.get(f.name).cloned().unwrap_or(Value::Null))
+                            })
+                            .collect();
+                        entry.insert("by_preset".into(), Value::Object(per));
+                    }
+                    default_values.push(Value::Object(entry));
+                }
+            }
+            let range = f.range.map(|r| {
+                json!({
+                    "min": r.min, "max": r.max.filter(|m| m.is_finite()), "min_exclusive": r.min_open,
+                    "integer": r.integer, "even": r.even, "max_rule": r.max_rule,
+                })
+            });
+            json!({
+                "name": f.name, "type": f.kind, "values": values_of(f.name), "range": range, "unit": f.unit,
+                "meaning": f.meaning, "applies": applies, "defaults": default_values,
+            })
+        })
+        .collect();
+    let sweep: Vec<Value> = SWEEP_MEANINGS
+        .iter()
+        .map(|(name, kind, meaning)| json!({ "name": name, "type": kind, "meaning": meaning }))
+        .collect();
+    json!({ "point": fields, "sweep": sweep, "scenes": values_of("scene"), "models": values_of("model"), "presets": presets })
+}
+
+/// The field names a serde-derived struct accepts, from its refusal of an unknown one.
+#[cfg(test)]
+fn serde_fields<T: serde::de::DeserializeOwned>() -> Vec<String> {
+    let e = serde_json::from_value::<T>(json!({ "\u{1}": 0 })).err().expect("an unknown field is refused").to_string();
+    let list = e.split_once("expected one of ").expect("serde lists the fields").1;
+    list.split(", ").map(|f| f.trim_matches('`').to_string()).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expand::{expand, SweepSpec, SWEEP_FIELDS};
+
+    #[test]
+    fn every_point_and_sweep_field_is_in_the_schema() {
+        let point: Vec<&str> = POINT_FIELDS.iter().map(|f| f.name).collect();
+        for name in serde_fields::<PointSpec>() {
+            assert!(point.contains(&name.as_str()), "PointSpec field {name} is not in the schema (POINT_FIELDS)");
+        }
+        assert_eq!(point.len(), serde_fields::<PointSpec>().len(), "the schema names a field PointSpec lacks");
+        let sweep: Vec<&str> = SWEEP_MEANINGS.iter().map(|s| s.0).collect();
+        assert_eq!(serde_fields::<SweepSpec>(), SWEEP_FIELDS);
+        assert_eq!(sweep, SWEEP_FIELDS, "every sweep field in the schema, in order");
+    }
+
+    #[test]
+    fn every_field_applies_somewhere_and_scenes_get_their_defaults() {
+        let schema = schema();
+        for f in schema["point"].as_array().unwrap() {
+            assert!(!f["applies"].as_array().unwrap().is_empty(), "{} applies nowhere", f["name"]);
+        }
+        let l = schema["point"].as_array().unwrap().iter().find(|f| f["name"] == "L").unwrap();
+        let of = |scene: &str| {
+            l["defaults"].as_array().unwrap().iter().find(|d| d["scene"] == scene).unwrap()["value"].clone()
+        };
+        assert_eq!((of("steady_state"), of("non_uniform_yielding")), (json!(32), json!(128)));
+        let windows = schema["point"].as_array().unwrap().iter().find(|f| f["name"] == "windows").unwrap();
+        let applies: Vec<&Value> = windows["applies"].as_array().unwrap().iter().map(|c| &c["scene"]).collect();
+        assert_eq!(applies, [&json!("slip_orientation")]);
+        assert!(windows["defaults"][0]["by_preset"].is_object(), "the preset scales the windows: {windows}");
+    }
+
+    /// For each range, a value just outside is refused naming the field and the field's
+    /// default inside is accepted, in the first setting the field applies to.
+    #[test]
+    fn each_range_refuses_just_outside_and_accepts_inside() {
+        let schema = schema();
+        let mut checked = 0;
+        for (f, s) in POINT_FIELDS.iter().zip(schema["point"].as_array().unwrap()) {
+            let Some(range) = f.range else { continue };
+            let context = s["applies"][0].as_object().unwrap().clone();
+            let submit = |value: Value| {
+                let mut base = context.clone();
+                let scene = base.remove("scene").unwrap();
+                base.insert(f.name.into(), value);
+                expand(&json!({ "scene": scene, "base": base }), 10)
+            };
+            let inside = s["defaults"].as_array().unwrap().iter().find(|d| context.iter().all(|(k, v)| &d[k] == v));
+            let inside =
+                inside.map_or_else(|| serde_json::from_str(f.example.unwrap()).unwrap(), |d| d["value"].clone());
+            assert!(submit(inside.clone()).is_ok(), "{} = {inside}: {:?}", f.name, submit(inside.clone()).err());
+            let step = |x: f64| if range.integer { 1.0 } else { x.abs().max(1.0) * 1e-6 };
+            let mut outside = Vec::new();
+            if let Some(min) = range.min {
+                outside.push(if range.min_open { min } else { min - step(min) });
+            }
+            if let Some(max) = range.max.filter(|m| m.is_finite()) {
+                outside.push(max + step(max) * if range.even { 2.0 } else { 1.0 });
+            }
+            for x in outside {
+                let value = if range.integer { json!(x as i64) } else { json!(x) };
+                let e = submit(value.clone()).expect_err(&format!("{} = {value} accepted", f.name));
+                assert_eq!(e.field, format!("base.{}", f.name), "{} = {value}: {e}", f.name);
+                checked += 1;
+            }
+        }
+        assert!(checked >= 30, "{checked} bounds checked");
+    }
+}
