@@ -394,6 +394,45 @@ test("a bad submission shows the server's error beside the offending field", asy
   assert.equal(await error.textContent(), "");
 });
 
+test("the submit form offers the schema's fields: a sweep with preset and windows, added through the picker", async () => {
+  await page.goto(`${url}/submit`);
+  const example = "fig5_slip_angles.draft.json";
+  await page.selectOption("#example", example);
+  await page.locator(`form[data-example="${example}"]`).waitFor();
+  // The example sets both: remove them, so that they come from the picker (the old form's
+  // hard-coded list had neither), and shrink the sweep to one small point.
+  for (const path of ["base.preset", "base.windows"]) await page.locator(`button[aria-label="Remove ${path}"]`).click();
+  await page.locator('[id="f-base.L"]').fill("16");
+  await page.locator('[id="f-axes.alpha"]').fill("[0.2]");
+  await page.locator('[id="f-seeds"]').fill("1");
+  const picker = page.locator('select[aria-label="field to add to base"]');
+  const offered = await picker.locator("option").allTextContents();
+  assert.ok(offered.includes("preset") && offered.includes("windows"), `${offered}`);
+  assert.ok(!offered.includes("k") && !offered.includes("anneal_time"), `fields of other scenes offered: ${offered}`);
+  const addField = async (name, value) => {
+    await picker.selectOption(name);
+    await page.locator('fieldset[data-path="base"] .add button').click();
+    await page.locator(`[id="f-base.${name}"]`).fill(value);
+  };
+  await addField("preset", "draft");
+  await addField("windows", "3");
+  // The hints come from the schema: meaning, range and the default for this scene and preset.
+  const hint = await page.locator('[id="h-base.windows"]').textContent();
+  assert.match(hint, /slip windows.*range: integer in \[1, 10000\].*default here: \d+/, hint);
+  assert.match(await page.locator('[id="h-base.L"]').textContent(), /even integer in \[4, 4096\].*default here: 64/);
+  await shoot("submit-schema-hints");
+  await page.locator('button[type="submit"]').click();
+  await page.waitForURL(/\/sweeps\/\d+$/, { timeout: 10_000 });
+  const id = new URL(page.url()).pathname.split("/").pop();
+  await api(`/api/sweeps/${id}/cancel`, {});
+  const points = await api(`/api/sweeps/${id}/points`);
+  assert.equal(points.length, 1, JSON.stringify(points));
+  for (const p of points) {
+    assert.equal(p.spec.preset, "draft", JSON.stringify(p.spec));
+    assert.equal(p.spec.windows, 3, JSON.stringify(p.spec));
+  }
+});
+
 test("plots the scenes will feed (slip angle, fits, stress-strain) draw from synthetic rows", async () => {
   // The core does not report theta, fits or annealed series yet; this checks the plots' code on
   // rows of the documented shape, in the real page, so they are ready when the data lands.

@@ -1,14 +1,49 @@
 // The submit form, built from the project's example sweep specs (`examples/sweeps/`, served at
-// `/examples`). Each field is one input named by its path in the spec (`base.alpha`, `axes.gd`,
-// `seeds`), so the server's error, which names that path, is shown beside the input it is about.
+// `/examples`) and the server's field schema (`/api/schema`): the scenes, the fields the picker
+// offers for the chosen scene, and each field's hint (meaning, unit, range, default) come from
+// the server, so no field list lives here. Each field is one input named by its path in the spec
+// (`base.alpha`, `axes.gd`, `seeds`), so the server's error, which names that path, is shown
+// beside the input it is about.
 
 import { getJSON, postJSON, HttpError } from "../api.js";
 import { h } from "../dom.js";
 
-const SCENES = ["steady_state", "one_site_flow_curve", "flow_curve", "slip_orientation", "failure_envelope",
-  "local_friction", "non_uniform_yielding", "annealed"];
-const POINT_FIELDS = ["model", "alpha", "B", "p", "gd", "control", "sigma", "k", "potential", "L", "dt", "integrator",
-  "transient_strain", "window_strain", "transient_time", "window_time", "series_points", "maps", "seed"];
+/** Fields a user does not set in base or axes: the scene is set once, start_from by the server. */
+const NOT_PICKED = new Set(["scene", "start_from"]);
+
+/** A range as the schema gives it, in interval notation (`(0, 100]`, `even integer in [4, 4096]`). */
+function rangeText(r) {
+  if (!r) return "";
+  const lo = r.min === null ? "(-inf" : `${r.min_exclusive ? "(" : "["}${r.min}`;
+  const hi = r.max_rule ?? r.max ?? "inf";
+  const closeHi = r.max === null && !r.max_rule ? ")" : "]";
+  const kind = r.even ? "even integer in " : r.integer ? "integer in " : "";
+  return `${kind}${lo}, ${hi}${closeHi}`;
+}
+
+/**
+ * The default of `field` in a setting (scene, model, preset, and the control or critical the
+ * schema's settings name), from the schema; undefined if it has none there.
+ */
+function defaultFor(field, setting) {
+  const here = field.defaults.filter((d) => d.scene === setting.scene && (!setting.model || d.model === setting.model));
+  const d = here.find((e) => e.control === setting.control && e.critical === setting.critical) ?? here[0];
+  if (!d) return undefined;
+  return d.by_preset && setting.preset in d.by_preset ? d.by_preset[setting.preset] : d.value;
+}
+
+/** The hint beside a field: its meaning, unit, range and default in the chosen setting. */
+function hintText(field, setting) {
+  if (!field) return "";
+  const parts = [field.meaning];
+  if (field.unit) parts.push(`unit: ${field.unit}`);
+  const range = rangeText(field.range);
+  if (range) parts.push(`range: ${range}`);
+  if (field.values) parts.push(`one of: ${field.values.join(", ")}`);
+  const d = defaultFor(field, setting);
+  if (d !== undefined) parts.push(`default here: ${JSON.stringify(d)}`);
+  return parts.join(" · ");
+}
 
 /** An input's text as the JSON value it stands for: numbers, lists and objects as JSON, else a string. */
 function parseValue(text) {
@@ -21,41 +56,54 @@ function parseValue(text) {
 
 const show = (v) => (typeof v === "string" ? v : JSON.stringify(v));
 
-/** One labelled input with its error line; `remove` adds a remove button. */
+/** One labelled input with its hint and error line; `remove` adds a remove button. */
 function fieldRow(path, label, control, remove) {
   control.id = `f-${path}`;
   control.name = path;
-  control.setAttribute("aria-describedby", `e-${path}`);
+  control.setAttribute("aria-describedby", `h-${path} e-${path}`);
   return h("div", { class: "row", "data-path": path },
     h("label", { for: control.id }, label),
     control,
     remove ? h("button", { type: "button", "aria-label": `Remove ${path}`, onclick: remove }, "Remove") : h("span"),
+    h("div", { class: "field-hint", id: `h-${path}` }),
     h("div", { class: "field-error", id: `e-${path}`, "aria-live": "polite" }));
 }
 
-/** A group of `base.*` or `axes.*` rows, with a picker to add a field. */
-function group(prefix, legend, entries, onChange) {
+/**
+ * A group of `base.*` or `axes.*` rows, with a picker to add a field: the schema's fields that
+ * apply to the chosen scene (`setting()` says which), each row hinted from the schema.
+ */
+function group(prefix, legend, entries, schema, setting, onChange) {
+  const fields = new Map(schema.point.map((f) => [f.name, f]));
   const rows = h("div");
   const add = (key, value) => {
     const row = fieldRow(`${prefix}.${key}`, key, h("input", { type: "text", value: show(value), size: 40 }),
-      () => { row.remove(); refreshPicker(); onChange(); });
+      () => { row.remove(); refresh(); onChange(); });
     rows.append(row);
   };
   const picker = h("select", { "aria-label": `field to add to ${prefix}` });
-  const refreshPicker = () => {
+  const refresh = () => {
+    const now = setting();
     const present = new Set([...rows.querySelectorAll(".row")].map((r) => r.dataset.path.slice(prefix.length + 1)));
-    picker.replaceChildren(...POINT_FIELDS.filter((f) => !present.has(f)).map((f) => h("option", { value: f }, f)));
+    const offered = schema.point.filter((f) => !NOT_PICKED.has(f.name) && !present.has(f.name)
+      && f.applies.some((c) => c.scene === now.scene));
+    const chosen = picker.value;
+    picker.replaceChildren(...offered.map((f) => h("option", { value: f.name, title: f.meaning }, f.name)));
+    if (offered.some((f) => f.name === chosen)) picker.value = chosen;
+    for (const row of rows.querySelectorAll(".row")) {
+      row.querySelector(".field-hint").textContent = hintText(fields.get(row.dataset.path.slice(prefix.length + 1)), now);
+    }
   };
   for (const [k, v] of Object.entries(entries ?? {})) add(k, v);
-  refreshPicker();
+  refresh();
   const fieldset = h("fieldset", { "data-path": prefix }, h("legend", {}, legend), rows,
     h("div", { class: "add" }, picker,
-      h("button", { type: "button", onclick: () => { add(picker.value, prefix === "axes" ? "[]" : ""); refreshPicker(); onChange(); } }, "Add field")),
+      h("button", { type: "button", onclick: () => { add(picker.value, prefix === "axes" ? "[]" : ""); refresh(); onChange(); } }, "Add field")),
     h("div", { class: "field-error", id: `e-${prefix}`, "aria-live": "polite" }));
   const value = () => Object.fromEntries([...rows.querySelectorAll("input")]
     .filter((i) => i.value.trim() !== "")
     .map((i) => [i.name.slice(prefix.length + 1), parseValue(i.value.trim())]));
-  return { fieldset, value };
+  return { fieldset, value, refresh };
 }
 
 /** The row or group an error's field path belongs to: the path, then each shorter prefix. */
@@ -91,7 +139,7 @@ function showError(form, body) {
 }
 
 export async function render(main) {
-  const examples = await getJSON("/examples");
+  const [examples, schema] = await Promise.all([getJSON("/examples"), getJSON("/api/schema")]);
   const chooser = h("select", { id: "example" },
     examples.map((e) => h("option", { value: e.file }, `${e.name} (${e.file.includes(".draft.") ? "draft size" : "paper size"})`)));
   const formArea = h("div");
@@ -116,11 +164,22 @@ export async function render(main) {
     if (chooser.value !== file) return;
     const preview = h("pre", { class: "preview", "aria-label": "the JSON that will be sent" });
     const name = h("input", { type: "text", value: spec.name ?? "", size: 50 });
-    const scene = h("select", {}, SCENES.map((s) => h("option", { value: s, selected: s === spec.scene }, s)));
+    const scene = h("select", {}, schema.scenes.map((s) => h("option", { value: s, selected: s === spec.scene }, s)));
     const seeds = h("input", { type: "text", value: show(spec.seeds ?? 1), size: 10 });
-    const update = () => { preview.textContent = JSON.stringify(collect(), null, 2); };
-    const base = group("base", "base: parameters every point shares", spec.base, update);
-    const axes = group("axes", "axes: values to sweep (a list, {\"linspace\": [a, b, n]} or {\"logspace\": [a, b, n]})", spec.axes, update);
+    const update = () => {
+      preview.textContent = JSON.stringify(collect(), null, 2);
+      base.refresh();
+      axes.refresh();
+    };
+    // The scene, model and preset the hints' defaults are for: the form's own, as typed.
+    const setting = () => {
+      const b = base?.value() ?? spec.base ?? {};
+      return { scene: scene.value, model: b.model, preset: b.preset ?? schema.presets[0], control: b.control, critical: b.critical };
+    };
+    let base = null;
+    let axes = null;
+    base = group("base", "base: parameters every point shares", spec.base, schema, setting, update);
+    axes = group("axes", "axes: values to sweep (a list, {\"linspace\": [a, b, n]} or {\"logspace\": [a, b, n]})", spec.axes, schema, setting, update);
     const collect = () => ({ name: name.value, scene: scene.value, base: base.value(), axes: axes.value(), seeds: parseValue(seeds.value.trim()) });
     const submit = h("button", { type: "submit", class: "primary" }, "Submit sweep");
     const form = h("form", { id: "submit-form", novalidate: true, "data-example": file },
@@ -129,6 +188,7 @@ export async function render(main) {
       h("p", {}, submit), h("p", { class: "form-error", role: "alert" }),
       h("h2", {}, "Request body"), preview);
     form.addEventListener("input", update);
+    scene.addEventListener("change", update);
     form.addEventListener("submit", async (e) => {
       e.preventDefault();
       clearErrors(form);
