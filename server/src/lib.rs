@@ -21,6 +21,7 @@ pub mod metrics;
 pub mod openapi;
 pub mod points;
 pub mod routes;
+pub mod schema;
 pub mod snapshots;
 pub mod states;
 pub mod status;
@@ -93,6 +94,7 @@ pub fn routes(config: &Config) -> Routes {
         .merge(export::routes())
         .merge(fits::routes())
         .merge(points::routes())
+        .merge(schema::routes())
         .merge(extend::routes())
         .merge(lease::routes())
         .merge(snapshots::routes(upload_limit))

@@ -21,7 +21,7 @@ use crate::auth::{need, Need};
 use crate::error::ErrorBody;
 use crate::routes::Routes;
 use crate::token_kind::TokenKind;
-use crate::{dashboard, events, export, extend, fits, lease, metrics, points, snapshots, states, sweeps};
+use crate::{dashboard, events, export, extend, fits, lease, metrics, points, schema, snapshots, states, sweeps};
 
 /// Every documented handler. A route's handler is listed here once it has its attribute.
 #[derive(OpenApi)]
@@ -45,7 +45,7 @@ use crate::{dashboard, events, export, extend, fits, lease, metrics, points, sna
         snapshots::upload, snapshots::download,
         states::upload_final_state, states::upload_end_state, states::upload_final_snapshot,
         states::download_start_state, states::download_extended, states::download,
-        events::stream, metrics::scrape, openapi_json,
+        schema::schema_json, events::stream, metrics::scrape, openapi_json,
     ),
     components(schemas(ErrorBody)),
     tags(
