@@ -79,7 +79,71 @@ fn herschel_bulkley_curve(sigma_c: f64, beta: f64, a: f64, lo: f64, hi: f64) -> 
         .collect()
 }
 
+/// The point parameters a steady-state sweep may vary besides the rate, with their axis labels.
+const PARAMETERS: [(&str, &str); 7] = [
+    ("sigma", "imposed stress σ"),
+    ("p", "pressure p"),
+    ("B", "bulk modulus B"),
+    ("L", "system size L"),
+    ("k", "drive stiffness k"),
+    ("dt", "time step dt"),
+    ("alpha", "coupling α"),
+];
+
+/// Scalars a steady state reports that a plot against a parameter shows, with their labels.
+const STEADY_SCALARS: [(&str, &str); 3] = [("sigma", "stress ⟨σ⟩"), ("gd", "strain rate ⟨γ̇⟩"), ("e1", "volume ⟨e1⟩")];
+
+/// The value of point parameter `name` (as [`PARAMETERS`] and `gd` name them).
+fn parameter(spec: &PointSpec, name: &str) -> Option<f64> {
+    match name {
+        "gd" => spec.gd,
+        "sigma" => spec.sigma,
+        "p" => spec.p,
+        "B" => spec.b,
+        "L" => spec.l.map(|l| l as f64),
+        "k" => spec.k,
+        "dt" => spec.dt,
+        "alpha" => Some(spec.alpha.unwrap_or(0.0)),
+        _ => None,
+    }
+}
+
+/// Whether parameter `name` takes two or more values over the points.
+fn varies(points: &[FigurePoint], name: &str) -> bool {
+    let mut values: Vec<AlphaKey> = points.iter().filter_map(|p| parameter(&p.spec, name)).map(AlphaKey::of).collect();
+    values.sort();
+    values.dedup();
+    values.len() > 1
+}
+
+/// A steady-state sweep at one rate: each reported scalar against the parameter that varies
+/// (the first of [`PARAMETERS`] that does), one colour per alpha unless alpha is that parameter.
+fn against_parameter(points: &[FigurePoint], x: &str, x_label: &str) -> Vec<FigurePanel> {
+    let groups =
+        if x == "alpha" { vec![(0.0, PALETTE[0], points.iter().collect::<Vec<_>>())] } else { by_alpha(points) };
+    STEADY_SCALARS
+        .iter()
+        .filter(|(name, _)| *name != x && points.iter().any(|p| p.value(name).is_some()))
+        .map(|(name, y_label)| {
+            let layers = groups
+                .iter()
+                .map(|(alpha, color, ps)| {
+                    let label = if x == "alpha" { "points".to_string() } else { alpha_label(*alpha) };
+                    scatter(label, color, ps.iter().filter_map(|p| p.mark(parameter(&p.spec, x), name, 0.0)).collect())
+                })
+                .collect();
+            let title = format!("{y_label} against {x_label}");
+            FigurePanel::new(name, &title, Axis::linear(x_label), Axis::linear(y_label), layers)
+        })
+        .collect()
+}
+
 fn flow_panels(points: &[FigurePoint], fits: &[FitRow]) -> Vec<FigurePanel> {
+    if !varies(points, "gd") {
+        if let Some((x, label)) = PARAMETERS.iter().find(|(name, _)| varies(points, name)) {
+            return against_parameter(points, x, label);
+        }
+    }
     let mut flow = Vec::new();
     let mut volume = Vec::new();
     for (alpha, color, ps) in by_alpha(points) {
@@ -252,6 +316,38 @@ mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn a_steady_state_sweep_at_one_rate_plots_against_the_parameter_that_varies() {
+        // A finite-size series: two alphas, three sizes, one rate.
+        let mut points = Vec::new();
+        for (i, (alpha, l)) in [0.0, 0.2].iter().flat_map(|a| [16, 32, 64].map(|l| (*a, l))).enumerate() {
+            let mut p = point(i as i64, alpha, 0.1, 0.0, &[("sigma", 4.0 - alpha + 1.0 / f64::from(l)), ("e1", alpha)]);
+            p.spec.l = Some(l.into());
+            points.push(p);
+        }
+        let fig = figure_of(SceneKind::SteadyState, &points);
+        let ids: Vec<&str> = fig.panels.iter().map(|p| p.id.as_str()).collect();
+        assert_eq!(ids, ["sigma", "e1"]);
+        let sigma = &fig.panels[0];
+        assert_eq!(sigma.x.label, "system size L");
+        assert_eq!(labels(sigma), ["α = 0", "α = 0.2"]);
+        let FigureLayer::Points { points: marks, .. } = &sigma.layers[1] else { panic!("{sigma:?}") };
+        let xs: Vec<f64> = marks.iter().map(|m| m.x).collect();
+        assert_eq!(xs, [16.0, 32.0, 64.0]);
+        assert!((marks[0].y - (3.8 + 1.0 / 16.0)).abs() < 1e-12);
+        // With alpha the one thing that varies, one series against alpha.
+        assert_eq!(figure_of(SceneKind::SteadyState, &[]).panels.len(), 2, "no points: the flow panels, empty");
+        let points: Vec<FigurePoint> = [0.0, 0.1, 0.2]
+            .iter()
+            .enumerate()
+            .map(|(i, a)| point(i as i64, *a, 0.1, 0.0, &[("sigma", 4.0 - a)]))
+            .collect();
+        let fig = figure_of(SceneKind::SteadyState, &points);
+        assert_eq!(fig.panels.len(), 1);
+        assert_eq!(fig.panels[0].x.label, "coupling α");
+        assert_eq!(labels(&fig.panels[0]), ["points"]);
     }
 
     #[test]
