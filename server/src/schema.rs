@@ -220,15 +220,68 @@ pub const POINT_FIELDS: [Field; 37] = [
     ),
 ];
 
+/// One of the sweep's own fields.
+struct SweepField {
+    name: &'static str,
+    kind: &'static str,
+    meaning: &'static str,
+    /// Its default, as JSON (`None`: no default; leaving it out means what its meaning says).
+    default: Option<&'static str>,
+    /// The rule of its allowed values (`None`: any value of its type).
+    allowed: Option<&'static str>,
+}
+
 /// The sweep's own fields.
-const SWEEP_MEANINGS: [(&str, &str, &str); 7] = [
-    ("name", "string", "a name for the sweep"),
-    ("scene", "string", "the scene of every point"),
-    ("base", "object", "the point fields every point shares"),
-    ("axes", "object", "point fields that vary: a list of values, {\"linspace\": [start, stop, count]} or {\"logspace\": [start_exp, stop_exp, count]}"),
-    ("seeds", "integer", "N for seeds 1..=N, or a list of distinct seeds"),
-    ("keep_state", "boolean", "keep each point's final state, for /api/points/{id}/state.npz"),
-    ("continue_along", "string", "an axis whose points run as chains, each from the end state of the one before"),
+const SWEEP_MEANINGS: [SweepField; 7] = [
+    SweepField {
+        name: "name",
+        kind: "string",
+        meaning: "a name for the sweep",
+        default: Some("\"\""),
+        allowed: None,
+    },
+    SweepField {
+        name: "scene",
+        kind: "string",
+        meaning: "the scene of every point",
+        default: None,
+        allowed: Some("one of `scenes`"),
+    },
+    SweepField {
+        name: "base",
+        kind: "object",
+        meaning: "the point fields every point shares",
+        default: Some("{}"),
+        allowed: Some("point fields (`point`), not `scene` or `start_from`"),
+    },
+    SweepField {
+        name: "axes",
+        kind: "object",
+        meaning: "point fields that vary: a list of values, {\"linspace\": [start, stop, count]} or {\"logspace\": [start_exp, stop_exp, count]}",
+        default: Some("{}"),
+        allowed: Some("point fields not in base; count >= 1; at most the server's --max-points points in all (seeds included)"),
+    },
+    SweepField {
+        name: "seeds",
+        kind: "integer or array",
+        meaning: "N for seeds 1..=N, or a list of distinct seeds",
+        default: None,
+        allowed: Some("N in [1, the server's --max-points], or a non-empty list of distinct unsigned integers; not with base.seed"),
+    },
+    SweepField {
+        name: "keep_state",
+        kind: "boolean",
+        meaning: "keep each point's final state, for /api/points/{id}/state.npz",
+        default: Some("false"),
+        allowed: None,
+    },
+    SweepField {
+        name: "continue_along",
+        kind: "string",
+        meaning: "an axis whose points run as chains, each from the end state of the one before",
+        default: None,
+        allowed: Some("the name of an axis of the sweep, of a scene that chains"),
+    },
 ];
 
 /// The JSON names of an enum's values.
@@ -365,7 +418,10 @@ fn build() -> Value {
         .collect();
     let sweep: Vec<Value> = SWEEP_MEANINGS
         .iter()
-        .map(|(name, kind, meaning)| json!({ "name": name, "type": kind, "meaning": meaning }))
+        .map(|f| {
+            let default: Option<Value> = f.default.map(|d| serde_json::from_str(d).expect("a default is JSON"));
+            json!({ "name": f.name, "type": f.kind, "meaning": f.meaning, "default": default, "allowed": f.allowed })
+        })
         .collect();
     json!({ "point": fields, "sweep": sweep, "scenes": values_of("scene"), "models": values_of("model"), "presets": presets })
 }
@@ -390,9 +446,19 @@ mod tests {
             assert!(point.contains(&name.as_str()), "PointSpec field {name} is not in the schema (POINT_FIELDS)");
         }
         assert_eq!(point.len(), serde_fields::<PointSpec>().len(), "the schema names a field PointSpec lacks");
-        let sweep: Vec<&str> = SWEEP_MEANINGS.iter().map(|s| s.0).collect();
+        let sweep: Vec<&str> = SWEEP_MEANINGS.iter().map(|f| f.name).collect();
         assert_eq!(serde_fields::<SweepSpec>(), SWEEP_FIELDS);
         assert_eq!(sweep, SWEEP_FIELDS, "every sweep field in the schema, in order");
+    }
+
+    #[test]
+    fn the_sweep_defaults_are_what_a_sweep_without_them_gets() {
+        let defaults: Map<String, Value> = SWEEP_MEANINGS
+            .iter()
+            .filter_map(|f| Some((f.name.to_string(), serde_json::from_str(f.default?).expect("JSON"))))
+            .collect();
+        let parsed: SweepSpec = serde_json::from_value(Value::Object(defaults)).expect("the defaults parse");
+        assert_eq!(format!("{parsed:?}"), format!("{:?}", SweepSpec::default()));
     }
 
     #[test]
