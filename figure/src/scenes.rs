@@ -240,6 +240,12 @@ fn annealed_panels(points: &[FigurePoint], fits: &[FitRow]) -> Vec<FigurePanel> 
     panels
 }
 
+/// Whether the figure of `scene` draws its points' series (the annealed stress-strain curves);
+/// the others need only their scalars, so a caller need not load the series.
+pub fn draws_series(scene: SceneKind) -> bool {
+    scene == SceneKind::Annealed
+}
+
 /// The figure of a sweep of `scene` from its done points and its fits.
 pub fn figure(scene: SceneKind, points: &[FigurePoint], fits: &[FitRow]) -> Figure {
     let panels = match scene {

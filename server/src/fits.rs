@@ -36,11 +36,12 @@ pub fn routes() -> Routes {
         .get("/api/sweeps/{id}/figure.png", figure_png)
 }
 
-/// A sweep's scene (from its stored spec) and its done points.
+/// A sweep's scene (from its stored spec) and its done points, with their series when `for_figure`
+/// and the scene's figure draws them.
 async fn done_points(
     state: &AppState,
     sweep_id: i64,
-    with_series: bool,
+    for_figure: bool,
 ) -> Result<(SceneKind, Vec<FigurePoint>), ApiError> {
     summary(&state.db.read, sweep_id).await?;
     let (spec_json,): (String,) =
@@ -48,6 +49,7 @@ async fn done_points(
     let spec: Value = serde_json::from_str(&spec_json).map_err(anyhow::Error::from)?;
     let scene: SceneKind = serde_json::from_value(spec.get("scene").cloned().unwrap_or(json!("steady_state")))
         .map_err(anyhow::Error::from)?;
+    let with_series = for_figure && scenes::draws_series(scene);
     let rows: Vec<(i64, String, Option<String>, Option<String>)> = sqlx::query_as(
         "SELECT p.id, p.spec_json, p.result_json, CASE WHEN ? THEN p.series_json END FROM sweep_points sp
          JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? AND p.status = ? ORDER BY sp.position",
@@ -99,9 +101,9 @@ async fn measured_slope(state: &AppState, scene: SceneKind, name: &str) -> Resul
 async fn compute(
     state: &AppState,
     sweep_id: i64,
-    with_series: bool,
+    for_figure: bool,
 ) -> Result<(SceneKind, Vec<FigurePoint>, Vec<FitRow>), ApiError> {
-    let (scene, points) = done_points(state, sweep_id, with_series).await?;
+    let (scene, points) = done_points(state, sweep_id, for_figure).await?;
     let friction = if scene == SceneKind::SlipOrientation {
         Friction {
             phi_per_alpha: measured_slope(state, SceneKind::FailureEnvelope, "dphi_dalpha").await?,
