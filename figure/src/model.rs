@@ -11,6 +11,10 @@ pub struct Figure {
     /// The sweep's scene (`flow_curve`, `slip_orientation`...).
     pub scene: String,
     pub panels: Vec<FigurePanel>,
+    /// Lines printed under the panels: where the inputs of a theory line came from (a slip
+    /// sweep's friction angles).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }
 
 /// One plot: two axes and the layers drawn over them, in legend order.
@@ -104,6 +108,6 @@ impl FigurePanel {
 impl Figure {
     /// The figure as one SVG document, its panels side by side.
     pub fn svg(&self) -> String {
-        plot::render(&self.panels.iter().map(FigurePanel::to_plot).collect::<Vec<_>>())
+        plot::render_with_notes(&self.panels.iter().map(FigurePanel::to_plot).collect::<Vec<_>>(), &self.notes)
     }
 }

@@ -274,12 +274,29 @@ fn draw_panel(svg: &mut String, panel: &Panel, ox: f64) {
 
 /// Renders panels side by side as one SVG document.
 pub fn render(panels: &[Panel]) -> String {
+    render_with_notes(panels, &[])
+}
+
+/// Height of a line of notes under the panels.
+const NOTE_LINE: f64 = 16.0;
+
+/// [`render`], with `notes` printed under the panels, a line each.
+pub fn render_with_notes(panels: &[Panel], notes: &[String]) -> String {
     let width = W * panels.len().max(1) as f64;
+    let height = H + NOTE_LINE * notes.len() as f64;
     let mut svg = format!(
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{H}" viewBox="0 0 {width} {H}" font-family="DejaVu Sans, Arial, sans-serif"><rect width="100%" height="100%" fill="white"/>"#
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="DejaVu Sans, Arial, sans-serif"><rect width="100%" height="100%" fill="white"/>"#
     );
     for (i, p) in panels.iter().enumerate() {
         draw_panel(&mut svg, p, i as f64 * W);
+    }
+    for (i, note) in notes.iter().enumerate() {
+        let _ = write!(
+            svg,
+            r##"<text x="10" y="{:.1}" font-size="10" fill="#444">{}</text>"##,
+            H + NOTE_LINE * i as f64 + 4.0,
+            escape(note)
+        );
     }
     svg.push_str("</svg>\n");
     svg

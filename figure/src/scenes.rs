@@ -262,7 +262,7 @@ pub fn figure(scene: SceneKind, points: &[FigurePoint], fits: &[FitRow]) -> Figu
         ),
         SceneKind::Annealed => annealed_panels(points, fits),
     };
-    Figure { scene: scene.name().into(), panels }
+    Figure { scene: scene.name().into(), panels, notes: Vec::new() }
 }
 
 #[cfg(test)]

@@ -3,16 +3,19 @@
 //! scene's paper figure with fits and theory lines (`yieldsweep-figure`) as data, `/figure.json`
 //! (what the dashboard draws), and rendered, `/figure.svg`, `/figure.png`.
 //!
-//! The slip-angle theories use the friction angles measured in this same model: the newest
-//! failure-envelope sweep gives `phi(alpha)`, the newest local-friction sweep `phi0(alpha)`; the
-//! paper's `1.1 alpha` stands in until such sweeps exist (the `friction_used` rows say which).
+//! The slip-angle theories use the friction angles measured in this same model, from sweeps of the
+//! same material, or the paper's, as the query chooses ([`crate::friction`]); `fits.json` says
+//! which sweep each came from (`friction`), the figure says it under the plot, and the
+//! `friction_used` rows give the values.
 
-use axum::extract::{Path, State};
+use std::collections::HashMap;
+
+use axum::extract::{Path, Query, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde_json::{json, Value};
-use yieldsweep_core::analysis::sweep::{sweep_fits, FitRow, Friction, PointRow};
+use yieldsweep_core::analysis::sweep::{sweep_fits, FitRow, PointRow};
 use yieldsweep_core::observe::SeriesRow;
 use yieldsweep_core::outcome::Scalar;
 use yieldsweep_core::spec::{PointSpec, SceneKind};
@@ -22,6 +25,7 @@ use yieldsweep_figure::plot;
 use yieldsweep_figure::scenes::{self, FigurePoint};
 
 use crate::error::ApiError;
+use crate::friction::{self, Choice, Sources};
 use crate::routes::Routes;
 use crate::status::PointStatus;
 use crate::sweeps::{parse_id, summary};
@@ -38,7 +42,7 @@ pub fn routes() -> Routes {
 
 /// A sweep's scene (from its stored spec) and its done points, with their series when `for_figure`
 /// and the scene's figure draws them.
-async fn done_points(
+pub(crate) async fn done_points(
     state: &AppState,
     sweep_id: i64,
     for_figure: bool,
@@ -77,43 +81,28 @@ async fn done_points(
     Ok((scene, points))
 }
 
-fn rows(points: &[FigurePoint]) -> Vec<PointRow<'_>> {
+pub(crate) fn rows(points: &[FigurePoint]) -> Vec<PointRow<'_>> {
     points.iter().map(|p| PointRow { spec: &p.spec, scalars: &p.scalars }).collect()
 }
 
-/// `d angle / d alpha` from the newest sweep of `scene` that has a fit for it.
-async fn measured_slope(state: &AppState, scene: SceneKind, name: &str) -> Result<Option<f64>, ApiError> {
-    let ids: Vec<(i64,)> =
-        sqlx::query_as("SELECT id FROM sweeps WHERE json_extract(spec_json, '$.scene') = ? ORDER BY id DESC")
-            .bind(scene.name())
-            .fetch_all(&state.db.read)
-            .await?;
-    for (id,) in ids {
-        let (_, points) = done_points(state, id, false).await?;
-        let fits = sweep_fits(scene, &rows(&points), Friction::default());
-        if let Some(f) = fits.iter().find(|f| f.name == name) {
-            return Ok(Some(f.value));
-        }
-    }
-    Ok(None)
+/// A sweep's scene, done points and fits; for a slip sweep also where its friction angles came
+/// from.
+struct Computed {
+    scene: SceneKind,
+    points: Vec<FigurePoint>,
+    fits: Vec<FitRow>,
+    friction: Option<Sources>,
 }
 
-async fn compute(
-    state: &AppState,
-    sweep_id: i64,
-    for_figure: bool,
-) -> Result<(SceneKind, Vec<FigurePoint>, Vec<FitRow>), ApiError> {
+async fn compute(state: &AppState, sweep_id: i64, for_figure: bool, choice: &Choice) -> Result<Computed, ApiError> {
     let (scene, points) = done_points(state, sweep_id, for_figure).await?;
     let friction = if scene == SceneKind::SlipOrientation {
-        Friction {
-            phi_per_alpha: measured_slope(state, SceneKind::FailureEnvelope, "dphi_dalpha").await?,
-            phi0_per_alpha: measured_slope(state, SceneKind::LocalFriction, "dphi0_dalpha").await?,
-        }
+        Some(friction::sources(state, sweep_id, choice).await?)
     } else {
-        Friction::default()
+        None
     };
-    let fits = sweep_fits(scene, &rows(&points), friction);
-    Ok((scene, points, fits))
+    let fits = sweep_fits(scene, &rows(&points), friction.as_ref().map(Sources::friction).unwrap_or_default());
+    Ok(Computed { scene, points, fits, friction })
 }
 
 fn fit_json(f: &FitRow) -> Value {
@@ -121,15 +110,26 @@ fn fit_json(f: &FitRow) -> Value {
 }
 
 #[utoipa::path(get, path = "/api/sweeps/{id}/fits", tag = "sweeps",
-    params(("id" = i64, Path, description = "The sweep's id")),
-    responses((status = 200, description = "The sweep's fits, from its done points", body = Object)))]
-async fn fits_json(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Value>, ApiError> {
+    params(("id" = i64, Path, description = "The sweep's id"), FrictionParams),
+    responses((status = 200, description = "The sweep's fits, from its done points; for a slip sweep also \
+        `friction`: where `phi` and `phi0` came from (a sweep, with its id, name, B and L, or the paper) and why",
+        body = Object)))]
+async fn fits_json(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Query(query): Query<HashMap<String, String>>,
+) -> Result<Json<Value>, ApiError> {
+    let choice = Choice::from_query(&query)?;
     let id = parse_id("sweep", &id)?;
-    let (scene, points, fits) = compute(&state, id, false).await?;
-    Ok(Json(json!({
-        "sweep_id": id, "scene": scene.name(), "done_points": points.len(),
-        "fits": fits.iter().map(fit_json).collect::<Vec<_>>(),
-    })))
+    let c = compute(&state, id, false, &choice).await?;
+    let mut body = json!({
+        "sweep_id": id, "scene": c.scene.name(), "done_points": c.points.len(),
+        "fits": c.fits.iter().map(fit_json).collect::<Vec<_>>(),
+    });
+    if let Some(f) = &c.friction {
+        body["friction"] = f.json();
+    }
+    Ok(Json(body))
 }
 
 fn cell(v: Option<f64>) -> String {
@@ -137,48 +137,85 @@ fn cell(v: Option<f64>) -> String {
 }
 
 #[utoipa::path(get, path = "/api/sweeps/{id}/fits.csv", tag = "sweeps",
-    params(("id" = i64, Path, description = "The sweep's id")),
+    params(("id" = i64, Path, description = "The sweep's id"), FrictionParams),
     responses((status = 200, description = "The fits as a table", content_type = "text/csv", body = String)))]
-async fn fits_csv(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
+async fn fits_csv(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Query(query): Query<HashMap<String, String>>,
+) -> Result<Response, ApiError> {
+    let choice = Choice::from_query(&query)?;
     let id = parse_id("sweep", &id)?;
-    let (_, _, fits) = compute(&state, id, false).await?;
+    let c = compute(&state, id, false, &choice).await?;
     let mut text = String::from("fit,alpha,name,value,error,points\n");
-    for f in &fits {
+    for f in &c.fits {
         text.push_str(&format!("{},{},{},{},{},{}\n", f.fit, cell(f.alpha), f.name, f.value, cell(f.error), f.points));
     }
     Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], text).into_response())
 }
 
-async fn figure(state: &AppState, id: &str) -> Result<Figure, ApiError> {
+async fn figure(state: &AppState, id: &str, query: &HashMap<String, String>) -> Result<Figure, ApiError> {
+    let choice = Choice::from_query(query)?;
     let id = parse_id("sweep", id)?;
-    let (scene, points, fits) = compute(state, id, true).await?;
-    Ok(scenes::figure(scene, &points, &fits))
+    let c = compute(state, id, true, &choice).await?;
+    let mut figure = scenes::figure(c.scene, &c.points, &c.fits);
+    if let Some(f) = &c.friction {
+        figure.notes = vec![f.phi.caption(), f.phi0.caption()];
+    }
+    Ok(figure)
+}
+
+/// The query of the fits and figure routes: where a slip sweep's theories take their friction
+/// angles from (ignored by other scenes).
+#[derive(utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+#[allow(dead_code)] // Documents the query only; the handlers parse it with `friction::Choice`.
+struct FrictionParams {
+    /// `matched` (default): from the failure-envelope and local-friction sweeps of the same `B`;
+    /// `paper`: the paper's `phi = phi0 = 1.1 alpha`.
+    friction: Option<String>,
+    /// Take `phi` from this failure-envelope sweep.
+    phi_sweep: Option<i64>,
+    /// Take `phi0` from this local-friction sweep.
+    phi0_sweep: Option<i64>,
 }
 
 #[utoipa::path(get, path = "/api/sweeps/{id}/figure.json", tag = "sweeps",
-    params(("id" = i64, Path, description = "The sweep's id")),
+    params(("id" = i64, Path, description = "The sweep's id"), FrictionParams),
     responses((status = 200, description = "The scene's figure as data: panels (title, axes with scale, range and \
         ticks), layers of points (x, y, error, point id) and lines (fits, theory), colours and legend labels; \
         `figure.svg` draws the same", body = Object)))]
-async fn figure_json(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Figure>, ApiError> {
-    Ok(Json(figure(&state, &id).await?))
+async fn figure_json(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Query(query): Query<HashMap<String, String>>,
+) -> Result<Json<Figure>, ApiError> {
+    Ok(Json(figure(&state, &id, &query).await?))
 }
 
 #[utoipa::path(get, path = "/api/sweeps/{id}/figure.svg", tag = "sweeps",
-    params(("id" = i64, Path, description = "The sweep's id")),
+    params(("id" = i64, Path, description = "The sweep's id"), FrictionParams),
     responses(
         (status = 200, description = "The scene's figure with fits and theory lines",
          content_type = "image/svg+xml", body = String)))]
-async fn figure_svg(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
-    let svg = figure(&state, &id).await?.svg();
+async fn figure_svg(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Query(query): Query<HashMap<String, String>>,
+) -> Result<Response, ApiError> {
+    let svg = figure(&state, &id, &query).await?.svg();
     Ok(([(header::CONTENT_TYPE, "image/svg+xml")], svg).into_response())
 }
 
 #[utoipa::path(get, path = "/api/sweeps/{id}/figure.png", tag = "sweeps",
-    params(("id" = i64, Path, description = "The sweep's id")),
+    params(("id" = i64, Path, description = "The sweep's id"), FrictionParams),
     responses((status = 200, description = "`figure.svg` as a PNG", content_type = "image/png", body = [u8])))]
-async fn figure_png(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
-    let svg = figure(&state, &id).await?.svg();
+async fn figure_png(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Query(query): Query<HashMap<String, String>>,
+) -> Result<Response, ApiError> {
+    let svg = figure(&state, &id, &query).await?.svg();
     let png = tokio::task::spawn_blocking(move || plot::rasterize(&svg)).await.map_err(anyhow::Error::from)??;
     Ok(([(header::CONTENT_TYPE, "image/png")], png).into_response())
 }

@@ -15,6 +15,7 @@ pub mod expand;
 pub mod export;
 pub mod extend;
 pub mod fits;
+pub mod friction;
 pub mod lease;
 pub mod local_workers;
 pub mod metrics;

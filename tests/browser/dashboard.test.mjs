@@ -269,6 +269,12 @@ test("scene sweeps draw their plots: slip angle vs alpha, annealed stress-strain
     "Mohr-Coulomb, Karimi-Barrat and the server's fitted line");
   assert.match(await page.locator('figure[data-plot="slip"] .legend').textContent(), /fit: -?[\d.]+°\/α.*Mohr-Coulomb.*Karimi-Barrat/);
   await shoot("slip");
+  // Where the theories' friction angles came from is said under the plot, and can be chosen.
+  const notes = page.locator("#figure-notes");
+  await until("the friction sources said", async () => /φ = .*φ0 = /s.test(await notes.textContent()), 10);
+  await page.locator("#friction").selectOption("paper");
+  await until("the paper's values, as asked", async () => (await notes.textContent()).includes("asked for (friction=paper)"), 10);
+  assert.match(await page.locator('[data-download="fits"]').getAttribute("href"), /fits\.csv\?friction=paper$/);
   await page.goto(`${url}/sweeps/${annealed.id}`);
   const curves = page.locator('figure[data-plot="stress-strain"] g[aria-label="line"] path');
   await until("two stress-strain curves", async () => (await curves.count()) === 2, 30);

@@ -53,17 +53,28 @@ export async function render(main, id) {
   const downloads = h("p", { class: "downloads" },
     h("a", { href: `/api/sweeps/${id}/results.csv`, download: `sweep-${id}-results.csv`, "data-download": "csv" }, "results.csv"),
     h("a", { href: `/api/sweeps/${id}/results.json`, download: `sweep-${id}-results.json` }, "results.json"),
-    h("a", { href: `/api/sweeps/${id}/fits.csv`, download: `sweep-${id}-fits.csv`, "data-download": "fits" }, "fits.csv"),
-    h("a", { href: `/api/sweeps/${id}/fits`, download: `sweep-${id}-fits.json` }, "fits.json"),
-    h("a", { href: `/api/sweeps/${id}/figure.svg`, download: `sweep-${id}-figure.svg`, "data-download": "figure" }, "figure.svg"),
-    h("a", { href: `/api/sweeps/${id}/figure.json`, download: `sweep-${id}-figure.json`, "data-download": "figure-json" }, "figure.json"));
+    h("a", { href: `/api/sweeps/${id}/fits.csv`, "data-friction": `/api/sweeps/${id}/fits.csv`, download: `sweep-${id}-fits.csv`, "data-download": "fits" }, "fits.csv"),
+    h("a", { href: `/api/sweeps/${id}/fits`, "data-friction": `/api/sweeps/${id}/fits`, download: `sweep-${id}-fits.json` }, "fits.json"),
+    h("a", { href: `/api/sweeps/${id}/figure.svg`, "data-friction": `/api/sweeps/${id}/figure.svg`, download: `sweep-${id}-figure.svg`, "data-download": "figure" }, "figure.svg"),
+    h("a", { href: `/api/sweeps/${id}/figure.json`, "data-friction": `/api/sweeps/${id}/figure.json`, download: `sweep-${id}-figure.json`, "data-download": "figure-json" }, "figure.json"));
   const plotArea = h("div", { class: "plots", id: "plots" });
+  const notes = h("div", { class: "figure-notes", id: "figure-notes" });
+  // A slip sweep's theory lines take their friction angles from sweeps of the same material, or
+  // the paper's: the choice is the fits' and figure's `?friction=`, and the notes say what was used.
+  const friction = h("select", { id: "friction", "aria-label": "friction angles of the theory lines" },
+    h("option", { value: "matched" }, "friction angles from sweeps of the same B"),
+    h("option", { value: "paper" }, "the paper's friction angles (φ = φ0 = 1.1 α)"));
+  const frictionRow = h("p", { hidden: "" }, friction);
+  const query = () => (frictionRow.hidden ? "" : `?friction=${friction.value}`);
+  const withQuery = () => {
+    for (const a of downloads.querySelectorAll("[data-friction]")) a.href = `${a.dataset.friction}${query()}`;
+  };
   const mapArea = h("div", { class: "maps", id: "maps" });
   const noMaps = h("p", { class: "muted" }, "No maps yet (lattice points list the ones they record in \"maps\").");
   const tableArea = h("div");
   const actions = h("span");
   main.replaceChildren(title, status, h("p", {}, progress, " ", pct, " ", actions), downloads,
-    h("h2", {}, "Plots"), plotArea, h("h2", {}, "Maps"), mapArea, h("h2", {}, "Points"), tableArea);
+    h("h2", {}, "Plots"), frictionRow, plotArea, notes, h("h2", {}, "Maps"), mapArea, h("h2", {}, "Points"), tableArea);
 
   const maps = new Map();
   const mapNames = new Map();
@@ -81,10 +92,12 @@ export async function render(main, id) {
     pct.textContent = `${Math.round(100 * summary.counts.progress)}%`;
     if (!cancel) { cancel = cancelButton(summary, () => refresh()); actions.append(cancel); }
     cancel.disabled = !(summary.status === "queued" || summary.status === "running");
+    if (scene === "slip_orientation" && frictionRow.hidden) { frictionRow.hidden = false; withQuery(); }
     if (!figureFinal) {
       figureFinal = summary.status === "done";
-      const { panels } = await getJSON(`/api/sweeps/${id}/figure.json`);
-      plotArea.replaceChildren(...panels.map(plots.panel));
+      const figure = await getJSON(`/api/sweeps/${id}/figure.json${query()}`);
+      plotArea.replaceChildren(...figure.panels.map(plots.panel));
+      notes.replaceChildren(...(figure.notes ?? []).map((n) => h("p", { class: "muted" }, n)));
     }
     // Only lattice points have maps; which ones, the point's result says (scenes add their own).
     const mapped = points.filter((p) => p.status === "done" && p.spec?.model !== "one_site").slice(0, MAPS_SHOWN);
@@ -102,6 +115,7 @@ export async function render(main, id) {
     if (maps.size) noMaps.remove(); else mapArea.append(noMaps);
     tableArea.replaceChildren(pointsTable(rows, points));
   }, 1000);
+  friction.addEventListener("change", () => { figureFinal = false; withQuery(); refresh(); });
   refresh();
   listen(refresh);
 }

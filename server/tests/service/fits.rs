@@ -87,3 +87,100 @@ async fn unknown_sweep_has_no_fits() {
         assert_eq!(status, StatusCode::NOT_FOUND);
     }
 }
+
+/// Submits `spec`, runs every queued point, returns the sweep's id.
+async fn sweep_done(app: &crate::harness::TestApp, spec: Value) -> i64 {
+    let (status, created) = app.post("/api/sweeps", &spec).await;
+    assert_eq!(status, StatusCode::CREATED, "{created}");
+    run_all(app).await;
+    created["id"].as_i64().unwrap()
+}
+
+fn friction_spec(scene: &str, b: f64) -> Value {
+    let mut base = json!({ "preset": "draft", "B": b });
+    if scene == "local_friction" {
+        base["critical"] = json!("quasi_static");
+    } else {
+        base = json!({ "preset": "draft", "B": b, "L": 16, "gd": 0.1, "transient_strain": 1, "window_strain": 1,
+                       "replicas": 1, "series_points": 0 });
+    }
+    json!({ "name": format!("{scene} B={b}"), "scene": scene, "base": base,
+            "axes": { "alpha": [0.1, 0.3], "p": [0, 1] }, "seeds": 1 })
+}
+
+#[tokio::test]
+async fn slip_theories_take_friction_from_sweeps_of_the_same_b_and_say_which() {
+    let app = spawn_app().await;
+    let slip = sweep_done(
+        &app,
+        json!({ "name": "slip", "scene": "slip_orientation",
+                "base": { "preset": "draft", "B": 4, "L": 16, "gd": 0.1, "transient_strain": 1, "window_strain": 0.2,
+                          "windows": 2, "replicas": 1, "series_points": 0 },
+                "axes": { "alpha": [0, 0.2] }, "seeds": 1 }),
+    )
+    .await;
+    let friction = |fits: &Value, angle: &str| fits["friction"][angle].clone();
+    let used = |fits: &Value, name: &str| {
+        fits["fits"].as_array().unwrap().iter().find(|f| f["fit"] == "friction_used" && f["name"] == name).unwrap()
+            ["value"]
+            .as_f64()
+            .unwrap()
+    };
+    // Nothing to match yet: the paper's values, saying why.
+    let (_, fits) = app.get(&format!("/api/sweeps/{slip}/fits")).await;
+    for angle in ["phi", "phi0"] {
+        let f = friction(&fits, angle);
+        assert_eq!(f["source"], "paper", "{fits}");
+        assert!(f["reason"].as_str().unwrap().contains("at B = 4"), "{f}");
+    }
+    let local4 = sweep_done(&app, friction_spec("local_friction", 4.0)).await;
+    let envelope4 = sweep_done(&app, friction_spec("failure_envelope", 4.0)).await;
+    // Newer, but another material: the old rule ("the newest") would have taken it.
+    let local2 = sweep_done(&app, friction_spec("local_friction", 2.0)).await;
+    let slope = |id: i64, name: &'static str| {
+        let app = &app;
+        async move {
+            let (_, fits) = app.get(&format!("/api/sweeps/{id}/fits")).await;
+            fits["fits"].as_array().unwrap().iter().find(|f| f["name"] == name).unwrap()["value"].as_f64().unwrap()
+        }
+    };
+    let (_, fits) = app.get(&format!("/api/sweeps/{slip}/fits")).await;
+    let (phi, phi0) = (friction(&fits, "phi"), friction(&fits, "phi0"));
+    assert_eq!((phi["source"].as_str(), phi["sweep"]["id"].as_i64()), (Some("sweep"), Some(envelope4)), "{phi}");
+    assert_eq!((phi0["source"].as_str(), phi0["sweep"]["id"].as_i64()), (Some("sweep"), Some(local4)), "{phi0}");
+    assert_eq!(phi["sweep"]["B"], json!([4.0]));
+    assert_eq!(phi["sweep"]["L"], json!([16]), "{phi}");
+    assert!(phi["reason"].as_str().unwrap().contains("same L"), "{phi}");
+    assert_eq!(used(&fits, "phi_per_alpha"), slope(envelope4, "dphi_dalpha").await);
+    assert_eq!(used(&fits, "phi0_per_alpha"), slope(local4, "dphi0_dalpha").await);
+    // The figure says it under the plot, in JSON and in the SVG.
+    let (_, figure) = app.get(&format!("/api/sweeps/{slip}/figure.json")).await;
+    let notes = figure["notes"].as_array().unwrap();
+    assert!(notes[0].as_str().unwrap().contains(&format!("#{envelope4}")), "{notes:?}");
+    assert!(notes[1].as_str().unwrap().contains(&format!("#{local4}")), "{notes:?}");
+    let (_, svg) = app.send_raw("GET", &format!("/api/sweeps/{slip}/figure.svg"), None).await;
+    assert!(String::from_utf8(svg).unwrap().contains(&format!("from #{local4} ")));
+    // The paper's values on request; a sweep pinned by the user, its other B said.
+    let (_, fits) = app.get(&format!("/api/sweeps/{slip}/fits?friction=paper")).await;
+    assert_eq!((friction(&fits, "phi")["source"].as_str(), used(&fits, "phi0_per_alpha")), (Some("paper"), 1.1));
+    let (_, fits) = app.get(&format!("/api/sweeps/{slip}/fits?phi0_sweep={local2}")).await;
+    let phi0 = friction(&fits, "phi0");
+    assert_eq!(phi0["sweep"]["id"].as_i64(), Some(local2));
+    assert!(phi0["reason"].as_str().unwrap().contains("B = 2"), "{phi0}");
+    assert_eq!(used(&fits, "phi0_per_alpha"), slope(local2, "dphi0_dalpha").await);
+    // Refusals name the parameter and what it allows.
+    for (query, field) in [
+        (format!("phi_sweep={local4}"), "phi_sweep"),
+        ("phi_sweep=999".into(), "phi_sweep"),
+        ("friction=newest".into(), "friction"),
+        ("frictoin=paper".into(), "frictoin"),
+    ] {
+        let (status, body) = app.get(&format!("/api/sweeps/{slip}/fits?{query}")).await;
+        assert!(status.is_client_error(), "{query}: {status} {body}");
+        assert_eq!(body["field"], field, "{query}: {body}");
+        assert!(body["allowed"].is_string(), "{body}");
+    }
+    // Other scenes have no `friction`.
+    let (_, fits) = app.get(&format!("/api/sweeps/{local4}/fits")).await;
+    assert!(fits.get("friction").is_none());
+}
