@@ -195,15 +195,19 @@ fn cell(v: &Value) -> String {
          description = "One row per point (the module doc of `export.rs` lists the columns)",
          content_type = "text/csv", body = String)))]
 async fn csv_results(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
-    let id = parse_id("sweep", &id)?;
-    let table = table(&state, id).await?;
+    let body = results_csv(&state, parse_id("sweep", &id)?).await?;
+    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], body).into_response())
+}
+
+/// The bytes of the sweep's `results.csv` (also the bundle's).
+pub async fn results_csv(state: &AppState, sweep_id: i64) -> Result<Vec<u8>, ApiError> {
+    let table = table(state, sweep_id).await?;
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(&table.columns).map_err(anyhow::Error::from)?;
     for row in &table.rows {
         w.write_record(row.iter().map(cell)).map_err(anyhow::Error::from)?;
     }
-    let body = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
-    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], body).into_response())
+    Ok(w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?)
 }
 
 #[utoipa::path(get, path = "/api/sweeps/{id}/results.json", tag = "sweeps",

@@ -124,12 +124,16 @@ fn fit_json(f: &FitRow) -> Value {
     params(("id" = i64, Path, description = "The sweep's id")),
     responses((status = 200, description = "The sweep's fits, from its done points", body = Object)))]
 async fn fits_json(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Value>, ApiError> {
-    let id = parse_id("sweep", &id)?;
-    let (scene, points, fits) = compute(&state, id, false).await?;
-    Ok(Json(json!({
-        "sweep_id": id, "scene": scene.name(), "done_points": points.len(),
+    Ok(Json(fits_value(&state, parse_id("sweep", &id)?).await?))
+}
+
+/// What `/fits` answers (also the bundle's `fits.json`).
+pub async fn fits_value(state: &AppState, sweep_id: i64) -> Result<Value, ApiError> {
+    let (scene, points, fits) = compute(state, sweep_id, false).await?;
+    Ok(json!({
+        "sweep_id": sweep_id, "scene": scene.name(), "done_points": points.len(),
         "fits": fits.iter().map(fit_json).collect::<Vec<_>>(),
-    })))
+    }))
 }
 
 fn cell(v: Option<f64>) -> String {
@@ -149,9 +153,9 @@ async fn fits_csv(State(state): State<AppState>, Path(id): Path<String>) -> Resu
     Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], text).into_response())
 }
 
-async fn figure(state: &AppState, id: &str) -> Result<Figure, ApiError> {
-    let id = parse_id("sweep", id)?;
-    let (scene, points, fits) = compute(state, id, true).await?;
+/// The sweep's figure (`figure.svg` draws it; so does the bundle's).
+pub async fn figure(state: &AppState, sweep_id: i64) -> Result<Figure, ApiError> {
+    let (scene, points, fits) = compute(state, sweep_id, true).await?;
     Ok(scenes::figure(scene, &points, &fits))
 }
 
@@ -161,7 +165,7 @@ async fn figure(state: &AppState, id: &str) -> Result<Figure, ApiError> {
         ticks), layers of points (x, y, error, point id) and lines (fits, theory), colours and legend labels; \
         `figure.svg` draws the same", body = Object)))]
 async fn figure_json(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Figure>, ApiError> {
-    Ok(Json(figure(&state, &id).await?))
+    Ok(Json(figure(&state, parse_id("sweep", &id)?).await?))
 }
 
 #[utoipa::path(get, path = "/api/sweeps/{id}/figure.svg", tag = "sweeps",
@@ -170,7 +174,7 @@ async fn figure_json(State(state): State<AppState>, Path(id): Path<String>) -> R
         (status = 200, description = "The scene's figure with fits and theory lines",
          content_type = "image/svg+xml", body = String)))]
 async fn figure_svg(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
-    let svg = figure(&state, &id).await?.svg();
+    let svg = figure(&state, parse_id("sweep", &id)?).await?.svg();
     Ok(([(header::CONTENT_TYPE, "image/svg+xml")], svg).into_response())
 }
 
@@ -178,7 +182,7 @@ async fn figure_svg(State(state): State<AppState>, Path(id): Path<String>) -> Re
     params(("id" = i64, Path, description = "The sweep's id")),
     responses((status = 200, description = "`figure.svg` as a PNG", content_type = "image/png", body = [u8])))]
 async fn figure_png(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
-    let svg = figure(&state, &id).await?.svg();
+    let svg = figure(&state, parse_id("sweep", &id)?).await?.svg();
     let png = tokio::task::spawn_blocking(move || plot::rasterize(&svg)).await.map_err(anyhow::Error::from)??;
     Ok(([(header::CONTENT_TYPE, "image/png")], png).into_response())
 }

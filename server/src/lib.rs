@@ -5,6 +5,7 @@
 //! [`serve`] is what the binary runs: open the database, listen, spawn local workers.
 
 pub mod auth;
+pub mod bundle;
 pub mod colormap;
 pub mod config;
 pub mod dashboard;
@@ -92,6 +93,7 @@ pub fn routes(config: &Config) -> Routes {
         .get("/healthz", healthz)
         .merge(sweeps::routes().body_limit(config.max_spec_bytes()))
         .merge(export::routes())
+        .merge(bundle::routes())
         .merge(fits::routes())
         .merge(points::routes())
         .merge(schema::routes())

@@ -21,7 +21,9 @@ use crate::auth::{need, Need};
 use crate::error::ErrorBody;
 use crate::routes::Routes;
 use crate::token_kind::TokenKind;
-use crate::{dashboard, events, export, extend, fits, lease, metrics, points, schema, snapshots, states, sweeps};
+use crate::{
+    bundle, dashboard, events, export, extend, fits, lease, metrics, points, schema, snapshots, states, sweeps,
+};
 
 /// Every documented handler. A route's handler is listed here once it has its attribute.
 #[derive(OpenApi)]
@@ -38,6 +40,7 @@ use crate::{dashboard, events, export, extend, fits, lease, metrics, points, sch
         dashboard::asset, dashboard::examples, dashboard::example,
         sweeps::create, sweeps::list, sweeps::show, sweeps::cancel, sweeps::points,
         export::csv_results, export::json_results,
+        bundle::series_csv, bundle::bundle_zip,
         fits::fits_json, fits::fits_csv, fits::figure_json, fits::figure_svg, fits::figure_png,
         points::show, points::series_csv, points::map,
         extend::extend,

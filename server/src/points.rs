@@ -1,4 +1,5 @@
-//! Points: their status and result, their time series (live while they run), their maps.
+//! Points: their status and result, their time series (live while they run; the rows are also
+//! what a sweep's `series.csv` joins), their maps.
 
 use axum::extract::{Path, Query, State};
 use axum::http::header;
@@ -6,6 +7,7 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
 use serde_json::{json, Value};
+use sqlx::SqlitePool;
 use yieldsweep_core::observe::{SeriesRow, SERIES_COLUMNS};
 use yieldsweep_core::outcome::FieldMap;
 
@@ -97,28 +99,39 @@ async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
          content_type = "text/csv", body = String)))]
 async fn series_csv(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let id = parse_id("point", &id)?;
+    let rows = series_rows(&state.db.read, id).await?.ok_or_else(|| ApiError::not_found("point", id))?;
+    let mut text = SERIES_COLUMNS.join(",");
+    text.push('\n');
+    for row in &rows {
+        text.push_str(&series_line(row));
+        text.push('\n');
+    }
+    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], text).into_response())
+}
+
+/// A point's series rows: the full series once done, the rows heartbeats brought so far while
+/// it runs; `None` when there is no such point.
+pub async fn series_rows(db: &SqlitePool, id: i64) -> Result<Option<Vec<SeriesRow>>, ApiError> {
     let stored: Option<(Option<String>,)> =
-        sqlx::query_as("SELECT series_json FROM points WHERE id = ?").bind(id).fetch_optional(&state.db.read).await?;
-    let (series,) = stored.ok_or_else(|| ApiError::not_found("point", id))?;
-    let rows: Vec<SeriesRow> = match series {
+        sqlx::query_as("SELECT series_json FROM points WHERE id = ?").bind(id).fetch_optional(db).await?;
+    let Some((series,)) = stored else { return Ok(None) };
+    let rows = match series {
         Some(s) => serde_json::from_str(&s).map_err(anyhow::Error::from)?,
         None => {
             let partial: Vec<(String,)> =
                 sqlx::query_as("SELECT row_json FROM partial_series WHERE point_id = ? ORDER BY seq")
                     .bind(id)
-                    .fetch_all(&state.db.read)
+                    .fetch_all(db)
                     .await?;
             partial.iter().map(|(r,)| serde_json::from_str(r)).collect::<Result<_, _>>().map_err(anyhow::Error::from)?
         }
     };
-    let mut text = SERIES_COLUMNS.join(",");
-    text.push('\n');
-    for row in rows {
-        let cells: Vec<String> = row.values().iter().map(f64::to_string).collect();
-        text.push_str(&cells.join(","));
-        text.push('\n');
-    }
-    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], text).into_response())
+    Ok(Some(rows))
+}
+
+/// A series row as a CSV line (no newline): its values in [`SERIES_COLUMNS`] order.
+pub fn series_line(row: &SeriesRow) -> String {
+    row.values().iter().map(f64::to_string).collect::<Vec<_>>().join(",")
 }
 
 #[derive(Debug, Deserialize)]

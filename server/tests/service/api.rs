@@ -220,6 +220,8 @@ async fn unknown_ids_are_404() {
         "/api/sweeps/x",
         "/api/sweeps/9/points",
         "/api/sweeps/9/results.csv",
+        "/api/sweeps/9/series.csv",
+        "/api/sweeps/9/bundle.zip",
         "/api/points/9",
         "/api/points/9/series.csv",
     ] {

@@ -1,9 +1,10 @@
 //! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
-//! `chains`, `extend`, `fits`, `metrics`), access control (`auth`), sweep specs fuzzed (`fuzz`), and the real
-//! binaries across processes (`processes`).
+//! `chains`, `extend`, `fits`, `metrics`, `bundle`), access control (`auth`), sweep specs fuzzed
+//! (`fuzz`), and the real binaries across processes (`processes`).
 
 mod api;
 mod auth;
+mod bundle;
 mod chains;
 mod extend;
 mod fits;
