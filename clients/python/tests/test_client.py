@@ -1,0 +1,222 @@
+"""The client against a real server: the release `yieldsweep-server` with two local workers on a
+temporary data directory, a small sweep of one-site points and one small lattice point with a
+map, and every method's answer checked against the raw HTTP reply it comes from. Each test runs
+with pandas and numpy when they are installed, and again with the client told they are not.
+
+The server binary: `$YIELDSWEEP_SERVER_BIN`, else `target/release/yieldsweep-server` under
+`$CARGO_TARGET_DIR` or the repository; its logs are shown when `YIELDSWEEP_LOG` is set. Run:
+`python3 -m unittest discover -s clients/python/tests`.
+"""
+
+import io
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+import urllib.request
+import zipfile
+from unittest import mock
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from yieldsweep_client import ApiError, Client  # noqa: E402
+from yieldsweep_client import client as client_module  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+
+ONE_SITE = {
+    "name": "client one-site",
+    "base": {"model": "one_site", "window_strain": 20, "transient_strain": 5, "series_points": 20},
+    "axes": {"alpha": [0.0, 0.3], "gd": [0.1, 1.0]},
+}
+LATTICE = {
+    "name": "client lattice",
+    "base": {"model": "lattice", "L": 8, "window_strain": 0.2, "transient_strain": 0.1, "maps": ["e1"],
+             "series_points": 10},
+}
+
+
+def server_binary():
+    given = os.environ.get("YIELDSWEEP_SERVER_BIN")
+    if given:
+        return given
+    target = os.environ.get("CARGO_TARGET_DIR") or os.path.join(ROOT, "target")
+    return os.path.join(target, "release", "yieldsweep-server")
+
+
+class Server:
+    """The release server on 127.0.0.1 (a free port), tokens of its own, two local workers."""
+
+    def __init__(self):
+        self.data = tempfile.TemporaryDirectory(prefix="yieldsweep-client-")
+        self.token = "client-test-api-" + os.urandom(16).hex()
+        env = dict(os.environ, YIELDSWEEP_API_TOKEN=self.token,
+                   YIELDSWEEP_WORKER_TOKEN="client-test-worker-" + os.urandom(16).hex())
+        self.process = subprocess.Popen(
+            [server_binary(), "--bind", "127.0.0.1:0", "--data-dir", self.data.name, "--workers", "2"],
+            stdout=subprocess.PIPE, stderr=None if os.environ.get("YIELDSWEEP_LOG") else subprocess.DEVNULL,
+            text=True, env=env)
+        self.url = None
+        for line in self.process.stdout:
+            if " listening on " in line:
+                self.url = line.split(" on ")[1].split(" ")[0]
+                break
+        if self.url is None:
+            raise RuntimeError("the server exited before printing its URL")
+
+    def raw(self, path):
+        """The bytes of a GET, as curl would see them."""
+        request = urllib.request.Request(self.url + path, headers={"authorization": f"Bearer {self.token}"})
+        with urllib.request.urlopen(request, timeout=60) as reply:
+            return reply.read()
+
+    def stop(self):
+        self.process.terminate()
+        self.process.wait(timeout=30)
+        self.process.stdout.close()
+        self.data.cleanup()
+
+
+def setUpModule():
+    global SERVER, CLIENT, ONE_SITE_ID, LATTICE_ID
+    SERVER = Server()
+    CLIENT = Client(SERVER.url, token=SERVER.token)
+    ONE_SITE_ID = CLIENT.submit(ONE_SITE)["id"]
+    LATTICE_ID = CLIENT.submit(LATTICE)["id"]
+    for sweep in (ONE_SITE_ID, LATTICE_ID):
+        assert CLIENT.wait(sweep, poll=0.2, timeout=120)["status"] == "done"
+
+
+def tearDownModule():
+    SERVER.stop()
+
+
+class ClientTests(unittest.TestCase):
+    """With whatever of pandas and numpy is installed."""
+
+    def rows(self, table):
+        """A table's rows as dicts, whether the client gave a DataFrame or a list."""
+        if isinstance(table, list):
+            return table
+        return [{k: (None if v != v else v) for k, v in row.items()} for row in table.to_dict("records")]
+
+    def test_submit_dry_run_writes_nothing(self):
+        before = len(json.loads(SERVER.raw("/api/sweeps")))
+        plan = CLIENT.submit(ONE_SITE, dry_run=True)
+        self.assertTrue(plan["dry_run"])
+        self.assertEqual(plan["total"], 4)
+        self.assertTrue(all(p["stored"] == "done" for p in plan["points"]), plan)
+        self.assertEqual(len(json.loads(SERVER.raw("/api/sweeps"))), before)
+
+    def test_results_are_the_servers_rows(self):
+        raw = json.loads(SERVER.raw(f"/api/sweeps/{ONE_SITE_ID}/results.json"))
+        rows = self.rows(CLIENT.results(ONE_SITE_ID))
+        self.assertEqual(len(rows), 4)
+        for mine, theirs in zip(rows, raw):
+            self.assertEqual(set(mine), set(theirs))
+            for column in ("point_id", "alpha", "gd", "sigma", "sigma_err", "e1", "status"):
+                self.assertEqual(mine[column], theirs[column], column)
+        if client_module.pandas is not None:
+            header = SERVER.raw(f"/api/sweeps/{ONE_SITE_ID}/results.csv").decode().splitlines()[0].split(",")
+            self.assertEqual(list(CLIENT.results(ONE_SITE_ID).columns), header, "the CSV's column order")
+
+    def test_series_is_every_points_series_with_its_id(self):
+        rows = self.rows(CLIENT.series(ONE_SITE_ID))
+        self.assertEqual(list(rows[0]), ["point_id", "t", "strain", "stress", "e1", "e3", "energy", "plastic_events"])
+        points = [p["id"] for p in json.loads(SERVER.raw(f"/api/sweeps/{ONE_SITE_ID}/points"))]
+        self.assertEqual(sorted({r["point_id"] for r in rows}), sorted(points))
+        for point in points:
+            own = SERVER.raw(f"/api/points/{point}/series.csv").decode().splitlines()[1:]
+            mine = [r for r in rows if r["point_id"] == point]
+            self.assertEqual(len(mine), len(own))
+            self.assertGreater(len(own), 5)
+            for row, line in zip(mine, own):
+                self.assertEqual([float(row[k]) for k in list(row)[1:]], [float(x) for x in line.split(",")])
+
+    def test_fits_are_the_servers(self):
+        self.assertEqual(CLIENT.fits(ONE_SITE_ID), json.loads(SERVER.raw(f"/api/sweeps/{ONE_SITE_ID}/fits")))
+
+    def test_maps_are_the_stored_arrays(self):
+        (point,) = json.loads(SERVER.raw(f"/api/sweeps/{LATTICE_ID}/points"))
+        if client_module.numpy is None:
+            with self.assertRaisesRegex(ImportError, "needs numpy"):
+                CLIENT.maps(point["id"])
+            return
+        maps = CLIENT.maps(point["id"])
+        self.assertEqual(list(maps), ["e1"])
+        self.assertEqual(maps["e1"].shape, (8, 8))
+        self.assertEqual(maps["e1"].dtype.name, "float64")
+        raw = client_module.numpy.load(io.BytesIO(SERVER.raw(f"/api/points/{point['id']}/maps/e1.npy")))
+        self.assertTrue((maps["e1"] == raw).all())
+
+    def test_bundle_holds_the_routes_bytes(self):
+        with tempfile.TemporaryDirectory() as out:
+            path = CLIENT.bundle(LATTICE_ID, os.path.join(out, "sweep.zip"))
+            with zipfile.ZipFile(path) as z:
+                self.assertIsNone(z.testzip())
+                (point,) = json.loads(SERVER.raw(f"/api/sweeps/{LATTICE_ID}/points"))
+                self.assertEqual(z.namelist(), [
+                    "README.txt", "spec.json", "results.csv", "fits.json", "series.csv",
+                    f"maps/{point['id']}_e1.npy", "provenance.json", "figure.svg"])
+                self.assertEqual(z.read("results.csv"), SERVER.raw(f"/api/sweeps/{LATTICE_ID}/results.csv"))
+                self.assertEqual(z.read("series.csv"), SERVER.raw(f"/api/sweeps/{LATTICE_ID}/series.csv"))
+                self.assertEqual(z.read(f"maps/{point['id']}_e1.npy"), SERVER.raw(f"/api/points/{point['id']}/maps/e1.npy"))
+                self.assertEqual(json.loads(z.read("fits.json")), CLIENT.fits(LATTICE_ID))
+                self.assertEqual(z.read("figure.svg"), SERVER.raw(f"/api/sweeps/{LATTICE_ID}/figure.svg"))
+                self.assertEqual(json.loads(z.read("spec.json"))["base"], LATTICE["base"])
+                provenance = json.loads(z.read("provenance.json"))
+                self.assertEqual(provenance["points"], [
+                    {"point_id": point["id"], "key": CLIENT.point(point["id"])["key"],
+                     "solver_version": provenance["solver_version"]}])
+                for name in z.namelist()[1:]:
+                    self.assertIn(name.split("/")[0], z.read("README.txt").decode(), "README names it")
+
+    def test_refusals_carry_the_servers_error(self):
+        bad = dict(ONE_SITE, axes={"gd": [0.1, -1]})
+        with self.assertRaises(ApiError) as refused:
+            CLIENT.submit(bad)
+        self.assertEqual((refused.exception.status, refused.exception.field), (422, "axes.gd[1]"))
+        self.assertTrue(refused.exception.allowed)
+        with self.assertRaises(ApiError) as unknown:
+            CLIENT.sweep(999)
+        self.assertEqual(unknown.exception.status, 404)
+        with mock.patch.dict(os.environ, {"YIELDSWEEP_TOKEN": ""}):
+            with self.assertRaises(ApiError) as anonymous:
+                Client(SERVER.url).submit(ONE_SITE)
+        self.assertEqual((anonymous.exception.status, anonymous.exception.field), (401, "authorization"))
+
+    def test_the_token_comes_from_the_environment(self):
+        with mock.patch.dict(os.environ, {"YIELDSWEEP_TOKEN": SERVER.token}):
+            self.assertEqual(Client(SERVER.url).submit(ONE_SITE)["reused"], 4)
+
+    def test_wait_draws_a_progress_bar_on_a_terminal_only(self):
+        class Terminal(io.StringIO):
+            def isatty(self):
+                return True
+
+        for stream, drawn in ((Terminal(), True), (io.StringIO(), False)):
+            with mock.patch.object(sys, "stderr", stream):
+                CLIENT.wait(ONE_SITE_ID)
+            self.assertEqual("100%  4/4 done" in stream.getvalue(), drawn, stream.getvalue())
+
+
+class WithoutPandasOrNumpy(ClientTests):
+    """The same, with the client told pandas and numpy are missing."""
+
+    def setUp(self):
+        for name in ("pandas", "numpy"):
+            patch = mock.patch.object(client_module, name, None)
+            patch.start()
+            self.addCleanup(patch.stop)
+
+    def test_tables_are_lists_of_dicts(self):
+        self.assertIsInstance(CLIENT.results(ONE_SITE_ID), list)
+        series = CLIENT.series(ONE_SITE_ID)
+        self.assertIsInstance(series[0]["point_id"], int)
+        self.assertIsInstance(series[0]["stress"], float)
+
+
+if __name__ == "__main__":
+    unittest.main()

@@ -1,0 +1,15 @@
+"""A client for the yieldsweep sweep service, for notebooks and scripts.
+
+    from yieldsweep_client import Client
+    ys = Client("http://127.0.0.1:8080", token=open("data/api.token").read().strip())
+    sweep = ys.submit({"base": {"model": "one_site"}, "axes": {"alpha": [0, 0.25, 0.5]}})
+    ys.wait(sweep["id"])
+    ys.results(sweep["id"])
+
+Standard library only; with pandas installed, tables are DataFrames (else lists of dicts), and
+maps need numpy.
+"""
+
+from .client import ApiError, Client
+
+__all__ = ["ApiError", "Client"]
