@@ -120,16 +120,20 @@ async fn fits_json(
     Query(query): Query<HashMap<String, String>>,
 ) -> Result<Json<Value>, ApiError> {
     let choice = Choice::from_query(&query)?;
-    let id = parse_id("sweep", &id)?;
-    let c = compute(&state, id, false, &choice).await?;
+    Ok(Json(fits_value(&state, parse_id("sweep", &id)?, &choice).await?))
+}
+
+/// What `/fits` answers (also the bundle's `fits.json`).
+pub async fn fits_value(state: &AppState, sweep_id: i64, choice: &Choice) -> Result<Value, ApiError> {
+    let c = compute(state, sweep_id, false, choice).await?;
     let mut body = json!({
-        "sweep_id": id, "scene": c.scene.name(), "done_points": c.points.len(),
+        "sweep_id": sweep_id, "scene": c.scene.name(), "done_points": c.points.len(),
         "fits": c.fits.iter().map(fit_json).collect::<Vec<_>>(),
     });
     if let Some(f) = &c.friction {
         body["friction"] = f.json();
     }
-    Ok(Json(body))
+    Ok(body)
 }
 
 fn cell(v: Option<f64>) -> String {
@@ -154,10 +158,9 @@ async fn fits_csv(
     Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], text).into_response())
 }
 
-async fn figure(state: &AppState, id: &str, query: &HashMap<String, String>) -> Result<Figure, ApiError> {
-    let choice = Choice::from_query(query)?;
-    let id = parse_id("sweep", id)?;
-    let c = compute(state, id, true, &choice).await?;
+/// The sweep's figure (`figure.svg` draws it; so does the bundle's).
+pub async fn figure(state: &AppState, sweep_id: i64, choice: &Choice) -> Result<Figure, ApiError> {
+    let c = compute(state, sweep_id, true, choice).await?;
     let mut figure = scenes::figure(c.scene, &c.points, &c.fits);
     if let Some(f) = &c.friction {
         figure.notes = vec![f.phi.caption(), f.phi0.caption()];
@@ -190,7 +193,7 @@ async fn figure_json(
     Path(id): Path<String>,
     Query(query): Query<HashMap<String, String>>,
 ) -> Result<Json<Figure>, ApiError> {
-    Ok(Json(figure(&state, &id, &query).await?))
+    Ok(Json(figure(&state, parse_id("sweep", &id)?, &Choice::from_query(&query)?).await?))
 }
 
 #[utoipa::path(get, path = "/api/sweeps/{id}/figure.svg", tag = "sweeps",
@@ -203,7 +206,7 @@ async fn figure_svg(
     Path(id): Path<String>,
     Query(query): Query<HashMap<String, String>>,
 ) -> Result<Response, ApiError> {
-    let svg = figure(&state, &id, &query).await?.svg();
+    let svg = figure(&state, parse_id("sweep", &id)?, &Choice::from_query(&query)?).await?.svg();
     Ok(([(header::CONTENT_TYPE, "image/svg+xml")], svg).into_response())
 }
 
@@ -215,7 +218,7 @@ async fn figure_png(
     Path(id): Path<String>,
     Query(query): Query<HashMap<String, String>>,
 ) -> Result<Response, ApiError> {
-    let svg = figure(&state, &id, &query).await?.svg();
+    let svg = figure(&state, parse_id("sweep", &id)?, &Choice::from_query(&query)?).await?.svg();
     let png = tokio::task::spawn_blocking(move || plot::rasterize(&svg)).await.map_err(anyhow::Error::from)??;
     Ok(([(header::CONTENT_TYPE, "image/png")], png).into_response())
 }
