@@ -1087,6 +1087,32 @@ impl Point {
         self.cost(|p| p.first_run)
     }
 
+    /// Site-steps of one step of the point (sites x force evaluations x replicas; 0 for the
+    /// quasi-static local friction): a finished point took its outcome's `steps` times this.
+    pub fn site_steps_per_step(&self) -> f64 {
+        let lattice = |params: &LatticeParams, replicas: u32| {
+            (params.size.sites() as u64 * params.integrator.stages()) as f64 * f64::from(replicas)
+        };
+        match &self.run {
+            PointRun::LocalYield { .. } => 0.0,
+            PointRun::OneSite { params, .. } => params.integrator.stages() as f64,
+            PointRun::Lattice { params, protocol, .. } | PointRun::Slip { params, protocol, .. } => {
+                lattice(params, protocol.replicas)
+            }
+            PointRun::Annealed { params, .. } => lattice(params, 1),
+        }
+    }
+
+    /// The precision a lattice point computes in; `None` for the one-site model and local friction.
+    pub fn lattice_precision(&self) -> Option<Precision> {
+        match &self.run {
+            PointRun::OneSite { .. } | PointRun::LocalYield { .. } => None,
+            PointRun::Lattice { params, .. } | PointRun::Slip { params, .. } | PointRun::Annealed { params, .. } => {
+                Some(params.precision)
+            }
+        }
+    }
+
     /// The cost when a search runs for `searched(protocol)`.
     fn cost(&self, searched: impl Fn(&Protocol) -> Span) -> f64 {
         let time = |sp: Span, drive: Drive| match (sp, drive) {
