@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use clap::{Parser, ValueEnum};
 
 use crate::auth::Secret;
+use crate::body_limit::BodyLimit;
 
 /// `yieldsweep-server`: the sweep service (REST API, SQLite, leases, local workers).
 #[derive(Debug, Clone, Parser)]
@@ -98,8 +99,19 @@ impl Config {
         (self.lease_seconds * 1000.0).round() as i64
     }
 
-    pub fn max_spec_bytes(&self) -> usize {
-        self.max_spec_kib * 1024
+    /// The limit of a sweep spec (`--max-spec-kib`).
+    pub fn spec_limit(&self) -> BodyLimit {
+        BodyLimit::kib(self.max_spec_kib, "--max-spec-kib")
+    }
+
+    /// The limit of any other body (`--max-body-mib`).
+    pub fn body_limit(&self) -> BodyLimit {
+        BodyLimit::mib(self.max_body_mib, "--max-body-mib")
+    }
+
+    /// The limit of a worker's snapshot and state uploads (`--max-snapshot-mib`).
+    pub fn upload_limit(&self) -> BodyLimit {
+        BodyLimit::mib(self.max_snapshot_mib, "--max-snapshot-mib")
     }
 
     pub fn database_path(&self) -> PathBuf {

@@ -40,6 +40,9 @@ pub enum ApiError {
     /// is not there.
     #[error("{0}")]
     Absent(String),
+    /// A request body over its route's limit (named with its flag); nothing was read past it.
+    #[error("the request body is over the limit of {0}")]
+    TooLarge(String),
     /// A worker report under a lease that is not the point's current one.
     #[error("{0}")]
     ForeignLease(String),
@@ -67,6 +70,7 @@ impl ApiError {
             ApiError::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
             ApiError::NotFound { .. } | ApiError::Absent(_) => StatusCode::NOT_FOUND,
+            ApiError::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::ForeignLease(_) => StatusCode::CONFLICT,
             ApiError::ExpiredLease(_) => StatusCode::GONE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
@@ -81,6 +85,10 @@ impl IntoResponse for ApiError {
             ApiError::Invalid(e) => ErrorBody {
                 error: e.to_string(),
                 bad: Some(BadField { field: e.field.clone(), allowed: e.allowed.clone() }),
+            },
+            ApiError::TooLarge(limit) => ErrorBody {
+                error: self.to_string(),
+                bad: Some(BadField { field: "body".into(), allowed: Some(format!("at most {limit}")) }),
             },
             ApiError::Internal(e) => {
                 tracing::error!(error = format!("{e:#}"), "internal error");

@@ -153,7 +153,8 @@ pub struct SpecError {
     pub field: String,
     pub reason: String,
     pub allowed: Option<String>,
-    /// The body was not JSON at all (400 rather than 422).
+    /// The request is malformed, not its spec: a body that is not JSON at all, a query
+    /// parameter the route does not take (400 rather than 422).
     pub malformed: bool,
 }
 
@@ -165,6 +166,11 @@ impl SpecError {
     /// A bad query parameter.
     pub fn query(field: &str, reason: impl Into<String>, allowed: &str) -> Self {
         SpecError::new(field, reason).allowed(allowed)
+    }
+
+    /// A query parameter the route does not take: the request is malformed, not its spec (400).
+    pub fn malformed(field: &str, reason: impl Into<String>, allowed: &str) -> Self {
+        SpecError { malformed: true, ..SpecError::query(field, reason, allowed) }
     }
 
     fn allowed(mut self, allowed: impl Into<String>) -> Self {

@@ -5,6 +5,7 @@
 //! [`serve`] is what the binary runs: open the database, listen, spawn local workers.
 
 pub mod auth;
+pub mod body_limit;
 pub mod colormap;
 pub mod config;
 pub mod dashboard;
@@ -20,6 +21,7 @@ pub mod local_workers;
 pub mod metrics;
 pub mod openapi;
 pub mod points;
+pub mod query;
 pub mod routes;
 pub mod schema;
 pub mod snapshots;
@@ -31,9 +33,8 @@ pub mod token_kind;
 use std::sync::Arc;
 
 use anyhow::Context;
-use axum::extract::DefaultBodyLimit;
 use axum::http::Request;
-use axum::middleware::from_fn_with_state;
+use axum::middleware::{from_fn, from_fn_with_state};
 use axum::Router;
 use tower_http::trace::TraceLayer;
 
@@ -86,18 +87,18 @@ impl AppState {
 /// the body limits of their own: `--max-spec-kib` for the sweeps API, `--max-snapshot-mib` for
 /// the worker's uploads.
 pub fn routes(config: &Config) -> Routes {
-    let upload_limit = config.max_snapshot_mib * 1024 * 1024;
+    let upload_limit = config.upload_limit();
     Routes::new()
         .merge(dashboard::routes())
         .get("/healthz", healthz)
-        .merge(sweeps::routes().body_limit(config.max_spec_bytes()))
+        .merge(sweeps::routes().body_limit(config.spec_limit()))
         .merge(export::routes())
         .merge(fits::routes())
         .merge(points::routes())
         .merge(schema::routes())
         .merge(extend::routes())
         .merge(lease::routes())
-        .merge(snapshots::routes(upload_limit))
+        .merge(snapshots::routes(upload_limit.clone()))
         .merge(states::routes(upload_limit))
         .merge(events::routes())
         .merge(metrics::routes())
@@ -112,15 +113,17 @@ async fn healthz() -> &'static str {
 
 /// The whole HTTP app: [`routes`], and for every request, outermost first: the response counter
 /// of `/metrics`, the request log (path only: a query may hold the event stream's token), the
-/// token guard (`auth::guard`, before any body is read), then the body limits: the routes' own,
-/// `--max-body-mib` for the rest (worker results carry series and maps).
+/// token guard (`auth::guard`, before any body is read), the body limits (the routes' own,
+/// `--max-body-mib` for the rest: worker results carry series and maps; over one, a JSON 413),
+/// then the query guard (`query::guard`: a parameter the route does not declare is a 400).
 pub fn app(state: AppState) -> Router {
-    let body_limit = state.config.max_body_mib * 1024 * 1024;
     let trace = TraceLayer::new_for_http()
         .make_span_with(|r: &Request<_>| tracing::info_span!("http", method = %r.method(), path = r.uri().path()));
-    routes(&state.config)
-        .into_router()
-        .layer(DefaultBodyLimit::max(body_limit))
+    let router = routes(&state.config).into_router().layer(from_fn(query::guard));
+    state
+        .config
+        .body_limit()
+        .apply(router)
         .layer(from_fn_with_state(state.clone(), auth::guard))
         .layer(trace)
         .layer(from_fn_with_state(state.clone(), metrics::count_responses))

@@ -2,12 +2,12 @@
 //! path: the list is what the OpenAPI document is checked against (`openapi`'s coverage test),
 //! so a route cannot be added without the test seeing it.
 
-use axum::extract::DefaultBodyLimit;
 use axum::handler::Handler;
 use axum::http::Method;
 use axum::routing::{on, MethodFilter};
 use axum::Router;
 
+use crate::body_limit::BodyLimit;
 use crate::AppState;
 
 /// A router that knows its routes. It has no way to add a route it does not list.
@@ -54,9 +54,9 @@ impl Routes {
         self
     }
 
-    /// The routes so far take bodies of at most `bytes`.
-    pub fn body_limit(mut self, bytes: usize) -> Routes {
-        self.router = self.router.layer(DefaultBodyLimit::max(bytes));
+    /// The routes so far take bodies of at most `limit` (a larger one: 413 naming it).
+    pub fn body_limit(mut self, limit: BodyLimit) -> Routes {
+        self.router = limit.apply(self.router);
         self
     }
 

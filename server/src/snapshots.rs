@@ -20,6 +20,7 @@ use sqlx::SqliteConnection;
 use yieldsweep_core::spec::PointSpec;
 use yieldsweep_protocol::{LeaseQuery, SnapshotInfo, SnapshotKept, SnapshotQuery};
 
+use crate::body_limit::BodyLimit;
 use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::expand::SpecError;
@@ -27,7 +28,7 @@ use crate::lease::open_report;
 use crate::routes::Routes;
 use crate::AppState;
 
-pub fn routes(max_bytes: usize) -> Routes {
+pub fn routes(max_bytes: BodyLimit) -> Routes {
     Routes::new()
         .put("/api/worker/points/{id}/snapshot", upload)
         .get("/api/worker/points/{id}/snapshot", download)

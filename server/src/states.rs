@@ -23,6 +23,7 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 use yieldsweep_protocol::{LeaseQuery, StateKept};
 
+use crate::body_limit::BodyLimit;
 use crate::error::ApiError;
 use crate::expand::SpecError;
 use crate::lease::open_report;
@@ -31,7 +32,7 @@ use crate::status::PointStatus;
 use crate::sweeps::parse_id;
 use crate::AppState;
 
-pub fn routes(max_bytes: usize) -> Routes {
+pub fn routes(max_bytes: BodyLimit) -> Routes {
     Routes::new()
         .put("/api/worker/points/{id}/state", upload_final_state)
         .put("/api/worker/points/{id}/end-state", upload_end_state)

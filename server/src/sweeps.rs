@@ -156,9 +156,6 @@ pub fn parse_id(what: &'static str, raw: &str) -> Result<i64, ApiError> {
 
 /// `?dry_run=true`: the sweep's points as a submission would store them, written nowhere.
 fn dry_run(query: &HashMap<String, String>) -> Result<bool, ApiError> {
-    if let Some(k) = query.keys().find(|k| k.as_str() != "dry_run") {
-        return Err(SpecError::query(k, "not a query parameter of a submission", "dry_run").into());
-    }
     match query.get("dry_run").map(String::as_str) {
         None | Some("false") => Ok(false),
         Some("true") => Ok(true),

@@ -186,8 +186,12 @@ async fn a_spec_over_the_submit_limit_is_413_and_writes_nothing_while_worker_rou
     assert_eq!(app.post("/api/sweeps", &spec).await.0, StatusCode::CREATED, "under the limit");
     let before = app.fingerprint().await;
     spec["name"] = json!("x".repeat(2000));
-    let (status, _) = app.post("/api/sweeps", &spec).await;
+    let (status, refused) = app.post("/api/sweeps", &spec).await;
     assert_eq!(status, StatusCode::PAYLOAD_TOO_LARGE);
+    assert_eq!(
+        (refused["field"].as_str(), refused["allowed"].as_str()),
+        (Some("body"), Some("at most 1 KiB (--max-spec-kib)"))
+    );
     assert_eq!(app.fingerprint().await, before, "a spec over the limit changed the database");
     // A heartbeat bigger than the spec limit is still taken (worker routes have --max-body-mib).
     let (_, lease) = app.lease("w").await;
@@ -197,4 +201,17 @@ async fn a_spec_over_the_submit_limit_is_413_and_writes_nothing_while_worker_rou
     assert!(beat.to_string().len() > 2048);
     let (status, reply) = app.post(&format!("/api/worker/points/{}/heartbeat", lease["point_id"]), &beat).await;
     assert_eq!(status, StatusCode::OK, "{reply}");
+}
+
+#[tokio::test]
+async fn a_body_over_the_general_limit_is_a_json_413_naming_it() {
+    let app = spawn_app_with(|c| c.max_body_mib = 1).await;
+    let before = app.fingerprint().await;
+    let big = format!("{{\"worker\": \"{}\"}}", "w".repeat(1024 * 1024 + 1));
+    let (status, refused) = app.send("POST", "/api/worker/lease", Some(&big)).await;
+    assert_eq!(status, StatusCode::PAYLOAD_TOO_LARGE, "{refused}");
+    assert_eq!(refused["field"], "body");
+    assert_eq!(refused["allowed"], "at most 1 MiB (--max-body-mib)");
+    assert!(refused["error"].as_str().unwrap().contains("over the limit"), "{refused}");
+    assert_eq!(app.fingerprint().await, before);
 }

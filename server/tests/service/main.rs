@@ -1,5 +1,6 @@
 //! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
-//! `chains`, `extend`, `fits`, `metrics`), access control (`auth`), sweep specs fuzzed (`fuzz`), and the real
+//! `chains`, `extend`, `fits`, `metrics`), what sweeps cost (`cost`), unknown query
+//! parameters (`queries`), access control (`auth`), sweep specs fuzzed (`fuzz`), and the real
 //! binaries across processes (`processes`).
 
 mod api;
@@ -12,3 +13,4 @@ mod harness;
 mod metrics;
 mod processes;
 mod protocol;
+mod queries;
