@@ -57,6 +57,11 @@ impl LiveWorkers {
         seen.retain(|_, at| now - *at <= window);
         seen.len() as i64
     }
+
+    /// The workers seen within `window` ms of `now`, noting none.
+    pub fn count(&self, now: i64, window: i64) -> i64 {
+        self.0.lock().expect("lock").values().filter(|at| now - **at <= window).count() as i64
+    }
 }
 
 /// A lease that expired, and what became of its point.

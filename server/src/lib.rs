@@ -8,6 +8,7 @@ pub mod auth;
 pub mod body_limit;
 pub mod colormap;
 pub mod config;
+pub mod cost;
 pub mod dashboard;
 pub mod db;
 pub mod error;

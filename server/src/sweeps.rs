@@ -12,6 +12,7 @@ use serde_json::{json, Value};
 use sqlx::{SqliteConnection, SqlitePool};
 use yieldsweep_core::SOLVER_VERSION;
 
+use crate::cost::{self, PointCost, Rates};
 use crate::db::now_ms;
 use crate::error::ApiError;
 use crate::events::Event;
@@ -62,6 +63,10 @@ pub struct Summary {
     pub counts: Counts,
     /// Points that were already done when the sweep was submitted (not rerun).
     pub reused: i64,
+    /// Seconds until its points are done, on the workers connected now at this server's measured
+    /// cost per site-step (`cost.rs`), counting running points by their progress; `null` unless
+    /// running (with a worker connected).
+    pub eta_seconds: Option<f64>,
 }
 
 pub async fn counts(pool: &SqlitePool, sweep_id: i64) -> Result<Counts, sqlx::Error> {
@@ -112,7 +117,7 @@ pub async fn summary(pool: &SqlitePool, id: i64) -> Result<Summary, ApiError> {
     } else {
         SweepStatus::Queued
     };
-    Ok(Summary { id, name, scene, created_at, cancelled_at, status, counts, reused })
+    Ok(Summary { id, name, scene, created_at, cancelled_at, status, counts, reused, eta_seconds: None })
 }
 
 /// What a new point is linked to: the point a chained one starts from, the point an extension
@@ -165,9 +170,13 @@ fn dry_run(query: &HashMap<String, String>) -> Result<bool, ApiError> {
 
 /// What submitting `sweep` would do: each point's normalized spec, key, chain link and cost in
 /// site-steps (at most, and if each search ends after its first run), and the status of the
-/// point already stored under its key (`null` for a new one), with the totals.
+/// point already stored under its key (`null` for a new one), with the totals; the points new
+/// (and failed or cancelled ones run again), reused (done) and shared (queued or running for
+/// another sweep); and the estimate of what the new ones cost ([`cost::estimate`]).
 async fn plan_only(state: &AppState, sweep: &crate::expand::Sweep) -> Result<Value, ApiError> {
     let (mut most, mut least) = (0.0, 0.0);
+    let (mut reused, mut shared) = (0, 0);
+    let mut new = Vec::new();
     let mut points = Vec::with_capacity(sweep.points.len());
     for p in &sweep.points {
         let point = p.spec.validate().map_err(|e| anyhow::anyhow!("a planned point fails validation: {e}"))?;
@@ -177,14 +186,22 @@ async fn plan_only(state: &AppState, sweep: &crate::expand::Sweep) -> Result<Val
             .bind(&p.key)
             .fetch_optional(&state.db.read)
             .await?;
+        match stored {
+            Some((PointStatus::Done,)) => reused += 1,
+            Some((PointStatus::Queued | PointStatus::Leased,)) => shared += 1,
+            None | Some((PointStatus::Failed | PointStatus::Cancelled,)) => new.push((PointCost::of(&point), 1.0)),
+        }
         points.push(json!({
             "spec": p.spec, "key": p.key, "seed": p.seed, "after": p.after, "stored": stored.map(|(s,)| s),
             "site_steps": at_most, "site_steps_at_least": at_least,
         }));
     }
+    let workers = state.live_workers.count(now_ms(), state.config.lease_ms());
+    let estimate = cost::estimate(&new, &Rates::measure(&state.db.read).await?, workers);
     Ok(json!({
         "dry_run": true, "name": sweep.name, "total": sweep.points.len(), "duplicates_collapsed": sweep.duplicates,
-        "keep_state": sweep.keep_state, "site_steps": most, "site_steps_at_least": least, "points": points,
+        "keep_state": sweep.keep_state, "site_steps": most, "site_steps_at_least": least,
+        "new": new.len(), "reused": reused, "shared": shared, "estimate": estimate, "points": points,
     }))
 }
 
@@ -195,7 +212,9 @@ async fn plan_only(state: &AppState, sweep: &crate::expand::Sweep) -> Result<Val
         (status = 201,
          description = "Stored: the sweep's id and url, its points new, reused, running and requeued", body = Object),
         (status = 200,
-         description = "A dry run: each point's spec, key, chain link, cost and stored status, and the totals",
+         description = "A dry run: each point's spec, key, chain link, cost and stored status, the totals, the \
+                        points new, reused and shared, and the estimate of the new ones (`estimate`: site-steps, \
+                        core-hours, wall time on the workers connected now, the rates it used)",
          body = Object)))]
 async fn create(
     State(state): State<AppState>,
@@ -314,7 +333,7 @@ async fn list(State(state): State<AppState>) -> Result<Json<Vec<Summary>>, ApiEr
     let ids: Vec<(i64,)> = sqlx::query_as("SELECT id FROM sweeps ORDER BY id").fetch_all(&state.db.read).await?;
     let mut out = Vec::with_capacity(ids.len());
     for (id,) in ids {
-        out.push(summary(&state.db.read, id).await?);
+        out.push(with_eta(&state, summary(&state.db.read, id).await?).await?);
     }
     Ok(Json(out))
 }
@@ -323,7 +342,17 @@ async fn list(State(state): State<AppState>) -> Result<Json<Vec<Summary>>, ApiEr
     params(("id" = i64, Path, description = "The sweep's id")),
     responses((status = 200, description = "The sweep", body = Summary)))]
 async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Summary>, ApiError> {
-    Ok(Json(summary(&state.db.read, parse_id("sweep", &id)?).await?))
+    Ok(Json(with_eta(&state, summary(&state.db.read, parse_id("sweep", &id)?).await?).await?))
+}
+
+/// The summary with its ETA when the sweep is running and a worker is connected.
+async fn with_eta(state: &AppState, mut summary: Summary) -> Result<Summary, ApiError> {
+    let workers = state.live_workers.count(now_ms(), state.config.lease_ms());
+    if summary.status == SweepStatus::Running && workers > 0 {
+        let left = cost::left_in_sweep(&state.db.read, summary.id, workers).await?;
+        summary.eta_seconds = left.wall_seconds;
+    }
+    Ok(summary)
 }
 
 /// Marks the sweep cancelled and cancels its waiting and running points, except those another

@@ -6,6 +6,7 @@
 mod api;
 mod auth;
 mod chains;
+mod cost;
 mod extend;
 mod fits;
 mod fuzz;
