@@ -23,6 +23,16 @@ export function fmt(x) {
   return a >= 1e-3 && a < 1e5 ? String(Number(x.toPrecision(4))) : x.toExponential(3);
 }
 
+/** A duration in seconds as a person reads it: `45 s`, `12 min`, `3.4 h`, `2.1 d`. */
+export function fmtDuration(seconds) {
+  if (seconds === null || seconds === undefined) return "";
+  if (seconds < 1) return "under 1 s";
+  if (seconds < 90) return `${Math.round(seconds)} s`;
+  if (seconds < 5400) return `${Math.round(seconds / 60)} min`;
+  if (seconds < 172800) return `${Number((seconds / 3600).toPrecision(2))} h`;
+  return `${Number((seconds / 86400).toPrecision(2))} d`;
+}
+
 export function progressBar(fraction, label) {
   const pct = Math.round(100 * (fraction ?? 0));
   return h("span", { class: "progress" },

@@ -68,6 +68,18 @@ const MAPS = {
   axes: {}, seeds: 1,
 };
 
+/**
+ * Lattice points (draft preset: f32, 2 replicas) with fixed windows, so that their site-steps are
+ * the planned ones: a warm-up sweep of 2 for the cost per site-step, then the estimated sweep of
+ * 4, points of the same length (about 1.5 s on an idle machine; a point also costs some fixed
+ * time, so the warm-up's must not be shorter than the estimated ones).
+ */
+const costed = (name, alphas) => ({
+  name, scene: "flow_curve",
+  base: { preset: "draft", L: 32, B: 4, gd: 0.1, transient_strain: 1, window_strain: 40 },
+  axes: { alpha: alphas }, seeds: 1,
+});
+
 let server;
 let url;
 let dataDir;
@@ -131,9 +143,9 @@ async function until(what, check, seconds = 60) {
   }
 }
 
-async function shoot(name) {
+async function shoot(name, of = page) {
   const file = join(shots, `${name}.png`);
-  await page.screenshot({ path: file, fullPage: true });
+  await of.screenshot({ path: file, fullPage: true });
   if (process.env.YIELDSWEEP_DOC_SCREENSHOTS === "1") copyFileSync(file, join(root, "docs", "screenshots", `${name}.png`));
 }
 
@@ -504,5 +516,62 @@ test("with --lock-reads the dashboard reads with its token, the event stream and
     await p.close();
     await stopServer(locked.child);
     rmSync(lockedDir, { recursive: true, force: true });
+  }
+});
+
+test("the submit form shows the dry run's estimate; its core-hours are within 1.5 of what the sweep took", async () => {
+  // A server of its own, so that only these points are measured and nothing else runs beside them.
+  const dir = mkdtempSync(join(tmpdir(), "yieldsweep-cost-"));
+  const own = await startServer(["--data-dir", dir, "--workers", "2"]);
+  const token = readFileSync(join(dir, "api.token"), "utf8").trim();
+  const ownApi = (path, body) => call(own.url, token, path, body);
+  const busySeconds = async () => Number((await (await fetch(`${own.url}/metrics`)).text())
+    .match(/^yieldsweep_point_duration_seconds_sum (\S+)$/m)[1]);
+  const done = (id) => async () => (await ownApi(`/api/sweeps/${id}`)).status === "done";
+  const p = await newPage();
+  try {
+    const warm = await ownApi("/api/sweeps", costed("warm-up", [0.05, 0.15]));
+    await until("the warm-up sweep", done(warm.id), 60);
+    const before = await busySeconds();
+    await p.goto(`${own.url}/submit`);
+    await p.locator("#token").fill(token);
+    const example = "fig3_flow_curves.draft.json";
+    await p.selectOption("#example", example);
+    await p.locator(`form[data-example="${example}"]`).waitFor();
+    const want = costed("estimated", [0, 0.1, 0.2, 0.3]);
+    for (const name of ["gd", "transient_strain", "window_strain"]) {
+      await p.locator('select[aria-label="field to add to base"]').selectOption(name);
+      await p.locator('fieldset[data-path="base"] .add button').click();
+      await p.locator(`[id="f-base.${name}"]`).fill(String(want.base[name]));
+    }
+    await p.locator('button[aria-label="Remove axes.gd"]').click();
+    await p.locator('[id="f-axes.alpha"]').fill(JSON.stringify(want.axes.alpha));
+    await p.locator('[id="f-name"]').fill(want.name);
+    const estimate = p.locator("#estimate");
+    // Refreshed after each change: the last one is for 4 new points measured on the warm-up's 2.
+    await until("the estimate of the edited spec", async () => /4 new/.test(await estimate.textContent())
+      && (await estimate.getAttribute("data-state")) === "ready", 20);
+    const text = await estimate.textContent();
+    assert.match(text, /measured on 2 done points/, text);
+    assert.match(text, /on the 2 workers connected now/, text);
+    await shoot("submit-estimate", p);
+    const coreHours = Number(text.match(/([\d.e+-]+) core-hours/)[1]);
+    await p.locator('button[type="submit"]').click();
+    await p.waitForURL(/\/sweeps\/\d+$/, { timeout: 10_000 });
+    const id = new URL(p.url()).pathname.split("/").pop();
+    let etaSeen = false;
+    await until("the estimated sweep", async () => {
+      etaSeen ||= /left/.test((await p.locator(".eta").allTextContents()).join(""));
+      return done(id)();
+    }, 60);
+    const took = (await busySeconds()) - before;
+    const ratio = (coreHours * 3600) / took;
+    console.log(`measured: estimate ${(coreHours * 3600).toFixed(2)} core-s, the sweep took ${took.toFixed(2)} s (ratio ${ratio.toFixed(2)})`);
+    assert.ok(ratio > 1 / 1.5 && ratio < 1.5, `estimate ${coreHours * 3600} s against ${took} s`);
+    assert.ok(etaSeen, "the sweep page showed no time left while it ran");
+  } finally {
+    await p.close();
+    await stopServer(own.child);
+    rmSync(dir, { recursive: true, force: true });
   }
 });

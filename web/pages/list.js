@@ -1,8 +1,8 @@
-// The sweeps list: every sweep with its scene, status counts, a live progress bar and a cancel
-// button. Rows are updated in place on each event, so keyboard focus stays where it was.
+// The sweeps list: every sweep with its scene, status counts, a live progress bar, the time left
+// (the server's ETA) and a cancel button. Rows are updated in place on each event, so keyboard focus stays where it was.
 
 import { getJSON, postJSON, listen, coalesce, report, HttpError } from "../api.js";
-import { h, statusCounts } from "../dom.js";
+import { h, fmtDuration, statusCounts } from "../dom.js";
 
 const running = (s) => s.status === "queued" || s.status === "running";
 
@@ -26,14 +26,14 @@ export function cancelButton(sweep, after) {
 
 /** The row of one sweep, and how to bring it up to date. */
 function sweepRow(s, refresh) {
-  const cells = { status: h("td"), counts: h("td"), progress: h("progress", { max: "1", "aria-label": `progress of sweep ${s.id}` }), pct: h("span") };
+  const cells = { status: h("td"), counts: h("td"), progress: h("progress", { max: "1", "aria-label": `progress of sweep ${s.id}` }), pct: h("span"), eta: h("td", { class: "num eta" }) };
   const scene = h("td", {}, s.scene);
   const button = cancelButton(s, refresh);
   const tr = h("tr", { "data-sweep-id": s.id },
     h("td", { class: "num" }, s.id),
     h("td", {}, h("a", { href: `/sweeps/${s.id}` }, s.name || `sweep ${s.id}`)),
     scene, cells.status, cells.counts,
-    h("td", {}, cells.progress, " ", cells.pct),
+    h("td", {}, cells.progress, " ", cells.pct), cells.eta,
     h("td", {}, button));
   const update = (s) => {
     tr.dataset.status = s.status;
@@ -42,6 +42,7 @@ function sweepRow(s, refresh) {
     cells.counts.replaceChildren(statusCounts(s.counts));
     cells.progress.value = s.counts.progress;
     cells.pct.textContent = `${Math.round(100 * s.counts.progress)}%`;
+    cells.eta.textContent = fmtDuration(s.eta_seconds);
     if (!running(s)) button.disabled = true;
   };
   update(s);
@@ -50,12 +51,12 @@ function sweepRow(s, refresh) {
 
 export async function render(main) {
   const body = h("tbody");
-  const empty = h("tr", {}, h("td", { colspan: 7, class: "muted" }, "No sweep yet."));
+  const empty = h("tr", {}, h("td", { colspan: 8, class: "muted" }, "No sweep yet."));
   main.replaceChildren(
     h("h1", {}, "Sweeps"),
     h("p", {}, h("a", { class: "button", href: "/submit" }, "New sweep")),
     h("table", { id: "sweeps" },
-      h("thead", {}, h("tr", {}, ["#", "name", "scene", "status", "points", "progress", ""].map((t) => h("th", {}, t)))),
+      h("thead", {}, h("tr", {}, ["#", "name", "scene", "status", "points", "progress", "time left", ""].map((t) => h("th", {}, t)))),
       body));
   const rows = new Map();
   const refresh = coalesce(async () => {

@@ -6,7 +6,7 @@
 // beside the input it is about.
 
 import { getJSON, postJSON, HttpError } from "../api.js";
-import { h } from "../dom.js";
+import { h, fmt, fmtDuration } from "../dom.js";
 
 /** Fields a user does not set in base or axes: the scene is set once, start_from by the server. */
 const NOT_PICKED = new Set(["scene", "start_from"]);
@@ -138,6 +138,56 @@ function showError(form, body) {
   }
 }
 
+/** How a rate was found: on how many of this server's done points, or the default. */
+function rateText(r) {
+  const source = r.measured_on ? `measured on ${r.measured_on} done points` : "default, none done yet";
+  const search = r.searches_measured_on ? `, searches ${fmt(r.search_ratio)}× their first run` : "";
+  return `${r.kind}: ${fmt(r.seconds_per_site_step * 1e9)} ns per site-step (${source}${search})`;
+}
+
+/** The dry run's reply as the estimate shown before the submit button. */
+function estimateText(plan) {
+  const e = plan.estimate;
+  const steps = e.site_steps;
+  const range = steps.least === steps.most ? "" : ` (least ${fmt(steps.least)}, most ${fmt(steps.most)})`;
+  const wall = e.wall_seconds === null ? "no worker connected now"
+    : `about ${fmtDuration(e.wall_seconds)} on the ${e.workers} worker${e.workers === 1 ? "" : "s"} connected now`;
+  return [
+    `${plan.total} points: ${plan.new} new, ${plan.reused} reused (done), ${plan.shared} shared (queued or running).`,
+    `New: ${fmt(steps.expected)} site-steps expected${range}; ${fmt(e.core_hours)} core-hours; ${wall}.`,
+    ...e.rates.map(rateText),
+  ];
+}
+
+/**
+ * Asks the server for a dry run of `collect()` a moment after the last change and shows its
+ * estimate (or the server's error) in `out`; a reply to an older spec is dropped.
+ */
+function estimator(out, collect) {
+  let timer = null;
+  let asked = 0;
+  return () => {
+    clearTimeout(timer);
+    timer = setTimeout(async () => {
+      const mine = ++asked;
+      out.dataset.state = "loading";
+      let lines;
+      let state = "ready";
+      try {
+        lines = estimateText(await postJSON("/api/sweeps?dry_run=true", collect()));
+      } catch (err) {
+        state = "error";
+        lines = [err instanceof HttpError && err.status === 401
+          ? "No estimate: the server needs the API token (the field at the top)."
+          : `No estimate: ${err.message}`];
+      }
+      if (mine !== asked) return;
+      out.replaceChildren(...lines.map((l) => h("div", {}, l)));
+      out.dataset.state = state;
+    }, 400);
+  };
+}
+
 export async function render(main) {
   const [examples, schema] = await Promise.all([getJSON("/examples"), getJSON("/api/schema")]);
   const chooser = h("select", { id: "example" },
@@ -166,10 +216,13 @@ export async function render(main) {
     const name = h("input", { type: "text", value: spec.name ?? "", size: 50 });
     const scene = h("select", {}, schema.scenes.map((s) => h("option", { value: s, selected: s === spec.scene }, s)));
     const seeds = h("input", { type: "text", value: show(spec.seeds ?? 1), size: 10 });
+    const estimate = h("div", { id: "estimate", class: "estimate", "aria-live": "polite", "aria-label": "estimate of the sweep's cost" });
+    const reestimate = estimator(estimate, () => collect());
     const update = () => {
       preview.textContent = JSON.stringify(collect(), null, 2);
       base.refresh();
       axes.refresh();
+      reestimate();
     };
     // The scene, model and preset the hints' defaults are for: the form's own, as typed.
     const setting = () => {
@@ -185,6 +238,7 @@ export async function render(main) {
     const form = h("form", { id: "submit-form", novalidate: true, "data-example": file },
       fieldRow("name", "name", name), fieldRow("scene", "scene", scene),
       base.fieldset, axes.fieldset, fieldRow("seeds", "seeds", seeds),
+      h("h2", {}, "Estimate"), estimate,
       h("p", {}, submit), h("p", { class: "form-error", role: "alert" }),
       h("h2", {}, "Request body"), preview);
     form.addEventListener("input", update);

@@ -2,7 +2,7 @@
 // finish), maps, downloads, and every point.
 
 import { getJSON, getNpy, listen, coalesce } from "../api.js";
-import { h, fmt, statusCounts } from "../dom.js";
+import { h, fmt, fmtDuration, statusCounts } from "../dom.js";
 import * as plots from "../plots.js";
 import { cancelButton } from "./list.js";
 
@@ -76,7 +76,8 @@ export async function render(main, id) {
     const scene = summary.scene;
     title.textContent = `${summary.name || `Sweep ${id}`} — ${scene}`;
     document.title = `${summary.name} · yieldsweep`;
-    status.replaceChildren(h("span", { class: `status-${summary.status}`, "data-status": summary.status }, summary.status), " · ", statusCounts(summary.counts));
+    status.replaceChildren(h("span", { class: `status-${summary.status}`, "data-status": summary.status }, summary.status), " · ", statusCounts(summary.counts),
+      summary.eta_seconds === null ? "" : h("span", { class: "eta" }, ` · about ${fmtDuration(summary.eta_seconds)} left`));
     progress.value = summary.counts.progress;
     pct.textContent = `${Math.round(100 * summary.counts.progress)}%`;
     if (!cancel) { cancel = cancelButton(summary, () => refresh()); actions.append(cancel); }
