@@ -1,4 +1,4 @@
-//! Server-sent events: point progress and completions, and sweeps finishing, for the dashboard
+//! Server-sent events: point progress and completions, sweeps finishing, edited or deleted, for the dashboard
 //! and `curl -N .../api/events`.
 
 use std::convert::Infallible;
@@ -23,6 +23,8 @@ pub enum Event {
     Point { point_id: i64, status: PointStatus, progress: f64, attempts: i64 },
     /// Every point of a sweep reached a final status (done, failed or cancelled).
     Sweep { sweep_id: i64, status: SweepStatus },
+    /// A sweep's tags, note or archive time changed, or (`deleted`) it was deleted.
+    SweepChanged { sweep_id: i64, deleted: bool },
 }
 
 impl Event {
@@ -30,6 +32,7 @@ impl Event {
         match self {
             Event::Point { .. } => "point",
             Event::Sweep { .. } => "sweep",
+            Event::SweepChanged { .. } => "sweep_changed",
         }
     }
 }

@@ -16,10 +16,12 @@ pub mod export;
 pub mod extend;
 pub mod fits;
 pub mod lease;
+pub mod lifecycle;
 pub mod local_workers;
 pub mod metrics;
 pub mod openapi;
 pub mod points;
+pub mod removal;
 pub mod routes;
 pub mod schema;
 pub mod snapshots;
@@ -91,6 +93,8 @@ pub fn routes(config: &Config) -> Routes {
         .merge(dashboard::routes())
         .get("/healthz", healthz)
         .merge(sweeps::routes().body_limit(config.max_spec_bytes()))
+        .merge(lifecycle::routes())
+        .merge(removal::routes())
         .merge(export::routes())
         .merge(fits::routes())
         .merge(points::routes())

@@ -21,7 +21,10 @@ use crate::auth::{need, Need};
 use crate::error::ErrorBody;
 use crate::routes::Routes;
 use crate::token_kind::TokenKind;
-use crate::{dashboard, events, export, extend, fits, lease, metrics, points, schema, snapshots, states, sweeps};
+use crate::{
+    dashboard, events, export, extend, fits, lease, lifecycle, metrics, points, removal, schema, snapshots,
+    states, sweeps,
+};
 
 /// Every documented handler. A route's handler is listed here once it has its attribute.
 #[derive(OpenApi)]
@@ -37,6 +40,7 @@ use crate::{dashboard, events, export, extend, fits, lease, metrics, points, sch
         crate::healthz,
         dashboard::asset, dashboard::examples, dashboard::example,
         sweeps::create, sweeps::list, sweeps::show, sweeps::cancel, sweeps::points,
+        lifecycle::edit, removal::remove,
         export::csv_results, export::json_results,
         fits::fits_json, fits::fits_csv, fits::figure_json, fits::figure_svg, fits::figure_png,
         points::show, points::series_csv, points::map,

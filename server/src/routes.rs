@@ -34,6 +34,14 @@ impl Routes {
         self.on(Method::PUT, MethodFilter::PUT, path, handler)
     }
 
+    pub fn patch<H: Handler<T, AppState>, T: 'static>(self, path: &'static str, handler: H) -> Routes {
+        self.on(Method::PATCH, MethodFilter::PATCH, path, handler)
+    }
+
+    pub fn delete<H: Handler<T, AppState>, T: 'static>(self, path: &'static str, handler: H) -> Routes {
+        self.on(Method::DELETE, MethodFilter::DELETE, path, handler)
+    }
+
     fn on<H: Handler<T, AppState>, T: 'static>(
         mut self,
         method: Method,

@@ -62,6 +62,11 @@ pub struct Summary {
     pub counts: Counts,
     /// Points that were already done when the sweep was submitted (not rerun).
     pub reused: i64,
+    /// Its tags and note (`PATCH /api/sweeps/{id}`).
+    pub tags: Vec<String>,
+    pub note: String,
+    /// When it was archived (left out of the list unless `?archived=` asks), if it is.
+    pub archived_at: Option<i64>,
 }
 
 pub async fn counts(pool: &SqlitePool, sweep_id: i64) -> Result<Counts, sqlx::Error> {
@@ -93,15 +98,18 @@ pub async fn counts(pool: &SqlitePool, sweep_id: i64) -> Result<Counts, sqlx::Er
 }
 
 pub async fn summary(pool: &SqlitePool, id: i64) -> Result<Summary, ApiError> {
-    let row: Option<(String, String, i64, Option<i64>, i64)> = sqlx::query_as(
+    type Row = (String, String, i64, Option<i64>, i64, String, String, Option<i64>);
+    let row: Option<Row> = sqlx::query_as(
         "SELECT name, COALESCE(json_extract(spec_json, '$.scene'), 'steady_state'), created_at, cancelled_at,
-                (SELECT COUNT(*) FROM sweep_points WHERE sweep_id = s.id AND reused = 1)
+                (SELECT COUNT(*) FROM sweep_points WHERE sweep_id = s.id AND reused = 1), tags_json, note, archived_at
          FROM sweeps s WHERE id = ?",
     )
     .bind(id)
     .fetch_optional(pool)
     .await?;
-    let (name, scene, created_at, cancelled_at, reused) = row.ok_or_else(|| ApiError::not_found("sweep", id))?;
+    let (name, scene, created_at, cancelled_at, reused, tags, note, archived_at) =
+        row.ok_or_else(|| ApiError::not_found("sweep", id))?;
+    let tags = serde_json::from_str(&tags).map_err(anyhow::Error::from)?;
     let counts = counts(pool, id).await?;
     let status = if cancelled_at.is_some() {
         SweepStatus::Cancelled
@@ -112,7 +120,7 @@ pub async fn summary(pool: &SqlitePool, id: i64) -> Result<Summary, ApiError> {
     } else {
         SweepStatus::Queued
     };
-    Ok(Summary { id, name, scene, created_at, cancelled_at, status, counts, reused })
+    Ok(Summary { id, name, scene, created_at, cancelled_at, status, counts, reused, tags, note, archived_at })
 }
 
 /// What a new point is linked to: the point a chained one starts from, the point an extension
@@ -131,9 +139,11 @@ pub async fn insert_point(
     links: Links,
 ) -> Result<i64, sqlx::Error> {
     let (id,): (i64,) = sqlx::query_as(
-        "INSERT INTO points (key, spec_json, seed, solver_version, created_at, updated_at, after_point, extends_point,
+        "INSERT INTO points (id, key, spec_json, seed, solver_version, created_at, updated_at, after_point, extends_point,
                              keep_state)
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
+         VALUES (max(COALESCE((SELECT MAX(id) FROM points), 0),
+                     COALESCE((SELECT max_id FROM removed_ids WHERE tbl = 'points'), 0)) + 1,
+                 ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
     )
     .bind(&p.key)
     .bind(&p.canonical)
@@ -213,7 +223,13 @@ async fn create(
     let now = now_ms();
     let mut tx = state.db.write.begin().await?;
     let (sweep_id,): (i64,) =
-        sqlx::query_as("INSERT INTO sweeps (name, spec_json, created_at) VALUES (?, ?, ?) RETURNING id")
+        // Numbered above every sweep deleted (`removed_ids`), so an id is never given twice.
+        sqlx::query_as(
+            "INSERT INTO sweeps (id, name, spec_json, created_at)
+             VALUES (max(COALESCE((SELECT MAX(id) FROM sweeps), 0),
+                         COALESCE((SELECT max_id FROM removed_ids WHERE tbl = 'sweeps'), 0)) + 1, ?, ?, ?)
+             RETURNING id",
+        )
             .bind(&sweep.name)
             .bind(spec.to_string())
             .bind(now)
@@ -311,10 +327,49 @@ async fn create(
     Ok((StatusCode::CREATED, Json(body)))
 }
 
+/// Which sweeps the list shows: `?archived=` `false` (the default: those not archived), `true`
+/// (archived ones too), `only` (archived ones only); `?tag=NAME` those tagged `NAME`.
+fn list_filter(query: &HashMap<String, String>) -> Result<(Option<bool>, Option<String>), ApiError> {
+    let bad = |field: &str, reason: String, allowed: &str| {
+        ApiError::from(SpecError { malformed: true, ..SpecError::query(field, reason, allowed) })
+    };
+    if let Some(k) = query.keys().find(|k| !["archived", "tag"].contains(&k.as_str())) {
+        return Err(bad(k, format!("{k:?} is not a query parameter of the list"), "archived, tag"));
+    }
+    let archived = match query.get("archived").map(String::as_str) {
+        None | Some("false") => Some(false),
+        Some("true") => None,
+        Some("only") => Some(true),
+        Some(v) => return Err(bad("archived", format!("must be false, true or only, got {v:?}"), "false, true, only")),
+    };
+    let tag = query.get("tag").cloned();
+    if let Some(t) = &tag {
+        crate::lifecycle::check_tag("tag", t).map_err(|e| ApiError::from(SpecError { malformed: true, ..e }))?;
+    }
+    Ok((archived, tag))
+}
+
 #[utoipa::path(get, path = "/api/sweeps", tag = "sweeps",
-    responses((status = 200, description = "Every sweep", body = Vec<Summary>)))]
-async fn list(State(state): State<AppState>) -> Result<Json<Vec<Summary>>, ApiError> {
-    let ids: Vec<(i64,)> = sqlx::query_as("SELECT id FROM sweeps ORDER BY id").fetch_all(&state.db.read).await?;
+    params(
+        ("archived" = Option<String>, Query,
+         description = "`false` (default): sweeps not archived; `true`: archived ones too; `only`: archived ones only"),
+        ("tag" = Option<String>, Query, description = "Only the sweeps with this tag")),
+    responses((status = 200, description = "The sweeps, oldest first", body = Vec<Summary>)))]
+async fn list(
+    State(state): State<AppState>,
+    Query(query): Query<HashMap<String, String>>,
+) -> Result<Json<Vec<Summary>>, ApiError> {
+    let (archived, tag) = list_filter(&query)?;
+    let ids: Vec<(i64,)> = sqlx::query_as(
+        "SELECT id FROM sweeps s
+         WHERE (?1 IS NULL OR (archived_at IS NOT NULL) = ?1)
+           AND (?2 IS NULL OR EXISTS (SELECT 1 FROM json_each(s.tags_json) WHERE value = ?2))
+         ORDER BY id",
+    )
+    .bind(archived)
+    .bind(tag)
+    .fetch_all(&state.db.read)
+    .await?;
     let mut out = Vec::with_capacity(ids.len());
     for (id,) in ids {
         out.push(summary(&state.db.read, id).await?);

@@ -6,17 +6,6 @@ use serde_json::{json, Value};
 
 use crate::harness::spawn_app;
 
-async fn run_all(app: &crate::harness::TestApp) {
-    loop {
-        let (status, lease) = app.lease("w").await;
-        if status != StatusCode::OK || lease.get("point_id").is_none() {
-            break;
-        }
-        let (status, body) = app.complete(&lease).await;
-        assert_eq!(status, StatusCode::OK, "{body}");
-    }
-}
-
 #[tokio::test]
 async fn flow_curve_sweep_gets_herschel_bulkley_fits_and_a_figure() {
     let app = spawn_app().await;
@@ -32,7 +21,7 @@ async fn flow_curve_sweep_gets_herschel_bulkley_fits_and_a_figure() {
     let (status, fits) = app.get(&format!("/api/sweeps/{id}/fits")).await;
     assert_eq!(status, StatusCode::OK);
     assert_eq!(fits["done_points"], 0);
-    run_all(&app).await;
+    app.run_all().await;
     let (_, fits) = app.get(&format!("/api/sweeps/{id}/fits")).await;
     assert_eq!(fits["scene"], "one_site_flow_curve");
     let rows = fits["fits"].as_array().unwrap();

@@ -142,6 +142,18 @@ impl TestApp {
             .await
     }
 
+    /// Leases and completes points until none is left to lease.
+    pub async fn run_all(&self) {
+        loop {
+            let (status, lease) = self.lease("w").await;
+            if status != StatusCode::OK || lease.get("point_id").is_none() {
+                break;
+            }
+            let (status, body) = self.complete(&lease).await;
+            assert_eq!(status, StatusCode::OK, "{body}");
+        }
+    }
+
     /// Runs a leased point with the core, as a worker would, and reports the result.
     pub async fn complete(&self, lease: &Value) -> (StatusCode, Value) {
         let (uri, body) = result_report(lease);

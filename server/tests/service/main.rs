@@ -1,6 +1,6 @@
 //! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
-//! `chains`, `extend`, `fits`, `metrics`), access control (`auth`), sweep specs fuzzed (`fuzz`), and the real
-//! binaries across processes (`processes`).
+//! `chains`, `extend`, `fits`, `metrics`, `lifecycle`), access control (`auth`), sweep
+//! specs fuzzed (`fuzz`), and the real binaries across processes (`processes`).
 
 mod api;
 mod auth;
@@ -9,6 +9,7 @@ mod extend;
 mod fits;
 mod fuzz;
 mod harness;
+mod lifecycle;
 mod metrics;
 mod processes;
 mod protocol;

@@ -1,0 +1,189 @@
+//! Deleting a sweep: `DELETE /api/sweeps/{id}` removes the sweep and the points no other sweep
+//! uses, with everything stored for them (partial series, maps, snapshot rows, and the files
+//! under the data directory: snapshot, kept final state, end state, final snapshot); the points
+//! it shares stay, results and all. A point it alone uses that is still leased is cancelled in
+//! the same transaction, so its worker's next heartbeat or report is refused (404, the point is
+//! gone) and never stored.
+//!
+//! Links between points decide the rest. An extension that belongs to no sweep goes with the
+//! point it extends. A point that a kept point starts from (`after_point`, a chain) or extends
+//! (`extends_point`) is kept too: the kept point needs its end state or final snapshot, or names
+//! it. Once no waiting point starts from a kept point, its end state is no longer handed on.
+
+use std::collections::{HashMap, HashSet};
+
+use axum::extract::{Path, State};
+use axum::Json;
+use serde::Serialize;
+use serde_json::json;
+
+use crate::error::ApiError;
+use crate::events::Event;
+use crate::routes::Routes;
+use crate::status::PointStatus;
+use crate::sweeps::parse_id;
+use crate::{snapshots, states, AppState};
+
+pub fn routes() -> Routes {
+    Routes::new().delete("/api/sweeps/{id}", remove)
+}
+
+/// What a deletion removed and kept.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct Removed {
+    pub id: i64,
+    /// Points removed: those no other sweep uses, and extensions of them that belong to no sweep.
+    pub points_removed: usize,
+    /// Of those, points that were running and were cancelled.
+    pub points_cancelled: usize,
+    /// Files removed from the data directory (snapshots, final and end states, final snapshots).
+    pub files_removed: usize,
+    /// Points kept because another sweep uses them.
+    pub points_shared: usize,
+    /// Points only this sweep used, kept because a kept point starts from or extends them.
+    pub points_linked: usize,
+}
+
+/// A point's links: the point it starts from, the one it extends, and whether a sweep other
+/// than the one deleted uses it, and that one.
+#[derive(sqlx::FromRow)]
+struct Links {
+    id: i64,
+    after: Option<i64>,
+    extends: Option<i64>,
+    in_other_sweep: bool,
+    in_this_sweep: bool,
+}
+
+/// The points to remove with sweep `id`: its own points and the extensions of them that belong
+/// to no sweep, less every point a kept point links to (until nothing changes).
+fn to_remove(links: &HashMap<i64, Links>) -> HashSet<i64> {
+    // Grows each round, so the rounds end.
+    let mut keep: HashSet<i64> = HashSet::new();
+    loop {
+        let mut remove: HashSet<i64> = links
+            .iter()
+            .filter(|(id, l)| l.in_this_sweep && !l.in_other_sweep && !keep.contains(id))
+            .map(|(id, _)| *id)
+            .collect();
+        loop {
+            let orphans: Vec<i64> = links
+                .iter()
+                .filter(|(id, l)| !l.in_this_sweep && !l.in_other_sweep && !remove.contains(id) && !keep.contains(id))
+                .filter(|(_, l)| l.extends.is_some_and(|e| remove.contains(&e)))
+                .map(|(id, _)| *id)
+                .collect();
+            if orphans.is_empty() {
+                break;
+            }
+            remove.extend(orphans);
+        }
+        let needed: Vec<i64> = links
+            .iter()
+            .filter(|(id, _)| !remove.contains(id))
+            .flat_map(|(_, l)| [l.after, l.extends])
+            .flatten()
+            .filter(|p| remove.contains(p))
+            .collect();
+        if needed.is_empty() {
+            return remove;
+        }
+        keep.extend(needed);
+    }
+}
+
+#[utoipa::path(delete, path = "/api/sweeps/{id}", tag = "sweeps",
+    params(("id" = i64, Path, description = "The sweep's id")),
+    responses((status = 200, description = "Deleted: how many points and files were removed, and kept", body = Removed)))]
+async fn remove(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Removed>, ApiError> {
+    let id = parse_id("sweep", &id)?;
+    let mut tx = state.db.write.begin().await?;
+    let found: Option<(i64,)> =
+        sqlx::query_as("SELECT id FROM sweeps WHERE id = ?").bind(id).fetch_optional(&mut *tx).await?;
+    found.ok_or_else(|| ApiError::not_found("sweep", id))?;
+    let rows: Vec<Links> = sqlx::query_as(
+        "SELECT p.id, p.after_point AS after, p.extends_point AS extends,
+                EXISTS (SELECT 1 FROM sweep_points sp WHERE sp.point_id = p.id AND sp.sweep_id != ?1) AS in_other_sweep,
+                EXISTS (SELECT 1 FROM sweep_points sp WHERE sp.point_id = p.id AND sp.sweep_id = ?1) AS in_this_sweep
+         FROM points p",
+    )
+    .bind(id)
+    .fetch_all(&mut *tx)
+    .await?;
+    let links: HashMap<i64, Links> = rows.into_iter().map(|l| (l.id, l)).collect();
+    let remove = to_remove(&links);
+    let mine = links.values().filter(|l| l.in_this_sweep).count();
+    let shared = links.values().filter(|l| l.in_this_sweep && l.in_other_sweep).count();
+    let removed: Vec<i64> = remove.iter().copied().collect();
+    let removed_json = serde_json::to_string(&removed).map_err(anyhow::Error::from)?;
+    let cancelled: Vec<(i64, i64)> = sqlx::query_as(
+        "UPDATE points SET status = ?, lease_id = NULL, lease_expires_at = NULL
+         WHERE status = ? AND id IN (SELECT value FROM json_each(?)) RETURNING id, attempts",
+    )
+    .bind(PointStatus::Cancelled)
+    .bind(PointStatus::Leased)
+    .bind(&removed_json)
+    .fetch_all(&mut *tx)
+    .await?;
+    for statement in [
+        "DELETE FROM partial_series WHERE point_id IN (SELECT value FROM json_each(?))",
+        "DELETE FROM maps WHERE point_id IN (SELECT value FROM json_each(?))",
+        "DELETE FROM snapshots WHERE point_id IN (SELECT value FROM json_each(?))",
+    ] {
+        sqlx::query(statement).bind(&removed_json).execute(&mut *tx).await?;
+    }
+    sqlx::query("DELETE FROM sweep_points WHERE sweep_id = ?").bind(id).execute(&mut *tx).await?;
+    sqlx::query("DELETE FROM points WHERE id IN (SELECT value FROM json_each(?))")
+        .bind(&removed_json)
+        .execute(&mut *tx)
+        .await?;
+    sqlx::query("DELETE FROM sweeps WHERE id = ?").bind(id).execute(&mut *tx).await?;
+    // Kept points a removed one started from: their end state is handed on no longer once no
+    // waiting point starts from them.
+    let before: HashSet<i64> = removed.iter().filter_map(|p| links[p].after).filter(|a| !remove.contains(a)).collect();
+    let before_json = serde_json::to_string(&before).map_err(anyhow::Error::from)?;
+    let done_with: Vec<(i64,)> = sqlx::query_as(
+        "UPDATE points SET hand_on = 0 WHERE hand_on = 1 AND id IN (SELECT value FROM json_each(?1))
+           AND NOT EXISTS (SELECT 1 FROM points q WHERE q.after_point = points.id AND q.status IN (?2, ?3))
+         RETURNING id",
+    )
+    .bind(&before_json)
+    .bind(PointStatus::Queued)
+    .bind(PointStatus::Leased)
+    .fetch_all(&mut *tx)
+    .await?;
+    tx.commit().await?;
+    let dir = &state.config.data_dir;
+    let mut files = Vec::new();
+    for &p in &removed {
+        files.extend([
+            snapshots::file(dir, p),
+            states::file(dir, p),
+            states::end_file(dir, p),
+            states::final_file(dir, p),
+        ]);
+    }
+    files.extend(done_with.iter().map(|(p,)| states::end_file(dir, *p)));
+    let mut files_removed = 0;
+    for file in files {
+        match std::fs::remove_file(&file) {
+            Ok(()) => files_removed += 1,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => tracing::error!(file = %file.display(), error = %e, "removing a file of a deleted sweep"),
+        }
+    }
+    for &(point_id, attempts) in &cancelled {
+        state.events.send(Event::Point { point_id, status: PointStatus::Cancelled, progress: 0.0, attempts });
+    }
+    state.events.send(Event::SweepChanged { sweep_id: id, deleted: true });
+    let reply = Removed {
+        id,
+        points_removed: removed.len(),
+        points_cancelled: cancelled.len(),
+        files_removed,
+        points_shared: shared,
+        points_linked: mine - shared - removed.iter().filter(|p| links[p].in_this_sweep).count(),
+    };
+    tracing::info!(sweep_id = id, reply = %json!(reply), "sweep deleted");
+    Ok(Json(reply))
+}
