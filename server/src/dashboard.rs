@@ -1,7 +1,7 @@
 //! The browser dashboard: the static files of `web/`, embedded in the binary at compile time
 //! (`rust-embed`), so a running server needs nothing on disk or from the network to show it.
 //!
-//! Pages are client-side: `/`, `/submit`, `/sweeps/{id}` and `/points/{id}` all answer the same
+//! Pages are client-side: `/`, `/submit`, `/sweeps/{id}`, `/points/{id}` and `/compare` all answer the same
 //! `index.html`, whose script reads the path and asks the JSON API for the data. Everything else
 //! of `web/` is under `/assets/`. The example sweep specs of `examples/sweeps/`, which the submit
 //! form starts from, are embedded too: `/examples` lists them, `/examples/{file}` is one.
@@ -24,7 +24,7 @@ struct Assets;
 struct Examples;
 
 /// The pages, each `index.html` (the OpenAPI document lists them from here).
-pub const PAGES: [&str; 4] = ["/", "/submit", "/sweeps/{id}", "/points/{id}"];
+pub const PAGES: [&str; 5] = ["/", "/submit", "/sweeps/{id}", "/points/{id}", "/compare"];
 
 pub fn routes() -> Routes {
     PAGES

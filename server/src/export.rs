@@ -35,7 +35,7 @@ pub struct Table {
 
 /// Adds `names` to `columns` keeping each name's place relative to its neighbours, so keys that
 /// every spec serialises in declaration order stay in that order across models.
-fn merge_columns(columns: &mut Vec<String>, names: impl Iterator<Item = String>) {
+pub(crate) fn merge_columns(columns: &mut Vec<String>, names: impl Iterator<Item = String>) {
     let mut at = 0;
     for name in names {
         match columns.iter().position(|c| *c == name) {
@@ -196,7 +196,11 @@ fn cell(v: &Value) -> String {
          content_type = "text/csv", body = String)))]
 async fn csv_results(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let id = parse_id("sweep", &id)?;
-    let table = table(&state, id).await?;
+    csv_response(&table(&state, id).await?)
+}
+
+/// The table as a CSV reply: a header line of the columns, a line per row.
+pub fn csv_response(table: &Table) -> Result<Response, ApiError> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(&table.columns).map_err(anyhow::Error::from)?;
     for row in &table.rows {
@@ -211,8 +215,10 @@ async fn csv_results(State(state): State<AppState>, Path(id): Path<String>) -> R
     responses((status = 200, description = "The rows of `results.csv` as objects", body = Vec<Object>)))]
 async fn json_results(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Vec<Value>>, ApiError> {
     let id = parse_id("sweep", &id)?;
-    let table = table(&state, id).await?;
-    let rows =
-        table.rows.into_iter().map(|row| Value::Object(table.columns.iter().cloned().zip(row).collect())).collect();
-    Ok(Json(rows))
+    Ok(Json(json_rows(table(&state, id).await?)))
+}
+
+/// The table's rows as objects keyed by column.
+pub fn json_rows(table: Table) -> Vec<Value> {
+    table.rows.into_iter().map(|row| Value::Object(table.columns.iter().cloned().zip(row).collect())).collect()
 }

@@ -98,7 +98,9 @@ async fn measured_slope(state: &AppState, scene: SceneKind, name: &str) -> Resul
     Ok(None)
 }
 
-async fn compute(
+/// A sweep's scene, its done points (with series when `for_figure` and the figure draws them)
+/// and its fits.
+pub(crate) async fn compute(
     state: &AppState,
     sweep_id: i64,
     for_figure: bool,

@@ -6,6 +6,7 @@
 
 pub mod auth;
 pub mod colormap;
+pub mod compare;
 pub mod config;
 pub mod dashboard;
 pub mod db;
@@ -96,6 +97,7 @@ pub fn routes(config: &Config) -> Routes {
         .merge(lifecycle::routes())
         .merge(removal::routes())
         .merge(export::routes())
+        .merge(compare::routes())
         .merge(fits::routes())
         .merge(points::routes())
         .merge(schema::routes())

@@ -22,7 +22,7 @@ use crate::error::ErrorBody;
 use crate::routes::Routes;
 use crate::token_kind::TokenKind;
 use crate::{
-    dashboard, events, export, extend, fits, lease, lifecycle, metrics, points, removal, schema, snapshots,
+    compare, dashboard, events, export, extend, fits, lease, lifecycle, metrics, points, removal, schema, snapshots,
     states, sweeps,
 };
 
@@ -42,6 +42,7 @@ use crate::{
         sweeps::create, sweeps::list, sweeps::show, sweeps::cancel, sweeps::points,
         lifecycle::edit, removal::remove,
         export::csv_results, export::json_results,
+        compare::compare_json, compare::compare_csv, compare::figure_json, compare::figure_svg,
         fits::fits_json, fits::fits_csv, fits::figure_json, fits::figure_svg, fits::figure_png,
         points::show, points::series_csv, points::map,
         extend::extend,
