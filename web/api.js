@@ -25,14 +25,17 @@ export async function getJSON(url) {
   return (await answer(url, await get(url))).json();
 }
 
-export async function postJSON(url, body) {
+/** A request with a JSON body (none for `undefined`), answered with JSON. */
+export async function sendJSON(method, url, body) {
   const response = await fetch(url, {
-    method: "POST",
+    method,
     headers: { "content-type": "application/json", ...authHeaders() },
-    body: typeof body === "string" ? body : JSON.stringify(body),
+    body: body === undefined ? undefined : typeof body === "string" ? body : JSON.stringify(body),
   });
   return (await answer(url, response)).json();
 }
+
+export const postJSON = (url, body) => sendJSON("POST", url, body);
 
 /** Rows of a CSV with a header line and no quoted commas (the series files). */
 export async function getCSV(url) {
@@ -58,7 +61,7 @@ export async function getNpy(url) {
 
 /**
  * Calls `onChange(event)` for each server-sent event (point progress, completions, sweeps
- * finishing), and keeps the header's live indicator honest about the connection.
+ * finishing, edited or deleted), and keeps the header's live indicator honest about the connection.
  */
 export function listen(onChange) {
   const live = document.getElementById("live");
@@ -66,7 +69,7 @@ export function listen(onChange) {
   const source = new EventSource(t ? `/api/events?token=${encodeURIComponent(t)}` : "/api/events");
   source.onopen = () => { live.textContent = "● live"; };
   source.onerror = () => { live.textContent = "○ reconnecting…"; };
-  for (const kind of ["point", "sweep"]) {
+  for (const kind of ["point", "sweep", "sweep_changed"]) {
     source.addEventListener(kind, (e) => onChange(JSON.parse(e.data)));
   }
   return source;

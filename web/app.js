@@ -5,6 +5,7 @@ import * as list from "./pages/list.js";
 import * as sweep from "./pages/sweep.js";
 import * as point from "./pages/point.js";
 import * as submit from "./pages/submit.js";
+import * as compare from "./pages/compare.js";
 import { h } from "./dom.js";
 import { setup as setupToken } from "./token.js";
 
@@ -15,6 +16,7 @@ let m;
 try {
   if (path === "/" || path === "") await list.render(main);
   else if (path === "/submit") await submit.render(main);
+  else if (path === "/compare") await compare.render(main);
   else if ((m = path.match(/^\/sweeps\/(\d+)$/))) await sweep.render(main, m[1]);
   else if ((m = path.match(/^\/points\/(\d+)$/))) await point.render(main, m[1]);
   else main.replaceChildren(h("h1", {}, "Not found"), h("p", {}, h("a", { href: "/" }, "All sweeps")));

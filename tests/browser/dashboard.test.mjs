@@ -506,3 +506,67 @@ test("with --lock-reads the dashboard reads with its token, the event stream and
     rmSync(lockedDir, { recursive: true, force: true });
   }
 });
+
+/** A tiny one-site sweep at bulk modulus `B` over `alphas` (milliseconds a point). */
+const oneSite = (name, B, alphas) => ({
+  name, base: { model: "one_site", B, window_strain: 20, transient_strain: 5 }, axes: { alpha: alphas }, seeds: 1,
+});
+
+/** Submits `specs` and waits for each to finish; resolves to their ids. */
+async function finished(specs) {
+  const ids = [];
+  for (const spec of specs) ids.push((await api("/api/sweeps", spec)).id);
+  for (const id of ids) await until(`sweep ${id} to finish`, async () => (await api(`/api/sweeps/${id}`)).status === "done", 60);
+  return ids;
+}
+
+/** The API token in this page's browser, for the buttons that change things. */
+async function withToken() {
+  await page.goto(`${url}/`);
+  await page.evaluate((t) => localStorage.setItem("yieldsweep.apiToken", t), apiToken);
+}
+
+test("comparing two sweeps ticked on the list draws both, each in its colours, a dot per point", async () => {
+  const [a, b] = await finished([oneSite("browser test: compare soft", 5, [0, 0.3]), oneSite("browser test: compare stiff", 20, [0, 0.3])]);
+  await page.goto(`${url}/`);
+  const compare = page.locator("#compare");
+  await page.locator(`input[data-compare="${a}"]`).check();
+  assert.ok(await compare.isDisabled(), "one sweep is no comparison");
+  await page.locator(`input[data-compare="${b}"]`).check();
+  await compare.click();
+  await page.waitForURL(`${url}/compare?sweeps=${a},${b}`);
+  const panel = page.locator("figure[data-plot]").first();
+  const dots = panel.locator('g[aria-label="dot"] circle');
+  await until("four dots in the comparison", async () => (await dots.count()) === 4, 30);
+  const fills = await dots.evaluateAll((cs) => cs.map((c) => getComputedStyle(c).fill));
+  assert.equal(new Set(fills).size, 2, `two colours: ${fills}`);
+  const legend = await panel.locator(".legend").textContent();
+  assert.ok(legend.includes(`#${a} B = 5`) && legend.includes(`#${b} B = 20`), legend);
+  assert.equal(await page.locator("#compared tbody tr").count(), 4, "the joined table: a row per point");
+  const href = await page.locator('a[data-download="compare-csv"]').getAttribute("href");
+  const csv = (await (await fetch(`${url}${href}`)).text()).trim().split("\n");
+  assert.ok(csv[0].startsWith("sweep_id,sweep_name,point_id"), csv[0]);
+  assert.equal(csv.length, 5);
+  await shoot("compare");
+});
+
+test("a deleted sweep is gone from the list, and the point it shared stays with the other sweep", async () => {
+  const [a, b] = await finished([oneSite("browser test: to delete", 7, [0.05, 0.15]), oneSite("browser test: to keep", 7, [0.15, 0.25])]);
+  const [own, shared] = (await api(`/api/sweeps/${a}/points`)).map((p) => p.id);
+  await withToken();
+  await page.goto(`${url}/sweeps/${a}`);
+  await page.locator("summary", { hasText: "Edit tags and note" }).click();
+  await page.locator("#edit-tags").fill("scratch, browser-test");
+  await page.locator('button[data-action="save"]').click();
+  await page.locator('#about .tag[data-tag="scratch"]').waitFor({ timeout: 10_000 });
+  page.once("dialog", (d) => d.accept());
+  await page.locator('button[data-action="delete"]').click();
+  await page.waitForURL(`${url}/`);
+  await page.locator(`tr[data-sweep-id="${b}"]`).waitFor({ timeout: 10_000 });
+  assert.equal(await page.locator(`tr[data-sweep-id="${a}"]`).count(), 0, "the deleted sweep is not listed");
+  assert.equal((await fetch(`${url}/api/points/${own}`)).status, 404, "its own point is gone");
+  await page.goto(`${url}/points/${shared}`);
+  await page.locator('[data-status="done"]').waitFor({ timeout: 10_000 });
+  await page.goto(`${url}/sweeps/${b}`);
+  await page.locator(`#points tr[data-point-id="${shared}"] td.status-done`).waitFor({ timeout: 10_000 });
+});

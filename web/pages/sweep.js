@@ -1,10 +1,10 @@
-// A sweep's page: its progress, its figure (the server's `figure.json`, redrawn as points
-// finish), maps, downloads, and every point.
+// A sweep's page: its progress, tags and note (edited here, with archive and delete), its figure
+// (the server's `figure.json`, redrawn as points finish), maps, downloads, and every point.
 
-import { getJSON, getNpy, listen, coalesce } from "../api.js";
+import { getJSON, getNpy, listen, coalesce, sendJSON, report, HttpError } from "../api.js";
 import { h, fmt, statusCounts } from "../dom.js";
 import * as plots from "../plots.js";
-import { cancelButton } from "./list.js";
+import { cancelButton, tagChips } from "./list.js";
 
 /** Parameters a sweep may vary, in the order the points table shows them. */
 const AXES = ["alpha", "gd", "p", "sigma", "B", "k", "L", "dt"];
@@ -18,7 +18,7 @@ function describe(row) {
  * The parameter columns worth a column: those set on some row. `sigma` is a parameter only under
  * stress control and `gd` only under strain control; otherwise they are results, shown as such.
  */
-function parameterColumns(rows) {
+export function parameterColumns(rows) {
   const stress = rows.some((r) => r.control === "stress");
   return AXES.filter((a) => a !== (stress ? "gd" : "sigma") && rows.some((r) => r[a] != null));
 }
@@ -45,6 +45,63 @@ function pointsTable(rows, points) {
       h("td", { class: "num" }, fmt(r.equilibration_strain ?? r.equilibration_time))))));
 }
 
+/** A request of the sweep's own buttons: a 401 is said at the token field, the rest in the header. */
+async function act(button, request) {
+  button.disabled = true;
+  try {
+    return await request();
+  } catch (err) {
+    if (!(err instanceof HttpError && err.status === 401)) report(err);
+    return null;
+  } finally {
+    button.disabled = false;
+  }
+}
+
+/**
+ * The sweep's tags and note with a form to edit them, and its archive and delete buttons.
+ * `show(summary)` brings it up to date; `changed(summary)` is called after an edit.
+ */
+function lifecycle(id, changed) {
+  const about = h("p", { class: "about", id: "about" });
+  const tags = h("input", { id: "edit-tags", size: 40, placeholder: "paper, L:64", "aria-describedby": "tags-hint" });
+  const note = h("textarea", { id: "edit-note", rows: 3, cols: 60, maxlength: 4096 });
+  const error = h("p", { class: "form-error", id: "edit-error" });
+  const save = h("button", { type: "submit", "data-action": "save" }, "Save");
+  const form = h("form", { id: "edit", onsubmit: async (e) => {
+    e.preventDefault();
+    error.textContent = "";
+    const body = { tags: tags.value.split(/[\s,]+/).filter(Boolean), note: note.value };
+    const done = await act(save, () => sendJSON("PATCH", `/api/sweeps/${id}`, body).catch((err) => {
+      if (err instanceof HttpError && err.status !== 401) { error.textContent = err.message; return null; }
+      throw err;
+    }));
+    if (done) changed(done);
+  } },
+  h("div", { class: "row" }, h("label", { for: "edit-tags" }, "tags"), tags,
+    h("span", { class: "field-hint", id: "tags-hint" }, "separated by commas or spaces; each 1-40 of A-Z a-z 0-9 _ . : -")),
+  h("div", { class: "row" }, h("label", { for: "edit-note" }, "note"), note), save, error);
+  let archived = false;
+  const archive = h("button", { type: "button", "data-action": "archive", onclick: async () => {
+    const done = await act(archive, () => sendJSON("PATCH", `/api/sweeps/${id}`, { archived: !archived }));
+    if (done) changed(done);
+  } }, "Archive");
+  const remove = h("button", { type: "button", "data-action": "delete", onclick: async () => {
+    if (!confirm(`Delete sweep ${id}? Its points that no other sweep uses are deleted with it; shared ones stay.`)) return;
+    if (await act(remove, () => sendJSON("DELETE", `/api/sweeps/${id}`))) location.href = "/";
+  } }, "Delete");
+  let filled = false;
+  const show = (summary) => {
+    archived = summary.archived_at != null;
+    archive.textContent = archived ? "Unarchive" : "Archive";
+    about.replaceChildren(...tagChips(summary.tags), archived ? h("span", { class: "muted" }, " archived ") : null,
+      summary.note ? h("span", { class: "note" }, summary.note) : null);
+    if (!filled) { tags.value = summary.tags.join(", "); note.value = summary.note; filled = true; }
+  };
+  const edit = h("details", { class: "edit" }, h("summary", {}, "Edit tags and note"), form);
+  return { about, edit, buttons: [archive, remove], show, refill: () => { filled = false; } };
+}
+
 export async function render(main, id) {
   const title = h("h1", {}, `Sweep ${id}`);
   const status = h("p");
@@ -62,7 +119,8 @@ export async function render(main, id) {
   const noMaps = h("p", { class: "muted" }, "No maps yet (lattice points list the ones they record in \"maps\").");
   const tableArea = h("div");
   const actions = h("span");
-  main.replaceChildren(title, status, h("p", {}, progress, " ", pct, " ", actions), downloads,
+  const life = lifecycle(id, (summary) => { life.refill(); life.show(summary); });
+  main.replaceChildren(title, life.about, status, h("p", {}, progress, " ", pct, " ", actions, " ", ...life.buttons), life.edit, downloads,
     h("h2", {}, "Plots"), plotArea, h("h2", {}, "Maps"), mapArea, h("h2", {}, "Points"), tableArea);
 
   const maps = new Map();
@@ -70,7 +128,9 @@ export async function render(main, id) {
   /** The figure was fetched after the sweep had finished, so it cannot change any more. */
   let figureFinal = false;
   let cancel = null;
+  let gone = false;
   const refresh = coalesce(async () => {
+    if (gone) return;
     const [summary, rows, points] = await Promise.all([
       getJSON(`/api/sweeps/${id}`), getJSON(`/api/sweeps/${id}/results.json`), getJSON(`/api/sweeps/${id}/points`)]);
     const scene = summary.scene;
@@ -79,6 +139,7 @@ export async function render(main, id) {
     status.replaceChildren(h("span", { class: `status-${summary.status}`, "data-status": summary.status }, summary.status), " · ", statusCounts(summary.counts));
     progress.value = summary.counts.progress;
     pct.textContent = `${Math.round(100 * summary.counts.progress)}%`;
+    life.show(summary);
     if (!cancel) { cancel = cancelButton(summary, () => refresh()); actions.append(cancel); }
     cancel.disabled = !(summary.status === "queued" || summary.status === "running");
     if (!figureFinal) {
@@ -103,5 +164,10 @@ export async function render(main, id) {
     tableArea.replaceChildren(pointsTable(rows, points));
   }, 1000);
   refresh();
-  listen(refresh);
+  listen((e) => {
+    if (e.type === "sweep_changed" && e.deleted && String(e.sweep_id) === String(id)) {
+      gone = true;
+      main.replaceChildren(h("h1", {}, `Sweep ${id} was deleted`), h("p", {}, h("a", { href: "/" }, "All sweeps")));
+    } else refresh();
+  });
 }

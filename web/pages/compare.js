@@ -1,0 +1,51 @@
+// Comparing sweeps (`/compare?sweeps=1,2`): the server's overlay of their figures
+// (`/api/compare/figure.json`, each sweep in its colour family, drawn as a sweep's figure is) and
+// their joined results table (`/api/compare`, with a CSV link), redrawn as points finish.
+
+import { getJSON, listen, coalesce, HttpError } from "../api.js";
+import { h, fmt } from "../dom.js";
+import * as plots from "../plots.js";
+import { parameterColumns } from "./sweep.js";
+
+function table(rows) {
+  const columns = parameterColumns(rows);
+  const pm = (r, s) => (Number.isFinite(r[s]) ? `${fmt(r[s])} ± ${fmt(r[`${s}_err`])}` : "");
+  return h("table", { id: "compared" },
+    h("thead", {}, h("tr", {}, ["sweep", "point", "status", ...columns, "seed", "⟨σ⟩ ± stat", "⟨e1⟩ ± stat"].map((t) => h("th", {}, t)))),
+    h("tbody", {}, rows.map((r) => h("tr", { "data-sweep-id": r.sweep_id, "data-point-id": r.point_id },
+      h("td", {}, h("a", { href: `/sweeps/${r.sweep_id}` }, `#${r.sweep_id} ${r.sweep_name}`)),
+      h("td", {}, h("a", { href: `/points/${r.point_id}` }, r.point_id)),
+      h("td", { class: `status-${r.status}` }, r.status),
+      columns.map((a) => h("td", { class: "num" }, fmt(r[a]))),
+      h("td", { class: "num" }, r.seed),
+      h("td", { class: "num" }, pm(r, "sigma")),
+      h("td", { class: "num" }, pm(r, "e1"))))));
+}
+
+export async function render(main) {
+  const ids = new URLSearchParams(location.search).get("sweeps") ?? "";
+  const query = `sweeps=${encodeURIComponent(ids)}`;
+  const plotArea = h("div", { class: "plots", id: "plots" });
+  const tableArea = h("div");
+  main.replaceChildren(
+    h("h1", {}, `Comparing sweeps ${ids.split(",").map((i) => `#${i}`).join(", ")}`),
+    h("p", { class: "downloads" },
+      h("a", { href: `/api/compare.csv?${query}`, download: "compare.csv", "data-download": "compare-csv" }, "compare.csv"),
+      h("a", { href: `/api/compare?${query}`, download: "compare.json" }, "compare.json"),
+      h("a", { href: `/api/compare/figure.svg?${query}`, download: "compare.svg", "data-download": "compare-figure" }, "figure.svg")),
+    h("h2", {}, "Plots"), plotArea, h("h2", {}, "Points"), tableArea);
+  const refresh = coalesce(async () => {
+    const rows = await getJSON(`/api/compare?${query}`);
+    try {
+      const { panels } = await getJSON(`/api/compare/figure.json?${query}`);
+      plotArea.replaceChildren(...panels.map(plots.panel));
+    } catch (e) {
+      // Sweeps of different scenes still have a joined table.
+      if (!(e instanceof HttpError && e.status === 400)) throw e;
+      plotArea.replaceChildren(h("p", { class: "form-error", id: "figure-error" }, e.message));
+    }
+    tableArea.replaceChildren(table(rows));
+  }, 1000);
+  refresh();
+  listen(refresh);
+}
