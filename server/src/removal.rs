@@ -187,3 +187,59 @@ async fn remove(State(state): State<AppState>, Path(id): Path<String>) -> Result
     tracing::info!(sweep_id = id, reply = %json!(reply), "sweep deleted");
     Ok(Json(reply))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A point: `(id, after, extends, in another sweep, in this one)`.
+    type Point = (i64, Option<i64>, Option<i64>, bool, bool);
+
+    fn links(points: &[Point]) -> HashMap<i64, Links> {
+        points
+            .iter()
+            .map(|&(id, after, extends, in_other_sweep, in_this_sweep)| {
+                (id, Links { id, after, extends, in_other_sweep, in_this_sweep })
+            })
+            .collect()
+    }
+
+    fn sorted(set: HashSet<i64>) -> Vec<i64> {
+        let mut v: Vec<i64> = set.into_iter().collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn shared_points_stay_and_extensions_of_no_sweep_go_with_their_point() {
+        // 1 -> 2 a chain of this sweep, 3 shared, 4 an extension of 1 in no sweep, 5 another sweep's.
+        let l = links(&[
+            (1, None, None, false, true),
+            (2, Some(1), None, false, true),
+            (3, None, None, true, true),
+            (4, None, Some(1), false, false),
+            (5, None, None, true, false),
+        ]);
+        assert_eq!(sorted(to_remove(&l)), [1, 2, 4]);
+    }
+
+    #[test]
+    fn a_point_a_kept_point_starts_from_or_extends_stays_and_so_do_its_own_links() {
+        // 6, another sweep's, extends 1: 1 stays; its extension 4 of no sweep with it.
+        let l = links(&[
+            (1, None, None, false, true),
+            (2, Some(1), None, false, true),
+            (4, None, Some(1), false, false),
+            (6, None, Some(1), true, false),
+        ]);
+        assert_eq!(sorted(to_remove(&l)), [2]);
+        // 7, another sweep's, starts from 2: 2 stays, and 1, which 2 starts from.
+        let l =
+            links(&[(1, None, None, false, true), (2, Some(1), None, false, true), (7, Some(2), None, true, false)]);
+        assert_eq!(sorted(to_remove(&l)), Vec::<i64>::new());
+        // An extension of no sweep that a kept point extends stays, with the point it extends.
+        let l =
+            links(&[(1, None, None, false, true), (4, None, Some(1), false, false), (8, None, Some(4), true, false)]);
+        assert_eq!(sorted(to_remove(&l)), Vec::<i64>::new());
+    }
+}
