@@ -35,7 +35,7 @@ pub struct Table {
 
 /// Adds `names` to `columns` keeping each name's place relative to its neighbours, so keys that
 /// every spec serialises in declaration order stay in that order across models.
-fn merge_columns(columns: &mut Vec<String>, names: impl Iterator<Item = String>) {
+pub(crate) fn merge_columns(columns: &mut Vec<String>, names: impl Iterator<Item = String>) {
     let mut at = 0;
     for name in names {
         match columns.iter().position(|c| *c == name) {
@@ -195,13 +195,22 @@ fn cell(v: &Value) -> String {
          description = "One row per point (the module doc of `export.rs` lists the columns)",
          content_type = "text/csv", body = String)))]
 async fn csv_results(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
-    let body = results_csv(&state, parse_id("sweep", &id)?).await?;
-    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], body).into_response())
+    let id = parse_id("sweep", &id)?;
+    csv_response(&table(&state, id).await?)
 }
 
 /// The bytes of the sweep's `results.csv` (also the bundle's).
 pub async fn results_csv(state: &AppState, sweep_id: i64) -> Result<Vec<u8>, ApiError> {
-    let table = table(state, sweep_id).await?;
+    csv_bytes(&table(state, sweep_id).await?)
+}
+
+/// The table as a CSV reply.
+pub fn csv_response(table: &Table) -> Result<Response, ApiError> {
+    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], csv_bytes(table)?).into_response())
+}
+
+/// The table as CSV: a header line of the columns, a line per row.
+fn csv_bytes(table: &Table) -> Result<Vec<u8>, ApiError> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(&table.columns).map_err(anyhow::Error::from)?;
     for row in &table.rows {
@@ -215,8 +224,10 @@ pub async fn results_csv(state: &AppState, sweep_id: i64) -> Result<Vec<u8>, Api
     responses((status = 200, description = "The rows of `results.csv` as objects", body = Vec<Object>)))]
 async fn json_results(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Vec<Value>>, ApiError> {
     let id = parse_id("sweep", &id)?;
-    let table = table(&state, id).await?;
-    let rows =
-        table.rows.into_iter().map(|row| Value::Object(table.columns.iter().cloned().zip(row).collect())).collect();
-    Ok(Json(rows))
+    Ok(Json(json_rows(table(&state, id).await?)))
+}
+
+/// The table's rows as objects keyed by column.
+pub fn json_rows(table: Table) -> Vec<Value> {
+    table.rows.into_iter().map(|row| Value::Object(table.columns.iter().cloned().zip(row).collect())).collect()
 }

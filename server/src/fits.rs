@@ -87,14 +87,21 @@ pub(crate) fn rows(points: &[FigurePoint]) -> Vec<PointRow<'_>> {
 
 /// A sweep's scene, done points and fits; for a slip sweep also where its friction angles came
 /// from.
-struct Computed {
-    scene: SceneKind,
-    points: Vec<FigurePoint>,
-    fits: Vec<FitRow>,
-    friction: Option<Sources>,
+pub(crate) struct Computed {
+    pub scene: SceneKind,
+    pub points: Vec<FigurePoint>,
+    pub fits: Vec<FitRow>,
+    pub friction: Option<Sources>,
 }
 
-async fn compute(state: &AppState, sweep_id: i64, for_figure: bool, choice: &Choice) -> Result<Computed, ApiError> {
+/// A sweep's scene, its done points (with series when `for_figure` and the figure draws them),
+/// its fits and, for a slip sweep, where its friction angles came from.
+pub(crate) async fn compute(
+    state: &AppState,
+    sweep_id: i64,
+    for_figure: bool,
+    choice: &Choice,
+) -> Result<Computed, ApiError> {
     let (scene, points) = done_points(state, sweep_id, for_figure).await?;
     let friction = if scene == SceneKind::SlipOrientation {
         Some(friction::sources(state, sweep_id, choice).await?)
@@ -161,11 +168,15 @@ async fn fits_csv(
 /// The sweep's figure (`figure.svg` draws it; so does the bundle's).
 pub async fn figure(state: &AppState, sweep_id: i64, choice: &Choice) -> Result<Figure, ApiError> {
     let c = compute(state, sweep_id, true, choice).await?;
-    let mut figure = scenes::figure(c.scene, &c.points, &c.fits);
+    Ok(with_notes(scenes::figure(c.scene, &c.points, &c.fits), &c))
+}
+
+/// `figure` with the notes of what its theory lines took (a slip sweep's friction sources).
+pub(crate) fn with_notes(mut figure: Figure, c: &Computed) -> Figure {
     if let Some(f) = &c.friction {
         figure.notes = vec![f.phi.caption(), f.phi0.caption()];
     }
-    Ok(figure)
+    figure
 }
 
 /// The query of the fits and figure routes: where a slip sweep's theories take their friction

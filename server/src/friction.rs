@@ -23,9 +23,6 @@ use crate::fits::{done_points, rows};
 use crate::sweeps::summary;
 use crate::AppState;
 
-/// The query parameters of the fits and figure routes.
-pub const QUERY: [&str; 3] = ["friction", "phi_sweep", "phi0_sweep"];
-
 /// What the user asked the theories to use.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Choice {
@@ -36,10 +33,9 @@ pub struct Choice {
 }
 
 impl Choice {
+    /// The choice in a query of the fits and figure routes (which take no other parameter:
+    /// `query::guard` refuses them before).
     pub fn from_query(query: &HashMap<String, String>) -> Result<Self, ApiError> {
-        if let Some(k) = query.keys().find(|k| !QUERY.contains(&k.as_str())) {
-            return Err(SpecError::query(k, "not a query parameter of this route", &QUERY.join(", ")).into());
-        }
         let paper = match query.get("friction").map(String::as_str) {
             None | Some("matched") => false,
             Some("paper") => true,
@@ -337,7 +333,6 @@ mod tests {
             (&[("friction", "newest")][..], "friction"),
             (&[("phi_sweep", "x")][..], "phi_sweep"),
             (&[("phi0_sweep", "0")][..], "phi0_sweep"),
-            (&[("frictoin", "paper")][..], "frictoin"),
         ] {
             let ApiError::Invalid(e) = Choice::from_query(&q(pairs)).unwrap_err() else { panic!() };
             assert_eq!(e.field, field);

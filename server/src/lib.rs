@@ -8,6 +8,7 @@ pub mod auth;
 pub mod body_limit;
 pub mod bundle;
 pub mod colormap;
+pub mod compare;
 pub mod config;
 pub mod cost;
 pub mod dashboard;
@@ -20,11 +21,13 @@ pub mod extend;
 pub mod fits;
 pub mod friction;
 pub mod lease;
+pub mod lifecycle;
 pub mod local_workers;
 pub mod metrics;
 pub mod openapi;
 pub mod points;
 pub mod query;
+pub mod removal;
 pub mod routes;
 pub mod schema;
 pub mod snapshots;
@@ -95,8 +98,11 @@ pub fn routes(config: &Config) -> Routes {
         .merge(dashboard::routes())
         .get("/healthz", healthz)
         .merge(sweeps::routes().body_limit(config.spec_limit()))
+        .merge(lifecycle::routes().body_limit(config.spec_limit()))
+        .merge(removal::routes())
         .merge(export::routes())
         .merge(bundle::routes())
+        .merge(compare::routes())
         .merge(fits::routes())
         .merge(points::routes())
         .merge(schema::routes())

@@ -22,7 +22,8 @@ use crate::error::ErrorBody;
 use crate::routes::Routes;
 use crate::token_kind::TokenKind;
 use crate::{
-    bundle, dashboard, events, export, extend, fits, lease, metrics, points, schema, snapshots, states, sweeps,
+    bundle, compare, dashboard, events, export, extend, fits, lease, lifecycle, metrics, points, removal, schema,
+    snapshots, states, sweeps,
 };
 
 /// Every documented handler. A route's handler is listed here once it has its attribute.
@@ -39,8 +40,10 @@ use crate::{
         crate::healthz,
         dashboard::asset, dashboard::examples, dashboard::example,
         sweeps::create, sweeps::list, sweeps::show, sweeps::cancel, sweeps::points,
+        lifecycle::edit, removal::remove,
         export::csv_results, export::json_results,
         bundle::series_csv, bundle::bundle_zip,
+        compare::compare_json, compare::compare_csv, compare::figure_json, compare::figure_svg,
         fits::fits_json, fits::fits_csv, fits::figure_json, fits::figure_svg, fits::figure_png,
         points::show, points::series_csv, points::map,
         extend::extend,

@@ -4,7 +4,7 @@
 use axum::http::StatusCode;
 use serde_json::{json, Value};
 
-use crate::harness::{spawn_app, TestApp};
+use crate::harness::spawn_app;
 
 /// One-site points long enough (tens of milliseconds) that their leases' spans are measurable.
 fn sweep(alphas: &[f64]) -> Value {
@@ -13,16 +13,6 @@ fn sweep(alphas: &[f64]) -> Value {
         "base": { "model": "one_site", "window_strain": 3000, "transient_strain": 100, "series_points": 10 },
         "axes": { "alpha": alphas },
     })
-}
-
-async fn run_all(app: &TestApp) {
-    loop {
-        let (status, lease) = app.lease("w").await;
-        if status != StatusCode::OK || lease.is_null() {
-            return;
-        }
-        assert_eq!(app.complete(&lease).await.0, StatusCode::OK);
-    }
 }
 
 #[tokio::test]
@@ -46,7 +36,7 @@ async fn a_dry_run_estimates_the_new_points_from_defaults_then_from_measured_don
     let (_, created) = app.post("/api/sweeps", &spec).await;
     let (_, shared) = app.post("/api/sweeps?dry_run=true", &spec).await;
     assert_eq!((shared["new"].as_i64(), shared["shared"].as_i64()), (Some(0), Some(2)), "{shared}");
-    run_all(&app).await;
+    app.run_all().await;
     let (_, done) = app.get(&format!("/api/sweeps/{}", created["id"])).await;
     assert_eq!(done["status"], "done");
     let (_, reused) = app.post("/api/sweeps?dry_run=true", &spec).await;
@@ -75,7 +65,7 @@ async fn a_running_sweep_has_an_eta_a_queued_or_done_one_none() {
     let (_, list) = app.get("/api/sweeps").await;
     assert_eq!(list[0]["eta_seconds"].as_f64(), eta, "the list says the same: {list}");
     app.complete(&lease).await;
-    run_all(&app).await;
+    app.run_all().await;
     let (_, done) = app.get(&url).await;
     assert!(done["status"] == "done" && done["eta_seconds"].is_null(), "{done}");
 }
