@@ -6,8 +6,9 @@
 //! `equilibration_strain`, `window_start_strain`, `run_strain`), each scalar observable `NAME`
 //! with its standard error `NAME_err` and, for time averages, the correlation behind it
 //! (`NAME_tau` in the run's unit, `NAME_n_eff`) and, for the monitored means, the systematic
-//! error a run twice as long would show (`NAME_sys`, from the drift), and `warnings`, `error`. Empty cells are values
-//! that do not apply or are unknown.
+//! error a run twice as long would show (`NAME_sys`, from the drift), and `warnings`, `error`.
+//! Each of `NAME_err`, `NAME_tau`, `NAME_n_eff`, `NAME_sys` is a column only when some row has
+//! it. Empty cells are values that do not apply or are unknown.
 
 use axum::extract::{Path, State};
 use axum::http::header;
@@ -71,6 +72,8 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
     .await?;
     let mut params: Vec<String> = Vec::new();
     let mut scalars: Vec<String> = Vec::new();
+    // Scalars with an error in some row (many never have one: a count, a fraction, a peak).
+    let mut errored: Vec<String> = Vec::new();
     // Scalars with a correlation time in some row, and the units of the rows' convergence.
     let mut correlated: Vec<String> = Vec::new();
     // And those with a systematic error.
@@ -89,6 +92,7 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
             None => Value::Null,
         };
         merge_columns(&mut scalars, scalar_names(&result, None));
+        merge_columns(&mut errored, scalar_names(&result, Some("error")));
         merge_columns(&mut correlated, scalar_names(&result, Some("tau")));
         merge_columns(&mut systematic, scalar_names(&result, Some("systematic")));
         if let Some(unit) = result["convergence"]["unit"].as_str().filter(|u| !units.iter().any(|x| x == u)) {
@@ -107,7 +111,9 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
     }
     for s in &scalars {
         table.columns.push(s.clone());
-        table.columns.push(format!("{s}_err"));
+        if errored.contains(s) {
+            table.columns.push(format!("{s}_err"));
+        }
         if correlated.contains(s) {
             table.columns.push(format!("{s}_tau"));
             table.columns.push(format!("{s}_n_eff"));
@@ -131,7 +137,10 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
         for s in &scalars {
             let found = result["scalars"].as_array().and_then(|a| a.iter().find(|x| x["name"] == s.as_str()));
             let field = |k: &str| found.map_or(Value::Null, |x| x[k].clone());
-            row.extend([field("value"), field("error")]);
+            row.push(field("value"));
+            if errored.contains(s) {
+                row.push(field("error"));
+            }
             if correlated.contains(s) {
                 row.extend([field("tau"), field("n_eff")]);
             }

@@ -168,7 +168,8 @@ fn assert_rows_match_the_cli(server: &Server, dir: &Path, sweep: &Value, header:
         for scalar in offline["scalars"].as_array().unwrap() {
             let name = scalar["name"].as_str().unwrap();
             for (col, want) in [(name.to_string(), &scalar["value"]), (format!("{name}_err"), &scalar["error"])] {
-                let cell = &row[header.iter().position(|h| *h == col).unwrap()];
+                // A scalar without an error in any row has no `_err` column.
+                let cell = header.iter().position(|h| *h == col).map_or("", |i| row[i].as_str());
                 // Exact equality: both sides print the shortest form that round-trips.
                 assert_eq!(
                     cell.parse::<f64>().ok(),
