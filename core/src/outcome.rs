@@ -1,6 +1,7 @@
 //! What a finished point returns: its parameters, seed and solver version, scalar observables
 //! with their errors, the decimated time series and the requested maps.
 
+use crate::integrator::Integrator;
 use crate::observe::SeriesRow;
 use crate::spec::PointSpec;
 
@@ -130,6 +131,16 @@ impl Outcome {
     /// The scalar called `name`.
     pub fn scalar(&self, name: &str) -> Option<&Scalar> {
         self.scalars.iter().find(|s| s.name == name)
+    }
+
+    /// The site-steps the run took: steps per replica x sites x force evaluations per step x
+    /// replicas, the unit [`crate::spec::Point::site_steps`] plans a point's cost in (a one-site
+    /// point is one site; the quasi-static `local_friction` takes no steps).
+    pub fn site_steps(&self) -> u64 {
+        let s = &self.spec;
+        let sites = s.l.map_or(1, |l| l.unsigned_abs().pow(2));
+        let stages = s.integrator.map_or(1, Integrator::stages);
+        self.steps * sites * stages * u64::from(s.replicas.unwrap_or(1))
     }
 
     /// The map called `name`.

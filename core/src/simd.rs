@@ -44,6 +44,15 @@ impl Isa {
         Isa::Baseline
     }
 
+    /// The set's name, as a result's provenance gives it: `baseline`, `avx2`, `avx512`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Baseline => "baseline",
+            Isa::Avx2 => "avx2",
+            Isa::Avx512 => "avx512",
+        }
+    }
+
     /// Every set this CPU can run, narrowest first.
     pub fn available() -> Vec<Self> {
         [Isa::Baseline, Isa::Avx2, Isa::Avx512].into_iter().filter(|&isa| isa <= Isa::detected()).collect()

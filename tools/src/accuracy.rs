@@ -68,18 +68,10 @@ impl Study {
         self.cache.join(format!("{}.json", plan(normalized).key))
     }
 
-    fn cost(outcome: &Outcome) -> f64 {
-        let s = &outcome.spec;
-        let sites = s.l.map_or(1.0, |l| (l * l) as f64);
-        let stages = if s.integrator == Some(Integrator::Heun) { 2.0 } else { 1.0 };
-        let replicas = f64::from(s.replicas.unwrap_or(1));
-        outcome.steps as f64 * sites * stages * replicas
-    }
-
     fn load(path: &Path) -> Option<Done> {
         let v: Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
         let outcome: Outcome = serde_json::from_value(v["outcome"].clone()).ok()?;
-        let site_steps = Self::cost(&outcome);
+        let site_steps = outcome.site_steps() as f64;
         Some(Done { outcome, seconds: v["seconds"].as_f64()?, site_steps })
     }
 
@@ -115,7 +107,7 @@ impl Study {
                     let tmp = path.with_extension("tmp");
                     std::fs::write(&tmp, text).expect("write the cache");
                     std::fs::rename(&tmp, &path).expect("write the cache");
-                    let site_steps = Self::cost(&outcome);
+                    let site_steps = outcome.site_steps() as f64;
                     out.lock().expect("lock")[i] = Some(Done { outcome, seconds, site_steps });
                     eprint!("|");
                 });
