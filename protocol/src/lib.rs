@@ -3,7 +3,7 @@
 //! them). A worker leases points ([`LeaseRequest`] → [`LeaseReply`]), sends
 //! [`Heartbeat`]s, uploads and downloads bytes under its lease ([`LeaseQuery`],
 //! [`SnapshotQuery`]), and ends each lease with a [`ResultReport`], a [`FailureReport`] or a
-//! [`Release`], each answered with a [`StatusReply`].
+//! [`Release`], each answered with a [`StatusReply`]; a result carries its [`Provenance`].
 //!
 //! The JSON is the wire format: a field's name, and whether an absent optional field is omitted
 //! or `null`, are part of the protocol (the round-trip tests pin both). Requests refuse unknown
@@ -14,11 +14,13 @@
 //! carries) and nothing else of the workspace.
 
 mod lease;
+mod provenance;
 mod report;
 mod status;
 mod upload;
 
 pub use lease::{Extends, KeptSnapshot, Lease, LeaseReply, LeaseRequest, Leases, SnapshotInfo, StartState, MAX_BATCH};
+pub use provenance::Provenance;
 pub use report::{FailureReport, Heartbeat, HeartbeatReply, Release, ResultReport, StatusReply};
 pub use status::PointStatus;
 pub use upload::{LeaseQuery, SnapshotKept, SnapshotQuery, StateKept};

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use yieldsweep_core::observe::SeriesRow;
 use yieldsweep_core::outcome::Outcome;
 
-use crate::PointStatus;
+use crate::{PointStatus, Provenance};
 
 /// `.../heartbeat`: the run's progress, and the series rows since the previous heartbeat.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -32,7 +32,7 @@ pub struct HeartbeatReply {
     pub lease_ms: u64,
 }
 
-/// `.../result`: the point's outcome, for its spec and solver version.
+/// `.../result`: the point's outcome, for its spec and solver version, and where it came from.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -40,6 +40,9 @@ pub struct ResultReport {
     pub lease_id: String,
     #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub outcome: Outcome,
+    /// The build, machine and run behind the outcome; omitted by older workers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<Provenance>,
 }
 
 /// `.../failure`: the point could not be run.

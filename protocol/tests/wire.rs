@@ -91,6 +91,19 @@ fn results_failures_and_releases() {
     });
     let result: ResultReport = round_trip(json!({ "lease_id": "l", "outcome": outcome }));
     assert_eq!(result.outcome.seed, 7);
+    assert_eq!(result.provenance, None, "an older worker's result has no provenance");
+    let provenance = json!({
+        "git_commit": "905cfe0", "git_dirty": null, "build_profile": "release", "opt_level": "3",
+        "cpu_model": "AMD EPYC 7B13", "isa": "avx2", "host": "node-3", "wall_seconds": 1.25,
+        "site_steps": 4096000, "finished_at": 1700000000000_i64,
+    });
+    let made: ResultReport =
+        round_trip(json!({ "lease_id": "l", "outcome": outcome, "provenance": provenance.clone() }));
+    let made = made.provenance.expect("a provenance");
+    assert_eq!((made.git_dirty, made.site_steps, made.isa.as_str()), (None, 4_096_000, "avx2"));
+    let mut misspelt = provenance;
+    misspelt["hostname"] = json!("node-3");
+    assert!(serde_json::from_value::<Provenance>(misspelt).is_err(), "a misspelt field is refused");
     let failure: FailureReport = round_trip(json!({ "lease_id": "l", "reason": "out of memory" }));
     assert!(!failure.retry, "retry is omitted when false");
     assert!(round_trip::<FailureReport>(json!({ "lease_id": "l", "reason": "no end state", "retry": true })).retry);

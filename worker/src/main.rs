@@ -6,6 +6,7 @@
 //! of a lattice point.
 
 mod offline;
+mod provenance;
 mod work;
 
 use clap::{Parser, Subcommand};

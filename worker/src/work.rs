@@ -16,6 +16,8 @@
 //! A point run alone uploads a snapshot of its state every `--checkpoint-minutes` and, on
 //! SIGTERM, one more before it releases the point; a lease of a point with a snapshot resumes
 //! from it (`yieldsweep_core::run::run_point_from`), with the result of a run never stopped.
+//! Each result goes with its provenance (`provenance.rs`): build, machine, wall time from the
+//! point's lease, site-steps.
 
 use std::collections::HashMap;
 use std::io::Read;
@@ -288,13 +290,7 @@ impl Client {
 }
 
 fn default_name() -> String {
-    let host = std::fs::read_to_string("/etc/hostname")
-        .ok()
-        .map(|h| h.trim().to_string())
-        .filter(|h| !h.is_empty())
-        .or_else(|| std::env::var("HOSTNAME").ok())
-        .unwrap_or_else(|| "worker".into());
-    format!("{host}:{}", std::process::id())
+    format!("{}:{}", crate::provenance::host_name(), std::process::id())
 }
 
 /// Blocks until stdin reaches end of file (or fails for good); says which.
@@ -394,6 +390,8 @@ pub fn work(args: &WorkArgs) -> Result<()> {
 /// A point being run, as the heartbeat loop sees it.
 struct Running {
     lease: Lease,
+    /// When the worker got the lease: the result's wall time counts from here.
+    leased: Instant,
     shared: Arc<Mutex<Shared>>,
     /// Set on SIGTERM (via `stop`) or when the server refuses a heartbeat.
     halt: Arc<AtomicBool>,
@@ -410,9 +408,9 @@ struct Running {
 }
 
 impl Running {
-    /// A leased point and its observer; `snapshots` (their interval, and the worker's stop
-    /// flag) for a point run alone.
-    fn new(lease: Lease, snapshots: Option<(Duration, &Arc<AtomicBool>)>) -> (Self, LeaseObserver) {
+    /// A point leased at `leased` and its observer; `snapshots` (their interval, and the
+    /// worker's stop flag) for a point run alone.
+    fn new(lease: Lease, leased: Instant, snapshots: Option<(Duration, &Arc<AtomicBool>)>) -> (Self, LeaseObserver) {
         let shared = Arc::new(Mutex::new(Shared::default()));
         let halt = Arc::new(AtomicBool::new(false));
         let snapshot = Arc::new(Mutex::new(None));
@@ -436,7 +434,7 @@ impl Running {
             end_state: end_state.clone(),
             final_snapshot: final_snapshot.clone(),
         };
-        (Self { lease, shared, halt, lost: false, snapshot, final_state, end_state, final_snapshot }, observer)
+        (Self { lease, leased, shared, halt, lost: false, snapshot, final_state, end_state, final_snapshot }, observer)
     }
 
     /// Uploads the final state as an `.npz` archive, if the lease asks to keep it and the run
@@ -527,7 +525,8 @@ impl Running {
         }
     }
 
-    /// Posts the result, the failure, or (cancelled) the release; nothing for a lost lease.
+    /// Posts the result with its provenance, the failure, or (cancelled) the release; nothing
+    /// for a lost lease.
     fn report(self, client: &Client, outcome: Result<Outcome, RunError>) {
         if self.lost {
             return;
@@ -537,7 +536,9 @@ impl Running {
         let lease_id = lease.lease_id.clone();
         let (path, sent) = match outcome {
             Ok(outcome) => {
-                ("result", client.post_patiently(&self.path("result"), &ResultReport { lease_id, outcome }, patience))
+                let provenance = Some(crate::provenance::of_run(&outcome, self.leased));
+                let result = ResultReport { lease_id, outcome, provenance };
+                ("result", client.post_patiently(&self.path("result"), &result, patience))
             }
             Err(RunError::Cancelled { .. }) => {
                 ("release", client.post_patiently(&self.path("release"), &Release { lease_id }, patience))
@@ -567,6 +568,7 @@ fn run_leased(
     stop: &Arc<AtomicBool>,
     checkpoint_every: Duration,
 ) -> Result<()> {
+    let leased = Instant::now();
     let resume = lease.snapshot.as_ref().and_then(|kept| match client.get_snapshot(&kept.url, &lease.lease_id) {
         Ok(bytes) => {
             eprintln!("worker: point {}: resuming from its snapshot at step {}", lease.point_id, kept.info.steps);
@@ -605,7 +607,7 @@ fn run_leased(
         },
         _ => None,
     };
-    let (mut running, mut observer) = Running::new(lease, Some((checkpoint_every, stop)));
+    let (mut running, mut observer) = Running::new(lease, leased, Some((checkpoint_every, stop)));
     let solver = {
         let spec = running.lease.spec.clone();
         thread::spawn(move || {
@@ -703,7 +705,7 @@ fn run_batched(
     let mut feed = Some(jobs_tx);
     let mut running: HashMap<i64, Running> = HashMap::new();
     let add = |running: &mut HashMap<i64, Running>, feed: &mpsc::Sender<Job<'static, i64>>, lease: Lease| {
-        let (r, observer) = Running::new(lease, None);
+        let (r, observer) = Running::new(lease, Instant::now(), None);
         let job = Job { key: r.lease.point_id, spec: r.lease.spec.clone(), observer: Box::new(observer) };
         running.insert(r.lease.point_id, r);
         // The batch thread outlives the feed.
