@@ -8,7 +8,12 @@
 //! (`NAME_tau` in the run's unit, `NAME_n_eff`) and, for the monitored means, the systematic
 //! error a run twice as long would show (`NAME_sys`, from the drift), and `warnings`, `error`.
 //! Each of `NAME_err`, `NAME_tau`, `NAME_n_eff`, `NAME_sys` is a column only when some row has
-//! it. Empty cells are values that do not apply or are unknown.
+//! it. Last, where each result came from (protocol's `Provenance`, as the worker sent it):
+//! `git_commit`, `git_dirty` (the worker's sources differed from that commit), `build_profile`,
+//! `opt_level`, `cpu_model`, `isa` (`avx512`, `avx2`, `baseline`: what the kernels ran), `host`,
+//! `wall_seconds` (lease to result), `site_steps` (steps x sites x force evaluations per step x
+//! replicas, the dry run's unit), `finished_at` (Unix ms, the worker's clock). Empty cells are
+//! values that do not apply or are unknown (provenance: results from before workers sent it).
 
 use axum::extract::{Path, State};
 use axum::http::header;
@@ -49,6 +54,20 @@ fn merge_columns(columns: &mut Vec<String>, names: impl Iterator<Item = String>)
     }
 }
 
+/// The provenance columns, the fields of protocol's `Provenance` in order.
+const PROVENANCE: [&str; 10] = [
+    "git_commit",
+    "git_dirty",
+    "build_profile",
+    "opt_level",
+    "cpu_model",
+    "isa",
+    "host",
+    "wall_seconds",
+    "site_steps",
+    "finished_at",
+];
+
 #[derive(Debug, sqlx::FromRow)]
 struct ResultRow {
     id: i64,
@@ -59,13 +78,15 @@ struct ResultRow {
     solver_version: String,
     result_json: Option<String>,
     last_error: Option<String>,
+    provenance_json: Option<String>,
 }
 
 pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
     summary(&state.db.read, sweep_id).await?;
     let rows: Vec<ResultRow> = sqlx::query_as(
-        "SELECT p.id, p.status, p.attempts, sp.reused, p.spec_json, p.solver_version, p.result_json, p.last_error
-         FROM sweep_points sp JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? ORDER BY sp.position",
+        "SELECT p.id, p.status, p.attempts, sp.reused, p.spec_json, p.solver_version, p.result_json, p.last_error,
+         p.provenance_json FROM sweep_points sp JOIN points p ON p.id = sp.point_id
+         WHERE sp.sweep_id = ? ORDER BY sp.position",
     )
     .bind(sweep_id)
     .fetch_all(&state.db.read)
@@ -80,7 +101,18 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
     let mut systematic: Vec<String> = Vec::new();
     let mut units: Vec<String> = Vec::new();
     let mut parsed = Vec::with_capacity(rows.len());
-    for ResultRow { id, status, attempts, reused, spec_json, solver_version, result_json, last_error } in rows {
+    for ResultRow {
+        id,
+        status,
+        attempts,
+        reused,
+        spec_json,
+        solver_version,
+        result_json,
+        last_error,
+        provenance_json,
+    } in rows
+    {
         let spec: Map<String, Value> = serde_json::from_str(&spec_json).map_err(anyhow::Error::from)?;
         // The stored spec is canonical (sorted keys); serialising the core's struct gives its
         // field order, which is the order of the columns.
@@ -98,7 +130,11 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
         if let Some(unit) = result["convergence"]["unit"].as_str().filter(|u| !units.iter().any(|x| x == u)) {
             units.push(unit.to_string());
         }
-        parsed.push((id, status, attempts, reused, spec, solver_version, result, last_error));
+        let provenance: Value = match provenance_json {
+            Some(p) => serde_json::from_str(&p).map_err(anyhow::Error::from)?,
+            None => Value::Null,
+        };
+        parsed.push((id, status, attempts, reused, spec, solver_version, result, last_error, provenance));
     }
     let mut table = Table::default();
     table.columns.extend(["point_id", "status", "attempts", "reused"].map(String::from));
@@ -123,7 +159,8 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
         }
     }
     table.columns.extend(["warnings", "error"].map(String::from));
-    for (id, status, attempts, reused, spec, version, result, error) in parsed {
+    table.columns.extend(PROVENANCE.map(String::from));
+    for (id, status, attempts, reused, spec, version, result, error, provenance) in parsed {
         let mut row: Vec<Value> = vec![id.into(), status.as_str().into(), attempts.into(), reused.into()];
         row.extend(params.iter().map(|p| spec.get(p).cloned().unwrap_or(Value::Null)));
         row.push(version.into());
@@ -152,6 +189,7 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
             result["warnings"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
         row.push(if warnings.is_empty() { Value::Null } else { warnings.join("; ").into() });
         row.push(error.map_or(Value::Null, Value::from));
+        row.extend(PROVENANCE.map(|k| provenance[k].clone()));
         table.rows.push(row);
     }
     Ok(table)
@@ -224,4 +262,26 @@ async fn json_results(State(state): State<AppState>, Path(id): Path<String>) -> 
     let rows =
         table.rows.into_iter().map(|row| Value::Object(table.columns.iter().cloned().zip(row).collect())).collect();
     Ok(Json(rows))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_provenance_columns_are_the_protocols_fields() {
+        let made = yieldsweep_protocol::Provenance {
+            git_commit: "c".into(),
+            git_dirty: None,
+            build_profile: "release".into(),
+            opt_level: "3".into(),
+            cpu_model: "cpu".into(),
+            isa: "avx2".into(),
+            host: "h".into(),
+            wall_seconds: 1.0,
+            site_steps: 1,
+            finished_at: 1,
+        };
+        assert_eq!(ordered_keys(&serde_json::to_string(&made).unwrap()), PROVENANCE);
+    }
 }

@@ -461,12 +461,14 @@ async fn result(
     });
     let now = now_ms();
     sqlx::query(
-        "UPDATE points SET status = ?, result_json = ?, series_json = ?, progress = 1, phase = NULL,
-         lease_id = NULL, lease_expires_at = NULL, last_error = NULL, finished_at = ?, updated_at = ? WHERE id = ?",
+        "UPDATE points SET status = ?, result_json = ?, series_json = ?, provenance_json = ?, progress = 1,
+         phase = NULL, lease_id = NULL, lease_expires_at = NULL, last_error = NULL, finished_at = ?, updated_at = ?
+         WHERE id = ?",
     )
     .bind(PointStatus::Done)
     .bind(summary.to_string())
     .bind(serde_json::to_string(&outcome.series).map_err(anyhow::Error::from)?)
+    .bind(report.provenance.as_ref().map(serde_json::to_string).transpose().map_err(anyhow::Error::from)?)
     .bind(now)
     .bind(now)
     .bind(point_id)

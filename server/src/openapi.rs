@@ -224,6 +224,7 @@ mod tests {
             "Leases",
             "Heartbeat",
             "ResultReport",
+            "Provenance",
             "FailureReport",
             "Release",
             "StatusReply",

@@ -1,4 +1,5 @@
-//! Points: their status and result, their time series (live while they run), their maps.
+//! Points: their status and result (with what made it), their time series (live while they run),
+//! their maps.
 
 use axum::extract::{Path, Query, State};
 use axum::http::header;
@@ -40,7 +41,7 @@ type PointRow = (
 
 #[utoipa::path(get, path = "/api/points/{id}", tag = "points",
     params(("id" = i64, Path, description = "The point's id")),
-    responses((status = 200, description = "The point: status, spec, result, snapshot, links", body = Object)))]
+    responses((status = 200, description = "The point: status, spec, result, provenance, snapshot, links", body = Object)))]
 async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Value>, ApiError> {
     let id = parse_id("point", &id)?;
     let row: Option<PointRow> = sqlx::query_as(
@@ -57,8 +58,8 @@ async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
         .bind(id)
         .fetch_all(&state.db.read)
         .await?;
-    let (after_point, extends_point): (Option<i64>, Option<i64>) =
-        sqlx::query_as("SELECT after_point, extends_point FROM points WHERE id = ?")
+    let (after_point, extends_point, provenance): (Option<i64>, Option<i64>, Option<String>) =
+        sqlx::query_as("SELECT after_point, extends_point, provenance_json FROM points WHERE id = ?")
             .bind(id)
             .fetch_one(&state.db.read)
             .await?;
@@ -72,6 +73,9 @@ async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
         "worker": worker, "last_error": last_error, "created_at": created_at, "finished_at": finished_at,
         "spec": parse(&spec)?,
         "result": result.as_deref().map(parse).transpose()?,
+        // The build, machine and run that made the result (protocol's `Provenance`; null for a
+        // result from before workers sent it).
+        "provenance": provenance.as_deref().map(parse).transpose()?,
         "sweeps": sweeps.into_iter().map(|(s,)| s).collect::<Vec<_>>(),
         // The newest snapshot kept while the point runs, and how many leases resumed from one.
         "snapshot": snapshot,

@@ -200,11 +200,15 @@ impl Table {
         self.rows.iter().map(|r| r[i].as_str()).collect()
     }
 
-    /// The table without one column.
-    pub fn without(&self, name: &str) -> Table {
-        let i = self.header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"));
-        let drop =
-            |cells: &[String]| cells.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, c)| c.clone()).collect();
+    /// The table without the columns `names`.
+    pub fn without(&self, names: &[&str]) -> Table {
+        let gone: Vec<usize> = names
+            .iter()
+            .map(|name| self.header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}")))
+            .collect();
+        let drop = |cells: &[String]| {
+            cells.iter().enumerate().filter(|(j, _)| !gone.contains(j)).map(|(_, c)| c.clone()).collect()
+        };
         Table { header: drop(&self.header), rows: self.rows.iter().map(|r| drop(r)).collect() }
     }
 }

@@ -350,10 +350,15 @@ test("a point says how it converged and marks its steady state on the stress ser
   const created = await api("/api/sweeps", CONVERGING);
   await until("the lattice point to finish", async () => (await api(`/api/sweeps/${created.id}`)).status === "done", 120);
   const [point] = await api(`/api/sweeps/${created.id}/points`);
-  const result = (await api(`/api/points/${point.id}`)).result;
+  const { result, provenance } = await api(`/api/points/${point.id}`);
   await page.goto(`${url}/points/${point.id}`);
   const caption = page.locator('figure[data-plot="series-stress"] figcaption');
   await caption.waitFor();
+  // What made the result: the worker's build and machine, in a small table.
+  const made = await page.locator("#made-by").textContent();
+  for (const what of [provenance.git_commit, provenance.isa, provenance.host, provenance.build_profile]) {
+    assert.ok(made.includes(what), `${what} not in "${made}"`);
+  }
   const steady = result.convergence.equilibration;
   assert.match(await caption.textContent(), new RegExp(`Steady from strain ${String(Number(steady.toPrecision(4)))}`));
   // The steady state's start is a rule on the stress series, the averaged part a shaded band.

@@ -1,5 +1,5 @@
-// A point's page: its parameters, status and progress, its results, its time series (partial
-// while it runs) and its maps.
+// A point's page: its parameters, status and progress, its results and what made them (build,
+// machine, run), its time series (partial while it runs) and its maps.
 
 import { getJSON, getCSV, getNpy, listen, coalesce } from "../api.js";
 import { h, fmt, progressBar } from "../dom.js";
@@ -43,6 +43,22 @@ function chainLinks(point) {
   return parts.length ? h("p", { class: "muted chain" }, ...parts) : "";
 }
 
+/** Which build and machine made the result, and what its run took. */
+function madeBy(p) {
+  if (!p) return h("p", { class: "muted", id: "made-by" }, "Made before workers sent where their results come from.");
+  const dirty = p.git_dirty ? " (with modified sources)" : "";
+  const rows = [
+    ["commit", `${p.git_commit}${dirty}`],
+    ["build", `${p.build_profile}, opt-level ${p.opt_level}`],
+    ["CPU", `${p.cpu_model} (kernels: ${p.isa})`],
+    ["host", p.host],
+    ["wall time", `${fmt(p.wall_seconds)} s`],
+    ["site-steps", fmt(p.site_steps)],
+    ["finished", new Date(p.finished_at).toISOString()],
+  ];
+  return h("table", { id: "made-by" }, h("tbody", {}, rows.map(([k, v]) => h("tr", {}, h("th", {}, k), h("td", {}, v)))));
+}
+
 function definitions(entries) {
   return h("dl", { class: "params" }, entries.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, typeof v === "object" ? JSON.stringify(v) : fmt(v))]));
 }
@@ -76,6 +92,7 @@ export async function render(main, id) {
           ["seed", point.result.seed], ["solver_version", point.result.solver_version], ["steps", point.result.steps]])
         : h("p", { class: "muted" }, "Not finished yet."),
       ...(point.result?.warnings ?? []).map((w) => h("p", { class: "muted" }, `warning: ${w}`)),
+      ...(point.result ? [h("h2", {}, "Made by"), madeBy(point.provenance)] : []),
       h("p", { class: "downloads" }, h("a", { href: `/api/points/${id}/series.csv`, download: `point-${id}-series.csv` }, "series.csv"),
         point.state ? [" · ", h("a", { href: point.state.url, download: `point-${id}-state.npz` }, "final state (npz)")] : ""));
     const series = await getCSV(`/api/points/${id}/series.csv`);

@@ -3,7 +3,7 @@
 use axum::http::StatusCode;
 use serde_json::{json, Value};
 
-use crate::harness::{spawn_app, tiny_sweep};
+use crate::harness::{result_report, spawn_app, tiny_sweep};
 
 /// Twenty kinds of bad spec, each with the field its refusal must name.
 fn bad_specs() -> Vec<(&'static str, String, &'static str)> {
@@ -146,6 +146,50 @@ async fn results_have_a_column_per_parameter_and_scalar() {
     assert_eq!(&rows[1][col("sigma")], "");
     let (_, json_rows) = app.get(&format!("/api/sweeps/{}/results.json", sweep["id"])).await;
     assert_eq!(json_rows[0]["sigma"].as_f64().unwrap().to_string(), rows[0][col("sigma")]);
+}
+
+/// A result keeps the provenance its worker sent (build, machine, run), in the export's last
+/// columns and in the point; one from an older worker, without, has empty cells. A scalar
+/// without an error in any row has no `_err` column.
+#[tokio::test]
+async fn results_say_what_made_them_and_write_no_empty_error_columns() {
+    let app = spawn_app().await;
+    let (_, sweep) = app.post("/api/sweeps", &tiny_sweep(&[0.0, 0.3], 1)).await;
+    let made = json!({
+        "git_commit": "905cfe0d0c2f61b7fd0f4ea8f9d2b1c0a1b2c3d4", "git_dirty": false, "build_profile": "release",
+        "opt_level": "3", "cpu_model": "Test CPU, 2 cores", "isa": "avx2", "host": "node-1", "wall_seconds": 0.5,
+        "site_steps": 1234, "finished_at": 1700000000000_i64,
+    });
+    let (_, lease) = app.lease("w").await;
+    let (uri, mut report) = result_report(&lease);
+    report["provenance"] = made.clone();
+    assert_eq!(app.post(&uri, &report).await.0, StatusCode::OK);
+    let (_, old) = app.lease("w").await;
+    assert_eq!(app.complete(&old).await.0, StatusCode::OK);
+    let (_, rows) = app.get(&format!("/api/sweeps/{}/results.json", sweep["id"])).await;
+    let rows = rows.as_array().unwrap();
+    for (name, value) in made.as_object().unwrap() {
+        assert_eq!((&rows[0][name], &rows[1][name]), (value, &Value::Null), "{name}");
+    }
+    let (_, point) = app.get(&format!("/api/points/{}", lease["point_id"])).await;
+    assert_eq!(point["provenance"], made);
+    let (_, point) = app.get(&format!("/api/points/{}", old["point_id"])).await;
+    assert!(point["provenance"].is_null() && point["result"].is_object(), "{point}");
+    let columns: Vec<&String> = rows[0].as_object().unwrap().keys().collect();
+    assert!(columns.iter().any(|c| *c == "sigma_err"), "{columns:?}");
+    for never in ["window_strain_done_err", "plastic_rate_err"] {
+        assert!(!columns.iter().any(|c| *c == never), "{never} in {columns:?}");
+    }
+    let (_, csv) = app.send_raw("GET", &format!("/api/sweeps/{}/results.csv", sweep["id"]), None).await;
+    let mut reader = csv::Reader::from_reader(csv.as_slice());
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    // Last, in the order the export's own test pins.
+    let mut last: Vec<&str> =
+        header[header.len() - made.as_object().unwrap().len()..].iter().map(|h| h.as_str()).collect();
+    last.sort_unstable();
+    assert_eq!(last, made.as_object().unwrap().keys().map(String::as_str).collect::<Vec<_>>());
+    let first = reader.records().next().unwrap().unwrap();
+    assert_eq!(&first[header.iter().position(|h| h == "cpu_model").unwrap()], "Test CPU, 2 cores");
 }
 
 /// A result says how it was computed: its preset and the lattice precision the preset chose, its

@@ -183,6 +183,26 @@ fn assert_rows_match_the_cli(server: &Server, dir: &Path, sweep: &Value, header:
     }
 }
 
+/// Every row says which build and machine made it, as the worker binary knows them, and what
+/// its run took (one-site points: a site-step is a step of each force evaluation).
+fn assert_rows_say_what_made_them(server: &Server, sweep: &Value, header: &[String], rows: &[Vec<String>]) {
+    let points = get(&server.api(&format!("/api/sweeps/{}/points", sweep["id"])));
+    for (row, point) in rows.iter().zip(points.as_array().unwrap()) {
+        let cell = |name: &str| column(header, std::slice::from_ref(row), name)[0];
+        let commit = cell("git_commit");
+        assert!(commit == "unknown" || commit.len() == 40, "git_commit {commit}");
+        assert!(["true", "false", ""].contains(&cell("git_dirty")), "git_dirty {}", cell("git_dirty"));
+        assert_eq!(cell("build_profile"), "release");
+        assert!(["avx512", "avx2", "baseline"].contains(&cell("isa")), "isa {}", cell("isa"));
+        assert!(!cell("cpu_model").is_empty() && !cell("host").is_empty() && !cell("opt_level").is_empty());
+        assert!(cell("wall_seconds").parse::<f64>().unwrap() > 0.0);
+        let result = &get(&server.api(&format!("/api/points/{}", point["id"])))["result"];
+        let stages = if result["spec"]["integrator"] == "heun" { 2 } else { 1 };
+        assert_eq!(cell("site_steps").parse::<u64>().ok(), result["steps"].as_u64().map(|s| s * stages));
+        assert!(cell("finished_at").parse::<i64>().unwrap() > 1_700_000_000_000);
+    }
+}
+
 #[test]
 fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -215,6 +235,7 @@ fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_
     assert!(column(&header, &rows, "status").iter().all(|s| *s == "done"));
     assert!(column(&header, &rows, "attempts").iter().all(|s| *s == "0"));
     assert_rows_match_the_cli(&server, dir.path(), &sweep, &header, &rows);
+    assert_rows_say_what_made_them(&server, &sweep, &header, &rows);
 
     let (status, again) = server.post("/api/sweeps", &spec);
     assert_eq!((status, again["new"].as_i64(), again["reused"].as_i64()), (201, Some(0), Some(6)), "{again}");
@@ -226,6 +247,16 @@ fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_
     assert!(server.terminate().success());
 }
 
+/// One worker of `server`'s, running up to `batch` one-site points at once.
+fn worker_with_batch(server: &Server, batch: u32) -> Workers {
+    Workers(vec![Command::new(worker_bin())
+        .args(["work", "--server", &server.url, "--poll-ms", "100", "--batch", &batch.to_string(), "--token-file"])
+        .arg(server.token_file("worker"))
+        .stderr(child_stderr())
+        .spawn()
+        .unwrap()])
+}
+
 /// One worker batching one-site points of different alphas, rates, potentials and lengths (more
 /// points than lanes, so lanes are refilled): several points run at once, and every result is
 /// the one-point CLI's, bit for bit.
@@ -233,12 +264,7 @@ fn two_workers_run_a_sweep_matching_the_one_point_cli_and_a_resubmission_reuses_
 fn a_batching_worker_gives_every_point_the_one_point_clis_bits() {
     let dir = tempfile::tempdir().unwrap();
     let server = Server::start(dir.path(), 0, 30.0);
-    let _worker = Workers(vec![Command::new(worker_bin())
-        .args(["work", "--server", &server.url, "--poll-ms", "100", "--batch", "4", "--token-file"])
-        .arg(server.token_file("worker"))
-        .stderr(child_stderr())
-        .spawn()
-        .unwrap()]);
+    let _worker = worker_with_batch(&server, 4);
     let spec = json!({
         "name": "batched",
         "base": { "model": "one_site", "transient_strain": 2, "series_points": 30, "k": 1 },
@@ -261,6 +287,22 @@ fn a_batching_worker_gives_every_point_the_one_point_clis_bits() {
     assert_eq!(rows.len(), 16);
     assert!(column(&header, &rows, "status").iter().all(|s| *s == "done"));
     assert_rows_match_the_cli(&server, dir.path(), &sweep, &header, &rows);
+    assert_rows_say_what_made_them(&server, &sweep, &header, &rows);
+    assert!(server.terminate().success());
+}
+
+/// A worker that runs its points one at a time (`run_leased`, not a batch) sends their
+/// provenance too.
+#[test]
+fn a_point_run_alone_says_what_made_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 0, 30.0);
+    let _worker = worker_with_batch(&server, 1);
+    let (status, sweep) = server.post("/api/sweeps", &tiny_sweep(&[0.0, 0.3], 1));
+    assert_eq!(status, 201, "{sweep}");
+    wait_done(&server, &sweep, 60);
+    let (header, rows) = results_csv(&server, &sweep);
+    assert_rows_say_what_made_them(&server, &sweep, &header, &rows);
     assert!(server.terminate().success());
 }
 

@@ -153,15 +153,17 @@ fn soak_killed_workers_and_a_restarted_server_change_no_result() {
     assert!(kills >= 5, "the soak killed {kills} workers");
     assert!(attempts.iter().sum::<i64>() >= 1, "no kill hit a point mid-run");
 
-    // Bit-identical: every cell as printed (shortest round-trip form) but the attempts.
-    let (disturbed, undisturbed) = (results.without("attempts"), reference.without("attempts"));
+    // Bit-identical: every cell as printed (shortest round-trip form) but the attempts, and when
+    // and how long each run took.
+    let varying = ["attempts", "wall_seconds", "finished_at"];
+    let (disturbed, undisturbed) = (results.without(&varying), reference.without(&varying));
     assert_eq!(disturbed.header, undisturbed.header);
     for (a, b) in disturbed.rows.iter().zip(&undisturbed.rows) {
         assert_eq!(a, b, "a result differs from the undisturbed run's");
     }
     assert_eq!(disturbed.rows.len(), undisturbed.rows.len());
     eprintln!(
-        "soak: results.csv identical to the undisturbed run's in all {} rows x {} columns (attempts aside)",
+        "soak: results.csv identical to the undisturbed run's in all {} rows x {} columns (attempts and times aside)",
         disturbed.rows.len(),
         disturbed.header.len()
     );
