@@ -230,6 +230,7 @@ mod tests {
             "Leases",
             "Heartbeat",
             "ResultReport",
+            "Provenance",
             "FailureReport",
             "Release",
             "StatusReply",
