@@ -20,7 +20,7 @@ use axum::body::{Body, Bytes};
 use axum::extract::{Path, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
-use serde_json::json;
+use serde_json::{json, Value};
 use tokio::runtime::Handle;
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
@@ -45,14 +45,15 @@ const CHUNK_BYTES: usize = 64 * 1024;
 /// Chunks written but not yet sent: how far the writer may run ahead of the client.
 const QUEUED_CHUNKS: usize = 4;
 
-/// A point of the sweep: its id, key and solver version.
-type SweepPoint = (i64, String, String);
+/// A point of the sweep: its id, key, solver version and the provenance its worker sent (JSON;
+/// none before it was done, or from a worker before provenance).
+type SweepPoint = (i64, String, String, Option<String>);
 
 /// The sweep's points in order, or 404 for no such sweep.
 async fn sweep_points(state: &AppState, sweep_id: i64) -> Result<Vec<SweepPoint>, ApiError> {
     summary(&state.db.read, sweep_id).await?;
     Ok(sqlx::query_as(
-        "SELECT p.id, p.key, p.solver_version FROM sweep_points sp JOIN points p ON p.id = sp.point_id
+        "SELECT p.id, p.key, p.solver_version, p.provenance_json FROM sweep_points sp JOIN points p ON p.id = sp.point_id
          WHERE sp.sweep_id = ? ORDER BY sp.position",
     )
     .bind(sweep_id)
@@ -71,7 +72,7 @@ async fn sweep_points(state: &AppState, sweep_id: i64) -> Result<Vec<SweepPoint>
          point at a time", content_type = "text/csv", body = String)))]
 async fn series_csv(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let id = parse_id("sweep", &id)?;
-    let ids: Vec<i64> = sweep_points(&state, id).await?.into_iter().map(|(p, _, _)| p).collect();
+    let ids: Vec<i64> = sweep_points(&state, id).await?.into_iter().map(|(p, ..)| p).collect();
     let body = streamed(move |rt, out| write_series(rt, &state, &ids, out));
     Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], body).into_response())
 }
@@ -102,7 +103,8 @@ results.csv      one row per point: parameters, results with errors (GET /api/sw
 fits.json        the sweep-level fits of the done points (GET /api/sweeps/{id}/fits)
 series.csv       every point's time series, long format, point_id first (GET /api/sweeps/{id}/series.csv)
 maps/            every stored map as float64 .npy, maps/<point_id>_<name>.npy, array axis 0 = x
-provenance.json  the server and solver versions, when this was made, each point's id, key and solver version
+provenance.json  the server and solver versions, when this was made, each point's id, key, solver version
+                 and what made its result (commit, build, CPU and instruction set, host, wall time, site-steps)
 figure.svg       the sweep's figure with fits and theory lines (GET /api/sweeps/{id}/figure.svg)
 ";
 
@@ -135,7 +137,7 @@ fn write_bundle(
         &serde_json::to_vec_pretty(&rt.block_on(fits::fits_value(state, sweep_id, &Choice::default()))?)?,
     )?;
     zip.start_file("series.csv", options)?;
-    let ids: Vec<i64> = points.iter().map(|(id, _, _)| *id).collect();
+    let ids: Vec<i64> = points.iter().map(|(id, ..)| *id).collect();
     write_series(rt, state, &ids, &mut zip)?;
     // The names first, then each map alone: never more than one map in memory.
     let maps: Vec<(i64, String)> = rt.block_on(
@@ -161,8 +163,10 @@ fn write_bundle(
         "solver_version": SOLVER_VERSION,
         // Unix milliseconds, as every time the API gives.
         "made_at": now_ms(),
-        "points": points.iter().map(|(id, key, version)| json!({ "point_id": id, "key": key, "solver_version": version }))
-            .collect::<Vec<_>>(),
+        "points": points.iter().map(|(id, key, version, made)| {
+            let made: Value = made.as_deref().map(serde_json::from_str).transpose()?.unwrap_or(Value::Null);
+            Ok(json!({ "point_id": id, "key": key, "solver_version": version, "provenance": made }))
+        }).collect::<anyhow::Result<Vec<_>>>()?,
     });
     entry(&mut zip, "provenance.json", &serde_json::to_vec_pretty(&provenance)?)?;
     entry(&mut zip, "figure.svg", rt.block_on(fits::figure(state, sweep_id, &Choice::default()))?.svg().as_bytes())?;

@@ -167,9 +167,12 @@ class ClientTests(unittest.TestCase):
                 self.assertEqual(z.read("figure.svg"), SERVER.raw(f"/api/sweeps/{LATTICE_ID}/figure.svg"))
                 self.assertEqual(json.loads(z.read("spec.json"))["base"], LATTICE["base"])
                 provenance = json.loads(z.read("provenance.json"))
+                stored = CLIENT.point(point["id"])
                 self.assertEqual(provenance["points"], [
-                    {"point_id": point["id"], "key": CLIENT.point(point["id"])["key"],
-                     "solver_version": provenance["solver_version"]}])
+                    {"point_id": point["id"], "key": stored["key"],
+                     "solver_version": provenance["solver_version"], "provenance": stored["provenance"]}])
+                # What made the result, as the worker said it.
+                self.assertEqual(provenance["points"][0]["provenance"]["build_profile"], "release")
                 for name in z.namelist()[1:]:
                     self.assertIn(name.split("/")[0], z.read("README.txt").decode(), "README names it")
 

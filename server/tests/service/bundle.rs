@@ -76,10 +76,11 @@ async fn a_bundle_holds_every_file_as_its_route_serves_it() {
     assert_eq!(json(file("fits.json")), app.get(&format!("/api/sweeps/{id}/fits")).await.1);
     assert_eq!(json(file("spec.json")), spec);
     let provenance = json(file("provenance.json"));
-    let key = app.get(&format!("/api/points/{point}")).await.1["key"].clone();
+    let stored = app.get(&format!("/api/points/{point}")).await.1;
     assert_eq!(
         provenance["points"],
-        json!([{ "point_id": point, "key": key, "solver_version": yieldsweep_core::SOLVER_VERSION }])
+        json!([{ "point_id": point, "key": stored["key"], "solver_version": yieldsweep_core::SOLVER_VERSION,
+                 "provenance": stored["provenance"] }])
     );
     assert_eq!(provenance["solver_version"], yieldsweep_core::SOLVER_VERSION);
     let readme = String::from_utf8(file("README.txt")).unwrap();
