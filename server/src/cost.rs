@@ -250,7 +250,12 @@ pub fn estimate(points: &[(PointCost, f64)], rates: &Rates, workers: i64) -> Est
 }
 
 /// The estimate for a sweep's queued and running points (each counted by its progress left).
-pub async fn left_in_sweep(pool: &SqlitePool, sweep_id: i64, workers: i64) -> Result<Estimate, sqlx::Error> {
+pub async fn left_in_sweep(
+    pool: &SqlitePool,
+    sweep_id: i64,
+    rates: &Rates,
+    workers: i64,
+) -> Result<Estimate, sqlx::Error> {
     let rows: Vec<(String, f64)> = sqlx::query_as(
         "SELECT p.spec_json, p.progress FROM sweep_points sp JOIN points p ON p.id = sp.point_id
          WHERE sp.sweep_id = ? AND p.status IN (?, ?)",
@@ -264,7 +269,7 @@ pub async fn left_in_sweep(pool: &SqlitePool, sweep_id: i64, workers: i64) -> Re
         .iter()
         .filter_map(|(spec, progress)| Some((PointCost::of_stored(spec)?.1, (1.0 - progress).clamp(0.0, 1.0))))
         .collect();
-    Ok(estimate(&points, &Rates::measure(pool).await?, workers))
+    Ok(estimate(&points, rates, workers))
 }
 
 #[cfg(test)]

@@ -171,6 +171,11 @@ pub async fn figure(state: &AppState, sweep_id: i64, choice: &Choice) -> Result<
     Ok(with_notes(scenes::figure(c.scene, &c.points, &c.fits), &c))
 }
 
+/// The figure a request asks for: sweep `id` (as the path gives it), friction from the query.
+async fn asked_figure(state: &AppState, id: &str, query: &HashMap<String, String>) -> Result<Figure, ApiError> {
+    figure(state, parse_id("sweep", id)?, &Choice::from_query(query)?).await
+}
+
 /// `figure` with the notes of what its theory lines took (a slip sweep's friction sources).
 pub(crate) fn with_notes(mut figure: Figure, c: &Computed) -> Figure {
     if let Some(f) = &c.friction {
@@ -204,7 +209,7 @@ async fn figure_json(
     Path(id): Path<String>,
     Query(query): Query<HashMap<String, String>>,
 ) -> Result<Json<Figure>, ApiError> {
-    Ok(Json(figure(&state, parse_id("sweep", &id)?, &Choice::from_query(&query)?).await?))
+    Ok(Json(asked_figure(&state, &id, &query).await?))
 }
 
 #[utoipa::path(get, path = "/api/sweeps/{id}/figure.svg", tag = "sweeps",
@@ -217,7 +222,7 @@ async fn figure_svg(
     Path(id): Path<String>,
     Query(query): Query<HashMap<String, String>>,
 ) -> Result<Response, ApiError> {
-    let svg = figure(&state, parse_id("sweep", &id)?, &Choice::from_query(&query)?).await?.svg();
+    let svg = asked_figure(&state, &id, &query).await?.svg();
     Ok(([(header::CONTENT_TYPE, "image/svg+xml")], svg).into_response())
 }
 
@@ -229,7 +234,7 @@ async fn figure_png(
     Path(id): Path<String>,
     Query(query): Query<HashMap<String, String>>,
 ) -> Result<Response, ApiError> {
-    let svg = figure(&state, parse_id("sweep", &id)?, &Choice::from_query(&query)?).await?.svg();
+    let svg = asked_figure(&state, &id, &query).await?.svg();
     let png = tokio::task::spawn_blocking(move || plot::rasterize(&svg)).await.map_err(anyhow::Error::from)??;
     Ok(([(header::CONTENT_TYPE, "image/png")], png).into_response())
 }

@@ -172,6 +172,13 @@ fn material<'a>(specs: impl Iterator<Item = &'a PointSpec>) -> Material {
     Material { b, l }
 }
 
+impl Material {
+    /// All its points are of this `B`.
+    fn is_only(&self, b: f64) -> bool {
+        matches!(self.b[..], [x] if same(x, b))
+    }
+}
+
 /// One rule for "the same B": equal to 1e-9, as alphas are grouped.
 fn same(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0)
@@ -193,17 +200,21 @@ fn fit_of(angle: &str) -> (SceneKind, &'static str) {
     }
 }
 
-/// Sweep `id`'s fit of `angle`, if it has one yet.
-async fn candidate(state: &AppState, id: i64, angle: &str) -> Result<Option<Candidate>, ApiError> {
+/// Sweep `id`'s fit of `angle`, if it has one yet (and, with `of_b`, if its points are all of
+/// that `B`: other materials are passed over before their fits are computed).
+async fn candidate(state: &AppState, id: i64, angle: &str, of_b: Option<f64>) -> Result<Option<Candidate>, ApiError> {
     let (scene, name) = fit_of(angle);
-    let found = summary(&state.db.read, id).await?;
     let (sweep_scene, points) = done_points(state, id, false).await?;
     if sweep_scene != scene {
         return Ok(None);
     }
+    let m = material(points.iter().map(|p| &p.spec));
+    if of_b.is_some_and(|b| !m.is_only(b)) {
+        return Ok(None);
+    }
     let fits = sweep_fits(scene, &rows(&points), Friction::default());
     let Some(fit) = fits.iter().find(|f| f.name == name && f.value.is_finite()) else { return Ok(None) };
-    let m = material(points.iter().map(|p| &p.spec));
+    let found = summary(&state.db.read, id).await?;
     Ok(Some(Candidate {
         sweep: SourceSweep { id, name: found.name, scene: scene.name(), b: m.b, l: m.l, alphas: fit.points },
         per_alpha: fit.value,
@@ -254,7 +265,7 @@ async fn source(
     };
     let field = if angle == "phi" { "phi_sweep" } else { "phi0_sweep" };
     if let Some(id) = pinned {
-        let c = candidate(state, id, angle).await.map_err(|e| match e {
+        let c = candidate(state, id, angle, None).await.map_err(|e| match e {
             ApiError::NotFound { .. } => SpecError::query(field, format!("no sweep {id}"), "an existing sweep").into(),
             e => e,
         })?;
@@ -269,7 +280,7 @@ async fn source(
             )
             .into());
         };
-        let reason = if c.sweep.b.len() == 1 && own.b.len() == 1 && same(c.sweep.b[0], own.b[0]) {
+        let reason = if matches!(c.sweep.b[..], [x] if own.is_only(x)) {
             format!("asked for ({field}={id}), same B")
         } else {
             format!(
@@ -293,10 +304,7 @@ async fn source(
             .await?;
     let mut best: Option<((bool, usize), Candidate)> = None;
     for (id,) in ids {
-        let Some(c) = candidate(state, id, angle).await? else { continue };
-        if !(c.sweep.b.len() == 1 && same(c.sweep.b[0], b)) {
-            continue;
-        }
+        let Some(c) = candidate(state, id, angle, Some(b)).await? else { continue };
         let rank = (!own.l.is_empty() && c.sweep.l == own.l, c.sweep.alphas);
         // Ids come newest first: a later one replaces the best only when it ranks higher.
         if best.as_ref().is_none_or(|(r, _)| rank > *r) {

@@ -399,26 +399,31 @@ async fn list(
     .await?;
     let mut out = Vec::with_capacity(ids.len());
     for (id,) in ids {
-        out.push(with_eta(&state, summary(&state.db.read, id).await?).await?);
+        out.push(summary(&state.db.read, id).await?);
     }
-    Ok(Json(out))
+    Ok(Json(with_etas(&state, out).await?))
 }
 
 #[utoipa::path(get, path = "/api/sweeps/{id}", tag = "sweeps",
     params(("id" = i64, Path, description = "The sweep's id")),
     responses((status = 200, description = "The sweep", body = Summary)))]
 async fn show(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<Summary>, ApiError> {
-    Ok(Json(with_eta(&state, summary(&state.db.read, parse_id("sweep", &id)?).await?).await?))
+    let summary = summary(&state.db.read, parse_id("sweep", &id)?).await?;
+    Ok(Json(with_etas(&state, vec![summary]).await?.remove(0)))
 }
 
-/// The summary with its ETA when the sweep is running and a worker is connected.
-async fn with_eta(state: &AppState, mut summary: Summary) -> Result<Summary, ApiError> {
+/// The summaries with their ETAs, for the running sweeps while a worker is connected; the cost
+/// rates are measured once for them all.
+async fn with_etas(state: &AppState, mut summaries: Vec<Summary>) -> Result<Vec<Summary>, ApiError> {
     let workers = state.live_workers.count(now_ms(), state.config.lease_ms());
-    if summary.status == SweepStatus::Running && workers > 0 {
-        let left = cost::left_in_sweep(&state.db.read, summary.id, workers).await?;
-        summary.eta_seconds = left.wall_seconds;
+    if workers == 0 || !summaries.iter().any(|s| s.status == SweepStatus::Running) {
+        return Ok(summaries);
     }
-    Ok(summary)
+    let rates = Rates::measure(&state.db.read).await?;
+    for summary in summaries.iter_mut().filter(|s| s.status == SweepStatus::Running) {
+        summary.eta_seconds = cost::left_in_sweep(&state.db.read, summary.id, &rates, workers).await?.wall_seconds;
+    }
+    Ok(summaries)
 }
 
 /// Marks the sweep cancelled and cancels its waiting and running points, except those another
