@@ -37,7 +37,7 @@ pub fn routes() -> Routes {
 
 /// A refused query: 400, naming the parameter.
 fn bad(field: &str, reason: String, allowed: &str) -> ApiError {
-    SpecError { malformed: true, ..SpecError::query(field, reason, allowed) }.into()
+    SpecError::malformed(field, reason, allowed).into()
 }
 
 /// The sweeps of `?sweeps=1,2[,...]`, in the order given: 2 to [`MAX_COMPARED`] distinct ids of

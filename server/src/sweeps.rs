@@ -360,9 +360,7 @@ async fn create(
 /// (archived ones too), `only` (archived ones only); `?tag=NAME` those tagged `NAME` (other
 /// parameters never get here: `query::guard`).
 fn list_filter(query: &HashMap<String, String>) -> Result<(Option<bool>, Option<String>), ApiError> {
-    let bad = |field: &str, reason: String, allowed: &str| {
-        ApiError::from(SpecError { malformed: true, ..SpecError::query(field, reason, allowed) })
-    };
+    let bad = |field: &str, reason: String, allowed: &str| ApiError::from(SpecError::malformed(field, reason, allowed));
     let archived = match query.get("archived").map(String::as_str) {
         None | Some("false") => Some(false),
         Some("true") => None,
