@@ -2,8 +2,9 @@
 //!
 //! The crate does no IO. It holds the models ([`one_site`], [`lattice`]), their pieces
 //! ([`coupling`], [`basins`], [`potential`], [`projection`]), the validated parameter types
-//! ([`params`]), the point specification ([`spec`]) and the scenes that run a point and hand
-//! results to an [`observe::Observer`] ([`run`]). Equations and sign choices: `MODEL.md`.
+//! ([`params`]), the point specification ([`spec`]), the observables a steady state averages
+//! ([`observable`]) and the scenes that run a point and hand results to an [`observe::Observer`]
+//! ([`run`]). Equations and sign choices: `docs/MODEL.md`.
 
 pub mod analysis;
 pub mod basins;
@@ -12,6 +13,7 @@ pub mod forces;
 pub mod integrator;
 pub mod lattice;
 pub mod npy;
+pub mod observable;
 pub mod observe;
 pub mod one_site;
 pub mod outcome;

@@ -3,16 +3,9 @@
 //! is x), and several arrays as an `.npz` archive (a zip of `.npy` files, stored uncompressed:
 //! `numpy.load("state.npz")["e1"]`).
 
+pub use crate::observe::Array;
 use crate::outcome::FieldMap;
 use crate::snapshot::crc32;
-
-/// A named array of float64s in C order; an empty shape is a scalar.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Array {
-    pub name: String,
-    pub shape: Vec<usize>,
-    pub values: Vec<f64>,
-}
 
 /// The bytes of an `.npy` file holding `values` as a float64 array of `shape` (C order).
 pub fn encode_array(shape: &[usize], values: &[f64]) -> Vec<u8> {

@@ -28,6 +28,15 @@ impl SeriesRow {
     }
 }
 
+/// A named array of float64s in C order; an empty shape is a scalar. A run hands its final
+/// state out as these ([`Observer::final_state`]); [`crate::npy`] writes them as NumPy files.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Array {
+    pub name: String,
+    pub shape: Vec<usize>,
+    pub values: Vec<f64>,
+}
+
 /// How far a run has got.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Progress {
@@ -65,7 +74,7 @@ pub trait Observer: Send {
     /// The first replica's state at the end of the run, as arrays
     /// ([`crate::scenes::Fields::final_arrays`]; none for the one-site model), e.g. for
     /// [`crate::npy::archive`].
-    fn final_state(&mut self, _arrays: Vec<crate::npy::Array>) {}
+    fn final_state(&mut self, _arrays: Vec<Array>) {}
     /// Whether the run hands [`Observer::end_state`] its replicas' state when its stepping
     /// ends, for a point that continues from it (`start_from`; lattice steady-state scenes).
     fn wants_end_state(&self) -> bool {

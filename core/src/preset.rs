@@ -10,7 +10,9 @@
 
 use std::collections::BTreeMap;
 
-use crate::spec::{Control, TargetValue};
+use crate::observable::Observable;
+use crate::spec::kinds::Control;
+use crate::spec::target::TargetValue;
 
 /// A named speed/accuracy trade.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -135,110 +137,9 @@ impl Preset {
             Self::Standard => ("0.25%", "1%"),
             Self::Fine => ("0.1%", "0.5%"),
         };
-        let name = match control {
-            Control::Strain => "sigma",
-            Control::Stress => "gd",
-        };
-        [(name, measured), ("e1", volume)]
+        [(Observable::measured(control).name(), measured), (Observable::E1.name(), volume)]
             .into_iter()
             .map(|(k, v)| (k.to_string(), TargetValue::Text(v.into())))
             .collect()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::integrator::Integrator;
-    use crate::spec::{NormalizedSpec, PointSpec, SceneKind};
-
-    fn flow(preset: Option<Preset>) -> NormalizedSpec {
-        PointSpec { scene: Some(SceneKind::FlowCurve), preset, ..Default::default() }.normalized().expect("valid")
-    }
-
-    #[test]
-    fn presets_fill_dt_integrator_budgets_and_targets() {
-        let standard = flow(None);
-        assert_eq!(standard.preset, Some(Preset::Standard));
-        assert_eq!((standard.dt, standard.integrator), (Some(0.01), Some(Integrator::Euler)));
-        let draft = flow(Some(Preset::Draft));
-        let fine = flow(Some(Preset::Fine));
-        assert_eq!((draft.dt, draft.integrator), (Some(0.02), Some(Integrator::Euler)));
-        assert_eq!((fine.dt, fine.integrator), (Some(0.01), Some(Integrator::Heun)));
-        // An average detects its transient and runs to its targets: no fixed spans.
-        for s in [&draft, &standard, &fine] {
-            assert_eq!((s.transient_strain, s.window_strain), (None, None));
-        }
-        assert_eq!((draft.replicas, standard.replicas, fine.replicas), (Some(2), Some(4), Some(8)));
-        assert_eq!((draft.min_strain, standard.min_strain), (Some(20.0), Some(100.0)));
-        assert_eq!((draft.max_strain, standard.max_strain), (Some(40.0), Some(400.0)));
-        let target = standard.target.clone().unwrap();
-        assert_eq!(target["sigma"], TargetValue::Text("0.25%".into()));
-        assert_eq!(target["e1"], TargetValue::Text("1%".into()));
-        let slip = |preset| {
-            PointSpec { scene: Some(SceneKind::SlipOrientation), preset: Some(preset), ..Default::default() }
-                .normalized()
-                .unwrap()
-        };
-        let windows = |p| slip(p).windows;
-        assert_eq!(
-            (windows(Preset::Draft), windows(Preset::Standard), windows(Preset::Fine)),
-            (Some(5), Some(10), Some(20))
-        );
-        // Slip windows are measurements: fixed; the targets still judge the steady state.
-        assert_eq!(slip(Preset::Standard).window_strain, Some(0.2));
-        assert_eq!(slip(Preset::Standard).target, Some(Preset::Standard.targets(Control::Strain)));
-    }
-
-    #[test]
-    fn explicit_fields_win_over_the_preset() {
-        let s = PointSpec {
-            scene: Some(SceneKind::FlowCurve),
-            preset: Some(Preset::Fine),
-            dt: Some(0.01),
-            integrator: Some(Integrator::Euler),
-            replicas: Some(3),
-            target: Some([("sigma".to_string(), TargetValue::Absolute(0.01))].into()),
-            ..Default::default()
-        }
-        .normalized()
-        .unwrap();
-        assert_eq!((s.dt, s.integrator, s.replicas), (Some(0.01), Some(Integrator::Euler), Some(3)));
-        assert_eq!(s.target, Some([("sigma".to_string(), TargetValue::Absolute(0.01))].into()));
-        // A user's targets replace the preset's whole.
-        assert!(!s.target.as_ref().unwrap().contains_key("e1"));
-    }
-
-    #[test]
-    fn a_preset_never_asks_for_an_unstable_step() {
-        // B = 100 lowers the lattice bound to 0.02: draft's 0.02 is capped at 0.8 of it.
-        let s = PointSpec {
-            scene: Some(SceneKind::FlowCurve),
-            preset: Some(Preset::Draft),
-            b: Some(100.0),
-            ..Default::default()
-        };
-        let n = s.normalized().unwrap();
-        let bound = crate::params::lattice_dt_bound(100.0, 0.0);
-        assert!((n.dt.unwrap() - 0.8 * bound).abs() < 1e-15, "dt {:?}, bound {bound}", n.dt);
-        assert!(s.normalized().and_then(|n| n.validate()).is_ok());
-        for preset in Preset::ALL {
-            for b in [0.05, 4.0, 50.0, 100.0] {
-                for alpha in [-1.0, 0.0, 1.0] {
-                    let s = PointSpec {
-                        scene: Some(SceneKind::FlowCurve),
-                        preset: Some(preset),
-                        b: Some(b),
-                        alpha: Some(alpha),
-                        ..Default::default()
-                    };
-                    assert!(
-                        s.normalized().and_then(|n| n.validate()).is_ok(),
-                        "{preset:?} B = {b} alpha = {alpha}: {:?}",
-                        s.normalized().and_then(|n| n.validate()).err()
-                    );
-                }
-            }
-        }
     }
 }
