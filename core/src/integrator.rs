@@ -17,6 +17,15 @@ pub enum Integrator {
 }
 
 impl Integrator {
+    pub const ALL: [Integrator; 2] = [Self::Euler, Self::Heun];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Euler => "euler",
+            Self::Heun => "heun",
+        }
+    }
+
     /// Force evaluations per step, for cost estimates.
     pub fn stages(self) -> u64 {
         match self {

@@ -64,6 +64,10 @@ pub struct StepSample {
     pub stress: f64,
     /// Shear strain rate `de2/dt`.
     pub rate: f64,
+    /// The smooth or cuspy potential's strain crossed into a neighbouring basin of `U2` (past
+    /// `e2 = pi` mod `2 pi`, or a half-integer): a slip of its stick-slip cycle. (The stochastic
+    /// potential's slips are its basin jumps, counted by [`relocate`].)
+    pub slipped: bool,
 }
 
 /// A lane's constants: everything [`advance`] needs besides the state, as plain numbers so that
@@ -132,6 +136,14 @@ impl LaneState {
     }
 }
 
+/// Which fixed basin of `U2` the strain `e2` lies in, for the smooth (`1 - cos e2`: period
+/// `2 pi`) and the cuspy (period 1) potentials: `round(e2 / period)`.
+#[inline(always)]
+fn fixed_basin(lane: &Lane, e2: f64) -> f64 {
+    let per_period = if lane.cuspy { 1.0 } else { 0.5 / PI };
+    round_fast(e2 * per_period)
+}
+
 /// `(U2(e2), -U2'(e2))`. Both candidates are computed and one selected, so a loop over lanes of
 /// mixed potentials has no branch.
 #[inline(always)]
@@ -162,6 +174,7 @@ fn rates(lane: &Lane, s: &LaneState, e1: f64, e2: f64, t: f64) -> (f64, f64, f64
 #[inline(always)]
 pub(crate) fn advance(lane: &Lane, s: &mut LaneState, second_stage: bool) -> (StepSample, bool) {
     let dt = lane.dt;
+    let basin = fixed_basin(lane, s.e2);
     let (r1, r2, stress) = rates(lane, s, s.e1, s.e2, s.t);
     let (mut d1, mut d2) = (r1, r2);
     if second_stage {
@@ -175,7 +188,9 @@ pub(crate) fn advance(lane: &Lane, s: &mut LaneState, second_stage: bool) -> (St
     s.e2 += dt * d2;
     s.t += dt;
     let left = (s.e2 - s.e0).abs() > s.reach;
-    (StepSample { stress, rate: r2 }, left)
+    // The fixed basins of the deterministic potentials have an infinite reach.
+    let slipped = s.reach == f64::INFINITY && fixed_basin(lane, s.e2) != basin;
+    (StepSample { stress, rate: r2, slipped }, left)
 }
 
 crate::simd::dispatch! {
@@ -219,7 +234,8 @@ pub struct OneSite {
     pub(crate) lane: Lane,
     pub(crate) state: LaneState,
     rng: SolverRng,
-    /// Basin jumps so far (stochastic potential only).
+    /// Slips so far: the stochastic potential's basin jumps, or the deterministic potentials'
+    /// crossings into a neighbouring basin ([`StepSample::slipped`]).
     pub jumps: u64,
 }
 
@@ -259,6 +275,7 @@ impl OneSite {
     #[inline]
     pub fn step(&mut self) -> StepSample {
         let (sample, left) = advance_one(&self.lane, &mut self.state, self.lane.heun);
+        self.jumps += u64::from(sample.slipped);
         if left {
             self.jumps += u64::from(relocate(&mut self.state, &mut self.rng));
         }

@@ -25,6 +25,16 @@ pub struct Bounds {
 }
 
 impl PotentialKind {
+    pub const ALL: [PotentialKind; 3] = [Self::Smooth, Self::Cuspy, Self::Stochastic];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Smooth => "smooth",
+            Self::Cuspy => "cuspy",
+            Self::Stochastic => "stochastic",
+        }
+    }
+
     pub fn bounds(self) -> Bounds {
         match self {
             Self::Smooth => Bounds { u_max: 2.0, du_max: 1.0, ddu_max: 1.0 },
@@ -34,6 +44,12 @@ impl PotentialKind {
                 Bounds { u_max: 2.0, du_max: w, ddu_max: w * w }
             }
         }
+    }
+
+    /// Whether a model with this potential draws no random numbers (smooth, cuspy): its seeds all
+    /// give the same bits, and its steady state under a constant drive is a periodic cycle.
+    pub fn deterministic(self) -> bool {
+        self != Self::Stochastic
     }
 
     /// The natural strain scale: one period, or a mean basin width for the stochastic potential.

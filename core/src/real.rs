@@ -21,6 +21,17 @@ pub enum Precision {
     F32,
 }
 
+impl Precision {
+    pub const ALL: [Precision; 2] = [Self::F64, Self::F32];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::F64 => "f64",
+            Self::F32 => "f32",
+        }
+    }
+}
+
 /// A floating-point type the lattice can compute its rates in.
 pub trait Real:
     rustfft::FftNum

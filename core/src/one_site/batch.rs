@@ -19,7 +19,7 @@ use crate::rng::SolverRng;
 pub struct LaneSample {
     pub stress: f64,
     pub rate: f64,
-    /// Basin jumps during the step.
+    /// Slips during the step (basin jumps, or crossings into a neighbouring fixed basin).
     pub jumps: u32,
 }
 
@@ -183,7 +183,6 @@ impl OneSiteBatch {
         let second_stage = self.heun_lanes > 0;
         vector_pass(self, second_stage);
         for i in 0..self.len() {
-            self.jumps[i] = 0;
             if self.left[i] {
                 let mut s = self.state(i);
                 self.jumps[i] = relocate(&mut s, &mut self.rng[i]);
@@ -216,6 +215,7 @@ fn vector_pass_body(batch: &mut OneSiteBatch, second_stage: bool) {
     let (e1, e2, t) = (&mut batch.e1[..n], &mut batch.e2[..n], &mut batch.t[..n]);
     let (e0, inv_d, reach) = (&batch.e0[..n], &batch.inv_d[..n], &batch.reach[..n]);
     let (stress, rate, left) = (&mut batch.stress[..n], &mut batch.rate[..n], &mut batch.left[..n]);
+    let jumps = &mut batch.jumps[..n];
     for i in 0..n {
         let lane = Lane {
             coupling: Coupling { alpha: alpha[i], b: b[i] },
@@ -229,9 +229,9 @@ fn vector_pass_body(batch: &mut OneSiteBatch, second_stage: bool) {
             heun: heun[i],
         };
         let mut s = LaneState { e1: e1[i], e2: e2[i], t: t[i], e0: e0[i], inv_d: inv_d[i], reach: reach[i] };
-        let (StepSample { stress: st, rate: r }, l) = advance(&lane, &mut s, second_stage);
+        let (StepSample { stress: st, rate: r, slipped }, l) = advance(&lane, &mut s, second_stage);
         (e1[i], e2[i], t[i]) = (s.e1, s.e2, s.t);
-        (stress[i], rate[i], left[i]) = (st, r, l);
+        (stress[i], rate[i], left[i], jumps[i]) = (st, r, l, u32::from(slipped));
     }
 }
 

@@ -112,6 +112,9 @@ impl Dynamics for LaneView {
     fn sites(&self) -> usize {
         1
     }
+    fn periodic(&self) -> bool {
+        self.params.potential.deterministic()
+    }
     /// A lane's generator is the batch's: a batch point takes no snapshots.
     fn save_state(&self, _w: &mut Writer) -> bool {
         false

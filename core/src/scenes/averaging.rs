@@ -39,17 +39,20 @@
 //! [`ageing`]: crate::stats::ageing
 //! [`stopping`]: crate::stats::stopping
 
+use crate::observable::Observable;
 use crate::outcome::{Convergence, Scalar};
 use crate::params::Drive;
 use crate::scenes::runner::{steps_for, Dynamics, RunError, Runner, Sample};
 use crate::spec::{Protocol, Span, Target};
 use crate::stats::ageing;
 use crate::stats::autocorr::{self, Correlated};
+use crate::stats::cycles::Cycles;
 use crate::stats::equilibration;
 use crate::stats::replicas::{self, Combined};
 use crate::stats::stopping;
-use crate::stats::track::{Observable, Track};
+use crate::stats::track::Track;
 
+mod periodic;
 mod state;
 
 /// Steps in a first block: the energy, one pass over the sites, is measured once a block.
@@ -142,6 +145,9 @@ pub(crate) struct Averager {
     /// Strain (or time) the replicas had already run when the phase began (a chained point's
     /// predecessors'), from which the lattice's ageing counts.
     age: f64,
+    /// The whole periods of a deterministic stick-slip cycle (the one-site model, one replica,
+    /// with the smooth or cuspy potential), which replace the noise estimators ([`periodic`]).
+    cycles: Option<Cycles>,
 }
 
 /// The averages of a phase: scalars, and how the steady state was reached.
@@ -187,7 +193,14 @@ impl Averager {
             decision: None,
             stopped_by_budget: false,
             age: 0.0,
+            cycles: None,
         }
+    }
+
+    /// The averager of a deterministic model, whose steady state is periodic: averaged over
+    /// whole periods ([`periodic`]).
+    pub fn periodic(self, periodic: bool) -> Self {
+        Self { cycles: periodic.then(Cycles::default), ..self }
     }
 
     /// The averager of replicas that had run a strain (or time) `age` before the phase.
@@ -221,21 +234,14 @@ impl Averager {
         }
     }
 
-    fn name_of(o: Observable) -> &'static str {
-        match o {
-            Observable::Stress => "sigma",
-            Observable::Rate => "gd",
-            Observable::E1 => "e1",
-            Observable::E3 => "e3",
-            Observable::Energy => "energy",
-        }
-    }
-
     /// Adds replica `r`'s step.
     #[inline]
     pub fn push<M: Dynamics>(&mut self, r: usize, m: &M, s: Sample) {
         let values = [s.stress, s.rate, m.mean_e1(), m.mean_e3()];
         self.run[r].push(values, s.jumps, || m.energy());
+        if let Some(c) = &mut self.cycles {
+            c.push([values[0], values[1], values[2], values[3], m.energy()], s.jumps > 0);
+        }
         if let Some(w) = &mut self.window {
             w[r].push(values, s.jumps, || m.energy());
         }
@@ -358,7 +364,7 @@ impl Averager {
     }
 
     fn target_of(&self, o: Observable) -> Option<&Target> {
-        self.protocol.targets.iter().find(|t| observable_of(t) == o)
+        self.protocol.targets.iter().find(|t| t.observable == o)
     }
 
     /// The block the averaged part of a search starts at: the second half of the run, or the
@@ -392,7 +398,7 @@ impl Averager {
             }
         }
         let targets_met = (open_ended && !self.protocol.targets.is_empty()).then(|| {
-            self.protocol.targets.iter().all(|t| self.combined(observable_of(t), &region).is_some_and(|c| met(t, &c)))
+            self.protocol.targets.iter().all(|t| self.combined(t.observable, &region).is_some_and(|c| met(t, &c)))
         });
         Decision { start, ended, drifting, too_drifting, targets_met }
     }
@@ -426,7 +432,7 @@ impl Averager {
             // An error from R replicas is uncertain by about 1 / sqrt(2 (R - 1)) of itself.
             let relative = 1.0 / (2.0 * (self.run.len().max(2) - 1) as f64).sqrt();
             for t in &self.protocol.targets {
-                let Some(c) = self.combined(observable_of(t), region) else { continue };
+                let Some(c) = self.combined(t.observable, region) else { continue };
                 chances.push(stopping::fails(
                     c.error,
                     t.tolerance.bound(c.mean).max(NEGLIGIBLE_SPREAD),
@@ -488,6 +494,14 @@ impl Averager {
     /// reader needs; `sites` per replica for the plastic rate, `lattice` for `e3` and the
     /// systematic errors.
     pub fn finish(&self, sites: usize, lattice: bool) -> Averages {
+        match &self.cycles {
+            Some(cycles) => self.finish_periodic(cycles),
+            None => self.finish_noisy(sites, lattice),
+        }
+    }
+
+    /// [`Averager::finish`] by the noise estimators.
+    fn finish_noisy(&self, sites: usize, lattice: bool) -> Averages {
         let starts = self.starts();
         let t0 = starts.iter().map(|s| s.block).max().unwrap_or(0);
         let block = self.run[0].block_steps();
@@ -530,7 +544,7 @@ impl Averager {
         observables.push(Observable::Energy);
         let mut scalars = Vec::new();
         for o in observables {
-            let name = Self::name_of(o);
+            let name = o.name();
             match self.combined(o, &region) {
                 Some(c) => scalars.push(Scalar {
                     name: name.into(),
@@ -549,7 +563,7 @@ impl Averager {
             }
         }
         for (o, d) in &drifts {
-            scalars.push(Scalar::new(&format!("{}_drift", Self::name_of(*o)), d.change, Some(d.error)));
+            scalars.push(Scalar::new(&format!("{}_drift", o.name()), d.change, Some(d.error)));
         }
         let region_steps = region.tracks[0].steps_from(region.from);
         let strain_done = match self.drive {
@@ -572,14 +586,13 @@ impl Averager {
         let found = self.decision.as_ref().is_none_or(Decision::steady);
         if let Some(d) = self.decision.as_ref().filter(|d| !d.steady()) {
             let why = if !d.ended {
-                let still: Vec<&str> =
-                    starts.iter().filter(|s| !s.ended).map(|s| Self::name_of(s.observable)).collect();
+                let still: Vec<&str> = starts.iter().filter(|s| !s.ended).map(|s| s.observable.name()).collect();
                 format!("{} still relaxing at {unit} {:.4}", still.join(" and "), at(total))
             } else {
                 let drifts: Vec<String> = d
                     .drifting
                     .iter()
-                    .map(|(o, x)| format!("{} by {:+.3e} ± {:.1e}", Self::name_of(*o), x.change, x.error))
+                    .map(|(o, x)| format!("{} by {:+.3e} ± {:.1e}", o.name(), x.change, x.error))
                     .collect();
                 format!("drifting across the averaged part: {}", drifts.join(", "))
             };
@@ -593,7 +606,7 @@ impl Averager {
                 if let Some(Relaxing { left, .. }) = s.relaxing {
                     warnings.push(format!(
                         "{} still relaxes after the first half of the run, by less than half its target: averaged from the half ({unit} {:.4}), where what is left of the transient moves the mean by {left:+.3e}",
-                        Self::name_of(s.observable),
+                        s.observable.name(),
                         at(s.block as u64 * block)
                     ));
                 }
@@ -601,7 +614,7 @@ impl Averager {
             for (o, x) in &d.drifting {
                 warnings.push(format!(
                     "{} drifts slowly, by {:+.3e} ± {:.1e} between the halves of the averaged part: below its target, so the run stopped; a run twice as long would move its mean by about {:+.3e}{}",
-                    Self::name_of(*o),
+                    o.name(),
                     x.change,
                     x.error,
                     ageing::next_doubling(window, self.age, x.change),
@@ -611,7 +624,7 @@ impl Averager {
         }
         let lasted = starts.iter().all(|s| s.ended);
         if found && !lasted {
-            let moved: Vec<&str> = starts.iter().filter(|s| !s.ended).map(|s| Self::name_of(s.observable)).collect();
+            let moved: Vec<&str> = starts.iter().filter(|s| !s.ended).map(|s| s.observable.name()).collect();
             warnings.push(format!(
                 "not converged: {} relaxed again after the steady state was found; the detected start moved to {unit} {:.4} of {:.4}",
                 moved.join(" and "),
@@ -633,30 +646,38 @@ impl Averager {
                         "not converged: the averaged part starts at {unit} {:.4}, before the steady state detected at {:.4}, and its {} differs from the steady part's by {z:.1} errors; lengthen the transient",
                         at(region_start),
                         at(t0 as u64 * block),
-                        Self::name_of(o)
+                        o.name()
                     ));
                 }
             }
         }
         let converged = found && lasted && consistent;
 
-        let targets_met = self.decision.as_ref().and_then(|d| d.targets_met);
-        if targets_met == Some(false) {
-            for t in &self.protocol.targets {
-                let Some(c) = self.combined(observable_of(t), &region) else { continue };
-                if !met(t, &c) {
-                    warnings.push(format!(
-                        "target error of {} not met within max_{unit} = {budget}: {:.3e} against {:.3e}",
-                        t.observable,
-                        c.error,
-                        t.tolerance.bound(c.mean)
-                    ));
-                }
-            }
-        }
+        // Judged on the averaged part whatever fixed it (a search, or a given window): a window
+        // too short for the targets says so as a search at its budget does.
+        let misses: Vec<String> = self
+            .protocol
+            .targets
+            .iter()
+            .filter_map(|t| {
+                let c = self.combined(t.observable, &region);
+                let (error, bound) = match c {
+                    Some(c) if met(t, &c) => return None,
+                    Some(c) => (format!("{:.3e}", c.error), t.tolerance.bound(c.mean)),
+                    None => ("none (too short for an error)".into(), t.tolerance.bound(scalars[0].value)),
+                };
+                let within = match self.protocol.window {
+                    Some(w) => format!("in the fixed window ({} = {})", window_field(w), span_value(w)),
+                    None => format!("within max_{unit} = {budget}"),
+                };
+                Some(format!("target error of {} not met {within}: {error} against {bound:.3e}", t.observable.name()))
+            })
+            .collect();
+        let targets_met = (!self.protocol.targets.is_empty()).then_some(misses.is_empty());
+        warnings.extend(misses);
         for o in [self.measured(), Observable::E1] {
             let Some(c) = self.combined(o, &region) else { continue };
-            let name = Self::name_of(o);
+            let name = o.name();
             if let Some(between) = c.between.filter(|&b| self.run.len() >= 3 && b > SPREAD_WARNING * c.within) {
                 warnings.push(format!(
                     "the replicas' {name} spread {:.1}x more than each run's own error says: slow or metastable states; the error stated is the spread",
@@ -698,11 +719,62 @@ fn met(t: &Target, c: &Combined) -> bool {
     c.error <= t.tolerance.bound(c.mean).max(NEGLIGIBLE_SPREAD)
 }
 
-fn observable_of(t: &Target) -> Observable {
-    match t.observable {
-        "sigma" => Observable::Stress,
-        "gd" => Observable::Rate,
-        "e1" => Observable::E1,
-        _ => Observable::Energy,
+/// The field that fixed a window of `span`.
+fn window_field(span: Span) -> &'static str {
+    match span {
+        Span::Strain(_) => "window_strain",
+        Span::Time(_) => "window_time",
+    }
+}
+
+fn span_value(span: Span) -> f64 {
+    match span {
+        Span::Strain(x) | Span::Time(x) => x,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::Tolerance;
+
+    /// A lattice point of the draft preset with a fixed `window_strain: 1` read `converged: yes`,
+    /// `target_met: null` with a statistical error 15 times its target: a fixed window is judged
+    /// against its targets too.
+    #[test]
+    fn a_fixed_window_that_misses_its_target_says_so() {
+        let protocol = Protocol {
+            transient: Some(Span::Strain(1.0)),
+            window: Some(Span::Strain(1.0)),
+            first_run: Span::Strain(1.0),
+            budget: Span::Strain(2.0),
+            targets: vec![Target { observable: Observable::Stress, tolerance: Tolerance::Relative(0.01) }],
+            replicas: 2,
+        };
+        let outcome = |noise: f64| {
+            let mut avg = Averager::new(&protocol, Drive::Strain { gd: 0.1 }, 0.01, 2);
+            avg.open_window();
+            for i in 0..4000u64 {
+                for r in 0..2 {
+                    let wobble = noise * (((i * 7919 + r as u64 * 104_729) % 1000) as f64 / 500.0 - 1.0);
+                    let v = [1.0 + wobble, 0.1, 0.01, 0.0];
+                    avg.run[r].push(v, 0, || 0.5);
+                    avg.window.as_mut().unwrap()[r].push(v, 0, || 0.5);
+                }
+            }
+            avg.finish(16, true)
+        };
+        let missed = outcome(5.0);
+        assert_eq!(missed.convergence.target_met, Some(false), "{:?}", missed.scalars[0]);
+        assert!(
+            missed
+                .warnings
+                .iter()
+                .any(|w| w.contains("target error of sigma not met in the fixed window (window_strain = 1)")),
+            "{:?}",
+            missed.warnings
+        );
+        let met = outcome(1e-4);
+        assert_eq!(met.convergence.target_met, Some(true), "{:?}", met.scalars[0]);
     }
 }

@@ -60,6 +60,11 @@ pub trait Dynamics {
     fn drive(&self) -> Drive;
     /// Sites stepped per step (1 for the one-site model).
     fn sites(&self) -> usize;
+    /// Whether the model is deterministic and its steady state a periodic stick-slip cycle (the
+    /// one-site model with the smooth or cuspy potential), to be averaged over whole periods.
+    fn periodic(&self) -> bool {
+        false
+    }
     /// Appends the model's state to a snapshot payload; `false` for a model whose state is not
     /// its own to save (a lane of a one-site batch).
     fn save_state(&self, w: &mut Writer) -> bool;
@@ -97,6 +102,9 @@ impl Dynamics for OneSite {
     }
     fn sites(&self) -> usize {
         1
+    }
+    fn periodic(&self) -> bool {
+        self.params().potential.deterministic()
     }
     fn save_state(&self, w: &mut Writer) -> bool {
         OneSite::save_state(self, w);

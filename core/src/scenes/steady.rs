@@ -81,7 +81,7 @@ pub fn run<M: Dynamics + Fields>(
     observer: &mut dyn Observer,
     resume: Resume<'_>,
 ) -> Result<SceneResult, RunError> {
-    let (drive, dt) = (models[0].drive(), models[0].dt());
+    let (drive, dt, periodic) = (models[0].drive(), models[0].dt(), models[0].periodic());
     let steps = |sp: Span| steps_for(sp, drive, dt);
     let plan = first_plan(protocol, steps);
     let replicas = models.len();
@@ -93,7 +93,7 @@ pub fn run<M: Dynamics + Fields>(
     };
     let mut runner = Runner::new(models, observer, plan, plan, point.series_points);
     runner.strain_origin = runner.model().strain();
-    let mut avg = Averager::new(protocol, drive, dt, replicas).aged(age);
+    let mut avg = Averager::new(protocol, drive, dt, replicas).aged(age).periodic(periodic);
     let mut kept = Kept { start_strain: runner.model().strain(), ..Kept::default() };
     runner.scene_state = kept.save();
     if let Some(mut r) = runner.resumable(resume)? {

@@ -5,34 +5,11 @@
 //! doubles, so a track of any length keeps at most [`CAPACITY`] blocks and never forgets its start,
 //! which equilibration detection needs.
 
+use crate::observable::Observable;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 
 /// Blocks a track keeps (even, so that merging pairs leaves no odd one out).
 pub const CAPACITY: usize = 4096;
-
-/// What a track averages.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Observable {
-    /// Macroscopic stress: measured under strain control, imposed under stress control.
-    Stress,
-    /// Rate of the mean shear strain: imposed under strain control, measured under stress control.
-    Rate,
-    E1,
-    E3,
-    Energy,
-}
-
-impl Observable {
-    fn index(self) -> usize {
-        match self {
-            Self::Stress => 0,
-            Self::Rate => 1,
-            Self::E1 => 2,
-            Self::E3 => 3,
-            Self::Energy => 4,
-        }
-    }
-}
 
 /// One step's per-step observables, in [`Observable`] order (no energy).
 pub type StepValues = [f64; 4];

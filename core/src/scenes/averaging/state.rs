@@ -1,17 +1,17 @@
 //! An averager's state in a [`snapshot`](crate::snapshot) payload, and back: its tracks, where
 //! its window began, how far its search got, the last check's decision, whether the budget
-//! stopped it, and the age of the replicas when it began (a chained point's). The protocol, drive and time step are the point's, given again on restore.
+//! stopped it, the age of the replicas when it began (a chained point's), and a periodic run's
+//! cycles. The protocol, drive and time step are the point's, given again on restore.
 
 use super::{Averager, Decision, Drift};
+use crate::observable::Observable;
 use crate::scenes::runner::{Dynamics, Sample, Sink};
 use crate::snapshot::{Reader, SnapshotError, Writer};
-use crate::stats::track::{Observable, Track};
-
-const OBSERVABLES: [Observable; 5] =
-    [Observable::Stress, Observable::Rate, Observable::E1, Observable::E3, Observable::Energy];
+use crate::stats::cycles::Cycles;
+use crate::stats::track::Track;
 
 fn observable_code(o: Observable) -> u32 {
-    OBSERVABLES.iter().position(|&x| x == o).expect("every observable is listed") as u32
+    o.index() as u32
 }
 
 fn save_tracks(w: &mut Writer, tracks: &[Track]) {
@@ -74,6 +74,13 @@ impl Averager {
         }
         w.u32(u32::from(self.stopped_by_budget));
         w.f64(self.age);
+        match &self.cycles {
+            Some(c) => {
+                w.u32(1);
+                c.save_state(w);
+            }
+            None => w.u32(0),
+        }
     }
 
     /// Replaces the state by the one [`Averager::save_state`] wrote (for an averager of the
@@ -94,10 +101,11 @@ impl Averager {
                 let ended = r.u32()? != 0;
                 let n = r.u64()?;
                 let mut drifting = Vec::new();
-                for _ in 0..n.min(OBSERVABLES.len() as u64) {
+                for _ in 0..n.min(Observable::ALL.len() as u64) {
                     let code = r.u32()? as usize;
-                    let o =
-                        *OBSERVABLES.get(code).ok_or_else(|| SnapshotError::Mismatch(format!("observable {code}")))?;
+                    let o = *Observable::ALL
+                        .get(code)
+                        .ok_or_else(|| SnapshotError::Mismatch(format!("observable {code}")))?;
                     drifting.push((o, Drift { change: r.f64()?, error: r.f64()? }));
                 }
                 let too_drifting = r.u32()? != 0;
@@ -111,6 +119,11 @@ impl Averager {
         };
         self.stopped_by_budget = r.u32()? != 0;
         self.age = r.f64()?;
+        self.cycles = match (r.u32()?, self.cycles.is_some()) {
+            (0, false) => None,
+            (1, true) => Some(Cycles::restore_state(r)?),
+            _ => return Err(SnapshotError::Mismatch("an averager of another kind (periodic or noisy)".into())),
+        };
         Ok(())
     }
 }
