@@ -66,7 +66,8 @@ pub fn relocate(e: f64, e0: &mut f64, d: &mut f64, rng: &mut SolverRng) -> u32 {
 /// reciprocal kept beside it for the force loop, which would otherwise divide at every site.
 #[derive(Debug, Clone)]
 pub struct BasinField {
-    /// The centres (public: annealing moves them, and `Lattice::settle_basins` then relocates).
+    /// The centres (public: annealing moves them, and `Lattice::wrap_basins` then brings each
+    /// back to the period of its cosine that holds its strain).
     pub e0: Vec<f64>,
     d: Vec<f64>,
     inv_d: Vec<f64>,
@@ -112,6 +113,17 @@ impl BasinField {
         jumps
     }
 
+    /// Moves the centre of basin `s` by whole periods `2 D` of its cosine, keeping `D`, until `e`
+    /// lies inside it; returns the periods crossed. The basin's energy and force at `e` do not
+    /// change: `1 - cos(pi (e - e0) / D)` repeats every `2 D`.
+    #[inline]
+    pub fn wrap(&mut self, s: usize, e: f64) -> u32 {
+        let period = 2.0 * self.d[s];
+        let periods = ((e - self.e0[s]) / period).round();
+        self.e0[s] += periods * period;
+        periods.abs() as u32
+    }
+
     /// Bytes held.
     pub fn buffer_bytes(&self) -> usize {
         (self.e0.len() + self.d.len() + self.inv_d.len()) * std::mem::size_of::<f64>()
@@ -155,6 +167,23 @@ mod tests {
         let m = relocate(-5.0, &mut e0, &mut d, &mut rng);
         assert!(m >= 5);
         assert!((-5.0 - e0).abs() <= d);
+    }
+
+    #[test]
+    fn wrapping_keeps_the_half_width_energy_and_force() {
+        let mut rng = solver_rng(3, Stream::Basins);
+        let mut field = BasinField::new(1, &mut rng);
+        let d = field.d()[0];
+        for (k, expected) in [(0.3, 0), (1.2, 1), (-2.9, 1), (7.4, 4)] {
+            let e = k * d;
+            field.e0[0] = 0.0;
+            let before = energy_and_force(e - field.e0[0], d);
+            let periods = field.wrap(0, e);
+            let after = energy_and_force(e - field.e0[0], d);
+            assert!((e - field.e0[0]).abs() <= d && field.d()[0] == d, "e {e}: centre {}", field.e0[0]);
+            assert!((before.0 - after.0).abs() < 1e-12 && (before.1 - after.1).abs() < 1e-11);
+            assert_eq!(periods, expected, "e {e}");
+        }
     }
 
     #[test]

@@ -122,6 +122,12 @@ pub struct Lattice<R: Real = f64> {
     pub jumps: u64,
     /// Means of `e1, e2, e3` after the last step.
     pub means: [f64; 3],
+    /// While set, a strain that leaves its basin stays on the basin's periodic continuation (the
+    /// forces are periodic in `e - e0` anyway): no jump, no new half-width drawn. Annealing sets
+    /// it, so that moving the centres does not redraw the half-widths the steady state selected,
+    /// and calls [`Lattice::wrap_basins`] after every step to bring each centre back to its
+    /// strain's period. Not saved in snapshots: the scene that sets it sets it again on resume.
+    pub periodic_basins: bool,
     rate: [Vec<R>; 3],
     /// Heun's second rate and predictor state; empty under Euler.
     rate2: [Vec<R>; 3],
@@ -355,6 +361,7 @@ impl<R: Real> Lattice<R> {
             steps: 0,
             jumps: 0,
             means: [0.0; 3],
+            periodic_basins: false,
             rate: zero_fields(n),
             rate2: if heun { zero_fields(n) } else { Default::default() },
             stage: if heun { zero_fields(n) } else { Default::default() },
@@ -548,7 +555,7 @@ impl<R: Real> Lattice<R> {
             if scan.overshoot {
                 return Err(self.overshoot_in(i, rates, dt, mean_rates));
             }
-            if scan.leaves {
+            if scan.leaves && !self.periodic_basins {
                 jumps += self.relocate_row(i);
             }
             for (sum, row_sum) in sums.iter_mut().zip(scan.sums) {
@@ -614,19 +621,21 @@ impl<R: Real> Lattice<R> {
             + self.projector.buffer_bytes()
     }
 
-    /// Moves every basin that no longer contains its strain (after the centres `e0` were changed
-    /// from outside, e.g. by annealing); returns the jumps made, which count as activity.
-    pub fn settle_basins(&mut self) -> u64 {
-        let mut jumps = 0u64;
+    /// Moves every basin centre by whole periods of its cosine, keeping its half-width, until it
+    /// contains its strain ([`BasinField::wrap`]); returns the periods crossed, which count as
+    /// activity. Neither the energy nor the forces change. Used with
+    /// [`Lattice::periodic_basins`].
+    pub fn wrap_basins(&mut self) -> u64 {
+        let mut periods = 0u64;
         for (c, basin) in [(1, &mut self.basins2), (2, &mut self.basins3)] {
             for s in 0..self.e[c].len() {
-                let n = basin.relocate(s, self.e[c][s], &mut self.rng);
+                let n = basin.wrap(s, self.e[c][s]);
                 self.activity[s] += n;
-                jumps += u64::from(n);
+                periods += u64::from(n);
             }
         }
-        self.jumps += jumps;
-        jumps
+        self.jumps += periods;
+        periods
     }
 
     /// Mean local energy per site, `<B/2 e1^2 + A(e1) U2(e2) + U3(e3)>` (no pressure work), in

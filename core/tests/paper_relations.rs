@@ -162,19 +162,66 @@ fn annealed_scene_reports_peak_windows_and_band() {
     for name in ["window_a", "window_b", "window_c", "e1", "e1_change"] {
         assert!(o.map(name).is_some(), "missing map {name}");
     }
-    // The overshoot carries the scatter of the stress bins as its error (the peak is one bin).
+    // The overshoot carries the noise of the smoothed peak as its error.
     let (overshoot, err) = scalar(&o, "overshoot");
     assert!(overshoot.is_finite() && err > 0.0, "overshoot {overshoot} ± {err}");
     assert!(o.curves.iter().any(|c| c.name == "band_width" && !c.points.is_empty()));
     assert!(o.series.first().unwrap().strain < 0.1, "series starts at the loading");
 }
 
+/// An annealed point at alpha = 0, B = 4, L = `l`, gd = 0.01 from a steady state of strain 15
+/// (long enough for the half-widths to be selected), loaded for strain 1.
+fn annealed(l: i64, anneal_time: f64, uniform: bool) -> Outcome {
+    run(PointSpec {
+        scene: Some(SceneKind::Annealed),
+        l: Some(l),
+        alpha: Some(0.0),
+        gd: Some(0.01),
+        prep_strain: Some(15.0),
+        anneal_time: Some(anneal_time),
+        anneal_uniform: Some(uniform),
+        load_strain: Some(1.0),
+        series_points: Some(0),
+        ..Default::default()
+    })
+}
+
+#[test]
+fn annealed_sample_overshoots_at_alpha_zero() {
+    // The paper: "even in this case [alpha = 0] an overshoot is observed". The default anneal
+    // (time 100, D = 0.2, then the uniform limit) keeps the half-widths the steady state selected.
+    let o = annealed(32, 100.0, true);
+    let overshoot = scalar(&o, "overshoot");
+    eprintln!("measured: L = 32, alpha = 0: overshoot {:.3} ± {:.3}", overshoot.0, overshoot.1);
+    assert_held(rel::overshoot_in_every_sample(&[at(0.0, overshoot)]));
+    assert_eq!(scalar(&o, "half_width_loaded"), scalar(&o, "half_width_prepared"), "the anneal redrew half-widths");
+}
+
+#[test]
+fn a_longer_finite_anneal_comes_closer_to_the_uniform_limit() {
+    // Without the limit, the energy left when the diffusion stops falls with the anneal's time
+    // towards the limit's (every site at the bottom of its basin), and the half-widths stay those
+    // the steady state selected, as the limit keeps them.
+    let energies: Vec<f64> = [5.0, 50.0, 500.0]
+        .iter()
+        .map(|&t| {
+            let o = annealed(16, t, false);
+            assert_eq!(scalar(&o, "half_width_loaded"), scalar(&o, "half_width_prepared"));
+            scalar(&o, "energy_annealed").0
+        })
+        .collect();
+    let limit = scalar(&annealed(16, 5.0, true), "energy_after_anneal").0;
+    eprintln!("measured: energy after annealing 5, 50, 500: {energies:?}; the uniform limit {limit:e}");
+    assert!(energies.windows(2).all(|w| w[1] < w[0]), "energy after annealing does not fall: {energies:?}");
+    assert!(energies[2] - limit < 0.2 * (energies[1] - limit), "the long anneal is not closer: {energies:?}");
+}
+
 #[test]
 fn annealed_sample_overshoots_its_plateau_when_volume_is_stiff() {
     // The uniform-e0 sample yields when its weakest basins (half-width 1, largest force pi) give
     // way, near sigma = pi whatever B is; the steady flow stress falls with B (3.6 at B = 4,
-    // 2.5-2.7 at B = 20). So the overshoot shows where the flow stress is below pi: at B = 20 it
-    // stands many errors clear; at the default B = 4 it does not (docs/paper-notes.md).
+    // 2.5-2.7 at B = 20). So the overshoot stands far clear at B = 20 even from a preparation of
+    // strain 1, too short to select the half-widths (docs/PAPER.md).
     let o = run(PointSpec {
         scene: Some(SceneKind::Annealed),
         l: Some(32),

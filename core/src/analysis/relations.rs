@@ -159,6 +159,28 @@ pub fn e1_rises_with_alpha(by_gd: &[Series], sigmas: f64) -> Verdict {
     verdict("<e1> rises with alpha at fixed gd", text, held)
 }
 
+/// Largest `2 alpha^2 / B` (`alpha^2 max(U2) / B`) of the one-site model's weak coupling, over which
+/// Fig. 2's "the volume is larger for larger values of alpha" holds: alpha <= 0.5 at B = 1.
+pub const ONE_SITE_WEAK_COUPLING: f64 = 0.5;
+
+/// One-site flow curves (Fig. 2): `<e1>` rises with alpha at each rate, over the weak coupling
+/// (`by_gd` holds only alphas with `2 alpha^2 / B <= ONE_SITE_WEAK_COUPLING`). The coupling
+/// enters the site's potential once e1 has relaxed only through `alpha^2 / B` (minimise
+/// `B/2 e1^2 + (1 - tanh(alpha e1)) U2` over `y = alpha e1`), and flattens it: at `alpha^2 / B`
+/// = 1/4 the barrier is 1.56 and the largest force 0.79 instead of 2 and 1, at 1 they are 0.97
+/// and 0.53. The site then slips from low in its basin, where `U2` is small, so `<e1>` stops
+/// rising: at gd = 0.01, B = 1 it is 0.101, 0.144, 0.143, 0.136, 0.117 at alpha = 0.25, 0.5,
+/// 0.625, 0.75, 1, and at B = 4 it rises over the same alphas (0.028 ... 0.071). The model's, not
+/// the solver's; the paper's Fig. 2 does not say which alphas it shows.
+pub fn e1_rises_with_alpha_weakly_coupled(by_gd: &[Series], sigmas: f64) -> Verdict {
+    let (held, text) = trend(by_gd, "gd", Direction::Rises, sigmas);
+    verdict(
+        "<e1> rises with alpha at fixed gd, for weak coupling 2 alpha^2 / B <= 1/2 (alpha <= 0.5 at B = 1)",
+        text,
+        held,
+    )
+}
+
 /// Flow curves: the stress at each rate falls with alpha (`by_gd`: series over alpha).
 pub fn sigma_falls_with_alpha(by_gd: &[Series], sigmas: f64) -> Verdict {
     let (held, text) = trend(by_gd, "gd", Direction::Falls, sigmas);

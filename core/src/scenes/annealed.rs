@@ -4,9 +4,21 @@
 //! finished at the paper's long-annealing limit (e0 uniform, then a relaxation), then loading at
 //! the same rate.
 //!
+//! The annealing reshapes the basins; it draws no new disorder. While it runs, a strain that
+//! leaves its basin (its centre diffused away, or the strain relaxed out) moves to the
+//! neighbouring period of the same cosine: the centre moves by `2 D` towards the strain and keeps
+//! its half-width `D` (`Lattice::periodic_basins`, then `Lattice::wrap_basins` after every step),
+//! where a jump in flow would draw a new `D`. The half-widths are what the steady state selected
+//! (it keeps sites in the narrow, strong basins, whose largest force `pi / D` holds its stress);
+//! redrawing them, 15-20 times per site in a default anneal at L = 64, made a fresh, weaker sample
+//! with no overshoot at alpha = 0. Keeping them, a long anneal heads for the uniform limit, which
+//! keeps them too, and with the limit applied the loading no longer depends on the anneal before
+//! it.
+//!
 //! Reports the flow stress of the steady state prepared (`sigma_flow`, `e1_flow`, with errors and
-//! how it converged), the stress-strain curve of the loading (the series, strain from the loading
-//! start), the stress peak, the plateau at the end of the loading, the overshoot over the flow
+//! how it converged), the energy, jumps and mean half-width at each stage, the stress-strain
+//! curve of the loading (the series, strain from the loading start), the stress peak (smoothed:
+//! [`peak::smoothed_peak`]), the plateau at the end of the loading, the overshoot over the flow
 //! stress (the loading of strain 1 is far too short to reach steady state again, so its end is not
 //! the reference), the accumulated-strain maps of windows A (ending at the
 //! peak), B (starting at it) and C (the last), the e1 map after C and its change over the loading,
@@ -15,7 +27,7 @@
 use super::averaging::Averager;
 use super::Fields;
 use super::{activity_since, scaled_difference};
-use crate::analysis::{band, fit};
+use crate::analysis::{band, fit, peak};
 use crate::lattice::Lattice;
 use crate::observe::Observer;
 use crate::outcome::{Curve, FieldMap, Scalar, SceneResult};
@@ -30,6 +42,12 @@ use crate::stats::autocorr;
 const RELAX_TIME: f64 = 50.0;
 /// Stress bins per map window, for locating the peak.
 const BINS_PER_WINDOW: f64 = 10.0;
+/// Half-width in strain of the local quadratic fits that smooth the stress bins before the peak
+/// is read (3 bins of the default map window 0.1). On synthetic loadings (`analysis::peak`'s
+/// tests) 3 bins either side cut the largest bin's bias of up to +0.11 to at most 0.04 and, on
+/// broad peaks, its scatter by a third to three fifths; 5 bins bend a sharp peak (a fall of 0.8
+/// over strain 0.05, as at B = 20) down by 0.04, 2 bins average too little noise.
+const PEAK_HALF_WIDTH: f64 = 0.03;
 /// Fraction of the loading, at its end, averaged for the plateau.
 const PLATEAU_FRACTION: f64 = 0.3;
 
@@ -46,6 +64,24 @@ fn diffuse(e0: &mut [f64], scratch: &mut [f64], l: usize, rate: f64) {
             e0[i * l + j] = c + rate * lap;
         }
     }
+}
+
+/// What an annealing step does after the lattice's step (taken with periodic basins): the
+/// centres of both basin fields diffuse, `e0 += rate lap(e0)`, then every basin a strain has left
+/// moves by whole periods to hold it again, keeping its half-width. Returns the periods crossed.
+fn anneal_basins<R: Real>(m: &mut Lattice<R>, scratch: &mut [f64], rate: f64) -> u64 {
+    if rate > 0.0 {
+        let l = m.size();
+        diffuse(&mut m.basins2.e0, scratch, l, rate);
+        diffuse(&mut m.basins3.e0, scratch, l, rate);
+    }
+    m.wrap_basins()
+}
+
+/// Mean half-width of both basin fields.
+fn mean_half_width<R: Real>(m: &Lattice<R>) -> f64 {
+    let (d2, d3) = (m.basins2.d(), m.basins3.d());
+    (d2.iter().sum::<f64>() + d3.iter().sum::<f64>()) / (d2.len() + d3.len()) as f64
 }
 
 /// The long-annealing limit: every basin centre and strain set to the sample's mean strain, so
@@ -78,8 +114,12 @@ struct Kept {
     relax_start: u64,
     energy_before: f64,
     jumps_before: u64,
+    half_width_before: f64,
+    /// Energy when the diffusion ended (before the uniform limit, if any).
+    energy_annealed: f64,
     energy_after: f64,
     anneal_jumps: u64,
+    half_width_after: f64,
     /// The loading's e1 at its start, and e2 and the jump counts at its start and at every
     /// half map window.
     e1_start: Vec<f64>,
@@ -95,8 +135,11 @@ impl Kept {
         for x in [self.anneal_start, self.relax_start, self.jumps_before, self.anneal_jumps] {
             w.u64(x);
         }
-        w.f64(self.energy_before);
-        w.f64(self.energy_after);
+        for x in
+            [self.energy_before, self.half_width_before, self.energy_annealed, self.energy_after, self.half_width_after]
+        {
+            w.f64(x);
+        }
         w.f64s(&self.e1_start);
         w.u64(self.e2_snaps.len() as u64);
         for (e2, act) in self.e2_snaps.iter().zip(&self.act_snaps) {
@@ -111,7 +154,8 @@ impl Kept {
         let stage = r.u32()?;
         let flow = r.bytes()?.to_vec();
         let (anneal_start, relax_start, jumps_before, anneal_jumps) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
-        let (energy_before, energy_after) = (r.f64()?, r.f64()?);
+        let (energy_before, half_width_before, energy_annealed, energy_after, half_width_after) =
+            (r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?);
         let e1_start = r.f64s()?;
         let n = r.u64()?;
         let (mut e2_snaps, mut act_snaps) = (Vec::new(), Vec::new());
@@ -127,8 +171,11 @@ impl Kept {
             relax_start,
             energy_before,
             jumps_before,
+            half_width_before,
+            energy_annealed,
             energy_after,
             anneal_jumps,
+            half_width_after,
             e1_start,
             e2_snaps,
             act_snaps,
@@ -236,6 +283,7 @@ pub fn run<R: Real>(
         kept.flow = w.into_payload();
         kept.energy_before = runner.model().energy();
         kept.jumps_before = runner.model().jumps;
+        kept.half_width_before = mean_half_width(runner.model());
         // "Stop driving": no applied stress, so the sample unloads while it anneals and the
         // loading starts from a stress-free state.
         runner.models[0].set_drive(Drive::Stress { sigma: 0.0 });
@@ -246,23 +294,23 @@ pub fn run<R: Real>(
     let flow = flow.finish(l * l, true);
     runner.plan(kept.anneal_start + n_anneal + n_relax + n_load);
 
-    // Annealing at gd = 0: strains relax while the basin centres diffuse.
+    // Annealing at zero stress: strains relax while the basin centres diffuse, on periodic
+    // basins (the module's docs say why).
     if kept.stage == ANNEAL {
         let rate = protocol.diffusion * dt;
         let mut scratch = vec![0.0; l * l];
+        runner.models[0].periodic_basins = true;
         for _ in runner.steps() - kept.anneal_start..n_anneal {
             runner.run("anneal", 1, |_, _, _| {})?;
-            if rate > 0.0 {
-                let m = &mut runner.models[0];
-                diffuse(&mut m.basins2.e0, &mut scratch, l, rate);
-                diffuse(&mut m.basins3.e0, &mut scratch, l, rate);
-                m.settle_basins();
-            }
-            // Here the state is whole: the step and its diffusion are done.
+            anneal_basins(&mut runner.models[0], &mut scratch, rate);
+            // Here the state is whole: the step, its diffusion and the basins' moves are done.
             runner.checkpoint(&Nothing);
         }
+        let m = &mut runner.models[0];
+        m.periodic_basins = false;
+        kept.energy_annealed = m.energy();
         if protocol.uniform {
-            make_uniform(&mut runner.models[0]);
+            make_uniform(m);
         }
         kept.relax_start = runner.steps();
         kept.stage = RELAX;
@@ -272,6 +320,7 @@ pub fn run<R: Real>(
         runner.run_into("relax", (kept.relax_start + n_relax).saturating_sub(runner.steps()), &mut Nothing)?;
         kept.energy_after = runner.model().energy();
         kept.anneal_jumps = runner.model().jumps - kept.jumps_before;
+        kept.half_width_after = mean_half_width(runner.model());
         // Loading, with snapshots every half map window.
         runner.models[0].set_drive(drive);
         runner.recording = true;
@@ -288,26 +337,23 @@ pub fn run<R: Real>(
         kept.act_snaps.push(runner.model().activity.clone());
         runner.scene_state = kept.save();
     }
-    let Kept { energy_before, energy_after, anneal_jumps, e1_start, e2_snaps, act_snaps, .. } = kept;
     let Loading { bins, plateau, .. } = loading;
     runner.hand_over_final_state(Lattice::final_arrays);
     runner.flush_row();
 
     let bin_width = protocol.map_window / BINS_PER_WINDOW;
-    let (peak_bin, sigma_peak) =
-        bins.iter().enumerate().fold((0, f64::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
+    let fit_bins = ((PEAK_HALF_WIDTH / bin_width).round() as usize).max(1);
+    let peak = peak::smoothed_peak(&bins, fit_bins);
+    let (peak_bin, sigma_peak) = (peak.bin, peak.value);
     let strain_peak = (peak_bin as f64 + 0.5) * bin_width;
     let plateau = autocorr::analyse(&plateau);
     let plateau_mean = plateau.map_or(f64::NAN, |p| p.mean);
-    // The peak is one bin: its uncertainty is the bins' scatter about the plateau, so an overshoot
-    // is only meaningful when it stands several of these above the flow stress.
-    let tail = &bins[((1.0 - PLATEAU_FRACTION) * bins.len() as f64) as usize..];
-    let bin_noise = (tail.iter().map(|b| (b - plateau_mean).powi(2)).sum::<f64>() / tail.len().max(2) as f64).sqrt();
     let sigma_flow = &flow.measured;
-    let overshoot_err = (bin_noise.powi(2) + sigma_flow.error.unwrap_or(0.0).powi(2)).sqrt();
-    let k_peak = ((strain_peak / h).round() as usize).min(e2_snaps.len() - 1);
-    let last = e2_snaps.len() - 1;
-    let window = |a: usize, b: usize| scaled_difference(&e2_snaps[b], &e2_snaps[a], 1.0 / ((b - a) as f64 * h));
+    let overshoot_err = peak.error.hypot(sigma_flow.error.unwrap_or(0.0));
+    let k_peak = ((strain_peak / h).round() as usize).min(kept.e2_snaps.len() - 1);
+    let last = kept.e2_snaps.len() - 1;
+    let window =
+        |a: usize, b: usize| scaled_difference(&kept.e2_snaps[b], &kept.e2_snaps[a], 1.0 / ((b - a) as f64 * h));
     let (a0, b1) = (k_peak.saturating_sub(2), (k_peak + 2).min(last));
     let mut maps = vec![
         FieldMap { name: "window_a".into(), l, values: window(a0, k_peak.max(a0 + 1)) },
@@ -315,12 +361,14 @@ pub fn run<R: Real>(
         FieldMap { name: "window_c".into(), l, values: window(last - 2, last) },
     ];
     let e1_end = runner.model().e[0].clone();
-    maps.push(FieldMap { name: "e1_change".into(), l, values: scaled_difference(&e1_end, &e1_start, 1.0) });
+    maps.push(FieldMap { name: "e1_change".into(), l, values: scaled_difference(&e1_end, &kept.e1_start, 1.0) });
     maps.push(FieldMap { name: "e1".into(), l, values: e1_end });
 
     // Band width against strain since the peak, from the plastic activity since then.
     let widths: Vec<[f64; 2]> = (k_peak + 1..=last)
-        .map(|k| [(k - k_peak) as f64 * h, band::band_width(&activity_since(&act_snaps[k], &act_snaps[k_peak]), l)])
+        .map(|k| {
+            [(k - k_peak) as f64 * h, band::band_width(&activity_since(&kept.act_snaps[k], &kept.act_snaps[k_peak]), l)]
+        })
         .collect();
     let exponent = fit::power_law(&widths);
 
@@ -329,13 +377,17 @@ pub fn run<R: Real>(
     let mut scalars = vec![renamed(sigma_flow, "sigma_flow")];
     scalars.extend(flow.scalars.iter().find(|s| s.name == "e1").map(|s| renamed(s, "e1_flow")));
     scalars.extend([
-        Scalar::new("sigma_peak", sigma_peak, None),
+        Scalar::new("sigma_peak", sigma_peak, Some(peak.error)),
+        Scalar::new("peak_fit_half_width", fit_bins as f64 * bin_width, None),
         Scalar::new("strain_peak", strain_peak, None),
         Scalar::new("sigma_plateau", plateau_mean, plateau.map(|p| p.error)),
         Scalar::new("overshoot", sigma_peak - sigma_flow.value, Some(overshoot_err)),
-        Scalar::new("energy_before_anneal", energy_before, None),
-        Scalar::new("energy_after_anneal", energy_after, None),
-        Scalar::new("anneal_jumps_per_site", anneal_jumps as f64 / sites as f64, None),
+        Scalar::new("energy_before_anneal", kept.energy_before, None),
+        Scalar::new("energy_annealed", kept.energy_annealed, None),
+        Scalar::new("energy_after_anneal", kept.energy_after, None),
+        Scalar::new("anneal_jumps_per_site", kept.anneal_jumps as f64 / sites as f64, None),
+        Scalar::new("half_width_prepared", kept.half_width_before, None),
+        Scalar::new("half_width_loaded", kept.half_width_after, None),
         Scalar::new("gd", gd, None),
     ]);
     if let Some(w) = widths.last() {
@@ -382,5 +434,45 @@ mod tests {
         }
         assert!((e0.iter().sum::<f64>() / 64.0 - mean).abs() < 1e-12);
         assert!(spread(&e0) < 1e-3 * before);
+    }
+
+    #[test]
+    fn annealing_never_raises_the_energy() {
+        use crate::integrator::Integrator;
+        use crate::lattice::LatticeParams;
+        use crate::params::{Material, SystemSize};
+        // The scene's annealing on a flowing L = 16 sample: zero stress, periodic basins, centres
+        // diffusing at the default rate 0.2. (At 1 the energy rises in the first step, while the
+        // sample still carries its flow stress: 0.933 -> 0.954 at alpha = 0.4.)
+        for alpha in [0.0, 0.4] {
+            let diffusion = 0.2;
+            let material = Material::new(alpha, 4.0, 0.0).unwrap();
+            let drive = Drive::strain(0.01).unwrap();
+            let p = LatticeParams::new(SystemSize::new(16).unwrap(), material, drive, 0.01, Integrator::Euler).unwrap();
+            let mut m: Lattice = Lattice::new(p, 3);
+            while m.strain() < 3.0 {
+                m.step().unwrap();
+            }
+            let (d, jumps) = (m.basins2.d().to_vec(), m.jumps);
+            m.set_drive(Drive::Stress { sigma: 0.0 });
+            m.periodic_basins = true;
+            let mut scratch = vec![0.0; 256];
+            let (first, mut last, mut largest_rise) = (m.energy(), m.energy(), f64::NEG_INFINITY);
+            let mut periods = 0;
+            for step in 0..5000 {
+                m.step().unwrap();
+                periods += anneal_basins(&mut m, &mut scratch, diffusion * 0.01);
+                let e = m.energy();
+                largest_rise = largest_rise.max(e - last);
+                assert!(e <= last + 1e-12 * last.abs(), "alpha = {alpha}: energy rose at step {step}: {last} -> {e}");
+                last = e;
+            }
+            assert_eq!(m.basins2.d(), &d[..], "the half-widths were redrawn");
+            assert_eq!(m.jumps, jumps + periods, "only the basins' moves count jumps");
+            eprintln!(
+                "measured: alpha = {alpha}: energy {first:.4} -> {last:.4} in 50 time units, largest step change {largest_rise:.2e}, {:.3} periods crossed per site",
+                periods as f64 / 256.0
+            );
+        }
     }
 }
