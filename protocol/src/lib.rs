@@ -9,10 +9,14 @@
 //! or `null`, are part of the protocol (the round-trip tests pin both). Requests refuse unknown
 //! fields; replies accept them, so a worker reads a newer server's reply.
 //!
+//! A point's identity crosses the same boundary: [`key`] is its canonical JSON and key, which
+//! the server stores points under and a worker's result is checked against.
+//!
 //! With the `sqlx` feature [`PointStatus`] is a `sqlx::Type`; with `openapi` every message is a
 //! `utoipa::ToSchema`. Depends on `yieldsweep-core` (the spec, the outcome, the series rows it
 //! carries) and nothing else of the workspace.
 
+pub mod key;
 mod lease;
 mod provenance;
 mod report;

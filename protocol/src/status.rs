@@ -1,5 +1,5 @@
 //! A point's status, as the server stores it, the API and the events name it, and a report's
-//! reply says it (DESIGN.md's point lifecycle).
+//! reply says it (the lifecycle of ARCHITECTURE.md's server invariants).
 
 use std::fmt;
 

@@ -31,7 +31,6 @@ use yieldsweep_core::spec::{ModelKind, PointSpec, Precision, Preset, SceneKind};
 use yieldsweep_core::stats::autocorr::Correlated;
 use yieldsweep_core::stats::replicas;
 use yieldsweep_figure::plot::{render, Axis, Layer, Panel, PALETTE};
-use yieldsweep_server::expand::plan;
 
 const DTS: [f64; 4] = [0.02, 0.01, 0.005, 0.0025];
 const REFERENCE_DT: f64 = 0.000625;
@@ -65,7 +64,7 @@ impl Observer for Dots {
 impl Study {
     fn path(&self, spec: &PointSpec) -> PathBuf {
         let normalized = spec.normalized().expect("study points are valid");
-        self.cache.join(format!("{}.json", plan(normalized).key))
+        self.cache.join(format!("{}.json", yieldsweep_protocol::key::of(&normalized).1))
     }
 
     fn load(path: &Path) -> Option<Done> {
@@ -382,7 +381,7 @@ fn section_trajectory(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
     let (traj, rounding) = trajectory_errors(study);
     let mut layers = Vec::new();
     for (c, integrator) in [Integrator::Euler, Integrator::Heun].into_iter().enumerate() {
-        let pts = traj.iter().filter(|t| t.0 == integrator).map(|t| (t.1, t.2.max(1e-16), None)).collect();
+        let pts = traj.iter().filter(|t| t.0 == integrator).map(|t| (t.1, t.2.max(1e-16), None, None)).collect();
         layers.push(Layer::Points { label: integrator_name(integrator).into(), color: PALETTE[c].into(), points: pts });
     }
     panels.push(Panel {
@@ -502,7 +501,7 @@ fn section_transient(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
             } else {
                 format!("{ms:.3} ({ss:.3}) / {me:.4}")
             });
-            points.push((0.5 * (iv.0 + iv.1), ms, Some(ss / (seeds as f64).sqrt())));
+            points.push((0.5 * (iv.0 + iv.1), ms, Some(ss / (seeds as f64).sqrt()), None));
         }
         let _ = writeln!(md, "| {alpha} | {} |", cells.join(" | "));
         layers.push(Layer::Points { label: format!("α = {alpha}"), color: PALETTE[k].into(), points });
@@ -679,7 +678,7 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
          The lattice ages, so a point that doubles averages a later window, lower by about its systematic error, \
          and how many of a batch double is random: at 0.12.0, whose values are those of 0.13.0 bit for bit and \
          whose errors left the mixture out, these 120 seeds had 2 doubling and spread 1.21x their errors, 110 \
-         more (seeds 6001-6110, README) 9 doubling and 1.44x. Since 0.13.0 each point states, in its \
+         more (seeds 6001-6110, docs/STATISTICS.md) 9 doubling and 1.44x. Since 0.13.0 each point states, in its \
          statistical error, the spread that mixture of windows adds (`stop_chance`, `stats::stopping`): the \
          chance that another seed stops at another doubling, from how near its own checks came to failing, \
          times the change the ageing law predicts between the windows. Over those 230 seeds the chances sum to \
@@ -710,17 +709,17 @@ fn section_coverage(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
             Layer::Points {
                 label: "σ, 4 replicas".into(),
                 color: PALETTE[0].into(),
-                points: ratios.iter().filter_map(|(k, r, _, _)| r.map(|r| (*k as f64 + 1.0, r, None))).collect(),
+                points: ratios.iter().filter_map(|(k, r, _, _)| r.map(|r| (*k as f64 + 1.0, r, None, None))).collect(),
             },
             Layer::Points {
                 label: "e1, 4 replicas".into(),
                 color: PALETTE[1].into(),
-                points: ratios.iter().filter_map(|(k, _, r, _)| r.map(|r| (*k as f64 + 1.0, r, None))).collect(),
+                points: ratios.iter().filter_map(|(k, _, r, _)| r.map(|r| (*k as f64 + 1.0, r, None, None))).collect(),
             },
             Layer::Points {
                 label: "σ, 1 replica".into(),
                 color: PALETTE[3].into(),
-                points: ratios.iter().filter_map(|(k, _, _, r)| r.map(|r| (*k as f64 + 1.0, r, None))).collect(),
+                points: ratios.iter().filter_map(|(k, _, _, r)| r.map(|r| (*k as f64 + 1.0, r, None, None))).collect(),
             },
             Layer::Line {
                 label: "honest".into(),
@@ -851,7 +850,7 @@ fn section_grid(study: &Study, md: &mut String, panels: &mut Vec<Panel>) {
             converged += usize::from(c.converged);
             total_steps += d.site_steps;
             total_secs += d.seconds;
-            z_points.push((p_index as f64 + 1.0 + 0.02 * (z_points.len() % grid.len()) as f64, z_stated, None));
+            z_points.push((p_index as f64 + 1.0 + 0.02 * (z_points.len() % grid.len()) as f64, z_stated, None, None));
             let _ = writeln!(
                 md,
                 "| {} | {} | {} | {} | {} | {:.4} | {rel:+.2e} | {z:.1} | **{z_stated:.1}** | {e1_rel} | {e1_z} | {} | {:.0} | \

@@ -79,9 +79,19 @@ pub fn judge(stem: &str, fits: &[FitRow], rows: &[Row]) -> Vec<Verdict> {
     match stem {
         "fig2_one_site_flow_curves" | "fig3_flow_curves" => {
             let coupled = rows.iter().filter(|r| num(r, "alpha").unwrap_or(0.0) > 0.0);
+            // The one-site volume rises with alpha only over weak coupling (relations.rs says why).
+            let by_alpha = if stem == "fig2_one_site_flow_curves" {
+                let weak = rows.iter().filter(|r| match (num(r, "alpha"), num(r, "B")) {
+                    (Some(a), Some(b)) => 2.0 * a * a / b <= rel::ONE_SITE_WEAK_COUPLING + 1e-9,
+                    _ => false,
+                });
+                rel::e1_rises_with_alpha_weakly_coupled(&rel::replica_means(triples(weak, "gd", "alpha", "e1")), 0.0)
+            } else {
+                rel::e1_rises_with_alpha(&rel::replica_means(triples(rows, "gd", "alpha", "e1")), 0.0)
+            };
             vec![
                 rel::e1_rises_with_rate(&rel::replica_means(triples(coupled, "alpha", "gd", "e1")), 0.0),
-                rel::e1_rises_with_alpha(&rel::replica_means(triples(rows, "gd", "alpha", "e1")), 0.0),
+                by_alpha,
                 rel::sigma_falls_with_alpha(&rel::replica_means(triples(rows, "gd", "alpha", "sigma")), 0.0),
                 rel::yield_stress_falls_with_alpha(fits),
             ]
