@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use clap::{Parser, ValueEnum};
 
-use crate::auth::Secret;
-use crate::body_limit::BodyLimit;
+use crate::http::auth::Secret;
+use crate::http::body_limit::BodyLimit;
 
 /// `yieldsweep-server`: the sweep service (REST API, SQLite, leases, local workers).
 #[derive(Debug, Clone, Parser)]
@@ -37,7 +37,8 @@ pub struct Config {
     #[arg(long, env = "YIELDSWEEP_LEASE_SECONDS", default_value_t = 30.0)]
     pub lease_seconds: f64,
 
-    /// Attempts a point gets (leases that expired, or retryable failures) before it fails for good.
+    /// Attempts a point gets before it fails for good: each failure its worker reports spends one,
+    /// and a lease that expired where the point's last worker died (`store::points::expire`).
     #[arg(long, env = "YIELDSWEEP_MAX_ATTEMPTS", default_value_t = 3)]
     pub max_attempts: i64,
 
@@ -69,6 +70,14 @@ pub struct Config {
     /// files stay open.
     #[arg(long, env = "YIELDSWEEP_LOCK_READS")]
     pub lock_reads: bool,
+
+    /// More host names the server answers to (comma-separated; a port is ignored), besides
+    /// loopback's and the bind address. Bound to a loopback address, the server refuses (403) a
+    /// request whose `Host` names anything else, so that a page of another site whose name was
+    /// pointed at 127.0.0.1 (DNS rebinding) cannot read it; bound to another address, it checks
+    /// only when this is given. See `security.rs`.
+    #[arg(long, env = "YIELDSWEEP_ALLOWED_HOSTS", value_delimiter = ',')]
+    pub allowed_hosts: Vec<String>,
 
     /// Log lines as text or as one JSON object per line (the filter is `YIELDSWEEP_LOG`, else
     /// `RUST_LOG`, else `info`).

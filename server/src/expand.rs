@@ -15,10 +15,8 @@ use std::fmt;
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 use serde_json::{Map, Value};
-use sha2::{Digest, Sha256};
 use yieldsweep_core::params::ParamError;
 use yieldsweep_core::spec::{NormalizedSpec, PointSpec, SceneKind};
-use yieldsweep_core::SOLVER_VERSION;
 
 /// A sweep spec as submitted. Each point field keeps its JSON name (`B`, `L`) in the paths of
 /// errors.
@@ -127,7 +125,7 @@ fn point_fields<'de, D: Deserializer<'de>>(d: D) -> Result<PointSpec, D::Error> 
     impl<'de> Visitor<'de> for Fields {
         type Value = PointSpec;
         fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-            f.write_str("an object of point fields (see the README's table)")
+            f.write_str("an object of point fields (see GET /api/schema)")
         }
         fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<PointSpec, A::Error> {
             PointSpec::deserialize(de::value::MapAccessDeserializer::new(map))
@@ -344,57 +342,9 @@ fn seeds(seeds: &Seeds, max_points: usize) -> Result<Vec<u64>, SpecError> {
     }
 }
 
-/// JSON with the keys of every object sorted and no whitespace: the form that is hashed.
-pub fn canonical_json(value: &Value) -> String {
-    // serde_json's map keeps insertion order only with its `preserve_order` feature; writing the
-    // keys ourselves keeps the key stable whichever way a dependency sets that feature.
-    fn write(v: &Value, out: &mut String) {
-        match v {
-            Value::Object(m) => {
-                let mut keys: Vec<&String> = m.keys().collect();
-                keys.sort();
-                out.push('{');
-                for (i, k) in keys.into_iter().enumerate() {
-                    if i > 0 {
-                        out.push(',');
-                    }
-                    out.push_str(&Value::String(k.clone()).to_string());
-                    out.push(':');
-                    write(&m[k], out);
-                }
-                out.push('}');
-            }
-            Value::Array(a) => {
-                out.push('[');
-                for (i, x) in a.iter().enumerate() {
-                    if i > 0 {
-                        out.push(',');
-                    }
-                    write(x, out);
-                }
-                out.push(']');
-            }
-            other => out.push_str(&other.to_string()),
-        }
-    }
-    let mut out = String::new();
-    write(value, &mut out);
-    out
-}
-
-/// The point's key: sha256 of its canonical JSON and the solver version.
-pub fn point_key(canonical: &str) -> String {
-    let mut h = Sha256::new();
-    h.update(canonical.as_bytes());
-    h.update(b"\n");
-    h.update(SOLVER_VERSION.as_bytes());
-    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
-}
-
 /// A normalized spec, ready to store.
 pub fn plan(spec: NormalizedSpec) -> PlannedPoint {
-    let canonical = canonical_json(&serde_json::to_value(&spec).expect("a point spec serialises"));
-    let key = point_key(&canonical);
+    let (canonical, key) = yieldsweep_protocol::key::of(&spec);
     let seed = spec.seed.unwrap_or_default();
     PlannedPoint { spec, canonical, key, seed, after: None }
 }
@@ -402,6 +352,11 @@ pub fn plan(spec: NormalizedSpec) -> PlannedPoint {
 /// Validates a whole sweep spec and expands it into its points (at most `max_points`).
 pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
     let spec = parse_sweep(spec)?;
+    if spec.name.contains('\0') {
+        return Err(
+            SpecError::new("name", "a name may not contain NUL (U+0000)").allowed("text without NUL characters")
+        );
+    }
     let base = &spec.base;
     if base.start_from.is_some() {
         return Err(SpecError::new("base.start_from", "set for each point of a chain by the server")
@@ -487,9 +442,8 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
                     obj.insert("start_from".into(), Value::from(identity.as_str()));
                 }
                 let where_ = |e: ParamError| locate(e, &axes, &index, seeds.is_some());
-                let point: PointSpec = serde_json::from_value(Value::Object(obj)).map_err(|e| {
-                    SpecError::new("base", e.to_string()).allowed("point fields (see the README's table)")
-                })?;
+                let point: PointSpec = serde_json::from_value(Value::Object(obj))
+                    .map_err(|e| SpecError::new("base", e.to_string()).allowed("point fields (see GET /api/schema)"))?;
                 let normalized = point.normalized().map_err(where_)?;
                 normalized.validate().map_err(where_)?;
                 if chain.is_some() && before.is_none() {
@@ -686,10 +640,15 @@ mod key_fixture {
         Value::Object(out)
     }
 
+    /// A new solver version changes every key (the version is hashed in) and nothing else:
+    /// `UPDATE_KEY_FIXTURE=1` rewrites the fixture then, after the version guard was regenerated.
     #[test]
     fn every_example_point_keeps_its_canonical_json_and_key() {
         let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/expand/example_points.json");
         let actual = example_points();
+        if std::env::var_os("UPDATE_KEY_FIXTURE").is_some() {
+            std::fs::write(&fixture, serde_json::to_string_pretty(&actual).unwrap() + "\n").unwrap();
+        }
         let expected: Value = serde_json::from_str(&std::fs::read_to_string(&fixture).unwrap()).unwrap();
         assert_eq!(expected.as_object().unwrap().len(), examples().len());
         for (file, rows) in expected.as_object().unwrap() {

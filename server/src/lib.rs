@@ -4,37 +4,17 @@
 //! [`app`] builds the whole router from an [`AppState`], so tests drive it in-process;
 //! [`serve`] is what the binary runs: open the database, listen, spawn local workers.
 
-pub mod auth;
-pub mod body_limit;
-pub mod bundle;
-pub mod colormap;
-pub mod compare;
+pub mod api;
 pub mod config;
-pub mod cost;
-pub mod dashboard;
 pub mod db;
-pub mod error;
-pub mod events;
 pub mod expand;
-pub mod export;
-pub mod extend;
-pub mod fits;
-pub mod friction;
-pub mod lease;
-pub mod lifecycle;
+pub mod http;
 pub mod local_workers;
-pub mod metrics;
 pub mod openapi;
-pub mod points;
-pub mod query;
-pub mod removal;
-pub mod routes;
-pub mod schema;
-pub mod snapshots;
-pub mod states;
-pub mod status;
-pub mod sweeps;
-pub mod token_kind;
+pub mod science;
+pub mod store;
+pub mod views;
+pub mod worker_api;
 
 use std::sync::Arc;
 
@@ -44,12 +24,14 @@ use axum::middleware::{from_fn, from_fn_with_state};
 use axum::Router;
 use tower_http::trace::TraceLayer;
 
-use auth::Tokens;
 pub use config::Config;
 use db::Db;
-use events::Events;
-use metrics::Metrics;
-use routes::Routes;
+use http::auth::{self, Tokens};
+use http::events::Events;
+use http::metrics::{self, Metrics};
+use http::routes::Routes;
+use http::{dashboard, query};
+use worker_api::lease;
 
 /// What every handler shares.
 #[derive(Debug, Clone)]
@@ -61,6 +43,9 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     /// Workers that asked for points lately (batch leases take a fair share of the queue).
     pub live_workers: Arc<lease::LiveWorkers>,
+    /// When this server opened its database, Unix ms: a lease its worker has not renewed since
+    /// was lost to the restart, and its expiry spends no attempt (`store::points::expire`).
+    pub started_at: i64,
 }
 
 impl AppState {
@@ -79,6 +64,7 @@ impl AppState {
             tokens: Arc::new(tokens),
             metrics: Arc::default(),
             live_workers: Arc::default(),
+            started_at: db::now_ms(),
         };
         Ok((state, notes))
     }
@@ -97,20 +83,9 @@ pub fn routes(config: &Config) -> Routes {
     Routes::new()
         .merge(dashboard::routes())
         .get("/healthz", healthz)
-        .merge(sweeps::routes().body_limit(config.spec_limit()))
-        .merge(lifecycle::routes().body_limit(config.spec_limit()))
-        .merge(removal::routes())
-        .merge(export::routes())
-        .merge(bundle::routes())
-        .merge(compare::routes())
-        .merge(fits::routes())
-        .merge(points::routes())
-        .merge(schema::routes())
-        .merge(extend::routes())
-        .merge(lease::routes())
-        .merge(snapshots::routes(upload_limit.clone()))
-        .merge(states::routes(upload_limit))
-        .merge(events::routes())
+        .merge(api::routes(config.spec_limit()))
+        .merge(worker_api::routes(upload_limit))
+        .merge(http::events::routes())
         .merge(metrics::routes())
         .merge(openapi::routes())
 }
@@ -121,11 +96,12 @@ async fn healthz() -> &'static str {
     "ok"
 }
 
-/// The whole HTTP app: [`routes`], and for every request, outermost first: the response counter
-/// of `/metrics`, the request log (path only: a query may hold the event stream's token), the
-/// token guard (`auth::guard`, before any body is read), the body limits (the routes' own,
-/// `--max-body-mib` for the rest: worker results carry series and maps; over one, a JSON 413),
-/// then the query guard (`query::guard`: a parameter the route does not declare is a 400).
+/// The whole HTTP app: [`routes`], and for every request, outermost first: the Host check and
+/// the security headers (`http::security::guard`), the response counter of `/metrics`, the request log
+/// (path only: a query may hold the event stream's token), the token guard (`auth::guard`,
+/// before any body is read), the body limits (the routes' own, `--max-body-mib` for the rest:
+/// worker results carry series and maps; over one, a JSON 413), then the query guard
+/// (`query::guard`: a parameter the route does not declare is a 400).
 pub fn app(state: AppState) -> Router {
     let trace = TraceLayer::new_for_http()
         .make_span_with(|r: &Request<_>| tracing::info_span!("http", method = %r.method(), path = r.uri().path()));
@@ -137,6 +113,7 @@ pub fn app(state: AppState) -> Router {
         .layer(from_fn_with_state(state.clone(), auth::guard))
         .layer(trace)
         .layer(from_fn_with_state(state.clone(), metrics::count_responses))
+        .layer(from_fn_with_state(state.clone(), http::security::guard))
         .with_state(state)
 }
 

@@ -18,7 +18,7 @@ use tokio::process::{Child, Command};
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
-use crate::auth::Secret;
+use crate::http::auth::Secret;
 
 /// The running local workers.
 #[derive(Debug)]

@@ -17,14 +17,13 @@ use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityRequirement
 use utoipa::openapi::{Components, Ref, Required};
 use utoipa::OpenApi;
 
-use crate::auth::{need, Need};
-use crate::error::ErrorBody;
-use crate::routes::Routes;
-use crate::token_kind::TokenKind;
-use crate::{
-    bundle, compare, dashboard, events, export, extend, fits, lease, lifecycle, metrics, points, removal, schema,
-    snapshots, states, sweeps,
-};
+use crate::api::{bundle, compare, export, extend, figures, lifecycle, points, removal, schema, sweeps};
+use crate::http::auth::{need, Need};
+use crate::http::error::ErrorBody;
+use crate::http::routes::Routes;
+use crate::http::token_kind::TokenKind;
+use crate::http::{dashboard, events, metrics};
+use crate::worker_api::{lease, snapshots, states};
 
 /// Every documented handler. A route's handler is listed here once it has its attribute.
 #[derive(OpenApi)]
@@ -44,13 +43,13 @@ use crate::{
         export::csv_results, export::json_results,
         bundle::series_csv, bundle::bundle_zip,
         compare::compare_json, compare::compare_csv, compare::figure_json, compare::figure_svg,
-        fits::fits_json, fits::fits_csv, fits::figure_json, fits::figure_svg, fits::figure_png,
+        figures::fits_json, figures::fits_csv, figures::figure_json, figures::figure_svg, figures::figure_png,
         points::show, points::series_csv, points::map,
         extend::extend,
         lease::lease, lease::heartbeat, lease::result, lease::failure, lease::release,
         snapshots::upload, snapshots::download,
         states::upload_final_state, states::upload_end_state, states::upload_final_snapshot,
-        states::download_start_state, states::download_extended, states::download,
+        states::download_start_state, states::download_extended, points::download,
         schema::schema_json, events::stream, metrics::scrape, openapi_json,
     ),
     components(schemas(ErrorBody)),
@@ -208,6 +207,46 @@ mod tests {
         );
         let unrouted: Vec<String> = documented.difference(&routed).map(|(m, p)| format!("{m} {p}")).collect();
         assert!(unrouted.is_empty(), "in /api/openapi.json but not routed: {unrouted:?}");
+    }
+
+    /// openapi-spec-validator refused the document for five operation ids used twice (`show`,
+    /// `figure_json`, `figure_svg`, `series_csv`, `download`): a generated client's methods
+    /// clashed. Every id is unique, and every `$ref` names a schema the document holds.
+    #[test]
+    fn operation_ids_are_unique_and_every_ref_resolves() {
+        let doc = serde_json::to_value(document()).unwrap();
+        let mut ids = BTreeSet::new();
+        for (path, item) in doc["paths"].as_object().unwrap() {
+            for (method, op) in item.as_object().unwrap() {
+                if let Some(id) = op["operationId"].as_str() {
+                    assert!(ids.insert(id.to_string()), "operationId {id} used twice ({method} {path})");
+                }
+            }
+        }
+        fn refs<'a>(v: &'a serde_json::Value, out: &mut Vec<&'a str>) {
+            match v {
+                serde_json::Value::Object(m) => {
+                    if let Some(r) = m.get("$ref").and_then(|r| r.as_str()) {
+                        out.push(r);
+                    }
+                    m.values().for_each(|x| refs(x, out));
+                }
+                serde_json::Value::Array(a) => a.iter().for_each(|x| refs(x, out)),
+                _ => {}
+            }
+        }
+        let mut all = Vec::new();
+        refs(&doc, &mut all);
+        assert!(!all.is_empty());
+        for r in all {
+            let name =
+                r.strip_prefix("#/components/schemas/").unwrap_or_else(|| panic!("a $ref outside the schemas: {r}"));
+            assert!(doc["components"]["schemas"][name].is_object(), "$ref {r} resolves to nothing");
+        }
+        // The error body is flat: an object with `error`, and `field`, `allowed` when they apply.
+        let error = &doc["components"]["schemas"]["ErrorBody"];
+        assert_eq!(error["required"], serde_json::json!(["error"]), "{error}");
+        assert!(error.get("allOf").is_none() && error["properties"]["field"].is_object(), "{error}");
     }
 
     #[test]

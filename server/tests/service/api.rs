@@ -213,7 +213,8 @@ async fn results_record_preset_precision_and_convergence() {
         let (precision, replicas) = if preset == "draft" { ("f32", 2) } else { ("f64", 4) };
         assert_eq!((r["precision"].as_str().unwrap(), r["replicas"].as_i64().unwrap()), (precision, replicas), "{r}");
         assert_eq!(r["stopped"], "fixed", "{r}");
-        assert!(r["converged"].is_boolean() && r["target_met"].is_null(), "{r}");
+        // A fixed window is judged against its targets too (issue 34: it read null).
+        assert!(r["converged"].is_boolean() && r["target_met"].is_boolean(), "{r}");
         assert!(r["sigma_tau"].as_f64().unwrap() > 0.0 && r["sigma_n_eff"].as_f64().unwrap() > 0.0, "{r}");
         assert!(r["sigma_sys"].as_f64().unwrap() >= 0.0 && r["e1_sys"].as_f64().is_some(), "{r}");
         assert!(r["window_start_strain"].as_f64().unwrap() > 0.09, "the window starts after the transient: {r}");

@@ -45,7 +45,7 @@ async fn flow_curve_sweep_gets_herschel_bulkley_fits_and_a_figure() {
     let svg = String::from_utf8(svg).unwrap();
     // Ten points per panel, two panels, plus legend markers.
     assert!(svg.matches("<circle").count() >= 20, "{svg}");
-    assert!(svg.contains("Flow curves") && svg.contains("HB: σc="));
+    assert!(svg.contains("Flow curves") && svg.contains("HB: σc = "));
     // figure.json is the data figure.svg draws: per alpha the points (each naming its point) and
     // the Herschel-Bulkley curve; the axes with the SVG's ticks.
     let (status, figure) = app.get(&format!("/api/sweeps/{id}/figure.json")).await;

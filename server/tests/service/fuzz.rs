@@ -16,51 +16,18 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config as ProptestConfig, RngAlgorithm, TestCaseError, TestRng, TestRunner};
 use serde_json::{Map, Value};
 
+use yieldsweep_core::spec::FIELDS;
+use yieldsweep_server::expand::SWEEP_FIELDS;
+
 use crate::harness::spawn_app_with;
 
-/// Keys a spec may have, at the top, in `base`, in `axes`, and in an axis.
-const KEYS: [&str; 40] = [
-    "name",
-    "scene",
-    "base",
-    "axes",
-    "seeds",
-    "model",
-    "seed",
-    "alpha",
-    "B",
-    "p",
-    "control",
-    "gd",
-    "sigma",
-    "k",
-    "potential",
-    "L",
-    "dt",
-    "integrator",
-    "transient_strain",
-    "window_strain",
-    "transient_time",
-    "window_time",
-    "series_points",
-    "maps",
-    "windows",
-    "prep_strain",
-    "anneal_time",
-    "anneal_diffusion",
-    "anneal_uniform",
-    "load_strain",
-    "map_window",
-    "linspace",
-    "logspace",
-    "one_site",
-    "lattice",
-    "steady_state",
-    "annealed",
-    "euler",
-    "heun",
-    "accumulated_e2",
-];
+/// Keys a spec may have, at the top, in `base`, in `axes`, and in an axis: the sweep's fields,
+/// every point field of the core's table, the axis generators, and some of the names fields take.
+fn keys() -> Vec<&'static str> {
+    let words =
+        ["linspace", "logspace", "one_site", "lattice", "steady_state", "annealed", "euler", "heun", "accumulated_e2"];
+    SWEEP_FIELDS.into_iter().chain(FIELDS.iter().map(|f| f.name)).chain(words).collect()
+}
 
 /// Numbers at and beyond the edges of the allowed ranges.
 const NUMBERS: [f64; 24] = [
@@ -102,13 +69,13 @@ fn leaf() -> impl Strategy<Value = Value> {
         any::<f64>().prop_map(|x| serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)),
         prop::sample::select(&NUMBERS[..])
             .prop_map(|x| serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)),
-        prop::sample::select(&KEYS[..]).prop_map(Value::from),
+        prop::sample::select(keys()).prop_map(Value::from),
         "\\PC{0,12}".prop_map(Value::from),
     ]
 }
 
 fn key() -> impl Strategy<Value = String> {
-    prop_oneof![3 => prop::sample::select(&KEYS[..]).prop_map(String::from), 1 => "\\PC{0,10}"]
+    prop_oneof![3 => prop::sample::select(keys()).prop_map(String::from), 1 => "\\PC{0,10}"]
 }
 
 fn json() -> impl Strategy<Value = Value> {

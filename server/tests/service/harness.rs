@@ -50,6 +50,12 @@ pub async fn spawn_app() -> TestApp {
 }
 
 impl TestApp {
+    /// The server restarted on the same data directory (a new state, as a new process opens it).
+    pub async fn restart(&mut self) {
+        self.state = AppState::open((*self.state.config).clone()).await.unwrap();
+        self.router = app(self.state.clone());
+    }
+
     /// Sends a request; returns the status and the body (JSON if it parses, else a string).
     pub async fn send(&self, method: &str, uri: &str, body: Option<&str>) -> (StatusCode, Value) {
         let reply = self.send_with_token(method, uri, body).await;

@@ -1,7 +1,9 @@
 //! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
 //! `chains`, `extend`, `fits`, `metrics`, `bundle`, `lifecycle`, `compare`), what sweeps cost
-//! (`cost`), unknown query parameters (`queries`), access control (`auth`), sweep specs fuzzed
-//! (`fuzz`), and the real binaries across processes (`processes`).
+//! (`cost`), unknown query parameters (`queries`), access control (`auth`), the security
+//! headers and the Host check (`security`), sweep specs fuzzed (`fuzz`), the reference tables of
+//! `docs/` against the routes and the schema (`docs`), and the real binaries across processes
+//! (`processes`).
 
 mod api;
 mod auth;
@@ -9,6 +11,8 @@ mod bundle;
 mod chains;
 mod compare;
 mod cost;
+mod docs;
+mod edges;
 mod extend;
 mod fits;
 mod fuzz;
@@ -18,3 +22,4 @@ mod metrics;
 mod processes;
 mod protocol;
 mod queries;
+mod security;

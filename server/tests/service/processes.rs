@@ -360,10 +360,11 @@ fn a_worker_killed_mid_point_loses_nothing_and_counts_nothing_twice() {
     let mut unique = ids.clone();
     unique.dedup();
     assert_eq!((ids.len(), unique.len()), (4, 4));
-    let attempts = column(&header, &rows, "attempts");
-    for (id, attempts) in ids.iter().zip(attempts) {
-        let expected = if held.iter().any(|h| h == id) { "1" } else { "0" };
-        assert_eq!(attempts, expected, "point {id}");
+    // A point's first expiry spends no attempt: one dead worker says nothing of the point.
+    assert!(column(&header, &rows, "attempts").iter().all(|a| *a == "0"));
+    for id in &held {
+        let point = get(&format!("{}/api/points/{id}", server.url));
+        assert_eq!(point["leases"][0]["ending"], "expired", "point {id}: {point}");
     }
     assert!(server.terminate().success());
 }
@@ -432,10 +433,14 @@ fn the_readme_curl_commands_work_as_written() {
         .expect("bash");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
-    assert!(stdout.contains(r#""points":18"#), "{stdout}");
+    assert!(stdout.contains(r#""points":9"#), "{stdout}");
     let csv = std::fs::read_to_string(dir.path().join("results.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 19);
-    assert_eq!(csv.lines().skip(1).filter(|l| l.split(',').nth(1) == Some("done")).count(), 18);
+    assert_eq!(csv.lines().count(), 10);
+    assert_eq!(csv.lines().skip(1).filter(|l| l.split(',').nth(1) == Some("done")).count(), 9);
+    // The first session gives a clean answer: every point of the README's sweep converged.
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let converged = header.iter().position(|c| *c == "converged").expect("a converged column");
+    assert!(csv.lines().skip(1).all(|l| l.split(',').nth(converged) == Some("true")), "{csv}");
     assert!(server.terminate().success());
 }
 

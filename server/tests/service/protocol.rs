@@ -23,27 +23,38 @@ async fn reports_under_a_foreign_or_expired_lease_are_refused_and_change_nothing
     let (status, body) = app.post(&hb, &beat(first["lease_id"].as_str().unwrap())).await;
     assert_eq!(status, StatusCode::GONE, "{body}");
     assert_eq!(app.get(&format!("/api/points/{id}")).await.1["status"], "leased");
-    // The next lease request sweeps the expired lease: same point, attempt 2, for worker b.
+    // The next lease request sweeps the expired lease: same point, for worker b, and still its
+    // first attempt (a point's first expiry spends none: one dead worker says nothing of it).
     let (_, second) = app.lease("b").await;
-    assert_eq!((second["point_id"].as_i64(), second["attempt"].as_i64()), (Some(id), Some(2)));
+    assert_eq!((second["point_id"].as_i64(), second["attempt"].as_i64()), (Some(id), Some(1)));
     assert_eq!(app.complete(&first).await.0, StatusCode::CONFLICT, "a's late result is refused");
     let (_, point) = app.get(&format!("/api/points/{id}")).await;
     assert_eq!((point["status"].as_str(), point["worker"].as_str()), (Some("leased"), Some("b")));
     assert_eq!(app.complete(&second).await.0, StatusCode::OK);
     let (_, point) = app.get(&format!("/api/points/{id}")).await;
-    assert_eq!((point["status"].as_str(), point["attempts"].as_i64()), (Some("done"), Some(1)));
+    assert_eq!((point["status"].as_str(), point["attempts"].as_i64()), (Some("done"), Some(0)));
     assert_eq!(app.complete(&second).await.0, StatusCode::CONFLICT, "a second result is refused");
 }
 
+/// How each lease of point `id` ended: `(ending, spent)`, oldest first.
+async fn endings(app: &crate::harness::TestApp, id: i64) -> Vec<(String, bool)> {
+    let (_, point) = app.get(&format!("/api/points/{id}")).await;
+    let leases = point["leases"].as_array().unwrap_or_else(|| panic!("no leases in {point}"));
+    leases.iter().map(|l| (l["ending"].as_str().unwrap().to_string(), l["spent"] == true)).collect()
+}
+
+/// A poison point: it kills every worker that takes it, at the same place (here before any
+/// heartbeat). The first death is free, each one after spends an attempt: failed for good after
+/// `max_attempts` more, with the reason.
 #[tokio::test]
-async fn a_point_fails_for_good_after_max_attempts_with_the_last_reason() {
+async fn a_point_that_kills_every_worker_fails_for_good_after_max_attempts() {
     let app = spawn_app_with(|c| {
         c.lease_seconds = 0.1;
         c.max_attempts = 2;
     })
     .await;
     app.post("/api/sweeps", &tiny_sweep(&[0.1], 1)).await;
-    for _ in 0..2 {
+    for _ in 0..3 {
         assert_eq!(app.lease("dies").await.0, StatusCode::OK);
         tokio::time::sleep(Duration::from_millis(150)).await;
     }
@@ -51,6 +62,82 @@ async fn a_point_fails_for_good_after_max_attempts_with_the_last_reason() {
     let (_, point) = app.get("/api/points/1").await;
     assert_eq!((point["status"].as_str(), point["attempts"].as_i64()), (Some("failed"), Some(2)));
     assert!(point["last_error"].as_str().unwrap().contains("lease expired"), "{point}");
+    let expired = |spent| ("expired".to_string(), spent);
+    assert_eq!(endings(&app, 1).await, [expired(false), expired(true), expired(true)]);
+}
+
+/// The same, dying at the same progress after heartbeats: as far as the last death is no
+/// progress.
+#[tokio::test]
+async fn a_point_that_kills_its_workers_at_the_same_progress_fails_after_its_attempts() {
+    let app = spawn_app_with(|c| {
+        c.lease_seconds = 0.2;
+        c.max_attempts = 2;
+    })
+    .await;
+    app.post("/api/sweeps", &tiny_sweep(&[0.1], 1)).await;
+    for _ in 0..3 {
+        let (_, lease) = app.lease("dies").await;
+        let beat = json!({ "lease_id": lease["lease_id"], "progress": 0.4 });
+        assert_eq!(app.post("/api/worker/points/1/heartbeat", &beat).await.0, StatusCode::OK);
+        tokio::time::sleep(Duration::from_millis(250)).await;
+    }
+    assert_eq!(app.lease("late").await.0, StatusCode::NO_CONTENT);
+    let (_, point) = app.get("/api/points/1").await;
+    assert_eq!((point["status"].as_str(), point["attempts"].as_i64()), (Some("failed"), Some(2)));
+}
+
+/// Workers killed under a good point, each further along than the last: no attempt spent, however
+/// many (here twice `max_attempts`), and the point is done.
+#[tokio::test]
+async fn workers_killed_ever_further_along_spend_no_attempt() {
+    let app = spawn_app_with(|c| {
+        c.lease_seconds = 0.2;
+        c.max_attempts = 2;
+    })
+    .await;
+    app.post("/api/sweeps", &tiny_sweep(&[0.1], 1)).await;
+    for k in 1..=4 {
+        let (_, lease) = app.lease("killed").await;
+        assert_eq!(lease["attempt"].as_i64(), Some(1), "{lease}");
+        let beat = json!({ "lease_id": lease["lease_id"], "progress": 0.2 * f64::from(k) });
+        assert_eq!(app.post("/api/worker/points/1/heartbeat", &beat).await.0, StatusCode::OK);
+        tokio::time::sleep(Duration::from_millis(250)).await;
+    }
+    let (_, lease) = app.lease("survives").await;
+    assert_eq!(app.complete(&lease).await.0, StatusCode::OK);
+    let (_, point) = app.get("/api/points/1").await;
+    assert_eq!((point["status"].as_str(), point["attempts"].as_i64()), (Some("done"), Some(0)));
+    let mut expected = vec![("expired".to_string(), false); 4];
+    expected.push(("finished".to_string(), false));
+    assert_eq!(endings(&app, 1).await, expected);
+}
+
+/// A lease whose worker never reported to the restarted server was lost to the restart: its
+/// expiry spends no attempt, even with a single attempt allowed.
+#[tokio::test]
+async fn a_lease_lost_to_a_server_restart_spends_no_attempt() {
+    let mut app = spawn_app_with(|c| {
+        c.lease_seconds = 0.2;
+        c.max_attempts = 1;
+    })
+    .await;
+    app.post("/api/sweeps", &tiny_sweep(&[0.1], 1)).await;
+    for _ in 0..2 {
+        let (_, lease) = app.lease("local").await;
+        assert_eq!(lease["point_id"].as_i64(), Some(1), "{lease}");
+        let beat = json!({ "lease_id": lease["lease_id"], "progress": 0.5 });
+        assert_eq!(app.post("/api/worker/points/1/heartbeat", &beat).await.0, StatusCode::OK);
+        // The server dies with its local workers, and comes back on the same data directory.
+        app.restart().await;
+        tokio::time::sleep(Duration::from_millis(250)).await;
+    }
+    let (_, lease) = app.lease("after").await;
+    assert_eq!(lease["attempt"].as_i64(), Some(1), "{lease}");
+    let (_, point) = app.get("/api/points/1").await;
+    assert!(point["last_error"].as_str().unwrap().contains("the server restarted"), "{point}");
+    let restarted = ("restarted".to_string(), false);
+    assert_eq!(endings(&app, 1).await, [restarted.clone(), restarted]);
 }
 
 #[tokio::test]

@@ -3,7 +3,8 @@
 //! take still reach it. The dashboard's pages are served whatever their query.
 
 use axum::http::StatusCode;
-use yieldsweep_server::{query, routes, Config};
+use yieldsweep_server::http::{dashboard, query};
+use yieldsweep_server::{routes, Config};
 
 use crate::harness::spawn_app;
 
@@ -19,7 +20,7 @@ async fn every_route_refuses_an_unknown_query_parameter_naming_it_and_what_it_ta
             path.split('/').map(|s| if s.starts_with('{') { "1" } else { s }).collect::<Vec<_>>().join("/");
         let reply = app.send_raw(method.as_str(), &format!("{uri}?bogus_param=1"), Some("{}")).await;
         // A page of the dashboard reads its query in the browser.
-        if yieldsweep_server::dashboard::PAGES.contains(path) {
+        if dashboard::PAGES.contains(path) {
             assert_eq!(reply.0, StatusCode::OK, "{method} {path}");
             continue;
         }

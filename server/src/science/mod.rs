@@ -1,0 +1,7 @@
+//! The sweep-level science, computed from the stored points on every request: the fits and the
+//! figure's data, the friction angles the slip theories take, and what points cost. No HTTP here.
+
+pub mod cost;
+pub mod fits;
+pub mod friction;
+pub mod points;

@@ -1,0 +1,6 @@
+//! What the API shows, computed once as data and rendered by every route that serves it: the
+//! results table (CSV and JSON, the bundle, comparisons), a point's series rows, a map's colours.
+
+pub mod colormap;
+pub mod results;
+pub mod series;
