@@ -11,11 +11,12 @@ export class HttpError extends Error {
   }
 }
 
-async function answer(url, response) {
+/** The response if it is a success, else its error; a 401 is said at the token field unless `quiet`. */
+async function answer(url, response, quiet = false) {
   if (response.ok) return response;
   let body = null;
   try { body = await response.json(); } catch { /* not JSON: the status says enough */ }
-  if (response.status === 401) refused();
+  if (response.status === 401 && !quiet) refused();
   throw new HttpError(url, response.status, body);
 }
 
@@ -25,22 +26,30 @@ export async function getJSON(url) {
   return (await answer(url, await get(url))).json();
 }
 
-/** A request with a JSON body (none for `undefined`), answered with JSON. */
-export async function sendJSON(method, url, body) {
+/**
+ * A request with a JSON body (none for `undefined`), answered with JSON. A `quiet` request is
+ * one the user did not ask for (the submit form's dry run): its 401 is not said at the token field.
+ */
+export async function sendJSON(method, url, body, { quiet = false } = {}) {
   const response = await fetch(url, {
     method,
     headers: { "content-type": "application/json", ...authHeaders() },
     body: body === undefined ? undefined : typeof body === "string" ? body : JSON.stringify(body),
   });
-  return (await answer(url, response)).json();
+  return (await answer(url, response, quiet)).json();
 }
 
 export const postJSON = (url, body) => sendJSON("POST", url, body);
 
-/** Rows of a CSV with a header line and no quoted commas (the series files). */
+/**
+ * Rows of a CSV with a header line (the series files), as objects of typed values. Not
+ * `d3.csvParse`: it builds its row objects with `new Function`, which the server's
+ * Content-Security-Policy (no `unsafe-eval`) refuses.
+ */
 export async function getCSV(url) {
   const text = await (await answer(url, await get(url))).text();
-  return d3.csvParse(text, d3.autoType);
+  const [columns = [], ...rows] = d3.csvParseRows(text);
+  return rows.map((row) => d3.autoType(Object.fromEntries(columns.map((c, i) => [c, row[i]]))));
 }
 
 /** A float64 `.npy` map: `{l, values}` with `values[x * l + y]` (axis 0 = x). */

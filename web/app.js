@@ -6,7 +6,7 @@ import * as sweep from "./pages/sweep.js";
 import * as point from "./pages/point.js";
 import * as submit from "./pages/submit.js";
 import * as compare from "./pages/compare.js";
-import { h } from "./dom.js";
+import { h, fill } from "./dom.js";
 import { setup as setupToken } from "./token.js";
 
 setupToken();
@@ -19,7 +19,7 @@ try {
   else if (path === "/compare") await compare.render(main);
   else if ((m = path.match(/^\/sweeps\/(\d+)$/))) await sweep.render(main, m[1]);
   else if ((m = path.match(/^\/points\/(\d+)$/))) await point.render(main, m[1]);
-  else main.replaceChildren(h("h1", {}, "Not found"), h("p", {}, h("a", { href: "/" }, "All sweeps")));
+  else fill(main, h("h1", {}, "Not found"), h("p", {}, h("a", { href: "/" }, "All sweeps")));
 } catch (e) {
-  main.replaceChildren(h("h1", {}, "Could not load this page"), h("p", { class: "form-error" }, String(e.message ?? e)));
+  fill(main, h("h1", {}, "Could not load this page"), h("p", { class: "form-error" }, String(e.message ?? e)));
 }

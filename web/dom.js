@@ -1,17 +1,29 @@
 // Building elements: `h("td", {class: "num"}, "3")`. Attributes starting with `on` are listeners.
+// Children that are null, undefined or false are left out (`cond ? el : null`), here and in
+// `fill`: the DOM's own append and replaceChildren would print them as the text "null".
+
+const present = (c) => c !== null && c !== undefined && c !== false;
 
 export function h(tag, attrs = {}, ...children) {
   const el = document.createElement(tag);
   for (const [k, v] of Object.entries(attrs ?? {})) {
-    if (v === null || v === undefined || v === false) continue;
+    if (!present(v)) continue;
     if (k.startsWith("on")) el.addEventListener(k.slice(2), v);
     else el.setAttribute(k, v === true ? "" : v);
   }
-  for (const c of children.flat()) {
-    if (c === null || c === undefined || c === false) continue;
-    el.append(c instanceof Node ? c : String(c));
-  }
+  fill(el, ...children);
   return el;
+}
+
+/** Replaces the children of `el` by `children` (nested lists flattened, absent ones left out). */
+export function fill(el, ...children) {
+  el.replaceChildren(...children.flat(Infinity).filter(present).map((c) => (c instanceof Node ? c : String(c))));
+  return el;
+}
+
+/** A status as a user reads it: a leased point is one a worker is running. */
+export function statusText(status) {
+  return status === "leased" ? "running" : status;
 }
 
 /** A number as a person reads it in a table: 4 significant digits, exponent when needed. */
@@ -21,6 +33,16 @@ export function fmt(x) {
   if (x === 0) return "0";
   const a = Math.abs(x);
   return a >= 1e-3 && a < 1e5 ? String(Number(x.toPrecision(4))) : x.toExponential(3);
+}
+
+/**
+ * `value ± error` as a table prints it; a value indistinguishable from 0 at its error (within
+ * one error, as `<e1>` at alpha = 0 is, by symmetry) prints as `0 ± error`.
+ */
+export function pm(value, error) {
+  if (!Number.isFinite(value)) return "";
+  if (!Number.isFinite(error)) return fmt(value);
+  return `${Math.abs(value) <= error ? "0" : fmt(value)} ± ${fmt(error)}`;
 }
 
 /** A duration in seconds as a person reads it: `45 s`, `12 min`, `3.4 h`, `2.1 d`. */

@@ -7,19 +7,58 @@
 // error, point_id}]}` or `{kind: "line", label, color, dashed, points: [[x, y]]}`.
 // A point's own plots draw its series rows (`t,strain,stress,e1,e3,energy,plastic_events`) and
 // maps `{l, values}` with `values[x * l + y]`.
+//
+// Plots are drawn at the width they are shown at (never scaled down), with type of 13 px, so a
+// phone shows the same size of tick labels as a laptop.
 
 import { h, fmt } from "./dom.js";
 
 const WIDTH = 560;
 const HEIGHT = 340;
+const TYPE = { fontSize: "13px" };
+/** Below this magnitude a series is rounding noise around zero (as the figure crate's `NOISE`). */
+const NOISE = 1e-6;
 
-/** A number as an axis prints it when the server gave no label: 0.95, not Plot's SI `950m`. */
-const plain = (v) => String(Number(v.toPrecision(3)));
+/** The width a plot of at most `most` px gets on this screen: the page's, less its margins. */
+const fitted = (most) => Math.max(240, Math.min(most, document.documentElement.clientWidth - 72));
 
-/** Plot's options for a figure axis: its scale, range and the server's ticks and their labels. */
+/**
+ * Plot's options for a figure axis: its scale, range and the server's ticks and their labels.
+ * A tick the server did not give is not drawn (Plot's own log ticks label some and leave others
+ * bare); the labels are the server's, which print each value to the precision it needs.
+ */
 function axis({ label, log, domain, ticks }) {
   const labels = new Map(ticks.map((t) => [t.value, t.label]));
-  return { type: log ? "log" : "linear", label, domain, ticks: ticks.map((t) => t.value), tickFormat: (v) => labels.get(v) ?? plain(v) };
+  return { type: log ? "log" : "linear", label, domain, ticks: ticks.map((t) => t.value), tickFormat: (v) => labels.get(v) ?? "" };
+}
+
+/** `v` printed to `step` (the ticks' spacing): `1.5e-11`, `0.25`, `3`. As the figure crate's. */
+function tickLabel(v, step, size) {
+  if (v === 0) return "0";
+  const digit = (x) => Math.floor(Math.log10(x));
+  const exact = (scale) => {
+    const first = -digit(step);
+    for (let d = first; d < first + 4; d++) {
+      const r = (step / scale) * 10 ** d;
+      if (Math.abs(r - Math.round(r)) < 1e-6 * r) return d;
+    }
+    return -digit(step / scale);
+  };
+  if (size < 1e-3 || size >= 1e4) {
+    const scale = 10 ** digit(size);
+    return v.toExponential(Math.max(0, exact(scale))).replace(/\.?0+e/, "e").replace("e+", "e");
+  }
+  return String(Number(v.toFixed(Math.max(0, exact(1)))));
+}
+
+/** A linear axis over `values` with round ticks labelled to their spacing, and the margin they need. */
+function seriesAxis(values, label) {
+  const [lo, hi] = d3.extent(values);
+  const ticks = d3.ticks(lo, hi, 5);
+  const step = ticks.length > 1 ? ticks[1] - ticks[0] : Math.abs(ticks[0] ?? 1) || 1;
+  const size = Math.max(...ticks.map(Math.abs));
+  const labels = ticks.map((t) => tickLabel(t, step, size));
+  return { axis: { label, ticks, tickFormat: (v, i) => labels[i] ?? tickLabel(v, step, size) }, width: Math.max(...labels.map((l) => l.length)) };
 }
 
 /** What an axis can show: finite, and positive on a log scale. */
@@ -33,15 +72,18 @@ function marks(layer, logX, logY) {
     return [Plot.line(points, { x: (p) => p[0], y: (p) => p[1], stroke: layer.color, strokeWidth: 1.6, strokeDasharray: layer.dashed ? "6,4" : null })];
   }
   const points = layer.points.filter((p) => okX(p.x) && okY(p.y));
-  const low = (p) => p.y - p.error;
+  // A bar of `e` (the statistical error, or the total with the systematic one): thick for the
+  // first, thin and as long as the second behind it.
+  const bar = (e, strokeWidth) => Plot.ruleX(points.filter((p) => p[e] > 0), {
+    x: "x", y1: (p) => (logY && p.y - p[e] <= 0 ? p.y / 10 : p.y - p[e]), y2: (p) => p.y + p[e], stroke: layer.color, strokeWidth,
+  });
   return [
-    Plot.ruleX(points.filter((p) => p.error > 0), {
-      x: "x", y1: (p) => (logY && low(p) <= 0 ? p.y / 10 : low(p)), y2: (p) => p.y + p.error, stroke: layer.color, strokeWidth: 1.5,
-    }),
+    bar("total", 1),
+    bar("error", 2.5),
     Plot.dot(points, {
       x: "x", y: "y", fill: layer.color, r: 3.5, tip: true,
       href: (p) => (p.point_id == null ? null : `/points/${p.point_id}`),
-      channels: { series: { value: () => layer.label, label: "" }, "±": "error", point: "point_id" },
+      channels: { series: { value: () => layer.label, label: "" }, "± stat": "error", "± total": "total", point: "point_id" },
     }),
   ];
 }
@@ -60,15 +102,18 @@ function figure(kind, plot, caption) {
 
 /** One panel of a sweep's figure, with its legend and a caption saying what is drawn. */
 export function panel(p) {
+  const longest = Math.max(...p.y.ticks.map((t) => t.label.length), 1);
   const plot = Plot.plot({
-    width: WIDTH, height: HEIGHT, grid: true, x: axis(p.x), y: axis(p.y),
+    width: fitted(WIDTH), height: HEIGHT, grid: true, style: TYPE, marginLeft: 16 + 8 * longest, marginBottom: 40,
+    x: axis(p.x), y: { ...axis(p.y), labelAnchor: "top" },
     marks: p.layers.flatMap((l) => marks(l, p.x.log, p.y.log)),
   });
   const dots = p.layers.filter((l) => l.kind === "points");
   const n = dots.reduce((sum, l) => sum + l.points.length, 0);
   const dashed = p.layers.filter((l) => l.kind === "line" && l.dashed).map((l) => l.label);
-  const notes = [`${n} points`, dots.some((l) => l.points.some((m) => m.error > 0)) ? "bars: ±1 standard error" : null,
-    dashed.length ? `dashed: ${dashed.join("; ")}` : null];
+  const some = (field) => dots.some((l) => l.points.some((m) => m[field] > 0));
+  const bars = some("error") ? `bars: ±1 standard error${some("total") ? " (thick), with the systematic error (thin)" : ""}` : null;
+  const notes = [`${n} points`, bars, dashed.length ? `dashed: ${dashed.join("; ")}` : null];
   return figure(p.id, [plot, legend(p.layers)], `${p.title}: ${notes.filter(Boolean).join("; ")}.`);
 }
 
@@ -87,28 +132,53 @@ export function seriesPlot(series, x, y, convergence) {
     }));
   }
   marks.push(Plot.line(series, { x, y, stroke: "#2c5d9e" }));
-  const plot = Plot.plot({ width: 380, height: 240, grid: true, x: { label: x }, y: { label: y }, marks });
+  const xs = seriesAxis(series.map((r) => r[x]), x);
+  const ys = seriesAxis(series.map((r) => r[y]), y);
+  const plot = Plot.plot({
+    width: fitted(380), height: 240, grid: true, style: TYPE, marginLeft: 14 + 8 * ys.width, marginRight: 4 * xs.width, marginBottom: 40,
+    x: xs.axis, y: { ...ys.axis, labelAnchor: "top" }, marks,
+  });
   const caption = convergence && y === "stress"
     ? `Steady from ${x} ${fmt(convergence.equilibration)} (red${convergence.converged ? "" : ", dashed: not converged"}); shaded: averaged.`
     : null;
   return figure(`series-${y}`, plot, caption);
 }
 
+/** What each map shows, short enough for its colour bar. */
 const MAP_LABELS = {
-  accumulated_e2: "accumulated e2 (1 = nominal)", e1: "e1 (volume)", activity: "basin jumps per site",
-  window_a: "strain rate in window A (1 = nominal)", window_b: "strain rate in window B (1 = nominal)",
-  window_c: "strain rate in window C (1 = nominal)", e1_change: "change of e1 over the loading",
+  accumulated_e2: "shear e2 ÷ imposed shear", e1: "volume e1 (0 = unchanged)", activity: "basin jumps per site",
+  e1_change: "change of e1 over the loading", window_a: "shear rate in window A ÷ imposed",
+  window_b: "shear rate in window B ÷ imposed", window_c: "shear rate in window C ÷ imposed",
 };
 
-/** A map as a viridis raster with its colour bar; x to the right, y up (axis 0 = x). */
+/** What a map relative to the imposed shear means, said under it. */
+const RELATIVE = "1 = a site that sheared as the whole sample did, 0 = one that stood still";
+const RELATIVE_MAPS = new Set(["accumulated_e2", "window_a", "window_b", "window_c"]);
+
+/** Maps of a signed quantity, drawn blue-white-red centred at 0 (as `server/src/colormap.rs`). */
+const DIVERGING = new Set(["e1", "e1_change"]);
+
+/**
+ * A map as a raster with its colour bar over the map's whole range (viridis), or centred at 0
+ * for a signed quantity (red-blue); x to the right, y up (axis 0 = x).
+ */
 export function heatmap({ l, values }, name, caption) {
   const rows = new Array(l * l);
   for (let x = 0; x < l; x++) for (let y = 0; y < l; y++) rows[y * l + x] = values[x * l + y];
+  const [lo, hi] = d3.extent(values);
+  const m = Math.max(Math.abs(lo), Math.abs(hi)) || 1;
+  const color = DIVERGING.has(name)
+    ? { type: "diverging", scheme: "rdbu", reverse: true, pivot: 0, domain: [-m, m] }
+    : { scheme: "viridis", domain: lo < hi ? [lo, hi] : [lo - 0.5, hi + 0.5] };
+  const side = fitted(300);
   const plot = Plot.plot({
-    width: 300, height: 300, marginLeft: 36, marginBottom: 30, aspectRatio: 1,
+    width: side, height: side, marginLeft: 40, marginBottom: 36, aspectRatio: 1, style: TYPE,
     x: { domain: [0, l], label: "x" }, y: { domain: [0, l], label: "y" },
-    color: { scheme: "viridis", legend: true, label: MAP_LABELS[name] ?? name, width: 280 },
+    color: { ...color, legend: true, label: MAP_LABELS[name] ?? name, width: side - 20, style: TYPE },
     marks: [Plot.raster(rows, { width: l, height: l, imageRendering: "pixelated" }), Plot.frame()],
   });
-  return h("figure", { "data-map": name }, plot, h("figcaption", {}, caption));
+  return h("figure", { "data-map": name }, plot, h("figcaption", {}, caption, RELATIVE_MAPS.has(name) ? ` (${RELATIVE})` : null));
 }
+
+/** Whether every value of a series is rounding noise around zero (`<e1>` at alpha = 0). */
+export const noise = (values) => values.every((v) => Math.abs(v) < NOISE);

@@ -1,12 +1,14 @@
-//! Several sweeps of one scene on the same axes: each sweep's own figure ([`crate::scenes::figure`],
-//! with its fits and theory lines), its panels laid over those of the others with the same id and
-//! axes, every sweep in a colour family of its own and its legend entries named after it and what
-//! sets it apart from the others (`#3 draft · α = 0.2`, `#4 L = 128 · α = 0.2`).
+//! Several sweeps on the same axes: each sweep's own figure ([`crate::scenes::figure`], with its
+//! fits and theory lines), its panels laid over those of the others with the same id and axes
+//! (sweeps of different scenes too, when they draw the same axes: a lattice and a one-site flow
+//! curve), every group of points in a colour of its own, its fit in the same colour, and its
+//! legend entries named after its sweep and what sets that apart from the others
+//! (`#3 draft · α = 0.2`, `#4 L = 128 · α = 0.2`).
 
 use std::collections::{BTreeMap, BTreeSet};
 
 use crate::model::{Figure, FigureLayer, FigurePanel};
-use crate::plot::{Axis, PALETTE};
+use crate::plot::Axis;
 use crate::scenes::FigurePoint;
 
 /// One sweep of a comparison: its id, name, done points and figure.
@@ -18,16 +20,33 @@ pub struct Compared<'a> {
     pub figure: Figure,
 }
 
-/// A colour family per sweep, dark to light; a layer takes the shade of its colour's place in
-/// [`PALETTE`] (so a sweep's alpha groups stay apart, and a fit keeps the colour of its points).
-pub const FAMILIES: [[&str; 4]; 6] = [
-    ["#08519c", "#3182bd", "#6baed6", "#9ecae1"],
-    ["#a63603", "#e6550d", "#fd8d3c", "#fdae6b"],
-    ["#006d2c", "#31a354", "#74c476", "#a1d99b"],
-    ["#54278f", "#756bb1", "#9e9ac8", "#bcbddc"],
-    ["#a50f15", "#de2d26", "#fb6a4a", "#fc9272"],
-    ["#252525", "#636363", "#969696", "#bdbdbd"],
+/// The colours of a comparison, one per group of points in turn (a sweep's alpha groups, then
+/// the next sweep's): [`crate::plot::PALETTE`] without its yellow, which is hard to read on white, then four
+/// more of distinct hue. Shades of one hue per sweep were tried: three alphas of a sweep came out
+/// as three blues nobody could tell apart.
+pub const COLORS: [&str; 11] = [
+    "#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#8C564B", "#7F7F7F", "#9467BD",
+    "#17BECF",
 ];
+
+/// The panels `(id, x label, y label)` of a figure.
+fn panel_keys(figure: &Figure) -> BTreeSet<(&str, &str, &str)> {
+    figure.panels.iter().map(|p| (p.id.as_str(), p.x.label.as_str(), p.y.label.as_str())).collect()
+}
+
+/// Whether the sweeps can be drawn over each other: of one scene, or with a panel (the same id
+/// and axes) that every one of them draws.
+pub fn share_axes(sweeps: &[Compared]) -> bool {
+    let Some(first) = sweeps.first() else { return true };
+    if sweeps.iter().all(|s| s.figure.scene == first.figure.scene) {
+        return true;
+    }
+    let common = sweeps.iter().skip(1).fold(panel_keys(&first.figure), |common, s| {
+        let theirs = panel_keys(&s.figure);
+        common.intersection(&theirs).copied().collect()
+    });
+    !common.is_empty()
+}
 
 /// The point fields a legend may name, in the order it names them, with their symbols.
 const NAMED: [(&str, &str); 12] = [
@@ -91,30 +110,40 @@ pub fn sweep_labels(sweeps: &[Compared]) -> Vec<String> {
         .collect()
 }
 
-/// The shade of family `family` standing for `color` of a sweep's own figure.
-fn shade(family: usize, color: &str) -> &'static str {
-    let place = PALETTE.iter().position(|c| c.eq_ignore_ascii_case(color)).unwrap_or(0);
-    let f = &FAMILIES[family % FAMILIES.len()];
-    f[place % f.len()]
+/// The colours of the comparison: the next of [`COLORS`] for each colour of each sweep's own
+/// figure, in the order they come (so a fit keeps the colour of its points).
+#[derive(Default)]
+struct Colors(Vec<(usize, String)>);
+
+impl Colors {
+    fn of(&mut self, sweep: usize, own: &str) -> &'static str {
+        let key = (sweep, own.to_ascii_lowercase());
+        let place = self.0.iter().position(|k| *k == key).unwrap_or_else(|| {
+            self.0.push(key);
+            self.0.len() - 1
+        });
+        COLORS[place % COLORS.len()]
+    }
 }
 
-/// The layer as sweep `label` in family `family` draws it.
-fn relabelled(layer: &FigureLayer, label: &str, family: usize) -> FigureLayer {
+/// The layer as sweep `label` (the `sweep`-th) draws it.
+fn relabelled(layer: &FigureLayer, label: &str, sweep: usize, colors: &mut Colors) -> FigureLayer {
     let mut layer = layer.clone();
     let (FigureLayer::Points { label: l, color, .. } | FigureLayer::Line { label: l, color, .. }) = &mut layer;
     *l = format!("{label} · {l}");
-    *color = shade(family, color).into();
+    *color = colors.of(sweep, color).into();
     layer
 }
 
-/// One figure of `sweeps`, which are of one scene: every panel any of them has (those with the
-/// same id and axes laid over each other, in the order they first come), each sweep's layers in
-/// its own colour family and named after it, the axes' ranges and ticks drawn to fit them all.
+/// One figure of `sweeps` (which [`share_axes`]): every panel any of them has (those with the
+/// same id and axes laid over each other, in the order they first come), each group of points in
+/// a colour of its own and named after its sweep, the axes' ranges and ticks drawn to fit them all.
 pub fn overlay(sweeps: &[Compared]) -> Figure {
     let labels = sweep_labels(sweeps);
+    let mut colors = Colors::default();
     // Panels by (id, x label, y label), in first-seen order.
     let mut panels: Vec<(&FigurePanel, Vec<FigureLayer>)> = Vec::new();
-    for (family, (sweep, label)) in sweeps.iter().zip(&labels).enumerate() {
+    for (index, (sweep, label)) in sweeps.iter().zip(&labels).enumerate() {
         for panel in &sweep.figure.panels {
             let same = |p: &FigurePanel| p.id == panel.id && p.x.label == panel.x.label && p.y.label == panel.y.label;
             let at = match panels.iter().position(|(p, _)| same(p)) {
@@ -124,7 +153,7 @@ pub fn overlay(sweeps: &[Compared]) -> Figure {
                     panels.len() - 1
                 }
             };
-            panels[at].1.extend(panel.layers.iter().map(|l| relabelled(l, label, family)));
+            panels[at].1.extend(panel.layers.iter().map(|l| relabelled(l, label, index, &mut colors)));
         }
     }
     let axis = |a: &crate::model::FigureAxis| Axis { label: a.label.clone(), log: a.log };
@@ -203,10 +232,9 @@ mod tests {
             ["#3 draft · α = 0", "#3 draft · α = 0.2", "#4 fine · α = 0", "#4 fine · α = 0.2"]
         );
         assert_eq!(dots.iter().map(|l| l.2).sum::<usize>(), 16, "one dot per point");
-        for (label, color, _) in &flow_layers {
-            let family = if label.starts_with("#3") { 0 } else { 1 };
-            assert!(FAMILIES[family].contains(color), "{label}: {color}");
-        }
+        // Each group of points in a colour of its own.
+        let colors: BTreeSet<&str> = dots.iter().map(|l| l.1).collect();
+        assert_eq!(colors.len(), 4, "{dots:?}");
         // A Herschel-Bulkley curve per alpha and sweep, in the colour of its points.
         assert_eq!(flow_layers.iter().filter(|l| l.0.contains("· HB: ")).count(), 4, "{flow_layers:?}");
         assert_eq!(flow_layers[0].1, flow_layers[1].1);
@@ -214,6 +242,18 @@ mod tests {
         let [lo, hi] = fig.panels[0].y.extent.domain;
         let ys: Vec<f64> = draft.iter().chain(&fine).map(|p| p.scalars[0].value).collect();
         assert!(ys.iter().all(|y| (lo..=hi).contains(y)), "{lo} {hi}: {ys:?}");
+    }
+
+    #[test]
+    fn a_lattice_and_a_one_site_flow_curve_share_their_axes_and_a_slip_sweep_does_not() {
+        let (lattice, one_site) = (flow(0, Preset::Draft, 10.0), flow(100, Preset::Draft, 10.0));
+        let mut other = compared(4, "one site", &one_site);
+        other.figure.scene = SceneKind::OneSiteFlowCurve.name().into();
+        let sweeps = [compared(3, "lattice", &lattice), other];
+        assert!(share_axes(&sweeps));
+        assert_eq!(overlay(&sweeps).panels.len(), 2, "flow and volume, each with both sweeps");
+        let slip = Compared { figure: figure(SceneKind::SlipOrientation, &[], &[]), ..compared(5, "slip", &[]) };
+        assert!(!share_axes(&[compared(3, "lattice", &lattice), slip]));
     }
 
     #[test]

@@ -53,7 +53,12 @@ pub enum FigureLayer {
 pub struct Mark {
     pub x: f64,
     pub y: f64,
+    /// The statistical error (one standard error).
     pub error: Option<f64>,
+    /// The statistical and systematic errors together, `hypot(error, systematic)`, when the
+    /// value states a systematic one (what a run twice as long would move it by).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total: Option<f64>,
     pub point_id: Option<i64>,
 }
 
@@ -63,7 +68,7 @@ impl FigureLayer {
             Self::Points { label, color, points } => plot::Layer::Points {
                 label: label.clone(),
                 color: color.clone(),
-                points: points.iter().map(|m| (m.x, m.y, m.error)).collect(),
+                points: points.iter().map(|m| (m.x, m.y, m.error, m.total)).collect(),
             },
             Self::Line { label, color, dashed, points } => plot::Layer::Line {
                 label: label.clone(),

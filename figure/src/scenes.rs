@@ -2,9 +2,10 @@
 //! sweep-level fits and the theory lines drawn over them.
 
 use yieldsweep_core::analysis::sweep::{group_by_alpha, AlphaKey, FitRow};
+use yieldsweep_core::observable::Observable;
 use yieldsweep_core::observe::SeriesRow;
 use yieldsweep_core::outcome::Scalar;
-use yieldsweep_core::spec::{PointSpec, SceneKind};
+use yieldsweep_core::spec::{Field, PointSpec, SceneKind, FIELDS};
 
 use crate::model::{Figure, FigureLayer, FigurePanel, Mark};
 use crate::plot::{Axis, PALETTE};
@@ -25,10 +26,11 @@ impl FigurePoint {
     fn alpha(&self) -> f64 {
         self.spec.alpha.unwrap_or(0.0)
     }
-    /// The marker of scalar `name` at `x`, less `shift`.
+    /// The marker of scalar `name` at `x`, less `shift`, with its statistical and total errors.
     fn mark(&self, x: Option<f64>, name: &str, shift: f64) -> Option<Mark> {
-        let (y, error) = self.value(name)?;
-        Some(Mark { x: x?, y: y - shift, error, point_id: Some(self.id) })
+        let s = self.scalars.iter().find(|s| s.name == name)?;
+        let total = s.systematic.and(s.total_error());
+        Some(Mark { x: x?, y: s.value - shift, error: s.error, total, point_id: Some(self.id) })
     }
 }
 
@@ -46,10 +48,12 @@ fn by_alpha(points: &[FigurePoint]) -> Vec<(f64, &'static str, Vec<&FigurePoint>
         .collect()
 }
 
+fn fit_row<'a>(fits: &'a [FitRow], fit: &str, alpha: Option<f64>, name: &str) -> Option<&'a FitRow> {
+    fits.iter().find(|f| f.fit == fit && f.name == name && f.alpha.map(AlphaKey::of) == alpha.map(AlphaKey::of))
+}
+
 fn fit_value(fits: &[FitRow], fit: &str, alpha: Option<f64>, name: &str) -> Option<f64> {
-    fits.iter()
-        .find(|f| f.fit == fit && f.name == name && f.alpha.map(AlphaKey::of) == alpha.map(AlphaKey::of))
-        .map(|f| f.value)
+    fit_row(fits, fit, alpha, name).map(|f| f.value)
 }
 
 fn scatter(label: String, color: &str, points: Vec<Mark>) -> FigureLayer {
@@ -64,7 +68,7 @@ fn line(label: String, color: &str, dashed: bool, points: Vec<[f64; 2]>) -> Figu
 fn fit_marks(fits: &[FitRow], fit: &str, name: &str) -> Vec<Mark> {
     fits.iter()
         .filter(|f| f.fit == fit && f.name == name)
-        .filter_map(|f| Some(Mark { x: f.alpha?, y: f.value, error: f.error, point_id: None }))
+        .filter_map(|f| Some(Mark { x: f.alpha?, y: f.value, error: f.error, total: None, point_id: None }))
         .collect()
 }
 
@@ -79,33 +83,64 @@ fn herschel_bulkley_curve(sigma_c: f64, beta: f64, a: f64, lo: f64, hi: f64) -> 
         .collect()
 }
 
-/// The point parameters a steady-state sweep may vary besides the rate, with their axis labels.
-const PARAMETERS: [(&str, &str); 7] = [
-    ("sigma", "imposed stress σ"),
-    ("p", "pressure p"),
-    ("B", "bulk modulus B"),
-    ("L", "system size L"),
-    ("k", "drive stiffness k"),
-    ("dt", "time step dt"),
-    ("alpha", "coupling α"),
-];
+/// How far the Herschel-Bulkley curve lies from the points it was fitted to, in their total
+/// errors (statistical and systematic: what a longer run could still move them by).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Goodness {
+    /// Reduced chi-square, `sum(pull^2) / (n - 3)`.
+    chi2_dof: f64,
+    /// Points more than [`POOR_PULL`] errors off the curve.
+    off: usize,
+}
 
-/// Scalars a steady state reports that a plot against a parameter shows, with their labels.
-const STEADY_SCALARS: [(&str, &str); 3] = [("sigma", "stress ⟨σ⟩"), ("gd", "strain rate ⟨γ̇⟩"), ("e1", "volume ⟨e1⟩")];
+/// A point this many errors off the curve, or a reduced chi-square above [`POOR_CHI2_DOF`], makes
+/// a fit poor: with 1 to 10 degrees of freedom either happens by chance in under 3 % of sweeps.
+const POOR_PULL: f64 = 3.0;
+const POOR_CHI2_DOF: f64 = 3.0;
 
-/// The value of point parameter `name` (as [`PARAMETERS`] and `gd` name them).
-fn parameter(spec: &PointSpec, name: &str) -> Option<f64> {
-    match name {
-        "gd" => spec.gd,
-        "sigma" => spec.sigma,
-        "p" => spec.p,
-        "B" => spec.b,
-        "L" => spec.l.map(|l| l as f64),
-        "k" => spec.k,
-        "dt" => spec.dt,
-        "alpha" => Some(spec.alpha.unwrap_or(0.0)),
-        _ => None,
+impl Goodness {
+    fn of(marks: &[Mark], curve: impl Fn(f64) -> f64) -> Option<Self> {
+        let pulls: Vec<f64> = marks
+            .iter()
+            .filter_map(|m| m.total.or(m.error).filter(|e| *e > 0.0).map(|e| (m.y - curve(m.x)) / e))
+            .filter(|p| p.is_finite())
+            .collect();
+        let dof = pulls.len().checked_sub(3).filter(|d| *d > 0)?;
+        let chi2_dof = pulls.iter().map(|p| p * p).sum::<f64>() / dof as f64;
+        Some(Self { chi2_dof, off: pulls.iter().filter(|p| p.abs() > POOR_PULL).count() })
     }
+
+    fn poor(&self) -> bool {
+        self.off > 0 || self.chi2_dof > POOR_CHI2_DOF
+    }
+}
+
+/// `value ± error` to the error's first two digits (`3.62 ± 0.05`), or the value alone.
+fn with_error(value: f64, error: Option<f64>) -> String {
+    match error.filter(|e| *e > 0.0 && e.is_finite()) {
+        Some(e) => {
+            let decimals = (1 - e.log10().floor() as i32).max(0) as usize;
+            format!("{value:.decimals$} ± {e:.decimals$}")
+        }
+        None => format!("{value:.3}"),
+    }
+}
+
+/// The point parameters a steady-state sweep at one rate may be plotted against: the core's
+/// fields with an axis but the rate, in the table's order, alpha last (alpha colours every other
+/// plot, so it is the x axis only when nothing else varies).
+fn parameters() -> impl Iterator<Item = &'static Field> {
+    let (alpha, others): (Vec<&Field>, Vec<&Field>) =
+        FIELDS.iter().filter(|f| f.axis.is_some() && f.name != "gd").partition(|f| f.name == "alpha");
+    others.into_iter().chain(alpha)
+}
+
+/// Observables a steady state reports that a plot against a parameter shows.
+const STEADY_SCALARS: [Observable; 3] = [Observable::Stress, Observable::Rate, Observable::E1];
+
+/// The value of point parameter `name` (a field of the core's table with an axis).
+fn parameter(spec: &PointSpec, name: &str) -> Option<f64> {
+    Field::named(name).and_then(|f| f.axis).and_then(|a| (a.value)(spec))
 }
 
 /// Whether parameter `name` takes two or more values over the points.
@@ -117,12 +152,13 @@ fn varies(points: &[FigurePoint], name: &str) -> bool {
 }
 
 /// A steady-state sweep at one rate: each reported scalar against the parameter that varies
-/// (the first of [`PARAMETERS`] that does), one colour per alpha unless alpha is that parameter.
+/// (the first of [`parameters`] that does), one colour per alpha unless alpha is that parameter.
 fn against_parameter(points: &[FigurePoint], x: &str, x_label: &str) -> Vec<FigurePanel> {
     let groups =
         if x == "alpha" { vec![(0.0, PALETTE[0], points.iter().collect::<Vec<_>>())] } else { by_alpha(points) };
     STEADY_SCALARS
         .iter()
+        .map(|o| (o.name(), o.info().label))
         .filter(|(name, _)| *name != x && points.iter().any(|p| p.value(name).is_some()))
         .map(|(name, y_label)| {
             let layers = groups
@@ -138,29 +174,50 @@ fn against_parameter(points: &[FigurePoint], x: &str, x_label: &str) -> Vec<Figu
         .collect()
 }
 
-fn flow_panels(points: &[FigurePoint], fits: &[FitRow]) -> Vec<FigurePanel> {
+fn flow_panels(points: &[FigurePoint], fits: &[FitRow], notes: &mut Vec<String>) -> Vec<FigurePanel> {
     if !varies(points, "gd") {
-        if let Some((x, label)) = PARAMETERS.iter().find(|(name, _)| varies(points, name)) {
-            return against_parameter(points, x, label);
+        if let Some(f) = parameters().find(|f| varies(points, f.name)) {
+            let label = f.axis.map_or(f.name, |a| a.label);
+            return against_parameter(points, f.name, label);
         }
     }
     let mut flow = Vec::new();
     let mut volume = Vec::new();
     for (alpha, color, ps) in by_alpha(points) {
         let marks = |name: &str| -> Vec<Mark> { ps.iter().filter_map(|p| p.mark(p.spec.gd, name, 0.0)).collect() };
-        let sigma = marks("sigma");
+        let sigma = marks(Observable::Stress.name());
         let (lo, hi) = sigma.iter().fold((f64::INFINITY, 0.0f64), |(l, h), m| (l.min(m.x), h.max(m.x)));
         flow.push(scatter(alpha_label(alpha), color, sigma));
-        volume.push(scatter(alpha_label(alpha), color, marks("e1")));
-        let hb = |n: &str| fit_value(fits, "herschel_bulkley", Some(alpha), n);
+        volume.push(scatter(alpha_label(alpha), color, marks(Observable::E1.name())));
+        let hb = |n: &str| fit_row(fits, "herschel_bulkley", Some(alpha), n);
         if let (Some(sc), Some(beta), Some(a)) = (hb("sigma_c"), hb("beta"), hb("A")) {
-            let curve = herschel_bulkley_curve(sc, beta, a, lo, hi);
-            flow.push(line(format!("HB: σc={sc:.2}, β={beta:.2}"), color, true, curve));
+            let curve = herschel_bulkley_curve(sc.value, beta.value, a.value, lo, hi);
+            let at = |gd: f64| sc.value + (gd / a.value).powf(1.0 / beta.value);
+            let FigureLayer::Points { points: marks, .. } = &flow[flow.len() - 1] else { unreachable!() };
+            let goodness = Goodness::of(marks, at);
+            let mut label =
+                format!("HB: σc = {}, β = {}", with_error(sc.value, sc.error), with_error(beta.value, beta.error));
+            if let Some(g) = goodness {
+                label.push_str(&format!(", χ²/ν = {:.1}", g.chi2_dof));
+                if g.poor() {
+                    label.push_str(" ⚠ poor fit");
+                    notes.push(format!(
+                        "{}: the Herschel-Bulkley curve is a poor fit (χ²/ν = {:.1} in the total errors; {} of {} points \
+                         more than {POOR_PULL} errors off the curve): its σc and β are not to be trusted as they stand.",
+                        alpha_label(alpha),
+                        g.chi2_dof,
+                        g.off,
+                        marks.len()
+                    ));
+                }
+            }
+            flow.push(line(label, color, true, curve));
         }
     }
+    let rate = Field::named("gd").and_then(|f| f.axis).map_or("gd", |a| a.label);
     vec![
-        FigurePanel::new("flow", "Flow curves", Axis::log("strain rate γ̇"), Axis::linear("stress ⟨σ⟩"), flow),
-        FigurePanel::new("volume", "Volume", Axis::log("strain rate γ̇"), Axis::linear("volume ⟨e1⟩"), volume),
+        FigurePanel::new("flow", "Flow curves", Axis::log(rate), Axis::linear(Observable::Stress.info().label), flow),
+        FigurePanel::new("volume", "Volume", Axis::log(rate), Axis::linear(Observable::E1.info().label), volume),
     ]
 }
 
@@ -248,8 +305,11 @@ pub fn draws_series(scene: SceneKind) -> bool {
 
 /// The figure of a sweep of `scene` from its done points and its fits.
 pub fn figure(scene: SceneKind, points: &[FigurePoint], fits: &[FitRow]) -> Figure {
+    let mut notes = Vec::new();
     let panels = match scene {
-        SceneKind::SteadyState | SceneKind::OneSiteFlowCurve | SceneKind::FlowCurve => flow_panels(points, fits),
+        SceneKind::SteadyState | SceneKind::OneSiteFlowCurve | SceneKind::FlowCurve => {
+            flow_panels(points, fits, &mut notes)
+        }
         SceneKind::SlipOrientation => slip_panel(fits),
         SceneKind::FailureEnvelope => envelope_panel(points, fits, "envelope", "Failure envelope (lattice)"),
         SceneKind::LocalFriction => envelope_panel(points, fits, "local_friction", "Local friction (one site)"),
@@ -262,7 +322,7 @@ pub fn figure(scene: SceneKind, points: &[FigurePoint], fits: &[FitRow]) -> Figu
         ),
         SceneKind::Annealed => annealed_panels(points, fits),
     };
-    Figure { scene: scene.name().into(), panels, notes: Vec::new() }
+    Figure { scene: scene.name().into(), panels, notes }
 }
 
 #[cfg(test)]
@@ -366,7 +426,7 @@ mod tests {
         let FigureLayer::Points { points: merged, .. } = &flow.layers[2] else { panic!("{flow:?}") };
         assert_eq!(merged.len(), 10);
         assert_eq!(merged.iter().map(|m| m.point_id.unwrap()).collect::<Vec<_>>(), [1, 2, 3, 4, 5, 11, 12, 13, 14, 15]);
-        let hb = labels(flow).iter().filter(|l| l.starts_with("HB: σc=")).count();
+        let hb = labels(flow).iter().filter(|l| l.starts_with("HB: σc = ")).count();
         assert_eq!(labels(flow).iter().filter(|l| l.starts_with("α = ")).count(), 2, "{:?}", labels(flow));
         assert_eq!(hb, 2, "{:?}", labels(flow));
         // The legend names the group by its alpha as the rule rounds it.
@@ -389,6 +449,25 @@ mod tests {
             let back = a * (sigma - sigma_c).powf(beta);
             assert!((back - gd).abs() < 1e-9 * gd, "{gd} {sigma}: {back}");
         }
+    }
+
+    #[test]
+    fn the_herschel_bulkley_legend_gives_the_errors_and_flags_a_poor_fit() {
+        let good = figure_of(SceneKind::FlowCurve, &flow_points(&[0.4]));
+        let hb = labels(&good.panels[0])[1].to_string();
+        assert!(hb.starts_with("HB: σc = 1.404 ± 0.020, β = 1.986 ± 0.070, χ²/ν = 0.1"), "{hb}");
+        assert!(hb.contains("χ²/ν = ") && !hb.contains("poor"), "{hb}");
+        assert!(good.notes.is_empty(), "{:?}", good.notes);
+        // The three slowest points 20 errors above the curve the others follow.
+        let mut points = flow_points(&[0.4]);
+        for p in &mut points[..3] {
+            p.scalars[0].value += 0.2;
+        }
+        let poor = figure_of(SceneKind::FlowCurve, &points);
+        let hb = labels(&poor.panels[0])[1].to_string();
+        assert!(hb.ends_with("⚠ poor fit"), "{hb}");
+        assert_eq!(poor.notes.len(), 1);
+        assert!(poor.notes[0].starts_with("α = 0.4: the Herschel-Bulkley curve is a poor fit"), "{:?}", poor.notes);
     }
 
     #[test]

@@ -242,7 +242,7 @@ test("the sweep page draws the flow curve from figure.json: a dot per point and 
   assert.deepEqual(drawn, curves.map((c) => ({ color: c.color, dashed: true, vertices: c.points.length })));
   const legend = await page.locator('figure[data-plot="flow"] .legend').textContent();
   assert.ok(curves.every((c) => legend.includes(c.label)) && legend.includes("α = 0.5"), legend);
-  assert.match(await page.locator('figure[data-plot="flow"] figcaption').textContent(), /16 points; .*dashed: HB: σc=/);
+  assert.match(await page.locator('figure[data-plot="flow"] figcaption').textContent(), /16 points; .*dashed: HB: σc = /);
   for (const kind of ["fits", "figure"]) {
     const href = await page.locator(`a[data-download="${kind}"]`).getAttribute("href");
     const r = await fetch(`${url}${href}`);
@@ -649,4 +649,186 @@ test("a deleted sweep is gone from the list, and the point it shared stays with 
   await page.locator('[data-status="done"]').waitFor({ timeout: 10_000 });
   await page.goto(`${url}/sweeps/${b}`);
   await page.locator(`#points tr[data-point-id="${shared}"] td.status-done`).waitFor({ timeout: 10_000 });
+});
+
+/**
+ * The sweeps the page-wide checks look at: one-site flow curves (log rate axis, Herschel-Bulkley
+ * fits) and lattice points at alpha = 0 with maps, where <e1> is zero by symmetry and its
+ * measured value rounding noise (about 1e-12). Submitted once, finished before the first check.
+ */
+const PAGES_FLOW = {
+  name: "browser test: pages, one-site", scene: "one_site_flow_curve",
+  base: { k: 0.1, dt: 0.01, transient_strain: 5, window_strain: 100 },
+  axes: { alpha: [0, 0.4], gd: { logspace: [-1.5, -0.5, 4] } }, seeds: 1,
+};
+const PAGES_LATTICE = {
+  name: "browser test: pages, lattice at alpha = 0", scene: "steady_state",
+  base: { model: "lattice", L: 16, alpha: 0, transient_strain: 0.1, window_strain: 0.3, maps: ["accumulated_e2", "e1"] },
+  axes: { gd: [0.05, 0.1, 0.2] }, seeds: 1,
+};
+let pagesSeen = null;
+
+/** The pages every page-wide check visits, with the sweeps behind them finished. */
+async function everyPage() {
+  pagesSeen ??= (async () => {
+    const [flow, lattice] = await finished([PAGES_FLOW, PAGES_LATTICE]);
+    const [point] = await api(`/api/sweeps/${lattice}/points`);
+    return ["/", `/sweeps/${flow}`, `/sweeps/${lattice}`, `/points/${point.id}`, "/submit", `/compare?sweeps=${flow},${lattice}`];
+  })();
+  return pagesSeen;
+}
+
+/** Opens `path` in `p` and waits until its plots, maps and tables have been drawn. */
+async function settle(p, path) {
+  await p.goto(`${url}${path}`);
+  await p.waitForLoadState("networkidle");
+  const drawn = { "/sweeps/": "figure[data-plot] svg", "/points/": "figure[data-map] svg", "/compare": "figure[data-plot] svg", "/submit": "#estimate[data-state]" };
+  const key = Object.keys(drawn).find((k) => path.startsWith(k));
+  if (key) await p.locator(drawn[key]).first().waitFor({ timeout: 30_000 });
+  if (path.startsWith("/sweeps/")) await p.locator("#points tbody tr").first().waitFor({ timeout: 30_000 });
+  if (path === "/") await p.locator("#sweeps tbody tr[data-sweep-id]").first().waitFor({ timeout: 30_000 });
+}
+
+test("no page shows the text null, and no page is wider than the screen at 400 px", async () => {
+  const paths = await everyPage();
+  const p = await newPage();
+  try {
+    for (const width of [1280, 400]) {
+      await p.setViewportSize({ width, height: 800 });
+      for (const path of paths) {
+        await settle(p, path);
+        const nulls = await p.evaluate(() => {
+          const found = [];
+          const walk = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT);
+          for (let n = walk.nextNode(); n; n = walk.nextNode()) {
+            if (/(^|[^\w"])null/.test(n.textContent) && !n.parentElement.closest("pre")) found.push(`${n.parentElement.tagName}: ${n.textContent}`);
+          }
+          return found;
+        });
+        assert.deepEqual(nulls, [], `${path} at ${width} px`);
+        const [scroll, inner] = await p.evaluate(() => [document.documentElement.scrollWidth, window.innerWidth]);
+        assert.ok(scroll <= inner, `${path} at ${width} px is ${scroll} px wide`);
+        if (width === 400) {
+          // The header's dark band reaches as far as its white text.
+          const [band, content] = await p.locator("header.bar").evaluate((b) => [b.getBoundingClientRect().right,
+            Math.max(...[...b.querySelectorAll("*")].map((e) => e.getBoundingClientRect().right))]);
+          assert.ok(content <= band + 0.5, `${path}: the header's text reaches ${content} px, its band ${band} px`);
+        }
+      }
+    }
+  } finally {
+    await p.close();
+  }
+});
+
+test("every tick label of every plot reads as a number at its place on its axis", async () => {
+  const paths = await everyPage();
+  const p = await newPage();
+  try {
+    for (const width of [1280, 400]) {
+      await p.setViewportSize({ width, height: 800 });
+      for (const path of paths.filter((q) => /^\/(sweeps|points|compare)/.test(q))) {
+        await settle(p, path);
+        const axes = await p.evaluate(() => {
+          const out = [];
+          for (const fig of document.querySelectorAll("figure[data-plot], figure[data-map]")) {
+            const plot = [...fig.children].find((c) => typeof c.scale === "function");
+            const svg = plot?.tagName === "svg" ? plot : plot?.querySelector("svg:last-of-type");
+            if (!svg) continue;
+            const box = svg.getBoundingClientRect();
+            const unit = box.width / svg.viewBox.baseVal.width;
+            for (const name of ["x", "y"]) {
+              const scale = plot.scale(name);
+              const labels = [...svg.querySelectorAll(`g[aria-label="${name}-axis tick label"] text`)].map((t) => {
+                const r = t.getBoundingClientRect();
+                return { text: t.textContent, at: name === "x" ? (r.left + r.right) / 2 - box.left : (r.top + r.bottom) / 2 - box.top,
+                  inside: r.left >= box.left - 0.5 && r.right <= box.right + 0.5 && r.top >= box.top - 0.5 && r.bottom <= box.bottom + 0.5 };
+              });
+              const value = (text) => Number(text.replace("−", "-"));
+              out.push({ plot: fig.dataset.plot ?? fig.dataset.map, name, type: scale.type, labels: labels.map((l) => ({
+                ...l, value: value(l.text), expected: scale.apply(value(l.text)) * unit })) });
+            }
+          }
+          return out;
+        });
+        assert.ok(axes.length >= 2, `${path}: no plot`);
+        for (const a of axes) {
+          const where = `${path} at ${width} px, ${a.plot} ${a.name} (${a.type})`;
+          assert.ok(a.labels.length >= 3, `${where}: ${a.labels.length} labels: ${a.labels.map((l) => l.text)}`);
+          for (const l of a.labels) {
+            assert.ok(l.text !== "" && Number.isFinite(l.value), `${where}: label "${l.text}" is not a number`);
+            assert.ok(l.inside, `${where}: label "${l.text}" is clipped`);
+            assert.ok(Math.abs(l.at - l.expected) < 3, `${where}: "${l.text}" drawn at ${l.at.toFixed(1)} px, its value is at ${l.expected.toFixed(1)} px`);
+          }
+          const values = a.labels.map((l) => l.value);
+          assert.equal(new Set(values).size, values.length, `${where}: labels repeat: ${values}`);
+        }
+      }
+    }
+  } finally {
+    await p.close();
+  }
+});
+
+test("every response carries the security headers, and no page breaks the content security policy", async () => {
+  const paths = await everyPage();
+  const flow = paths[1].split("/").pop();
+  for (const [path, type] of [["/", "text/html"], ["/api/sweeps", "application/json"], [`/api/sweeps/${flow}/figure.svg`, "image/svg+xml"]]) {
+    const r = await fetch(`${url}${path}`);
+    assert.equal(r.status, 200, path);
+    assert.ok(r.headers.get("content-type").startsWith(type), `${path}: ${r.headers.get("content-type")}`);
+    const csp = r.headers.get("content-security-policy") ?? "";
+    assert.match(csp, /script-src 'self';/, `${path}: ${csp}`);
+    assert.match(csp, /frame-ancestors 'none'/, path);
+    assert.equal(r.headers.get("x-content-type-options"), "nosniff", path);
+    assert.equal(r.headers.get("x-frame-options"), "DENY", path);
+    assert.equal(r.headers.get("referrer-policy"), "no-referrer", path);
+  }
+  // No inline script and no inline handler in what the server sends.
+  const html = await (await fetch(`${url}/`)).text();
+  assert.doesNotMatch(html, /<script(?![^>]*\bsrc=)[^>]*>/, "an inline script");
+  assert.doesNotMatch(html, /\son\w+=/, "an inline event handler");
+  const p = await newPage();
+  const violations = [];
+  p.on("console", (m) => { if (/Content Security Policy/i.test(m.text())) violations.push(m.text()); });
+  await p.addInitScript(() => {
+    window.__violations = [];
+    document.addEventListener("securitypolicyviolation", (e) => window.__violations.push(`${e.violatedDirective}: ${e.blockedURI}`));
+  });
+  try {
+    for (const path of paths) {
+      await settle(p, path);
+      violations.push(...await p.evaluate(() => window.__violations.map((v) => `${location.pathname} ${v}`)));
+    }
+    assert.deepEqual(violations, []);
+    // The policy is enforced: an inline script put into the page does not run.
+    const ran = await p.evaluate(() => {
+      const s = document.createElement("script");
+      s.textContent = "window.__inline = true";
+      document.body.append(s);
+      return window.__inline === true;
+    });
+    assert.equal(ran, false);
+  } finally {
+    await p.close();
+  }
+});
+
+test("the submit form shows the dry run's estimate without a token, and no token error", async () => {
+  const p = await newPage();
+  try {
+    await p.goto(`${url}/submit`);
+    await p.evaluate(() => { localStorage.clear(); sessionStorage.clear(); });
+    await p.reload();
+    const estimate = p.locator("#estimate");
+    await until("the estimate", async () => (await estimate.getAttribute("data-state")) !== null
+      && (await estimate.getAttribute("data-state")) !== "loading", 20);
+    const text = await estimate.textContent();
+    assert.equal(await estimate.getAttribute("data-state"), "ready", text);
+    assert.match(text, /\d+ points: \d+ new/, text);
+    assert.equal(await p.locator("#token-error").textContent(), "", "nothing was refused: no token error");
+    assert.equal(await p.locator("#token").getAttribute("aria-invalid"), null);
+  } finally {
+    await p.close();
+  }
 });

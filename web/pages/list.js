@@ -1,10 +1,12 @@
 // The sweeps list: every sweep with its scene, tags and note, status counts, a live progress bar,
-// the time left (the server's ETA) and a cancel button; a tag filter, a "show archived" toggle,
-// and ticked sweeps compared on /compare. Rows are updated in place on each event (removed when a
+// the time left (the server's ETA) and a cancel button; a tag filter and a "show archived" toggle
+// (both in the address, `/?tag=paper&archived=true`, so a filtered list can be shared), columns
+// to sort by, and ticked sweeps compared on /compare. Rows are updated in place on each event (removed when a
 // sweep is deleted or filtered out), so keyboard focus stays where it was.
 
 import { getJSON, postJSON, listen, coalesce, report, HttpError } from "../api.js";
-import { h, fmtDuration, statusCounts } from "../dom.js";
+import { h, fill, fmtDuration, statusCounts } from "../dom.js";
+import { sortable } from "../sorting.js";
 
 const running = (s) => s.status === "queued" || s.status === "running";
 
@@ -51,12 +53,12 @@ function sweepRow(s, refresh, pick, picked) {
     tr.classList.toggle("archived", s.archived_at != null);
     cells.status.className = `status-${s.status}`;
     cells.status.textContent = s.archived_at != null ? `${s.status} · archived` : s.status;
-    cells.counts.replaceChildren(statusCounts(s.counts));
+    fill(cells.counts, statusCounts(s.counts));
     cells.progress.value = s.counts.progress;
     cells.pct.textContent = `${Math.round(100 * s.counts.progress)}%`;
     cells.eta.textContent = fmtDuration(s.eta_seconds);
     const note = s.note.split("\n")[0];
-    cells.about.replaceChildren(...tagChips(s.tags, pick),
+    fill(cells.about, ...tagChips(s.tags, pick),
       note ? h("span", { class: "note muted", title: s.note }, note.length > 80 ? `${note.slice(0, 80)}…` : note) : null);
     if (!running(s)) button.disabled = true;
   };
@@ -67,17 +69,19 @@ function sweepRow(s, refresh, pick, picked) {
 export async function render(main) {
   const body = h("tbody");
   const empty = h("tr", {}, h("td", { colspan: 9, class: "muted" }, "No sweep here."));
-  const tag = h("input", { type: "search", id: "tag-filter", placeholder: "tag", "aria-label": "show only sweeps with this tag", size: 14 });
-  const archived = h("input", { type: "checkbox", id: "show-archived" });
+  const address = new URLSearchParams(location.search);
+  const tag = h("input", { type: "search", id: "tag-filter", placeholder: "tag", "aria-label": "show only sweeps with this tag", size: 14, value: address.get("tag") ?? "" });
+  const archived = h("input", { type: "checkbox", id: "show-archived", checked: address.get("archived") === "true" });
   const filterError = h("span", { class: "form-error", id: "filter-error" });
   const compare = h("button", { type: "button", id: "compare", disabled: true, title: "overlay two or more ticked sweeps" }, "Compare");
-  main.replaceChildren(
+  fill(main, 
     h("h1", {}, "Sweeps"),
     h("p", { class: "filters" }, h("a", { class: "button", href: "/submit" }, "New sweep"),
       h("label", {}, "tag ", tag), h("label", {}, archived, " show archived"), compare, filterError),
-    h("table", { id: "sweeps" },
+    h("div", { class: "table" }, h("table", { id: "sweeps" },
       h("thead", {}, h("tr", {}, ["", "#", "name", "scene", "status", "points", "progress", "time left", ""].map((t) => h("th", {}, t)))),
-      body));
+      body)));
+  const applyView = sortable(main.querySelector("#sweeps"), "sweeps");
   const rows = new Map();
   const ticked = () => [...rows].filter(([, r]) => r.check.checked).map(([id]) => id).sort((a, b) => a - b);
   const picked = () => { compare.disabled = ticked().length < 2; };
@@ -85,6 +89,11 @@ export async function render(main) {
   const refresh = coalesce(async () => {
     const query = new URLSearchParams({ archived: archived.checked ? "true" : "false" });
     if (tag.value.trim()) query.set("tag", tag.value.trim());
+    const here = new URLSearchParams(location.search);
+    for (const [name, value] of [["tag", tag.value.trim()], ["archived", archived.checked ? "true" : ""]]) {
+      if (value) here.set(name, value); else here.delete(name);
+    }
+    history.replaceState(null, "", `${location.pathname}${here.size ? `?${here}` : ""}`);
     let sweeps;
     try {
       sweeps = await getJSON(`/api/sweeps?${query}`);
@@ -107,6 +116,7 @@ export async function render(main) {
     }
     picked();
     if (sweeps.length) empty.remove(); else body.append(empty);
+    applyView();
   }, 400);
   tag.addEventListener("input", refresh);
   archived.addEventListener("change", refresh);

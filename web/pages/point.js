@@ -2,7 +2,7 @@
 // machine, run), its time series (partial while it runs) and its maps.
 
 import { getJSON, getCSV, getNpy, listen, coalesce } from "../api.js";
-import { h, fmt, progressBar } from "../dom.js";
+import { h, fill, fmt, pm, progressBar, statusText } from "../dom.js";
 import * as plots from "../plots.js";
 
 const SERIES_SHOWN = ["stress", "e1", "energy", "plastic_events"];
@@ -27,10 +27,9 @@ function convergenceRows(c) {
  * systematic error (what a run twice as long would move it by) apart from the statistical one.
  */
 function scalarText(s, unit) {
-  const err = s.error != null ? ` ± ${fmt(s.error)}` : "";
   const sys = s.systematic != null ? ` ± ${fmt(s.systematic)} (ageing)` : "";
   const tau = s.tau != null ? ` (τ = ${fmt(s.tau)} ${unit}, ${fmt(s.n_eff)} independent samples)` : "";
-  return `${fmt(s.value)}${err}${sys}${tau}`;
+  return `${pm(s.value, s.error ?? NaN)}${sys}${tau}`;
 }
 
 /** Where a point of a chain started, what continued it, what it extends. */
@@ -56,7 +55,7 @@ function madeBy(p) {
     ["site-steps", fmt(p.site_steps)],
     ["finished", new Date(p.finished_at).toISOString()],
   ];
-  return h("table", { id: "made-by" }, h("tbody", {}, rows.map(([k, v]) => h("tr", {}, h("th", {}, k), h("td", {}, v)))));
+  return h("div", { class: "table" }, h("table", { id: "made-by" }, h("tbody", {}, rows.map(([k, v]) => h("tr", {}, h("th", {}, k), h("td", {}, v))))));
 }
 
 function definitions(entries) {
@@ -68,22 +67,22 @@ export async function render(main, id) {
   const results = h("div");
   const seriesArea = h("div", { class: "series", id: "series" });
   const mapArea = h("div", { class: "maps", id: "maps" });
-  main.replaceChildren(head, h("div", { class: "columns" }, results, h("div", {}, h("h2", {}, "Time series"), seriesArea)),
+  fill(main, head, h("div", { class: "columns" }, results, h("div", {}, h("h2", {}, "Time series"), seriesArea)),
     h("h2", {}, "Maps"), mapArea);
   let mapsDrawn = false;
   const refresh = coalesce(async () => {
     const point = await getJSON(`/api/points/${id}`);
     const spec = point.result?.spec ?? point.spec;
-    head.replaceChildren(
+    fill(head, 
       h("h1", {}, `Point ${id}`),
-      h("p", {}, h("span", { class: `status-${point.status}`, "data-status": point.status }, point.status),
-        point.phase ? ` · ${point.phase}` : "", ` · attempts ${point.attempts}`, " · ",
+      h("p", {}, h("span", { class: `status-${point.status}`, "data-status": point.status }, statusText(point.status)),
+        point.phase ? ` · ${point.phase}` : "", point.attempts ? ` · ${point.attempts} earlier attempt${point.attempts === 1 ? "" : "s"} expired or failed` : "", " · ",
         progressBar(point.status === "done" ? 1 : point.progress, `progress of point ${id}`),
         point.sweeps?.length ? h("span", {}, " · sweep ", point.sweeps.map((s) => h("a", { href: `/sweeps/${s}` }, s))) : ""),
       chainLinks(point),
       point.last_error ? h("p", { class: "form-error" }, point.last_error) : "");
     const scalars = point.result?.scalars ?? [];
-    results.replaceChildren(
+    fill(results, 
       h("h2", {}, "Parameters"), definitions(Object.entries(spec)),
       h("h2", {}, "Results"),
       point.result
@@ -99,11 +98,14 @@ export async function render(main, id) {
     const x = spec.control === "stress" ? "t" : "strain";
     // The annealed scene's series is its loading; its convergence is the preparation's.
     const steady = spec.scene === "annealed" ? null : point.result?.convergence;
-    // A column that never changes (no plastic event in a short elastic run) is said, not drawn.
+    // A column that never changes (no plastic event in a short elastic run), or only by rounding
+    // noise around zero (e1 at alpha = 0), is said, not drawn.
     const constant = (y) => series.every((r) => r[y] === series[0][y]);
-    seriesArea.replaceChildren(...(series.length
-      ? SERIES_SHOWN.map((y) => (constant(y) ? h("p", { class: "muted" }, `${y}: ${fmt(series[0][y])} throughout`) : plots.seriesPlot(series, x, y, steady)))
-      : [h("p", { class: "muted" }, "No series rows yet.")]));
+    const said = (y) => (constant(y) ? `${y}: ${fmt(series[0][y])} throughout`
+      : plots.noise(series.map((r) => r[y])) ? `${y}: 0 throughout (below 1e-6: rounding noise)` : null);
+    fill(seriesArea, ...(series.length
+      ? SERIES_SHOWN.map((y) => (said(y) ? h("p", { class: "muted" }, said(y)) : plots.seriesPlot(series, x, y, steady)))
+      : [h("p", { class: "muted" }, point.status === "done" ? "This point kept no series." : "No series rows yet.")]));
     if (point.status === "done" && !mapsDrawn) {
       mapsDrawn = true;
       const names = point.result?.maps ?? [];

@@ -5,8 +5,8 @@
 // (`base.alpha`, `axes.gd`, `seeds`), so the server's error, which names that path, is shown
 // beside the input it is about.
 
-import { getJSON, postJSON, HttpError } from "../api.js";
-import { h, fmt, fmtDuration } from "../dom.js";
+import { getJSON, postJSON, sendJSON, HttpError } from "../api.js";
+import { h, fill, fmt, fmtDuration } from "../dom.js";
 
 /** Fields a user does not set in base or axes: the scene is set once, start_from by the server. */
 const NOT_PICKED = new Set(["scene", "start_from"]);
@@ -56,6 +56,26 @@ function parseValue(text) {
 
 const show = (v) => (typeof v === "string" ? v : JSON.stringify(v));
 
+/**
+ * The JSON value of an input that must hold JSON (an axis, the seeds): the value, or `undefined`
+ * with the reason said beside the input, so that a typo is refused where it was made instead of
+ * being sent on as a string.
+ */
+function strictValue(input, what) {
+  const error = input.closest(".row")?.querySelector(".field-error");
+  try {
+    const value = JSON.parse(input.value.trim());
+    if (error?.dataset.local) { error.textContent = ""; delete error.dataset.local; input.removeAttribute("aria-invalid"); }
+    return value;
+  } catch {
+    if (error) { error.textContent = `not JSON: write ${what}`; error.dataset.local = "1"; }
+    input.setAttribute("aria-invalid", "true");
+    return undefined;
+  }
+}
+
+const AXIS_FORMS = 'a list ([0, 0.1, 0.2]), {"linspace": [a, b, n]} or {"logspace": [a, b, n]}';
+
 /** One labelled input with its hint and error line; `remove` adds a remove button. */
 function fieldRow(path, label, control, remove) {
   control.id = `f-${path}`;
@@ -88,7 +108,7 @@ function group(prefix, legend, entries, schema, setting, onChange) {
     const offered = schema.point.filter((f) => !NOT_PICKED.has(f.name) && !present.has(f.name)
       && f.applies.some((c) => c.scene === now.scene));
     const chosen = picker.value;
-    picker.replaceChildren(...offered.map((f) => h("option", { value: f.name, title: f.meaning }, f.name)));
+    fill(picker, ...offered.map((f) => h("option", { value: f.name, title: f.meaning }, f.name)));
     if (offered.some((f) => f.name === chosen)) picker.value = chosen;
     for (const row of rows.querySelectorAll(".row")) {
       row.querySelector(".field-hint").textContent = hintText(fields.get(row.dataset.path.slice(prefix.length + 1)), now);
@@ -100,9 +120,11 @@ function group(prefix, legend, entries, schema, setting, onChange) {
     h("div", { class: "add" }, picker,
       h("button", { type: "button", onclick: () => { add(picker.value, prefix === "axes" ? "[]" : ""); refresh(); onChange(); } }, "Add field")),
     h("div", { class: "field-error", id: `e-${prefix}`, "aria-live": "polite" }));
+  // An axis must be JSON; a base field may be a bare word (`draft`), sent as a string.
   const value = () => Object.fromEntries([...rows.querySelectorAll("input")]
     .filter((i) => i.value.trim() !== "")
-    .map((i) => [i.name.slice(prefix.length + 1), parseValue(i.value.trim())]));
+    .map((i) => [i.name.slice(prefix.length + 1), prefix === "axes" ? strictValue(i, AXIS_FORMS) : parseValue(i.value.trim())])
+    .filter(([, v]) => v !== undefined));
   return { fieldset, value, refresh };
 }
 
@@ -116,12 +138,16 @@ function placeFor(form, path) {
   return null;
 }
 
+/** Clears the server's errors; those found in the form itself (`data-local`) stay until fixed. */
 function clearErrors(form) {
-  for (const e of form.querySelectorAll(".field-error, .form-error")) e.textContent = "";
-  for (const i of form.querySelectorAll("[aria-invalid]")) i.removeAttribute("aria-invalid");
+  for (const e of form.querySelectorAll(".field-error:not([data-local]), .form-error")) e.textContent = "";
+  for (const i of form.querySelectorAll("[aria-invalid]")) {
+    if (!i.closest(".row")?.querySelector(".field-error[data-local]")) i.removeAttribute("aria-invalid");
+  }
 }
 
-function showError(form, body) {
+/** The server's error beside the field it names; `focus` moves there (on submit, not while typing). */
+function showError(form, body, focus = true) {
   // The error names its field already (`base.B: ...`); beside the field, the reason is enough.
   const reason = (body?.error ?? "refused").replace(`${body?.field}: `, "");
   const text = body?.allowed && !reason.includes(body.allowed) ? `${reason} (allowed: ${body.allowed})` : reason;
@@ -134,7 +160,7 @@ function showError(form, body) {
   const input = place.querySelector("input, select");
   if (input && place.classList.contains("row")) {
     input.setAttribute("aria-invalid", "true");
-    input.focus();
+    if (focus) input.focus();
   }
 }
 
@@ -151,7 +177,7 @@ function estimateText(plan) {
   const steps = e.site_steps;
   const range = steps.least === steps.most ? "" : ` (least ${fmt(steps.least)}, most ${fmt(steps.most)})`;
   const wall = e.wall_seconds === null ? "no worker connected now"
-    : `about ${fmtDuration(e.wall_seconds)} on the ${e.workers} worker${e.workers === 1 ? "" : "s"} connected now`;
+    : `${e.wall_seconds < 1 ? "" : "about "}${fmtDuration(e.wall_seconds)} on the ${e.workers} worker${e.workers === 1 ? "" : "s"} connected now`;
   return [
     `${plan.total} points: ${plan.new} new, ${plan.reused} reused (done), ${plan.shared} shared (queued or running).`,
     `New: ${fmt(steps.expected)} site-steps expected${range}; ${fmt(e.core_hours)} core-hours; ${wall}.`,
@@ -161,9 +187,12 @@ function estimateText(plan) {
 
 /**
  * Asks the server for a dry run of `collect()` a moment after the last change and shows its
- * estimate (or the server's error) in `out`; a reply to an older spec is dropped.
+ * estimate in `out`, and the server's error beside the field it names at once (not only after
+ * Submit); a reply to an older spec is dropped. The dry run writes nothing, so the form asks for
+ * it without waiting for a token: a server that still wants one is said in the estimate, not as
+ * a refusal at the token field.
  */
-function estimator(out, collect) {
+function estimator(out, collect, form) {
   let timer = null;
   let asked = 0;
   return () => {
@@ -173,16 +202,20 @@ function estimator(out, collect) {
       out.dataset.state = "loading";
       let lines;
       let state = "ready";
+      let refusal = null;
       try {
-        lines = estimateText(await postJSON("/api/sweeps?dry_run=true", collect()));
+        lines = estimateText(await sendJSON("POST", "/api/sweeps?dry_run=true", collect(), { quiet: true }));
       } catch (err) {
         state = "error";
+        refusal = err instanceof HttpError && err.status !== 401 ? err.body : null;
         lines = [err instanceof HttpError && err.status === 401
-          ? "No estimate: the server needs the API token (the field at the top)."
+          ? "No estimate: this server asks for the API token even for a dry run (the field at the top)."
           : `No estimate: ${err.message}`];
       }
       if (mine !== asked) return;
-      out.replaceChildren(...lines.map((l) => h("div", {}, l)));
+      clearErrors(form);
+      if (refusal?.field) showError(form, refusal, false);
+      fill(out, ...lines.map((l) => h("div", {}, l)));
       out.dataset.state = state;
     }, 400);
   };
@@ -191,9 +224,12 @@ function estimator(out, collect) {
 export async function render(main) {
   const [examples, schema] = await Promise.all([getJSON("/examples"), getJSON("/api/schema")]);
   const chooser = h("select", { id: "example" },
-    examples.map((e) => h("option", { value: e.file }, `${e.name} (${e.file.includes(".draft.") ? "draft size" : "paper size"})`)));
+    examples.map((e) => {
+      const size = e.file.includes(".draft.") ? "draft size" : "paper size";
+      return h("option", { value: e.file }, e.name.includes(`(${size})`) ? e.name : `${e.name} (${size})`);
+    }));
   const formArea = h("div");
-  main.replaceChildren(h("h1", {}, "New sweep"),
+  fill(main, h("h1", {}, "New sweep"),
     h("p", {}, h("label", { for: "example" }, "Start from an example: "), chooser),
     formArea);
   // The example whose form is drawn or loading. A change event for it again (scripts fire one
@@ -217,7 +253,7 @@ export async function render(main) {
     const scene = h("select", {}, schema.scenes.map((s) => h("option", { value: s, selected: s === spec.scene }, s)));
     const seeds = h("input", { type: "text", value: show(spec.seeds ?? 1), size: 10 });
     const estimate = h("div", { id: "estimate", class: "estimate", "aria-live": "polite", "aria-label": "estimate of the sweep's cost" });
-    const reestimate = estimator(estimate, () => collect());
+    const reestimate = estimator(estimate, () => collect(), formArea);
     const update = () => {
       preview.textContent = JSON.stringify(collect(), null, 2);
       base.refresh();
@@ -233,7 +269,8 @@ export async function render(main) {
     let axes = null;
     base = group("base", "base: parameters every point shares", spec.base, schema, setting, update);
     axes = group("axes", "axes: values to sweep (a list, {\"linspace\": [a, b, n]} or {\"logspace\": [a, b, n]})", spec.axes, schema, setting, update);
-    const collect = () => ({ name: name.value, scene: scene.value, base: base.value(), axes: axes.value(), seeds: parseValue(seeds.value.trim()) });
+    const collect = () => ({ name: name.value, scene: scene.value, base: base.value(), axes: axes.value(),
+      seeds: strictValue(seeds, "a number of seeds (3) or a list of them ([1, 2, 5])") });
     const submit = h("button", { type: "submit", class: "primary" }, "Submit sweep");
     const form = h("form", { id: "submit-form", novalidate: true, "data-example": file },
       fieldRow("name", "name", name), fieldRow("scene", "scene", scene),
@@ -246,9 +283,16 @@ export async function render(main) {
     form.addEventListener("submit", async (e) => {
       e.preventDefault();
       clearErrors(form);
+      const body = collect();
+      const typo = form.querySelector(".field-error[data-local]");
+      if (typo) {
+        form.querySelector(".form-error").textContent = "Not submitted: a field is not valid JSON (said beside it).";
+        typo.closest(".row")?.querySelector("input")?.focus();
+        return;
+      }
       submit.disabled = true;
       try {
-        const created = await postJSON("/api/sweeps", collect());
+        const created = await postJSON("/api/sweeps", body);
         location.assign(`/sweeps/${created.id}`);
       } catch (err) {
         if (err instanceof HttpError && err.status === 401) {
@@ -261,7 +305,7 @@ export async function render(main) {
         submit.disabled = false;
       }
     });
-    formArea.replaceChildren(form);
+    fill(formArea, form);
     update();
   };
   chooser.addEventListener("change", build);

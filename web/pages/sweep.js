@@ -2,47 +2,59 @@
 // (the server's `figure.json`, redrawn as points finish), maps, downloads, and every point.
 
 import { getJSON, getNpy, listen, coalesce, sendJSON, report, HttpError } from "../api.js";
-import { h, fmt, fmtDuration, statusCounts } from "../dom.js";
+import { h, fill, fmt, fmtDuration, pm, statusCounts, statusText } from "../dom.js";
 import * as plots from "../plots.js";
+import { sortable, filterField } from "../sorting.js";
 import { cancelButton, tagChips } from "./list.js";
 
-/** Parameters a sweep may vary, in the order the points table shows them. */
-const AXES = ["alpha", "gd", "p", "sigma", "B", "k", "L", "dt"];
 const MAPS_SHOWN = 8;
 
-function describe(row) {
-  return parameterColumns([row]).map((a) => `${a}=${fmt(row[a])}`).join(", ");
+let axes;
+/**
+ * Parameters a sweep may vary, in the order the points table shows them: the point fields the
+ * server's schema gives an axis label (`/api/schema`, fetched once; again after a failure).
+ */
+export function sweepAxes() {
+  axes ??= getJSON("/api/schema")
+    .then((schema) => schema.point.filter((f) => f.axis_label).map((f) => f.name))
+    .catch((e) => { axes = undefined; throw e; });
+  return axes;
+}
+
+function describe(row, axes) {
+  return parameterColumns([row], axes).map((a) => `${a}=${fmt(row[a])}`).join(", ");
 }
 
 /**
- * The parameter columns worth a column: those set on some row. `sigma` is a parameter only under
- * stress control and `gd` only under strain control; otherwise they are results, shown as such.
+ * The parameter columns worth a column: those of `axes` set on some row. `sigma` is a parameter
+ * only under stress control and `gd` only under strain control; otherwise they are results, shown
+ * as such.
  */
-export function parameterColumns(rows) {
+export function parameterColumns(rows, axes) {
   const stress = rows.some((r) => r.control === "stress");
-  return AXES.filter((a) => a !== (stress ? "gd" : "sigma") && rows.some((r) => r[a] != null));
+  return axes.filter((a) => a !== (stress ? "gd" : "sigma") && rows.some((r) => r[a] != null));
 }
 
-function pointsTable(rows, points) {
+function pointsTable(rows, points, axes) {
   const progress = new Map(points.map((p) => [p.id, p.progress]));
-  const columns = parameterColumns(rows);
+  const columns = parameterColumns(rows, axes);
   const head = ["point", "status", "progress", ...columns, "seed", "⟨σ⟩ ± stat ± sys", "⟨e1⟩ ± stat ± sys", "converged", "steady from"];
   // Statistical error, then the systematic one (what a run twice as long would change) when stated.
   const sys = (r, s) => (Number.isFinite(r[`${s}_sys`]) ? ` ± ${fmt(r[`${s}_sys`])}` : "");
-  const pm = (r, s) => (Number.isFinite(r[s]) ? `${fmt(r[s])} ± ${fmt(r[`${s}_err`])}${sys(r, s)}` : "");
-  return h("table", { id: "points" },
+  const value = (r, s) => (Number.isFinite(r[s]) ? `${pm(r[s], r[`${s}_err`])}${sys(r, s)}` : "");
+  return h("div", { class: "table" }, h("table", { id: "points" },
     h("thead", {}, h("tr", {}, head.map((t) => h("th", {}, t)))),
     h("tbody", {}, rows.map((r) => h("tr", { "data-point-id": r.point_id },
       h("td", {}, h("a", { href: `/points/${r.point_id}` }, r.point_id)),
-      h("td", { class: `status-${r.status}` }, r.status),
+      h("td", { class: `status-${r.status}` }, statusText(r.status)),
       h("td", { class: "num" }, `${Math.round(100 * (r.status === "done" ? 1 : progress.get(r.point_id) ?? 0))}%`),
       columns.map((a) => h("td", { class: "num" }, fmt(r[a]))),
       h("td", { class: "num" }, r.seed),
-      h("td", { class: "num" }, pm(r, "sigma")),
-      h("td", { class: "num" }, pm(r, "e1")),
+      h("td", { class: "num" }, value(r, "sigma")),
+      h("td", { class: "num" }, value(r, "e1")),
       // A point that did not converge is flagged where its numbers are read.
       h("td", { class: r.converged === false ? "form-error" : "" }, r.converged == null ? "" : (r.converged ? "yes" : "no")),
-      h("td", { class: "num" }, fmt(r.equilibration_strain ?? r.equilibration_time))))));
+      h("td", { class: "num" }, fmt(r.equilibration_strain ?? r.equilibration_time)))))));
 }
 
 /** A request of the sweep's own buttons: a 401 is said at the token field, the rest in the header. */
@@ -94,7 +106,7 @@ function lifecycle(id, changed) {
   const show = (summary) => {
     archived = summary.archived_at != null;
     archive.textContent = archived ? "Unarchive" : "Archive";
-    about.replaceChildren(...tagChips(summary.tags), archived ? h("span", { class: "muted" }, " archived ") : null,
+    fill(about, ...tagChips(summary.tags), archived ? h("span", { class: "muted" }, " archived ") : null,
       summary.note ? h("span", { class: "note" }, summary.note) : null);
     if (!filled) { tags.value = summary.tags.join(", "); note.value = summary.note; filled = true; }
   };
@@ -127,12 +139,15 @@ export async function render(main, id) {
     for (const a of downloads.querySelectorAll("[data-friction]")) a.href = `${a.dataset.friction}${query()}`;
   };
   const mapArea = h("div", { class: "maps", id: "maps" });
-  const noMaps = h("p", { class: "muted" }, "No maps yet (lattice points list the ones they record in \"maps\").");
+  const noMaps = h("p", { class: "muted" });
+  const mapsHeading = h("h2", {}, "Maps");
   const tableArea = h("div");
+  let applyView = () => {};
+  const filter = filterField("points", "show only the points whose row holds this text", () => applyView());
   const actions = h("span");
   const life = lifecycle(id, (summary) => { life.refill(); life.show(summary); });
-  main.replaceChildren(title, life.about, status, h("p", {}, progress, " ", pct, " ", actions, " ", ...life.buttons), life.edit, downloads,
-    h("h2", {}, "Plots"), frictionRow, plotArea, notes, h("h2", {}, "Maps"), mapArea, h("h2", {}, "Points"), tableArea);
+  fill(main, title, life.about, status, h("p", {}, progress, " ", pct, " ", actions, " ", ...life.buttons), life.edit, downloads,
+    h("h2", {}, "Plots"), frictionRow, plotArea, notes, mapsHeading, mapArea, h("h2", {}, "Points"), h("p", { class: "filters" }, filter), tableArea);
 
   const maps = new Map();
   const mapNames = new Map();
@@ -142,12 +157,12 @@ export async function render(main, id) {
   let gone = false;
   const refresh = coalesce(async () => {
     if (gone) return;
-    const [summary, rows, points] = await Promise.all([
-      getJSON(`/api/sweeps/${id}`), getJSON(`/api/sweeps/${id}/results.json`), getJSON(`/api/sweeps/${id}/points`)]);
+    const [summary, rows, points, axes] = await Promise.all([
+      getJSON(`/api/sweeps/${id}`), getJSON(`/api/sweeps/${id}/results.json`), getJSON(`/api/sweeps/${id}/points`), sweepAxes()]);
     const scene = summary.scene;
     title.textContent = `${summary.name || `Sweep ${id}`} — ${scene}`;
     document.title = `${summary.name} · yieldsweep`;
-    status.replaceChildren(h("span", { class: `status-${summary.status}`, "data-status": summary.status }, summary.status), " · ", statusCounts(summary.counts),
+    fill(status, h("span", { class: `status-${summary.status}`, "data-status": summary.status }, summary.status), " · ", statusCounts(summary.counts),
       summary.eta_seconds === null ? "" : h("span", { class: "eta" }, ` · about ${fmtDuration(summary.eta_seconds)} left`));
     progress.value = summary.counts.progress;
     pct.textContent = `${Math.round(100 * summary.counts.progress)}%`;
@@ -158,8 +173,8 @@ export async function render(main, id) {
     if (!figureFinal) {
       figureFinal = summary.status === "done";
       const figure = await getJSON(`/api/sweeps/${id}/figure.json${query()}`);
-      plotArea.replaceChildren(...figure.panels.map(plots.panel));
-      notes.replaceChildren(...(figure.notes ?? []).map((n) => h("p", { class: "muted" }, n)));
+      fill(plotArea, ...figure.panels.map(plots.panel));
+      fill(notes, ...(figure.notes ?? []).map((n) => h("p", { class: "muted" }, n)));
     }
     // Only lattice points have maps; which ones, the point's result says (scenes add their own).
     const mapped = points.filter((p) => p.status === "done" && p.spec?.model !== "one_site").slice(0, MAPS_SHOWN);
@@ -170,19 +185,27 @@ export async function render(main, id) {
         if (maps.has(key)) continue;
         const row = rows.find((r) => r.point_id === p.id) ?? {};
         const map = await getNpy(`/api/points/${p.id}/maps/${name}.npy`);
-        maps.set(key, plots.heatmap(map, name, h("span", {}, h("a", { href: `/points/${p.id}` }, `point ${p.id}`), `: ${name}, ${describe(row)}`)));
+        maps.set(key, plots.heatmap(map, name, h("span", {}, h("a", { href: `/points/${p.id}` }, `point ${p.id}`), `: ${name}, ${describe(row, axes)}`)));
         mapArea.append(maps.get(key));
       }
     }
-    if (maps.size) noMaps.remove(); else mapArea.append(noMaps);
-    tableArea.replaceChildren(pointsTable(rows, points));
+    // One-site points make no maps: their sweep has no maps section. A lattice point records
+    // the maps its spec lists (scenes add their own).
+    const lattice = points.some((p) => p.spec?.model !== "one_site");
+    mapsHeading.hidden = mapArea.hidden = !lattice;
+    noMaps.textContent = summary.status === "done" || summary.status === "cancelled"
+      ? "No point of this sweep recorded maps (a lattice point records those listed in its \"maps\" field)."
+      : "No maps yet: they come as lattice points finish (those listed in a point's \"maps\" field).";
+    if (maps.size || !lattice) noMaps.remove(); else mapArea.append(noMaps);
+    fill(tableArea, pointsTable(rows, points, axes));
+    applyView = sortable(tableArea.querySelector("table"), "points");
   }, 1000);
   friction.addEventListener("change", () => { figureFinal = false; withQuery(); refresh(); });
   refresh();
   listen((e) => {
     if (e.type === "sweep_changed" && e.deleted && String(e.sweep_id) === String(id)) {
       gone = true;
-      main.replaceChildren(h("h1", {}, `Sweep ${id} was deleted`), h("p", {}, h("a", { href: "/" }, "All sweeps")));
+      fill(main, h("h1", {}, `Sweep ${id} was deleted`), h("p", {}, h("a", { href: "/" }, "All sweeps")));
     } else refresh();
   });
 }
