@@ -135,8 +135,36 @@ class ClientTests(unittest.TestCase):
             for row, line in zip(mine, own):
                 self.assertEqual([float(row[k]) for k in list(row)[1:]], [float(x) for x in line.split(",")])
 
-    def test_fits_are_the_servers(self):
-        self.assertEqual(CLIENT.fits(ONE_SITE_ID), json.loads(SERVER.raw(f"/api/sweeps/{ONE_SITE_ID}/fits")))
+    def test_fits_are_the_servers_in_tidy_form(self):
+        raw = json.loads(SERVER.raw(f"/api/sweeps/{ONE_SITE_ID}/fits"))["fits"]
+        rows = self.rows(CLIENT.fits(ONE_SITE_ID))
+        self.assertEqual(len(rows), len({(f["fit"], f["alpha"]) for f in raw}))
+        if rows:
+            self.assertEqual(list(rows[0])[:3], ["fit", "alpha", "points"])
+        for f in raw:
+            (row,) = [r for r in rows if (r["fit"], r["alpha"]) == (f["fit"], f["alpha"])]
+            self.assertEqual((row[f["name"]], row[f["name"] + "_error"], row["points"]),
+                             (f["value"], f["error"], f["points"]))
+
+    def test_compare_joins_the_sweeps_and_unquotes_formulas(self):
+        named = CLIENT.submit(dict(ONE_SITE, name="=HYPERLINK(\"http://x\")"))["id"]
+        raw = SERVER.raw(f"/api/compare.csv?sweeps={ONE_SITE_ID},{named}").decode()
+        self.assertIn("'=HYPERLINK", raw, "the CSV quotes a formula")
+        rows = self.rows(CLIENT.compare([ONE_SITE_ID, named]))
+        self.assertEqual(len(rows), 8)
+        self.assertEqual(list(rows[0])[:2], ["sweep_id", "sweep_name"])
+        self.assertEqual({r["sweep_name"] for r in rows}, {ONE_SITE["name"], "=HYPERLINK(\"http://x\")"})
+
+    def test_figures_are_the_routes_bytes(self):
+        with tempfile.TemporaryDirectory() as out:
+            svg = CLIENT.figure(ONE_SITE_ID, os.path.join(out, "f.svg"))
+            with open(svg, "rb") as f:
+                self.assertEqual(f.read(), SERVER.raw(f"/api/sweeps/{ONE_SITE_ID}/figure.svg"))
+            png = CLIENT.figure(ONE_SITE_ID, os.path.join(out, "f.png"))
+            with open(png, "rb") as f:
+                self.assertEqual(f.read(8), b"\x89PNG\r\n\x1a\n")
+            with self.assertRaisesRegex(ValueError, "svg or .png"):
+                CLIENT.figure(ONE_SITE_ID, os.path.join(out, "f.pdf"))
 
     def test_maps_are_the_stored_arrays(self):
         (point,) = json.loads(SERVER.raw(f"/api/sweeps/{LATTICE_ID}/points"))
@@ -163,7 +191,7 @@ class ClientTests(unittest.TestCase):
                 self.assertEqual(z.read("results.csv"), SERVER.raw(f"/api/sweeps/{LATTICE_ID}/results.csv"))
                 self.assertEqual(z.read("series.csv"), SERVER.raw(f"/api/sweeps/{LATTICE_ID}/series.csv"))
                 self.assertEqual(z.read(f"maps/{point['id']}_e1.npy"), SERVER.raw(f"/api/points/{point['id']}/maps/e1.npy"))
-                self.assertEqual(json.loads(z.read("fits.json")), CLIENT.fits(LATTICE_ID))
+                self.assertEqual(json.loads(z.read("fits.json")), json.loads(SERVER.raw(f"/api/sweeps/{LATTICE_ID}/fits")))
                 self.assertEqual(z.read("figure.svg"), SERVER.raw(f"/api/sweeps/{LATTICE_ID}/figure.svg"))
                 self.assertEqual(json.loads(z.read("spec.json"))["base"], LATTICE["base"])
                 provenance = json.loads(z.read("provenance.json"))
@@ -189,6 +217,23 @@ class ClientTests(unittest.TestCase):
             with self.assertRaises(ApiError) as anonymous:
                 Client(SERVER.url).submit(ONE_SITE)
         self.assertEqual((anonymous.exception.status, anonymous.exception.field), (401, "authorization"))
+
+    def test_an_error_says_each_thing_once(self):
+        bad = dict(ONE_SITE, axes={"gd": [0.1, -1]})
+        with self.assertRaises(ApiError) as refused:
+            CLIENT.submit(bad)
+        text = str(refused.exception)
+        self.assertTrue(text.startswith("HTTP 422: axes.gd[1]"), text)
+        self.assertEqual(text.count("axes.gd[1]"), 1, text)
+        self.assertEqual(text.count(refused.exception.allowed), 1, text)
+
+    def test_an_unreachable_server_raises_api_error_naming_it(self):
+        # A port nothing listens on: the server's own, after a server stopped (port 9 is discard).
+        client = Client("http://127.0.0.1:9", timeout=5)
+        with self.assertRaises(ApiError) as unreachable:
+            client.sweep(1)
+        self.assertIsNone(unreachable.exception.status)
+        self.assertIn("cannot reach the server at http://127.0.0.1:9", str(unreachable.exception))
 
     def test_the_token_comes_from_the_environment(self):
         with mock.patch.dict(os.environ, {"YIELDSWEEP_TOKEN": SERVER.token}):
@@ -219,6 +264,45 @@ class WithoutPandasOrNumpy(ClientTests):
         series = CLIENT.series(ONE_SITE_ID)
         self.assertIsInstance(series[0]["point_id"], int)
         self.assertIsInstance(series[0]["stress"], float)
+
+
+def column_types(rows):
+    """Per column, the Python types of its cells that are not missing (`None` or NaN)."""
+    types = {}
+    for row in rows:
+        for k, v in row.items():
+            types.setdefault(k, set())
+            if v is not None and v == v:
+                types[k].add(type(v).__name__)
+    return types
+
+
+@unittest.skipIf(client_module.pandas is None, "pandas is not installed")
+class SameTypesWithAndWithoutPandas(unittest.TestCase):
+    """The same table, read with pandas and without: the same columns, order and cell types (a
+    target was a dict without pandas and a string with it; the keys were alphabetical)."""
+
+    def test_results_series_fits_and_comparisons(self):
+        reads = {
+            "results": lambda: CLIENT.results(ONE_SITE_ID),
+            "lattice results": lambda: CLIENT.results(LATTICE_ID),
+            "series": lambda: CLIENT.series(ONE_SITE_ID),
+            "fits": lambda: CLIENT.fits(ONE_SITE_ID),
+            "compare": lambda: CLIENT.compare([ONE_SITE_ID, LATTICE_ID]),
+        }
+        for what, read in reads.items():
+            frame = read()
+            with mock.patch.object(client_module, "pandas", None):
+                plain = read()
+            framed = ClientTests.rows(None, frame)
+            if plain:
+                self.assertEqual(list(frame.columns), list(plain[0]), what)
+            self.assertEqual(column_types(framed), column_types(plain), what)
+            self.assertEqual(len(framed), len(plain), what)
+        # The lattice point's targets: the CSV's text, with pandas or without.
+        self.assertIsInstance(CLIENT.results(LATTICE_ID)["target"][0], str)
+        with mock.patch.object(client_module, "pandas", None):
+            self.assertIsInstance(CLIENT.results(LATTICE_ID)[0]["target"], str)
 
 
 if __name__ == "__main__":

@@ -6,8 +6,8 @@
     ys.wait(sweep["id"])
     ys.results(sweep["id"])
 
-Standard library only; with pandas installed, tables are DataFrames (else lists of dicts), and
-maps need numpy.
+Standard library only; with pandas installed (`pip install ./clients/python[pandas]`), tables
+are DataFrames, else lists of dicts with the same columns and cell types; maps need numpy.
 """
 
 from .client import ApiError, Client

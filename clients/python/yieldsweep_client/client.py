@@ -12,7 +12,7 @@ import urllib.request
 
 try:
     import pandas
-except ImportError:  # pandas is optional: tables are then lists of dicts.
+except ImportError:  # pandas is optional (`pip install ./clients/python[pandas]`): tables are then lists of dicts.
     pandas = None
 
 try:
@@ -25,14 +25,21 @@ FINISHED = ("done", "cancelled")
 
 
 class ApiError(Exception):
-    """A refusal or failure of the server: the HTTP `status` and the fields of its JSON error
-    body, `error` (what went wrong), `field` (the bad input, e.g. `axes.gd[1]`, or
-    `authorization`) and `allowed` (what it allows), each `None` when the reply has none."""
+    """A refusal or failure of the server, or no server to answer: the HTTP `status` (`None` when
+    the server could not be reached) and the fields of its JSON error body, `error` (what went
+    wrong), `field` (the bad input, e.g. `axes.gd[1]`, or `authorization`) and `allowed` (what it
+    allows), each `None` when the reply has none."""
 
     def __init__(self, status, error, field=None, allowed=None):
         self.status, self.error, self.field, self.allowed = status, error, field, allowed
-        where = f" (field {field}; allowed: {allowed})" if field else ""
-        super().__init__(f"HTTP {status}: {error}{where}")
+        text = str(error)
+        # The server's error usually opens with the field (`axes.gd[1]: must be ...`): say each
+        # thing once.
+        if field and not text.startswith(f"{field}:") and field not in text:
+            text = f"{field}: {text}"
+        if allowed and allowed not in text:
+            text += f" (allowed: {allowed})"
+        super().__init__(text if status is None else f"HTTP {status}: {text}")
 
 
 class Client:
@@ -51,7 +58,7 @@ class Client:
     # Sweeps
 
     def submit(self, spec, dry_run=False):
-        """Submits the sweep `spec` (a dict, as in the README's "Sweep specs") and returns the
+        """Submits the sweep `spec` (a dict, as in docs/SPECS.md) and returns the
         server's reply: `{"id", "points", "new", "reused", ...}`. With `dry_run=True` nothing is
         written and the reply is the plan: each point, new or stored, and its cost."""
         path = "/api/sweeps?dry_run=true" if dry_run else "/api/sweeps"
@@ -83,25 +90,50 @@ class Client:
 
     def results(self, sweep_id):
         """One row per point (the columns of `results.csv`: parameters, observables with their
-        errors, convergence): a pandas DataFrame in the CSV's column order, or without pandas the
-        rows of `results.json` as a list of dicts."""
-        if pandas is not None:
-            return pandas.read_csv(io.BytesIO(self._bytes(f"/api/sweeps/{int(sweep_id)}/results.csv")))
-        return self._json(f"/api/sweeps/{int(sweep_id)}/results.json")
+        errors, convergence), in the CSV's column order: a pandas DataFrame, or without pandas a
+        list of dicts. The cells have the same types either way ([`_table`])."""
+        return _table(self._bytes(f"/api/sweeps/{int(sweep_id)}/results.csv"))
 
     def series(self, sweep_id):
         """Every point's time series in one long table, a `point_id` column first, then `t,
         strain, stress, e1, e3, energy, plastic_events`: a DataFrame, or without pandas a list of
         dicts of numbers."""
-        text = self._bytes(f"/api/sweeps/{int(sweep_id)}/series.csv")
-        if pandas is not None:
-            return pandas.read_csv(io.BytesIO(text))
-        return [{k: _number(v) for k, v in row.items()} for row in csv.DictReader(io.StringIO(text.decode()))]
+        return _table(self._bytes(f"/api/sweeps/{int(sweep_id)}/series.csv"))
 
     def fits(self, sweep_id):
-        """The sweep-level fits over its done points: `{"sweep_id", "scene", "done_points",
-        "fits": [{"fit", "alpha", "name", "value", "error", "points"}]}`."""
-        return self._json(f"/api/sweeps/{int(sweep_id)}/fits")
+        """The sweep-level fits over its done points, tidy: one row per fit and alpha, with
+        columns `fit, alpha, points`, then each parameter and its error (`sigma_c`,
+        `sigma_c_error`, ...), parameters in the order the server lists them. A DataFrame, or
+        without pandas a list of dicts. (`GET /api/sweeps/{id}/fits` is the long form.)"""
+        reply = self._json(f"/api/sweeps/{int(sweep_id)}/fits")
+        rows, columns = {}, ["fit", "alpha", "points"]
+        for f in reply["fits"]:
+            row = rows.setdefault((f["fit"], f["alpha"]), {"fit": f["fit"], "alpha": f["alpha"], "points": f["points"]})
+            row[f["name"]], row[f["name"] + "_error"] = f["value"], f["error"]
+            for c in (f["name"], f["name"] + "_error"):
+                if c not in columns:
+                    columns.append(c)
+        full = [{c: row.get(c) for c in columns} for row in rows.values()]
+        if pandas is not None:
+            return pandas.DataFrame(full, columns=columns)
+        return full
+
+    def compare(self, sweep_ids):
+        """The results of 2 to 12 sweeps in one table (`/api/compare.csv`): `sweep_id` and
+        `sweep_name` first, then the union of their columns, empty where a sweep has none. A
+        DataFrame, or without pandas a list of dicts, typed as [`results`]."""
+        ids = ",".join(str(int(i)) for i in sweep_ids)
+        return _table(self._bytes(f"/api/compare.csv?sweeps={ids}"))
+
+    def figure(self, sweep_id, path):
+        """Saves the sweep's figure to `path`, drawn as its extension says: `.svg` or `.png`;
+        returns `path`."""
+        kind = os.path.splitext(path)[1].lower().lstrip(".")
+        if kind not in ("svg", "png"):
+            raise ValueError(f"path: a figure is saved as .svg or .png, got {path!r}")
+        with self._open(f"/api/sweeps/{int(sweep_id)}/figure.{kind}") as reply, open(path, "wb") as out:
+            shutil.copyfileobj(reply, out)
+        return path
 
     def bundle(self, sweep_id, path):
         """Downloads the sweep's data supplement (`bundle.zip`: spec, results, fits, series, maps,
@@ -145,6 +177,10 @@ class Client:
             return urllib.request.urlopen(request, timeout=self.timeout)
         except urllib.error.HTTPError as e:
             raise _api_error(e) from None
+        except (urllib.error.URLError, OSError) as e:
+            # A refused connection, an unknown host, a timeout: no server answered.
+            reason = getattr(e, "reason", e)
+            raise ApiError(None, f"cannot reach the server at {self.url}: {reason}") from None
 
     def _bytes(self, path, body=None):
         with self._open(path, body) as reply:
@@ -166,14 +202,60 @@ def _api_error(reply):
     return ApiError(reply.code, body.get("error"), body.get("field"), body.get("allowed"))
 
 
-def _number(cell):
-    """A CSV cell as an int, a float, or `None` when empty."""
-    if cell == "":
-        return None
+# What `results.csv` puts before a text cell a spreadsheet would run as a formula (`'=...`).
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+
+
+def _table(csv_bytes):
+    """A CSV reply as a table of typed columns, the same with or without pandas: a column whose
+    every cell is a number is of ints (floats if any is not an integer, or any is empty: NaN),
+    one of `true`/`false` is of bools, any other of text (an empty cell: `None`); the formula
+    quote of a text cell is removed. Columns keep the CSV's order. A DataFrame with pandas, else
+    a list of dicts."""
+    reader = csv.reader(io.StringIO(csv_bytes.decode()))
+    names = next(reader, [])
+    cells = list(reader)
+    # A name the CSV repeats (a lattice's `replicas`: the spec's, then the convergence's, the
+    # same number) is kept once, the first: a dict cannot hold it twice.
+    kept = [i for i, name in enumerate(names) if name not in names[:i]]
+    header = [names[i] for i in kept]
+    columns = [_column([row[i] if i < len(row) else "" for row in cells]) for i in kept]
+    if pandas is not None:
+        frame = pandas.DataFrame({name: pandas.Series(col, dtype=_dtype(col)) for name, col in zip(header, columns)})
+        return frame[header] if header else frame
+    return [dict(zip(header, values)) for values in zip(*columns)] if header else []
+
+
+def _column(cells):
+    """One column's cells, typed as [`_table`] says."""
+    filled = [c for c in cells if c != ""]
     try:
-        return int(cell)
+        ints = [int(c) for c in filled]
+        if len(filled) == len(cells):
+            return ints
     except ValueError:
-        return float(cell)
+        pass
+    try:
+        [float(c) for c in filled]
+        if filled:
+            return [float(c) if c != "" else float("nan") for c in cells]
+    except ValueError:
+        pass
+    if filled and all(c in ("true", "false") for c in filled) and len(filled) == len(cells):
+        return [c == "true" for c in cells]
+    return [None if c == "" else c[1:] if c[:1] == "'" and c[1:2] in FORMULA_STARTS else c for c in cells]
+
+
+def _dtype(column):
+    """The pandas dtype of a typed column: the same type its cells have without pandas."""
+    kinds = {type(v) for v in column}
+    if kinds == {int}:
+        return "int64"
+    if kinds == {float}:
+        return "float64"
+    if kinds == {bool}:
+        return "bool"
+    return "object"
 
 
 class _ProgressBar:
