@@ -28,12 +28,11 @@ pub fn lattice_steps_per_second(replicas: u32) -> f64 {
     let spec = serde_json::json!({ "model": "lattice", "L": 64, "gd": 0.1, "replicas": replicas,
                                    "transient_strain": 0, "window_strain": 4, "series_points": 0 });
     std::fs::write(&file, spec.to_string()).expect("writing the calibration point");
+    // Built (the first call builds the workspace) before the clock starts.
+    let worker = &binaries::binaries().worker;
     let started = Instant::now();
-    let out = std::process::Command::new(&binaries::binaries().worker)
-        .args(["run", "--quiet"])
-        .arg(&file)
-        .output()
-        .expect("running the worker");
+    let out =
+        std::process::Command::new(worker).args(["run", "--quiet"]).arg(&file).output().expect("running the worker");
     assert!(out.status.success(), "the calibration point failed: {}", String::from_utf8_lossy(&out.stderr));
     let rate = 4000.0 / started.elapsed().as_secs_f64();
     eprintln!("measured: {rate:.0} lattice steps per second (L = 64, {replicas} replicas, one core)");

@@ -1,7 +1,7 @@
-//! A single-node Slurm cluster in a temporary directory, as `shared/notes/slurm-single-node.md`
-//! describes: Debian's `slurm-wlm` and `munge`, this host as both the controller and the one
-//! node, on loopback ports of its own. There is no accounting daemon, so the job-completion file
-//! (`jobcomp/filetxt`) is the scheduler's record of finished jobs.
+//! A single-node Slurm cluster in a temporary directory: Debian's `slurm-wlm` and `munge`, this
+//! host as both the controller and the one node, on loopback ports of its own. There is no
+//! accounting daemon, so the job-completion file (`jobcomp/filetxt`) is the scheduler's record of
+//! finished jobs.
 //!
 //! Slurm's daemons run as root. The packages are installed with apt-get when missing. On drop,
 //! even when the test failed, the jobs are cancelled and every daemon this cluster started is

@@ -1,9 +1,11 @@
 //! System tests, one binary: checkpoints through the service (`checkpoints.rs`), chains on two
 //! workers (`chains.rs`), the deploy files (`deploy.rs`), workers as a job array under a real
-//! single-node Slurm (`slurm.rs`), and a soak with killed workers and a restarted server
-//! (`soak.rs`). They run one at a time (`yieldsweep_systest::serial`).
+//! single-node Slurm (`slurm.rs`), a soak with killed workers and a restarted server (`soak.rs`),
+//! and chaos: twenty kill -9s of workers and the server under 3 s leases (`chaos.rs`). They run
+//! one at a time (`yieldsweep_systest::serial`).
 
 mod chains;
+mod chaos;
 mod checkpoints;
 mod deploy;
 mod slurm;

@@ -194,8 +194,10 @@ fn scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice() {
     let (expired, killed) =
         wait_for(60, "another point mid-run", || point_mid_run(api, sweep, cluster, job, Some(released)));
     signal(cluster.batch_pid(job, killed), Signal::SIGKILL);
+    // How each lease ended is in the point's own JSON (`leases`), not in its sweep's list.
     let requeued = wait_for(30, "the killed task's lease to expire", || {
-        Some(point_of(api, sweep, expired)).filter(|p| p["attempts"].as_i64() >= Some(1))
+        let p = api.point(expired);
+        p["leases"].as_array().is_some_and(|l| l.iter().any(|e| e["ending"] == "expired")).then_some(p)
     });
     eprintln!(
         "kill -9 of task {job}_{killed}'s worker at point {expired}: now {} (worker {}), attempts {}",
@@ -218,11 +220,11 @@ fn scancel_mid_point_hands_the_point_back_and_nothing_is_counted_twice() {
     ids.sort_unstable();
     ids.dedup();
     assert_eq!((results.rows.len(), ids.len()), (6, 6), "one result per point");
+    // A point's first expiry spends no attempt: one dead worker says nothing of the point.
     for (id, attempts) in results.column("point_id").iter().zip(results.column("attempts")) {
-        let expected = if *id == expired.to_string() { "1" } else { "0" };
-        assert_eq!(attempts, expected, "attempts of point {id}");
+        assert_eq!(attempts, "0", "attempts of point {id}");
     }
-    eprintln!("attempts: point {released} (handed back) 0, point {expired} (killed) 1, the other 4 points 0");
+    eprintln!("attempts: point {released} (handed back) 0, point {expired} (killed once) 0, the other 4 points 0");
     let log = cluster.task_log(job, task);
     assert!(
         log.contains(&format!("point {released}: release sent")),

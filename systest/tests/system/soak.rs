@@ -66,7 +66,7 @@ fn batch_time(undisturbed: Duration) -> Duration {
 }
 
 /// How many times each point's result was accepted, from the workers' logs ("point N: result sent").
-fn accepted_results(log: &Path) -> BTreeMap<i64, usize> {
+pub(crate) fn accepted_results(log: &Path) -> BTreeMap<i64, usize> {
     let mut counts = BTreeMap::new();
     for line in std::fs::read_to_string(log).unwrap().lines() {
         if let Some(id) = line.strip_prefix("worker: point ").and_then(|l| l.strip_suffix(": result sent")) {
