@@ -114,8 +114,8 @@ fn a_point_killed_twice_resumes_from_its_checkpoints_bit_identical() {
     let point = dir.path().join("point.json");
     std::fs::write(
         &point,
-        r#"{"model": "lattice", "L": 64, "alpha": 0.3, "gd": 0.1, "replicas": 2, "min_strain": 4,
-            "max_strain": 8, "window_strain": 4, "maps": ["accumulated_e2"]}"#,
+        r#"{"model": "lattice", "L": 64, "alpha": 0.3, "gd": 0.1, "replicas": 2, "min_strain": 12,
+            "max_strain": 24, "window_strain": 12, "maps": ["accumulated_e2"]}"#,
     )
     .unwrap();
     let snap = dir.path().join("point.snap");
