@@ -165,8 +165,38 @@ fn annealed_scene_reports_peak_windows_and_band() {
     // The overshoot carries the noise of the smoothed peak as its error.
     let (overshoot, err) = scalar(&o, "overshoot");
     assert!(overshoot.is_finite() && err > 0.0, "overshoot {overshoot} ± {err}");
-    assert!(o.curves.iter().any(|c| c.name == "band_width" && !c.points.is_empty()));
+    for curve in ["band_width", "band_strip_width"] {
+        assert!(o.curves.iter().any(|c| c.name == curve && !c.points.is_empty()), "no curve {curve}");
+    }
+    for name in ["band_exponent", "band_strip_exponent", "band_width_final", "band_strip_width_final"] {
+        assert!(o.scalar(name).is_some(), "no scalar {name}");
+    }
     assert!(o.series.first().unwrap().strain < 0.1, "series starts at the loading");
+}
+
+#[test]
+fn annealing_lowers_the_energy_at_every_stage() {
+    // What a user sees of the annealing's energy: the flowing sample's, the energy when the
+    // diffusion stops, and after the uniform limit's relaxation (each step's energy is checked in
+    // `scenes::annealed`'s unit test `annealing_never_raises_the_energy`).
+    for alpha in [0.0, 0.4] {
+        let o = run(PointSpec {
+            scene: Some(SceneKind::Annealed),
+            l: Some(16),
+            alpha: Some(alpha),
+            gd: Some(0.01),
+            prep_strain: Some(3.0),
+            anneal_time: Some(20.0),
+            load_strain: Some(0.5),
+            series_points: Some(0),
+            ..Default::default()
+        });
+        let energy = |name| scalar(&o, name).0;
+        let stages = [energy("energy_before_anneal"), energy("energy_annealed"), energy("energy_after_anneal")];
+        eprintln!("measured: alpha = {alpha}: energy flowing, annealed, relaxed {stages:?}");
+        assert!(stages.iter().all(|e| e.is_finite() && *e >= 0.0), "{stages:?}");
+        assert!(stages[1] < stages[0] && stages[2] <= stages[1], "alpha = {alpha}: energy rose: {stages:?}");
+    }
 }
 
 /// An annealed point at alpha = 0, B = 4, L = `l`, gd = 0.01 from a steady state of strain 15

@@ -290,7 +290,7 @@ fn annealed_panels(points: &[FigurePoint], fits: &[FitRow]) -> Vec<FigurePanel> 
     panels.extend(per_alpha_panel(
         fits,
         "annealed",
-        &["overshoot", "band_exponent"],
+        &["overshoot", "band_exponent", "band_strip_exponent"],
         "overshoot",
         "Overshoot and band exponent",
     ));

@@ -370,35 +370,44 @@ pub fn non_uniformity_grows_with_alpha(m: &NonUniformity, sigmas: f64) -> Verdic
 }
 
 /// Annealed samples: every one overshoots (peak above the converged flow stress by more than 3
-/// errors).
+/// errors). `overshoot` holds, per alpha, the mean over the sweep's seeds and the error of that
+/// mean (`analysis::sweep`'s replica means).
 pub fn overshoot_in_every_sample(overshoot: &[Measured]) -> Verdict {
     let points = sorted(overshoot);
     verdict(
-        "stress overshoot in every annealed sample (peak above the converged flow stress at the loading rate by more than 3 errors)",
+        "stress overshoot in every annealed sample (peak above the converged flow stress at the loading rate by more than 3 errors; mean ± error over seeds)",
         by_alpha_text(&points, 3),
         !points.is_empty() && points.iter().all(|p| p.value > 3.0 * p.error),
     )
 }
 
-/// Annealed samples: the overshoot grows with alpha.
-pub fn overshoot_grows_with_alpha(overshoot: &[Measured]) -> Verdict {
+/// Annealed samples: the overshoot grows with alpha, each step by more than `sigmas` combined
+/// errors of the means over seeds.
+pub fn overshoot_grows_with_alpha(overshoot: &[Measured], sigmas: f64) -> Verdict {
     let points = sorted(overshoot);
     verdict(
-        "overshoot grows with alpha",
+        format!("overshoot grows with alpha (each step by more than {} errors)", general(sigmas, 3)),
         by_alpha_text(&points, 3),
-        points.len() > 1 && monotone(&points, Direction::Rises, 0.0),
+        points.len() > 1 && monotone(&points, Direction::Rises, sigmas),
     )
 }
 
 /// Annealed samples: the band width grows as `gamma^(1/2)` (exponent within 1/4 of it) at the
-/// smallest alpha and more slowly at the largest.
-pub fn band_widens_diffusively_without_coupling(exponent: &[Measured]) -> Verdict {
+/// smallest alpha, and more slowly at the largest, by more than `sigmas` combined errors.
+/// `measure` names the width the exponents were fitted to.
+pub fn band_widens_diffusively_without_coupling(exponent: &[Measured], measure: &str, sigmas: f64) -> Verdict {
     let points = sorted(exponent);
     let held = match (points.first(), points.last()) {
-        (Some(first), Some(last)) if points.len() > 1 => (first.value - 0.5).abs() < 0.25 && last.value < first.value,
+        (Some(first), Some(last)) if points.len() > 1 => {
+            (first.value - 0.5).abs() < 0.25 && first.value - last.value > sigmas * first.error.hypot(last.error)
+        }
         _ => false,
     };
-    verdict("band widens ~ gamma^1/2 at alpha = 0, stays thin at alpha = 0.4", by_alpha_text(&points, 2), held)
+    verdict(
+        format!("band widens ~ gamma^1/2 at alpha = 0, stays thin at alpha = 0.4 ({measure})"),
+        by_alpha_text(&points, 2),
+        held,
+    )
 }
 
 #[cfg(test)]

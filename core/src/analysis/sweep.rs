@@ -7,7 +7,7 @@
 //! | slip orientation | `delta(alpha)` slope, beside Mohr-Coulomb `phi/2` and Karimi-Barrat `pi/4 - acos(sin(phi0)/2)/2` |
 //! | failure envelope, local friction | `sigma_c(p)` slope `sin phi` (or `sin phi0`) per alpha, and `phi(alpha)` slope |
 //! | non-uniform yielding | frozen fraction, strain spread against alpha |
-//! | annealed | overshoot (over the converged flow stress at the loading rate) and band-width exponent against alpha |
+//! | annealed | overshoot (over the converged flow stress at the loading rate), band-width exponents and jumps while annealing against alpha, means over seeds |
 
 use std::collections::BTreeMap;
 
@@ -231,8 +231,17 @@ pub fn sweep_fits(scene: SceneKind, rows: &[PointRow], friction: Friction) -> Ve
             }
         }
         SceneKind::Annealed => {
-            for name in ["overshoot", "sigma_peak", "sigma_flow", "sigma_plateau", "band_exponent", "band_width_final"]
-            {
+            for name in [
+                "overshoot",
+                "sigma_peak",
+                "sigma_flow",
+                "sigma_plateau",
+                "band_exponent",
+                "band_width_final",
+                "band_strip_exponent",
+                "band_strip_width_final",
+                "anneal_jumps_per_site",
+            ] {
                 for (alpha, data) in by_alpha(rows, |_| Some(0.0), name) {
                     for d in data {
                         out.push(row("annealed", Some(alpha), name, d.y, d.err, 1));

@@ -22,7 +22,10 @@
 //! stress (the loading of strain 1 is far too short to reach steady state again, so its end is not
 //! the reference), the accumulated-strain maps of windows A (ending at the
 //! peak), B (starting at it) and C (the last), the e1 map after C and its change over the loading,
-//! and the shear-band width against strain since the peak with its power-law exponent.
+//! and two shear-band widths against strain since the peak, each with its power-law exponent: the
+//! participation of the plastic activity since the peak ([`band::band_width`], scattered events
+//! included) and the strip across the band that carries the strain since the peak
+//! ([`band::strip_width`]).
 
 use super::averaging::Averager;
 use super::Fields;
@@ -371,6 +374,14 @@ pub fn run<R: Real>(
         })
         .collect();
     let exponent = fit::power_law(&widths);
+    // And from the strain accumulated since then, across the band: the strip that carries it,
+    // along the diagonal the last window's band follows.
+    let since_peak = |k: usize| scaled_difference(&kept.e2_snaps[k], &kept.e2_snaps[k_peak], 1.0);
+    let diagonal = band::band_diagonal(&since_peak(last), l);
+    let strips: Vec<[f64; 2]> = (k_peak + 1..=last)
+        .map(|k| [(k - k_peak) as f64 * h, band::strip_width(&since_peak(k), l, diagonal)])
+        .collect();
+    let strip_exponent = fit::power_law(&strips);
 
     let sites = l * l;
     let renamed = |s: &Scalar, name: &str| Scalar { name: name.into(), ..s.clone() };
@@ -398,6 +409,12 @@ pub fn run<R: Real>(
         Some(fit) => scalars.push(Scalar::new("band_exponent", fit.slope, Some(fit.slope_err))),
         None => warnings.push("too few windows after the peak to fit the band-width exponent".into()),
     }
+    if let Some(w) = strips.last() {
+        scalars.push(Scalar::new("band_strip_width_final", w[1], None));
+    }
+    if let Some(fit) = strip_exponent {
+        scalars.push(Scalar::new("band_strip_exponent", fit.slope, Some(fit.slope_err)));
+    }
     if peak_bin + 1 >= bins.len() {
         warnings.push("the stress peaks at the end of the loading: lengthen load_strain".into());
     }
@@ -408,12 +425,10 @@ pub fn run<R: Real>(
         steps: runner.steps(),
         series: std::mem::take(&mut runner.rows),
         maps,
-        curves: vec![Curve {
-            name: "band_width".into(),
-            x: "strain_since_peak".into(),
-            y: "width".into(),
-            points: widths,
-        }],
+        curves: vec![
+            Curve { name: "band_width".into(), x: "strain_since_peak".into(), y: "width".into(), points: widths },
+            Curve { name: "band_strip_width".into(), x: "strain_since_peak".into(), y: "width".into(), points: strips },
+        ],
     })
 }
 
