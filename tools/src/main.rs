@@ -48,6 +48,10 @@ enum Tool {
         /// Where PAPER.md and paper/ go (default: docs/ of the workspace).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Run nothing: write OUT/PAPER.md again from the last run's results in OUT/paper/ and
+        /// the notes in OUT/paper-notes.md as they are now.
+        #[arg(long, conflicts_with_all = ["size", "workers"])]
+        render: bool,
     },
     /// Runs the solver's benchmarks and writes docs/PERFORMANCE.md from their medians.
     BenchReport {
@@ -77,7 +81,8 @@ fn main() -> anyhow::Result<()> {
             accuracy::run(&out_dir, &cache_dir, &sections);
             Ok(())
         }
-        Tool::ReproducePaper { size, workers, out } => {
+        Tool::ReproducePaper { render: true, out, .. } => paper::render(out),
+        Tool::ReproducePaper { size, workers, out, render: false } => {
             paper::reproduce_paper(size, workers.unwrap_or_else(workspace::cores), out)
         }
         Tool::BenchReport { reuse, rounds } => bench_report::bench_report(reuse, rounds as usize),

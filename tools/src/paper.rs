@@ -24,7 +24,8 @@ use crate::service::{self, Service};
 use crate::workspace;
 
 /// Which sweeps: `draft` (minutes) or `paper` (hours).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Size {
     Draft,
     Paper,
@@ -129,14 +130,113 @@ pub fn judge(stem: &str, fits: &[FitRow], rows: &[Row]) -> Vec<Verdict> {
         }
         _ if stem.starts_with("fig8_annealed") => {
             let overshoot = rel::fitted(fits, "annealed", "overshoot");
+            let band = |name, measure| {
+                rel::band_widens_diffusively_without_coupling(&rel::fitted(fits, "annealed", name), measure, 2.0)
+            };
             vec![
                 rel::overshoot_in_every_sample(&overshoot),
-                rel::overshoot_grows_with_alpha(&overshoot),
-                rel::band_widens_diffusively_without_coupling(&rel::fitted(fits, "annealed", "band_exponent")),
+                rel::overshoot_grows_with_alpha(&overshoot, 2.0),
+                band("band_exponent", "width: participation of the plastic activity since the peak"),
+                band("band_strip_exponent", "width: the strip of diagonals carrying half the strain since the peak"),
             ]
         }
         _ => Vec::new(),
     }
+}
+
+/// The annealed sweeps' table: per alpha, the seeds done and the means over them (± their
+/// error, from the sweep's fits) of what the paper's Fig. 8-10 rest on.
+pub fn annealed_table(fits: &[FitRow], rows: &[Row]) -> Vec<String> {
+    let done: Vec<&Row> = rows.iter().filter(|r| r.get("status").map(String::as_str) == Some("done")).collect();
+    let mut b: Vec<String> = done.iter().filter_map(|r| num(r, "B")).map(|b| general(b, 3)).collect();
+    b.dedup();
+    let b = b.join(", ");
+    let columns = [
+        ("anneal_jumps_per_site", "jumps per site while annealing"),
+        ("sigma_flow", "sigma_flow"),
+        ("sigma_peak", "sigma_peak"),
+        ("overshoot", "overshoot"),
+        ("band_exponent", "band exponent (participation)"),
+        ("band_strip_exponent", "band exponent (strip)"),
+        ("band_strip_width_final", "strip width at the end"),
+    ];
+    let header: Vec<&str> = columns.iter().map(|c| c.1).collect();
+    let mut out = vec![
+        format!("| B | alpha | seeds | {} |", header.join(" | ")),
+        format!("|---|---|---|{}", "---|".repeat(columns.len())),
+    ];
+    for alpha in rel::fitted(fits, "annealed", "overshoot").iter().map(|m| m.at) {
+        let seeds = done.iter().filter(|r| num(r, "alpha").is_some_and(|a| (a - alpha).abs() < 1e-9)).count();
+        let cells: Vec<String> = columns
+            .iter()
+            .map(|(name, _)| {
+                let row = fits.iter().find(|f| {
+                    f.fit == "annealed" && f.name == *name && f.alpha.is_some_and(|a| (a - alpha).abs() < 1e-9)
+                });
+                row.map_or("n/a".into(), |f| rel::with_error(Some(f.value), f.error))
+            })
+            .collect();
+        out.push(format!("| {b} | {} | {seeds} | {} |", general(alpha, 3), cells.join(" | ")));
+    }
+    out
+}
+
+/// The maps of an annealed point the page shows beside its sweep's figure: the accumulated strain
+/// of the windows of the paper's Fig. 9 and the volume of its Fig. 10.
+const ANNEALED_MAPS: [(&str, &str); 4] = [
+    ("window_a", "window A (ending at the peak)"),
+    ("window_b", "window B (starting at it)"),
+    ("window_c", "window C (the last)"),
+    ("e1", "e1 after C"),
+];
+
+/// The annealed point whose maps the page shows at each alpha: the done point of the smallest
+/// seed, as `(alpha, seed, point id)` in order of alpha.
+fn map_points(rows: &[Row]) -> Vec<(f64, f64, i64)> {
+    let mut chosen: Vec<(f64, f64, i64)> = Vec::new();
+    let done = rows.iter().filter(|r| r.get("status").map(String::as_str) == Some("done"));
+    for (alpha, seed, id) in done.filter_map(|r| Some((num(r, "alpha")?, num(r, "seed")?, num(r, "point_id")? as i64)))
+    {
+        match chosen.iter_mut().find(|c| (c.0 - alpha).abs() < 1e-9) {
+            Some(c) if seed < c.1 => *c = (alpha, seed, id),
+            Some(_) => {}
+            None => chosen.push((alpha, seed, id)),
+        }
+    }
+    chosen.sort_by(|a, b| a.0.total_cmp(&b.0));
+    chosen
+}
+
+/// The file, beside the page in `paper/`, of map `name` of the point shown at `alpha`.
+fn map_file(stem: &str, alpha: f64, name: &str) -> String {
+    format!("{stem}.alpha_{}.{name}.png", general(alpha, 6))
+}
+
+/// The page's table of the maps [`map_points`] chose, one row per alpha.
+fn maps_table(stem: &str, rows: &[Row]) -> Vec<String> {
+    let points = map_points(rows);
+    if points.is_empty() {
+        return Vec::new();
+    }
+    let header: Vec<&str> = ANNEALED_MAPS.iter().map(|m| m.1).collect();
+    let mut out = vec![
+        "Maps of one sample per alpha (the smallest seed): the strain accumulated in each window, and e1 \
+         after the last (the paper's Fig. 9 and 10; `GET /api/points/{id}/maps/{name}`)."
+            .to_string(),
+        String::new(),
+        format!("| alpha (seed) | {} |", header.join(" | ")),
+        format!("|---|{}", "---|".repeat(ANNEALED_MAPS.len())),
+    ];
+    for (alpha, seed, _) in points {
+        let cells: Vec<String> = ANNEALED_MAPS
+            .iter()
+            .map(|(name, _)| {
+                format!("![{name} at alpha = {}](paper/{})", general(alpha, 6), map_file(stem, alpha, name))
+            })
+            .collect();
+        out.push(format!("| {} ({}) | {} |", general(alpha, 6), general(seed, 6), cells.join(" | ")));
+    }
+    out
 }
 
 /// The rows of a results CSV.
@@ -175,6 +275,9 @@ pub struct Section {
     /// Lattice points that say whether they converged (one-site points have a fixed protocol).
     pub judged: usize,
     pub unconverged: usize,
+    /// A table of the sweep's numbers and its maps, as markdown lines (the annealed sweeps'), or
+    /// none.
+    pub table: Vec<String>,
 }
 
 impl Section {
@@ -194,15 +297,26 @@ impl Section {
             not_done: rows.iter().filter(|r| r.get("status").map(String::as_str) != Some("done")).count(),
             judged: said.len(),
             unconverged: said.iter().filter(|c| **c == "false").count(),
+            table: if stem.starts_with("fig8_annealed") {
+                let mut table = annealed_table(fits, rows);
+                table.push(String::new());
+                table.extend(maps_table(stem, rows));
+                table
+            } else {
+                Vec::new()
+            },
         }
     }
 }
 
-/// How the run went, for the page's first paragraph.
-#[derive(Debug)]
+/// How the run went, for the page's first paragraph; kept beside the results as `paper/run.json`
+/// so that the page can be written again from them (`--render`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunInfo {
     pub size: Size,
     pub workers: usize,
+    pub cores: usize,
+    pub cpu: String,
     pub elapsed: Duration,
     /// Site-steps of the other size over this one's.
     pub ratio: f64,
@@ -235,8 +349,8 @@ pub fn page(run: &RunInfo, sections: &[Section], notes: &str) -> String {
              (`GET /api/sweeps/{{id}}/figure.svg`), the relation the paper states, what we measured, and whether it \
              held. Raw results and fits are beside this file in `paper/`. {estimate}",
             run.workers,
-            workspace::cores(),
-            workspace::cpu_model().unwrap_or_default(),
+            run.cores,
+            run.cpu,
             elapsed / 60.0
         ),
         String::new(),
@@ -269,6 +383,10 @@ pub fn page(run: &RunInfo, sections: &[Section], notes: &str) -> String {
             format!("![{}](paper/{}.svg)", s.title, s.stem),
             String::new(),
         ]);
+        if !s.table.is_empty() {
+            md.extend(s.table.iter().cloned());
+            md.push(String::new());
+        }
         for v in &s.verdicts {
             let said = if v.held { "Held" } else { "**Did not hold**" };
             md.push(format!("- {said}: {}. Measured: {}.", v.relation, v.measured));
@@ -329,23 +447,60 @@ pub fn reproduce_paper(size: Size, workers: usize, out: Option<PathBuf>) -> Resu
     let elapsed = start.elapsed();
     let paper_dir = out.join("paper");
     std::fs::create_dir_all(&paper_dir).with_context(|| format!("creating {}", paper_dir.display()))?;
-    let mut sections = Vec::new();
-    for ((stem, title), (_, id)) in FIGURES.into_iter().zip(&ids) {
+    for (stem, id) in &ids {
         let fits = server.json(&format!("/api/sweeps/{id}/fits"), None)?["fits"].take();
-        let csv_text = String::from_utf8(server.raw(&format!("/api/sweeps/{id}/results.csv"), None)?)?;
+        let csv_text = server.raw(&format!("/api/sweeps/{id}/results.csv"), None)?;
         write(&paper_dir.join(format!("{stem}.svg")), &server.raw(&format!("/api/sweeps/{id}/figure.svg"), None)?)?;
-        write(&paper_dir.join(format!("{stem}.csv")), csv_text.as_bytes())?;
+        write(&paper_dir.join(format!("{stem}.csv")), &csv_text)?;
         write(&paper_dir.join(format!("{stem}.fits.json")), &indented(&fits)?)?;
-        let fits: Vec<FitRow> = serde_json::from_value(fits).context("fits of an unexpected form")?;
-        sections.push(Section::new(stem, title, &fits, &results_table(&csv_text)?));
+        if stem.starts_with("fig8_annealed") {
+            for (alpha, _, point) in map_points(&results_table(std::str::from_utf8(&csv_text)?)?) {
+                for (name, _) in ANNEALED_MAPS {
+                    let png = server.raw(&format!("/api/points/{point}/maps/{name}"), None)?;
+                    write(&paper_dir.join(map_file(stem, alpha, name)), &png)?;
+                }
+            }
+        }
     }
     let ratio = site_steps(&server, size.other())? / site_steps(&server, size)?;
     drop(server);
+    let cpu = workspace::cpu_model().unwrap_or_default();
+    let run = RunInfo { size, workers, cores: workspace::cores(), cpu, elapsed, ratio };
+    write(&paper_dir.join("run.json"), &indented(&serde_json::to_value(&run)?)?)?;
+    println!("ran every {} sweep in {:.0} s", size.name(), elapsed.as_secs_f64());
+    render(Some(out))
+}
+
+/// The sections of the page from the results in `paper_dir` (what `reproduce_paper` wrote there).
+fn sections(paper_dir: &Path) -> Result<Vec<Section>> {
+    FIGURES
+        .into_iter()
+        .map(|(stem, title)| {
+            let read = |ext: &str| {
+                let path = paper_dir.join(format!("{stem}.{ext}"));
+                std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))
+            };
+            let fits: Vec<FitRow> = serde_json::from_str(&read("fits.json")?).context("fits of an unexpected form")?;
+            Ok(Section::new(stem, title, &fits, &results_table(&read("csv")?)?))
+        })
+        .collect()
+}
+
+/// Writes `out/PAPER.md` again from the results of the last run in `out/paper/` and the notes as
+/// they are now (`scripts/reproduce-paper --render`: after the notes change, without a new run).
+pub fn render(out: Option<PathBuf>) -> Result<()> {
+    let out = out.unwrap_or_else(|| workspace::root().join("docs"));
+    let paper_dir = out.join("paper");
+    let run_path = paper_dir.join("run.json");
+    let run: RunInfo = serde_json::from_str(
+        &std::fs::read_to_string(&run_path).with_context(|| format!("reading {}", run_path.display()))?,
+    )
+    .with_context(|| format!("{}: not a run record", run_path.display()))?;
     let notes = std::fs::read_to_string(out.join("paper-notes.md")).unwrap_or_default();
-    let md = page(&RunInfo { size, workers, elapsed, ratio }, &sections, &notes);
+    let md = page(&run, &sections(&paper_dir)?, &notes);
     let path = out.join("PAPER.md");
     write(&path, md.as_bytes())?;
-    println!("wrote {} in {:.0} s", path.display(), elapsed.as_secs_f64());
+    println!("wrote {}", path.display());
     Ok(())
 }
 
@@ -353,24 +508,53 @@ pub fn reproduce_paper(size: Size, workers: usize, out: Option<PathBuf>) -> Resu
 mod tests {
     use super::*;
 
-    /// `docs/PAPER.md` says what the data beside it in `docs/paper/` give: every verdict of its
-    /// table and every sweep's counts.
+    /// `docs/PAPER.md` is what its data in `docs/paper/` and the notes give, as the page is
+    /// written now: every verdict, every count and table, every word.
     #[test]
     fn paper_md_says_what_its_data_give() {
         let docs = workspace::root().join("docs");
         let md = std::fs::read_to_string(docs.join("PAPER.md")).unwrap();
-        for (stem, title) in FIGURES {
-            let read = |ext: &str| std::fs::read_to_string(docs.join(format!("paper/{stem}.{ext}"))).unwrap();
-            let fits: Vec<FitRow> = serde_json::from_str(&read("fits.json")).unwrap();
-            let section = Section::new(stem, title, &fits, &results_table(&read("csv")).unwrap());
-            assert!(!section.verdicts.is_empty(), "{stem}: no relation judged");
+        let sections = sections(&docs.join("paper")).unwrap();
+        for section in &sections {
+            assert!(!section.verdicts.is_empty(), "{}: no relation judged", section.stem);
             for v in &section.verdicts {
-                let line = format!("| {title} | {} | {} | {} |", v.relation, v.measured, held(v));
+                let line = format!("| {} | {} | {} | {} |", section.title, v.relation, v.measured, held(v));
                 assert!(md.lines().any(|l| l == line), "not in docs/PAPER.md: {line}");
             }
-            let counts = format!("{} points, {} not done.", section.points, section.not_done);
-            assert!(md.contains(&format!("`examples/sweeps/{stem}.draft.json`: {counts}")), "{stem}: {counts}");
         }
+        let run: RunInfo =
+            serde_json::from_str(&std::fs::read_to_string(docs.join("paper/run.json")).unwrap()).unwrap();
+        let notes = std::fs::read_to_string(docs.join("paper-notes.md")).unwrap();
+        assert!(
+            md == page(&run, &sections, &notes),
+            "docs/PAPER.md is not what docs/paper/ and docs/paper-notes.md give: write it again with \
+             `scripts/reproduce-paper --render`"
+        );
+    }
+
+    #[test]
+    fn the_annealed_table_gives_the_means_over_seeds_per_alpha() {
+        let fit = |alpha: f64, name: &str, value: f64, error: Option<f64>| FitRow {
+            fit: "annealed".into(),
+            alpha: Some(alpha),
+            name: name.into(),
+            value,
+            error,
+            points: 1,
+        };
+        let fits = [
+            fit(0.0, "overshoot", 0.135, Some(0.003)),
+            fit(0.4, "overshoot", 0.616, Some(0.029)),
+            fit(0.0, "anneal_jumps_per_site", 15.9, Some(0.2)),
+        ];
+        let row = |alpha: &str, status: &str| -> Row {
+            [("alpha", alpha), ("B", "4"), ("status", status)].map(|(k, v)| (k.to_string(), v.to_string())).into()
+        };
+        let rows = [row("0", "done"), row("0", "done"), row("0", "failed"), row("0.4", "done")];
+        let table = annealed_table(&fits, &rows);
+        assert_eq!(table.len(), 4, "{table:?}");
+        assert!(table[2].starts_with("| 4 | 0 | 2 | 15.9 ± 0.2 | n/a | n/a | 0.135 ± 0.003 | n/a |"), "{}", table[2]);
+        assert!(table[3].starts_with("| 4 | 0.4 | 1 | n/a |"), "{}", table[3]);
     }
 
     #[test]
@@ -383,8 +567,16 @@ mod tests {
             not_done: 1,
             judged: 3,
             unconverged: 1,
+            table: Vec::new(),
         };
-        let run = RunInfo { size: Size::Draft, workers: 2, elapsed: Duration::from_secs(600), ratio: 769.4 };
+        let run = RunInfo {
+            size: Size::Draft,
+            workers: 2,
+            cores: 2,
+            cpu: "a CPU".into(),
+            elapsed: Duration::from_secs(600),
+            ratio: 769.4,
+        };
         let md = page(&run, &[section], "");
         assert!(md.contains("**10.0 minutes**"), "{md}");
         assert!(md.contains("The paper sweeps cost 769 times as many site-steps: about 1.3e+02 hours"), "{md}");
