@@ -67,12 +67,14 @@ fn num(row: &Row, key: &str) -> Option<f64> {
     row.get(key)?.parse().ok()
 }
 
+/// Whether the row's point is done.
+fn is_done(row: &Row) -> bool {
+    row.get("status").map(String::as_str) == Some("done")
+}
+
 /// `(group, x, y)` of the done rows that have all three.
 fn triples<'a>(rows: impl IntoIterator<Item = &'a Row>, group: &str, x: &str, y: &str) -> Vec<(f64, f64, f64)> {
-    rows.into_iter()
-        .filter(|r| r.get("status").map(String::as_str) == Some("done"))
-        .filter_map(|r| Some((num(r, group)?, num(r, x)?, num(r, y)?)))
-        .collect()
+    rows.into_iter().filter(|r| is_done(r)).filter_map(|r| Some((num(r, group)?, num(r, x)?, num(r, y)?))).collect()
 }
 
 /// The paper's relations for the sweep `stem`.
@@ -147,8 +149,9 @@ pub fn judge(stem: &str, fits: &[FitRow], rows: &[Row]) -> Vec<Verdict> {
 /// The annealed sweeps' table: per alpha, the seeds done and the means over them (± their
 /// error, from the sweep's fits) of what the paper's Fig. 8-10 rest on.
 pub fn annealed_table(fits: &[FitRow], rows: &[Row]) -> Vec<String> {
-    let done: Vec<&Row> = rows.iter().filter(|r| r.get("status").map(String::as_str) == Some("done")).collect();
+    let done: Vec<&Row> = rows.iter().filter(|r| is_done(r)).collect();
     let mut b: Vec<String> = done.iter().filter_map(|r| num(r, "B")).map(|b| general(b, 3)).collect();
+    b.sort();
     b.dedup();
     let b = b.join(", ");
     let columns = [
@@ -194,7 +197,7 @@ const ANNEALED_MAPS: [(&str, &str); 4] = [
 /// seed, as `(alpha, seed, point id)` in order of alpha.
 fn map_points(rows: &[Row]) -> Vec<(f64, f64, i64)> {
     let mut chosen: Vec<(f64, f64, i64)> = Vec::new();
-    let done = rows.iter().filter(|r| r.get("status").map(String::as_str) == Some("done"));
+    let done = rows.iter().filter(|r| is_done(r));
     for (alpha, seed, id) in done.filter_map(|r| Some((num(r, "alpha")?, num(r, "seed")?, num(r, "point_id")? as i64)))
     {
         match chosen.iter_mut().find(|c| (c.0 - alpha).abs() < 1e-9) {
@@ -294,7 +297,7 @@ impl Section {
             title,
             verdicts: judge(stem, fits, rows),
             points: rows.len(),
-            not_done: rows.iter().filter(|r| r.get("status").map(String::as_str) != Some("done")).count(),
+            not_done: rows.iter().filter(|r| !is_done(r)).count(),
             judged: said.len(),
             unconverged: said.iter().filter(|c| **c == "false").count(),
             table: if stem.starts_with("fig8_annealed") {
