@@ -11,7 +11,7 @@ use std::io::{BufRead, BufReader};
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdout, Command, ExitStatus, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
@@ -211,6 +211,35 @@ impl Table {
         };
         Table { header: drop(&self.header), rows: self.rows.iter().map(|r| drop(r)).collect() }
     }
+}
+
+/// `sweep` on a fresh data directory made by `config` from a temporary directory, run to its end
+/// by `workers` workers (of `batch` lanes, or the worker's default) with nothing disturbing it,
+/// within `seconds`: the reference a disturbed run's results must equal, and how long it took.
+pub fn undisturbed_run(
+    config: impl Fn(&Path) -> ServerConfig,
+    sweep: &Value,
+    workers: usize,
+    batch: Option<u32>,
+    seconds: u64,
+) -> (Table, Duration) {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let server = Server::start(&config(dir.path()));
+    let token = write_worker_token(dir.path());
+    let mut spawned = Workers::new(&server.api.url, &token, &dir.path().join("workers.log"));
+    spawned.batch = batch;
+    for _ in 0..workers {
+        spawned.spawn();
+    }
+    let started = Instant::now();
+    let id = server.api.submit(sweep);
+    server.api.wait_done(id, seconds);
+    let elapsed = started.elapsed();
+    let results = server.api.results(id);
+    let name = sweep["name"].as_str().unwrap_or("sweep");
+    eprintln!("{name}: undisturbed run of {} points in {:.1} s", results.rows.len(), elapsed.as_secs_f64());
+    assert!(server.terminate().success());
+    (results, elapsed)
 }
 
 /// Worker processes started by the test against one server URL; killed on drop.

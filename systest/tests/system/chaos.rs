@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use serde_json::{json, Value};
-use yieldsweep_systest::service::{write_worker_token, Server, ServerConfig, Table, Workers};
+use yieldsweep_systest::service::{undisturbed_run, write_worker_token, Server, ServerConfig, Table, Workers};
 use yieldsweep_systest::{free_port, lattice_steps_per_second, serial};
 
 use crate::soak::accepted_results;
@@ -55,27 +55,11 @@ fn spawn_workers(url: &str, token: &Path, log: &Path) -> Workers {
     workers
 }
 
-/// The sweep with nothing disturbing it, and how long it took.
-fn undisturbed_results(sweep: &Value) -> (Table, Duration) {
-    let dir = tempfile::tempdir().unwrap();
-    let server = Server::start(&config(dir.path()));
-    let token = write_worker_token(dir.path());
-    let _workers = spawn_workers(&server.api.url, &token, &dir.path().join("workers.log"));
-    let started = Instant::now();
-    let id = server.api.submit(sweep);
-    server.api.wait_done(id, 600);
-    let elapsed = started.elapsed();
-    eprintln!("chaos: undisturbed run of {POINTS} points in {:.1} s", elapsed.as_secs_f64());
-    let results = server.api.results(id);
-    assert!(server.terminate().success());
-    (results, elapsed)
-}
-
 #[test]
 fn chaos_twenty_kills_fail_no_point_and_change_no_result() {
     let _serial = serial();
     let sweep = chaos_sweep(lattice_steps_per_second(1));
-    let (reference, undisturbed) = undisturbed_results(&sweep);
+    let (reference, undisturbed) = undisturbed_run(config, &sweep, WORKERS, None, 600);
 
     let dir = tempfile::tempdir().unwrap();
     let config = config(dir.path());

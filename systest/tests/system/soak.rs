@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use serde_json::Value;
-use yieldsweep_systest::service::{write_worker_token, Server, ServerConfig, Table, Workers};
+use yieldsweep_systest::service::{undisturbed_run, write_worker_token, Server, ServerConfig, Workers};
 use yieldsweep_systest::{free_port, serial};
 
 use crate::one_site_sweep;
@@ -39,25 +39,6 @@ fn config(dir: &Path) -> ServerConfig {
     }
 }
 
-/// The same sweep with nothing disturbing it, and how long it took.
-fn undisturbed_results() -> (Table, Duration) {
-    let dir = tempfile::tempdir().unwrap();
-    let server = Server::start(&config(dir.path()));
-    let token = write_worker_token(dir.path());
-    let mut workers = Workers::new(&server.api.url, &token, &dir.path().join("workers.log")).with_batch(BATCH);
-    for _ in 0..WORKERS {
-        workers.spawn();
-    }
-    let started = Instant::now();
-    let sweep = server.api.submit(&soak_sweep());
-    server.api.wait_done(sweep, 240);
-    let elapsed = started.elapsed();
-    eprintln!("soak: undisturbed run of {POINTS} points in {:.1} s", elapsed.as_secs_f64());
-    let results = server.api.results(sweep);
-    assert!(server.terminate().success());
-    (results, elapsed)
-}
-
 /// How long one worker's batch took in the undisturbed run. Kills are spaced by this, not by a
 /// fixed time: on a loaded machine (CI measured 70 s for the undisturbed run, three times an idle
 /// one) a kill every couple of seconds left no batch time to finish and the soak starved.
@@ -79,7 +60,7 @@ pub(crate) fn accepted_results(log: &Path) -> BTreeMap<i64, usize> {
 #[test]
 fn soak_killed_workers_and_a_restarted_server_change_no_result() {
     let _serial = serial();
-    let (reference, undisturbed) = undisturbed_results();
+    let (reference, undisturbed) = undisturbed_run(config, &soak_sweep(), WORKERS, Some(BATCH), 240);
     let batch = batch_time(undisturbed);
     // Each worker is killed about every 2 batches on average: most batches finish, some are hit.
     let between_kills = batch.max(Duration::from_millis(700));
