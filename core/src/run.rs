@@ -9,7 +9,7 @@ use crate::outcome::{Outcome, SceneResult};
 use crate::real::{Precision, Real};
 use crate::scenes;
 use crate::snapshot::{self, Reader, SnapshotError};
-use crate::spec::{NormalizedSpec, Point, PointRun, PointSpec};
+use crate::spec::{AsPoint, NormalizedSpec, Point, PointRun, PointSpec};
 use crate::SOLVER_VERSION;
 
 pub mod batch;
@@ -39,22 +39,21 @@ macro_rules! in_precision {
     };
 }
 
-/// A point's spec with every default filled in, and the validated point.
-pub(crate) fn prepare(spec: &PointSpec) -> Result<(NormalizedSpec, Point), RunError> {
-    let normalized = spec.normalized()?;
-    let point = normalized.validate()?;
-    Ok((normalized, point))
+/// A point's spec with every default filled in, and the validated point (a spec as written is
+/// normalized and validated here; a [`crate::spec::NormalizedPoint`] is taken as it is).
+pub(crate) fn prepare(spec: &(impl AsPoint + ?Sized)) -> Result<(NormalizedSpec, Point), RunError> {
+    Ok(spec.as_point()?.into_owned().into_parts())
 }
 
 /// Validates and runs a point, on one thread.
-pub fn run_point(spec: &PointSpec, observer: &mut dyn Observer) -> Result<Outcome, RunError> {
+pub fn run_point(spec: &(impl AsPoint + ?Sized), observer: &mut dyn Observer) -> Result<Outcome, RunError> {
     run_point_with(spec, observer, Parallelism::Serial)
 }
 
 /// Validates and runs a point; a lattice point spreads each step over `parallelism` threads
 /// (same bits for any count, so the thread count is not part of the point).
 pub fn run_point_with(
-    spec: &PointSpec,
+    spec: &(impl AsPoint + ?Sized),
     observer: &mut dyn Observer,
     parallelism: Parallelism,
 ) -> Result<Outcome, RunError> {
@@ -66,7 +65,7 @@ pub fn run_point_with(
 /// would have had without the interruption, bit for bit. A snapshot of another point, another
 /// solver version or damaged bytes is refused, naming which.
 pub fn run_point_from(
-    spec: &PointSpec,
+    spec: &(impl AsPoint + ?Sized),
     observer: &mut dyn Observer,
     parallelism: Parallelism,
     snapshot: Option<&[u8]>,
@@ -79,7 +78,7 @@ pub fn run_point_from(
 /// names (needed whenever it names one and does not resume from a snapshot). An end state of
 /// another point, or one given to a point that names none, is refused.
 pub fn run_point_continuing(
-    spec: &PointSpec,
+    spec: &(impl AsPoint + ?Sized),
     observer: &mut dyn Observer,
     parallelism: Parallelism,
     snapshot: Option<&[u8]>,
@@ -97,15 +96,15 @@ pub fn run_point_continuing(
 /// `spec` from its start would have, bit for bit. `start` as for [`run_point_continuing`] (the
 /// end state a chained point started from). A final snapshot of another point is refused.
 pub fn run_point_extending(
-    spec: &PointSpec,
+    spec: &(impl AsPoint + ?Sized),
     observer: &mut dyn Observer,
     parallelism: Parallelism,
-    old: &PointSpec,
+    old: &(impl AsPoint + ?Sized),
     final_snapshot: &[u8],
     start: Option<&[u8]>,
 ) -> Result<Outcome, RunError> {
     let (normalized, point) = prepare(spec)?;
-    let old = old.normalized()?;
+    let old = old.as_point()?;
     old.check_extension(&normalized)?;
     let identity = snapshot::identity_of(&normalized);
     let sealed = snapshot::final_identity(&snapshot::identity_of(&old));

@@ -4,9 +4,9 @@
 //! point is `base` ⊕ one combination of the axes ⊕ a seed ⊕ the scene. With `continue_along`
 //! naming an axis, the points along it run as chains, one per combination of the other axes and
 //! seed: each starts from the end state of the one before (`start_from`), in the axis's order,
-//! except `gd`, which runs from the fastest rate down. Every point is parsed into a
-//! [`PointSpec`], normalized once and validated by the core, so the server holds no parameter
-//! ranges of its own; an error names the path of the offending input (`base.alpha`,
+//! except `gd`, which runs from the fastest rate down. Every point is parsed once by the core
+//! into a [`NormalizedPoint`] (normalized and validated), which the plan, the cost and the store
+//! take as it is, so the server holds no parameter ranges of its own; an error names the path of the offending input (`base.alpha`,
 //! `axes.gd[2]`, `axes.gd.logspace`, `seeds`, `scene`).
 
 use std::collections::BTreeMap;
@@ -16,7 +16,7 @@ use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 use serde_json::{Map, Value};
 use yieldsweep_core::params::ParamError;
-use yieldsweep_core::spec::{NormalizedSpec, PointSpec, SceneKind};
+use yieldsweep_core::spec::{NormalizedPoint, PointSpec, SceneKind};
 
 /// A sweep spec as submitted. Each point field keeps its JSON name (`B`, `L`) in the paths of
 /// errors.
@@ -180,8 +180,8 @@ impl SpecError {
 /// One point of a sweep, ready to store.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannedPoint {
-    /// The normalized spec (every default filled in).
-    pub spec: NormalizedSpec,
+    /// The normalized spec (every default filled in) and the point it validates into.
+    pub spec: NormalizedPoint,
     /// Canonical JSON of `spec`: sorted keys, no whitespace.
     pub canonical: String,
     /// sha256 of the canonical JSON and the solver version, hex.
@@ -342,8 +342,8 @@ fn seeds(seeds: &Seeds, max_points: usize) -> Result<Vec<u64>, SpecError> {
     }
 }
 
-/// A normalized spec, ready to store.
-pub fn plan(spec: NormalizedSpec) -> PlannedPoint {
+/// A normalized, validated point, ready to store.
+pub fn plan(spec: NormalizedPoint) -> PlannedPoint {
     let (canonical, key) = yieldsweep_protocol::key::of(&spec);
     let seed = spec.seed.unwrap_or_default();
     PlannedPoint { spec, canonical, key, seed, after: None }
@@ -444,8 +444,7 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
                 let where_ = |e: ParamError| locate(e, &axes, &index, seeds.is_some());
                 let point: PointSpec = serde_json::from_value(Value::Object(obj))
                     .map_err(|e| SpecError::new("base", e.to_string()).allowed("point fields (see GET /api/schema)"))?;
-                let normalized = point.normalized().map_err(where_)?;
-                normalized.validate().map_err(where_)?;
+                let normalized = point.point().map_err(where_)?;
                 if chain.is_some() && before.is_none() {
                     // The chain's first point must be able to hand on its end state.
                     let (scene, model) = (normalized.scene.unwrap_or_default(), normalized.model.expect("normalized"));
@@ -631,7 +630,7 @@ mod key_fixture {
                 expand(&spec, 100_000).unwrap().points
             } else {
                 let point: PointSpec = serde_json::from_value(spec).unwrap();
-                vec![plan(point.normalized().unwrap())]
+                vec![plan(point.point().unwrap())]
             };
             let rows = points.iter().map(|p| serde_json::json!({ "canonical": p.canonical, "key": p.key }));
             let name = path.strip_prefix(Path::new(env!("CARGO_MANIFEST_DIR")).join("..")).unwrap();

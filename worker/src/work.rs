@@ -38,7 +38,7 @@ use yieldsweep_core::observe::{Checkpoint, Observer, Progress, SeriesRow};
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::run::batch::{run_batch, Job, Source};
 use yieldsweep_core::run::RunError;
-use yieldsweep_core::spec::ModelKind;
+use yieldsweep_core::spec::{ModelKind, NormalizedPoint};
 use yieldsweep_core::SOLVER_VERSION;
 use yieldsweep_protocol::{
     FailureReport, Heartbeat, Lease, LeaseQuery, LeaseReply, LeaseRequest, Release, ResultReport, SnapshotQuery,
@@ -352,8 +352,9 @@ pub fn work(args: &WorkArgs) -> Result<()> {
     while !stop.load(Ordering::Relaxed) {
         match client.post("/api/worker/lease", &request) {
             Ok(Reply::Ok(Some(v))) => {
-                let mut leases = serde_json::from_value::<LeaseReply>(v).context("reading leases")?.into_leases();
-                let lone = leases.len() == 1 && leases[0].spec.model != Some(ModelKind::OneSite);
+                let leases = serde_json::from_value::<LeaseReply>(v).context("reading leases")?.into_leases();
+                let mut leases = parsed(&client, leases);
+                let lone = leases.len() == 1 && leases[0].point.model != Some(ModelKind::OneSite);
                 if batch == 1 || lone {
                     for lease in leases.drain(..) {
                         let every = Duration::from_secs_f64(60.0 * args.checkpoint_minutes);
@@ -387,9 +388,32 @@ pub fn work(args: &WorkArgs) -> Result<()> {
     Ok(())
 }
 
+/// A lease with its point, and the point it extends, parsed once: what the worker runs.
+struct Leased {
+    lease: Lease,
+    point: NormalizedPoint,
+    extends: Option<NormalizedPoint>,
+}
+
+/// `leases` with their points parsed, here at the edge, as normalized points of this worker's
+/// solver version (the only ones it asks for). A lease whose spec does not read back as one
+/// fails for good at once: any worker of this version would read it the same way.
+fn parsed(client: &Client, leases: Vec<Lease>) -> Vec<Leased> {
+    let mut out = Vec::with_capacity(leases.len());
+    for lease in leases {
+        let read = |spec: &yieldsweep_core::spec::PointSpec| NormalizedPoint::from_normalized(spec.clone());
+        match (read(&lease.spec), lease.extends.as_ref().map(|e| read(&e.spec)).transpose()) {
+            (Ok(point), Ok(extends)) => out.push(Leased { lease, point, extends }),
+            (Err(e), _) | (_, Err(e)) => fail(client, &lease, &format!("the lease's spec: {e}"), false),
+        }
+    }
+    out
+}
+
 /// A point being run, as the heartbeat loop sees it.
 struct Running {
     lease: Lease,
+    point: NormalizedPoint,
     /// When the worker got the lease: the result's wall time counts from here.
     leased: Instant,
     shared: Arc<Mutex<Shared>>,
@@ -410,7 +434,11 @@ struct Running {
 impl Running {
     /// A point leased at `leased` and its observer; `snapshots` (their interval, and the
     /// worker's stop flag) for a point run alone.
-    fn new(lease: Lease, leased: Instant, snapshots: Option<(Duration, &Arc<AtomicBool>)>) -> (Self, LeaseObserver) {
+    fn new(
+        Leased { lease, point, .. }: Leased,
+        leased: Instant,
+        snapshots: Option<(Duration, &Arc<AtomicBool>)>,
+    ) -> (Self, LeaseObserver) {
         let shared = Arc::new(Mutex::new(Shared::default()));
         let halt = Arc::new(AtomicBool::new(false));
         let snapshot = Arc::new(Mutex::new(None));
@@ -434,7 +462,9 @@ impl Running {
             end_state: end_state.clone(),
             final_snapshot: final_snapshot.clone(),
         };
-        (Self { lease, leased, shared, halt, lost: false, snapshot, final_state, end_state, final_snapshot }, observer)
+        let running =
+            Self { lease, point, leased, shared, halt, lost: false, snapshot, final_state, end_state, final_snapshot };
+        (running, observer)
     }
 
     /// Uploads the final state as an `.npz` archive, if the lease asks to keep it and the run
@@ -563,12 +593,13 @@ impl Running {
 /// abandonment (lease lost).
 fn run_leased(
     client: &Client,
-    lease: Lease,
+    leased_point: Leased,
     parallelism: Parallelism,
     stop: &Arc<AtomicBool>,
     checkpoint_every: Duration,
 ) -> Result<()> {
     let leased = Instant::now();
+    let lease = &leased_point.lease;
     let resume = lease.snapshot.as_ref().and_then(|kept| match client.get_snapshot(&kept.url, &lease.lease_id) {
         Ok(bytes) => {
             eprintln!("worker: point {}: resuming from its snapshot at step {}", lease.point_id, kept.info.steps);
@@ -593,23 +624,27 @@ fn run_leased(
             }
             Err(e) => {
                 let reason = format!("no end state of point {} to start from: {e:#}", from.after_point);
-                return fail_to_retry(client, &lease, &reason);
+                fail(client, lease, &reason, true);
+                return Ok(());
             }
         },
     };
-    let extended = match (&lease.extends, &resume) {
-        (Some(old), None) => match client.get_snapshot(&old.url, &lease.lease_id) {
+    let extended = match (&lease.extends, &leased_point.extends, &resume) {
+        (Some(from), Some(old), None) => match client.get_snapshot(&from.url, &lease.lease_id) {
             Ok(bytes) => {
                 eprintln!("worker: point {}: going on from the final snapshot of the point it extends", lease.point_id);
-                Some((old.spec.clone(), bytes))
+                Some((old.clone(), bytes))
             }
-            Err(e) => return fail_to_retry(client, &lease, &format!("no final snapshot to go on from: {e:#}")),
+            Err(e) => {
+                fail(client, lease, &format!("no final snapshot to go on from: {e:#}"), true);
+                return Ok(());
+            }
         },
         _ => None,
     };
-    let (mut running, mut observer) = Running::new(lease, leased, Some((checkpoint_every, stop)));
+    let (mut running, mut observer) = Running::new(leased_point, leased, Some((checkpoint_every, stop)));
     let solver = {
-        let spec = running.lease.spec.clone();
+        let spec = running.point.clone();
         thread::spawn(move || {
             use yieldsweep_core::run::{run_point_continuing, run_point_extending};
             let start = start.as_deref();
@@ -651,17 +686,17 @@ fn run_leased(
     Ok(())
 }
 
-/// Reports that a leased point cannot start now (what it starts from could not be downloaded),
-/// as a failure another attempt may not have (the server restarting).
-fn fail_to_retry(client: &Client, lease: &Lease, reason: &str) -> Result<()> {
+/// Reports that a leased point cannot start: with `retry`, for a cause another attempt may not
+/// have (what it starts from could not be downloaded, the server restarting); without, for its
+/// spec itself.
+fn fail(client: &Client, lease: &Lease, reason: &str, retry: bool) {
     eprintln!("worker: point {}: {reason}", lease.point_id);
-    let body = FailureReport { lease_id: lease.lease_id.clone(), reason: reason.to_string(), retry: true };
+    let body = FailureReport { lease_id: lease.lease_id.clone(), reason: reason.to_string(), retry };
     let patience = Duration::from_millis(lease.heartbeat_ms * 3);
     let path = format!("/api/worker/points/{}/failure", lease.point_id);
     if let Err(e) = client.post_patiently(&path, &body, patience) {
         eprintln!("worker: point {}: failure not delivered: {e:#}", lease.point_id);
     }
-    Ok(())
 }
 
 /// A batch's points come from the heartbeat loop over a channel, and go back over another.
@@ -689,7 +724,7 @@ impl Source<'static> for LeaseSource {
 /// Each point heartbeats and reports on its own lease, as in [`run_leased`].
 fn run_batched(
     client: &Client,
-    leases: Vec<Lease>,
+    leases: Vec<Leased>,
     lanes: usize,
     refill: &LeaseRequest,
     poll: Duration,
@@ -704,14 +739,14 @@ fn run_batched(
     });
     let mut feed = Some(jobs_tx);
     let mut running: HashMap<i64, Running> = HashMap::new();
-    let add = |running: &mut HashMap<i64, Running>, feed: &mpsc::Sender<Job<'static, i64>>, lease: Lease| {
-        let (r, observer) = Running::new(lease, Instant::now(), None);
-        let job = Job { key: r.lease.point_id, spec: r.lease.spec.clone(), observer: Box::new(observer) };
+    let add = |running: &mut HashMap<i64, Running>, feed: &mpsc::Sender<Job<'static, i64>>, leased: Leased| {
+        let (r, observer) = Running::new(leased, Instant::now(), None);
+        let job = Job { key: r.lease.point_id, point: r.point.clone(), observer: Box::new(observer) };
         running.insert(r.lease.point_id, r);
         // The batch thread outlives the feed.
         let _ = feed.send(job);
     };
-    let every = Duration::from_millis(leases.iter().map(|l| l.heartbeat_ms).min().unwrap_or(1000).max(50));
+    let every = Duration::from_millis(leases.iter().map(|l| l.lease.heartbeat_ms).min().unwrap_or(1000).max(50));
     if let Some(feed) = &feed {
         for lease in leases {
             add(&mut running, feed, lease);
@@ -766,7 +801,7 @@ fn run_batched(
                 feed = None;
             }
             if let Some(f) = &feed {
-                for lease in more {
+                for lease in parsed(client, more) {
                     add(&mut running, f, lease);
                 }
             }

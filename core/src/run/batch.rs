@@ -24,11 +24,11 @@ use crate::one_site::batch::OneSiteBatch;
 use crate::one_site::{self, Lane, LaneState, OneSite, OneSiteParams};
 use crate::outcome::Outcome;
 use crate::params::Drive;
-use crate::run::{finish, prepare, run_prepared};
+use crate::run::{finish, run_prepared};
 use crate::scenes::runner::{Dynamics, Resume, RunError, Sample};
 use crate::scenes::{self, FieldView, Fields};
 use crate::snapshot::{Reader, SnapshotError, Writer};
-use crate::spec::{PointRun, PointSpec};
+use crate::spec::{NormalizedPoint, PointRun, PointSpec};
 
 /// Steps the batch takes between hand-overs to the lanes' scenes.
 pub const CHUNK: usize = 256;
@@ -37,13 +37,14 @@ pub const CHUNK: usize = 256;
 pub struct Job<'a, K> {
     /// The caller's name for the point, handed back with its result.
     pub key: K,
-    pub spec: PointSpec,
+    /// The point, parsed already: a batch does not normalize or validate.
+    pub point: NormalizedPoint,
     pub observer: Box<dyn Observer + 'a>,
 }
 
 impl<K: std::fmt::Debug> std::fmt::Debug for Job<'_, K> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Job").field("key", &self.key).field("spec", &self.spec).finish_non_exhaustive()
+        f.debug_struct("Job").field("key", &self.key).field("point", &self.point).finish_non_exhaustive()
     }
 }
 
@@ -173,14 +174,8 @@ pub fn run_batch<'a, S: Source<'a>>(lanes: NonZeroUsize, parallelism: Parallelis
                     ended = batch.is_empty();
                     break;
                 };
-                let Job { key, spec, mut observer } = job;
-                let (normalized, point) = match prepare(&spec) {
-                    Ok(p) => p,
-                    Err(e) => {
-                        source.done(key, Err(e));
-                        continue;
-                    }
-                };
+                let Job { key, point, mut observer } = job;
+                let (normalized, point) = point.into_parts();
                 let PointRun::OneSite { params, protocol } = point.run.clone() else {
                     let identity = crate::snapshot::identity_of(&normalized);
                     let resume = Resume { identity: &identity, from: None, opened_as: None };
@@ -255,11 +250,19 @@ impl std::fmt::Debug for ListSource<'_> {
 }
 
 impl<'a> ListSource<'a> {
-    /// The points of `specs`, each with `observer()`.
+    /// The points of `specs`, each with `observer()`; a spec that does not validate has its
+    /// error as its result at once.
     pub fn new(specs: &[PointSpec], mut observer: impl FnMut() -> Box<dyn Observer + 'a>) -> Self {
-        let jobs: Vec<Job<'a, usize>> =
-            specs.iter().enumerate().map(|(key, spec)| Job { key, spec: spec.clone(), observer: observer() }).collect();
-        Self { results: vec![None; jobs.len()], jobs: jobs.into_iter() }
+        let mut results = vec![None; specs.len()];
+        let mut jobs = Vec::with_capacity(specs.len());
+        for (key, spec) in specs.iter().enumerate() {
+            let observer = observer();
+            match spec.point() {
+                Ok(point) => jobs.push(Job { key, point, observer }),
+                Err(e) => results[key] = Some(Err(e.into())),
+            }
+        }
+        Self { results, jobs: jobs.into_iter() }
     }
 }
 

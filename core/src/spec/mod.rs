@@ -11,6 +11,7 @@
 //! | [`normalize`] | defaults filled in, fields that do not apply refused: [`NormalizedSpec`] |
 //! | [`validate`] | a normalized spec into a typed [`Point`] |
 //! | [`point`] | what a validated point runs and costs |
+//! | [`parsed`] | a [`NormalizedPoint`]: the normalized spec and its point, parsed once |
 //! | [`target`] | target errors as written and as run |
 //! | [`extend`] | which spec extends a done point |
 
@@ -18,6 +19,7 @@ pub mod extend;
 pub mod fields;
 pub mod kinds;
 pub mod normalize;
+pub mod parsed;
 pub mod point;
 pub mod target;
 pub mod validate;
@@ -30,5 +32,6 @@ pub use fields::{
 };
 pub use kinds::{Control, Critical, MapKind, ModelKind, SceneKind};
 pub use normalize::{can_chain, chains, NormalizedSpec, CHAINED_FIRST_RUN, CHAINED_LONG_LIVED_ALPHA};
+pub use parsed::{AsPoint, NormalizedPoint};
 pub use point::{AnnealProtocol, Point, PointRun, Protocol, Span};
 pub use target::{Target, TargetValue, Tolerance};

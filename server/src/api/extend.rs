@@ -72,12 +72,10 @@ async fn extend(
         extended[k] = v;
     }
     let invalid = |e: yieldsweep_core::params::ParamError| SpecError::query(&e.field, e.reason.clone(), &e.reason);
-    let old: PointSpec = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
-    let old = old.normalized().map_err(|e| anyhow::anyhow!("the stored spec does not normalise: {e}"))?;
+    let old = points::stored_point(&spec)?;
     let new: PointSpec =
         serde_json::from_value(extended).map_err(|e| SpecError::query("target", e.to_string(), &allowed()))?;
-    let new = new.normalized().map_err(invalid)?;
-    new.validate().map_err(invalid)?;
+    let new = new.point().map_err(invalid)?;
     old.check_extension(&new).map_err(invalid)?;
     let planned = plan(new);
     let now = now_ms();

@@ -53,14 +53,14 @@ async fn plan_only(state: &AppState, sweep: &crate::expand::Sweep) -> Result<Val
     let mut new = Vec::new();
     let mut points = Vec::with_capacity(sweep.points.len());
     for p in &sweep.points {
-        let point = p.spec.validate().map_err(|e| anyhow::anyhow!("a planned point fails validation: {e}"))?;
+        let point = p.spec.point();
         let (at_most, at_least) = (point.site_steps(), point.least_site_steps());
         (most, least) = (most + at_most, least + at_least);
         let stored = points::by_key(&mut *state.db.read.acquire().await?, &p.key).await?.map(|(_, s)| s);
         match stored {
             Some(PointStatus::Done) => reused += 1,
             Some(PointStatus::Queued | PointStatus::Leased) => shared += 1,
-            None | Some(PointStatus::Failed | PointStatus::Cancelled) => new.push((PointCost::of(&point), 1.0)),
+            None | Some(PointStatus::Failed | PointStatus::Cancelled) => new.push((PointCost::of(point), 1.0)),
         }
         points.push(json!({
             "spec": p.spec, "key": p.key, "seed": p.seed, "after": p.after, "stored": stored,

@@ -12,7 +12,7 @@ use std::collections::HashMap;
 
 use serde::Serialize;
 use sqlx::SqlitePool;
-use yieldsweep_core::spec::{Point, PointSpec, Precision};
+use yieldsweep_core::spec::{Point, Precision};
 
 use crate::store::status::PointStatus;
 
@@ -69,9 +69,9 @@ impl PointCost {
         PointCost { kind: Kind::of(point), least: point.least_site_steps(), most: point.site_steps() }
     }
 
-    /// Of a stored (normalized) spec; `None` for one that no longer validates.
+    /// Of a stored (normalized) spec; `None` for one that no longer reads back.
     fn of_stored(spec_json: &str) -> Option<(Point, PointCost)> {
-        let point = serde_json::from_str::<PointSpec>(spec_json).ok()?.normalized().ok()?.validate().ok()?;
+        let (_, point) = crate::store::points::stored_point(spec_json).ok()?.into_parts();
         let cost = PointCost::of(&point);
         Some((point, cost))
     }

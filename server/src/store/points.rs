@@ -11,6 +11,7 @@
 
 use serde::Serialize;
 use sqlx::{Sqlite, SqliteConnection, SqlitePool, Transaction};
+use yieldsweep_core::spec::{NormalizedPoint, PointSpec};
 use yieldsweep_core::SOLVER_VERSION;
 
 use crate::db::now_ms;
@@ -125,6 +126,15 @@ pub async fn insert(conn: &mut SqliteConnection, p: &PlannedPoint, now: i64, lin
     .fetch_one(conn)
     .await?;
     Ok(id)
+}
+
+/// A stored point of this solver version (`points.spec_json`, its normalized spec) as the typed
+/// point it was stored as: the one place a stored spec is read back for a run, a snapshot's
+/// identity, an extension or a cost. A spec that does not read back (of another solver version,
+/// whose normalization may differ) is an error naming why.
+pub fn stored_point(spec_json: &str) -> anyhow::Result<NormalizedPoint> {
+    let spec: PointSpec = serde_json::from_str(spec_json)?;
+    NormalizedPoint::from_normalized(spec).map_err(|e| anyhow::anyhow!("the stored spec does not read back: {e}"))
 }
 
 /// The point stored under `key`, and its status.

@@ -14,7 +14,6 @@ use axum::extract::{Path, Query, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use yieldsweep_core::spec::PointSpec;
 use yieldsweep_protocol::{LeaseQuery, SnapshotKept, SnapshotQuery};
 
 use crate::db::now_ms;
@@ -39,9 +38,7 @@ const OWN: &str = "a snapshot of this point by this solver version";
 
 /// The identity the solver seals a point's snapshots with.
 fn identity(spec_json: &str) -> Result<String, ApiError> {
-    let spec: PointSpec = serde_json::from_str(spec_json).map_err(anyhow::Error::from)?;
-    let normalized = spec.normalized().map_err(|e| anyhow::anyhow!("the stored spec does not normalise: {e}"))?;
-    Ok(yieldsweep_core::snapshot::identity_of(&normalized))
+    Ok(yieldsweep_core::snapshot::identity_of(points::stored_point(spec_json)?.spec()))
 }
 
 #[utoipa::path(put, path = "/api/worker/points/{id}/snapshot", tag = "worker",
