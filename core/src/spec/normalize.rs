@@ -5,7 +5,7 @@
 use crate::params::{lattice_dt_bound, one_site_dt_bound, ParamError};
 use crate::potential::PotentialKind;
 use crate::preset::Preset;
-use crate::spec::fields::{defaults, PointSpec, FIELDS};
+use crate::spec::fields::{defaults, Field, PointSpec, FIELDS};
 use crate::spec::kinds::{Control, Critical, MapKind, ModelKind, SceneKind};
 
 /// A point spec with every default filled in and every field that does not apply refused: made
@@ -95,30 +95,49 @@ fn check_start_from(scene: SceneKind, model: ModelKind, from: &str) -> Result<()
     Ok(())
 }
 
-fn refuse_field<T>(field: &str, value: &Option<T>, why: &str) -> Result<(), ParamError> {
-    match value {
-        Some(_) => Err(ParamError::new(field, format!("not a parameter of {why}; remove it"))),
-        None => Ok(()),
-    }
-}
+/// The fields of the annealed sample's protocol, refused in every other scene.
+const ANNEALED_FIELDS: [&str; 6] =
+    ["prep_strain", "anneal_time", "anneal_diffusion", "load_strain", "map_window", "anneal_uniform"];
 
 impl PointSpec {
     /// The spec with every default filled in; fields that do not apply are refused. Validation of
     /// values is not implied (call [`NormalizedSpec::validate`]).
+    ///
+    /// In order: the scene's model and control, the fields of other scenes refused, then the
+    /// defaults every point shares, the drive's, and the model's (one-site or lattice), each
+    /// refusing what its model or control does not use.
     pub fn normalized(&self) -> Result<NormalizedSpec, ParamError> {
-        use defaults::*;
-        // Values are checked by `validate`; here a missing one only needs a stand-in.
-        let get_f = |v: Option<f64>| v.unwrap_or(0.0);
         let scene = self.scene.unwrap_or_default();
-        let model = match (scene.model(), self.model) {
-            (Some(m), None) => m,
+        let model = self.model_of(scene)?;
+        let control = self.control_of(scene)?;
+        if scene == SceneKind::LocalFriction && self.critical.unwrap_or_default() == Critical::QuasiStatic {
+            return self.normalized_quasi_static();
+        }
+        self.refuse_other_scenes(scene, model)?;
+        let mut s = self.with_shared_defaults(scene, model, control);
+        let preset = s.preset.expect("filled above");
+        self.fill_drive(&mut s, scene, control)?;
+        match model {
+            ModelKind::OneSite => self.fill_one_site(&mut s, scene, control, preset)?,
+            ModelKind::Lattice => self.fill_lattice(&mut s, scene, control, preset)?,
+        }
+        Ok(NormalizedSpec(s))
+    }
+
+    /// The model `scene` runs, or the point's own where the scene leaves it open.
+    fn model_of(&self, scene: SceneKind) -> Result<ModelKind, ParamError> {
+        match (scene.model(), self.model) {
+            (Some(m), None) => Ok(m),
             (Some(m), Some(given)) if m != given => {
-                let name = if m == ModelKind::Lattice { "lattice" } else { "one_site" };
-                return Err(ParamError::new("model", format!("scene {} runs model {name} only", scene.name())));
+                Err(ParamError::new("model", format!("scene {} runs model {} only", scene.name(), m.name())))
             }
-            (_, Some(given)) => given,
-            (None, None) => return Err(ParamError::new("model", "required: one of \"one_site\", \"lattice\"")),
-        };
+            (_, Some(given)) => Ok(given),
+            (None, None) => Err(ParamError::new("model", "required: one of \"one_site\", \"lattice\"")),
+        }
+    }
+
+    /// The control: stress control is for `steady_state` only.
+    fn control_of(&self, scene: SceneKind) -> Result<Control, ParamError> {
         let control = self.control.unwrap_or_default();
         if control == Control::Stress && scene != SceneKind::SteadyState {
             return Err(ParamError::new(
@@ -126,211 +145,278 @@ impl PointSpec {
                 format!("scene {} is strain-controlled; use steady_state for stress control", scene.name()),
             ));
         }
+        Ok(control)
+    }
+
+    /// The first of `names` (fields of [`FIELDS`]) the spec gives, refused as not a parameter
+    /// of `why`.
+    fn refuse_given(&self, names: &[&str], why: &str) -> Result<(), ParamError> {
+        let given = |name: &&&str| (Field::named(name).expect("a field of FIELDS").given)(self);
+        match names.iter().find(given) {
+            Some(name) => Err(ParamError::new(*name, format!("not a parameter of {why}; remove it"))),
+            None => Ok(()),
+        }
+    }
+
+    /// Refuses the fields that belong to another scene (local friction's `critical`, slip's
+    /// `windows`, the annealed sample's protocol) and a `start_from` where the scene does not
+    /// chain.
+    fn refuse_other_scenes(&self, scene: SceneKind, model: ModelKind) -> Result<(), ParamError> {
         let of_scene = format!("scene {}", scene.name());
         if scene != SceneKind::LocalFriction {
-            refuse_field("critical", &self.critical, &of_scene)?;
-        } else if self.critical.unwrap_or_default() == Critical::QuasiStatic {
-            return self.normalized_quasi_static();
+            self.refuse_given(&["critical"], &of_scene)?;
         }
         if scene != SceneKind::SlipOrientation {
-            refuse_field("windows", &self.windows, &of_scene)?;
+            self.refuse_given(&["windows"], &of_scene)?;
         }
         if let Some(from) = &self.start_from {
             check_start_from(scene, model, from)?;
         }
         if scene != SceneKind::Annealed {
-            for (name, v) in [
-                ("prep_strain", self.prep_strain),
-                ("anneal_time", self.anneal_time),
-                ("anneal_diffusion", self.anneal_diffusion),
-                ("load_strain", self.load_strain),
-                ("map_window", self.map_window),
-            ] {
-                refuse_field(name, &v, &of_scene)?;
-            }
-            refuse_field("anneal_uniform", &self.anneal_uniform, &of_scene)?;
+            self.refuse_given(&ANNEALED_FIELDS, &of_scene)?;
         }
+        Ok(())
+    }
+
+    /// The spec with what every point shares filled in: scene, model, control, seed, alpha, p,
+    /// preset, and the preset's integrator and series rows.
+    fn with_shared_defaults(&self, scene: SceneKind, model: ModelKind, control: Control) -> PointSpec {
         let mut s = self.clone();
         s.scene = Some(scene);
         s.model = Some(model);
         s.control = Some(control);
-        s.seed.get_or_insert(SEED);
+        s.seed.get_or_insert(defaults::SEED);
         s.alpha.get_or_insert(0.0);
         s.p.get_or_insert(0.0);
         let preset = *s.preset.get_or_insert_with(Preset::default);
-        let (factor, transient) = (preset.window_factor(), preset.transient_factor());
         s.integrator.get_or_insert(preset.integrator());
-        s.series_points.get_or_insert(SERIES_POINTS);
+        s.series_points.get_or_insert(defaults::SERIES_POINTS);
+        s
+    }
+
+    /// The drive: under strain control the scene's rate (and no imposed stress or time spans),
+    /// under stress control the required `sigma` (and no rate or strain spans).
+    fn fill_drive(&self, s: &mut PointSpec, scene: SceneKind, control: Control) -> Result<(), ParamError> {
+        use defaults::*;
         match control {
             Control::Strain => {
-                refuse_field("sigma", &self.sigma, "strain control (set \"control\": \"stress\" to impose sigma)")?;
-                refuse_field("transient_time", &self.transient_time, "strain control (use transient_strain)")?;
-                refuse_field("window_time", &self.window_time, "strain control (use window_strain)")?;
-                let gd = match scene {
+                self.refuse_given(&["sigma"], "strain control (set \"control\": \"stress\" to impose sigma)")?;
+                self.refuse_given(&["transient_time"], "strain control (use transient_strain)")?;
+                self.refuse_given(&["window_time"], "strain control (use window_strain)")?;
+                s.gd.get_or_insert(match scene {
                     SceneKind::FailureEnvelope => ENVELOPE_GD,
                     SceneKind::LocalFriction => LOCAL_FRICTION_GD,
                     SceneKind::Annealed => ANNEAL_GD,
                     _ => GD,
-                };
-                s.gd.get_or_insert(gd);
+                });
             }
             Control::Stress => {
-                refuse_field("gd", &self.gd, "stress control (set \"control\": \"strain\" to impose gd)")?;
-                refuse_field("transient_strain", &self.transient_strain, "stress control (use transient_time)")?;
-                refuse_field("window_strain", &self.window_strain, "stress control (use window_time)")?;
+                self.refuse_given(&["gd"], "stress control (set \"control\": \"strain\" to impose gd)")?;
+                self.refuse_given(&["transient_strain"], "stress control (use transient_time)")?;
+                self.refuse_given(&["window_strain"], "stress control (use window_time)")?;
                 if self.sigma.is_none() {
                     return Err(ParamError::new("sigma", "required under stress control"));
                 }
             }
         }
-        match model {
-            ModelKind::OneSite => {
-                refuse_field("L", &self.l, "model one_site")?;
-                refuse_field("maps", &self.maps, "model one_site")?;
-                refuse_field("precision", &self.precision, "model one_site (it computes in f64)")?;
-                let fixed = "model one_site (its spans are fixed: transient_strain and window_strain)";
-                refuse_field("replicas", &self.replicas, fixed)?;
-                refuse_field("max_strain", &self.max_strain, fixed)?;
-                refuse_field("max_time", &self.max_time, fixed)?;
-                refuse_field("min_strain", &self.min_strain, fixed)?;
-                refuse_field("min_time", &self.min_time, fixed)?;
-                refuse_field("target", &self.target, fixed)?;
-                if control == Control::Stress {
-                    s.transient_time.get_or_insert(transient * TRANSIENT_TIME);
-                    s.window_time.get_or_insert(factor * WINDOW_TIME);
-                }
-                let (b, potential) = if scene == SceneKind::LocalFriction {
-                    if self.potential.is_some_and(|p| p != PotentialKind::Stochastic) {
-                        return Err(ParamError::new(
-                            "potential",
-                            "scene local_friction uses the stochastic potential only",
-                        ));
-                    }
-                    // The lattice's B, so that phi0 describes one element of the lattice.
-                    (B_LATTICE, PotentialKind::Stochastic)
-                } else {
-                    (B_ONE_SITE, PotentialKind::Smooth)
-                };
-                s.b.get_or_insert(b);
-                let potential = *s.potential.get_or_insert(potential);
-                if control == Control::Strain {
-                    s.k.get_or_insert(K);
-                    let (tr, win) = if scene == SceneKind::LocalFriction {
-                        (LOCAL_FRICTION_TRANSIENT_STRAIN, LOCAL_FRICTION_WINDOW_STRAIN)
-                    } else {
-                        (ONE_SITE_TRANSIENT_PERIODS * potential.period(), ONE_SITE_WINDOW_PERIODS * potential.period())
-                    };
-                    s.transient_strain.get_or_insert(transient * tr);
-                    s.window_strain.get_or_insert(factor * win);
-                } else {
-                    refuse_field("k", &self.k, "stress control (no spring)")?;
-                }
-                let bound =
-                    one_site_dt_bound(get_f(s.b), get_f(s.alpha), potential.bounds(), s.k.unwrap_or(0.0).max(0.0));
-                s.dt.get_or_insert(preset.dt_for(bound));
-            }
-            ModelKind::Lattice => {
-                refuse_field("k", &self.k, "model lattice (the lattice has no spring)")?;
-                refuse_field("potential", &self.potential, "model lattice (its basins are always stochastic)")?;
-                s.b.get_or_insert(B_LATTICE);
-                s.precision.get_or_insert(preset.precision());
-                s.l.get_or_insert(match scene {
-                    SceneKind::NonUniformYielding => NON_UNIFORM_L,
-                    SceneKind::Annealed => ANNEAL_L,
-                    SceneKind::FlowCurve | SceneKind::SlipOrientation => 64,
-                    _ => L,
-                });
-                match scene {
-                    SceneKind::SteadyState => {}
-                    SceneKind::NonUniformYielding => {}
-                    _ => refuse_field(
-                        "maps",
-                        &self.maps,
-                        &format!("{of_scene} (it returns its own maps or none; use steady_state for maps)"),
-                    )?,
-                }
-                if scene == SceneKind::NonUniformYielding {
-                    s.maps.get_or_insert_with(|| vec![MapKind::AccumulatedE2, MapKind::E1, MapKind::Activity]);
-                } else if scene == SceneKind::SteadyState {
-                    s.maps.get_or_insert_with(Vec::new);
-                }
-                if let Some(m) = &mut s.maps {
-                    m.sort();
-                    m.dedup();
-                }
-                // Scenes that measure one sample's maps and curves run one replica.
-                let single = matches!(scene, SceneKind::NonUniformYielding | SceneKind::Annealed);
-                if single && self.replicas.is_some_and(|r| r != 1) {
-                    return Err(ParamError::new(
-                        "replicas",
-                        format!("must be 1 for {of_scene} (it measures one sample's maps and curves)"),
-                    ));
-                }
-                s.replicas.get_or_insert(if single { 1 } else { preset.replicas() });
-                // A chained point starts near its steady state: its first run need only hold the
-                // transient of the change and a window.
-                let short = self.start_from.is_some() && get_f(s.alpha) < CHAINED_LONG_LIVED_ALPHA;
-                let first_run_factor = if short { CHAINED_FIRST_RUN } else { 1.0 };
-                match control {
-                    Control::Strain => {
-                        refuse_field("max_time", &self.max_time, "strain control (use max_strain)")?;
-                        refuse_field("min_time", &self.min_time, "strain control (use min_strain)")?;
-                        let (first, most) = first_run_and_budget(
-                            (self.min_strain, self.max_strain),
-                            (preset.min_strain() * first_run_factor, preset.max_strain()),
-                        );
-                        (s.min_strain, s.max_strain) = (Some(first), Some(most));
-                    }
-                    Control::Stress => {
-                        refuse_field("max_strain", &self.max_strain, "stress control (use max_time)")?;
-                        refuse_field("min_strain", &self.min_strain, "stress control (use min_time)")?;
-                        let (first, most) = first_run_and_budget(
-                            (self.min_time, self.max_time),
-                            (preset.min_time() * first_run_factor, preset.max_time()),
-                        );
-                        (s.min_time, s.max_time) = (Some(first), Some(most));
-                    }
-                }
-                let maps = s.maps.as_ref().is_some_and(|m| !m.is_empty());
-                if scene == SceneKind::Annealed {
-                    refuse_field("transient_strain", &self.transient_strain, "scene annealed (use prep_strain)")?;
-                    refuse_field("window_strain", &self.window_strain, "scene annealed (use load_strain)")?;
-                    s.anneal_time.get_or_insert(ANNEAL_TIME);
-                    s.anneal_diffusion.get_or_insert(ANNEAL_DIFFUSION);
-                    s.anneal_uniform.get_or_insert(true);
-                    s.load_strain.get_or_insert(LOAD_STRAIN);
-                    s.map_window.get_or_insert(MAP_WINDOW);
-                } else {
-                    // The transient is detected unless given. A window is fixed where it defines a
-                    // measurement: the maps' window, one slip-correlation window (the preset scales
-                    // their number); an average runs until its targets are met.
-                    let window = match scene {
-                        SceneKind::SlipOrientation => Some(SLIP_WINDOW_STRAIN),
-                        SceneKind::NonUniformYielding => Some(NON_UNIFORM_WINDOW_STRAIN),
-                        _ if maps => Some(factor * LATTICE_WINDOW_STRAIN),
-                        _ => None,
-                    };
-                    match (control, window) {
-                        (Control::Strain, Some(w)) => {
-                            s.window_strain.get_or_insert(w);
-                        }
-                        (Control::Stress, Some(_)) => {
-                            s.window_time.get_or_insert(factor * WINDOW_TIME);
-                        }
-                        _ => {}
-                    }
-                }
-                // The targets set the precision at which the steady state is judged, and an
-                // open-ended average runs until they are met.
-                let target = self.target.clone().unwrap_or_else(|| preset.targets(control));
-                s.target = Some(target.into_iter().map(|(k, v)| (k, v.normalized())).collect());
-                if scene == SceneKind::SlipOrientation {
-                    s.windows.get_or_insert(((factor * SLIP_WINDOWS as f64).round() as u32).max(1));
-                }
-                s.dt.get_or_insert(preset.dt_for(lattice_dt_bound(get_f(s.b), get_f(s.alpha))));
-            }
+        Ok(())
+    }
+
+    /// The one-site model: no lattice fields and no search (its spans are fixed), the scene's
+    /// B and potential, the spring under strain control, and a stable `dt`.
+    fn fill_one_site(
+        &self,
+        s: &mut PointSpec,
+        scene: SceneKind,
+        control: Control,
+        preset: Preset,
+    ) -> Result<(), ParamError> {
+        use defaults::*;
+        self.refuse_given(&["L", "maps"], "model one_site")?;
+        self.refuse_given(&["precision"], "model one_site (it computes in f64)")?;
+        self.refuse_given(
+            &["replicas", "max_strain", "max_time", "min_strain", "min_time", "target"],
+            "model one_site (its spans are fixed: transient_strain and window_strain)",
+        )?;
+        let (factor, transient) = (preset.window_factor(), preset.transient_factor());
+        if control == Control::Stress {
+            s.transient_time.get_or_insert(transient * TRANSIENT_TIME);
+            s.window_time.get_or_insert(factor * WINDOW_TIME);
         }
-        Ok(NormalizedSpec(s))
+        let (b, potential) = if scene == SceneKind::LocalFriction {
+            if self.potential.is_some_and(|p| p != PotentialKind::Stochastic) {
+                return Err(ParamError::new("potential", "scene local_friction uses the stochastic potential only"));
+            }
+            // The lattice's B, so that phi0 describes one element of the lattice.
+            (B_LATTICE, PotentialKind::Stochastic)
+        } else {
+            (B_ONE_SITE, PotentialKind::Smooth)
+        };
+        s.b.get_or_insert(b);
+        let potential = *s.potential.get_or_insert(potential);
+        if control == Control::Strain {
+            s.k.get_or_insert(K);
+            let (tr, win) = if scene == SceneKind::LocalFriction {
+                (LOCAL_FRICTION_TRANSIENT_STRAIN, LOCAL_FRICTION_WINDOW_STRAIN)
+            } else {
+                (ONE_SITE_TRANSIENT_PERIODS * potential.period(), ONE_SITE_WINDOW_PERIODS * potential.period())
+            };
+            s.transient_strain.get_or_insert(transient * tr);
+            s.window_strain.get_or_insert(factor * win);
+        } else {
+            self.refuse_given(&["k"], "stress control (no spring)")?;
+        }
+        // Values are checked by `validate`; here a missing one only needs a stand-in.
+        let bound = one_site_dt_bound(
+            s.b.unwrap_or(0.0),
+            s.alpha.unwrap_or(0.0),
+            potential.bounds(),
+            s.k.unwrap_or(0.0).max(0.0),
+        );
+        s.dt.get_or_insert(preset.dt_for(bound));
+        Ok(())
+    }
+
+    /// The lattice: no spring or potential of its own, the scene's size and maps, the search
+    /// for the steady state (replicas, first run and budget, targets), the scene's spans and a
+    /// stable `dt`.
+    fn fill_lattice(
+        &self,
+        s: &mut PointSpec,
+        scene: SceneKind,
+        control: Control,
+        preset: Preset,
+    ) -> Result<(), ParamError> {
+        use defaults::*;
+        self.refuse_given(&["k"], "model lattice (the lattice has no spring)")?;
+        self.refuse_given(&["potential"], "model lattice (its basins are always stochastic)")?;
+        s.b.get_or_insert(B_LATTICE);
+        s.precision.get_or_insert(preset.precision());
+        s.l.get_or_insert(match scene {
+            SceneKind::NonUniformYielding => NON_UNIFORM_L,
+            SceneKind::Annealed => ANNEAL_L,
+            SceneKind::FlowCurve | SceneKind::SlipOrientation => 64,
+            _ => L,
+        });
+        self.fill_maps(s, scene)?;
+        self.fill_search(s, scene, control, preset)?;
+        self.fill_lattice_spans(s, scene, control, preset)?;
+        // The targets set the precision at which the steady state is judged, and an
+        // open-ended average runs until they are met.
+        let target = self.target.clone().unwrap_or_else(|| preset.targets(control));
+        s.target = Some(target.into_iter().map(|(k, v)| (k, v.normalized())).collect());
+        if scene == SceneKind::SlipOrientation {
+            s.windows.get_or_insert(((preset.window_factor() * SLIP_WINDOWS as f64).round() as u32).max(1));
+        }
+        // Values are checked by `validate`; here a missing one only needs a stand-in.
+        s.dt.get_or_insert(preset.dt_for(lattice_dt_bound(s.b.unwrap_or(0.0), s.alpha.unwrap_or(0.0))));
+        Ok(())
+    }
+
+    /// A lattice's maps: asked of `steady_state`, always those of `non_uniform_yielding`, none
+    /// elsewhere; sorted, each once.
+    fn fill_maps(&self, s: &mut PointSpec, scene: SceneKind) -> Result<(), ParamError> {
+        match scene {
+            SceneKind::SteadyState => {
+                s.maps.get_or_insert_with(Vec::new);
+            }
+            SceneKind::NonUniformYielding => {
+                s.maps.get_or_insert_with(|| vec![MapKind::AccumulatedE2, MapKind::E1, MapKind::Activity]);
+            }
+            _ => self.refuse_given(
+                &["maps"],
+                &format!("scene {} (it returns its own maps or none; use steady_state for maps)", scene.name()),
+            )?,
+        }
+        if let Some(m) = &mut s.maps {
+            m.sort();
+            m.dedup();
+        }
+        Ok(())
+    }
+
+    /// A lattice's search for its steady state: its replicas (one for the scenes that measure
+    /// one sample), and the first run and budget in the control's unit (a chained point's first
+    /// run shorter, [`CHAINED_FIRST_RUN`]).
+    fn fill_search(
+        &self,
+        s: &mut PointSpec,
+        scene: SceneKind,
+        control: Control,
+        preset: Preset,
+    ) -> Result<(), ParamError> {
+        let single = matches!(scene, SceneKind::NonUniformYielding | SceneKind::Annealed);
+        if single && self.replicas.is_some_and(|r| r != 1) {
+            return Err(ParamError::new(
+                "replicas",
+                format!("must be 1 for scene {} (it measures one sample's maps and curves)", scene.name()),
+            ));
+        }
+        s.replicas.get_or_insert(if single { 1 } else { preset.replicas() });
+        // A chained point starts near its steady state: its first run need only hold the
+        // transient of the change and a window.
+        let short = self.start_from.is_some() && s.alpha.unwrap_or(0.0) < CHAINED_LONG_LIVED_ALPHA;
+        let first_run_factor = if short { CHAINED_FIRST_RUN } else { 1.0 };
+        // The other control's budget and first run are refused, naming this control's.
+        let (unit, other) = match control {
+            Control::Strain => ("strain", "time"),
+            Control::Stress => ("time", "strain"),
+        };
+        for bound in ["max", "min"] {
+            let why = format!("{} control (use {bound}_{unit})", control.name());
+            self.refuse_given(&[format!("{bound}_{other}").as_str()], &why)?;
+        }
+        let (given, (first_default, most_default)) = match control {
+            Control::Strain => ((self.min_strain, self.max_strain), (preset.min_strain(), preset.max_strain())),
+            Control::Stress => ((self.min_time, self.max_time), (preset.min_time(), preset.max_time())),
+        };
+        let (first, most) = first_run_and_budget(given, (first_default * first_run_factor, most_default));
+        match control {
+            Control::Strain => (s.min_strain, s.max_strain) = (Some(first), Some(most)),
+            Control::Stress => (s.min_time, s.max_time) = (Some(first), Some(most)),
+        }
+        Ok(())
+    }
+
+    /// A lattice scene's fixed spans: the annealed sample's protocol, or the window where it
+    /// defines a measurement (the maps' window, one slip-correlation window); the transient is
+    /// detected unless given, and an average runs until its targets are met.
+    fn fill_lattice_spans(
+        &self,
+        s: &mut PointSpec,
+        scene: SceneKind,
+        control: Control,
+        preset: Preset,
+    ) -> Result<(), ParamError> {
+        use defaults::*;
+        if scene == SceneKind::Annealed {
+            self.refuse_given(&["transient_strain"], "scene annealed (use prep_strain)")?;
+            self.refuse_given(&["window_strain"], "scene annealed (use load_strain)")?;
+            s.anneal_time.get_or_insert(ANNEAL_TIME);
+            s.anneal_diffusion.get_or_insert(ANNEAL_DIFFUSION);
+            s.anneal_uniform.get_or_insert(true);
+            s.load_strain.get_or_insert(LOAD_STRAIN);
+            s.map_window.get_or_insert(MAP_WINDOW);
+            return Ok(());
+        }
+        let factor = preset.window_factor();
+        let maps = s.maps.as_ref().is_some_and(|m| !m.is_empty());
+        let window = match scene {
+            SceneKind::SlipOrientation => Some(SLIP_WINDOW_STRAIN),
+            SceneKind::NonUniformYielding => Some(NON_UNIFORM_WINDOW_STRAIN),
+            _ if maps => Some(factor * LATTICE_WINDOW_STRAIN),
+            _ => None,
+        };
+        match (control, window) {
+            (Control::Strain, Some(w)) => {
+                s.window_strain.get_or_insert(w);
+            }
+            (Control::Stress, Some(_)) => {
+                s.window_time.get_or_insert(factor * WINDOW_TIME);
+            }
+            _ => {}
+        }
+        Ok(())
     }
 
     /// `local_friction` by quasi-static yielding uses the material only: every field of the
