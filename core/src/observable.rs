@@ -1,6 +1,9 @@
-//! The observables a steady state averages, each named once: the name a result, a target and a
-//! CSV column use, a label for axes, its unit, and whether a target may name it. The averager,
-//! the targets, the figure and (through `/api/schema`) the dashboard read them from here.
+//! Every scalar a point reports, each named once. The observables a steady state averages
+//! ([`Observable`]: the name a result, a target and a CSV column use, a label for axes, a symbol
+//! for column heads, its unit, and whether a target may name it), and beside them the scenes' own
+//! scalars ([`SCENE_SCALARS`]: drifts, slip angles, the annealed sample's peak and overshoot...).
+//! The averager, the targets, the figure and (through `/api/schema`) the dashboard read them from
+//! here; the version guard's check points fail on a scalar this module does not list.
 
 use crate::spec::kinds::Control;
 
@@ -16,16 +19,69 @@ pub enum Observable {
     Energy,
 }
 
-/// What is known of an observable by name.
+/// A scalar a point reports (an observable's mean or a scene's own number), by name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ObservableInfo {
-    /// The scalar's name in a result, a target and a CSV column.
+pub struct ScalarInfo {
+    /// Its name in a result, a target and a CSV column.
     pub name: &'static str,
-    /// What an axis or a column header calls it.
+    /// What an axis calls it.
     pub label: &'static str,
+    /// What a column head calls it (`⟨σ⟩`).
+    pub symbol: &'static str,
+    /// Its unit, empty for a pure number.
     pub unit: &'static str,
-    /// Whether a point's `target` may name it (where it is measured, not imposed).
-    pub takes_target: bool,
+}
+
+const fn scalar(name: &'static str, label: &'static str, symbol: &'static str, unit: &'static str) -> ScalarInfo {
+    ScalarInfo { name, label, symbol, unit }
+}
+
+/// The scalars the scenes report besides the observables' means (MODEL.md §3 says which scene
+/// reports which).
+pub const SCENE_SCALARS: [ScalarInfo; 33] = [
+    scalar("sigma_drift", "drift of ⟨σ⟩ over the averaged part", "Δ⟨σ⟩", "stress"),
+    scalar("gd_drift", "drift of ⟨γ̇⟩ over the averaged part", "Δ⟨γ̇⟩", "1/time"),
+    scalar("e1_drift", "drift of ⟨e1⟩ over the averaged part", "Δ⟨e1⟩", "strain"),
+    scalar("e3_drift", "drift of ⟨e3⟩ over the averaged part", "Δ⟨e3⟩", "strain"),
+    scalar("energy_drift", "drift of ⟨V⟩ over the averaged part", "Δ⟨V⟩", "energy per site"),
+    scalar("plastic_rate", "basin jumps per site and unit strain", "ν", "1/strain"),
+    scalar("window_strain_done", "strain averaged over", "Δγ", "strain"),
+    scalar("period", "stick-slip period", "T", "strain or time"),
+    scalar("sigma_weakest_basin", "yield stress of the weakest basin", "σy,min", "stress"),
+    scalar("sigma_strongest_basin", "yield stress of the strongest basin", "σy,max", "stress"),
+    scalar("theta_plus", "slip angle θ₊", "θ₊", "degrees"),
+    scalar("theta_minus", "slip angle θ₋", "θ₋", "degrees"),
+    scalar("delta", "slip-line deviation from 45° δ", "δ", "degrees"),
+    scalar("strain_cv_exponent", "decay exponent of the strain CV with the window", "β", ""),
+    scalar("frozen_fraction", "fraction of sites that never jumped", "f₀", ""),
+    scalar("strain_cv", "coefficient of variation of the accumulated e2", "CV", ""),
+    scalar("strain_participation", "participation ratio of the accumulated e2", "PR", ""),
+    scalar("strain_e1_correlation", "correlation of the accumulated e2 with e1", "r", ""),
+    scalar("sigma_flow", "flow stress of the prepared steady state σ_flow", "σ_flow", "stress"),
+    scalar("e1_flow", "volume of the prepared steady state", "e1_flow", "strain"),
+    scalar("sigma_peak", "peak stress σ_peak", "σ_peak", "stress"),
+    scalar("peak_fit_half_width", "half-width of the peak's fit", "w_peak", "strain"),
+    scalar("strain_peak", "strain at the peak", "γ_peak", "strain"),
+    scalar("sigma_plateau", "stress at the end of the loading", "σ_plateau", "stress"),
+    scalar("overshoot", "stress overshoot σ_peak − σ_flow", "Δσ", "stress"),
+    scalar("energy_before_anneal", "energy before annealing", "V_prep", "energy per site"),
+    scalar("energy_annealed", "energy after annealing", "V_anneal", "energy per site"),
+    scalar("energy_after_anneal", "energy after annealing and relaxing", "V_relax", "energy per site"),
+    scalar("anneal_jumps_per_site", "basin moves per site while annealing", "n_anneal", "per site"),
+    scalar("half_width_prepared", "mean basin half-width prepared", "D_prep", "strain"),
+    scalar("half_width_loaded", "mean basin half-width after loading", "D_load", "strain"),
+    scalar("band_width_final", "shear-band width at the end", "w_band", "sites"),
+    scalar("band_exponent", "growth exponent of the band width", "ζ", ""),
+];
+
+/// Every scalar a point may report: the observables, then [`SCENE_SCALARS`].
+pub fn scalars() -> impl Iterator<Item = ScalarInfo> {
+    Observable::ALL.into_iter().map(Observable::info).chain(SCENE_SCALARS)
+}
+
+/// The scalar called `name`, if a point may report one.
+pub fn scalar_named(name: &str) -> Option<ScalarInfo> {
+    scalars().find(|s| s.name == name)
 }
 
 impl Observable {
@@ -33,15 +89,20 @@ impl Observable {
     /// of order is a change of the snapshot format).
     pub const ALL: [Observable; 5] = [Self::Stress, Self::Rate, Self::E1, Self::E3, Self::Energy];
 
-    pub fn info(self) -> ObservableInfo {
-        let (name, label, unit, takes_target) = match self {
-            Self::Stress => ("sigma", "stress ⟨σ⟩", "stress", true),
-            Self::Rate => ("gd", "strain rate ⟨γ̇⟩", "1/time", true),
-            Self::E1 => ("e1", "volume ⟨e1⟩", "strain", true),
-            Self::E3 => ("e3", "shear ⟨e3⟩", "strain", false),
-            Self::Energy => ("energy", "energy ⟨V⟩", "energy per site", true),
-        };
-        ObservableInfo { name, label, unit, takes_target }
+    /// The observable as one of the scalars a point reports.
+    pub fn info(self) -> ScalarInfo {
+        match self {
+            Self::Stress => scalar("sigma", "stress ⟨σ⟩", "⟨σ⟩", "stress"),
+            Self::Rate => scalar("gd", "strain rate ⟨γ̇⟩", "⟨γ̇⟩", "1/time"),
+            Self::E1 => scalar("e1", "volume ⟨e1⟩", "⟨e1⟩", "strain"),
+            Self::E3 => scalar("e3", "shear ⟨e3⟩", "⟨e3⟩", "strain"),
+            Self::Energy => scalar("energy", "energy ⟨V⟩", "⟨V⟩", "energy per site"),
+        }
+    }
+
+    /// Whether a point's `target` may name it where it is measured (not imposed): all but `e3`.
+    pub fn takes_target(self) -> bool {
+        self != Self::E3
     }
 
     pub fn name(self) -> &'static str {
@@ -67,7 +128,7 @@ impl Observable {
             Control::Strain => Self::Rate,
             Control::Stress => Self::Stress,
         };
-        self.info().takes_target && self != imposed
+        self.takes_target() && self != imposed
     }
 
     /// Its index among [`Observable::ALL`] (the declaration order, which `ALL` follows).
@@ -87,6 +148,17 @@ mod tests {
             assert_eq!(Observable::ALL[o.index()], o);
         }
         assert_eq!(Observable::named("plastic_rate"), None);
+    }
+
+    /// One name, one scalar; and every observable's drift (which an average may report) is listed.
+    #[test]
+    fn scalar_names_are_distinct_and_cover_the_drifts() {
+        let names: Vec<&str> = scalars().map(|s| s.name).collect();
+        assert!(names.iter().enumerate().all(|(i, n)| !names[..i].contains(n)), "a scalar is listed twice");
+        for o in Observable::ALL {
+            assert!(scalar_named(&format!("{}_drift", o.name())).is_some(), "{}_drift", o.name());
+        }
+        assert_eq!(scalar_named("sigma").map(|s| s.symbol), Some("⟨σ⟩"));
     }
 
     #[test]

@@ -18,6 +18,7 @@ use std::path::PathBuf;
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 use yieldsweep_core::integrator::Integrator;
+use yieldsweep_core::observable::scalar_named;
 use yieldsweep_core::observe::Silent;
 use yieldsweep_core::outcome::{Convergence, Curve, FieldMap, Outcome, Scalar};
 use yieldsweep_core::potential::PotentialKind;
@@ -236,6 +237,10 @@ fn hashes_now() -> BTreeMap<String, String> {
         .into_iter()
         .map(|(name, spec)| {
             let outcome = run_point(&spec, &mut Silent).unwrap_or_else(|e| panic!("check point {name}: {e}"));
+            // A scalar a scene reports is listed once, in the registry the schema and the web read.
+            let unlisted: Vec<&str> =
+                outcome.scalars.iter().map(|s| s.name.as_str()).filter(|n| scalar_named(n).is_none()).collect();
+            assert!(unlisted.is_empty(), "check point {name}: scalars {unlisted:?} are not in observable.rs");
             (name.to_string(), Hasher(Sha256::new()).outcome(&outcome))
         })
         .collect()

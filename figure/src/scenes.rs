@@ -2,7 +2,7 @@
 //! sweep-level fits and the theory lines drawn over them.
 
 use yieldsweep_core::analysis::sweep::{group_by_alpha, AlphaKey, FitRow};
-use yieldsweep_core::observable::Observable;
+use yieldsweep_core::observable::{self, Observable};
 use yieldsweep_core::observe::SeriesRow;
 use yieldsweep_core::outcome::Scalar;
 use yieldsweep_core::spec::{Field, PointSpec, SceneKind, FIELDS};
@@ -268,7 +268,11 @@ fn per_alpha_panel(fits: &[FitRow], fit: &str, names: &[&str], id: &str, title: 
     let layers = names
         .iter()
         .enumerate()
-        .map(|(i, name)| scatter((*name).into(), PALETTE[i % PALETTE.len()], fit_marks(fits, fit, name)))
+        .map(|(i, name)| {
+            // What the registry calls it: the same label as the scalar's column and axes elsewhere.
+            let label = observable::scalar_named(name).map_or(*name, |s| s.label);
+            scatter(label.into(), PALETTE[i % PALETTE.len()], fit_marks(fits, fit, name))
+        })
         .collect();
     vec![FigurePanel::new(id, title, Axis::linear("coupling α"), Axis::linear("value"), layers)]
 }

@@ -5,14 +5,14 @@
 import { getJSON, listen, coalesce, HttpError } from "../api.js";
 import { h, fill, fmt, pm, statusText } from "../dom.js";
 import * as plots from "../plots.js";
-import { parameterColumns, sweepAxes } from "./sweep.js";
+import { parameterColumns, scalarSymbols, sweepAxes } from "./sweep.js";
 import { sortable, filterField } from "../sorting.js";
 
-function table(rows, axes) {
+function table(rows, axes, symbols) {
   const columns = parameterColumns(rows, axes);
   const value = (r, s) => pm(r[s], r[`${s}_err`]);
   return h("div", { class: "table" }, h("table", { id: "compared" },
-    h("thead", {}, h("tr", {}, ["sweep", "point", "status", ...columns, "seed", "⟨σ⟩ ± stat", "⟨e1⟩ ± stat"].map((t) => h("th", {}, t)))),
+    h("thead", {}, h("tr", {}, ["sweep", "point", "status", ...columns, "seed", `${symbols.sigma} ± stat`, `${symbols.e1} ± stat`].map((t) => h("th", {}, t)))),
     h("tbody", {}, rows.map((r) => h("tr", { "data-sweep-id": r.sweep_id, "data-point-id": r.point_id },
       h("td", {}, h("a", { href: `/sweeps/${r.sweep_id}` }, `#${r.sweep_id} ${r.sweep_name}`)),
       h("td", {}, h("a", { href: `/points/${r.point_id}` }, r.point_id)),
@@ -38,7 +38,7 @@ export async function render(main) {
       h("a", { href: `/api/compare/figure.svg?${query}`, download: "compare.svg", "data-download": "compare-figure" }, "figure.svg")),
     h("h2", {}, "Plots"), plotArea, h("h2", {}, "Points"), h("p", { class: "filters" }, filter), tableArea);
   const refresh = coalesce(async () => {
-    const [rows, axes] = await Promise.all([getJSON(`/api/compare?${query}`), sweepAxes()]);
+    const [rows, axes, symbols] = await Promise.all([getJSON(`/api/compare?${query}`), sweepAxes(), scalarSymbols()]);
     try {
       const { panels } = await getJSON(`/api/compare/figure.json?${query}`);
       fill(plotArea, ...panels.map(plots.panel));
@@ -47,7 +47,7 @@ export async function render(main) {
       if (!(e instanceof HttpError && e.status === 400)) throw e;
       fill(plotArea, h("p", { class: "form-error", id: "figure-error" }, e.message));
     }
-    fill(tableArea, table(rows, axes));
+    fill(tableArea, table(rows, axes, symbols));
     applyView = sortable(tableArea.querySelector("table"), "points");
   }, 1000);
   refresh();

@@ -9,16 +9,24 @@ import { cancelButton, tagChips } from "./list.js";
 
 const MAPS_SHOWN = 8;
 
-let axes;
+let schema;
+/** The server's schema (`/api/schema`), fetched once; again after a failure. */
+function serverSchema() {
+  schema ??= getJSON("/api/schema").catch((e) => { schema = undefined; throw e; });
+  return schema;
+}
+
 /**
  * Parameters a sweep may vary, in the order the points table shows them: the point fields the
- * server's schema gives an axis label (`/api/schema`, fetched once; again after a failure).
+ * server's schema gives an axis label.
  */
 export function sweepAxes() {
-  axes ??= getJSON("/api/schema")
-    .then((schema) => schema.point.filter((f) => f.axis_label).map((f) => f.name))
-    .catch((e) => { axes = undefined; throw e; });
-  return axes;
+  return serverSchema().then((s) => s.point.filter((f) => f.axis_label).map((f) => f.name));
+}
+
+/** The column head of each scalar a point reports, by name: its symbol in the schema (`⟨σ⟩`). */
+export function scalarSymbols() {
+  return serverSchema().then((s) => Object.fromEntries(s.scalars.map((x) => [x.name, x.symbol])));
 }
 
 function describe(row, axes) {
@@ -35,10 +43,10 @@ export function parameterColumns(rows, axes) {
   return axes.filter((a) => a !== (stress ? "gd" : "sigma") && rows.some((r) => r[a] != null));
 }
 
-function pointsTable(rows, points, axes) {
+function pointsTable(rows, points, axes, symbols) {
   const progress = new Map(points.map((p) => [p.id, p.progress]));
   const columns = parameterColumns(rows, axes);
-  const head = ["point", "status", "progress", ...columns, "seed", "⟨σ⟩ ± stat ± sys", "⟨e1⟩ ± stat ± sys", "converged", "steady from"];
+  const head = ["point", "status", "progress", ...columns, "seed", `${symbols.sigma} ± stat ± sys`, `${symbols.e1} ± stat ± sys`, "converged", "steady from"];
   // Statistical error, then the systematic one (what a run twice as long would change) when stated.
   const sys = (r, s) => (Number.isFinite(r[`${s}_sys`]) ? ` ± ${fmt(r[`${s}_sys`])}` : "");
   const value = (r, s) => (Number.isFinite(r[s]) ? `${pm(r[s], r[`${s}_err`])}${sys(r, s)}` : "");
@@ -157,8 +165,8 @@ export async function render(main, id) {
   let gone = false;
   const refresh = coalesce(async () => {
     if (gone) return;
-    const [summary, rows, points, axes] = await Promise.all([
-      getJSON(`/api/sweeps/${id}`), getJSON(`/api/sweeps/${id}/results.json`), getJSON(`/api/sweeps/${id}/points`), sweepAxes()]);
+    const [summary, rows, points, axes, symbols] = await Promise.all([
+      getJSON(`/api/sweeps/${id}`), getJSON(`/api/sweeps/${id}/results.json`), getJSON(`/api/sweeps/${id}/points`), sweepAxes(), scalarSymbols()]);
     const scene = summary.scene;
     title.textContent = `${summary.name || `Sweep ${id}`} — ${scene}`;
     document.title = `${summary.name} · yieldsweep`;
@@ -197,7 +205,7 @@ export async function render(main, id) {
       ? "No point of this sweep recorded maps (a lattice point records those listed in its \"maps\" field)."
       : "No maps yet: they come as lattice points finish (those listed in a point's \"maps\" field).";
     if (maps.size || !lattice) noMaps.remove(); else mapArea.append(noMaps);
-    fill(tableArea, pointsTable(rows, points, axes));
+    fill(tableArea, pointsTable(rows, points, axes, symbols));
     applyView = sortable(tableArea.querySelector("table"), "points");
   }, 1000);
   friction.addEventListener("change", () => { figureFinal = false; withQuery(); refresh(); });

@@ -1,16 +1,17 @@
 //! `GET /api/schema`: every point and sweep field, machine-readable, for the submit form and
 //! the docs: its JSON type (and values), allowed range, unit, meaning, axis label, the scenes and
-//! models it applies to and its default in each; and the observables a steady state reports.
+//! models it applies to and its default in each; the observables a steady state averages, and
+//! every scalar a point may report.
 //!
-//! The point fields are the core's table (`spec::FIELDS`) and the observables its registry
-//! (`Observable::ALL`); where a field applies and what its default is come from running the
+//! The point fields are the core's table (`spec::FIELDS`), the observables and scalars its
+//! registry (`Observable::ALL`, `observable::scalars`); where a field applies and what its default is come from running the
 //! core's normalization itself, so the schema cannot drift from what a submission meets.
 
 use std::sync::OnceLock;
 
 use axum::Json;
 use serde_json::{json, Map, Value};
-use yieldsweep_core::observable::Observable;
+use yieldsweep_core::observable::{self, Observable};
 use yieldsweep_core::spec::{Field, ModelKind, PointSpec, Preset, SceneKind, FIELDS};
 
 use crate::http::routes::Routes;
@@ -22,8 +23,8 @@ pub fn routes() -> Routes {
 #[utoipa::path(get, path = "/api/schema", tag = "sweeps",
     responses((status = 200, description = "Every point and sweep field: JSON type (and values), allowed range, \
         unit, meaning, axis label, the scenes and models it applies to and its default in each, from the core's own \
-        field table and normalization; the observables a steady state reports (name, label, unit, whether a target \
-        may name it)", body = Object)))]
+        field table and normalization; the observables a steady state averages (name, label, symbol, unit, whether \
+        a target may name it) and every scalar a point may report (name, label, symbol, unit)", body = Object)))]
 pub(crate) async fn schema_json() -> Json<Value> {
     Json(schema().clone())
 }
@@ -221,12 +222,15 @@ fn build() -> Value {
         .into_iter()
         .map(|o| {
             let i = o.info();
-            json!({ "name": i.name, "label": i.label, "unit": i.unit, "takes_target": i.takes_target })
+            json!({ "name": i.name, "label": i.label, "symbol": i.symbol, "unit": i.unit, "takes_target": o.takes_target() })
         })
+        .collect();
+    let scalars: Vec<Value> = observable::scalars()
+        .map(|s| json!({ "name": s.name, "label": s.label, "symbol": s.symbol, "unit": s.unit }))
         .collect();
     json!({
         "point": fields, "sweep": sweep, "scenes": values_of("scene"), "models": values_of("model"), "presets": presets,
-        "observables": observables,
+        "observables": observables, "scalars": scalars,
     })
 }
 
@@ -260,6 +264,18 @@ mod tests {
         let sweep: Vec<&str> = SWEEP_MEANINGS.iter().map(|f| f.name).collect();
         assert_eq!(serde_fields::<SweepSpec>(), SWEEP_FIELDS);
         assert_eq!(sweep, SWEEP_FIELDS, "every sweep field in the schema, in order");
+    }
+
+    /// The dashboard heads its columns from `scalars`: every scalar of the core's registry is
+    /// there, a scene's own (the annealed overshoot) as well as an observable's, with its symbol.
+    #[test]
+    fn the_schema_lists_every_scalar_a_point_reports() {
+        let listed = schema()["scalars"].as_array().expect("scalars").clone();
+        assert_eq!(listed.len(), yieldsweep_core::observable::scalars().count());
+        let named = |n: &str| listed.iter().find(|s| s["name"] == n).cloned().unwrap_or_else(|| panic!("{n}"));
+        assert_eq!(named("sigma")["symbol"], "⟨σ⟩");
+        assert_eq!(named("overshoot")["label"], "stress overshoot σ_peak − σ_flow");
+        assert_eq!(named("theta_plus")["unit"], "degrees");
     }
 
     #[test]
