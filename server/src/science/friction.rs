@@ -231,7 +231,7 @@ pub async fn sources(state: &AppState, sweep_id: i64, choice: &Choice) -> Result
     .fetch_all(&state.db.read)
     .await?;
     let specs: Vec<PointSpec> =
-        specs.iter().map(|(s,)| serde_json::from_str(s)).collect::<Result<_, _>>().map_err(anyhow::Error::from)?;
+        specs.iter().map(|(s,)| crate::store::points::stored_spec(s)).collect::<anyhow::Result<_>>()?;
     let own = material(specs.iter());
     Ok(Sources {
         phi: source(state, "phi", choice.phi_sweep, choice.paper, &own).await?,

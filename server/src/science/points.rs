@@ -5,7 +5,7 @@ use serde_json::{json, Value};
 use yieldsweep_core::analysis::sweep::PointRow;
 use yieldsweep_core::observe::SeriesRow;
 use yieldsweep_core::outcome::Scalar;
-use yieldsweep_core::spec::{PointSpec, SceneKind};
+use yieldsweep_core::spec::SceneKind;
 use yieldsweep_figure::scenes::{self, FigurePoint};
 
 use crate::http::error::ApiError;
@@ -37,7 +37,7 @@ pub(crate) async fn done_points(
     .await?;
     let mut points = Vec::with_capacity(rows.len());
     for (id, spec, result, series) in rows {
-        let spec: PointSpec = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
+        let spec = crate::store::points::stored_spec(&spec)?;
         let result: Value = result
             .as_deref()
             .map(serde_json::from_str)

@@ -133,8 +133,14 @@ pub async fn insert(conn: &mut SqliteConnection, p: &PlannedPoint, now: i64, lin
 /// identity, an extension or a cost. A spec that does not read back (of another solver version,
 /// whose normalization may differ) is an error naming why.
 pub fn stored_point(spec_json: &str) -> anyhow::Result<NormalizedPoint> {
-    let spec: PointSpec = serde_json::from_str(spec_json)?;
-    NormalizedPoint::from_normalized(spec).map_err(|e| anyhow::anyhow!("the stored spec does not read back: {e}"))
+    NormalizedPoint::from_normalized(stored_spec(spec_json)?)
+        .map_err(|e| anyhow::anyhow!("the stored spec does not read back: {e}"))
+}
+
+/// A stored spec as it is (normalized by the solver version that stored it, which may be another),
+/// for what shows or sends it without running it: the results table, a figure, a lease's reply.
+pub fn stored_spec(spec_json: &str) -> anyhow::Result<PointSpec> {
+    Ok(serde_json::from_str(spec_json)?)
 }
 
 /// The point stored under `key`, and its status.

@@ -18,7 +18,6 @@
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use serde_json::{Map, Value};
-use yieldsweep_core::spec::PointSpec;
 
 use crate::http::error::ApiError;
 use crate::store::status::PointStatus;
@@ -109,7 +108,7 @@ pub async fn table(state: &AppState, sweep_id: i64) -> Result<Table, ApiError> {
         let spec: Map<String, Value> = serde_json::from_str(&spec_json).map_err(anyhow::Error::from)?;
         // The stored spec is canonical (sorted keys); serialising the core's struct gives its
         // field order, which is the order of the columns.
-        let point: PointSpec = serde_json::from_value(Value::Object(spec.clone())).map_err(anyhow::Error::from)?;
+        let point = crate::store::points::stored_spec(&spec_json)?;
         let text = serde_json::to_string(&point).map_err(anyhow::Error::from)?;
         merge_columns(&mut params, ordered_keys(&text).into_iter());
         let result: Value = match result_json {

@@ -16,7 +16,6 @@ use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde_json::json;
-use yieldsweep_core::spec::PointSpec;
 use yieldsweep_protocol::key::canonical_json;
 use yieldsweep_protocol::{
     Extends, FailureReport, Heartbeat, HeartbeatReply, KeptSnapshot, Lease, LeaseReply, LeaseRequest, Leases, Release,
@@ -212,10 +211,10 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
             resume_steps,
             "leased"
         );
-        let spec: PointSpec = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
+        let spec = points::stored_spec(&spec)?;
         let extends = match extends.filter(|_| snapshot.is_none()) {
             Some(old) => Some(Extends {
-                spec: serde_json::from_str(&old).map_err(anyhow::Error::from)?,
+                spec: points::stored_spec(&old)?,
                 url: format!("/api/worker/points/{point_id}/extend-from"),
             }),
             None => None,
