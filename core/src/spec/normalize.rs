@@ -95,6 +95,14 @@ fn check_start_from(scene: SceneKind, model: ModelKind, from: &str) -> Result<()
     Ok(())
 }
 
+/// What normalization settles before it fills a model's fields: the scene, control and preset.
+#[derive(Debug, Clone, Copy)]
+struct Settled {
+    scene: SceneKind,
+    control: Control,
+    preset: Preset,
+}
+
 /// The fields of the annealed sample's protocol, refused in every other scene.
 const ANNEALED_FIELDS: [&str; 6] =
     ["prep_strain", "anneal_time", "anneal_diffusion", "load_strain", "map_window", "anneal_uniform"];
@@ -115,11 +123,11 @@ impl PointSpec {
         }
         self.refuse_other_scenes(scene, model)?;
         let mut s = self.with_shared_defaults(scene, model, control);
-        let preset = s.preset.expect("filled above");
+        let settled = Settled { scene, control, preset: s.preset.expect("filled above") };
         self.fill_drive(&mut s, scene, control)?;
         match model {
-            ModelKind::OneSite => self.fill_one_site(&mut s, scene, control, preset)?,
-            ModelKind::Lattice => self.fill_lattice(&mut s, scene, control, preset)?,
+            ModelKind::OneSite => self.fill_one_site(&mut s, settled)?,
+            ModelKind::Lattice => self.fill_lattice(&mut s, settled)?,
         }
         Ok(NormalizedSpec(s))
     }
@@ -224,13 +232,8 @@ impl PointSpec {
 
     /// The one-site model: no lattice fields and no search (its spans are fixed), the scene's
     /// B and potential, the spring under strain control, and a stable `dt`.
-    fn fill_one_site(
-        &self,
-        s: &mut PointSpec,
-        scene: SceneKind,
-        control: Control,
-        preset: Preset,
-    ) -> Result<(), ParamError> {
+    fn fill_one_site(&self, s: &mut PointSpec, settled: Settled) -> Result<(), ParamError> {
+        let Settled { scene, control, preset } = settled;
         use defaults::*;
         self.refuse_given(&["L", "maps"], "model one_site")?;
         self.refuse_given(&["precision"], "model one_site (it computes in f64)")?;
@@ -280,13 +283,8 @@ impl PointSpec {
     /// The lattice: no spring or potential of its own, the scene's size and maps, the search
     /// for the steady state (replicas, first run and budget, targets), the scene's spans and a
     /// stable `dt`.
-    fn fill_lattice(
-        &self,
-        s: &mut PointSpec,
-        scene: SceneKind,
-        control: Control,
-        preset: Preset,
-    ) -> Result<(), ParamError> {
+    fn fill_lattice(&self, s: &mut PointSpec, settled: Settled) -> Result<(), ParamError> {
+        let Settled { scene, control, preset } = settled;
         use defaults::*;
         self.refuse_given(&["k"], "model lattice (the lattice has no spring)")?;
         self.refuse_given(&["potential"], "model lattice (its basins are always stochastic)")?;
@@ -299,8 +297,8 @@ impl PointSpec {
             _ => L,
         });
         self.fill_maps(s, scene)?;
-        self.fill_search(s, scene, control, preset)?;
-        self.fill_lattice_spans(s, scene, control, preset)?;
+        self.fill_search(s, settled)?;
+        self.fill_lattice_spans(s, settled)?;
         // The targets set the precision at which the steady state is judged, and an
         // open-ended average runs until they are met.
         let target = self.target.clone().unwrap_or_else(|| preset.targets(control));
@@ -338,13 +336,8 @@ impl PointSpec {
     /// A lattice's search for its steady state: its replicas (one for the scenes that measure
     /// one sample), and the first run and budget in the control's unit (a chained point's first
     /// run shorter, [`CHAINED_FIRST_RUN`]).
-    fn fill_search(
-        &self,
-        s: &mut PointSpec,
-        scene: SceneKind,
-        control: Control,
-        preset: Preset,
-    ) -> Result<(), ParamError> {
+    fn fill_search(&self, s: &mut PointSpec, settled: Settled) -> Result<(), ParamError> {
+        let Settled { scene, control, preset } = settled;
         let single = matches!(scene, SceneKind::NonUniformYielding | SceneKind::Annealed);
         if single && self.replicas.is_some_and(|r| r != 1) {
             return Err(ParamError::new(
@@ -381,13 +374,8 @@ impl PointSpec {
     /// A lattice scene's fixed spans: the annealed sample's protocol, or the window where it
     /// defines a measurement (the maps' window, one slip-correlation window); the transient is
     /// detected unless given, and an average runs until its targets are met.
-    fn fill_lattice_spans(
-        &self,
-        s: &mut PointSpec,
-        scene: SceneKind,
-        control: Control,
-        preset: Preset,
-    ) -> Result<(), ParamError> {
+    fn fill_lattice_spans(&self, s: &mut PointSpec, settled: Settled) -> Result<(), ParamError> {
+        let Settled { scene, control, preset } = settled;
         use defaults::*;
         if scene == SceneKind::Annealed {
             self.refuse_given(&["transient_strain"], "scene annealed (use prep_strain)")?;
