@@ -38,7 +38,7 @@ const fn scalar(name: &'static str, label: &'static str, symbol: &'static str, u
 
 /// The scalars the scenes report besides the observables' means (MODEL.md §3 says which scene
 /// reports which).
-pub const SCENE_SCALARS: [ScalarInfo; 33] = [
+pub const SCENE_SCALARS: [ScalarInfo; 35] = [
     scalar("sigma_drift", "drift of ⟨σ⟩ over the averaged part", "Δ⟨σ⟩", "stress"),
     scalar("gd_drift", "drift of ⟨γ̇⟩ over the averaged part", "Δ⟨γ̇⟩", "1/time"),
     scalar("e1_drift", "drift of ⟨e1⟩ over the averaged part", "Δ⟨e1⟩", "strain"),
@@ -72,6 +72,8 @@ pub const SCENE_SCALARS: [ScalarInfo; 33] = [
     scalar("half_width_loaded", "mean basin half-width after loading", "D_load", "strain"),
     scalar("band_width_final", "shear-band width at the end", "w_band", "sites"),
     scalar("band_exponent", "growth exponent of the band width", "ζ", ""),
+    scalar("band_strip_width_final", "width of the strip across the band at the end", "w_strip", "sites"),
+    scalar("band_strip_exponent", "growth exponent of the strip's width", "ζ_strip", ""),
 ];
 
 /// Every scalar a point may report: the observables, then [`SCENE_SCALARS`].
