@@ -8,6 +8,11 @@
 //! [`PointSpec`], normalized once and validated by the core, so the server holds no parameter
 //! ranges of its own; an error names the path of the offending input (`base.alpha`,
 //! `axes.gd[2]`, `axes.gd.logspace`, `seeds`, `scene`).
+//!
+//! A goal sweep (`"goal"` and `"budget"`, issue 32) gives `gd` a range, `{"range": [lo, hi],
+//! "scale": "log"}`, from which the planner (`science::planner`) chooses the rates round by
+//! round: [`expand`] checks it whole and expands no point; [`GoalSweep::point`] makes each
+//! point the planner asks for, through the same expansion as any sweep's.
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -16,7 +21,12 @@ use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 use serde_json::{Map, Value};
 use yieldsweep_core::params::ParamError;
-use yieldsweep_core::spec::{NormalizedSpec, PointSpec, SceneKind};
+use yieldsweep_core::spec::{ModelKind, NormalizedSpec, PointSpec, SceneKind, TargetValue};
+
+use crate::science::planner::{self, Goal, Parameter, Range, Scale};
+
+mod goal;
+pub use goal::GoalSweep;
 
 /// A sweep spec as submitted. Each point field keeps its JSON name (`B`, `L`) in the paths of
 /// errors.
@@ -39,10 +49,27 @@ pub struct SweepSpec {
     pub keep_state: bool,
     /// The axis whose points run as chains, each from the end state of the one before.
     pub continue_along: Option<String>,
+    /// A sweep-level result and the error it must reach (`{"herschel_bulkley.sigma_c": "0.5%"}`):
+    /// the planner then chooses the points.
+    pub goal: Option<BTreeMap<String, TargetValue>>,
+    /// What a goal sweep may spend.
+    pub budget: Option<Budget>,
 }
 
 /// The fields of a sweep spec, for errors and the schema.
-pub const SWEEP_FIELDS: [&str; 7] = ["name", "scene", "base", "axes", "seeds", "keep_state", "continue_along"];
+pub const SWEEP_FIELDS: [&str; 9] =
+    ["name", "scene", "base", "axes", "seeds", "keep_state", "continue_along", "goal", "budget"];
+
+/// What a goal sweep may spend.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Budget {
+    /// Core-hours of the sweep's points, at the cost rates this server measures.
+    pub core_hours: f64,
+}
+
+/// The most core-hours a budget may be (a year of a core).
+pub const MAX_BUDGET_CORE_HOURS: f64 = 8760.0;
 
 /// The values an axis takes: a list of a point field's values, or generated.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,6 +79,9 @@ pub enum AxisSpec {
     Linspace(f64, f64, u64),
     /// `{"logspace": [start_exp, stop_exp, count]}`: `10^x` of a linspace of exponents.
     Logspace(f64, f64, u64),
+    /// `{"range": [lo, hi], "scale": "log" | "linear"}` (log unless given): the values a goal
+    /// sweep's planner chooses from.
+    Range(f64, f64, Scale),
 }
 
 /// The seeds of every combination: `N` for seeds `1..=N`, or a list.
@@ -61,8 +91,8 @@ pub enum Seeds {
     List(Vec<u64>),
 }
 
-const AXIS_ALLOWED: &str =
-    "a non-empty list of values, {\"linspace\": [start, stop, count]} or {\"logspace\": [start_exp, stop_exp, count]}";
+const AXIS_ALLOWED: &str = "a non-empty list of values, {\"linspace\": [start, stop, count]}, \
+     {\"logspace\": [start_exp, stop_exp, count]} or, with a goal, {\"range\": [lo, hi], \"scale\": \"log\"}";
 
 impl<'de> Deserialize<'de> for AxisSpec {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
@@ -80,19 +110,46 @@ impl<'de> Deserialize<'de> for AxisSpec {
                 Ok(AxisSpec::List(values))
             }
             fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<AxisSpec, A::Error> {
-                let generator: String = map.next_key()?.ok_or_else(|| de::Error::invalid_length(0, &self))?;
-                let axis = match generator.as_str() {
-                    "linspace" => map.next_value().map(|(a, b, n)| AxisSpec::Linspace(a, b, n))?,
-                    "logspace" => map.next_value().map(|(a, b, n)| AxisSpec::Logspace(a, b, n))?,
-                    _ => return Err(de::Error::unknown_variant(&generator, &["linspace", "logspace"])),
-                };
-                match map.next_key::<String>()? {
-                    Some(_) => Err(de::Error::invalid_length(2, &self)),
-                    None => Ok(axis),
+                let (mut axis, mut range, mut scale) = (None, None, None);
+                while let Some(key) = map.next_key::<String>()? {
+                    match key.as_str() {
+                        _ if axis.is_some() => return Err(de::Error::invalid_length(2, &self)),
+                        "linspace" => axis = Some(map.next_value().map(|(a, b, n)| AxisSpec::Linspace(a, b, n))?),
+                        "logspace" => axis = Some(map.next_value().map(|(a, b, n)| AxisSpec::Logspace(a, b, n))?),
+                        "range" if range.is_none() => range = Some(map.next_value::<(f64, f64)>()?),
+                        "scale" if scale.is_none() => scale = Some(map.next_value::<ScaleName>()?),
+                        _ => {
+                            return Err(de::Error::unknown_variant(&key, &["linspace", "logspace", "range", "scale"]));
+                        }
+                    }
+                    if axis.is_some() && (range.is_some() || scale.is_some()) {
+                        return Err(de::Error::invalid_length(2, &self));
+                    }
+                }
+                match (axis, range, scale) {
+                    (Some(axis), None, None) => Ok(axis),
+                    (None, Some((lo, hi)), scale) => {
+                        Ok(AxisSpec::Range(lo, hi, scale.map_or(Scale::Log, |ScaleName(s)| s)))
+                    }
+                    (None, None, Some(_)) => Err(de::Error::missing_field("range")),
+                    _ => Err(de::Error::invalid_length(0, &self)),
                 }
             }
         }
         d.deserialize_any(AxisVisitor)
+    }
+}
+
+/// A range's `"scale"`.
+struct ScaleName(Scale);
+
+impl<'de> Deserialize<'de> for ScaleName {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        match String::deserialize(d)?.as_str() {
+            "log" => Ok(ScaleName(Scale::Log)),
+            "linear" => Ok(ScaleName(Scale::Linear)),
+            other => Err(de::Error::unknown_variant(other, &["log", "linear"])),
+        }
     }
 }
 
@@ -200,6 +257,8 @@ pub struct Sweep {
     pub duplicates: usize,
     /// Keep each point's final state (its fields), for `/api/points/{id}/state.npz`.
     pub keep_state: bool,
+    /// For a goal sweep (whose `points` are empty: the planner chooses them), what it needs.
+    pub goal: Option<GoalSweep>,
 }
 
 /// One axis: its values, and how to name one of them in an error.
@@ -281,6 +340,13 @@ fn axis(field: &str, spec: &AxisSpec, max_points: usize) -> Result<Axis, SpecErr
             return Err(SpecError::new(path, "empty axis").allowed(AXIS_ALLOWED));
         }
         AxisSpec::List(ref values) => Axis { field: field.to_string(), values: values.clone(), generator: None },
+        AxisSpec::Range(..) => {
+            return Err(SpecError::new(
+                format!("{path}.range"),
+                "a range is for a goal sweep's planner to choose from",
+            )
+            .allowed("a \"goal\" and a \"budget\" on the sweep, or a list, linspace or logspace"));
+        }
         AxisSpec::Linspace(a, b, n) | AxisSpec::Logspace(a, b, n) => {
             let generator = if matches!(spec, AxisSpec::Linspace(..)) { "linspace" } else { "logspace" };
             let gpath = format!("{path}.{generator}");
@@ -351,7 +417,21 @@ pub fn plan(spec: NormalizedSpec) -> PlannedPoint {
 
 /// Validates a whole sweep spec and expands it into its points (at most `max_points`).
 pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
-    let spec = parse_sweep(spec)?;
+    let parsed = parse_sweep(spec)?;
+    if parsed.goal.is_some() || parsed.budget.is_some() {
+        let goal = GoalSweep::of(spec, &parsed)?;
+        return Ok(Sweep {
+            name: parsed.name,
+            points: Vec::new(),
+            duplicates: 0,
+            keep_state: parsed.keep_state,
+            goal: Some(goal),
+        });
+    }
+    expand_parsed(parsed, max_points)
+}
+
+fn expand_parsed(spec: SweepSpec, max_points: usize) -> Result<Sweep, SpecError> {
     if spec.name.contains('\0') {
         return Err(
             SpecError::new("name", "a name may not contain NUL (U+0000)").allowed("text without NUL characters")
@@ -480,7 +560,7 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
             index[d] = 0;
         }
     }
-    Ok(Sweep { name: spec.name, points, duplicates, keep_state: spec.keep_state })
+    Ok(Sweep { name: spec.name, points, duplicates, keep_state: spec.keep_state, goal: None })
 }
 
 /// The order a chain visits the values of its axis: `gd` from the fastest rate down (as a

@@ -1,6 +1,7 @@
 //! `GET /api/schema`: every point and sweep field, machine-readable, for the submit form and
 //! the docs: its JSON type (and values), allowed range, unit, meaning, axis label, the scenes and
-//! models it applies to and its default in each; and the observables a steady state reports.
+//! models it applies to and its default in each; the observables a steady state reports; and
+//! the goals each scene serves (`science::planner::GOALS`).
 //!
 //! The point fields are the core's table (`spec::FIELDS`) and the observables its registry
 //! (`Observable::ALL`); where a field applies and what its default is come from running the
@@ -14,6 +15,7 @@ use yieldsweep_core::observable::Observable;
 use yieldsweep_core::spec::{Field, ModelKind, PointSpec, Preset, SceneKind, FIELDS};
 
 use crate::http::routes::Routes;
+use crate::science::planner;
 
 pub fn routes() -> Routes {
     Routes::new().get("/api/schema", schema_json)
@@ -40,7 +42,7 @@ struct SweepField {
 }
 
 /// The sweep's own fields.
-const SWEEP_MEANINGS: [SweepField; 7] = [
+const SWEEP_MEANINGS: [SweepField; 9] = [
     SweepField {
         name: "name",
         kind: "string",
@@ -89,6 +91,20 @@ const SWEEP_MEANINGS: [SweepField; 7] = [
         meaning: "an axis whose points run as chains, each from the end state of the one before",
         default: None,
         allowed: Some("the name of an axis of the sweep, of a scene that chains"),
+    },
+    SweepField {
+        name: "goal",
+        kind: "object",
+        meaning: "a sweep-level result and the error it must reach, {\"herschel_bulkley.sigma_c\": \"0.5%\"}: the planner chooses the points (docs/ADAPTIVE.md)",
+        default: None,
+        allowed: Some("one of the scene's `goals`, to a relative error \"x%\" or an absolute one; with a budget and axes.gd a range, not with seeds or continue_along"),
+    },
+    SweepField {
+        name: "budget",
+        kind: "object",
+        meaning: "what a goal sweep may spend: {\"core_hours\": h} at this server's measured cost rates",
+        default: None,
+        allowed: Some("core_hours in (0, 8760]; only with a goal"),
     },
 ];
 
@@ -224,9 +240,11 @@ fn build() -> Value {
             json!({ "name": i.name, "label": i.label, "unit": i.unit, "takes_target": i.takes_target })
         })
         .collect();
+    let goals: Map<String, Value> =
+        planner::GOALS.iter().map(|(scene, goals)| (scene.to_string(), json!(goals))).collect();
     json!({
         "point": fields, "sweep": sweep, "scenes": values_of("scene"), "models": values_of("model"), "presets": presets,
-        "observables": observables,
+        "observables": observables, "goals": goals,
     })
 }
 
@@ -260,6 +278,15 @@ mod tests {
         let sweep: Vec<&str> = SWEEP_MEANINGS.iter().map(|f| f.name).collect();
         assert_eq!(serde_fields::<SweepSpec>(), SWEEP_FIELDS);
         assert_eq!(sweep, SWEEP_FIELDS, "every sweep field in the schema, in order");
+    }
+
+    #[test]
+    fn the_goals_are_the_planners_and_the_budgets_bound_the_expansions() {
+        let schema = schema();
+        assert_eq!(schema["goals"]["flow_curve"], json!(planner::goals_of("flow_curve")));
+        let budget = SWEEP_MEANINGS.iter().find(|f| f.name == "budget").unwrap();
+        let bound = format!("(0, {}]", crate::expand::MAX_BUDGET_CORE_HOURS);
+        assert!(budget.allowed.unwrap().contains(&bound), "{:?}", budget.allowed);
     }
 
     #[test]

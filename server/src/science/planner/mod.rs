@@ -1,0 +1,397 @@
+//! The planner of goal sweeps (issue 32): from a flow curve's done points (each with its error
+//! and what it cost) and a goal (`herschel_bulkley.sigma_c` to `0.5%`), the next round of points,
+//! or why there is none. Pure: no IO, no clock; the server feeds it and stores what it says.
+//!
+//! One alpha group at a time. With fewer than four rates there is no fit: the initial design is
+//! a few rates spaced over the range at a loose target. Then the core's Herschel-Bulkley fit
+//! gives the goal's value and stated error; when that error is within the goal, the group is
+//! `met`. Otherwise every candidate is scored by the expected reduction of the goal's variance
+//! per core-second:
+//!
+//! - a new rate inside the range (on a grid of the range, away from the rates done), at the
+//!   median error of the points done (and at half of it, where points take a target);
+//! - more at a rate done, where points take a `target`: another point (a new seed) at that
+//!   rate's error or at half of it (a tighter per-point `target`); the points at one rate
+//!   combine by inverse variance.
+//!
+//! The variance comes from the fit's Fisher matrix at its optimum ([`design`]), with each
+//! point's variance scaled as the core scales it (by the reduced chi-square when the scatter
+//! exceeds the error bars); the part of that scale the error bars do not explain is model misfit,
+//! which more points at a rate cannot remove, so it stays in the rate's variance. The cost is the
+//! server's prediction for the point ([`Settings`] takes it as a function). The round takes the
+//! best candidates one after another (each updating the design) until the predicted error is
+//! within the goal, the round is full, or the budget left cannot pay for the next. A round with
+//! no candidate stops the group: `budget` when a candidate that would help costs more than is
+//! left, else `no_candidate`.
+
+pub mod design;
+
+use std::fmt;
+
+use yieldsweep_core::analysis::fit::{self, Datum, HerschelBulkley};
+use yieldsweep_core::spec::Tolerance;
+
+use design::{Curve, Information};
+
+/// The sweep-level results a goal may name, by scene: what `/api/schema` lists and a goal is
+/// checked against.
+pub const GOALS: [(&str, &[&str]); 2] = [
+    ("flow_curve", &["herschel_bulkley.sigma_c", "herschel_bulkley.beta"]),
+    ("one_site_flow_curve", &["herschel_bulkley.sigma_c", "herschel_bulkley.beta"]),
+];
+
+/// The goals a scene serves (none for a scene whose result is not fitted by a planner yet).
+pub fn goals_of(scene: &str) -> &'static [&'static str] {
+    GOALS.iter().find(|(s, _)| *s == scene).map_or(&[], |(_, g)| g)
+}
+
+/// The fitted parameter a goal is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Parameter {
+    SigmaC,
+    Beta,
+}
+
+impl Parameter {
+    /// From a goal's name (`herschel_bulkley.sigma_c`).
+    pub fn of(name: &str) -> Option<Parameter> {
+        match name {
+            "herschel_bulkley.sigma_c" => Some(Parameter::SigmaC),
+            "herschel_bulkley.beta" => Some(Parameter::Beta),
+            _ => None,
+        }
+    }
+
+    fn value_and_error(self, hb: &HerschelBulkley) -> (f64, f64) {
+        match self {
+            Parameter::SigmaC => (hb.sigma_c, hb.sigma_c_err),
+            Parameter::Beta => (hb.beta, hb.beta_err),
+        }
+    }
+
+    /// Its gradient in `(sigma_c, c, n)`: `beta = 1 / n`.
+    fn gradient(self, curve: &Curve) -> [f64; 3] {
+        match self {
+            Parameter::SigmaC => [1.0, 0.0, 0.0],
+            Parameter::Beta => [0.0, 0.0, -1.0 / (curve.n * curve.n)],
+        }
+    }
+}
+
+/// A goal: a parameter and the error it must reach.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Goal {
+    pub parameter: Parameter,
+    pub tolerance: Tolerance,
+}
+
+/// How the range's values are spaced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scale {
+    Log,
+    Linear,
+}
+
+/// The rates the planner may choose from: `[lo, hi]`, `lo > 0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    pub lo: f64,
+    pub hi: f64,
+    pub scale: Scale,
+}
+
+impl Range {
+    /// `count` values spaced over the range, both ends included.
+    pub fn grid(&self, count: usize) -> Vec<f64> {
+        let t = |i: usize| if count == 1 { 0.0 } else { i as f64 / (count - 1) as f64 };
+        (0..count)
+            .map(|i| match self.scale {
+                Scale::Log => (self.lo.ln() + (self.hi.ln() - self.lo.ln()) * t(i)).exp(),
+                Scale::Linear => self.lo + (self.hi - self.lo) * t(i),
+            })
+            .collect()
+    }
+
+    /// Whether two rates are too close to be told apart in a design (1/50 of the range).
+    fn near(&self, a: f64, b: f64) -> bool {
+        match self.scale {
+            Scale::Log => (a.ln() - b.ln()).abs() < (self.hi.ln() - self.lo.ln()) / 50.0,
+            Scale::Linear => (a - b).abs() < (self.hi - self.lo) / 50.0,
+        }
+    }
+}
+
+/// A done point of the goal's fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    pub gd: f64,
+    pub sigma: f64,
+    /// Its stated error (positive).
+    pub err: f64,
+    /// Core-seconds it took.
+    pub seconds: f64,
+    /// The absolute error of sigma it was asked to reach, if it took a target.
+    pub target: Option<f64>,
+}
+
+/// What the planner may choose, and what a point costs.
+pub struct Settings<'a> {
+    pub range: Range,
+    /// Whether points take a per-point `target` (lattice points do; one-site points do not, their
+    /// spans are fixed).
+    pub targets: bool,
+    /// Rates of the initial design.
+    pub initial_points: usize,
+    /// The target of the initial design's points (`None`: the preset's).
+    pub initial_target: Option<f64>,
+    /// Points a round adds at most (per group).
+    pub max_per_round: usize,
+    /// Predicted core-seconds of a point at `gd` run to an absolute error `target` of sigma.
+    pub cost: &'a dyn Fn(f64, Option<f64>) -> f64,
+}
+
+impl fmt::Debug for Settings<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.debug_struct("Settings")
+            .field("range", &self.range)
+            .field("targets", &self.targets)
+            .field("initial_points", &self.initial_points)
+            .field("initial_target", &self.initial_target)
+            .field("max_per_round", &self.max_per_round)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Why a proposal was chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Why {
+    Initial,
+    /// A new rate; the goal's error predicted once it is in.
+    NewRate {
+        predicted_error: f64,
+    },
+    /// Another point at a rate done (the error the rate had).
+    More {
+        had: f64,
+        predicted_error: f64,
+    },
+}
+
+impl fmt::Display for Why {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        match *self {
+            Why::Initial => f.write_str("initial design"),
+            Why::NewRate { predicted_error } => write!(f, "new rate: goal error predicted {predicted_error:.3e}"),
+            Why::More { had, predicted_error } => {
+                write!(f, "more at this rate (its error was {had:.3e}): goal error predicted {predicted_error:.3e}")
+            }
+        }
+    }
+}
+
+/// A point to run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Proposal {
+    pub gd: f64,
+    /// Its per-point target, an absolute error of sigma (`None`: the preset's).
+    pub target: Option<f64>,
+    pub why: Why,
+    /// Core-seconds the planner expects it to cost.
+    pub seconds: f64,
+}
+
+/// Why a goal stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Stop {
+    /// The goal's stated error is within the goal.
+    Met,
+    /// A point that would help costs more than the budget has left.
+    Budget,
+    /// No point the planner can choose would reduce the goal's error.
+    NoCandidate,
+}
+
+impl Stop {
+    pub fn name(self) -> &'static str {
+        match self {
+            Stop::Met => "met",
+            Stop::Budget => "budget",
+            Stop::NoCandidate => "no_candidate",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Stop> {
+        [Stop::Met, Stop::Budget, Stop::NoCandidate].into_iter().find(|s| s.name() == name)
+    }
+}
+
+/// Where a group's goal stands: its value and stated error (once there is a fit), and the error
+/// it must reach.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Standing {
+    pub value: Option<f64>,
+    pub error: Option<f64>,
+    pub bound: Option<f64>,
+}
+
+/// What the planner says for a group.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Decision {
+    Stop(Stop),
+    Round(Vec<Proposal>),
+}
+
+/// The group's fit data: per rate, its points combined by inverse variance (a tight point and a
+/// loose one at one rate are one better measurement, not two replicas of equal weight).
+pub fn fit_data(observations: &[Observation]) -> Vec<Datum> {
+    let mut rates: Vec<f64> = observations.iter().map(|o| o.gd).collect();
+    rates.sort_by(f64::total_cmp);
+    rates.dedup();
+    rates
+        .into_iter()
+        .map(|gd| {
+            let here = observations.iter().filter(|o| o.gd == gd);
+            let (sw, swy) = here.fold((0.0, 0.0), |(sw, swy), o| {
+                let w = 1.0 / (o.err * o.err);
+                (sw + w, swy + w * o.sigma)
+            });
+            Datum { x: gd, y: swy / sw, err: Some(sw.sqrt().recip()) }
+        })
+        .collect()
+}
+
+/// The goal's standing on the group's points.
+pub fn standing(goal: &Goal, observations: &[Observation]) -> Standing {
+    let Some(hb) = fit::herschel_bulkley(&fit_data(observations)) else { return Standing::default() };
+    let (value, error) = goal.parameter.value_and_error(&hb);
+    Standing { value: Some(value), error: Some(error), bound: Some(goal.tolerance.bound(value)) }
+}
+
+/// A candidate point before it is chosen.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    gd: f64,
+    target: Option<f64>,
+    /// The weight it adds at `gd` (`1 / variance`, less what a replaced point had).
+    weight: f64,
+    seconds: f64,
+    /// For one more at a rate done, the error the rate had.
+    more_of: Option<f64>,
+}
+
+/// The next round for one group, given the core-seconds of the sweep's budget still left.
+pub fn plan_group(
+    goal: &Goal,
+    settings: &Settings,
+    observations: &[Observation],
+    budget_left: f64,
+) -> (Standing, Decision) {
+    let data = fit_data(observations);
+    if data.len() < 4 {
+        let mut round = Vec::new();
+        let mut left = budget_left;
+        for gd in settings.range.grid(settings.initial_points) {
+            if data.iter().any(|d| settings.range.near(d.x, gd)) {
+                continue;
+            }
+            let seconds = (settings.cost)(gd, settings.initial_target);
+            if seconds > left {
+                return (Standing::default(), Decision::Stop(Stop::Budget));
+            }
+            left -= seconds;
+            round.push(Proposal { gd, target: settings.initial_target, why: Why::Initial, seconds });
+        }
+        let decision = if round.is_empty() { Decision::Stop(Stop::NoCandidate) } else { Decision::Round(round) };
+        return (Standing::default(), decision);
+    }
+    let Some(hb) = fit::herschel_bulkley(&data) else {
+        return (Standing::default(), Decision::Stop(Stop::NoCandidate));
+    };
+    let (value, error) = goal.parameter.value_and_error(&hb);
+    let bound = goal.tolerance.bound(value);
+    let standing = Standing { value: Some(value), error: Some(error), bound: Some(bound) };
+    if error <= bound {
+        return (standing, Decision::Stop(Stop::Met));
+    }
+    let curve = Curve::from_fit(hb.sigma_c, hb.beta, hb.a);
+    // The core scales the covariance by max(chi2/dof, 1); the part beyond the error bars is misfit.
+    let scale = hb.chi2_dof.max(1.0);
+    let errs: Vec<f64> = data.iter().map(|d| d.err.expect("fit data carry errors")).collect();
+    let design: Vec<(f64, f64)> = data.iter().zip(&errs).map(|(d, e)| (d.x, e * e * scale)).collect();
+    let Some(mut info) = Information::new(curve, goal.parameter.gradient(&curve), &design) else {
+        return (standing, Decision::Stop(Stop::NoCandidate));
+    };
+    let misfit = |e: f64| e * e * (scale - 1.0);
+    let mut sorted = errs.clone();
+    sorted.sort_by(f64::total_cmp);
+    let typical = sorted[sorted.len() / 2];
+    let mut candidates = Vec::new();
+    for gd in settings.range.grid(33) {
+        if data.iter().any(|d| settings.range.near(d.x, gd)) {
+            continue;
+        }
+        let targets: Vec<Option<f64>> =
+            if settings.targets { vec![Some(typical), Some(typical / 2.0)] } else { vec![None] };
+        for target in targets {
+            let e = target.unwrap_or(typical);
+            let weight = 1.0 / (e * e + misfit(typical));
+            let seconds = (settings.cost)(gd, target);
+            candidates.push(Candidate { gd, target, weight, seconds, more_of: None });
+        }
+    }
+    if settings.targets {
+        for (d, &e) in data.iter().zip(&errs) {
+            for target in [e, e / 2.0] {
+                let combined = 1.0 / (1.0 / (e * e) + 1.0 / (target * target));
+                let weight = 1.0 / (combined + misfit(e)) - 1.0 / (e * e * scale);
+                let seconds = (settings.cost)(d.x, Some(target));
+                candidates.push(Candidate { gd: d.x, target: Some(target), weight, seconds, more_of: Some(e) });
+            }
+        }
+    }
+    // Predicted error to aim a round at: a little inside the goal, as the stated error of a fit
+    // to new noisy points scatters about its prediction.
+    let aim = (0.85 * bound).powi(2);
+    let (mut round, mut left, mut priced_out) = (Vec::new(), budget_left, false);
+    while round.len() < settings.max_per_round && info.variance() > aim {
+        let now = info.variance();
+        let mut best: Option<(usize, f64, f64)> = None;
+        for (i, c) in candidates.iter().enumerate() {
+            let after = info.variance_with(c.gd, c.weight);
+            let gain = now - after;
+            if gain <= 1e-3 * now || !(c.seconds > 0.0) {
+                continue;
+            }
+            if c.seconds > left {
+                priced_out = true;
+                continue;
+            }
+            let score = gain / c.seconds;
+            if best.is_none_or(|(_, s, _)| score > s) {
+                best = Some((i, score, after));
+            }
+        }
+        let Some((i, _, after)) = best else { break };
+        let c = candidates[i];
+        info.add(c.gd, c.weight);
+        left -= c.seconds;
+        let predicted_error = after.sqrt();
+        let why = match c.more_of {
+            Some(had) => Why::More { had, predicted_error },
+            None => Why::NewRate { predicted_error },
+        };
+        round.push(Proposal { gd: c.gd, target: c.target, why, seconds: c.seconds });
+        // One choice per rate a round: another at the same rate would be a replica of this one.
+        candidates.retain(|o| o.gd != c.gd);
+    }
+    let decision = match (round.is_empty(), priced_out) {
+        (false, _) => Decision::Round(round),
+        (true, true) => Decision::Stop(Stop::Budget),
+        (true, false) => Decision::Stop(Stop::NoCandidate),
+    };
+    (standing, decision)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,209 @@
+//! The planner on a synthetic flow curve with a known answer: `sigma = 3.4 + gd^(1/2.2)` with
+//! errors that shrink as a point's cost grows, as a time average's do (variance x cost fixed per
+//! rate, and a slow rate costs more per unit of strain).
+
+use super::*;
+
+const SIGMA_C: f64 = 3.4;
+const BETA: f64 = 2.2;
+
+fn truth() -> Curve {
+    Curve::from_fit(SIGMA_C, BETA, 1.0)
+}
+
+/// Core-seconds of a point at `gd` run to error `e` of sigma: the averaging `K / (gd e^2)` over
+/// a transient `T / gd`, the lattice's scaling (`docs/CONTINUATION.md`: cost grows as 1/gd).
+const K: f64 = 1e-4;
+const T: f64 = 0.3;
+/// The error of a point without a target of its own (the initial design's).
+const LOOSE: f64 = 0.02;
+
+fn cost(gd: f64, target: Option<f64>) -> f64 {
+    let e = target.unwrap_or(LOOSE);
+    T / gd + K / (gd * e * e)
+}
+
+/// A deterministic standard normal stream (splitmix64 and Box-Muller), so the test needs no
+/// random-number crate.
+struct Normal(u64);
+
+impl Normal {
+    fn uniform(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn next(&mut self) -> f64 {
+        let u = 1.0 - self.uniform();
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * self.uniform()).cos()
+    }
+}
+
+fn settings(cost: &dyn Fn(f64, Option<f64>) -> f64) -> Settings<'_> {
+    Settings {
+        range: Range { lo: 0.003, hi: 1.0, scale: Scale::Log },
+        targets: true,
+        initial_points: 5,
+        initial_target: None,
+        max_per_round: 4,
+        cost,
+    }
+}
+
+fn sigma_c_to(percent: f64) -> Goal {
+    Goal { parameter: Parameter::SigmaC, tolerance: Tolerance::Relative(percent / 100.0) }
+}
+
+/// What a goal sweep did: why it stopped, the standing then, rounds and core-seconds spent.
+struct Run {
+    stop: Stop,
+    standing: Standing,
+    rounds: usize,
+    seconds: f64,
+}
+
+/// Runs rounds against the synthetic curve until the planner stops.
+fn run(goal: &Goal, budget: f64, seed: u64) -> Run {
+    let mut noise = Normal(seed);
+    let settings = settings(&cost);
+    let mut done: Vec<Observation> = Vec::new();
+    let mut rounds = 0;
+    loop {
+        let spent: f64 = done.iter().map(|o| o.seconds).sum();
+        let (standing, decision) = plan_group(goal, &settings, &done, budget - spent);
+        match decision {
+            Decision::Stop(stop) => return Run { stop, standing, rounds, seconds: spent },
+            Decision::Round(points) => {
+                rounds += 1;
+                assert!(rounds < 60, "the planner never stops");
+                for p in points {
+                    let err = p.target.unwrap_or(LOOSE);
+                    let sigma = truth().sigma(p.gd) + err * noise.next();
+                    done.push(Observation { gd: p.gd, sigma, err, seconds: cost(p.gd, p.target), target: p.target });
+                }
+            }
+        }
+    }
+}
+
+/// Repeats of a uniform grid (or of a goal sweep) the comparison runs.
+const REPEATS: u64 = 10;
+
+/// The cheapest uniform grid that reaches `bound`, as a user finds it by trying grids: `count`
+/// rates spaced over the range, all at one error, whose fit's *stated* error is within `bound`
+/// in at least 9 of 10 noisy repeats (as a goal sweep's is every time: it runs until it is).
+/// The candidates are ordered by cost, so the first that passes is the cheapest.
+fn cheapest_uniform(bound: f64) -> (f64, usize, f64) {
+    let range = settings(&cost).range;
+    let mut grids: Vec<(f64, usize, f64)> = (4..=30)
+        .flat_map(|count| (0..=80).map(move |step| (count, 1e-3 * 10f64.powf(step as f64 / 40.0))))
+        .map(|(count, e)| (range.grid(count).iter().map(|&gd| cost(gd, Some(e))).sum(), count, e))
+        .collect();
+    grids.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let passes = |count: usize, e: f64| {
+        let met = (1..=REPEATS)
+            .filter(|&seed| {
+                let mut noise = Normal(1000 + seed);
+                let obs: Vec<Observation> = range
+                    .grid(count)
+                    .into_iter()
+                    .map(|gd| Observation {
+                        gd,
+                        sigma: truth().sigma(gd) + e * noise.next(),
+                        err: e,
+                        seconds: 0.0,
+                        target: Some(e),
+                    })
+                    .collect();
+                fit::herschel_bulkley(&fit_data(&obs)).is_some_and(|hb| hb.sigma_c_err <= bound)
+            })
+            .count();
+        met as u64 * 10 >= REPEATS * 9
+    };
+    grids.into_iter().find(|&(_, count, e)| passes(count, e)).expect("some grid reaches the goal")
+}
+
+/// Over ten repeats, the goal is met each time, its answer within three stated errors of the
+/// truth, at a mean cost below the cheapest uniform grid that reaches the same error.
+#[test]
+fn a_sigma_c_goal_is_met_for_less_than_the_cheapest_uniform_grid() {
+    let goal = sigma_c_to(0.5);
+    let bound = 0.005 * SIGMA_C;
+    let (uniform, count, e) = cheapest_uniform(bound);
+    let mut costs = Vec::new();
+    for seed in 1..=REPEATS {
+        let r = run(&goal, 1e9, seed);
+        assert_eq!(r.stop, Stop::Met, "seed {seed}: {:?}", r.standing);
+        let (value, error) = (r.standing.value.unwrap(), r.standing.error.unwrap());
+        assert!(error <= r.standing.bound.unwrap());
+        assert!((value - SIGMA_C).abs() < 3.0 * error, "seed {seed}: {value} ± {error}");
+        eprintln!("seed {seed}: {} rounds, {:.0} core-s, sigma_c {value:.4} ± {error:.4}", r.rounds, r.seconds);
+        costs.push(r.seconds);
+    }
+    let mean = costs.iter().sum::<f64>() / costs.len() as f64;
+    eprintln!(
+        "measured: goal sweep {mean:.0} core-s on average against the cheapest uniform grid {uniform:.0} core-s \
+         ({count} rates at error {e:.2e}): {:.2}x cheaper",
+        uniform / mean
+    );
+    assert!(mean * 1.3 < uniform, "goal {mean:.0} core-s, uniform {uniform:.0} core-s");
+}
+
+#[test]
+fn a_goal_out_of_the_budgets_reach_stops_saying_budget() {
+    let r = run(&sigma_c_to(0.05), 600.0, 3);
+    assert_eq!(r.stop, Stop::Budget, "{:?}", r.standing);
+    assert!(r.seconds <= 600.0, "spent {} of 600 core-s", r.seconds);
+    assert!(r.standing.error.unwrap() > r.standing.bound.unwrap());
+}
+
+#[test]
+fn a_budget_too_small_for_the_initial_design_stops_before_it() {
+    let r = run(&sigma_c_to(0.5), 10.0, 1);
+    assert_eq!((r.stop, r.rounds, r.seconds), (Stop::Budget, 0, 0.0));
+}
+
+/// The planner's variance of a fit's design is the core fit's own stated error squared.
+#[test]
+fn the_design_variance_is_the_core_fits_stated_error() {
+    let mut noise = Normal(9);
+    let obs: Vec<Observation> = Range { lo: 0.003, hi: 1.0, scale: Scale::Log }
+        .grid(6)
+        .into_iter()
+        .map(|gd| Observation {
+            gd,
+            sigma: truth().sigma(gd) + 0.01 * noise.next(),
+            err: 0.01,
+            seconds: 1.0,
+            target: None,
+        })
+        .collect();
+    let hb = fit::herschel_bulkley(&fit_data(&obs)).unwrap();
+    let curve = Curve::from_fit(hb.sigma_c, hb.beta, hb.a);
+    let scale = hb.chi2_dof.max(1.0);
+    let design: Vec<(f64, f64)> = obs.iter().map(|o| (o.gd, o.err * o.err * scale)).collect();
+    for (parameter, stated) in [(Parameter::SigmaC, hb.sigma_c_err), (Parameter::Beta, hb.beta_err)] {
+        let info = Information::new(curve, parameter.gradient(&curve), &design).unwrap();
+        assert!((info.variance().sqrt() / stated - 1.0).abs() < 1e-6, "{parameter:?}: {} {stated}", info.variance());
+    }
+}
+
+#[test]
+fn the_points_at_one_rate_combine_by_inverse_variance() {
+    let o = |target: Option<f64>, sigma: f64, err: f64| Observation { gd: 0.1, sigma, err, seconds: 1.0, target };
+    let data = fit_data(&[o(None, 4.0, 0.02), o(Some(0.01), 3.9, 0.01)]);
+    assert_eq!(data.len(), 1);
+    // Weights 2500 and 10000.
+    assert!((data[0].y - (4.0 * 0.2 + 3.9 * 0.8)).abs() < 1e-12, "{:?}", data[0]);
+    assert!((data[0].err.unwrap() - 12500f64.sqrt().recip()).abs() < 1e-12);
+}
+
+#[test]
+fn every_goal_names_a_parameter() {
+    for (_, goals) in GOALS {
+        assert!(goals.iter().all(|g| Parameter::of(g).is_some()));
+    }
+    assert!(goals_of("annealed").is_empty());
+}
