@@ -214,7 +214,7 @@ pub struct SpecError {
 }
 
 impl SpecError {
-    fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+    pub(crate) fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
         SpecError { field: field.into(), reason: reason.into(), allowed: None, malformed: false }
     }
 
@@ -228,7 +228,7 @@ impl SpecError {
         SpecError { malformed: true, ..SpecError::query(field, reason, allowed) }
     }
 
-    fn allowed(mut self, allowed: impl Into<String>) -> Self {
+    pub(crate) fn allowed(mut self, allowed: impl Into<String>) -> Self {
         self.allowed = Some(allowed.into());
         self
     }

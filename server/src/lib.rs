@@ -142,6 +142,7 @@ pub async fn serve(config: Config) -> anyhow::Result<()> {
         println!("reads are locked: the API, CSV, figures, events and /metrics need the API token");
     }
     tokio::spawn(lease::expiry_loop(state.clone()));
+    tokio::spawn(science::goals::advance_loop(state.clone()));
     let worker_token = state.tokens.worker.secret().clone();
     let workers =
         worker_bin.map(|bin| local_workers::LocalWorkers::spawn(bin, url.clone(), worker_count, worker_token));

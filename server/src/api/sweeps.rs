@@ -10,15 +10,16 @@ use axum::Json;
 use serde_json::{json, Value};
 
 use crate::db::now_ms;
-use crate::expand::{expand, parse_body, SpecError};
+use crate::expand::{expand, parse_body, GoalSweep, SpecError, Sweep};
 use crate::http::error::ApiError;
 use crate::http::events::Event;
 use crate::http::routes::{parse_id, Routes};
 use crate::science::cost::{self, PointCost, Rates};
+use crate::science::goals::{self, Next};
 use crate::store::points::{self, Links};
 use crate::store::status::{PointStatus, SweepStatus};
-use crate::store::sweeps::{self, summary, Summary};
-use crate::store::{files, tags};
+use crate::store::sweeps::{self, summary, Joined, Summary};
+use crate::store::{files, rounds, tags};
 use crate::AppState;
 
 pub fn routes() -> Routes {
@@ -47,7 +48,7 @@ fn dry_run(query: &HashMap<String, String>) -> Result<bool, ApiError> {
 /// point already stored under its key (`null` for a new one), with the totals; the points new
 /// (and failed or cancelled ones run again), reused (done) and shared (queued or running for
 /// another sweep); and the estimate of what the new ones cost ([`cost::estimate`]).
-async fn plan_only(state: &AppState, sweep: &crate::expand::Sweep) -> Result<Value, ApiError> {
+async fn plan_only(state: &AppState, sweep: &Sweep) -> Result<Value, ApiError> {
     let (mut most, mut least) = (0.0, 0.0);
     let (mut reused, mut shared) = (0, 0);
     let mut new = Vec::new();
@@ -94,6 +95,9 @@ async fn create(
 ) -> Result<(StatusCode, Json<Value>), ApiError> {
     let spec = parse_body(&body)?;
     let sweep = expand(&spec, state.config.max_points)?;
+    if let Some(goal) = &sweep.goal {
+        return create_goal(&state, &spec, &sweep, goal, dry_run(&query)?).await;
+    }
     if dry_run(&query)? {
         return Ok((StatusCode::OK, Json(plan_only(&state, &sweep).await?)));
     }
@@ -104,31 +108,15 @@ async fn create(
     // Per point of the sweep: its id, and whether it was done.
     let mut stored: Vec<(i64, bool)> = Vec::with_capacity(sweep.points.len());
     for (position, p) in sweep.points.iter().enumerate() {
-        let existing = points::by_key(&mut tx, &p.key).await?;
-        let (point_id, was_done) = match existing {
-            None => {
-                let links = Links { after_point: p.after.map(|a| stored[a].0), ..Links::default() };
-                let id = points::insert(&mut tx, p, now, links).await?;
-                new += 1;
-                (id, false)
-            }
-            Some((id, status)) => match status {
-                PointStatus::Done => {
-                    reused += 1;
-                    (id, true)
-                }
-                PointStatus::Queued | PointStatus::Leased => {
-                    running += 1;
-                    (id, false)
-                }
-                PointStatus::Failed | PointStatus::Cancelled => {
-                    // Failed or cancelled before: asked for again, it gets a fresh start.
-                    points::requeue(&mut tx, id, now).await?;
-                    requeued += 1;
-                    (id, false)
-                }
-            },
-        };
+        let links = Links { after_point: p.after.map(|a| stored[a].0), ..Links::default() };
+        let (point_id, joined) = sweeps::join(&mut tx, p, now, links).await?;
+        match joined {
+            Joined::New => new += 1,
+            Joined::Reused => reused += 1,
+            Joined::Running => running += 1,
+            Joined::Requeued => requeued += 1,
+        }
+        let was_done = joined == Joined::Reused;
         if sweep.keep_state && !was_done {
             points::keep_state(&mut tx, point_id).await?;
         }
@@ -162,6 +150,50 @@ async fn create(
         "requeued": requeued,
         "duplicates_collapsed": sweep.duplicates,
         "url": format!("/api/sweeps/{sweep_id}"),
+    });
+    Ok((StatusCode::CREATED, Json(body)))
+}
+
+/// Submits a goal sweep (docs/ADAPTIVE.md): its initial design is its first round, stored with
+/// the sweep; the background task (`science::goals`) plans the rest. A dry run shows the initial
+/// design as any dry run shows a sweep's points.
+async fn create_goal(
+    state: &AppState,
+    spec: &Value,
+    sweep: &Sweep,
+    goal: &GoalSweep,
+    dry_run: bool,
+) -> Result<(StatusCode, Json<Value>), ApiError> {
+    let rates = Rates::measure(&state.db.read).await?;
+    let Next::Round(round) = goals::plan(goal, &[], &rates).next else {
+        let reason = format!(
+            "the initial design ({} rates per alpha) is predicted to cost more than the budget",
+            goals::INITIAL_POINTS
+        );
+        return Err(SpecError::new("budget.core_hours", reason)
+            .allowed("a larger budget, a narrower range of gd or a smaller system")
+            .into());
+    };
+    let goal_json = json!({
+        "goal": spec["goal"], "budget_core_hours": goal.budget_core_hours, "rounds": 1,
+        "initial_design_core_hours": round.predicted_seconds / 3600.0,
+    });
+    if dry_run {
+        let design = Sweep { points: round.points.iter().map(|(p, _)| p.clone()).collect(), ..sweep.clone() };
+        let mut body = plan_only(state, &design).await?;
+        body["goal"] = goal_json;
+        return Ok((StatusCode::OK, Json(body)));
+    }
+    let now = now_ms();
+    let mut tx = state.db.write.begin().await?;
+    let sweep_id = sweeps::insert(&mut tx, &sweep.name, &spec.to_string(), now).await?;
+    rounds::start(&mut tx, sweep_id, now).await?;
+    let queued = goals::store_round(&mut tx, sweep_id, 1, &round, 0, now).await?;
+    tx.commit().await?;
+    tracing::info!(sweep_id, points = round.points.len(), queued, "goal sweep submitted");
+    let body = json!({
+        "id": sweep_id, "name": sweep.name, "points": round.points.len(), "new": queued,
+        "reused": round.points.len() - queued, "goal": goal_json, "url": format!("/api/sweeps/{sweep_id}"),
     });
     Ok((StatusCode::CREATED, Json(body)))
 }
@@ -257,6 +289,8 @@ struct PointListRow {
     spec_json: String,
     last_error: Option<String>,
     reused: bool,
+    round: Option<i64>,
+    why: Option<String>,
 }
 
 #[utoipa::path(get, path = "/api/sweeps/{id}/points", tag = "sweeps",
@@ -269,8 +303,11 @@ async fn points(State(state): State<AppState>, Path(id): Path<String>) -> Result
     let id = parse_id("sweep", &id)?;
     summary(&state.db.read, id).await?;
     let rows: Vec<PointListRow> = sqlx::query_as(
-        "SELECT p.id, p.status, p.attempts, p.progress, p.worker, p.spec_json, p.last_error, sp.reused
-         FROM sweep_points sp JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? ORDER BY sp.position",
+        "SELECT p.id, p.status, p.attempts, p.progress, p.worker, p.spec_json, p.last_error, sp.reused,
+                rp.number AS round, rp.why
+         FROM sweep_points sp JOIN points p ON p.id = sp.point_id
+         LEFT JOIN round_points rp ON rp.sweep_id = sp.sweep_id AND rp.point_id = sp.point_id
+         WHERE sp.sweep_id = ? ORDER BY sp.position",
     )
     .bind(id)
     .fetch_all(&state.db.read)
@@ -278,11 +315,17 @@ async fn points(State(state): State<AppState>, Path(id): Path<String>) -> Result
     let out = rows
         .into_iter()
         .map(|r| {
-            json!({
+            let mut point = json!({
                 "id": r.id, "status": r.status, "attempts": r.attempts, "progress": r.progress, "worker": r.worker,
                 "spec": serde_json::from_str::<Value>(&r.spec_json).unwrap_or(Value::Null),
                 "last_error": r.last_error, "reused": r.reused, "url": format!("/api/points/{}", r.id),
-            })
+            });
+            // A goal sweep's points say which round chose them, and why.
+            if let Some(round) = r.round {
+                point["round"] = json!(round);
+                point["why"] = json!(r.why);
+            }
+            point
         })
         .collect();
     Ok(Json(out))

@@ -1,8 +1,10 @@
 //! The sweep-level science, computed from the stored points on every request: the fits and the
-//! figure's data, the friction angles the slip theories take, what points cost, and the planner of goal sweeps. No HTTP here.
+//! figure's data, the friction angles the slip theories take, what points cost, and goal sweeps
+//! (`planner`, pure, and `goals`, which feeds it and queues its rounds). No HTTP here.
 
 pub mod cost;
 pub mod fits;
 pub mod friction;
+pub mod goals;
 pub mod planner;
 pub mod points;

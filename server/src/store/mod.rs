@@ -10,6 +10,7 @@
 pub mod files;
 pub mod points;
 pub mod removal;
+pub mod rounds;
 pub mod snapshots;
 pub mod status;
 pub mod sweeps;

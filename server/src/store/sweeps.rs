@@ -5,7 +5,10 @@
 use serde::Serialize;
 use sqlx::{SqliteConnection, SqlitePool};
 
+use crate::expand::PlannedPoint;
 use crate::http::error::ApiError;
+use crate::store::points::{self, Links};
+use crate::store::rounds::{self, GoalState};
 use crate::store::status::{PointStatus, SweepStatus};
 
 /// How many of a sweep's points are in each status, and how far it has got.
@@ -50,6 +53,10 @@ pub struct Summary {
     pub note: String,
     /// When it was archived (left out of the list unless `?archived=` asks), if it is.
     pub archived_at: Option<i64>,
+    /// A goal sweep's goal: where it stands and why it stopped (docs/ADAPTIVE.md); left out of
+    /// other sweeps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub goal: Option<GoalState>,
 }
 
 pub async fn counts(pool: &SqlitePool, sweep_id: i64) -> Result<Counts, sqlx::Error> {
@@ -94,9 +101,12 @@ pub async fn summary(pool: &SqlitePool, id: i64) -> Result<Summary, ApiError> {
         row.ok_or_else(|| ApiError::not_found("sweep", id))?;
     let tags = serde_json::from_str(&tags).map_err(anyhow::Error::from)?;
     let counts = counts(pool, id).await?;
+    let goal = rounds::goal(pool, id).await?;
+    // A goal sweep between rounds has no point waiting, but its planner has not stopped.
+    let planning = goal.as_ref().is_some_and(|g| g.reason.is_none());
     let status = if cancelled_at.is_some() {
         SweepStatus::Cancelled
-    } else if counts.finished() {
+    } else if counts.finished() && !planning {
         SweepStatus::Done
     } else if counts.leased + counts.done + counts.failed > 0 {
         SweepStatus::Running
@@ -116,6 +126,7 @@ pub async fn summary(pool: &SqlitePool, id: i64) -> Result<Summary, ApiError> {
         tags,
         note,
         archived_at,
+        goal,
     })
 }
 
@@ -134,6 +145,37 @@ pub async fn insert(conn: &mut SqliteConnection, name: &str, spec_json: &str, no
     .fetch_one(conn)
     .await?;
     Ok(sweep_id)
+}
+
+/// How a planned point joined a sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Joined {
+    /// Stored now, queued.
+    New,
+    /// Already done: not rerun.
+    Reused,
+    /// Already queued or running for another sweep: shared.
+    Running,
+    /// Failed or cancelled before: asked for again, it gets a fresh start.
+    Requeued,
+}
+
+/// The point stored under `p`'s key, or stored now (queued, with `links`), and how it joined.
+pub async fn join(
+    conn: &mut SqliteConnection,
+    p: &PlannedPoint,
+    now: i64,
+    links: Links,
+) -> Result<(i64, Joined), sqlx::Error> {
+    Ok(match points::by_key(&mut *conn, &p.key).await? {
+        None => (points::insert(&mut *conn, p, now, links).await?, Joined::New),
+        Some((id, PointStatus::Done)) => (id, Joined::Reused),
+        Some((id, PointStatus::Queued | PointStatus::Leased)) => (id, Joined::Running),
+        Some((id, PointStatus::Failed | PointStatus::Cancelled)) => {
+            points::requeue(&mut *conn, id, now).await?;
+            (id, Joined::Requeued)
+        }
+    })
 }
 
 /// Adds point `point_id` to the sweep at `position` (`reused`: it was done when asked for).

@@ -1,5 +1,6 @@
 //! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
-//! `chains`, `extend`, `fits`, `metrics`, `bundle`, `lifecycle`, `compare`), what sweeps cost
+//! `chains`, `extend`, `fits`, `metrics`, `bundle`, `lifecycle`, `compare`), goal sweeps and
+//! their rounds (`goals`), what sweeps cost
 //! (`cost`), unknown query parameters (`queries`), access control (`auth`), the security
 //! headers and the Host check (`security`), sweep specs fuzzed (`fuzz`), the reference tables of
 //! `docs/` against the routes and the schema (`docs`), and the real binaries across processes
@@ -16,6 +17,7 @@ mod edges;
 mod extend;
 mod fits;
 mod fuzz;
+mod goals;
 mod harness;
 mod lifecycle;
 mod metrics;

@@ -1,0 +1,322 @@
+//! Goal sweeps advanced (docs/ADAPTIVE.md): what a sweep's points tell the planner, the round
+//! it plans, and the background task that refits each goal sweep as its points land, stops it
+//! (cancelling what still waits once the goal is met) or queues its next round.
+//!
+//! Every decision is made again from the database on each pass, so a server killed at any
+//! moment resumes where it was: a round is stored whole with its points or not at all
+//! (`store::rounds`), and the next is planned only once the last has landed.
+
+use std::collections::HashSet;
+use std::time::Duration;
+
+use serde_json::Value;
+use yieldsweep_core::analysis::sweep::AlphaKey;
+use yieldsweep_core::spec::{Point, PointSpec, TargetValue};
+
+use crate::db::now_ms;
+use crate::expand::{expand, GoalSweep, PlannedPoint};
+use crate::http::error::ApiError;
+use crate::http::events::Event;
+use crate::science::cost::{PointCost, Rates};
+use crate::science::planner::{self, Decision, Observation, Settings, Standing, Stop};
+use crate::store::points::{self, Links};
+use crate::store::status::{PointStatus, SweepStatus};
+use crate::store::{rounds, sweeps};
+use crate::AppState;
+
+/// How often the background task looks at the running goal sweeps.
+pub const TICK: Duration = Duration::from_millis(250);
+/// Rates of the initial design, per alpha group.
+pub const INITIAL_POINTS: usize = 5;
+/// Points a round adds at most, per alpha group.
+pub const MAX_PER_ROUND: usize = 4;
+
+/// A point of the sweep as stored.
+#[derive(Debug, Clone)]
+pub struct Stored {
+    pub status: PointStatus,
+    pub key: String,
+    pub spec: PointSpec,
+    /// The outcome (without series and maps) of a done point.
+    pub result: Option<Value>,
+}
+
+/// A round the planner chose: per point its alpha group, the point and why.
+#[derive(Debug, Clone)]
+pub struct Round {
+    pub points: Vec<(PlannedPoint, String)>,
+    pub predicted_seconds: f64,
+}
+
+/// What the planner says for the whole sweep.
+#[derive(Debug, Clone)]
+pub enum Next {
+    Round(Round),
+    Stop(Stop),
+}
+
+/// The result of a planning pass: each group's standing, the core-seconds spent (done points
+/// measured, waiting and running ones predicted), points waiting or running, and what is next.
+#[derive(Debug, Clone)]
+pub struct Pass {
+    pub standings: Vec<Standing>,
+    pub spent_seconds: f64,
+    pub in_flight: usize,
+    pub next: Next,
+}
+
+impl Pass {
+    /// The standing of the group farthest from its goal (one without a fit first).
+    pub fn worst(&self) -> Standing {
+        let ratio = |s: &Standing| match (s.error, s.bound) {
+            (Some(e), Some(b)) if b > 0.0 => e / b,
+            _ => f64::INFINITY,
+        };
+        self.standings.iter().copied().max_by(|a, b| ratio(a).total_cmp(&ratio(b))).unwrap_or_default()
+    }
+}
+
+/// The absolute target of sigma a point was run to, if it had one.
+fn sigma_target(spec: &PointSpec) -> Option<f64> {
+    match spec.target.as_ref()?.get("sigma")? {
+        TargetValue::Absolute(a) => Some(*a),
+        TargetValue::Text(_) => None,
+    }
+}
+
+/// Core-seconds of a point: of its `steps` when done (at the kind's measured rate), else the
+/// core's estimate.
+fn point_seconds(point: &Point, steps: Option<f64>, rates: &Rates) -> f64 {
+    let cost = PointCost::of(point);
+    let rate = rates.get(cost.kind);
+    match steps {
+        Some(steps) => steps * point.site_steps_per_step() * rate.seconds_per_site_step,
+        None => cost.seconds(&rate),
+    }
+}
+
+/// [`point_seconds`] of a stored spec; `None` for one that no longer validates.
+fn seconds_of(spec: &PointSpec, result: Option<&Value>, rates: &Rates) -> Option<f64> {
+    let point = spec.normalized().ok()?.validate().ok()?;
+    Some(point_seconds(&point, result.and_then(|r| r["steps"].as_f64()), rates))
+}
+
+/// A done point's observation of sigma, if it has one with a positive error.
+fn observe(stored: &Stored, rates: &Rates) -> Option<Observation> {
+    let scalar = stored.result.as_ref()?["scalars"].as_array()?.iter().find(|s| s["name"] == "sigma")?.clone();
+    let (sigma, err) = (scalar["value"].as_f64()?, scalar["error"].as_f64()?);
+    if !(err > 0.0 && err.is_finite() && sigma.is_finite()) {
+        return None;
+    }
+    let seconds = seconds_of(&stored.spec, stored.result.as_ref(), rates)?;
+    Some(Observation { gd: stored.spec.gd?, sigma, err, seconds, target: sigma_target(&stored.spec) })
+}
+
+/// Plans from the sweep's stored points (none for the initial design). Pure, and CPU work: the
+/// background task runs it off the async runtime.
+pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
+    let alphas = goal.group_alphas();
+    let group_of = |spec: &PointSpec| {
+        let key = AlphaKey::of(spec.alpha.unwrap_or_default());
+        alphas.iter().position(|a| AlphaKey::of(*a) == key)
+    };
+    let mut observations: Vec<Vec<Observation>> = vec![Vec::new(); alphas.len()];
+    let (mut spent, mut in_flight) = (0.0, 0);
+    for s in stored {
+        match s.status {
+            PointStatus::Done => {
+                spent += seconds_of(&s.spec, s.result.as_ref(), rates).unwrap_or_default();
+                if let (Some(g), Some(o)) = (group_of(&s.spec), observe(s, rates)) {
+                    observations[g].push(o);
+                }
+            }
+            PointStatus::Queued | PointStatus::Leased => {
+                in_flight += 1;
+                spent += seconds_of(&s.spec, None, rates).unwrap_or_default();
+            }
+            PointStatus::Failed | PointStatus::Cancelled => {}
+        }
+    }
+    let keys: HashSet<&str> = stored.iter().map(|s| s.key.as_str()).collect();
+    let mut left = goal.budget_core_hours * 3600.0 - spent;
+    let (mut standings, mut stops) = (Vec::new(), Vec::new());
+    let mut round = Round { points: Vec::new(), predicted_seconds: 0.0 };
+    for (g, done) in observations.iter().enumerate() {
+        // Variance x core-seconds x rate of the points run to a target: what a target costs.
+        let mut kappas: Vec<f64> =
+            done.iter().filter(|o| o.target.is_some()).map(|o| o.err * o.err * o.seconds * o.gd).collect();
+        kappas.sort_by(f64::total_cmp);
+        let kappa = kappas.get(kappas.len() / 2).copied();
+        let cost = |gd: f64, target: Option<f64>| {
+            let point = goal.point(g, gd, target, None).ok().and_then(|p| p.spec.validate().ok());
+            let estimate = point.map_or(f64::INFINITY, |point| point_seconds(&point, None, rates));
+            match (target, kappa) {
+                (Some(t), Some(k)) => estimate.max(k / (gd * t * t)),
+                _ => estimate,
+            }
+        };
+        let settings = Settings {
+            range: goal.range,
+            targets: goal.targets,
+            initial_points: INITIAL_POINTS,
+            initial_target: None,
+            max_per_round: MAX_PER_ROUND,
+            cost: &cost,
+        };
+        let (standing, decision) = planner::plan_group(&goal.goal, &settings, done, left);
+        standings.push(standing);
+        match decision {
+            Decision::Stop(stop) => stops.push(stop),
+            Decision::Round(proposals) => {
+                for p in proposals {
+                    // More at a rate done is another seed there (the seeds in use are 1..=n).
+                    let seed = match p.why {
+                        planner::Why::More { .. } => Some(
+                            1 + stored
+                                .iter()
+                                .filter(|s| group_of(&s.spec) == Some(g) && s.spec.gd == Some(p.gd))
+                                .count() as u64,
+                        ),
+                        _ => None,
+                    };
+                    let Ok(point) = goal.point(g, p.gd, p.target, seed) else { continue };
+                    if keys.contains(point.key.as_str()) || round.points.iter().any(|(q, _)| q.key == point.key) {
+                        continue;
+                    }
+                    left -= p.seconds;
+                    round.predicted_seconds += p.seconds;
+                    round.points.push((point, p.why.to_string()));
+                }
+            }
+        }
+    }
+    // Met only when every group is: a group whose proposals are all in the sweep already (its
+    // round still in flight) is not.
+    let next = if !round.points.is_empty() {
+        Next::Round(round)
+    } else if stops.len() == alphas.len() && stops.iter().all(|s| *s == Stop::Met) {
+        Next::Stop(Stop::Met)
+    } else if stops.contains(&Stop::Budget) {
+        Next::Stop(Stop::Budget)
+    } else {
+        Next::Stop(Stop::NoCandidate)
+    };
+    Pass { standings, spent_seconds: spent, in_flight, next }
+}
+
+/// Adds a round's points to the sweep after its `existing` points, and the round's row, in the
+/// caller's transaction; returns the points newly queued.
+pub async fn store_round(
+    conn: &mut sqlx::SqliteConnection,
+    sweep_id: i64,
+    number: i64,
+    round: &Round,
+    existing: usize,
+    now: i64,
+) -> Result<usize, sqlx::Error> {
+    let mut rows = Vec::with_capacity(round.points.len());
+    let mut queued = 0;
+    for (i, (p, why)) in round.points.iter().enumerate() {
+        let (point_id, joined) = sweeps::join(&mut *conn, p, now, Links::default()).await?;
+        let reused = joined == sweeps::Joined::Reused;
+        queued += usize::from(!reused);
+        sweeps::add_point(&mut *conn, sweep_id, point_id, existing + i, reused).await?;
+        rows.push((point_id, why.clone()));
+    }
+    rounds::insert_round(conn, sweep_id, number, &rows, round.predicted_seconds / 3600.0, now).await?;
+    Ok(queued)
+}
+
+/// The sweep's points as stored.
+async fn stored_points(state: &AppState, sweep_id: i64) -> Result<Vec<Stored>, ApiError> {
+    let rows: Vec<(PointStatus, String, String, Option<String>)> = sqlx::query_as(
+        "SELECT p.status, p.key, p.spec_json, p.result_json FROM sweep_points sp JOIN points p ON p.id = sp.point_id
+         WHERE sp.sweep_id = ? ORDER BY sp.position",
+    )
+    .bind(sweep_id)
+    .fetch_all(&state.db.read)
+    .await?;
+    let mut out = Vec::with_capacity(rows.len());
+    for (status, key, spec, result) in rows {
+        let spec: PointSpec = serde_json::from_str(&spec).map_err(anyhow::Error::from)?;
+        let result = result.as_deref().map(serde_json::from_str).transpose().map_err(anyhow::Error::from)?;
+        out.push(Stored { status, key, spec, result });
+    }
+    Ok(out)
+}
+
+/// One pass over a goal sweep: refit; stop it when its goal is met (cancelling what still waits)
+/// or its planner has no round left; else, once its last round has landed, queue the next.
+pub async fn advance(state: &AppState, sweep_id: i64) -> Result<(), ApiError> {
+    let spec: Value =
+        serde_json::from_str(&sweeps::spec_json(&state.db.read, sweep_id).await?).map_err(anyhow::Error::from)?;
+    let goal = match expand(&spec, state.config.max_points) {
+        Ok(sweep) => sweep.goal,
+        Err(e) => {
+            tracing::error!(sweep_id, error = %e, "a stored goal sweep no longer expands");
+            None
+        }
+    };
+    let stored = stored_points(state, sweep_id).await?;
+    let rates = Rates::measure(&state.db.read).await?;
+    let existing = stored.len();
+    let pass = match goal {
+        Some(goal) => {
+            tokio::task::spawn_blocking(move || plan(&goal, &stored, &rates)).await.map_err(anyhow::Error::from)?
+        }
+        None => Pass { standings: Vec::new(), spent_seconds: 0.0, in_flight: 0, next: Next::Stop(Stop::NoCandidate) },
+    };
+    let now = now_ms();
+    let worst = pass.worst();
+    let mut tx = state.db.write.begin().await?;
+    rounds::land(&mut tx, sweep_id).await?;
+    rounds::record(&mut tx, sweep_id, (worst.value, worst.error, worst.bound), pass.spent_seconds / 3600.0, now)
+        .await?;
+    let met = matches!(pass.next, Next::Stop(Stop::Met));
+    let mut cancelled = Vec::new();
+    let mut stopped = false;
+    let mut queued = 0;
+    if met {
+        stopped = rounds::stop(&mut tx, sweep_id, Stop::Met, now).await?;
+        cancelled = points::cancel_in_sweep(&mut tx, sweep_id, now).await?;
+    } else if pass.in_flight == 0 {
+        match &pass.next {
+            Next::Stop(reason) => stopped = rounds::stop(&mut tx, sweep_id, *reason, now).await?,
+            Next::Round(round) => {
+                let number = rounds::last(&mut tx, sweep_id).await? + 1;
+                queued = store_round(&mut tx, sweep_id, number, round, existing, now).await?;
+                tracing::info!(sweep_id, round = number, points = round.points.len(), "goal round planned");
+            }
+        }
+    }
+    tx.commit().await?;
+    for (point_id, _, attempts) in cancelled {
+        state.events.send(Event::Point { point_id, status: PointStatus::Cancelled, progress: 0.0, attempts });
+    }
+    if stopped {
+        tracing::info!(sweep_id, error = worst.error, "goal sweep stopped");
+        state.events.send(Event::Sweep { sweep_id, status: SweepStatus::Done });
+    }
+    if queued > 0 {
+        state.events.send(Event::Sweep { sweep_id, status: SweepStatus::Running });
+    }
+    Ok(())
+}
+
+/// Advances every running goal sweep once.
+pub async fn advance_all(state: &AppState) -> Result<(), ApiError> {
+    for sweep_id in rounds::running(&state.db.read).await? {
+        advance(state, sweep_id).await?;
+    }
+    Ok(())
+}
+
+/// The background task: [`advance_all`] every [`TICK`].
+pub async fn advance_loop(state: AppState) {
+    loop {
+        tokio::time::sleep(TICK).await;
+        if let Err(e) = advance_all(&state).await {
+            tracing::error!(error = ?e, "advancing goal sweeps");
+        }
+    }
+}

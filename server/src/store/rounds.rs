@@ -1,0 +1,181 @@
+//! Goal sweeps' rounds (migration 0010): where each goal stands, the rounds its planner chose,
+//! and each point's round and why. A round is written whole, with its points, in the caller's
+//! transaction ([`insert_round`]); its key `(sweep_id, number)` makes a second planning of the
+//! same round fail rather than queue its points twice.
+
+use serde::Serialize;
+use sqlx::{SqliteConnection, SqlitePool};
+
+use crate::science::planner::Stop;
+use crate::store::status::PointStatus;
+
+/// Where a goal sweep stands, as its JSON shows it (`goal` in the sweep's summary).
+#[derive(Debug, Clone, Serialize, PartialEq, utoipa::ToSchema)]
+pub struct GoalState {
+    /// The goal as written, `{"herschel_bulkley.sigma_c": "0.5%"}`.
+    #[schema(value_type = Object)]
+    pub goal: serde_json::Value,
+    /// The goal's stated error is within the goal (in every alpha group).
+    pub met: bool,
+    /// At the last fit, of the group farthest from its goal: the goal's value, stated error and
+    /// the error it must reach (`null` until there is a fit).
+    pub value: Option<f64>,
+    pub error: Option<f64>,
+    pub bound: Option<f64>,
+    /// Rounds planned so far.
+    pub rounds: i64,
+    /// Core-hours its done points took, at the cost rates this server measured.
+    pub core_hours: f64,
+    /// The budget, core-hours.
+    pub budget_core_hours: f64,
+    /// Why it stopped: `met`, `budget` or `no_candidate`; `null` while the planner runs.
+    pub reason: Option<Stop>,
+}
+
+/// A goal sweep starts: its row, before its first round.
+pub async fn start(conn: &mut SqliteConnection, sweep_id: i64, now: i64) -> Result<(), sqlx::Error> {
+    sqlx::query("INSERT INTO goal_sweeps (sweep_id, updated_at) VALUES (?, ?)")
+        .bind(sweep_id)
+        .bind(now)
+        .execute(conn)
+        .await?;
+    Ok(())
+}
+
+/// Round `number` of the sweep, with its points (already in the sweep) and why each was chosen.
+/// Fails on a round planned before (the key), so the caller's transaction writes nothing twice.
+pub async fn insert_round(
+    conn: &mut SqliteConnection,
+    sweep_id: i64,
+    number: i64,
+    points: &[(i64, String)],
+    predicted_core_hours: f64,
+    now: i64,
+) -> Result<(), sqlx::Error> {
+    sqlx::query(
+        "INSERT INTO rounds (sweep_id, number, planned, predicted_core_hours, planned_at) VALUES (?, ?, ?, ?, ?)",
+    )
+    .bind(sweep_id)
+    .bind(number)
+    .bind(points.len() as i64)
+    .bind(predicted_core_hours)
+    .bind(now)
+    .execute(&mut *conn)
+    .await?;
+    for (point_id, why) in points {
+        sqlx::query("INSERT INTO round_points (sweep_id, point_id, number, why) VALUES (?, ?, ?, ?)")
+            .bind(sweep_id)
+            .bind(point_id)
+            .bind(number)
+            .bind(why)
+            .execute(&mut *conn)
+            .await?;
+    }
+    Ok(())
+}
+
+/// The number of the sweep's last round (0 before its first).
+pub async fn last(conn: &mut SqliteConnection, sweep_id: i64) -> Result<i64, sqlx::Error> {
+    let (n,): (i64,) = sqlx::query_as("SELECT COALESCE(MAX(number), 0) FROM rounds WHERE sweep_id = ?")
+        .bind(sweep_id)
+        .fetch_one(conn)
+        .await?;
+    Ok(n)
+}
+
+/// The goal sweeps whose planner runs: not stopped, not cancelled.
+pub async fn running(pool: &SqlitePool) -> Result<Vec<i64>, sqlx::Error> {
+    let ids: Vec<(i64,)> = sqlx::query_as(
+        "SELECT g.sweep_id FROM goal_sweeps g JOIN sweeps s ON s.id = g.sweep_id
+         WHERE g.reason IS NULL AND s.cancelled_at IS NULL ORDER BY g.sweep_id",
+    )
+    .fetch_all(pool)
+    .await?;
+    Ok(ids.into_iter().map(|(id,)| id).collect())
+}
+
+/// The goal's standing at the last fit, and what its done points cost.
+pub async fn record(
+    conn: &mut SqliteConnection,
+    sweep_id: i64,
+    standing: (Option<f64>, Option<f64>, Option<f64>),
+    core_hours: f64,
+    now: i64,
+) -> Result<(), sqlx::Error> {
+    sqlx::query(
+        "UPDATE goal_sweeps SET value = ?, error = ?, bound = ?, core_hours = ?, updated_at = ? WHERE sweep_id = ?",
+    )
+    .bind(standing.0)
+    .bind(standing.1)
+    .bind(standing.2)
+    .bind(core_hours)
+    .bind(now)
+    .bind(sweep_id)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+/// The sweep's rounds whose points have all ended are landed.
+pub async fn land(conn: &mut SqliteConnection, sweep_id: i64) -> Result<(), sqlx::Error> {
+    sqlx::query(
+        "UPDATE rounds SET state = 'landed' WHERE sweep_id = ?1 AND state = 'running'
+           AND NOT EXISTS (SELECT 1 FROM round_points rp JOIN points p ON p.id = rp.point_id
+                           WHERE rp.sweep_id = ?1 AND rp.number = rounds.number AND p.status IN (?2, ?3))",
+    )
+    .bind(sweep_id)
+    .bind(PointStatus::Queued)
+    .bind(PointStatus::Leased)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+/// The goal stops (once): the reason on its row and on its last round.
+pub async fn stop(conn: &mut SqliteConnection, sweep_id: i64, reason: Stop, now: i64) -> Result<bool, sqlx::Error> {
+    let changed =
+        sqlx::query("UPDATE goal_sweeps SET reason = ?, updated_at = ? WHERE sweep_id = ? AND reason IS NULL")
+            .bind(reason.name())
+            .bind(now)
+            .bind(sweep_id)
+            .execute(&mut *conn)
+            .await?
+            .rows_affected();
+    sqlx::query(
+        "UPDATE rounds SET reason = ? WHERE sweep_id = ? AND number = (SELECT MAX(number) FROM rounds WHERE sweep_id = ?)",
+    )
+    .bind(reason.name())
+    .bind(sweep_id)
+    .bind(sweep_id)
+    .execute(&mut *conn)
+    .await?;
+    Ok(changed == 1)
+}
+
+/// The goal of a sweep, if it has one (`goal` and `budget` are read from its spec).
+pub async fn goal(pool: &SqlitePool, sweep_id: i64) -> Result<Option<GoalState>, sqlx::Error> {
+    type Row = (Option<String>, Option<f64>, Option<f64>, Option<f64>, f64, i64, String);
+    let row: Option<Row> = sqlx::query_as(
+        "SELECT g.reason, g.value, g.error, g.bound, g.core_hours,
+                (SELECT COUNT(*) FROM rounds r WHERE r.sweep_id = g.sweep_id), s.spec_json
+         FROM goal_sweeps g JOIN sweeps s ON s.id = g.sweep_id WHERE g.sweep_id = ?",
+    )
+    .bind(sweep_id)
+    .fetch_optional(pool)
+    .await?;
+    Ok(row.map(|(reason, value, error, bound, core_hours, rounds, spec)| {
+        let spec: serde_json::Value = serde_json::from_str(&spec).unwrap_or_default();
+        let reason = reason.as_deref().and_then(Stop::from_name);
+        GoalState {
+            goal: spec["goal"].clone(),
+            met: reason == Some(Stop::Met),
+            value,
+            error,
+            bound,
+            rounds,
+            core_hours,
+            budget_core_hours: spec["budget"]["core_hours"].as_f64().unwrap_or_default(),
+            reason,
+        }
+    }))
+}

@@ -1,0 +1,110 @@
+//! Goal sweeps (docs/ADAPTIVE.md): refusals that name the field, rounds planned in-process
+//! across a server restart with no point planned twice, and a one-site flow-curve goal run to
+//! `met` by a real server and its workers.
+
+use std::collections::HashSet;
+
+use axum::http::StatusCode;
+use serde_json::{json, Value};
+use yieldsweep_server::science::goals::advance_all;
+
+use crate::harness::{spawn_app, TestApp};
+
+/// A one-site flow-curve goal: sigma_c per alpha to `error`, gd chosen in [0.01, 1].
+fn one_site_goal(alphas: &[f64], error: &str) -> Value {
+    json!({
+        "name": "goal",
+        "scene": "one_site_flow_curve",
+        "base": { "preset": "draft" },
+        "axes": { "alpha": alphas, "gd": { "range": [0.01, 1], "scale": "log" } },
+        "goal": { "herschel_bulkley.sigma_c": error },
+        "budget": { "core_hours": 0.5 },
+    })
+}
+
+async fn points_of(app: &TestApp, id: i64) -> Vec<Value> {
+    let (status, points) = app.get(&format!("/api/sweeps/{id}/points")).await;
+    assert_eq!(status, StatusCode::OK);
+    points.as_array().unwrap().clone()
+}
+
+#[tokio::test]
+async fn a_goal_the_scene_cannot_serve_is_refused_naming_it_and_the_ones_it_serves() {
+    let app = spawn_app().await;
+    let before = app.row_counts().await;
+    let mut spec = one_site_goal(&[0.0], "1%");
+    spec["goal"] = json!({ "envelope.sin_phi": 0.02 });
+    let (status, body) = app.post("/api/sweeps", &spec).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{body}");
+    assert_eq!(body["field"], "goal.envelope.sin_phi");
+    let allowed = body["allowed"].as_str().unwrap();
+    assert!(allowed.contains("herschel_bulkley.sigma_c") && allowed.contains("herschel_bulkley.beta"), "{body}");
+    let mut spec = one_site_goal(&[0.0], "1%");
+    spec["axes"]["gd"] = json!({ "range": [0.01, 1], "scale": "cubic" });
+    let (status, body) = app.post("/api/sweeps", &spec).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{body}");
+    assert!(body["field"].as_str().unwrap().starts_with("axes.gd"), "{body}");
+    assert!(body["allowed"].as_str().unwrap().contains("log"), "{body}");
+    let mut spec = one_site_goal(&[0.0], "1%");
+    spec["budget"] = json!({ "core_hours": 1e-9 });
+    let (status, body) = app.post("/api/sweeps", &spec).await;
+    assert_eq!((status, body["field"].as_str()), (StatusCode::UNPROCESSABLE_ENTITY, Some("budget.core_hours")));
+    assert_eq!(app.row_counts().await, before, "a refusal writes nothing");
+    let (_, schema) = app.get("/api/schema").await;
+    assert_eq!(schema["goals"]["one_site_flow_curve"], json!(["herschel_bulkley.sigma_c", "herschel_bulkley.beta"]));
+}
+
+#[tokio::test]
+async fn a_dry_run_shows_the_initial_design_and_writes_nothing() {
+    let app = spawn_app().await;
+    let before = app.row_counts().await;
+    let (status, body) = app.post("/api/sweeps?dry_run=true", &one_site_goal(&[0.0, 0.5], "1%")).await;
+    assert_eq!(status, StatusCode::OK, "{body}");
+    assert_eq!(body["total"], 10, "5 rates per alpha: {body}");
+    assert!(body["goal"]["initial_design_core_hours"].as_f64().unwrap() > 0.0, "{body}");
+    assert_eq!(app.row_counts().await, before);
+}
+
+/// Rounds planned across a restart: the server that restarts with round 2 in flight plans
+/// nothing until it lands, no point is in the sweep twice, and the rounds are numbered without
+/// a gap; the goal ends `met` with its error within the goal.
+#[tokio::test]
+async fn a_restart_mid_round_plans_no_point_twice_and_the_goal_is_met() {
+    let mut app = spawn_app().await;
+    let (status, sweep) = app.post("/api/sweeps", &one_site_goal(&[0.0], "0.3%")).await;
+    assert_eq!(status, StatusCode::CREATED, "{sweep}");
+    let id = sweep["id"].as_i64().unwrap();
+    assert_eq!(points_of(&app, id).await.len(), 5);
+    assert!(points_of(&app, id).await.iter().all(|p| p["round"] == 1 && p["why"] == "initial design"));
+    let mut rounds = 1;
+    let summary = loop {
+        app.run_all().await;
+        // Planning again before the round's points land changes nothing.
+        advance_all(&app.state).await.unwrap();
+        let count = points_of(&app, id).await.len();
+        app.restart().await;
+        advance_all(&app.state).await.unwrap();
+        assert_eq!(points_of(&app, id).await.len(), count, "a restart planned the same round again");
+        let (_, summary) = app.get(&format!("/api/sweeps/{id}")).await;
+        if !summary["goal"]["reason"].is_null() {
+            break summary;
+        }
+        assert_eq!(summary["status"], "running", "between rounds the sweep runs: {summary}");
+        rounds += 1;
+        assert!(rounds <= 12, "{summary}");
+    };
+    let goal = &summary["goal"];
+    eprintln!("measured: one-site sigma_c goal {goal}");
+    assert_eq!((goal["reason"].as_str(), goal["met"].as_bool()), (Some("met"), Some(true)), "{summary}");
+    assert!(goal["error"].as_f64().unwrap() <= goal["bound"].as_f64().unwrap(), "{goal}");
+    assert!(goal["rounds"].as_i64().unwrap() >= 2, "the goal took more than the initial design: {goal}");
+    assert_eq!(summary["status"], "done");
+    let points = points_of(&app, id).await;
+    let keys: HashSet<String> = points.iter().map(|p| p["spec"].to_string()).collect();
+    assert_eq!(keys.len(), points.len(), "a point planned twice");
+    let numbers: HashSet<i64> = points.iter().map(|p| p["round"].as_i64().unwrap()).collect();
+    assert_eq!(numbers, (1..=goal["rounds"].as_i64().unwrap()).collect(), "rounds without a gap");
+    assert!(points.iter().all(|p| p["status"] == "done"));
+    // Deleting a goal sweep takes its rounds with it.
+    assert_eq!(app.send("DELETE", &format!("/api/sweeps/{id}"), None).await.0, StatusCode::OK);
+}
