@@ -9,6 +9,7 @@ use serde_json::{json, Value};
 use yieldsweep_server::science::goals::advance_all;
 
 use crate::harness::{spawn_app, TestApp};
+use crate::processes::{get, Server};
 
 /// A one-site flow-curve goal: sigma_c per alpha to `error`, gd chosen in [0.01, 1].
 fn one_site_goal(alphas: &[f64], error: &str) -> Value {
@@ -107,4 +108,28 @@ async fn a_restart_mid_round_plans_no_point_twice_and_the_goal_is_met() {
     assert!(points.iter().all(|p| p["status"] == "done"));
     // Deleting a goal sweep takes its rounds with it.
     assert_eq!(app.send("DELETE", &format!("/api/sweeps/{id}"), None).await.0, StatusCode::OK);
+}
+
+/// The real server and two of its workers run a two-alpha goal sweep to `met`: rounds planned
+/// by the background task as points land, nothing left waiting.
+#[test]
+fn a_one_site_goal_sweep_runs_to_met_through_real_workers() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 2, 5.0);
+    let (status, sweep) = server.post("/api/sweeps", &one_site_goal(&[0.0, 0.5], "0.3%"));
+    assert_eq!(status, 201, "{sweep}");
+    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
+    let summary = yieldsweep_systest::wait_for(120, "the goal to stop", || {
+        Some(get(&url)).filter(|s| !s["goal"]["reason"].is_null() && s["status"] == "done")
+    });
+    let goal = &summary["goal"];
+    eprintln!("measured: two-alpha one-site goal through workers {goal}, counts {}", summary["counts"]);
+    assert_eq!(goal["reason"], "met", "{summary}");
+    assert!(goal["error"].as_f64().unwrap() <= goal["bound"].as_f64().unwrap(), "{goal}");
+    assert!(goal["core_hours"].as_f64().unwrap() <= goal["budget_core_hours"].as_f64().unwrap());
+    assert_eq!(summary["counts"]["queued"], 0);
+    let fits = get(&format!("{url}/fits"));
+    let sigma_cs = fits["fits"].as_array().unwrap().iter().filter(|f| f["name"] == "sigma_c").count();
+    assert_eq!(sigma_cs, 2, "a fit per alpha: {fits}");
+    assert!(server.terminate().success());
 }

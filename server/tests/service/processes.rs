@@ -33,7 +33,7 @@ fn child_stderr() -> Stdio {
 }
 
 /// A server process; killed (SIGKILL) on drop if still running.
-struct Server {
+pub(crate) struct Server {
     child: Child,
     url: String,
     data: PathBuf,
@@ -43,7 +43,7 @@ struct Server {
 }
 
 impl Server {
-    fn start(data: &Path, workers: usize, lease_seconds: f64) -> Server {
+    pub(crate) fn start(data: &Path, workers: usize, lease_seconds: f64) -> Server {
         let mut child = Command::new(env!("CARGO_BIN_EXE_yieldsweep-server"))
             .args(["--bind", "127.0.0.1:0", "--workers", &workers.to_string()])
             .args(["--lease-seconds", &lease_seconds.to_string()])
@@ -71,7 +71,7 @@ impl Server {
         Server { url: url.to_string(), child, data: data.to_path_buf(), token_notes, _stdout: stdout }
     }
 
-    fn api(&self, path: &str) -> String {
+    pub(crate) fn api(&self, path: &str) -> String {
         format!("{}{path}", self.url)
     }
 
@@ -84,7 +84,7 @@ impl Server {
     }
 
     /// POSTs to the API with its token.
-    fn post(&self, path: &str, body: &Value) -> (u16, Value) {
+    pub(crate) fn post(&self, path: &str, body: &Value) -> (u16, Value) {
         let url = self.api(path);
         match ureq::post(&url).set("Authorization", &format!("Bearer {}", self.token("api"))).send_json(body) {
             Ok(r) => (r.status(), r.into_json().unwrap()),
@@ -94,7 +94,7 @@ impl Server {
     }
 
     /// SIGTERM, then waits for the exit.
-    fn terminate(mut self) -> ExitStatus {
+    pub(crate) fn terminate(mut self) -> ExitStatus {
         yieldsweep_systest::terminate(&mut self.child)
     }
 }
@@ -118,7 +118,7 @@ impl Drop for Workers {
     }
 }
 
-fn get(url: &str) -> Value {
+pub(crate) fn get(url: &str) -> Value {
     ureq::get(url).call().unwrap_or_else(|e| panic!("GET {url}: {e}")).into_json().unwrap()
 }
 
