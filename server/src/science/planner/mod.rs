@@ -350,6 +350,8 @@ pub fn plan_group(
             }
         }
     }
+    // A point the server cannot price (one the core refuses) is no candidate.
+    candidates.retain(|c| c.seconds.is_finite() && c.seconds > 0.0);
     // Predicted error to aim a round at: a little inside the goal, as the stated error of a fit
     // to new noisy points scatters about its prediction.
     let aim = (0.85 * bound).powi(2);
@@ -360,7 +362,7 @@ pub fn plan_group(
         for (i, c) in candidates.iter().enumerate() {
             let after = info.variance_with(c.gd, c.weight);
             let gain = now - after;
-            if gain <= 1e-3 * now || !(c.seconds > 0.0) {
+            if gain <= 1e-3 * now {
                 continue;
             }
             if c.seconds > left {
