@@ -320,3 +320,60 @@ pub async fn advance_loop(state: AppState) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn lattice_goal() -> GoalSweep {
+        let spec = json!({
+            "scene": "flow_curve", "base": { "preset": "draft", "L": 16 },
+            "axes": { "gd": { "range": [0.01, 1] } },
+            "goal": { "herschel_bulkley.sigma_c": "0.5%" }, "budget": { "core_hours": 10 },
+        });
+        expand(&spec, 10).unwrap().goal.unwrap()
+    }
+
+    /// A planned point as stored once done, with sigma on `sigma_c + gd^0.45` at error `err`.
+    fn done(p: &PlannedPoint, err: f64) -> Stored {
+        let gd = p.spec.gd.unwrap();
+        let result = json!({
+            "steps": 1e6 / gd,
+            "scalars": [{ "name": "sigma", "value": 3.4 + gd.powf(0.45), "error": err }],
+        });
+        let spec = serde_json::from_value(serde_json::to_value(&p.spec).unwrap()).unwrap();
+        Stored { status: PointStatus::Done, key: p.key.clone(), spec, result: Some(result) }
+    }
+
+    /// A lattice goal's second round: new points with targets of sigma, more at a rate done as
+    /// another seed, none already in the sweep, all priced.
+    #[test]
+    fn a_lattice_round_sets_targets_and_new_seeds_and_repeats_no_point() {
+        let goal = lattice_goal();
+        let Next::Round(first) = plan(&goal, &[], &Rates::default()).next else { panic!("no initial design") };
+        assert_eq!(first.points.len(), INITIAL_POINTS);
+        assert!(first
+            .points
+            .iter()
+            .all(|(p, why)| p.spec.target.as_ref().is_some_and(|t| !t.is_empty()) && why == "initial design"));
+        let mut stored: Vec<Stored> = first.points.iter().map(|(p, _)| done(p, 0.02)).collect();
+        for _ in 0..3 {
+            let pass = plan(&goal, &stored, &Rates::default());
+            assert_eq!(pass.in_flight, 0);
+            let worst = pass.worst();
+            assert!(worst.error.unwrap() > worst.bound.unwrap(), "{worst:?}");
+            let Next::Round(round) = pass.next else { panic!("stopped: {:?}", pass.next) };
+            assert!(round.predicted_seconds.is_finite() && round.predicted_seconds > 0.0);
+            for (p, why) in &round.points {
+                assert!(stored.iter().all(|s| s.key != p.key), "{why}: planned twice");
+                let target = p.spec.target.as_ref().and_then(|t| t.get("sigma"));
+                assert!(matches!(target, Some(TargetValue::Absolute(_))), "{why}: {target:?}");
+                if why.starts_with("more at this rate") {
+                    assert!(p.seed >= 2, "{why}: seed {}", p.seed);
+                }
+            }
+            stored.extend(round.points.iter().map(|(p, _)| done(p, 0.02)));
+        }
+    }
+}

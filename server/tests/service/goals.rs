@@ -133,3 +133,32 @@ fn a_one_site_goal_sweep_runs_to_met_through_real_workers() {
     assert_eq!(sigma_cs, 2, "a fit per alpha: {fits}");
     assert!(server.terminate().success());
 }
+
+/// The goal met while some of a round's points still wait: they are cancelled, and the sweep is
+/// done. The points of round 2 land one at a time, the server refitting after each.
+#[tokio::test]
+async fn a_goal_met_mid_round_cancels_what_still_waits() {
+    let app = spawn_app().await;
+    let (status, sweep) = app.post("/api/sweeps", &one_site_goal(&[0.0], "0.3%")).await;
+    assert_eq!(status, StatusCode::CREATED, "{sweep}");
+    let id = sweep["id"].as_i64().unwrap();
+    app.run_all().await;
+    advance_all(&app.state).await.unwrap();
+    let planned = points_of(&app, id).await.len();
+    assert!(planned > 6, "round 2 has more than one point: {planned}");
+    let summary = loop {
+        let (status, lease) = app.lease("w").await;
+        assert_eq!(status, StatusCode::OK, "the goal stopped before its points ran out");
+        assert_eq!(app.complete(&lease).await.0, StatusCode::OK);
+        advance_all(&app.state).await.unwrap();
+        let (_, summary) = app.get(&format!("/api/sweeps/{id}")).await;
+        if !summary["goal"]["reason"].is_null() {
+            break summary;
+        }
+    };
+    assert_eq!(summary["goal"]["reason"], "met", "{summary}");
+    let counts = &summary["counts"];
+    eprintln!("measured: met with counts {counts}");
+    assert!(counts["cancelled"].as_i64().unwrap() >= 1, "{counts}");
+    assert_eq!((counts["queued"].as_i64(), summary["status"].as_str()), (Some(0), Some("done")), "{summary}");
+}
