@@ -94,6 +94,15 @@ pub async fn running(pool: &SqlitePool) -> Result<Vec<i64>, sqlx::Error> {
     Ok(ids.into_iter().map(|(id,)| id).collect())
 }
 
+/// Whether the sweep is a goal sweep whose planner has not stopped.
+pub async fn planning(pool: &SqlitePool, sweep_id: i64) -> Result<bool, sqlx::Error> {
+    let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM goal_sweeps WHERE sweep_id = ? AND reason IS NULL")
+        .bind(sweep_id)
+        .fetch_one(pool)
+        .await?;
+    Ok(n > 0)
+}
+
 /// The goal's standing at the last fit, and what its done points cost.
 pub async fn record(
     conn: &mut SqliteConnection,

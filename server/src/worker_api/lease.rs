@@ -30,7 +30,7 @@ use crate::http::events::Event;
 use crate::http::routes::{parse_id, Routes};
 use crate::store::points::{self, first_sweep, Changed, Expired, Finished, NewLease, Report};
 use crate::store::status::{PointStatus, SweepStatus};
-use crate::store::{files, snapshots, sweeps};
+use crate::store::{files, rounds, snapshots, sweeps};
 use crate::AppState;
 
 pub fn routes() -> Routes {
@@ -111,7 +111,11 @@ pub async fn announce(state: &AppState, changed: &[Changed]) -> Result<(), sqlx:
             continue;
         }
         for (sweep_id, cancelled_at) in sweeps::of_point(&state.db.read, point_id).await? {
-            if cancelled_at.is_none() && sweeps::counts(&state.db.read, sweep_id).await?.finished() {
+            // A goal sweep between rounds is not finished: its planner announces when it stops.
+            if cancelled_at.is_none()
+                && sweeps::counts(&state.db.read, sweep_id).await?.finished()
+                && !rounds::planning(&state.db.read, sweep_id).await?
+            {
                 state.events.send(Event::Sweep { sweep_id, status: SweepStatus::Done });
             }
         }

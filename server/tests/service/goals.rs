@@ -6,7 +6,9 @@ use std::collections::HashSet;
 
 use axum::http::StatusCode;
 use serde_json::{json, Value};
+use yieldsweep_server::http::events::Event;
 use yieldsweep_server::science::goals::advance_all;
+use yieldsweep_server::store::status::SweepStatus;
 
 use crate::harness::{spawn_app, TestApp};
 use crate::processes::{get, Server};
@@ -79,8 +81,14 @@ async fn a_restart_mid_round_plans_no_point_twice_and_the_goal_is_met() {
     assert!(points_of(&app, id).await.iter().all(|p| p["round"] == 1 && p["why"] == "initial design"));
     let mut rounds = 1;
     let summary = loop {
+        let mut events = app.state.events.subscribe();
         app.run_all().await;
-        // Planning again before the round's points land changes nothing.
+        // The round landed, but the planner has not stopped: no one is told the sweep is done.
+        let mut told_done = false;
+        while let Ok(event) = events.try_recv() {
+            told_done |= matches!(event, Event::Sweep { status: SweepStatus::Done, .. });
+        }
+        assert!(!told_done, "a goal sweep between rounds was announced done");
         advance_all(&app.state).await.unwrap();
         let count = points_of(&app, id).await.len();
         app.restart().await;
