@@ -83,6 +83,10 @@ impl GoalSweep {
         if parsed.seeds.is_some() {
             return Err(planner_sets("seeds", "the seeds"));
         }
+        if parsed.keep_state {
+            return Err(SpecError::new("keep_state", "a goal sweep keeps no final states (yet)")
+                .allowed("leave keep_state out of a goal sweep"));
+        }
         if parsed.continue_along.is_some() {
             return Err(SpecError::new("continue_along", "a goal sweep does not run as chains (yet)")
                 .allowed("leave continue_along out of a goal sweep"));
@@ -284,6 +288,7 @@ mod tests {
         assert_eq!(refusal(&|s| s["axes"]["gd"] = json!({ "range": [0.01, 1], "scale": "cubic" })).0, "axes.gd.scale");
         assert_eq!(refusal(&|s| s["axes"]["k"] = json!([0.1])).0, "axes.k");
         assert_eq!(refusal(&|s| s["seeds"] = json!(2)).0, "seeds");
+        assert_eq!(refusal(&|s| s["keep_state"] = json!(true)).0, "keep_state");
         let plain = json!({ "base": { "model": "one_site" }, "axes": { "gd": { "range": [0.01, 1] } } });
         assert_eq!(expand(&plain, 10).unwrap_err().field, "axes.gd.range");
     }
