@@ -266,13 +266,22 @@ pub async fn advance(state: &AppState, sweep_id: i64) -> Result<(), ApiError> {
         }
         None => Pass { standings: Vec::new(), spent_seconds: 0.0, in_flight: 0, next: Next::Stop(Stop::NoCandidate) },
     };
-    let now = now_ms();
     let worst = pass.worst();
+    let met = matches!(pass.next, Next::Stop(Stop::Met));
+    let core_hours = pass.spent_seconds / 3600.0;
+    if !met && pass.in_flight > 0 {
+        // Nothing landed since the last pass (the same standing and spend): nothing to write.
+        let stored = rounds::goal(&state.db.read, sweep_id).await?;
+        if stored.is_some_and(|g| {
+            (g.value, g.error, g.bound, g.core_hours) == (worst.value, worst.error, worst.bound, core_hours)
+        }) {
+            return Ok(());
+        }
+    }
+    let now = now_ms();
     let mut tx = state.db.write.begin().await?;
     rounds::land(&mut tx, sweep_id).await?;
-    rounds::record(&mut tx, sweep_id, (worst.value, worst.error, worst.bound), pass.spent_seconds / 3600.0, now)
-        .await?;
-    let met = matches!(pass.next, Next::Stop(Stop::Met));
+    rounds::record(&mut tx, sweep_id, (worst.value, worst.error, worst.bound), core_hours, now).await?;
     let mut cancelled = Vec::new();
     let mut stopped = false;
     let mut queued = 0;
