@@ -104,6 +104,10 @@ pub struct SnapshotInfo {
     pub worker: Option<String>,
     /// When, in ms since the Unix epoch.
     pub saved_at: i64,
+    /// The series rows handed over before it was taken (`SnapshotQuery::series_rows`): a run
+    /// resumed from it counts its rows on from here. Absent: unknown, counted from 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub series_rows: Option<i64>,
 }
 
 /// A lease's snapshot to resume from: download it from `url` with the lease id.

@@ -24,6 +24,11 @@ pub struct SnapshotQuery {
     pub strain: f64,
     /// The run's progress, in [0, 1] (finite; clamped).
     pub fraction: f64,
+    /// The series rows the point's leases had handed over in heartbeats when it was taken,
+    /// counting those of the runs it resumed from: a lease that resumes from it keeps that many
+    /// of the point's live rows, and its run sends the later ones again. Absent: none are kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub series_rows: Option<u64>,
 }
 
 /// The reply to a kept snapshot.

@@ -52,7 +52,7 @@ fn a_lease_carries_what_its_point_starts_from() {
         "point_id": 4, "lease_id": "l-4", "spec": spec(), "attempt": 2, "lease_ms": 30000,
         "heartbeat_ms": 10000,
         "snapshot": { "steps": 500, "strain": 0.25, "fraction": 0.5, "bytes": 4096, "worker": "host:2",
-                      "saved_at": 1700000000000_i64, "url": "/api/worker/points/4/snapshot" },
+                      "saved_at": 1700000000000_i64, "series_rows": 40, "url": "/api/worker/points/4/snapshot" },
         "keep_state": true,
         "start_state": { "url": "/api/worker/points/4/start-state", "after_point": 2 },
         "hand_on": true,
@@ -60,6 +60,7 @@ fn a_lease_carries_what_its_point_starts_from() {
     }));
     let snapshot = lease.snapshot.expect("a snapshot");
     assert_eq!((snapshot.info.steps, snapshot.info.worker.as_deref()), (500, Some("host:2")));
+    assert_eq!(snapshot.info.series_rows, Some(40));
     assert_eq!(lease.start_state.map(|s| s.after_point), Some(2));
     let unknown: Lease = serde_json::from_value(json!({
         "point_id": 4, "lease_id": "l-4", "spec": spec(), "attempt": 1, "lease_ms": 3, "heartbeat_ms": 1,
@@ -119,7 +120,10 @@ fn results_failures_and_releases() {
 fn upload_queries_and_replies() {
     round_trip::<LeaseQuery>(json!({ "lease_id": "l" }));
     let q: SnapshotQuery = round_trip(json!({ "lease_id": "l", "steps": 10, "strain": 0.1, "fraction": 0.25 }));
-    assert_eq!(q.steps, 10);
+    assert_eq!((q.steps, q.series_rows), (10, None));
+    let q: SnapshotQuery =
+        round_trip(json!({ "lease_id": "l", "steps": 10, "strain": 0.1, "fraction": 0.25, "series_rows": 7 }));
+    assert_eq!(q.series_rows, Some(7));
     round_trip::<SnapshotKept>(json!({ "kept": true, "steps": 10 }));
     round_trip::<StateKept>(json!({ "kept": true, "bytes": 4096 }));
 }

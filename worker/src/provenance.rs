@@ -2,7 +2,7 @@
 //! (found once per process) and the run's wall time, site-steps and end.
 
 use std::sync::OnceLock;
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::{SystemTime, UNIX_EPOCH};
 
 use yieldsweep_core::outcome::Outcome;
 use yieldsweep_core::simd::Isa;
@@ -34,8 +34,8 @@ fn cpu_model() -> &'static str {
     })
 }
 
-/// The provenance of `outcome`, leased at `leased` and finished now.
-pub fn of_run(outcome: &Outcome, leased: Instant) -> Provenance {
+/// The provenance of `outcome`, finished now after `wall_seconds` of its worker's time.
+pub fn of_run(outcome: &Outcome, wall_seconds: f64) -> Provenance {
     let dirty = match env!("YIELDSWEEP_GIT_DIRTY") {
         "true" => Some(true),
         "false" => Some(false),
@@ -50,7 +50,7 @@ pub fn of_run(outcome: &Outcome, leased: Instant) -> Provenance {
         cpu_model: cpu_model().into(),
         isa: Isa::detected().name().into(),
         host: host_name().into(),
-        wall_seconds: leased.elapsed().as_secs_f64(),
+        wall_seconds,
         site_steps: outcome.site_steps(),
         finished_at: i64::try_from(now.as_millis()).unwrap_or(i64::MAX),
     }

@@ -16,8 +16,12 @@
 //! A point run alone uploads a snapshot of its state every `--checkpoint-minutes` and, on
 //! SIGTERM, one more before it releases the point; a lease of a point with a snapshot resumes
 //! from it (`yieldsweep_core::run::run_point_from`), with the result of a run never stopped.
-//! Each result goes with its provenance (`provenance.rs`): build, machine, wall time from the
-//! point's lease, site-steps.
+//! Each result goes with its provenance (`provenance.rs`): build, machine, wall time (from the
+//! point's lease; a batched point's share of its batch's time), site-steps.
+//!
+//! What a running point's page shows never goes back: the progress a lease reports is
+//! monotone ([`Monotone`]), and a snapshot says how many series rows came before it, so that a
+//! lease resumed from it keeps those (`SnapshotQuery::series_rows`).
 
 use std::collections::HashMap;
 use std::io::Read;
@@ -106,8 +110,8 @@ impl WorkArgs {
 struct Snapshots {
     every: Duration,
     last: Instant,
-    /// The newest snapshot not yet uploaded.
-    slot: Arc<Mutex<Option<Checkpoint>>>,
+    /// The newest snapshot not yet uploaded, with the series rows emitted before it.
+    slot: Arc<Mutex<Option<(Checkpoint, u64)>>>,
     /// SIGTERM (or SIGINT) came: take one more snapshot, then stop.
     stop: Arc<AtomicBool>,
     stop_seen: Option<Instant>,
@@ -141,9 +145,41 @@ impl Snapshots {
 /// What the solver thread shares with the heartbeat loop.
 #[derive(Debug, Default)]
 struct Shared {
-    progress: f64,
+    progress: Monotone,
     phase: &'static str,
     rows: Vec<SeriesRow>,
+    /// Series rows the point's runs emitted, those of the runs it resumed from included.
+    emitted: u64,
+}
+
+/// The progress a lease reports: the run's fraction of its plan, made monotone. A search that
+/// doubles its run halves the fraction of its plan (the core's `Progress::fraction`); the page
+/// and the time left need a bar that never goes back, so from such a drop on the rest of the bar
+/// stands for the rest of the new plan: `shown + (1 - shown) * (f - f0) / (1 - f0)`.
+#[derive(Debug, Default, Clone, Copy)]
+struct Monotone {
+    shown: f64,
+    /// The fraction last reported by the run.
+    last: f64,
+    /// Where the bar was rebased: the bar then, and the run's fraction then.
+    base: (f64, f64),
+}
+
+impl Monotone {
+    /// Starting at `fraction` (a resumed run's snapshot, else 0).
+    fn from(fraction: f64) -> Self {
+        Monotone { shown: fraction, last: fraction, base: (fraction, fraction) }
+    }
+
+    fn report(&mut self, fraction: f64) {
+        if fraction < self.last {
+            self.base = (self.shown, fraction);
+        }
+        self.last = fraction;
+        let (bar, run) = self.base;
+        let ahead = if run < 1.0 { (fraction - run) / (1.0 - run) } else { 1.0 };
+        self.shown = (bar + (1.0 - bar) * ahead).clamp(self.shown, 1.0);
+    }
 }
 
 struct LeaseObserver {
@@ -185,11 +221,13 @@ impl Observer for LeaseObserver {
     }
     fn progress(&mut self, p: &Progress) {
         let mut s = self.shared.lock().expect("lock");
-        s.progress = p.fraction;
+        s.progress.report(p.fraction);
         s.phase = p.phase;
     }
     fn series_row(&mut self, row: &SeriesRow) {
-        self.shared.lock().expect("lock").rows.push(*row);
+        let mut s = self.shared.lock().expect("lock");
+        s.rows.push(*row);
+        s.emitted += 1;
     }
     fn cancelled(&mut self) -> bool {
         self.stop.load(Ordering::Relaxed) && !self.snapshots.as_mut().is_some_and(Snapshots::waiting)
@@ -203,7 +241,8 @@ impl Observer for LeaseObserver {
         if let Some(s) = &mut self.snapshots {
             s.last = Instant::now();
             s.last_taken |= s.stopping();
-            *s.slot.lock().expect("lock") = Some(checkpoint.clone());
+            let emitted = self.shared.lock().expect("lock").emitted;
+            *s.slot.lock().expect("lock") = Some((checkpoint.clone(), emitted));
         }
     }
 }
@@ -222,10 +261,15 @@ struct Client {
 }
 
 impl Client {
-    /// Uploads a snapshot of the point under `lease_id`.
-    fn put_snapshot(&self, point_id: i64, lease_id: &str, c: &Checkpoint) -> Result<Reply> {
-        let query =
-            SnapshotQuery { lease_id: lease_id.to_string(), steps: c.steps, strain: c.strain, fraction: c.fraction };
+    /// Uploads a snapshot of the point under `lease_id`, taken after `series_rows` rows.
+    fn put_snapshot(&self, point_id: i64, lease_id: &str, c: &Checkpoint, series_rows: u64) -> Result<Reply> {
+        let query = SnapshotQuery {
+            lease_id: lease_id.to_string(),
+            steps: c.steps,
+            strain: c.strain,
+            fraction: c.fraction,
+            series_rows: Some(series_rows),
+        };
         self.put_bytes(&format!("/api/worker/points/{point_id}/snapshot"), &query, &c.bytes)
     }
 
@@ -387,18 +431,44 @@ pub fn work(args: &WorkArgs) -> Result<()> {
     Ok(())
 }
 
+/// The wall time a point's run took, as its provenance reports it: since its lease for a point
+/// run alone; for a point in a batch, its share of the batch's time (each turn of the batch's
+/// loop split evenly among the points in it then), so that the points of a batch add up to the
+/// batch's time, not to a multiple of it (16 lanes of a 2 s batch once reported 16.6 s).
+#[derive(Debug, Clone, Copy)]
+enum Busy {
+    Since(Instant),
+    Shared(f64),
+}
+
+impl Busy {
+    fn add(&mut self, seconds: f64) {
+        if let Busy::Shared(s) = self {
+            *s += seconds;
+        }
+    }
+
+    fn seconds(&self) -> f64 {
+        match self {
+            Busy::Since(at) => at.elapsed().as_secs_f64(),
+            Busy::Shared(s) => *s,
+        }
+    }
+}
+
 /// A point being run, as the heartbeat loop sees it.
 struct Running {
     lease: Lease,
-    /// When the worker got the lease: the result's wall time counts from here.
-    leased: Instant,
+    /// The wall time the point's run took so far: from the lease for a point run alone; a
+    /// batched point's share of its batch's time ([`Busy`]).
+    busy: Busy,
     shared: Arc<Mutex<Shared>>,
     /// Set on SIGTERM (via `stop`) or when the server refuses a heartbeat.
     halt: Arc<AtomicBool>,
     /// The server refused a heartbeat: the point is no longer ours, report nothing.
     lost: bool,
-    /// The newest snapshot not yet uploaded (a point run alone).
-    snapshot: Arc<Mutex<Option<Checkpoint>>>,
+    /// The newest snapshot not yet uploaded (a point run alone), with the rows emitted before it.
+    snapshot: Arc<Mutex<Option<(Checkpoint, u64)>>>,
     /// The final state, when the lease asks to keep it.
     final_state: Option<Arc<Mutex<Option<Vec<Array>>>>>,
     /// The end state, when a later point of a chain waits for it.
@@ -410,8 +480,14 @@ struct Running {
 impl Running {
     /// A point leased at `leased` and its observer; `snapshots` (their interval, and the
     /// worker's stop flag) for a point run alone.
-    fn new(lease: Lease, leased: Instant, snapshots: Option<(Duration, &Arc<AtomicBool>)>) -> (Self, LeaseObserver) {
-        let shared = Arc::new(Mutex::new(Shared::default()));
+    fn new(lease: Lease, busy: Busy, snapshots: Option<(Duration, &Arc<AtomicBool>)>) -> (Self, LeaseObserver) {
+        // A resumed run goes on from its snapshot's progress and series rows.
+        let kept = lease.snapshot.as_ref().map(|k| &k.info);
+        let shared = Arc::new(Mutex::new(Shared {
+            progress: Monotone::from(kept.map_or(0.0, |i| i.fraction.clamp(0.0, 1.0))),
+            emitted: kept.and_then(|i| i.series_rows).map_or(0, |n| n.max(0).unsigned_abs()),
+            ..Shared::default()
+        }));
         let halt = Arc::new(AtomicBool::new(false));
         let snapshot = Arc::new(Mutex::new(None));
         let snapshots = snapshots.map(|(every, stop)| Snapshots {
@@ -434,7 +510,7 @@ impl Running {
             end_state: end_state.clone(),
             final_snapshot: final_snapshot.clone(),
         };
-        (Self { lease, leased, shared, halt, lost: false, snapshot, final_state, end_state, final_snapshot }, observer)
+        (Self { lease, busy, shared, halt, lost: false, snapshot, final_state, end_state, final_snapshot }, observer)
     }
 
     /// Uploads the final state as an `.npz` archive, if the lease asks to keep it and the run
@@ -474,14 +550,16 @@ impl Running {
         }
     }
 
-    /// Uploads the newest snapshot, if there is one the server has not got.
+    /// Uploads the newest snapshot, if there is one the server has not got, after a heartbeat
+    /// that hands over the series rows before it (a lease resumed from it keeps those).
     fn upload_snapshot(&mut self, client: &Client) {
-        let Some(c) = self.snapshot.lock().expect("lock").take() else { return };
+        let Some((c, rows)) = self.snapshot.lock().expect("lock").take() else { return };
+        self.heartbeat(client);
         if self.lost {
             return;
         }
         let id = self.lease.point_id;
-        match client.put_snapshot(id, &self.lease.lease_id, &c) {
+        match client.put_snapshot(id, &self.lease.lease_id, &c, rows) {
             Ok(Reply::Ok(_)) => {
                 eprintln!("worker: point {id}: snapshot at step {} sent ({} bytes)", c.steps, c.bytes.len())
             }
@@ -506,7 +584,7 @@ impl Running {
         }
         let (progress, phase, rows) = {
             let mut s = self.shared.lock().expect("lock");
-            (s.progress, s.phase, std::mem::take(&mut s.rows))
+            (s.progress.shown, s.phase, std::mem::take(&mut s.rows))
         };
         let beat =
             Heartbeat { lease_id: self.lease.lease_id.clone(), progress, phase: Some(phase.to_string()), series: rows };
@@ -536,7 +614,7 @@ impl Running {
         let lease_id = lease.lease_id.clone();
         let (path, sent) = match outcome {
             Ok(outcome) => {
-                let provenance = Some(crate::provenance::of_run(&outcome, self.leased));
+                let provenance = Some(crate::provenance::of_run(&outcome, self.busy.seconds()));
                 let result = ResultReport { lease_id, outcome, provenance };
                 ("result", client.post_patiently(&self.path("result"), &result, patience))
             }
@@ -568,7 +646,7 @@ fn run_leased(
     stop: &Arc<AtomicBool>,
     checkpoint_every: Duration,
 ) -> Result<()> {
-    let leased = Instant::now();
+    let busy = Busy::Since(Instant::now());
     let resume = lease.snapshot.as_ref().and_then(|kept| match client.get_snapshot(&kept.url, &lease.lease_id) {
         Ok(bytes) => {
             eprintln!("worker: point {}: resuming from its snapshot at step {}", lease.point_id, kept.info.steps);
@@ -607,7 +685,7 @@ fn run_leased(
         },
         _ => None,
     };
-    let (mut running, mut observer) = Running::new(lease, leased, Some((checkpoint_every, stop)));
+    let (mut running, mut observer) = Running::new(lease, busy, Some((checkpoint_every, stop)));
     let solver = {
         let spec = running.lease.spec.clone();
         thread::spawn(move || {
@@ -705,7 +783,7 @@ fn run_batched(
     let mut feed = Some(jobs_tx);
     let mut running: HashMap<i64, Running> = HashMap::new();
     let add = |running: &mut HashMap<i64, Running>, feed: &mpsc::Sender<Job<'static, i64>>, lease: Lease| {
-        let (r, observer) = Running::new(lease, Instant::now(), None);
+        let (r, observer) = Running::new(lease, Busy::Shared(0.0), None);
         let job = Job { key: r.lease.point_id, spec: r.lease.spec.clone(), observer: Box::new(observer) };
         running.insert(r.lease.point_id, r);
         // The batch thread outlives the feed.
@@ -719,7 +797,15 @@ fn run_batched(
     }
     let mut next_beat = Instant::now() + every;
     let mut next_refill = Instant::now() + poll;
+    let mut tick = Instant::now();
     loop {
+        // The batch's time since the last turn, shared among the points it ran.
+        let now = Instant::now();
+        let share = now.duration_since(tick).as_secs_f64() / running.len().max(1) as f64;
+        tick = now;
+        for r in running.values_mut() {
+            r.busy.add(share);
+        }
         match results.recv_timeout(Duration::from_millis(20)) {
             Ok((point_id, outcome)) => {
                 if let Some(r) = running.remove(&point_id) {
@@ -774,5 +860,40 @@ fn run_batched(
     }
     if solver.join().is_err() {
         eprintln!("worker: the batch thread panicked");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_progress_reported_never_goes_back_and_ends_at_one() {
+        let mut p = Monotone::from(0.0);
+        p.report(0.5);
+        assert_eq!(p.shown, 0.5);
+        // The search doubles its run: the run's fraction halves; the bar stays, and the rest of
+        // it stands for the rest of the new plan.
+        p.report(0.25);
+        assert_eq!(p.shown, 0.5);
+        p.report(0.625);
+        assert!((p.shown - 0.75).abs() < 1e-12, "{p:?}");
+        p.report(1.0);
+        assert_eq!(p.shown, 1.0);
+        // A resumed run starts at its snapshot's fraction.
+        let mut resumed = Monotone::from(0.7);
+        resumed.report(0.7);
+        resumed.report(0.85);
+        assert!((resumed.shown - 0.85).abs() < 1e-12, "{resumed:?}");
+    }
+
+    #[test]
+    fn a_batched_point_reports_its_share_of_the_batch() {
+        let mut busy = Busy::Shared(0.0);
+        for _ in 0..4 {
+            busy.add(0.25);
+        }
+        assert_eq!(busy.seconds(), 1.0);
+        assert!(Busy::Since(Instant::now()).seconds() < 1.0);
     }
 }

@@ -68,7 +68,7 @@ async fn plan_only(state: &AppState, sweep: &crate::expand::Sweep) -> Result<Val
         }));
     }
     let workers = state.live_workers.count(now_ms(), state.config.lease_ms());
-    let estimate = cost::estimate(&new, &Rates::measure(&state.db.read).await?, workers);
+    let estimate = cost::estimate(&new, &[], &Rates::measure(&state.db.read).await?, workers);
     Ok(json!({
         "dry_run": true, "name": sweep.name, "total": sweep.points.len(), "duplicates_collapsed": sweep.duplicates,
         "keep_state": sweep.keep_state, "site_steps": most, "site_steps_at_least": least,

@@ -1,7 +1,9 @@
 //! What points cost: the site-steps a point will take (the least and the most of the core's
 //! estimate, and the expected between them), the seconds per site-step measured on this server's
 //! own recent done points of each kind of model (a default until there are some), and from them a
-//! dry run's estimate of core-hours and wall time and a running sweep's time left.
+//! dry run's estimate of core-hours and wall time and a running sweep's time left. A running
+//! point's own time left is measured instead: what is left of its progress at the rate its
+//! heartbeats moved it (`store::points::measured_rate`).
 //!
 //! A done point's cost is the busy time of the worker that ran it: the union of the
 //! `leased_at`..`finished_at` spans of each worker's points (a batching worker runs its one-site
@@ -230,8 +232,11 @@ pub struct Estimate {
     pub rates: Vec<Rate>,
 }
 
-/// The estimate for `points` (each with the fraction of it still to run) on `workers` workers.
-pub fn estimate(points: &[(PointCost, f64)], rates: &Rates, workers: i64) -> Estimate {
+/// The estimate for `points` (each with the fraction of it still to run) on `workers` workers,
+/// with `running`: the points running now whose time left was measured, each with its kind and
+/// seconds left. Those end after their seconds left, in parallel; a running lattice point holds
+/// its worker's cores until then, a batched one-site point shares them with its batch.
+pub fn estimate(points: &[(PointCost, f64)], running: &[(Kind, f64)], rates: &Rates, workers: i64) -> Estimate {
     let mut used: Vec<Rate> = Vec::new();
     let (mut steps, mut seconds, mut longest) = (SiteSteps::default(), 0.0, 0.0_f64);
     for (cost, left) in points {
@@ -245,31 +250,48 @@ pub fn estimate(points: &[(PointCost, f64)], rates: &Rates, workers: i64) -> Est
             used.push(rate);
         }
     }
+    for &(kind, left) in running {
+        longest = longest.max(left);
+        if kind != Kind::OneSite {
+            seconds += left;
+        }
+    }
     let wall_seconds = (workers > 0).then(|| (seconds / workers as f64).max(longest));
     Estimate { site_steps: steps, core_hours: seconds / 3600.0, wall_seconds, workers, rates: used }
 }
 
-/// The estimate for a sweep's queued and running points (each counted by its progress left).
+/// A running point's seconds left at its measured rate of progress, if it has one.
+fn measured_left(progress: f64, rate: Option<f64>) -> Option<f64> {
+    rate.filter(|r| *r > 0.0).map(|r| (1.0 - progress).max(0.0) / r)
+}
+
+/// The estimate for a sweep's queued and running points: a running point by its measured time
+/// left, once its heartbeats measured one; the others by the cost model, for the part of them
+/// their progress leaves.
 pub async fn left_in_sweep(
     pool: &SqlitePool,
     sweep_id: i64,
     rates: &Rates,
     workers: i64,
 ) -> Result<Estimate, sqlx::Error> {
-    let rows: Vec<(String, f64)> = sqlx::query_as(
-        "SELECT p.spec_json, p.progress FROM sweep_points sp JOIN points p ON p.id = sp.point_id
-         WHERE sp.sweep_id = ? AND p.status IN (?, ?)",
+    let rows: Vec<(String, PointStatus, f64, Option<f64>)> = sqlx::query_as(
+        "SELECT p.spec_json, p.status, p.progress, p.progress_rate FROM sweep_points sp
+         JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? AND p.status IN (?, ?)",
     )
     .bind(sweep_id)
     .bind(PointStatus::Queued)
     .bind(PointStatus::Leased)
     .fetch_all(pool)
     .await?;
-    let points: Vec<(PointCost, f64)> = rows
-        .iter()
-        .filter_map(|(spec, progress)| Some((PointCost::of_stored(spec)?.1, (1.0 - progress).clamp(0.0, 1.0))))
-        .collect();
-    Ok(estimate(&points, rates, workers))
+    let (mut points, mut running) = (Vec::new(), Vec::new());
+    for (spec, status, progress, rate) in &rows {
+        let Some((_, cost)) = PointCost::of_stored(spec) else { continue };
+        match measured_left(*progress, *rate).filter(|_| *status == PointStatus::Leased) {
+            Some(left) => running.push((cost.kind, left)),
+            None => points.push((cost, (1.0 - progress).clamp(0.0, 1.0))),
+        }
+    }
+    Ok(estimate(&points, &running, rates, workers))
 }
 
 #[cfg(test)]
@@ -303,11 +325,26 @@ mod tests {
         let rates = Rates::default();
         let per = Kind::LatticeF64.default_seconds_per_site_step();
         let cost = |n: f64| (PointCost { kind: Kind::LatticeF64, least: n / per, most: n / per }, 1.0);
-        let e = estimate(&[cost(10.0), cost(2.0), cost(2.0)], &rates, 2);
+        let e = estimate(&[cost(10.0), cost(2.0), cost(2.0)], &[], &rates, 2);
         assert!((e.core_hours * 3600.0 - 14.0).abs() < 1e-9, "{e:?}");
         assert!((e.wall_seconds.unwrap() - 10.0).abs() < 1e-9, "{e:?}");
-        let e = estimate(&[cost(4.0), cost(4.0), cost(4.0)], &rates, 2);
+        let e = estimate(&[cost(4.0), cost(4.0), cost(4.0)], &[], &rates, 2);
         assert!((e.wall_seconds.unwrap() - 6.0).abs() < 1e-9, "{e:?}");
-        assert_eq!(estimate(&[cost(4.0)], &rates, 0).wall_seconds, None);
+        assert_eq!(estimate(&[cost(4.0)], &[], &rates, 0).wall_seconds, None);
+    }
+
+    /// A running point counts by its measured time left; a batched one-site lane holds no core
+    /// of its own, so only the longest of them counts.
+    #[test]
+    fn running_points_count_by_their_measured_time_left() {
+        let rates = Rates::default();
+        let per = Kind::LatticeF64.default_seconds_per_site_step();
+        let queued = (PointCost { kind: Kind::LatticeF64, least: 4.0 / per, most: 4.0 / per }, 1.0);
+        let e = estimate(&[queued], &[(Kind::LatticeF64, 10.0)], &rates, 1);
+        assert!((e.wall_seconds.unwrap() - 14.0).abs() < 1e-9, "{e:?}");
+        let e = estimate(&[], &[(Kind::OneSite, 3.0), (Kind::OneSite, 2.0)], &rates, 1);
+        assert!((e.wall_seconds.unwrap() - 3.0).abs() < 1e-9, "{e:?}");
+        assert_eq!(measured_left(0.75, Some(0.05)), Some(5.0));
+        assert_eq!((measured_left(0.5, None), measured_left(0.5, Some(0.0))), (None, None));
     }
 }

@@ -255,28 +255,47 @@ pub struct NewLease<'a> {
     pub progress: f64,
     /// It resumes from a snapshot.
     pub resumed: bool,
+    /// The series rows its snapshot follows (`snapshots.series_rows`): the live rows kept.
+    pub series_rows: Option<i64>,
 }
 
-/// [`Transition::Lease`]: the queued point is leased; false if it was not queued.
-pub async fn lease(conn: &mut SqliteConnection, point_id: i64, l: &NewLease<'_>) -> Result<bool, sqlx::Error> {
-    let done = sqlx::query(
+/// [`Transition::Lease`]: the queued point is leased; its progress now, `None` if it was not
+/// queued.
+///
+/// What its page showed stays: a lease that resumes from a snapshot keeps the progress the
+/// point had shown (its run starts a little before it, where the snapshot was taken) and the
+/// live series rows sent before the snapshot, whose run sends the later ones again; a lease that
+/// starts afresh starts from 0 with no rows (the point's lease endings say it restarted).
+pub async fn lease(conn: &mut SqliteConnection, point_id: i64, l: &NewLease<'_>) -> Result<Option<f64>, sqlx::Error> {
+    let progress: Option<(f64,)> = sqlx::query_as(
         "UPDATE points SET status = ?, lease_id = ?, worker = ?, lease_expires_at = ?, leased_at = ?,
-         progress = ?, phase = NULL, updated_at = ?, resumes = resumes + ?
-         WHERE id = ? AND status IN (SELECT value FROM json_each(?))",
+         progress = CASE WHEN ? THEN max(progress, ?) ELSE ? END, progress_rate = NULL, phase = NULL,
+         updated_at = ?, resumes = resumes + ?
+         WHERE id = ? AND status IN (SELECT value FROM json_each(?)) RETURNING progress",
     )
     .bind(PointStatus::Leased)
     .bind(l.lease_id)
     .bind(l.worker)
     .bind(l.now + l.lease_ms)
     .bind(l.now)
+    .bind(l.resumed)
+    .bind(l.progress)
     .bind(l.progress)
     .bind(l.now)
     .bind(i64::from(l.resumed))
     .bind(point_id)
     .bind(Transition::Lease.leaves_from_json())
-    .execute(conn)
+    .fetch_optional(&mut *conn)
     .await?;
-    Ok(done.rows_affected() == 1)
+    if progress.is_some() {
+        let kept = if l.resumed { l.series_rows.unwrap_or(0) } else { 0 };
+        sqlx::query("DELETE FROM partial_series WHERE point_id = ? AND seq >= ?")
+            .bind(point_id)
+            .bind(kept)
+            .execute(&mut *conn)
+            .await?;
+    }
+    Ok(progress.map(|(p,)| p))
 }
 
 /// A report's point, under a lease checked to be its current one: the report's transaction.
@@ -323,7 +342,9 @@ async fn check_lease(tx: &mut Transaction<'_, Sqlite>, point_id: i64, lease_id: 
 }
 
 /// A heartbeat: the lease renewed for `lease_ms` from `now`, with the progress and phase the
-/// worker reports and the series rows it brought (JSON, in order); returns the attempts.
+/// worker reports and the series rows it brought (JSON, in order), appended to the point's
+/// live rows; returns the attempts. The progress never goes back within a lease, and its rate
+/// per second is measured ([`measured_rate`]).
 pub async fn renew(
     conn: &mut SqliteConnection,
     point_id: i64,
@@ -333,10 +354,19 @@ pub async fn renew(
     now: i64,
     lease_ms: i64,
 ) -> Result<i64, sqlx::Error> {
+    let (before, heard_at, rate): (f64, i64, Option<f64>) =
+        sqlx::query_as("SELECT progress, updated_at, progress_rate FROM points WHERE id = ?")
+            .bind(point_id)
+            .fetch_one(&mut *conn)
+            .await?;
+    let progress = progress.max(before);
+    let rate = measured_rate(rate, (before, heard_at), (progress, now));
     let (attempts,): (i64,) = sqlx::query_as(
-        "UPDATE points SET progress = ?, phase = ?, lease_expires_at = ?, updated_at = ? WHERE id = ? RETURNING attempts",
+        "UPDATE points SET progress = ?, progress_rate = ?, phase = ?, lease_expires_at = ?, updated_at = ?
+         WHERE id = ? RETURNING attempts",
     )
     .bind(progress)
+    .bind(rate)
     .bind(phase)
     .bind(now + lease_ms)
     .bind(now)
@@ -358,6 +388,19 @@ pub async fn renew(
         }
     }
     Ok(attempts)
+}
+
+/// The progress per second of a lease after a heartbeat moved it from `before` to `after`
+/// (each a fraction and a time in ms): the mean of the rate it had and this interval's, so that
+/// one slow or quick interval (a phase that costs more per step, a search that doubles its run)
+/// moves it halfway. Unchanged by a heartbeat that came at once or moved nothing measurable.
+pub fn measured_rate(rate: Option<f64>, before: (f64, i64), after: (f64, i64)) -> Option<f64> {
+    let seconds = (after.1 - before.1) as f64 / 1000.0;
+    if seconds <= 0.0 {
+        return rate;
+    }
+    let now = (after.0 - before.0).max(0.0) / seconds;
+    Some(rate.map_or(now, |r| 0.5 * (r + now)))
 }
 
 /// What a result is checked against: the stored spec, its solver version and the attempts.
@@ -465,7 +508,8 @@ pub async fn waiting_on(conn: &mut SqliteConnection, before: i64, except: i64) -
 }
 
 /// [`Transition::Fail`]: the worker reported a failure: an attempt spent; queued again when it
-/// asks to `retry` and attempts are left, else failed. The partial series goes.
+/// asks to `retry` and attempts are left, else failed. Its progress and live series rows stay,
+/// as its page showed them, until a new lease starts ([`lease`]).
 pub async fn fail(
     conn: &mut SqliteConnection,
     point_id: i64,
@@ -479,7 +523,7 @@ pub async fn fail(
         "UPDATE points SET attempts = attempts + 1,
              status = CASE WHEN ?1 AND attempts + 1 < ?2 THEN ?6 ELSE ?7 END,
              finished_at = CASE WHEN ?1 AND attempts + 1 < ?2 THEN NULL ELSE ?3 END,
-             last_error = ?4, lease_id = NULL, lease_expires_at = NULL, progress = 0, updated_at = ?3
+             last_error = ?4, lease_id = NULL, lease_expires_at = NULL, updated_at = ?3
          WHERE id = ?5 AND status IN (SELECT value FROM json_each(?8)) RETURNING status, attempts",
     )
     .bind(retry)
@@ -492,16 +536,15 @@ pub async fn fail(
     .bind(Transition::Fail.leaves_from_json())
     .fetch_one(&mut *conn)
     .await?;
-    sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *conn).await?;
     Ok((point_id, status, attempts))
 }
 
 /// [`Transition::Release`]: the worker gave the point back (it was told to stop): queued again,
-/// no attempt spent. The partial series goes.
+/// no attempt spent. Its progress and live series rows stay until a new lease starts.
 pub async fn release(conn: &mut SqliteConnection, point_id: i64, now: i64) -> Result<Changed, sqlx::Error> {
     record_ending(&mut *conn, point_id, Ending::Released, false, None, now).await?;
     let (attempts,): (i64,) = sqlx::query_as(
-        "UPDATE points SET status = ?, lease_id = NULL, lease_expires_at = NULL, progress = 0, phase = NULL,
+        "UPDATE points SET status = ?, lease_id = NULL, lease_expires_at = NULL, phase = NULL,
          updated_at = ? WHERE id = ? AND status IN (SELECT value FROM json_each(?)) RETURNING attempts",
     )
     .bind(PointStatus::Queued)
@@ -510,7 +553,6 @@ pub async fn release(conn: &mut SqliteConnection, point_id: i64, now: i64) -> Re
     .bind(Transition::Release.leaves_from_json())
     .fetch_one(&mut *conn)
     .await?;
-    sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *conn).await?;
     Ok((point_id, PointStatus::Queued, attempts))
 }
 
@@ -557,7 +599,8 @@ fn spends_attempt(heard_at: i64, started_at: i64, progress: f64, last_expired: O
 
 /// [`Transition::Expire`]: returns the points whose lease expired to the queue, spending an
 /// attempt as [`spends_attempt`] says and failing them once `max_attempts` are spent; records
-/// each ending; their partial series go. `started_at` is when this server started. Run on the
+/// each ending; their progress and live series rows stay until a new lease starts.
+/// `started_at` is when this server started. Run on the
 /// writer connection (a transaction): nothing can lease or report between its statements.
 pub async fn expire(
     conn: &mut SqliteConnection,
@@ -591,7 +634,7 @@ pub async fn expire(
                  attempts = attempts + ?1,
                  status = CASE WHEN ?1 AND attempts + 1 >= ?2 THEN ?4 ELSE ?5 END,
                  finished_at = CASE WHEN ?1 AND attempts + 1 >= ?2 THEN ?3 ELSE NULL END,
-                 last_error = ?6, lease_id = NULL, lease_expires_at = NULL, progress = 0, updated_at = ?3
+                 last_error = ?6, lease_id = NULL, lease_expires_at = NULL, updated_at = ?3
              WHERE id = ?7 RETURNING status, attempts",
         )
         .bind(spent)
@@ -603,7 +646,6 @@ pub async fn expire(
         .bind(point_id)
         .fetch_one(&mut *conn)
         .await?;
-        sqlx::query("DELETE FROM partial_series WHERE point_id = ?").bind(point_id).execute(&mut *conn).await?;
         expired.push(Expired { point_id, status, attempts, lease_id, worker, ending, spent });
     }
     Ok(expired)

@@ -11,18 +11,20 @@ use crate::store::files;
 
 /// What is known of a point's kept snapshot, for a lease reply and the point's page.
 pub async fn info(conn: &mut SqliteConnection, point_id: i64) -> Result<Option<SnapshotInfo>, sqlx::Error> {
-    let row: Option<(i64, f64, f64, i64, Option<String>, i64)> =
-        sqlx::query_as("SELECT steps, strain, fraction, bytes, worker, saved_at FROM snapshots WHERE point_id = ?")
-            .bind(point_id)
-            .fetch_optional(&mut *conn)
-            .await?;
-    Ok(row.map(|(steps, strain, fraction, bytes, worker, saved_at)| SnapshotInfo {
+    let row: Option<(i64, f64, f64, i64, Option<String>, i64, Option<i64>)> = sqlx::query_as(
+        "SELECT steps, strain, fraction, bytes, worker, saved_at, series_rows FROM snapshots WHERE point_id = ?",
+    )
+    .bind(point_id)
+    .fetch_optional(&mut *conn)
+    .await?;
+    Ok(row.map(|(steps, strain, fraction, bytes, worker, saved_at, series_rows)| SnapshotInfo {
         steps,
         strain,
         fraction,
         bytes,
         worker,
         saved_at,
+        series_rows,
     }))
 }
 
@@ -46,13 +48,15 @@ pub struct Kept<'a> {
     pub bytes: i64,
     pub worker: &'a str,
     pub saved_at: i64,
+    /// The series rows handed over before it was taken, if the worker said.
+    pub series_rows: Option<i64>,
 }
 
 /// Notes the point's newest snapshot (its file written already), replacing the one before.
 pub async fn keep(conn: &mut SqliteConnection, point_id: i64, k: &Kept<'_>) -> Result<(), sqlx::Error> {
     sqlx::query(
-        "INSERT OR REPLACE INTO snapshots (point_id, steps, strain, fraction, bytes, worker, saved_at)
-         VALUES (?, ?, ?, ?, ?, ?, ?)",
+        "INSERT OR REPLACE INTO snapshots (point_id, steps, strain, fraction, bytes, worker, saved_at, series_rows)
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
     )
     .bind(point_id)
     .bind(k.steps)
@@ -61,6 +65,7 @@ pub async fn keep(conn: &mut SqliteConnection, point_id: i64, k: &Kept<'_>) -> R
     .bind(k.bytes)
     .bind(k.worker)
     .bind(k.saved_at)
+    .bind(k.series_rows)
     .execute(conn)
     .await?;
     Ok(())

@@ -17,7 +17,7 @@ pub struct Counts {
     pub done: i64,
     pub failed: i64,
     pub cancelled: i64,
-    /// Fraction of the sweep's work done, counting running points by their progress.
+    /// Fraction of the sweep's work done, counting running and queued points by their progress.
     pub progress: f64,
 }
 
@@ -65,7 +65,12 @@ pub async fn counts(pool: &SqlitePool, sweep_id: i64) -> Result<Counts, sqlx::Er
     for (status, n, progress) in rows {
         c.total += n;
         match status {
-            PointStatus::Queued => c.queued = n,
+            // A queued point keeps the progress its last lease showed (a new lease resumes from
+            // its snapshot, or starts afresh from 0).
+            PointStatus::Queued => {
+                c.queued = n;
+                work += progress;
+            }
             PointStatus::Leased => {
                 c.leased = n;
                 work += progress;

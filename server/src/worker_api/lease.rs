@@ -189,17 +189,23 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
         let snapshot = snapshots::info(&mut tx, point_id).await?;
         let hand = points::lease_links(&mut tx, point_id).await?;
         // A resumed lease starts where its snapshot was taken.
-        let progress = snapshot.as_ref().map_or(0.0, |s| s.fraction);
-        let new =
-            NewLease { lease_id: &lease_id, worker: &req.worker, now, lease_ms, progress, resumed: snapshot.is_some() };
-        points::lease(&mut tx, point_id, &new).await?;
-        leases.push((point_id, lease_id, spec, attempts, snapshot, hand));
+        let new = NewLease {
+            lease_id: &lease_id,
+            worker: &req.worker,
+            now,
+            lease_ms,
+            progress: snapshot.as_ref().map_or(0.0, |s| s.fraction),
+            resumed: snapshot.is_some(),
+            series_rows: snapshot.as_ref().and_then(|s| s.series_rows),
+        };
+        let progress = points::lease(&mut tx, point_id, &new).await?.unwrap_or(0.0);
+        leases.push((point_id, lease_id, spec, attempts, snapshot, hand, progress));
     }
     tx.commit().await?;
     expired(&state, &stale).await?;
     let mut replies = Vec::with_capacity(leases.len());
-    for (point_id, lease_id, spec, attempts, snapshot, (keep_state, after_point, hand_on, extends)) in leases {
-        let progress = snapshot.as_ref().map_or(0.0, |s| s.fraction);
+    for (point_id, lease_id, spec, attempts, snapshot, (keep_state, after_point, hand_on, extends), progress) in leases
+    {
         state.events.send(Event::Point { point_id, status: PointStatus::Leased, progress, attempts });
         let sweep_id = first_sweep(&state.db.read, point_id).await;
         let resume_steps = snapshot.as_ref().map(|s| s.steps);

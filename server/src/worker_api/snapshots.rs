@@ -79,6 +79,7 @@ async fn upload(
         bytes: body.len() as i64,
         worker: &report.worker,
         saved_at: now_ms(),
+        series_rows: q.series_rows.map(|n| i64::try_from(n).unwrap_or(i64::MAX)),
     };
     snapshots::keep(&mut report.tx, point_id, &kept).await?;
     report.tx.commit().await?;

@@ -1,6 +1,6 @@
 //! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
 //! `chains`, `extend`, `fits`, `metrics`, `bundle`, `lifecycle`, `compare`), what sweeps cost
-//! (`cost`), unknown query parameters (`queries`), access control (`auth`), the security
+//! (`cost`), what a running point shows (`live`), unknown query parameters (`queries`), access control (`auth`), the security
 //! headers and the Host check (`security`), sweep specs fuzzed (`fuzz`), the reference tables of
 //! `docs/` against the routes and the schema (`docs`), and the real binaries across processes
 //! (`processes`).
@@ -18,6 +18,7 @@ mod fits;
 mod fuzz;
 mod harness;
 mod lifecycle;
+mod live;
 mod metrics;
 mod processes;
 mod protocol;
