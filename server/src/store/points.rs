@@ -198,17 +198,20 @@ pub async fn next_queued(
     .await
 }
 
-/// How many one-site points of `solver_version` are queued.
-pub async fn queued_one_site(conn: &mut SqliteConnection, solver_version: &str) -> Result<i64, sqlx::Error> {
-    let (queued,): (i64,) = sqlx::query_as(
-        "SELECT COUNT(*) FROM points WHERE status = ? AND solver_version = ?
-         AND json_extract(spec_json, '$.model') = 'one_site'",
+/// How many one-site points of `solver_version` are queued, and how many leased.
+pub async fn one_site_waiting_and_running(
+    conn: &mut SqliteConnection,
+    solver_version: &str,
+) -> Result<(i64, i64), sqlx::Error> {
+    sqlx::query_as(
+        "SELECT COALESCE(SUM(status = ?1), 0), COALESCE(SUM(status = ?2), 0) FROM points
+         WHERE status IN (?1, ?2) AND solver_version = ?3 AND json_extract(spec_json, '$.model') = 'one_site'",
     )
     .bind(PointStatus::Queued)
+    .bind(PointStatus::Leased)
     .bind(solver_version)
     .fetch_one(conn)
-    .await?;
-    Ok(queued)
+    .await
 }
 
 /// Up to `limit` more queued one-site points after point `after`: id, spec, attempts.

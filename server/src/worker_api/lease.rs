@@ -177,9 +177,12 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     };
     let mut chosen = vec![(first.0, first.1, first.2)];
     if max_points > 1 && first.3.as_deref() == Some("one_site") {
-        // The worker's share: the queued one-site points split among the workers asking.
-        let queued = points::queued_one_site(&mut tx, &req.solver_version).await?;
-        let share = max_points.min((queued + live - 1) / live);
+        // The worker's share: the one-site points waiting and running split among the workers
+        // asking. Counting the running ones matters: a worker that asked second once got half
+        // of what the first left (8 of 32), idled after 9 s while the first ran its 16 lanes and
+        // the rest for 23 s, and the sweep took 1.5 times the dry run's estimate.
+        let (queued, running) = points::one_site_waiting_and_running(&mut tx, &req.solver_version).await?;
+        let share = max_points.min((queued + running + live - 1) / live).min(queued).max(1);
         chosen.extend(points::more_one_site(&mut tx, &req.solver_version, first.0, share - 1).await?);
     }
     let now = now_ms();

@@ -193,9 +193,10 @@ async fn a_batch_lease_takes_a_fair_share_of_one_site_points_each_with_its_own_l
     assert_eq!(a.len(), 4, "alone, a worker takes up to max_points");
     let ids: std::collections::HashSet<_> = a.iter().map(|l| l["lease_id"].as_str().unwrap().to_string()).collect();
     assert_eq!(ids.len(), 4, "one lease id per point");
-    // Two workers now ask: b gets half of the two left.
+    // Two workers now ask: b's share of the six waiting and running is three, and two are left.
+    // (Half of what a left, one, once had b idle while a ran its four and the rest.)
     let (_, b) = app.post("/api/worker/lease", &ask("b", 16)).await;
-    assert_eq!(b["leases"].as_array().unwrap().len(), 1, "{b}");
+    assert_eq!(b["leases"].as_array().unwrap().len(), 2, "{b}");
     for lease in &a {
         assert_eq!(app.complete(lease).await.0, StatusCode::OK);
     }
@@ -209,8 +210,8 @@ async fn a_batch_lease_takes_a_fair_share_of_one_site_points_each_with_its_own_l
         let (status, reply) = app.post("/api/worker/lease", &body).await;
         assert_eq!((status, reply["field"].as_str()), (StatusCode::UNPROCESSABLE_ENTITY, Some(field)), "{reply}");
     }
-    let (_, rest) = app.post("/api/worker/lease", &ask("a", 16)).await;
-    assert_eq!(rest["leases"].as_array().unwrap().len(), 1, "{rest}");
+    let (status, rest) = app.post("/api/worker/lease", &ask("a", 16)).await;
+    assert_eq!(status, StatusCode::NO_CONTENT, "b has the rest: {rest}");
 }
 
 /// A sweep that asks to keep its points' final states: the lease says so, the worker's archive
