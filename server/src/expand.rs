@@ -196,8 +196,11 @@ pub struct PlannedPoint {
 pub struct Sweep {
     pub name: String,
     pub points: Vec<PlannedPoint>,
-    /// Combinations that gave a point already in the sweep (counted once).
+    /// Combinations that gave a point already in the sweep (counted once), the seeds of a point
+    /// that draws no random numbers among them.
     pub duplicates: usize,
+    /// What the expansion did that the spec did not say (seeds collapsed), for the reply.
+    pub warnings: Vec<String>,
     /// Keep each point's final state (its fields), for `/api/points/{id}/state.npz`.
     pub keep_state: bool,
 }
@@ -419,6 +422,8 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
     let mut points: Vec<PlannedPoint> = Vec::with_capacity(total);
     let mut keys = std::collections::HashMap::with_capacity(total);
     let mut duplicates = 0;
+    // Points of seeds after the first that draw no random numbers.
+    let mut seedless = 0;
     let mut index = vec![0usize; axes.len()];
     for _ in 0..total / seed_count / links.len() {
         for s in 0..seed_count {
@@ -442,9 +447,20 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
                     obj.insert("start_from".into(), Value::from(identity.as_str()));
                 }
                 let where_ = |e: ParamError| locate(e, &axes, &index, seeds.is_some());
-                let point: PointSpec = serde_json::from_value(Value::Object(obj))
-                    .map_err(|e| SpecError::new("base", e.to_string()).allowed("point fields (see GET /api/schema)"))?;
-                let normalized = point.normalized().map_err(where_)?;
+                let normalize = |obj: serde_json::Map<String, Value>| {
+                    let point: PointSpec = serde_json::from_value(Value::Object(obj)).map_err(|e| {
+                        SpecError::new("base", e.to_string()).allowed("point fields (see GET /api/schema)")
+                    })?;
+                    point.normalized().map_err(where_)
+                };
+                let mut normalized = normalize(obj.clone())?;
+                // The seeds of a point that draws no random numbers give the same bits: they are
+                // one point, the first seed's.
+                if let Some(seeds) = seeds.as_ref().filter(|_| s > 0 && !normalized.draws_random_numbers()) {
+                    obj.insert("seed".into(), Value::from(seeds[0]));
+                    normalized = normalize(obj)?;
+                    seedless += 1;
+                }
                 normalized.validate().map_err(where_)?;
                 if chain.is_some() && before.is_none() {
                     // The chain's first point must be able to hand on its end state.
@@ -480,7 +496,17 @@ pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
             index[d] = 0;
         }
     }
-    Ok(Sweep { name: spec.name, points, duplicates, keep_state: spec.keep_state })
+    let warnings = match (&seeds, seedless) {
+        (Some(seeds), n) if n > 0 => vec![format!(
+            "seeds: the one-site model with the smooth or cuspy potential draws no random numbers, so seeds {} \
+             give the same bits as seed {}: {n} such points collapsed into those of seed {}",
+            seeds[1..].iter().map(u64::to_string).collect::<Vec<_>>().join(", "),
+            seeds[0],
+            seeds[0]
+        )],
+        _ => Vec::new(),
+    };
+    Ok(Sweep { name: spec.name, points, duplicates, warnings, keep_state: spec.keep_state })
 }
 
 /// The order a chain visits the values of its axis: `gd` from the fastest rate down (as a
@@ -515,8 +541,9 @@ mod tests {
     use super::*;
     use serde_json::json;
 
+    /// One-site points whose seed matters (the stochastic potential).
     fn one_site() -> Value {
-        json!({ "model": "one_site", "window_strain": 20, "transient_strain": 5 })
+        json!({ "model": "one_site", "potential": "stochastic", "window_strain": 20, "transient_strain": 5 })
     }
 
     #[test]

@@ -182,6 +182,7 @@ function estimateText(plan) {
     `${plan.total} points: ${plan.new} new, ${plan.reused} reused (done), ${plan.shared} shared (queued or running).`,
     `New: ${fmt(steps.expected)} site-steps expected${range}; ${fmt(e.core_hours)} core-hours; ${wall}.`,
     ...e.rates.map(rateText),
+    ...(plan.warnings ?? []).map((w) => `Note: ${w}`),
   ];
 }
 

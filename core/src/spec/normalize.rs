@@ -27,6 +27,13 @@ impl NormalizedSpec {
     pub fn into_spec(self) -> PointSpec {
         self.0
     }
+
+    /// Whether its run draws random numbers, so that its seed matters: every lattice does (its
+    /// basins), the one-site model only with the stochastic potential; with the smooth or the
+    /// cuspy one, every seed gives the same bits.
+    pub fn draws_random_numbers(&self) -> bool {
+        self.0.model != Some(ModelKind::OneSite) || self.0.potential == Some(PotentialKind::Stochastic)
+    }
 }
 
 /// A search's first run and budget: the user's, else the preset's `defaults`, a default clipped

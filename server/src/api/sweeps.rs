@@ -70,7 +70,7 @@ async fn plan_only(state: &AppState, sweep: &crate::expand::Sweep) -> Result<Val
     let workers = state.live_workers.count(now_ms(), state.config.lease_ms());
     let estimate = cost::estimate(&new, &[], &Rates::measure(&state.db.read).await?, workers);
     Ok(json!({
-        "dry_run": true, "name": sweep.name, "total": sweep.points.len(), "duplicates_collapsed": sweep.duplicates,
+        "dry_run": true, "name": sweep.name, "total": sweep.points.len(), "duplicates_collapsed": sweep.duplicates, "warnings": sweep.warnings,
         "keep_state": sweep.keep_state, "site_steps": most, "site_steps_at_least": least,
         "new": new.len(), "reused": reused, "shared": shared, "estimate": estimate, "points": points,
     }))
@@ -161,6 +161,7 @@ async fn create(
         "already_running": running,
         "requeued": requeued,
         "duplicates_collapsed": sweep.duplicates,
+        "warnings": sweep.warnings,
         "url": format!("/api/sweeps/{sweep_id}"),
     });
     Ok((StatusCode::CREATED, Json(body)))

@@ -62,7 +62,8 @@ async fn bad_specs_are_refused_naming_the_field_and_write_nothing() {
 async fn a_dry_run_expands_and_writes_nothing() {
     let app = spawn_app().await;
     let spec = json!({
-        "name": "planned", "base": { "model": "one_site", "window_strain": 20, "transient_strain": 5 },
+        "name": "planned",
+        "base": { "model": "one_site", "potential": "stochastic", "window_strain": 20, "transient_strain": 5 },
         "axes": { "gd": { "logspace": [-2, 0, 3] }, "alpha": { "linspace": [0, 0.4, 1] } }, "seeds": 2,
     });
     let before = app.row_counts().await;
@@ -311,4 +312,32 @@ async fn sweep_fits_cover_the_done_points() {
     assert_eq!(status, StatusCode::OK);
     assert_eq!((fits["scene"].as_str(), fits["done_points"].as_i64()), (Some("steady_state"), Some(4)), "{fits}");
     assert!(fits["fits"].is_array());
+}
+
+/// The README's first example ran seeds 1 and 2 of the one-site smooth potential, which draws no
+/// random numbers: bit-identical results, twice the work, overlapping dots. Such seeds collapse
+/// into one point at expansion, and the reply says so.
+#[tokio::test]
+async fn the_seeds_of_a_point_that_draws_no_random_numbers_collapse_with_a_warning() {
+    let app = spawn_app().await;
+    let smooth = json!({
+        "base": { "model": "one_site", "window_strain": 20, "transient_strain": 5 },
+        "axes": { "alpha": [0, 0.25] }, "seeds": [3, 4, 5],
+    });
+    let (status, plan) = app.post("/api/sweeps?dry_run=true", &smooth).await;
+    assert_eq!(status, StatusCode::OK, "{plan}");
+    assert_eq!((plan["total"].as_i64(), plan["duplicates_collapsed"].as_i64()), (Some(2), Some(4)), "{plan}");
+    let seeds: Vec<i64> = plan["points"].as_array().unwrap().iter().map(|p| p["seed"].as_i64().unwrap()).collect();
+    assert_eq!(seeds, [3, 3], "the first seed's points");
+    let warning = plan["warnings"][0].as_str().unwrap_or_default();
+    assert!(warning.starts_with("seeds:") && warning.contains("seeds 4, 5 give the same bits as seed 3"), "{plan}");
+    let (status, created) = app.post("/api/sweeps", &smooth).await;
+    assert_eq!(status, StatusCode::CREATED, "{created}");
+    assert_eq!((created["points"].as_i64(), created["warnings"][0].as_str()), (Some(2), Some(warning)), "{created}");
+
+    // The stochastic potential draws its basins: every seed is a point of its own.
+    let mut stochastic = smooth.clone();
+    stochastic["base"]["potential"] = json!("stochastic");
+    let (_, plan) = app.post("/api/sweeps?dry_run=true", &stochastic).await;
+    assert_eq!((plan["total"].as_i64(), plan["warnings"].as_array().map(Vec::len)), (Some(6), Some(0)), "{plan}");
 }

@@ -175,11 +175,13 @@ pub fn result_report(lease: &Value) -> (String, Value) {
     (uri, json!({ "lease_id": lease["lease_id"], "outcome": outcome }))
 }
 
-/// A sweep of quick one-site points (milliseconds each).
+/// A sweep of quick one-site points (milliseconds each), of the stochastic potential, whose
+/// seeds matter.
 pub fn tiny_sweep(alphas: &[f64], seeds: u64) -> Value {
     json!({
         "name": "tiny",
-        "base": { "model": "one_site", "window_strain": 20, "transient_strain": 5, "series_points": 20 },
+        "base": { "model": "one_site", "potential": "stochastic", "window_strain": 20, "transient_strain": 5,
+                  "series_points": 20 },
         "axes": { "alpha": alphas },
         "seeds": seeds,
     })
