@@ -101,11 +101,13 @@ async fn healthz() -> &'static str {
 /// (path only: a query may hold the event stream's token), the token guard (`auth::guard`,
 /// before any body is read), the body limits (the routes' own, `--max-body-mib` for the rest:
 /// worker results carry series and maps; over one, a JSON 413), then the query guard
-/// (`query::guard`: a parameter the route does not declare is a 400).
+/// (`query::guard`: a parameter the route does not declare is a 400), and every 4xx of the API
+/// given the error body (`http::error::json_refusals`: axum's extractors refuse in text).
 pub fn app(state: AppState) -> Router {
     let trace = TraceLayer::new_for_http()
         .make_span_with(|r: &Request<_>| tracing::info_span!("http", method = %r.method(), path = r.uri().path()));
-    let router = routes(&state.config).into_router().layer(from_fn(query::guard));
+    let router =
+        routes(&state.config).into_router().layer(from_fn(query::guard)).layer(from_fn(http::error::json_refusals));
     state
         .config
         .body_limit()

@@ -72,8 +72,32 @@ pub fn routes() -> Routes {
     responses((status = 200, description = "The OpenAPI 3.1 document of the whole public API", body = Object)))]
 async fn openapi_json() -> impl IntoResponse {
     static JSON: OnceLock<String> = OnceLock::new();
-    let json = JSON.get_or_init(|| document().to_pretty_json().expect("the document serialises"));
+    let json = JSON.get_or_init(|| serde_json::to_string_pretty(&document_json()).expect("the document serialises"));
     ([(header::CONTENT_TYPE, "application/json")], json.as_str())
+}
+
+/// What a comparison's `sweeps` takes: 2 to 12 ids, comma-separated (spaces around them allowed).
+const COMPARED_IDS: &str = "^ *[0-9]+ *(, *[0-9]+ *){1,11}$";
+
+/// The document as served: [`document`], with the constraints utoipa's attributes cannot state
+/// from the core's tables: the sweep spec's JSON Schema (`SweepSpec`, [`schema::sweep_json_schema`])
+/// as the body of `POST /api/sweeps`, and the form of a comparison's `sweeps`.
+pub fn document_json() -> serde_json::Value {
+    let mut doc = serde_json::to_value(document()).expect("the document serialises");
+    doc["components"]["schemas"]["SweepSpec"] = schema::sweep_json_schema();
+    doc["paths"]["/api/sweeps"]["post"]["requestBody"]["content"]["application/json"]["schema"] =
+        serde_json::json!({ "$ref": "#/components/schemas/SweepSpec" });
+    for (path, item) in doc["paths"].as_object_mut().expect("paths").iter_mut() {
+        if !path.starts_with("/api/compare") {
+            continue;
+        }
+        for op in item.as_object_mut().expect("a path item").values_mut() {
+            for p in op["parameters"].as_array_mut().into_iter().flatten().filter(|p| p["name"] == "sweeps") {
+                p["schema"]["pattern"] = serde_json::json!(COMPARED_IDS);
+            }
+        }
+    }
+    doc
 }
 
 /// The document: [`ApiDoc`], the dashboard's pages, the error replies and each operation's token.
@@ -162,8 +186,11 @@ fn document_access(op: &mut Operation, method: &Method, path: &str) {
     }
     if path.starts_with("/api/") {
         refusals.push(("5XX", "An internal error, logged; the body hides its cause"));
-    } else {
+    } else if dashboard::PAGES.contains(&path) {
+        // A page's query is the browser's to read.
         refusals.clear();
+    } else {
+        refusals = vec![("400", "A query parameter the route does not take: the body names it")];
     }
     for (status, about) in refusals {
         op.responses.responses.entry(status.to_string()).or_insert_with(|| error(about).into());
@@ -214,7 +241,7 @@ mod tests {
     /// clashed. Every id is unique, and every `$ref` names a schema the document holds.
     #[test]
     fn operation_ids_are_unique_and_every_ref_resolves() {
-        let doc = serde_json::to_value(document()).unwrap();
+        let doc = document_json();
         let mut ids = BTreeSet::new();
         for (path, item) in doc["paths"].as_object().unwrap() {
             for (method, op) in item.as_object().unwrap() {
@@ -251,7 +278,7 @@ mod tests {
 
     #[test]
     fn the_document_is_openapi_3_1_with_each_operations_token() {
-        let doc = serde_json::to_value(document()).unwrap();
+        let doc = document_json();
         assert!(doc["openapi"].as_str().unwrap().starts_with("3.1"), "{}", doc["openapi"]);
         let security = |path: &str, method: &str| doc["paths"][path][method]["security"].clone();
         let (api, worker) = (serde_json::json!({ "api_token": [] }), serde_json::json!({ "worker_token": [] }));
@@ -280,6 +307,10 @@ mod tests {
         }
         let snapshot_query = &doc["paths"]["/api/worker/points/{id}/snapshot"]["put"]["parameters"];
         let names: Vec<&str> = snapshot_query.as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();
-        assert_eq!(names, ["id", "lease_id", "steps", "strain", "fraction"]);
+        assert_eq!(names, ["id", "lease_id", "steps", "strain", "fraction", "series_rows"]);
+        let body = &doc["paths"]["/api/sweeps"]["post"]["requestBody"]["content"]["application/json"]["schema"];
+        assert_eq!(body["$ref"], "#/components/schemas/SweepSpec");
+        let compared = &doc["paths"]["/api/compare"]["get"]["parameters"][0]["schema"];
+        assert_eq!(compared["pattern"], COMPARED_IDS);
     }
 }

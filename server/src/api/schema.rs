@@ -230,6 +230,123 @@ fn build() -> Value {
     })
 }
 
+/// Point fields a sweep's `base` and `axes` may not set: the scene is the sweep's, a chain's
+/// start is the server's, and seeds are the sweep's `seeds`, not an axis.
+const NOT_IN_BASE: [&str; 2] = ["scene", "start_from"];
+const NOT_AN_AXIS: [&str; 3] = ["scene", "start_from", "seed"];
+
+/// A point field as JSON Schema: its type, its names (a choice, or a list of them), its static
+/// range (`min_exclusive`, an even integer); a range whose bound depends on other fields says so
+/// in the description, which validation checks with the rest of the point.
+fn field_json_schema(f: &Field) -> Value {
+    let mut s = Map::new();
+    match (f.kind, values_of(f.name)) {
+        ("array", Some(names)) => {
+            s.insert("type".into(), json!("array"));
+            s.insert("items".into(), json!({ "type": "string", "enum": names }));
+        }
+        (kind, Some(names)) => {
+            s.insert("type".into(), json!(kind));
+            s.insert("enum".into(), names);
+        }
+        (kind, None) => {
+            s.insert("type".into(), json!(kind));
+        }
+    }
+    let mut about = f.meaning.to_string();
+    if !f.unit.is_empty() {
+        about.push_str(&format!(" ({})", f.unit));
+    }
+    if let Some(r) = f.range {
+        if let Some(min) = r.min {
+            s.insert(if r.min_open { "exclusiveMinimum" } else { "minimum" }.into(), json!(min));
+        }
+        if let Some(max) = r.max.filter(|m| m.is_finite()) {
+            s.insert("maximum".into(), json!(max));
+        }
+        if r.even {
+            s.insert("multipleOf".into(), json!(2));
+        }
+        if let Some(rule) = r.max_rule {
+            about.push_str(&format!("; at most {rule}"));
+        }
+    }
+    if f.name == "target" {
+        let names: Vec<&str> =
+            Observable::ALL.into_iter().map(|o| o.info()).filter(|i| i.takes_target).map(|i| i.name).collect();
+        s.insert("propertyNames".into(), json!({ "enum": names }));
+    }
+    s.insert("description".into(), json!(about));
+    Value::Object(s)
+}
+
+/// The JSON Schema of a sweep spec, the body of `POST /api/sweeps`, from the same tables the
+/// expansion validates with (`spec::FIELDS`, [`SWEEP_MEANINGS`]): each field's type, names and
+/// static range, the sweep's own fields, and no other key. What depends on several fields (where
+/// a field applies, `dt` under its stability bound, `min_strain` under `max_strain`, at most
+/// `--max-points` points) is checked on submission and refused naming the field.
+pub fn sweep_json_schema() -> Value {
+    let base: Map<String, Value> = FIELDS
+        .iter()
+        .filter(|f| !NOT_IN_BASE.contains(&f.name))
+        .map(|f| (f.name.to_string(), field_json_schema(f)))
+        .collect();
+    let generator = |first: &str, second: &str| {
+        json!({
+            "type": "array", "minItems": 3, "maxItems": 3,
+            "prefixItems": [{ "type": "number", "description": first }, { "type": "number", "description": second },
+                            { "type": "integer", "minimum": 1, "description": "count" }],
+        })
+    };
+    let axes: Map<String, Value> = FIELDS
+        .iter()
+        .filter(|f| !NOT_AN_AXIS.contains(&f.name))
+        .map(|f| {
+            let values = json!({ "type": "array", "minItems": 1, "items": field_json_schema(f) });
+            let of = if f.kind == "number" {
+                json!({ "oneOf": [
+                    values,
+                    { "type": "object", "required": ["linspace"], "additionalProperties": false,
+                      "properties": { "linspace": generator("start", "stop") } },
+                    { "type": "object", "required": ["logspace"], "additionalProperties": false,
+                      "properties": { "logspace": generator("start exponent", "stop exponent") } },
+                ]})
+            } else {
+                values
+            };
+            (f.name.to_string(), of)
+        })
+        .collect();
+    let about = |name: &str| {
+        let f = SWEEP_MEANINGS.iter().find(|f| f.name == name).expect("a sweep field");
+        match f.allowed {
+            Some(allowed) => format!("{}; {allowed}", f.meaning),
+            None => f.meaning.to_string(),
+        }
+    };
+    let axis_names: Vec<&str> = axes.keys().map(String::as_str).collect();
+    json!({
+        "type": "object",
+        "additionalProperties": false,
+        "description": "A sweep: base + each combination of the axes + each seed, in the scene (docs/SPECS.md; \
+                        every field with its default per scene: GET /api/schema)",
+        "properties": {
+            "name": { "type": "string", "description": format!("{}; without NUL (U+0000)", about("name")) },
+            "scene": { "type": "string", "enum": values_of("scene"), "description": about("scene") },
+            "base": { "type": "object", "additionalProperties": false, "properties": base,
+                      "description": about("base") },
+            "axes": { "type": "object", "additionalProperties": false, "properties": axes,
+                      "description": about("axes") },
+            "seeds": { "description": about("seeds"), "oneOf": [
+                { "type": "integer", "minimum": 1 },
+                { "type": "array", "minItems": 1, "uniqueItems": true, "items": { "type": "integer", "minimum": 0 } },
+            ]},
+            "keep_state": { "type": "boolean", "description": about("keep_state") },
+            "continue_along": { "type": "string", "enum": axis_names, "description": about("continue_along") },
+        },
+    })
+}
+
 /// The field names a serde-derived struct accepts, from its refusal of an unknown one.
 #[cfg(test)]
 fn serde_fields<T: serde::de::DeserializeOwned>() -> Vec<String> {
@@ -287,6 +404,32 @@ mod tests {
         let applies: Vec<&Value> = windows["applies"].as_array().unwrap().iter().map(|c| &c["scene"]).collect();
         assert_eq!(applies, [&json!("slip_orientation")]);
         assert!(windows["defaults"][0]["by_preset"].is_object(), "the preset scales the windows: {windows}");
+    }
+
+    /// Schemathesis found the documented body of `POST /api/sweeps` looser than what the
+    /// server accepts (any object): the JSON Schema states each field's type, names and range,
+    /// and every example spec of `examples/sweeps/` fits it.
+    #[test]
+    fn the_sweep_json_schema_states_the_fields_ranges_and_names() {
+        let schema = sweep_json_schema();
+        let base = &schema["properties"]["base"]["properties"];
+        assert_eq!(
+            base["L"],
+            json!({ "type": "integer", "minimum": 4.0, "maximum": 4096.0, "multipleOf": 2,
+            "description": base["L"]["description"] })
+        );
+        assert_eq!(base["gd"]["exclusiveMinimum"], 0.0);
+        assert!(base["dt"]["description"].as_str().unwrap().contains("at most the explicit stability bound"));
+        assert_eq!(base["potential"]["enum"], json!(["smooth", "cuspy", "stochastic"]));
+        assert!(base.get("scene").is_none() && base.get("start_from").is_none());
+        let axes = &schema["properties"]["axes"]["properties"];
+        assert!(axes.get("seed").is_none() && axes["alpha"]["oneOf"].is_array() && axes["L"]["type"] == "array");
+        assert_eq!(schema["properties"]["scene"]["enum"], values_of("scene").unwrap());
+        let mut names: Vec<&str> = schema["properties"].as_object().unwrap().keys().map(String::as_str).collect();
+        names.sort_unstable();
+        let mut sweep = SWEEP_FIELDS.to_vec();
+        sweep.sort_unstable();
+        assert_eq!(names, sweep);
     }
 
     /// For each range, a value just outside is refused naming the field and the field's

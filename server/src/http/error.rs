@@ -1,7 +1,9 @@
 //! The API's one error type: each variant maps to an HTTP status; 4xx bodies name the bad field,
 //! 5xx are logged and answered without internals.
 
+use axum::extract::Request;
 use axum::http::{header, StatusCode};
+use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Serialize;
@@ -107,4 +109,35 @@ impl IntoResponse for ApiError {
         };
         (status, Json(body)).into_response()
     }
+}
+
+/// Longest refusal text read back from an extractor (axum's are a line).
+const REFUSAL_TEXT_LIMIT: usize = 64 * 1024;
+
+/// Gives every 4xx of the API the error body: a refusal by one of axum's extractors (a worker
+/// report whose JSON lacks a field, a query that does not parse) comes as text/plain, which the
+/// OpenAPI document does not promise and a client cannot read as `{error, field, allowed}`;
+/// here it becomes the error body naming `body` or `query`.
+pub async fn json_refusals(request: Request, next: Next) -> Response {
+    let api = request.uri().path().starts_with("/api/");
+    let response = next.run(request).await;
+    let json = response
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|c| c.to_str().ok())
+        .is_some_and(|c| c.starts_with("application/json"));
+    // A 413 is `body_limit`'s to word: it names the limit's flag.
+    let too_large = response.status() == StatusCode::PAYLOAD_TOO_LARGE;
+    if !api || !response.status().is_client_error() || json || too_large {
+        return response;
+    }
+    let status = response.status();
+    let text = match axum::body::to_bytes(response.into_body(), REFUSAL_TEXT_LIMIT).await {
+        Ok(bytes) => String::from_utf8_lossy(&bytes).into_owned(),
+        Err(_) => String::new(),
+    };
+    let field = if text.contains("query string") { "query" } else { "body" };
+    let error = if text.is_empty() { status.canonical_reason().unwrap_or("refused").to_string() } else { text };
+    let allowed = format!("the {field} the operation documents (GET /api/openapi.json)");
+    (status, Json(ErrorBody::naming(error, field, Some(allowed)))).into_response()
 }

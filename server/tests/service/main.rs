@@ -1,5 +1,6 @@
 //! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
-//! `chains`, `extend`, `fits`, `metrics`, `bundle`, `lifecycle`, `compare`), what sweeps cost
+//! `chains`, `extend`, `fits`, `metrics`, `bundle`, `lifecycle`, `compare`), every response
+//! against the OpenAPI document (`conformance`), what sweeps cost
 //! (`cost`), what a running point shows (`live`), unknown query parameters (`queries`), access control (`auth`), the security
 //! headers and the Host check (`security`), sweep specs fuzzed (`fuzz`), the reference tables of
 //! `docs/` against the routes and the schema (`docs`), and the real binaries across processes
@@ -10,6 +11,7 @@ mod auth;
 mod bundle;
 mod chains;
 mod compare;
+mod conformance;
 mod cost;
 mod docs;
 mod edges;
