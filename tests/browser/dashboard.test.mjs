@@ -18,9 +18,10 @@ const CHROMIUM_FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no
   "--disable-component-update", "--disable-sync"];
 
 /**
- * One-site sweep: 2 alphas x 4 rates x 2 seeds = 16 points of 0.1 to 1.5 s each (a one-site
- * step is ~0.2 µs here; steps = strain / (gd dt)), so the list sees the bar move; 4 rates per
- * alpha are what the Herschel-Bulkley fit needs.
+ * One-site sweep: 2 alphas x 8 rates = 16 points of 0.1 to 1.5 s each (a one-site step is
+ * ~0.2 µs here; steps = strain / (gd dt)), so the list sees the bar move; 4 rates per alpha are
+ * what the Herschel-Bulkley fit needs. One seed: the smooth potential draws no random numbers,
+ * so a second seed would collapse into the first.
  */
 const FLOW = {
   name: "browser test: one-site flow curves", scene: "one_site_flow_curve",
@@ -28,7 +29,7 @@ const FLOW = {
   // 0 and 1: it refreshes at most every 400 ms, and at window 2000 the sweep once finished
   // between two refreshes.
   base: { k: 0.1, dt: 0.01, transient_strain: 20, window_strain: 20000 },
-  axes: { alpha: [0, 0.5], gd: { logspace: [-1.5, -0.5, 4] } }, seeds: 2,
+  axes: { alpha: [0, 0.5], gd: { logspace: [-1.5, -0.5, 8] } }, seeds: 1,
 };
 /** Tiny local-friction envelope (one site, stochastic potential): 2 alphas x 3 pressures. */
 const ENVELOPE = {
@@ -828,6 +829,86 @@ test("the submit form shows the dry run's estimate without a token, and no token
     assert.match(text, /\d+ points: \d+ new/, text);
     assert.equal(await p.locator("#token-error").textContent(), "", "nothing was refused: no token error");
     assert.equal(await p.locator("#token").getAttribute("aria-invalid"), null);
+  } finally {
+    await p.close();
+  }
+});
+
+/** The cells of the visible rows of `table` (a CSS selector), as text, row by row. */
+const visibleRows = (p, table) => p.locator(`${table} tbody tr:not([hidden])`).evaluateAll((rows) =>
+  rows.map((r) => [...r.cells].map((c) => c.textContent.trim())));
+
+test("a table sorts by a click on its heading, filters by text, and a reload of its address restores both", async () => {
+  const paths = await everyPage();
+  const sweepPath = paths[1];
+  const p = await newPage();
+  try {
+    await settle(p, sweepPath);
+    const headings = await p.locator("#points thead th").evaluateAll((ths) => ths.map((th) => th.textContent.trim()));
+    const sigma = headings.indexOf("⟨σ⟩ ± stat ± sys");
+    const alpha = headings.indexOf("alpha");
+    assert.ok(sigma > 0 && alpha > 0, `headings: ${headings}`);
+    const before = await visibleRows(p, "#points");
+    assert.ok(before.length >= 8, `${before.length} rows`);
+    const numbers = (rows, at) => rows.map((r) => Number.parseFloat(r[at]));
+    const ascending = (xs) => xs.every((x, i) => i === 0 || xs[i - 1] <= x);
+
+    // A click sorts by the column, a second click the other way; the address says which.
+    await p.locator("#points thead th button", { hasText: "⟨σ⟩" }).click();
+    const up = await visibleRows(p, "#points");
+    assert.ok(ascending(numbers(up, sigma)), `ascending <sigma>: ${numbers(up, sigma)}`);
+    assert.notDeepEqual(up.map((r) => r[0]), before.map((r) => r[0]), "sorting by <sigma> changed the order");
+    assert.equal(await p.locator("#points thead th").nth(sigma).getAttribute("aria-sort"), "ascending");
+    await p.locator("#points thead th button", { hasText: "⟨σ⟩" }).click();
+    const down = await visibleRows(p, "#points");
+    assert.deepEqual(numbers(down, sigma), [...numbers(up, sigma)].reverse(), "the second click reverses it");
+    assert.match(new URL(p.url()).searchParams.get("points.sort") ?? "", /^-⟨σ⟩/);
+
+    // Typed text keeps the rows that hold it.
+    const filter = p.locator("input.table-filter");
+    await filter.fill("0.4");
+    const kept = await visibleRows(p, "#points");
+    assert.ok(kept.length > 0 && kept.length < down.length, `${kept.length} of ${down.length} rows kept`);
+    assert.ok(kept.every((r) => r.join(" ").includes("0.4")), "every row kept holds the text");
+    const wanted = down.filter((r) => r[alpha] === "0.4").map((r) => r[0]);
+    assert.ok(wanted.every((id) => kept.some((r) => r[0] === id)), `every alpha = 0.4 row is kept: ${wanted}`);
+    assert.equal(new URL(p.url()).searchParams.get("points.q"), "0.4");
+
+    // The address alone gives the same view, reloaded.
+    await p.reload();
+    await p.locator("#points tbody tr:not([hidden])").first().waitFor({ timeout: 30_000 });
+    assert.deepEqual(await visibleRows(p, "#points"), kept, "a reload restores the sorted, filtered rows");
+    assert.equal(await p.locator("input.table-filter").inputValue(), "0.4");
+    await shoot("sweep-table-sorted", p);
+
+    // The sweeps list: a click on # sorts the sweeps newest first, and the address keeps it.
+    await settle(p, "/");
+    const ids = async () => (await visibleRows(p, "#sweeps")).map((r) => Number(r[1]));
+    const listed = await ids();
+    await p.locator("#sweeps thead th button", { hasText: "#" }).click();
+    await p.locator("#sweeps thead th button", { hasText: "#" }).click();
+    const newest = await ids();
+    assert.deepEqual(newest, [...listed].sort((a, b) => b - a), `sweeps newest first: ${newest}`);
+    await p.reload();
+    await p.locator("#sweeps tbody tr[data-sweep-id]").first().waitFor();
+    assert.deepEqual(await ids(), newest, "a reload keeps the list's order");
+  } finally {
+    await p.close();
+  }
+});
+
+test("the pages at 400 px: the list, a sweep, the submit form and a point", async () => {
+  const paths = await everyPage();
+  const [list, flow, , point, submit] = paths;
+  const p = await newPage();
+  try {
+    await p.setViewportSize({ width: 400, height: 800 });
+    for (const [name, path] of [["narrow-list", list], ["narrow-sweep", flow], ["narrow-submit", submit], ["narrow-point", point]]) {
+      await settle(p, path);
+      const [scroll, inner] = await p.evaluate(() => [document.documentElement.scrollWidth, window.innerWidth]);
+      assert.ok(scroll <= inner, `${path} at 400 px is ${scroll} px wide`);
+      await shoot(name, p);
+    }
   } finally {
     await p.close();
   }

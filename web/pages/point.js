@@ -58,6 +58,21 @@ function madeBy(p) {
   return h("div", { class: "table" }, h("table", { id: "made-by" }, h("tbody", {}, rows.map(([k, v]) => h("tr", {}, h("th", {}, k), h("td", {}, v))))));
 }
 
+/**
+ * How a running point's earlier leases ended and how its lease now began: from a snapshot, its
+ * progress goes on; without one it started again from 0 (said here, as the bar then moved back).
+ */
+function leaseHistory(point) {
+  const ended = (point.leases ?? []).filter((l) => l.ending !== "finished").length;
+  if (!ended || point.status !== "leased") return "";
+  const resumed = Math.min(point.resumes ?? 0, ended);
+  const afresh = ended - resumed;
+  const parts = [];
+  if (resumed) parts.push(`resumed from a snapshot ${resumed === 1 ? "once" : `${resumed} times`}`);
+  if (afresh) parts.push(`restarted from its start ${afresh === 1 ? "once" : `${afresh} times`} (no snapshot)`);
+  return h("span", { class: "lease-history" }, ` · ${ended} earlier lease${ended === 1 ? "" : "s"} ended; ${parts.join(", ")}`);
+}
+
 function definitions(entries) {
   return h("dl", { class: "params" }, entries.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, typeof v === "object" ? JSON.stringify(v) : fmt(v))]));
 }
@@ -76,7 +91,8 @@ export async function render(main, id) {
     fill(head, 
       h("h1", {}, `Point ${id}`),
       h("p", {}, h("span", { class: `status-${point.status}`, "data-status": point.status }, statusText(point.status)),
-        point.phase ? ` · ${point.phase}` : "", point.attempts ? ` · ${point.attempts} earlier attempt${point.attempts === 1 ? "" : "s"} expired or failed` : "", " · ",
+        point.phase ? ` · ${point.phase}` : "", point.attempts ? ` · ${point.attempts} earlier attempt${point.attempts === 1 ? "" : "s"} expired or failed` : "",
+        leaseHistory(point), " · ",
         progressBar(point.status === "done" ? 1 : point.progress, `progress of point ${id}`),
         point.sweeps?.length ? h("span", {}, " · sweep ", point.sweeps.map((s) => h("a", { href: `/sweeps/${s}` }, s))) : ""),
       chainLinks(point),
