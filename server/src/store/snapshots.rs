@@ -11,7 +11,8 @@ use crate::store::files;
 
 /// What is known of a point's kept snapshot, for a lease reply and the point's page.
 pub async fn info(conn: &mut SqliteConnection, point_id: i64) -> Result<Option<SnapshotInfo>, sqlx::Error> {
-    let row: Option<(i64, f64, f64, i64, Option<String>, i64, Option<i64>)> = sqlx::query_as(
+    type Row = (i64, f64, f64, i64, Option<String>, i64, Option<i64>);
+    let row: Option<Row> = sqlx::query_as(
         "SELECT steps, strain, fraction, bytes, worker, saved_at, series_rows FROM snapshots WHERE point_id = ?",
     )
     .bind(point_id)

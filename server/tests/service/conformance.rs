@@ -241,7 +241,7 @@ fn fill_path(path: &str, rng: &mut TestRng) -> String {
 }
 
 /// The documented response for `status`: exact, then `4XX`/`5XX`, then `default`.
-fn documented<'a>(responses: &'a Value, status: u16) -> Option<&'a Value> {
+fn documented(responses: &Value, status: u16) -> Option<&Value> {
     let exact = status.to_string();
     let range = format!("{}XX", status / 100);
     responses.get(&exact).or_else(|| responses.get(&range)).or_else(|| responses.get("default"))

@@ -128,7 +128,10 @@ async fn a_lease_lost_to_a_server_restart_spends_no_attempt() {
         assert_eq!(lease["point_id"].as_i64(), Some(1), "{lease}");
         let beat = json!({ "lease_id": lease["lease_id"], "progress": 0.5 });
         assert_eq!(app.post("/api/worker/points/1/heartbeat", &beat).await.0, StatusCode::OK);
-        // The server dies with its local workers, and comes back on the same data directory.
+        // The server dies with its local workers, and comes back on the same data directory, a
+        // few ms later: times are ms, and a restart in the heartbeat's own ms reads as heard by
+        // the new server (it failed so in 2 of 3 runs of the whole suite on a loaded machine).
+        tokio::time::sleep(Duration::from_millis(5)).await;
         app.restart().await;
         tokio::time::sleep(Duration::from_millis(250)).await;
     }
