@@ -180,9 +180,12 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
     };
     let mut chosen = vec![(first.0, first.1, first.2)];
     if max_points > 1 && first.3.as_deref() == Some("one_site") {
-        // The worker's share: the queued one-site points split among the workers asking.
-        let queued = points::queued_one_site(&mut tx, &req.solver_version).await?;
-        let share = max_points.min((queued + live - 1) / live);
+        // The worker's share: the one-site points waiting and running split among the workers
+        // asking. Counting the running ones matters: a worker that asked second once got half
+        // of what the first left (8 of 32), idled after 9 s while the first ran its 16 lanes and
+        // the rest for 23 s, and the sweep took 1.5 times the dry run's estimate.
+        let (queued, running) = points::one_site_waiting_and_running(&mut tx, &req.solver_version).await?;
+        let share = max_points.min((queued + running + live - 1) / live).min(queued).max(1);
         chosen.extend(points::more_one_site(&mut tx, &req.solver_version, first.0, share - 1).await?);
     }
     let now = now_ms();
@@ -192,17 +195,23 @@ async fn lease(State(state): State<AppState>, Json(req): Json<LeaseRequest>) -> 
         let snapshot = snapshots::info(&mut tx, point_id).await?;
         let hand = points::lease_links(&mut tx, point_id).await?;
         // A resumed lease starts where its snapshot was taken.
-        let progress = snapshot.as_ref().map_or(0.0, |s| s.fraction);
-        let new =
-            NewLease { lease_id: &lease_id, worker: &req.worker, now, lease_ms, progress, resumed: snapshot.is_some() };
-        points::lease(&mut tx, point_id, &new).await?;
-        leases.push((point_id, lease_id, spec, attempts, snapshot, hand));
+        let new = NewLease {
+            lease_id: &lease_id,
+            worker: &req.worker,
+            now,
+            lease_ms,
+            progress: snapshot.as_ref().map_or(0.0, |s| s.fraction),
+            resumed: snapshot.is_some(),
+            series_rows: snapshot.as_ref().and_then(|s| s.series_rows),
+        };
+        let progress = points::lease(&mut tx, point_id, &new).await?.unwrap_or(0.0);
+        leases.push((point_id, lease_id, spec, attempts, snapshot, hand, progress));
     }
     tx.commit().await?;
     expired(&state, &stale).await?;
     let mut replies = Vec::with_capacity(leases.len());
-    for (point_id, lease_id, spec, attempts, snapshot, (keep_state, after_point, hand_on, extends)) in leases {
-        let progress = snapshot.as_ref().map_or(0.0, |s| s.fraction);
+    for (point_id, lease_id, spec, attempts, snapshot, (keep_state, after_point, hand_on, extends), progress) in leases
+    {
         state.events.send(Event::Point { point_id, status: PointStatus::Leased, progress, attempts });
         let sweep_id = first_sweep(&state.db.read, point_id).await;
         let resume_steps = snapshot.as_ref().map(|s| s.steps);

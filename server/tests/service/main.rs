@@ -1,7 +1,8 @@
 //! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
 //! `chains`, `extend`, `fits`, `metrics`, `bundle`, `lifecycle`, `compare`), goal sweeps and
-//! their rounds (`goals`), what sweeps cost
-//! (`cost`), unknown query parameters (`queries`), access control (`auth`), the security
+//! their rounds (`goals`), every response against the OpenAPI document (`conformance`), what
+//! sweeps cost (`cost`), what a running point shows (`live`), unknown query parameters
+//! (`queries`), access control (`auth`), the security
 //! headers and the Host check (`security`), sweep specs fuzzed (`fuzz`), the reference tables of
 //! `docs/` against the routes and the schema (`docs`), and the real binaries across processes
 //! (`processes`).
@@ -11,6 +12,7 @@ mod auth;
 mod bundle;
 mod chains;
 mod compare;
+mod conformance;
 mod cost;
 mod docs;
 mod edges;
@@ -20,6 +22,7 @@ mod fuzz;
 mod goals;
 mod harness;
 mod lifecycle;
+mod live;
 mod metrics;
 mod processes;
 mod protocol;
