@@ -41,10 +41,14 @@ fn two_chains_on_two_workers_equal_the_offline_chains() {
     let mut workers = Workers::new(&server.api.url, &token, &log);
     workers.spawn();
     workers.spawn();
-    let base = json!({ "L": 16, "alpha": 0.3, "replicas": 2, "min_strain": 2, "max_strain": 4, "series_points": 20 });
+    // Each chain's first point (the fastest, at gd 0.1) takes about 0.4 s, several of the
+    // workers' 100 ms polls: the second worker leases the other chain's first point before the
+    // first worker is free (at L = 16 every point took milliseconds and one worker, done at
+    // once, sometimes took both chains).
+    let base = json!({ "L": 64, "alpha": 0.3, "replicas": 2, "min_strain": 4, "max_strain": 8, "series_points": 20 });
     let sweep = server.api.submit(&json!({
         "name": "chains", "scene": "flow_curve", "base": base,
-        "axes": { "gd": [0.1, 1, 0.3] }, "seeds": 2, "continue_along": "gd", "keep_state": true,
+        "axes": { "gd": [0.03, 0.1, 0.01] }, "seeds": 2, "continue_along": "gd", "keep_state": true,
     }));
     server.api.wait_done(sweep, 300);
     let points = server.api.points(sweep);

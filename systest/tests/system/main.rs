@@ -23,7 +23,7 @@ fn repo_root() -> std::path::PathBuf {
 fn one_site_sweep(name: &str, alphas: &[f64], seeds: u64, window_strain: f64) -> Value {
     json!({
         "name": name,
-        "base": { "model": "one_site", "gd": 0.001, "window_strain": window_strain, "transient_strain": 5, "series_points": 50 },
+        "base": { "model": "one_site", "potential": "stochastic", "gd": 0.001, "window_strain": window_strain, "transient_strain": 5, "series_points": 50 },
         "axes": { "alpha": alphas },
         "seeds": seeds,
     })
