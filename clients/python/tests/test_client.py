@@ -250,6 +250,28 @@ class ClientTests(unittest.TestCase):
             self.assertEqual("100%  4/4 done" in stream.getvalue(), drawn, stream.getvalue())
 
 
+    def test_a_goal_sweep_is_waited_for_until_its_planner_stops(self):
+        class Terminal(io.StringIO):
+            def isatty(self):
+                return True
+
+        spec = {
+            "name": "client goal", "scene": "one_site_flow_curve", "base": {"preset": "draft"},
+            "axes": {"alpha": [0.0], "gd": {"range": [0.01, 1], "scale": "log"}},
+            "goal": {"herschel_bulkley.sigma_c": "1%"}, "budget": {"core_hours": 0.5},
+        }
+        reply = CLIENT.submit(spec)
+        self.assertEqual(reply["goal"]["rounds"], 1, reply)
+        stream = Terminal()
+        with mock.patch.object(sys, "stderr", stream):
+            summary = CLIENT.wait(reply["id"], poll=0.2, timeout=120)
+        goal = summary["goal"]
+        self.assertEqual((summary["status"], goal["reason"], goal["met"]), ("done", "met", True), summary)
+        self.assertLessEqual(goal["error"], goal["bound"])
+        self.assertIn("goal error", stream.getvalue())
+        self.assertIn("(met)", stream.getvalue())
+
+
 class WithoutPandasOrNumpy(ClientTests):
     """The same, with the client told pandas and numpy are missing."""
 

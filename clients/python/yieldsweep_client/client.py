@@ -60,7 +60,8 @@ class Client:
     def submit(self, spec, dry_run=False):
         """Submits the sweep `spec` (a dict, as in docs/SPECS.md) and returns the
         server's reply: `{"id", "points", "new", "reused", ...}`. With `dry_run=True` nothing is
-        written and the reply is the plan: each point, new or stored, and its cost."""
+        written and the reply is the plan: each point, new or stored, and its cost. A goal sweep
+        (`"goal"` and `"budget"`, docs/ADAPTIVE.md) answers with its initial design and `goal`."""
         path = "/api/sweeps?dry_run=true" if dry_run else "/api/sweeps"
         return self._json(path, body=spec)
 
@@ -70,8 +71,10 @@ class Client:
 
     def wait(self, sweep_id, poll=1.0, timeout=None):
         """Waits until the sweep has no point left to run (status `done` or `cancelled`) and
-        returns its summary. On a terminal, a progress bar on stderr follows it. Raises
-        `TimeoutError` after `timeout` seconds when given."""
+        returns its summary. A goal sweep is done when its planner stops; its summary's `goal`
+        says whether the goal was `met`, the error reached and why it stopped (`reason`). On a
+        terminal, a progress bar on stderr follows it (and a goal sweep's error against its goal,
+        round by round). Raises `TimeoutError` after `timeout` seconds when given."""
         bar = _ProgressBar(sys.stderr) if sys.stderr.isatty() else None
         start = time.monotonic()
         while True:
@@ -273,6 +276,13 @@ class _ProgressBar:
         line = f"\rsweep {summary['id']} [{bar}] {100 * counts['progress']:3.0f}%  {counts['done']}/{counts['total']} done"
         if counts["failed"]:
             line += f", {counts['failed']} failed"
+        goal = summary.get("goal")
+        if goal:
+            line += f", round {goal['rounds']}"
+            if goal.get("error") is not None and goal.get("bound") is not None:
+                line += f", goal error {goal['error']:.3g} of {goal['bound']:.3g}"
+            if goal.get("reason"):
+                line += f" ({goal['reason']})"
         if summary["status"] == "cancelled":
             line += ", cancelled"
         self.stream.write(line)
