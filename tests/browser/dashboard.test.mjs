@@ -267,6 +267,31 @@ test("the envelope page draws Delta sigma_c vs p with the server's fitted line p
   await shoot("envelope");
 });
 
+test("a goal sweep's page says its goal, the error reached and why it stopped, and each point's round", async () => {
+  const created = await api("/api/sweeps", {
+    name: "goal sweep", scene: "one_site_flow_curve", base: { preset: "draft" },
+    axes: { alpha: [0], gd: { range: [0.01, 1], scale: "log" } },
+    goal: { "herschel_bulkley.sigma_c": "1%" }, budget: { core_hours: 0.5 },
+  });
+  await until("the goal sweep's planner to stop", async () => (await api(`/api/sweeps/${created.id}`)).goal?.reason, 120);
+  const { goal } = await api(`/api/sweeps/${created.id}`);
+  assert.equal(goal.reason, "met", JSON.stringify(goal));
+  await page.goto(`${url}/sweeps/${created.id}`);
+  const line = page.locator("#goal");
+  await until("the goal line", async () => /goal met/.test((await line.textContent()) ?? ""), 30);
+  const text = await line.textContent();
+  assert.match(text, /^Goal herschel_bulkley\.sigma_c to 1%: error [\d.e-]+ of [\d.e-]+ \(value [\d.]+\) · round \d+ · [\d.e-]+ of 0\.5 core-hours · goal met$/, text);
+  assert.ok(!/null|undefined|NaN/.test(text), text);
+  const heads = await page.locator("#points thead th").allTextContents();
+  assert.deepEqual(heads.slice(3, 5), ["round", "why"], heads.join(" | "));
+  const rounds = await page.locator("#points tbody tr td:nth-child(4)").allTextContents();
+  const points = (await api(`/api/sweeps/${created.id}/points`)).filter((p) => p.round != null);
+  assert.equal(rounds.filter((r) => /^\d+$/.test(r)).length, points.length, rounds.join(","));
+  const whys = await page.locator("#points tbody tr td:nth-child(5)").allTextContents();
+  assert.ok(whys.every((w) => w.length > 0), whys.join(" | "));
+  await shoot("goal-sweep");
+});
+
 test("scene sweeps draw their plots: slip angle vs alpha, annealed stress-strain curves and window maps", async () => {
   const slip = await api("/api/sweeps", SLIP);
   const annealed = await api("/api/sweeps", ANNEALED);

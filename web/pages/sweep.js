@@ -43,10 +43,25 @@ export function parameterColumns(rows, axes) {
   return axes.filter((a) => a !== (stress ? "gd" : "sigma") && rows.some((r) => r[a] != null));
 }
 
+/**
+ * A goal sweep's goal, as its summary says: the goal, the error reached against the one it must
+ * reach, the rounds, the core-hours spent of the budget, and why the planner stopped.
+ */
+export function goalLine(goal) {
+  const [name, wanted] = Object.entries(goal.goal ?? {})[0] ?? ["goal", ""];
+  const error = goal.error == null || goal.bound == null
+    ? "no fit yet"
+    : `error ${fmt(goal.error)} of ${fmt(goal.bound)}${goal.value == null ? "" : ` (value ${fmt(goal.value)})`}`;
+  const stop = goal.reason == null ? "planning" : { met: "goal met", budget: "stopped: budget spent", no_candidate: "stopped: no point would help" }[goal.reason] ?? goal.reason;
+  return `Goal ${name} to ${wanted}: ${error} · round ${goal.rounds} · ${fmt(goal.core_hours)} of ${fmt(goal.budget_core_hours)} core-hours · ${stop}`;
+}
+
 function pointsTable(rows, points, axes, symbols) {
   const progress = new Map(points.map((p) => [p.id, p.progress]));
+  // A goal sweep's points: the round that chose each, and why.
+  const chosen = new Map(points.filter((p) => p.round != null).map((p) => [p.id, p]));
   const columns = parameterColumns(rows, axes);
-  const head = ["point", "status", "progress", ...columns, "seed", `${symbols.sigma} ± stat ± sys`, `${symbols.e1} ± stat ± sys`, "converged", "steady from"];
+  const head = ["point", "status", "progress", ...(chosen.size ? ["round", "why"] : []), ...columns, "seed", `${symbols.sigma} ± stat ± sys`, `${symbols.e1} ± stat ± sys`, "converged", "steady from"];
   // Statistical error, then the systematic one (what a run twice as long would change) when stated.
   const sys = (r, s) => (Number.isFinite(r[`${s}_sys`]) ? ` ± ${fmt(r[`${s}_sys`])}` : "");
   const value = (r, s) => (Number.isFinite(r[s]) ? `${pm(r[s], r[`${s}_err`])}${sys(r, s)}` : "");
@@ -56,6 +71,7 @@ function pointsTable(rows, points, axes, symbols) {
       h("td", {}, h("a", { href: `/points/${r.point_id}` }, r.point_id)),
       h("td", { class: `status-${r.status}` }, statusText(r.status)),
       h("td", { class: "num" }, `${Math.round(100 * (r.status === "done" ? 1 : progress.get(r.point_id) ?? 0))}%`),
+      chosen.size ? [h("td", { class: "num" }, chosen.get(r.point_id)?.round ?? ""), h("td", {}, chosen.get(r.point_id)?.why ?? "")] : [],
       columns.map((a) => h("td", { class: "num" }, fmt(r[a]))),
       h("td", { class: "num" }, r.seed),
       h("td", { class: "num" }, value(r, "sigma")),
@@ -125,6 +141,7 @@ function lifecycle(id, changed) {
 export async function render(main, id) {
   const title = h("h1", {}, `Sweep ${id}`);
   const status = h("p");
+  const goal = h("p", { id: "goal", hidden: "" });
   const progress = h("progress", { max: "1", "aria-label": "progress of the sweep" });
   const pct = h("span");
   const downloads = h("p", { class: "downloads" },
@@ -154,7 +171,7 @@ export async function render(main, id) {
   const filter = filterField("points", "show only the points whose row holds this text", () => applyView());
   const actions = h("span");
   const life = lifecycle(id, (summary) => { life.refill(); life.show(summary); });
-  fill(main, title, life.about, status, h("p", {}, progress, " ", pct, " ", actions, " ", ...life.buttons), life.edit, downloads,
+  fill(main, title, life.about, status, goal, h("p", {}, progress, " ", pct, " ", actions, " ", ...life.buttons), life.edit, downloads,
     h("h2", {}, "Plots"), frictionRow, plotArea, notes, mapsHeading, mapArea, h("h2", {}, "Points"), h("p", { class: "filters" }, filter), tableArea);
 
   const maps = new Map();
@@ -172,6 +189,8 @@ export async function render(main, id) {
     document.title = `${summary.name} · yieldsweep`;
     fill(status, h("span", { class: `status-${summary.status}`, "data-status": summary.status }, summary.status), " · ", statusCounts(summary.counts),
       summary.eta_seconds === null ? "" : h("span", { class: "eta" }, ` · about ${fmtDuration(summary.eta_seconds)} left`));
+    goal.hidden = !summary.goal;
+    if (summary.goal) goal.textContent = goalLine(summary.goal);
     progress.value = summary.counts.progress;
     pct.textContent = `${Math.round(100 * summary.counts.progress)}%`;
     life.show(summary);
