@@ -238,6 +238,10 @@ pub struct Runner<'a, M> {
     /// averaged with the other replicas'.
     partial: Vec<(f64, u64, u64)>,
     pending: Vec<std::collections::VecDeque<SeriesRow>>,
+    /// How many of the rows at the front of `pending` (their mean over replicas) the observer
+    /// already has: rows are handed out live, chunk by chunk, but kept (and thinned) only at the
+    /// end of their phase, as before.
+    forwarded: usize,
     /// Series rows kept for the outcome: at most `series_points`, thinned pairwise as the run
     /// outgrows its plan.
     pub rows: Vec<SeriesRow>,
@@ -284,6 +288,7 @@ impl<'a, M: Dynamics> Runner<'a, M> {
             series_points,
             partial: vec![(0.0, 0, 0); r],
             pending: vec![Default::default(); r],
+            forwarded: 0,
             rows: Vec::new(),
             recording: true,
             strain_origin: 0.0,
@@ -445,9 +450,11 @@ impl<'a, M: Dynamics> Runner<'a, M> {
             }
             self.steps += k;
             left -= k;
-            // Rows wait for the end of the phase (as they did before chunks): where the kept
-            // rows are thinned depends on when they are emitted.
+            // The observer sees the rows closed so far; they are kept only at the end of the
+            // phase (as before chunks), because where the kept rows are thinned depends on when
+            // they are kept.
             if left > 0 {
+                self.forward_rows();
                 self.checkpoint(sink);
             }
         }
@@ -480,28 +487,55 @@ impl<'a, M: Dynamics> Runner<'a, M> {
         });
     }
 
-    /// Averages the rows every replica has closed into one and hands them on; thins the kept
-    /// rows pairwise (and doubles the row interval) when they outgrow `series_points`.
-    fn emit_rows(&mut self) {
-        let ready = self.pending.iter().map(|q| q.len()).min().unwrap_or(0);
-        for _ in 0..ready {
-            let rows: Vec<SeriesRow> = self.pending.iter_mut().map(|q| q.pop_front().expect("counted")).collect();
-            let n = rows.len() as f64;
-            let mean = |f: fn(&SeriesRow) -> f64| rows.iter().map(f).sum::<f64>() / n;
-            let jumps: u64 = rows.iter().map(|x| x.plastic_events).sum();
-            let row = SeriesRow {
-                t: mean(|x| x.t),
-                strain: mean(|x| x.strain),
-                stress: mean(|x| x.stress),
-                e1: mean(|x| x.e1),
-                e3: mean(|x| x.e3),
-                energy: mean(|x| x.energy),
-                // Jumps per replica, so that a series reads the same for any replica count.
-                plastic_events: (jumps + rows.len() as u64 / 2) / rows.len() as u64,
-            };
+    /// How many rows every replica has closed.
+    fn ready(&self) -> usize {
+        self.pending.iter().map(|q| q.len()).min().unwrap_or(0)
+    }
+
+    /// The mean over replicas of their `i`-th pending row.
+    fn mean_row(&self, i: usize) -> SeriesRow {
+        let rows: Vec<SeriesRow> = self.pending.iter().map(|q| q[i]).collect();
+        let n = rows.len() as f64;
+        let mean = |f: fn(&SeriesRow) -> f64| rows.iter().map(f).sum::<f64>() / n;
+        let jumps: u64 = rows.iter().map(|x| x.plastic_events).sum();
+        SeriesRow {
+            t: mean(|x| x.t),
+            strain: mean(|x| x.strain),
+            stress: mean(|x| x.stress),
+            e1: mean(|x| x.e1),
+            e3: mean(|x| x.e3),
+            energy: mean(|x| x.energy),
+            // Jumps per replica, so that a series reads the same for any replica count.
+            plastic_events: (jumps + rows.len() as u64 / 2) / rows.len() as u64,
+        }
+    }
+
+    /// Hands the observer the rows every replica has closed that it has not seen yet (while a
+    /// phase goes on), keeping them pending.
+    fn forward_rows(&mut self) {
+        for i in self.forwarded..self.ready() {
+            let row = self.mean_row(i);
             self.observer.series_row(&row);
+        }
+        self.forwarded = self.forwarded.max(self.ready());
+    }
+
+    /// Averages the rows every replica has closed into one, hands on those the observer has
+    /// not seen and keeps them all; thins the kept rows pairwise (and doubles the row interval)
+    /// when they outgrow `series_points`.
+    fn emit_rows(&mut self) {
+        for i in 0..self.ready() {
+            let row = self.mean_row(i);
+            if i >= self.forwarded {
+                self.observer.series_row(&row);
+            }
             self.rows.push(row);
         }
+        let ready = self.ready();
+        for q in &mut self.pending {
+            q.drain(..ready);
+        }
+        self.forwarded = 0;
         if self.series_points > 0 && self.rows.len() > self.series_points as usize {
             self.rows = self
                 .rows

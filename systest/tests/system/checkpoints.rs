@@ -13,11 +13,11 @@ use yieldsweep_systest::{free_port, lattice_steps_per_second, serial, wait_for};
 /// Seconds between snapshots (`--checkpoint-minutes 0.01`).
 const INTERVAL: f64 = 0.6;
 
-/// About 8 s of one core on this machine (at `rate` steps per second): long enough for three
-/// interruptions.
+/// About 12 s of one core on this machine (at `rate` steps per second): long enough to watch
+/// the live series for 2 s, then for three interruptions.
 fn point(rate: f64) -> Value {
     // The search runs a strain of 4 (or 8), the window the rest; a step is a strain of 0.001.
-    let window = (8.0 * rate * 0.001 - 4.0).max(8.0).round();
+    let window = (12.0 * rate * 0.001 - 4.0).max(8.0).round();
     json!({ "model": "lattice", "L": 64, "gd": 0.1, "replicas": 2, "min_strain": 4,
             "max_strain": 8, "window_strain": window, "series_points": 100 })
 }
@@ -28,6 +28,25 @@ fn now_ms() -> i64 {
 
 fn saved_at(point: &Value) -> i64 {
     point["snapshot"]["saved_at"].as_i64().unwrap_or(0)
+}
+
+/// The rows of the point's live series (`series.csv` without its header) and its phase.
+fn live(server: &Server, id: i64) -> (usize, String) {
+    let rows = server.api.get_text(&format!("/api/points/{id}/series.csv")).lines().count().saturating_sub(1);
+    (rows, server.api.point(id)["phase"].as_str().unwrap_or_default().to_string())
+}
+
+/// While the point averages its window (one long phase), its live series grows: rows reach the
+/// page as they are made, not when the phase ends.
+fn live_rows_grow_within_the_window(server: &Server, id: i64) {
+    let (first, _) = wait_for(120, "the window", || {
+        let (rows, phase) = live(server, id);
+        (phase == "window").then_some((rows, phase))
+    });
+    std::thread::sleep(Duration::from_secs(2));
+    let (later, phase) = live(server, id);
+    eprintln!("measured: live series rows in the window {first} -> {later} in 2 s (phase {phase})");
+    assert!(phase != "window" || later > first, "the live series did not grow within the window: {first} -> {later}");
 }
 
 #[test]
@@ -51,6 +70,7 @@ fn a_point_killed_and_stopped_resumes_from_its_snapshots_bit_identical() {
         .api
         .submit(&json!({ "name": "checkpoints", "base": point(rate), "axes": { "alpha": [0.3] }, "keep_state": true }));
     let id = server.api.points(sweep)[0]["id"].as_i64().unwrap();
+    live_rows_grow_within_the_window(&server, id);
     let mut last = 0;
     for interruption in ["SIGKILL", "SIGKILL", "SIGTERM"] {
         let p = wait_for(120, "a new snapshot", || {

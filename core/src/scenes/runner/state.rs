@@ -77,6 +77,9 @@ impl<M> Runner<'_, M> {
         for queue in &mut self.pending {
             *queue = restore_rows(r)?.into();
         }
+        // A snapshot is taken between chunks, where the observer has been handed every row all
+        // replicas had closed (or where no row is pending).
+        self.forwarded = self.pending.iter().map(|q| q.len()).min().unwrap_or(0);
         self.rows = restore_rows(r)?;
         self.recording = r.u32()? != 0;
         self.strain_origin = r.f64()?;
