@@ -17,7 +17,7 @@ use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityRequirement
 use utoipa::openapi::{Components, Ref, Required};
 use utoipa::OpenApi;
 
-use crate::api::{bundle, compare, export, extend, figures, lifecycle, points, removal, schema, sweeps};
+use crate::api::{bundle, compare, export, extend, figures, goal, lifecycle, points, removal, schema, sweeps};
 use crate::http::auth::{need, Need};
 use crate::http::error::ErrorBody;
 use crate::http::routes::Routes;
@@ -44,6 +44,7 @@ use crate::worker_api::{lease, snapshots, states};
         bundle::series_csv, bundle::bundle_zip,
         compare::compare_json, compare::compare_csv, compare::figure_json, compare::figure_svg,
         figures::fits_json, figures::fits_csv, figures::figure_json, figures::figure_svg, figures::figure_png,
+        goal::goal,
         points::show, points::series_csv, points::map,
         extend::extend,
         lease::lease, lease::heartbeat, lease::result, lease::failure, lease::release,
@@ -52,7 +53,7 @@ use crate::worker_api::{lease, snapshots, states};
         states::download_start_state, states::download_extended, points::download,
         schema::schema_json, events::stream, metrics::scrape, openapi_json,
     ),
-    components(schemas(ErrorBody)),
+    components(schemas(ErrorBody, crate::science::forecast::CostRange)),
     tags(
         (name = "sweeps", description = "Sweeps: submit, follow, cancel, export, fit and plot"),
         (name = "points", description = "Points: status, results, series, maps, final states, extensions"),

@@ -7,6 +7,7 @@ pub mod compare;
 pub mod export;
 pub mod extend;
 pub mod figures;
+pub mod goal;
 pub mod lifecycle;
 pub mod points;
 pub mod removal;
@@ -27,6 +28,7 @@ pub fn routes(spec_limit: BodyLimit) -> Routes {
         .merge(bundle::routes())
         .merge(compare::routes())
         .merge(figures::routes())
+        .merge(goal::routes())
         .merge(points::routes())
         .merge(schema::routes())
         .merge(extend::routes())

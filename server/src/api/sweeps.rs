@@ -15,6 +15,7 @@ use crate::http::error::ApiError;
 use crate::http::events::Event;
 use crate::http::routes::{parse_id, Routes};
 use crate::science::cost::{self, PointCost, Rates};
+use crate::science::forecast;
 use crate::science::goals::{self, Next};
 use crate::store::points::{self, Links};
 use crate::store::status::{PointStatus, SweepStatus};
@@ -86,7 +87,9 @@ async fn plan_only(state: &AppState, sweep: &Sweep) -> Result<Value, ApiError> {
         (status = 200,
          description = "A dry run: each point's spec, key, chain link, cost and stored status, the totals, the \
                         points new, reused and shared, and the estimate of the new ones (`estimate`: site-steps, \
-                        core-hours, wall time on the workers connected now, the rates it used)",
+                        core-hours, wall time on the workers connected now, the rates it used); for a goal sweep, \
+                        its initial design and `goal.cost_range` (`CostRange`: the core-hours it is expected to \
+                        take, low, likely and high, and how that was made)",
          body = Object)))]
 async fn create(
     State(state): State<AppState>,
@@ -157,7 +160,8 @@ async fn create(
 
 /// Submits a goal sweep (docs/ADAPTIVE.md): its initial design is its first round, stored with
 /// the sweep; the background task (`science::goals`) plans the rest. A dry run shows the initial
-/// design as any dry run shows a sweep's points.
+/// design as any dry run shows a sweep's points, and the goal's expected cost range
+/// (`goal.cost_range`, [`forecast::cost_range`]).
 async fn create_goal(
     state: &AppState,
     spec: &Value,
@@ -182,7 +186,13 @@ async fn create_goal(
     if dry_run {
         let design = Sweep { points: round.points.iter().map(|(p, _)| p.clone()).collect(), ..sweep.clone() };
         let mut body = plan_only(state, &design).await?;
+        // The planner's rounds run on synthetic curves: CPU work, off the async runtime.
+        let (goal, first) = (goal.clone(), round.clone());
+        let range = tokio::task::spawn_blocking(move || forecast::cost_range(&goal, &rates, &first))
+            .await
+            .map_err(anyhow::Error::from)?;
         body["goal"] = goal_json;
+        body["goal"]["cost_range"] = json!(range);
         return Ok((StatusCode::OK, Json(body)));
     }
     let now = now_ms();

@@ -1,12 +1,13 @@
 //! Goal sweeps' rounds (migration 0010): where each goal stands, the rounds its planner chose,
 //! and each point's round and why. A round is written whole, with its points, in the caller's
 //! transaction ([`insert_round`]); its key `(sweep_id, number)` makes a second planning of the
-//! same round fail rather than queue its points twice.
+//! same round fail rather than queue its points twice. Each group's standing over time (migration
+//! 0012, [`record_history`]) is written in the transaction that records the standing.
 
 use serde::Serialize;
 use sqlx::{SqliteConnection, SqlitePool};
 
-use crate::science::planner::Stop;
+use crate::science::planner::{Standing, Stop};
 use crate::store::status::PointStatus;
 
 /// Where a goal sweep stands, as its JSON shows it (`goal` in the sweep's summary).
@@ -187,4 +188,103 @@ pub async fn goal(pool: &SqlitePool, sweep_id: i64) -> Result<Option<GoalState>,
             reason,
         }
     }))
+}
+
+/// Where one group's goal stood at one moment: a row of [`history`].
+#[derive(Debug, Clone, Serialize, PartialEq, sqlx::FromRow, utoipa::ToSchema)]
+pub struct HistoryRow {
+    /// The group, by its place in the goal's groups (the alpha axis's values, in order).
+    pub group: i64,
+    /// The last round planned then.
+    pub round: i64,
+    /// Core-hours the sweep's done points took then, at the cost rates measured then.
+    pub core_hours: f64,
+    /// The group's goal value, stated error and the error it must reach (`null` before a fit).
+    pub value: Option<f64>,
+    pub error: Option<f64>,
+    pub bound: Option<f64>,
+    /// When (Unix milliseconds).
+    pub at: i64,
+}
+
+/// A round as planned, and how it ended.
+#[derive(Debug, Clone, Serialize, PartialEq, sqlx::FromRow, utoipa::ToSchema)]
+pub struct RoundRow {
+    pub number: i64,
+    /// Points it planned.
+    pub planned: i64,
+    /// Core-hours the planner expected its points to cost.
+    pub predicted_core_hours: f64,
+    /// `running` (some of its points wait or run) or `landed`.
+    pub state: String,
+    /// Why the goal stopped after it (the last round only).
+    #[schema(value_type = Option<Stop>)]
+    pub reason: Option<String>,
+    /// When it was planned (Unix milliseconds).
+    pub planned_at: i64,
+}
+
+/// Adds to the sweep's history, per group, where its goal stands now, the core-hours its done
+/// points took and the last round planned, when any of them changed since the group's last row;
+/// in the caller's transaction, the one recording the standing.
+pub async fn record_history(
+    conn: &mut SqliteConnection,
+    sweep_id: i64,
+    standings: &[Standing],
+    core_hours: f64,
+    now: i64,
+) -> Result<(), sqlx::Error> {
+    let round = last(&mut *conn, sweep_id).await?.max(1);
+    for (group, s) in standings.iter().enumerate() {
+        let group = group as i64;
+        type Last = (i64, f64, Option<f64>, Option<f64>, Option<f64>);
+        let previous: Option<Last> = sqlx::query_as(
+            "SELECT round, core_hours, value, error, bound FROM goal_history WHERE sweep_id = ? AND grp = ?
+             ORDER BY id DESC LIMIT 1",
+        )
+        .bind(sweep_id)
+        .bind(group)
+        .fetch_optional(&mut *conn)
+        .await?;
+        if previous == Some((round, core_hours, s.value, s.error, s.bound)) {
+            continue;
+        }
+        sqlx::query(
+            "INSERT INTO goal_history (sweep_id, grp, round, core_hours, value, error, bound, at)
+             VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+        )
+        .bind(sweep_id)
+        .bind(group)
+        .bind(round)
+        .bind(core_hours)
+        .bind(s.value)
+        .bind(s.error)
+        .bind(s.bound)
+        .bind(now)
+        .execute(&mut *conn)
+        .await?;
+    }
+    Ok(())
+}
+
+/// The sweep's history, oldest first.
+pub async fn history(pool: &SqlitePool, sweep_id: i64) -> Result<Vec<HistoryRow>, sqlx::Error> {
+    sqlx::query_as(
+        "SELECT grp AS \"group\", round, core_hours, value, error, bound, at FROM goal_history
+         WHERE sweep_id = ? ORDER BY id",
+    )
+    .bind(sweep_id)
+    .fetch_all(pool)
+    .await
+}
+
+/// The sweep's rounds, in order.
+pub async fn rounds_of(pool: &SqlitePool, sweep_id: i64) -> Result<Vec<RoundRow>, sqlx::Error> {
+    sqlx::query_as(
+        "SELECT number, planned, predicted_core_hours, state, reason, planned_at FROM rounds
+         WHERE sweep_id = ? ORDER BY number",
+    )
+    .bind(sweep_id)
+    .fetch_all(pool)
+    .await
 }

@@ -247,12 +247,20 @@ fn documented(responses: &Value, status: u16) -> Option<&Value> {
     responses.get(&exact).or_else(|| responses.get(&range)).or_else(|| responses.get("default"))
 }
 
-/// An app with done points (sweep 1), queued ones (sweep 2) and a leased one, and the lease ids
-/// a worker could hold.
+/// An app with done points (sweep 1), a goal sweep with a round landed and the next planned
+/// (sweep 2, so its goal has a history), queued points (sweep 3) and a leased one, and the lease
+/// ids a worker could hold.
 async fn seeded() -> (TestApp, Vec<String>) {
     let app = spawn_app().await;
     app.post("/api/sweeps", &tiny_sweep(&[0.0, 0.5], 1)).await;
+    let goal = json!({
+        "scene": "one_site_flow_curve", "base": { "preset": "draft" },
+        "axes": { "gd": { "range": [0.01, 1], "scale": "log" } },
+        "goal": { "herschel_bulkley.sigma_c": "0.01%" }, "budget": { "core_hours": 0.5 },
+    });
+    app.post("/api/sweeps", &goal).await;
     app.run_all().await;
+    yieldsweep_server::science::goals::advance_all(&app.state).await.unwrap();
     app.post("/api/sweeps", &tiny_sweep(&[0.1, 0.2, 0.3], 1)).await;
     let (_, lease) = app.lease("w").await;
     (app, vec![lease["lease_id"].as_str().unwrap().to_string(), "not-a-lease".into()])

@@ -1,6 +1,6 @@
 //! The service's tests, compiled into one binary: the API in-process (`api`, `protocol`,
 //! `chains`, `extend`, `fits`, `metrics`, `bundle`, `lifecycle`, `compare`), goal sweeps and
-//! their rounds (`goals`), every response against the OpenAPI document (`conformance`), what
+//! their rounds (`goals`), what a goal sweep shows (`goal_view`), every response against the OpenAPI document (`conformance`), what
 //! sweeps cost (`cost`), what a running point shows (`live`), unknown query parameters
 //! (`queries`), access control (`auth`), the security
 //! headers and the Host check (`security`), sweep specs fuzzed (`fuzz`), the reference tables of
@@ -19,6 +19,7 @@ mod edges;
 mod extend;
 mod fits;
 mod fuzz;
+mod goal_view;
 mod goals;
 mod harness;
 mod lifecycle;
