@@ -1,7 +1,8 @@
 -- A goal sweep's standing over time (docs/ADAPTIVE.md, the dashboard's goal plot): per alpha
--- group, a row each time its standing, the core-hours its done points took or the round changed.
--- Written with the standing itself (`goal_sweeps`), in the same transaction, so the history and
--- the standing never disagree.
+-- group, a row each time its standing, the sweep's done points or the round changed. Written with
+-- the standing itself (`goal_sweeps`), in the same transaction, so the history and the standing
+-- never disagree. What the done points cost is priced when read, at the rates measured then, so
+-- every row of a history is priced alike.
 
 CREATE TABLE goal_history (
     id          INTEGER PRIMARY KEY,
@@ -10,8 +11,8 @@ CREATE TABLE goal_history (
     grp         INTEGER NOT NULL CHECK (grp >= 0),
     -- The last round planned then.
     round       INTEGER NOT NULL CHECK (round >= 1),
-    -- Core-hours the sweep's done points took then, at the cost rates measured then.
-    core_hours  REAL    NOT NULL CHECK (core_hours >= 0),
+    -- The sweep's points done then (the first that many done, in the order they finished).
+    done_points INTEGER NOT NULL CHECK (done_points >= 0),
     -- The group's goal value, stated error and the error it must reach (NULL before a fit).
     value       REAL,
     error       REAL,

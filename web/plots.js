@@ -15,6 +15,8 @@ import { h, fmt } from "./dom.js";
 
 const WIDTH = 560;
 const HEIGHT = 340;
+/** The goal's plot has a row of its own: wider, so that rounds close together stay apart. */
+const GOAL_WIDTH = 900;
 const TYPE = { fontSize: "13px" };
 /** Below this magnitude a series is rounding noise around zero (as the figure crate's `NOISE`). */
 const NOISE = 1e-6;
@@ -23,13 +25,20 @@ const NOISE = 1e-6;
 const fitted = (most) => Math.max(240, Math.min(most, document.documentElement.clientWidth - 72));
 
 /**
- * Plot's options for a figure axis: its scale, range and the server's ticks and their labels.
- * A tick the server did not give is not drawn (Plot's own log ticks label some and leave others
- * bare); the labels are the server's, which print each value to the precision it needs.
+ * Plot's options for figure axis `name` (`x`, `y`; `options` for its axis): its scale, range and
+ * the server's ticks and their labels, and the marks that draw it. A tick the server did not give
+ * is not drawn (Plot's own log ticks label some and leave others bare); the labels are the
+ * server's, which print each value to the precision it needs. A log axis is drawn by its own
+ * marks with the labels as their text: given a tick format, d3's log scale blanks the labels it
+ * finds too dense (the 5s of a 1-2-5 axis over two decades).
  */
-function axis({ label, log, domain, ticks }) {
+function axis(name, { label, log, domain, ticks }, options = {}) {
   const labels = new Map(ticks.map((t) => [t.value, t.label]));
-  return { type: log ? "log" : "linear", label, domain, ticks: ticks.map((t) => t.value), tickFormat: (v) => labels.get(v) ?? "" };
+  const values = ticks.map((t) => t.value);
+  const text = (v) => labels.get(v) ?? "";
+  if (!log) return { scale: { type: "linear", label, domain, ticks: values, tickFormat: text, ...options }, marks: [] };
+  const [grid, drawn] = name === "x" ? [Plot.gridX, Plot.axisX] : [Plot.gridY, Plot.axisY];
+  return { scale: { type: "log", label, domain, axis: null }, marks: [grid({ ticks: values }), drawn({ ticks: values, text, label, ...options })] };
 }
 
 /** `v` printed to `step` (the ticks' spacing): `1.5e-11`, `0.25`, `3`. As the figure crate's. */
@@ -100,14 +109,20 @@ function figure(kind, plot, caption) {
   return h("figure", { "data-plot": kind }, plot, caption ? h("figcaption", {}, caption) : null);
 }
 
+/** A panel of `figure.json` drawn at most `most` px wide, with `extra` marks over its layers. */
+function panelPlot(p, extra = [], most = WIDTH) {
+  const longest = Math.max(...p.y.ticks.map((t) => t.label.length), 1);
+  const [x, y] = [axis("x", p.x), axis("y", p.y, { labelAnchor: "top" })];
+  return Plot.plot({
+    width: fitted(most), height: HEIGHT, grid: true, style: TYPE, marginLeft: 16 + 8 * longest, marginBottom: 40,
+    x: x.scale, y: y.scale,
+    marks: [...x.marks, ...y.marks, ...p.layers.flatMap((l) => marks(l, p.x.log, p.y.log)), ...extra],
+  });
+}
+
 /** One panel of a sweep's figure, with its legend and a caption saying what is drawn. */
 export function panel(p) {
-  const longest = Math.max(...p.y.ticks.map((t) => t.label.length), 1);
-  const plot = Plot.plot({
-    width: fitted(WIDTH), height: HEIGHT, grid: true, style: TYPE, marginLeft: 16 + 8 * longest, marginBottom: 40,
-    x: axis(p.x), y: { ...axis(p.y), labelAnchor: "top" },
-    marks: p.layers.flatMap((l) => marks(l, p.x.log, p.y.log)),
-  });
+  const plot = panelPlot(p);
   const dots = p.layers.filter((l) => l.kind === "points");
   const n = dots.reduce((sum, l) => sum + l.points.length, 0);
   const dashed = p.layers.filter((l) => l.kind === "line" && l.dashed).map((l) => l.label);
@@ -115,6 +130,25 @@ export function panel(p) {
   const bars = some("error") ? `bars: ±1 standard error${some("total") ? " (thick), with the systematic error (thin)" : ""}` : null;
   const notes = [`${n} points`, bars, dashed.length ? `dashed: ${dashed.join("; ")}` : null];
   return figure(p.id, [plot, legend(p.layers)], `${p.title}: ${notes.filter(Boolean).join("; ")}.`);
+}
+
+/**
+ * A goal sweep's error against core-hours (`GET /api/sweeps/{id}/goal`: its `panel`, drawn as
+ * any panel), with a dotted grey rule where each round after the first began, labelled with its
+ * number (`rounds[].core_hours`).
+ */
+export function goalPanel(view) {
+  const [lo, hi] = view.panel.x.domain;
+  const starts = view.rounds.filter((r) => r.number > 1 && r.core_hours != null && r.core_hours >= lo && r.core_hours <= hi);
+  const plot = panelPlot(view.panel, [
+    Plot.ruleX(starts, { x: "core_hours", stroke: "#777", strokeDasharray: "2,3" }),
+    // Staggered down three lines, so that the labels of rounds close together do not overlap.
+    ...[0, 1, 2].map((line) => Plot.text(starts.filter((r) => r.number % 3 === (line + 2) % 3), {
+      x: "core_hours", frameAnchor: "top", dy: 4 + 15 * line, dx: 3, textAnchor: "start", fill: "#555", text: (r) => `round ${r.number}` })),
+  ], GOAL_WIDTH);
+  const groups = view.groups.length > 1 ? ", one colour per alpha group" : "";
+  const caption = `${view.panel.title}: the stated error (solid) and the error the goal asks for (dashed)${groups}, each held until it next changed; dotted: where a round began.`;
+  return figure("goal", [plot, legend(view.panel.layers)], caption);
 }
 
 /**

@@ -267,21 +267,45 @@ test("the envelope page draws Delta sigma_c vs p with the server's fitted line p
   await shoot("envelope");
 });
 
-test("a goal sweep's page says its goal, the error reached and why it stopped, and each point's round", async () => {
-  const created = await api("/api/sweeps", {
-    name: "goal sweep", scene: "one_site_flow_curve", base: { preset: "draft" },
-    axes: { alpha: [0], gd: { range: [0.01, 1], scale: "log" } },
-    goal: { "herschel_bulkley.sigma_c": "1%" }, budget: { core_hours: 0.5 },
-  });
+/**
+ * A one-site goal sweep of two alpha groups: sigma_c to 0.3 % takes a few rounds (4 in
+ * docs/ADAPTIVE.md, about a second of compute in all).
+ */
+const GOAL = {
+  name: "goal sweep", scene: "one_site_flow_curve", base: { preset: "draft" },
+  axes: { alpha: [0, 0.5], gd: { range: [0.01, 1], scale: "log" } },
+  goal: { "herschel_bulkley.sigma_c": "0.3%" }, budget: { core_hours: 0.5 },
+};
+
+test("a goal sweep's page says its goal, draws its error against core-hours live, and each point's round", async () => {
+  const created = await api("/api/sweeps", GOAL);
+  // Opened as soon as it is submitted: the plot comes as the first round lands, and follows.
+  await page.goto(`${url}/sweeps/${created.id}`);
+  const figure = page.locator('figure[data-plot="goal"]');
+  await until("the goal's plot", async () => (await figure.count()) === 1, 60);
   await until("the goal sweep's planner to stop", async () => (await api(`/api/sweeps/${created.id}`)).goal?.reason, 120);
   const { goal } = await api(`/api/sweeps/${created.id}`);
   assert.equal(goal.reason, "met", JSON.stringify(goal));
-  await page.goto(`${url}/sweeps/${created.id}`);
   const line = page.locator("#goal");
   await until("the goal line", async () => /goal met/.test((await line.textContent()) ?? ""), 30);
   const text = await line.textContent();
-  assert.match(text, /^Goal herschel_bulkley\.sigma_c to 1%: error [\d.e-]+ of [\d.e-]+ \(value [\d.]+\) · round \d+ · [\d.e-]+ of 0\.5 core-hours · goal met$/, text);
+  assert.match(text, /^Goal herschel_bulkley\.sigma_c to 0\.3%: error [\d.e-]+ of [\d.e-]+ \(value [\d.]+\) · round \d+ · [\d.e-]+ of 0\.5 core-hours · goal met$/, text);
   assert.ok(!/null|undefined|NaN/.test(text), text);
+  // Per alpha group its error (solid) and its goal (dashed), in its colour; a rule per round after the first.
+  const view = await api(`/api/sweeps/${created.id}/goal`);
+  const lines = await figure.locator('g[aria-label="line"]').evaluateAll((gs) => gs.map((g) => ({
+    stroke: g.getAttribute("stroke"), dashed: g.getAttribute("stroke-dasharray") !== null })));
+  assert.equal(lines.length, 4, JSON.stringify(lines));
+  assert.deepEqual(lines.map((l) => l.dashed), [false, true, false, true], JSON.stringify(lines));
+  assert.notEqual(lines[0].stroke, lines[2].stroke, "one colour per alpha group");
+  const legend = await figure.locator(".legend li").allTextContents();
+  assert.deepEqual(legend, ["α = 0: error", "α = 0: goal", "α = 0.5: error", "α = 0.5: goal"]);
+  const marks = (await figure.locator('g[aria-label="text"] text').allTextContents()).sort();
+  assert.deepEqual(marks, view.rounds.filter((r) => r.number > 1).map((r) => `round ${r.number}`), `${marks} of ${view.rounds.length} rounds`);
+  assert.ok(goal.rounds >= 2 && marks.length === goal.rounds - 1, `${goal.rounds} rounds, marks ${marks}`);
+  const yTicks = await figure.locator('g[aria-label="y-axis tick label"] text').allTextContents();
+  assert.ok(yTicks.length >= 2 && yTicks.every((t) => Number.isFinite(Number(t.replace("−", "-")))), `y ticks: ${yTicks}`);
+  assert.match(await figure.locator("figcaption").textContent(), /stated error \(solid\).*dashed.*one colour per alpha group/);
   const heads = await page.locator("#points thead th").allTextContents();
   assert.deepEqual(heads.slice(3, 5), ["round", "why"], heads.join(" | "));
   const rounds = await page.locator("#points tbody tr td:nth-child(4)").allTextContents();
@@ -687,6 +711,7 @@ const PAGES_FLOW = {
   base: { k: 0.1, dt: 0.01, transient_strain: 5, window_strain: 100 },
   axes: { alpha: [0, 0.4], gd: { logspace: [-1.5, -0.5, 4] } }, seeds: 1,
 };
+const PAGES_GOAL = { ...GOAL, name: "browser test: pages, a goal sweep" };
 const PAGES_LATTICE = {
   name: "browser test: pages, lattice at alpha = 0", scene: "steady_state",
   base: { model: "lattice", L: 16, alpha: 0, transient_strain: 0.1, window_strain: 0.3, maps: ["accumulated_e2", "e1"] },
@@ -697,9 +722,9 @@ let pagesSeen = null;
 /** The pages every page-wide check visits, with the sweeps behind them finished. */
 async function everyPage() {
   pagesSeen ??= (async () => {
-    const [flow, lattice] = await finished([PAGES_FLOW, PAGES_LATTICE]);
+    const [flow, lattice, goal] = await finished([PAGES_FLOW, PAGES_LATTICE, PAGES_GOAL]);
     const [point] = await api(`/api/sweeps/${lattice}/points`);
-    return ["/", `/sweeps/${flow}`, `/sweeps/${lattice}`, `/points/${point.id}`, "/submit", `/compare?sweeps=${flow},${lattice}`];
+    return ["/", `/sweeps/${flow}`, `/sweeps/${lattice}`, `/sweeps/${goal}`, `/points/${point.id}`, "/submit", `/compare?sweeps=${flow},${lattice}`];
   })();
   return pagesSeen;
 }
@@ -835,6 +860,37 @@ test("every response carries the security headers, and no page breaks the conten
       return window.__inline === true;
     });
     assert.equal(ran, false);
+  } finally {
+    await p.close();
+  }
+});
+
+test("the submit form takes a goal and its budget, and shows the goal's expected cost range", async () => {
+  const p = await newPage();
+  try {
+    await p.goto(`${url}/submit`);
+    const example = "fig2_one_site_flow_curves.draft.json";
+    await p.selectOption("#example", example);
+    await p.locator(`form[data-example="${example}"]`).waitFor();
+    assert.match(await p.locator('[id="h-goal"]').textContent(), /goals of one_site_flow_curve: herschel_bulkley\.sigma_c, herschel_bulkley\.beta/);
+    await p.locator('[id="f-axes.alpha"]').fill("[0, 0.5]");
+    await p.locator('[id="f-axes.gd"]').fill('{"range": [0.01, 1], "scale": "log"}');
+    await p.locator('[id="f-seeds"]').fill("");
+    await p.locator('[id="f-goal"]').fill('{"herschel_bulkley.sigma_c": "0.3%"}');
+    await p.locator('[id="f-budget"]').fill('{"core_hours": 0.5}');
+    const estimate = p.locator("#estimate");
+    await until("the goal's cost range", async () => /The goal: /.test(await estimate.textContent())
+      && (await estimate.getAttribute("data-state")) === "ready", 30);
+    const text = await estimate.textContent();
+    assert.match(text, /^10 points: /, text);
+    const range = text.match(/The goal: ([\d.e-]+) to ([\d.e-]+) core-hours, likely ([\d.e-]+), of a budget of 0\.5; .*; (\d+) of 7 simulated runs met the goal/);
+    assert.ok(range, text);
+    const [low, high, likely] = [1, 2, 3].map((i) => Number(range[i]));
+    assert.ok(0 < low && low <= likely && likely <= high && high <= 0.5, text);
+    assert.match(text, /How: low: the initial design; likely and high: /, text);
+    assert.ok(!/null|undefined|NaN/.test(text), text);
+    assert.equal(await p.locator(".field-error").evaluateAll((es) => es.map((e) => e.textContent).join("")), "", "nothing refused");
+    await shoot("submit-goal", p);
   } finally {
     await p.close();
   }

@@ -182,7 +182,22 @@ function estimateText(plan) {
     `${plan.total} points: ${plan.new} new, ${plan.reused} reused (done), ${plan.shared} shared (queued or running).`,
     `New: ${fmt(steps.expected)} site-steps expected${range}; ${fmt(e.core_hours)} core-hours; ${wall}.`,
     ...e.rates.map(rateText),
+    ...goalText(plan.goal),
     ...(plan.warnings ?? []).map((w) => `Note: ${w}`),
+  ];
+}
+
+/**
+ * A goal sweep's dry run: the cost range of the whole goal (`goal.cost_range`), and how the
+ * server made it; the estimate above is its initial design's.
+ */
+function goalText(goal) {
+  const r = goal?.cost_range;
+  if (!r) return [];
+  const budget = r.high_core_hours >= r.budget_core_hours ? " (the budget: some runs spent it all)" : "";
+  return [
+    `The goal: ${fmt(r.low_core_hours)} to ${fmt(r.high_core_hours)} core-hours${budget}, likely ${fmt(r.likely_core_hours)}, of a budget of ${fmt(r.budget_core_hours)}; the points above are its initial design; ${r.runs_met} of ${r.runs} simulated runs met the goal within the budget.`,
+    `How: ${r.how}.`,
   ];
 }
 
@@ -252,13 +267,24 @@ export async function render(main) {
     const preview = h("pre", { class: "preview", "aria-label": "the JSON that will be sent" });
     const name = h("input", { type: "text", value: spec.name ?? "", size: 50 });
     const scene = h("select", {}, schema.scenes.map((s) => h("option", { value: s, selected: s === spec.scene }, s)));
-    const seeds = h("input", { type: "text", value: show(spec.seeds ?? 1), size: 10 });
+    const seeds = h("input", { type: "text", value: spec.goal ? "" : show(spec.seeds ?? 1), size: 10 });
+    // A goal sweep's goal and budget (docs/ADAPTIVE.md): JSON, left out when empty.
+    const goal = h("input", { type: "text", value: spec.goal ? show(spec.goal) : "", size: 40, placeholder: '{"herschel_bulkley.sigma_c": "0.5%"}' });
+    const budget = h("input", { type: "text", value: spec.budget ? show(spec.budget) : "", size: 20, placeholder: '{"core_hours": 1}' });
+    const goalHint = () => {
+      const served = schema.goals?.[scene.value] ?? [];
+      goal.closest(".row").querySelector(".field-hint").textContent = served.length
+        ? `optional: a goal sweep, whose planner picks the rates (axes.gd as {"range": [lo, hi], "scale": "log"}) and seeds (leave seeds empty) until the goal's error is reached; goals of ${scene.value}: ${served.join(", ")}`
+        : `no goal: ${scene.value} serves none`;
+      budget.closest(".row").querySelector(".field-hint").textContent = "a goal sweep's budget in core-hours, at this server's cost rates";
+    };
     const estimate = h("div", { id: "estimate", class: "estimate", "aria-live": "polite", "aria-label": "estimate of the sweep's cost" });
     const reestimate = estimator(estimate, () => collect(), formArea);
     const update = () => {
       preview.textContent = JSON.stringify(collect(), null, 2);
       base.refresh();
       axes.refresh();
+      goalHint();
       reestimate();
     };
     // The scene, model and preset the hints' defaults are for: the form's own, as typed.
@@ -270,12 +296,17 @@ export async function render(main) {
     let axes = null;
     base = group("base", "base: parameters every point shares", spec.base, schema, setting, update);
     axes = group("axes", "axes: values to sweep (a list, {\"linspace\": [a, b, n]} or {\"logspace\": [a, b, n]})", spec.axes, schema, setting, update);
+    // Optional fields (the seeds, a goal and its budget) are left out when empty.
+    const optional = (input, what) => (input.value.trim() === "" ? undefined : strictValue(input, what));
     const collect = () => ({ name: name.value, scene: scene.value, base: base.value(), axes: axes.value(),
-      seeds: strictValue(seeds, "a number of seeds (3) or a list of them ([1, 2, 5])") });
+      seeds: optional(seeds, "a number of seeds (3) or a list of them ([1, 2, 5])"),
+      goal: optional(goal, 'a goal ({"herschel_bulkley.sigma_c": "0.5%"})'),
+      budget: optional(budget, 'a budget ({"core_hours": 1})') });
     const submit = h("button", { type: "submit", class: "primary" }, "Submit sweep");
     const form = h("form", { id: "submit-form", novalidate: true, "data-example": file },
       fieldRow("name", "name", name), fieldRow("scene", "scene", scene),
       base.fieldset, axes.fieldset, fieldRow("seeds", "seeds", seeds),
+      fieldRow("goal", "goal", goal), fieldRow("budget", "budget", budget),
       h("h2", {}, "Estimate"), estimate,
       h("p", {}, submit), h("p", { class: "form-error", role: "alert" }),
       h("h2", {}, "Request body"), preview);

@@ -1,5 +1,6 @@
-// A sweep's page: its progress, tags and note (edited here, with archive and delete), its figure
-// (the server's `figure.json`, redrawn as points finish), maps, downloads, and every point.
+// A sweep's page: its progress, tags and note (edited here, with archive and delete), a goal
+// sweep's goal and its error against core-hours (`GET /api/sweeps/{id}/goal`), its figure (the
+// server's `figure.json`, redrawn as points finish), maps, downloads, and every point.
 
 import { getJSON, getNpy, listen, coalesce, sendJSON, report, HttpError } from "../api.js";
 import { h, fill, fmt, fmtDuration, pm, statusCounts, statusText } from "../dom.js";
@@ -152,6 +153,8 @@ export async function render(main, id) {
     h("a", { href: `/api/sweeps/${id}/figure.svg`, "data-friction": `/api/sweeps/${id}/figure.svg`, download: `sweep-${id}-figure.svg`, "data-download": "figure" }, "figure.svg"),
     h("a", { href: `/api/sweeps/${id}/figure.json`, "data-friction": `/api/sweeps/${id}/figure.json`, download: `sweep-${id}-figure.json`, "data-download": "figure-json" }, "figure.json"));
   const plotArea = h("div", { class: "plots", id: "plots" });
+  // A goal sweep's error against core-hours, above the scene's figure.
+  const goalArea = h("div", { class: "plots", id: "goal-plot", hidden: "" });
   const notes = h("div", { class: "figure-notes", id: "figure-notes" });
   // A slip sweep's theory lines take their friction angles from sweeps of the same material, or
   // the paper's: the choice is the fits' and figure's `?friction=`, and the notes say what was used.
@@ -172,12 +175,14 @@ export async function render(main, id) {
   const actions = h("span");
   const life = lifecycle(id, (summary) => { life.refill(); life.show(summary); });
   fill(main, title, life.about, status, goal, h("p", {}, progress, " ", pct, " ", actions, " ", ...life.buttons), life.edit, downloads,
-    h("h2", {}, "Plots"), frictionRow, plotArea, notes, mapsHeading, mapArea, h("h2", {}, "Points"), h("p", { class: "filters" }, filter), tableArea);
+    h("h2", {}, "Plots"), frictionRow, goalArea, plotArea, notes, mapsHeading, mapArea, h("h2", {}, "Points"), h("p", { class: "filters" }, filter), tableArea);
 
   const maps = new Map();
   const mapNames = new Map();
   /** The figure was fetched after the sweep had finished, so it cannot change any more. */
   let figureFinal = false;
+  /** Likewise the goal's history, fetched after its planner stopped and its points ended. */
+  let goalFinal = false;
   let cancel = null;
   let gone = false;
   const refresh = coalesce(async () => {
@@ -197,6 +202,14 @@ export async function render(main, id) {
     if (!cancel) { cancel = cancelButton(summary, () => refresh()); actions.append(cancel); }
     cancel.disabled = !(summary.status === "queued" || summary.status === "running");
     if (scene === "slip_orientation" && frictionRow.hidden) { frictionRow.hidden = false; withQuery(); }
+    if (summary.goal && !goalFinal) {
+      goalFinal = summary.goal.reason != null && summary.status !== "running";
+      const view = await getJSON(`/api/sweeps/${id}/goal`);
+      goalArea.hidden = false;
+      fill(goalArea, view.panel
+        ? plots.goalPanel(view)
+        : h("p", { class: "muted", id: "goal-plot-empty" }, "The goal's error against core-hours is drawn here once a group's first round has landed and been fitted."));
+    }
     if (!figureFinal) {
       figureFinal = summary.status === "done";
       const figure = await getJSON(`/api/sweeps/${id}/figure.json${query()}`);

@@ -61,8 +61,6 @@ pub enum Next {
 pub struct Pass {
     pub standings: Vec<Standing>,
     pub spent_seconds: f64,
-    /// Core-seconds the done points took (what the goal's history plots its error against).
-    pub done_seconds: f64,
     pub in_flight: usize,
     pub next: Next,
 }
@@ -98,7 +96,7 @@ fn point_seconds(point: &Point, steps: Option<f64>, rates: &Rates) -> f64 {
 }
 
 /// [`point_seconds`] of a stored spec; `None` for one that no longer validates.
-fn seconds_of(spec: &PointSpec, result: Option<&Value>, rates: &Rates) -> Option<f64> {
+pub fn seconds_of(spec: &PointSpec, result: Option<&Value>, rates: &Rates) -> Option<f64> {
     let point = spec.normalized().ok()?.validate().ok()?;
     Some(point_seconds(&point, result.and_then(|r| r["steps"].as_f64()), rates))
 }
@@ -123,12 +121,11 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
         alphas.iter().position(|a| AlphaKey::of(*a) == key)
     };
     let mut observations: Vec<Vec<Observation>> = vec![Vec::new(); alphas.len()];
-    let (mut spent, mut done_seconds, mut in_flight) = (0.0, 0.0, 0);
+    let (mut spent, mut in_flight) = (0.0, 0);
     for s in stored {
         match s.status {
             PointStatus::Done => {
-                let seconds = seconds_of(&s.spec, s.result.as_ref(), rates).unwrap_or_default();
-                (spent, done_seconds) = (spent + seconds, done_seconds + seconds);
+                spent += seconds_of(&s.spec, s.result.as_ref(), rates).unwrap_or_default();
                 if let (Some(g), Some(o)) = (group_of(&s.spec), observe(s, rates)) {
                     observations[g].push(o);
                 }
@@ -204,7 +201,7 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
     } else {
         Next::Stop(Stop::NoCandidate)
     };
-    Pass { standings, spent_seconds: spent, done_seconds, in_flight, next }
+    Pass { standings, spent_seconds: spent, in_flight, next }
 }
 
 /// Adds a round's points to the sweep after its `existing` points, and the round's row, in the
@@ -267,13 +264,7 @@ pub async fn advance(state: &AppState, sweep_id: i64) -> Result<(), ApiError> {
         Some(goal) => {
             tokio::task::spawn_blocking(move || plan(&goal, &stored, &rates)).await.map_err(anyhow::Error::from)?
         }
-        None => Pass {
-            standings: Vec::new(),
-            spent_seconds: 0.0,
-            done_seconds: 0.0,
-            in_flight: 0,
-            next: Next::Stop(Stop::NoCandidate),
-        },
+        None => Pass { standings: Vec::new(), spent_seconds: 0.0, in_flight: 0, next: Next::Stop(Stop::NoCandidate) },
     };
     let worst = pass.worst();
     let met = matches!(pass.next, Next::Stop(Stop::Met));
@@ -307,7 +298,7 @@ pub async fn advance(state: &AppState, sweep_id: i64) -> Result<(), ApiError> {
             }
         }
     }
-    rounds::record_history(&mut tx, sweep_id, &pass.standings, pass.done_seconds / 3600.0, now).await?;
+    rounds::record_history(&mut tx, sweep_id, &pass.standings, now).await?;
     tx.commit().await?;
     for (point_id, _, attempts) in cancelled {
         state.events.send(Event::Point { point_id, status: PointStatus::Cancelled, progress: 0.0, attempts });

@@ -197,7 +197,11 @@ pub struct HistoryRow {
     pub group: i64,
     /// The last round planned then.
     pub round: i64,
-    /// Core-hours the sweep's done points took then, at the cost rates measured then.
+    /// The sweep's points done then: the first that many of [`done_in_order`].
+    pub done_points: i64,
+    /// Core-hours those points took, at the cost rates measured now (priced by the reader, so
+    /// every row of a history is priced alike; 0 as the store reads it).
+    #[sqlx(skip)]
     pub core_hours: f64,
     /// The group's goal value, stated error and the error it must reach (`null` before a fit).
     pub value: Option<f64>,
@@ -224,39 +228,45 @@ pub struct RoundRow {
     pub planned_at: i64,
 }
 
-/// Adds to the sweep's history, per group, where its goal stands now, the core-hours its done
-/// points took and the last round planned, when any of them changed since the group's last row;
-/// in the caller's transaction, the one recording the standing.
+/// Adds to the sweep's history, per group, where its goal stands now, the sweep's done points and
+/// the last round planned, when any of them changed since the group's last row; in the caller's
+/// transaction, the one recording the standing.
 pub async fn record_history(
     conn: &mut SqliteConnection,
     sweep_id: i64,
     standings: &[Standing],
-    core_hours: f64,
     now: i64,
 ) -> Result<(), sqlx::Error> {
     let round = last(&mut *conn, sweep_id).await?.max(1);
+    let (done,): (i64,) = sqlx::query_as(
+        "SELECT COUNT(*) FROM sweep_points sp JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ? AND p.status = ?",
+    )
+    .bind(sweep_id)
+    .bind(PointStatus::Done)
+    .fetch_one(&mut *conn)
+    .await?;
     for (group, s) in standings.iter().enumerate() {
         let group = group as i64;
-        type Last = (i64, f64, Option<f64>, Option<f64>, Option<f64>);
+        type Last = (i64, i64, Option<f64>, Option<f64>, Option<f64>);
         let previous: Option<Last> = sqlx::query_as(
-            "SELECT round, core_hours, value, error, bound FROM goal_history WHERE sweep_id = ? AND grp = ?
+            "SELECT round, done_points, value, error, bound FROM goal_history WHERE sweep_id = ? AND grp = ?
              ORDER BY id DESC LIMIT 1",
         )
         .bind(sweep_id)
         .bind(group)
         .fetch_optional(&mut *conn)
         .await?;
-        if previous == Some((round, core_hours, s.value, s.error, s.bound)) {
+        if previous == Some((round, done, s.value, s.error, s.bound)) {
             continue;
         }
         sqlx::query(
-            "INSERT INTO goal_history (sweep_id, grp, round, core_hours, value, error, bound, at)
+            "INSERT INTO goal_history (sweep_id, grp, round, done_points, value, error, bound, at)
              VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
         )
         .bind(sweep_id)
         .bind(group)
         .bind(round)
-        .bind(core_hours)
+        .bind(done)
         .bind(s.value)
         .bind(s.error)
         .bind(s.bound)
@@ -270,10 +280,23 @@ pub async fn record_history(
 /// The sweep's history, oldest first.
 pub async fn history(pool: &SqlitePool, sweep_id: i64) -> Result<Vec<HistoryRow>, sqlx::Error> {
     sqlx::query_as(
-        "SELECT grp AS \"group\", round, core_hours, value, error, bound, at FROM goal_history
+        "SELECT grp AS \"group\", round, done_points, value, error, bound, at FROM goal_history
          WHERE sweep_id = ? ORDER BY id",
     )
     .bind(sweep_id)
+    .fetch_all(pool)
+    .await
+}
+
+/// The sweep's done points in the order they finished, as `(spec_json, result_json)`: what the
+/// history's `done_points` count.
+pub async fn done_in_order(pool: &SqlitePool, sweep_id: i64) -> Result<Vec<(String, Option<String>)>, sqlx::Error> {
+    sqlx::query_as(
+        "SELECT p.spec_json, p.result_json FROM sweep_points sp JOIN points p ON p.id = sp.point_id
+         WHERE sp.sweep_id = ? AND p.status = ? ORDER BY p.finished_at, p.id",
+    )
+    .bind(sweep_id)
+    .bind(PointStatus::Done)
     .fetch_all(pool)
     .await
 }

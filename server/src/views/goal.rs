@@ -134,7 +134,8 @@ mod tests {
     use super::*;
 
     fn row(group: i64, round: i64, core_hours: f64, error: Option<f64>) -> HistoryRow {
-        HistoryRow { group, round, core_hours, value: error.map(|_| 0.76), error, bound: error.map(|_| 2e-3), at: 0 }
+        let (value, bound) = (error.map(|_| 0.76), error.map(|_| 2e-3));
+        HistoryRow { group, round, done_points: (core_hours * 1e5) as i64, core_hours, value, error, bound, at: 0 }
     }
 
     fn round(number: i64) -> RoundRow {

@@ -53,6 +53,9 @@ async fn the_goal_history_follows_each_group_to_its_stop() {
         let rows: Vec<&Value> = history.iter().filter(|h| h["group"] == g).collect();
         let hours: Vec<f64> = rows.iter().map(|h| h["core_hours"].as_f64().unwrap()).collect();
         assert!(hours.windows(2).all(|w| w[0] <= w[1]), "core-hours went back: {hours:?}");
+        // All done, priced at the rates the standing was: the last row is what the goal spent.
+        let spent = goal["core_hours"].as_f64().unwrap();
+        assert!((hours[hours.len() - 1] - spent).abs() <= 1e-9 * spent, "{hours:?} against {spent}");
         let rounds: Vec<i64> = rows.iter().map(|h| h["round"].as_i64().unwrap()).collect();
         assert!(rounds.windows(2).all(|w| w[0] <= w[1]), "{rounds:?}");
         let fitted: Vec<&&Value> = rows.iter().filter(|h| !h["error"].is_null()).collect();
