@@ -6,18 +6,8 @@ use axum::http::StatusCode;
 use serde_json::{json, Value};
 use yieldsweep_server::science::goals::advance_all;
 
+use crate::goals::one_site_goal;
 use crate::harness::{spawn_app, tiny_sweep};
-
-fn one_site_goal(alphas: &[f64], error: &str, budget: f64) -> Value {
-    json!({
-        "name": "goal view",
-        "scene": "one_site_flow_curve",
-        "base": { "preset": "draft" },
-        "axes": { "alpha": alphas, "gd": { "range": [0.01, 1], "scale": "log" } },
-        "goal": { "herschel_bulkley.sigma_c": error },
-        "budget": { "core_hours": budget },
-    })
-}
 
 /// Each round landed and refitted: per group a history whose core-hours never go back and
 /// whose errors are finite and positive, its last row the standing the sweep shows, the rounds
@@ -25,7 +15,7 @@ fn one_site_goal(alphas: &[f64], error: &str, budget: f64) -> Value {
 #[tokio::test]
 async fn the_goal_history_follows_each_group_to_its_stop() {
     let app = spawn_app().await;
-    let (status, sweep) = app.post("/api/sweeps", &one_site_goal(&[0.0, 0.5], "0.3%", 0.5)).await;
+    let (status, sweep) = app.post("/api/sweeps", &one_site_goal(&[0.0, 0.5], "0.3%")).await;
     assert_eq!(status, StatusCode::CREATED, "{sweep}");
     let id = sweep["id"].as_i64().unwrap();
     let url = format!("/api/sweeps/{id}/goal");
@@ -111,7 +101,7 @@ async fn a_sweep_without_a_goal_has_no_goal_view() {
 async fn a_dry_run_gives_the_goals_cost_range_capped_at_the_budget() {
     let app = spawn_app().await;
     let before = app.row_counts().await;
-    let (status, body) = app.post("/api/sweeps?dry_run=true", &one_site_goal(&[0.0, 0.5], "0.3%", 0.5)).await;
+    let (status, body) = app.post("/api/sweeps?dry_run=true", &one_site_goal(&[0.0, 0.5], "0.3%")).await;
     assert_eq!(status, StatusCode::OK, "{body}");
     let range = &body["goal"]["cost_range"];
     eprintln!("measured: one-site 0.3 % cost range {range}");
@@ -121,7 +111,8 @@ async fn a_dry_run_gives_the_goals_cost_range_capped_at_the_budget() {
     assert!(range["how"].as_str().unwrap().contains("capped at the budget"), "{range}");
     assert_eq!(app.row_counts().await, before, "a dry run writes nothing");
     // A budget the initial design fits in but the rounds after it do not: the range stops there.
-    let tight = one_site_goal(&[0.0, 0.5], "0.05%", low * 1.5);
+    let mut tight = one_site_goal(&[0.0, 0.5], "0.05%");
+    tight["budget"] = json!({ "core_hours": low * 1.5 });
     let (status, body) = app.post("/api/sweeps?dry_run=true", &tight).await;
     assert_eq!(status, StatusCode::OK, "{body}");
     let range = &body["goal"]["cost_range"];

@@ -14,7 +14,7 @@ use crate::harness::{spawn_app, TestApp};
 use crate::processes::{get, Server};
 
 /// A one-site flow-curve goal: sigma_c per alpha to `error`, gd chosen in [0.01, 1].
-fn one_site_goal(alphas: &[f64], error: &str) -> Value {
+pub fn one_site_goal(alphas: &[f64], error: &str) -> Value {
     json!({
         "name": "goal",
         "scene": "one_site_flow_curve",
