@@ -112,8 +112,12 @@ fn run(goal: &GoalSweep, rates: &Rates, first: &Round, misfit: f64, seed: u64) -
     (plan(goal, &stored, rates).spent_seconds, false)
 }
 
-/// The cost range of `goal`, whose initial design is `first`, at `rates`.
-pub fn cost_range(goal: &GoalSweep, rates: &Rates, first: &Round) -> CostRange {
+/// The cost range of `goal`, whose initial design is `first`, at `rates`; `None` for a goal that
+/// is not on a Herschel-Bulkley fit, whose curve these runs do not know.
+pub fn cost_range(goal: &GoalSweep, rates: &Rates, first: &Round) -> Option<CostRange> {
+    if !goal.name.starts_with("herschel_bulkley.") {
+        return None;
+    }
     let budget = goal.budget_core_hours;
     let hours = |seconds: f64| (seconds / 3600.0).min(budget);
     let mut met = 0;
@@ -135,7 +139,7 @@ pub fn cost_range(goal: &GoalSweep, rates: &Rates, first: &Round) -> CostRange {
          at this server's cost rates, capped at the budget",
         MISFIT * 100.0
     );
-    CostRange {
+    Some(CostRange {
         low_core_hours: low,
         likely_core_hours: likely,
         high_core_hours: high,
@@ -143,7 +147,7 @@ pub fn cost_range(goal: &GoalSweep, rates: &Rates, first: &Round) -> CostRange {
         runs: RUNS,
         runs_met: met,
         how,
-    }
+    })
 }
 
 #[cfg(test)]
@@ -173,19 +177,24 @@ mod tests {
     #[test]
     fn the_range_runs_from_the_initial_design_to_at_most_the_budget() {
         let loose = goal("one_site_flow_curve", json!({ "preset": "draft" }), "5%", 0.5);
-        let r = cost_range(&loose, &Rates::default(), &first(&loose));
+        let r = cost_range(&loose, &Rates::default(), &first(&loose)).unwrap();
         eprintln!("measured: one-site 5 %: {r:?}");
         assert!(r.low_core_hours > 0.0 && r.low_core_hours == r.likely_core_hours, "{r:?}");
         assert_eq!(r.runs_met, r.runs, "{r:?}");
         let tight = goal("one_site_flow_curve", json!({ "preset": "draft" }), "0.3%", 0.5);
-        let r = cost_range(&tight, &Rates::default(), &first(&tight));
+        let r = cost_range(&tight, &Rates::default(), &first(&tight)).unwrap();
         eprintln!("measured: one-site 0.3 %: {r:?}");
         assert!(r.low_core_hours < r.likely_core_hours && r.likely_core_hours <= r.high_core_hours, "{r:?}");
         assert!(r.high_core_hours <= r.budget_core_hours && r.how.contains("capped at the budget"), "{r:?}");
         let lattice = goal("flow_curve", json!({ "preset": "draft", "L": 16 }), "1%", 0.05);
-        let r = cost_range(&lattice, &Rates::default(), &first(&lattice));
+        let r = cost_range(&lattice, &Rates::default(), &first(&lattice)).unwrap();
         eprintln!("measured: lattice L = 16, 1 %: {r:?}");
         assert!(r.low_core_hours <= r.likely_core_hours && r.likely_core_hours <= r.high_core_hours, "{r:?}");
         assert!(r.high_core_hours <= 0.05, "{r:?}");
+        let mut beta = goal("one_site_flow_curve", json!({ "preset": "draft" }), "1%", 0.5);
+        beta.goal.parameter = crate::science::planner::Parameter::Beta;
+        let r = cost_range(&beta, &Rates::default(), &first(&beta)).unwrap();
+        eprintln!("measured: one-site beta 1 %: {r:?}");
+        assert!(r.low_core_hours <= r.likely_core_hours && r.high_core_hours <= 0.5, "{r:?}");
     }
 }
