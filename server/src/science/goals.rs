@@ -96,7 +96,7 @@ fn point_seconds(point: &Point, steps: Option<f64>, rates: &Rates) -> f64 {
 }
 
 /// [`point_seconds`] of a stored spec; `None` for one that no longer validates.
-fn seconds_of(spec: &PointSpec, result: Option<&Value>, rates: &Rates) -> Option<f64> {
+pub fn seconds_of(spec: &PointSpec, result: Option<&Value>, rates: &Rates) -> Option<f64> {
     let point = spec.normalized().ok()?.validate().ok()?;
     Some(point_seconds(&point, result.and_then(|r| r["steps"].as_f64()), rates))
 }
@@ -298,6 +298,7 @@ pub async fn advance(state: &AppState, sweep_id: i64) -> Result<(), ApiError> {
             }
         }
     }
+    rounds::record_history(&mut tx, sweep_id, &pass.standings, now).await?;
     tx.commit().await?;
     for (point_id, _, attempts) in cancelled {
         state.events.send(Event::Point { point_id, status: PointStatus::Cancelled, progress: 0.0, attempts });
