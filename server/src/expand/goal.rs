@@ -15,6 +15,9 @@ pub struct GoalSweep {
     pub goal: Goal,
     pub range: Range,
     pub budget_core_hours: f64,
+    /// The seed of the first point at each rate (`base.seed`, 1 by default); more points at a
+    /// rate take the seeds after it, so goal sweeps that differ only in it share no point.
+    pub first_seed: u64,
     /// Whether its points take a per-point `target` (lattice points; one-site spans are fixed).
     pub targets: bool,
     /// One group per value of the alpha axis (one without it), each with its fit and goal: the
@@ -91,11 +94,7 @@ impl GoalSweep {
             return Err(SpecError::new("continue_along", "a goal sweep does not run as chains (yet)")
                 .allowed("leave continue_along out of a goal sweep"));
         }
-        for (set, what) in [
-            (parsed.base.seed.is_some(), "seed"),
-            (parsed.base.target.is_some(), "target"),
-            (parsed.base.gd.is_some(), "gd"),
-        ] {
+        for (set, what) in [(parsed.base.target.is_some(), "target"), (parsed.base.gd.is_some(), "gd")] {
             if set {
                 return Err(planner_sets(&format!("base.{what}"), &format!("each point's {what}")));
             }
@@ -153,6 +152,7 @@ impl GoalSweep {
             goal: Goal { parameter, tolerance },
             range,
             budget_core_hours: budget,
+            first_seed: parsed.base.seed.unwrap_or(1),
             targets: false,
             groups: Vec::new(),
             template,
@@ -260,6 +260,19 @@ mod tests {
         let p = goal.point(0, 0.5, Some(0.01), Some(3)).unwrap();
         assert_eq!(p.seed, 3);
         assert_eq!(p.spec.target, Some([("sigma".to_string(), TargetValue::Absolute(0.01))].into()));
+        assert_eq!((goal.first_seed, goal.point(0, 0.5, None, None).unwrap().seed), (1, 1));
+    }
+
+    /// A repeat of a goal sweep with other seeds: `base.seed` is the first point's seed at each rate.
+    #[test]
+    fn a_goal_sweeps_base_seed_is_its_first_seed() {
+        let spec = json!({
+            "scene": "flow_curve", "base": { "preset": "draft", "L": 16, "seed": 101 },
+            "axes": { "gd": { "range": [0.01, 1] } },
+            "goal": { "herschel_bulkley.sigma_c": "1%" }, "budget": { "core_hours": 1 },
+        });
+        let goal = expand(&spec, 10).unwrap().goal.unwrap();
+        assert_eq!((goal.first_seed, goal.point(0, 0.5, None, None).unwrap().seed), (101, 101));
     }
 
     #[test]

@@ -169,13 +169,15 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
             Decision::Stop(stop) => stops.push(stop),
             Decision::Round(proposals) => {
                 for p in proposals {
-                    // More at a rate done is another seed there (the seeds in use are 1..=n).
+                    // More at a rate done is another seed there (the seeds in use are
+                    // first_seed.. and one per point at that rate).
                     let seed = match p.why {
                         planner::Why::More { .. } => Some(
-                            1 + stored
-                                .iter()
-                                .filter(|s| group_of(&s.spec) == Some(g) && s.spec.gd == Some(p.gd))
-                                .count() as u64,
+                            goal.first_seed
+                                + stored
+                                    .iter()
+                                    .filter(|s| group_of(&s.spec) == Some(g) && s.spec.gd == Some(p.gd))
+                                    .count() as u64,
                         ),
                         _ => None,
                     };
