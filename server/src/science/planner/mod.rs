@@ -14,6 +14,10 @@
 //!   rate's error or at half of it (a tighter per-point `target`); the points at one rate
 //!   combine by inverse variance.
 //!
+//! A target is never set below what the group's points that missed theirs reached (a point's
+//! strain budget caps its run, so a tighter target buys no smaller error): the candidate is
+//! asked for, and expected to reach, no less than that floor.
+//!
 //! The variance comes from the fit's Fisher matrix at its optimum ([`design`]), with each
 //! point's variance scaled as the core scales it (by the reduced chi-square when the scatter
 //! exceeds the error bars); the part of that scale the error bars do not explain is model misfit,
@@ -268,6 +272,41 @@ pub fn standing(goal: &Goal, observations: &[Observation]) -> Standing {
     Standing { value: Some(value), error: Some(error), bound: Some(goal.tolerance.bound(value)) }
 }
 
+/// The smallest error of sigma a point reaches when asked for less: its run stops at the
+/// point's strain budget (`max_strain`) whatever its target, so a target below what that budget
+/// gives buys the budget's error, not the target's. Learnt from the group's points that missed
+/// their target (their error above it): at a rate, the median of those near it, else of all.
+/// Without such points (every target met) nothing is assumed.
+#[derive(Debug, Clone)]
+struct Reach {
+    /// `(gd, error)` of each point that missed its target.
+    missed: Vec<(f64, f64)>,
+    range: Range,
+}
+
+impl Reach {
+    fn of(observations: &[Observation], range: &Range) -> Reach {
+        let missed =
+            observations.iter().filter(|o| o.target.is_some_and(|t| o.err > t)).map(|o| (o.gd, o.err)).collect();
+        Reach { missed, range: *range }
+    }
+
+    fn floor(&self, gd: f64) -> Option<f64> {
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied()
+        };
+        let here: Vec<f64> = self.missed.iter().filter(|m| self.range.near(m.0, gd)).map(|m| m.1).collect();
+        median(here).or_else(|| median(self.missed.iter().map(|m| m.1).collect()))
+    }
+
+    /// The target to ask for `wanted` at `gd`, and the error the planner then expects: no less
+    /// than the floor there.
+    fn target(&self, gd: f64, wanted: f64) -> f64 {
+        self.floor(gd).map_or(wanted, |floor| wanted.max(floor))
+    }
+}
+
 /// A candidate point before it is chosen.
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
@@ -326,13 +365,17 @@ pub fn plan_group(
     let mut sorted = errs.clone();
     sorted.sort_by(f64::total_cmp);
     let typical = sorted[sorted.len() / 2];
+    let reach = Reach::of(observations, &settings.range);
     let mut candidates = Vec::new();
     for gd in settings.range.grid(33) {
         if data.iter().any(|d| settings.range.near(d.x, gd)) {
             continue;
         }
-        let targets: Vec<Option<f64>> =
-            if settings.targets { vec![Some(typical), Some(typical / 2.0)] } else { vec![None] };
+        let targets: Vec<Option<f64>> = if settings.targets {
+            vec![Some(reach.target(gd, typical)), Some(reach.target(gd, typical / 2.0))]
+        } else {
+            vec![None]
+        };
         for target in targets {
             let e = target.unwrap_or(typical);
             let weight = 1.0 / (e * e + misfit(typical));
@@ -342,7 +385,7 @@ pub fn plan_group(
     }
     if settings.targets {
         for (d, &e) in data.iter().zip(&errs) {
-            for target in [e, e / 2.0] {
+            for target in [reach.target(d.x, e), reach.target(d.x, e / 2.0)] {
                 let combined = 1.0 / (1.0 / (e * e) + 1.0 / (target * target));
                 let weight = 1.0 / (combined + misfit(e)) - 1.0 / (e * e * scale);
                 let seconds = (settings.cost)(d.x, Some(target));
@@ -350,6 +393,8 @@ pub fn plan_group(
             }
         }
     }
+    // Two targets raised to one floor are one candidate.
+    candidates.dedup_by(|a, b| a.gd == b.gd && a.target == b.target);
     // A point the server cannot price (one the core refuses) is no candidate.
     candidates.retain(|c| c.seconds.is_finite() && c.seconds > 0.0);
     // Predicted error to aim a round at: a little inside the goal, as the stated error of a fit

@@ -66,6 +66,13 @@ struct Run {
 
 /// Runs rounds against the synthetic curve until the planner stops.
 fn run(goal: &Goal, budget: f64, seed: u64) -> Run {
+    run_to_floor(goal, budget, seed, 0.0, &mut |_| {})
+}
+
+/// [`run`] where no point's error goes below `floor` whatever its target (its strain budget
+/// stops it there, at the cost of that floor); `saw` sees each round's proposals with the points
+/// done before it.
+fn run_to_floor(goal: &Goal, budget: f64, seed: u64, floor: f64, saw: &mut dyn FnMut(&[Proposal])) -> Run {
     let mut noise = Normal(seed);
     let settings = settings(&cost);
     let mut done: Vec<Observation> = Vec::new();
@@ -78,10 +85,14 @@ fn run(goal: &Goal, budget: f64, seed: u64) -> Run {
             Decision::Round(points) => {
                 rounds += 1;
                 assert!(rounds < 60, "the planner never stops");
+                if done.iter().any(|o| o.target.is_some_and(|t| o.err > t)) {
+                    saw(&points);
+                }
                 for p in points {
-                    let err = p.target.unwrap_or(LOOSE);
+                    let err = p.target.unwrap_or(LOOSE).max(floor);
                     let sigma = truth().sigma(p.gd) + err * noise.next();
-                    done.push(Observation { gd: p.gd, sigma, err, seconds: cost(p.gd, p.target), target: p.target });
+                    let seconds = cost(p.gd, Some(err));
+                    done.push(Observation { gd: p.gd, sigma, err, seconds, target: p.target });
                 }
             }
         }
@@ -149,6 +160,24 @@ fn a_sigma_c_goal_is_met_for_less_than_the_cheapest_uniform_grid() {
         uniform / mean
     );
     assert!(mean * 1.3 < uniform, "goal {mean:.0} core-s, uniform {uniform:.0} core-s");
+}
+
+/// Points whose runs stop at a strain budget reach no error below it (draft lattice points at
+/// L = 32 stopped at 40 strain with errors of 0.01-0.05 when asked for 0.001; docs/ADAPTIVE.md):
+/// once a point has missed its target, the planner asks for no target below what the points
+/// that missed reached, and the goal is still met.
+#[test]
+fn a_target_below_what_the_points_reach_is_not_asked_for() {
+    const FLOOR: f64 = 0.012;
+    for seed in 1..=REPEATS {
+        let mut lowest = f64::INFINITY;
+        let r = run_to_floor(&sigma_c_to(0.5), 1e9, seed, FLOOR, &mut |round| {
+            lowest = round.iter().filter_map(|p| p.target).fold(lowest, f64::min);
+        });
+        assert_eq!(r.stop, Stop::Met, "seed {seed}: {:?}", r.standing);
+        assert!(lowest >= FLOOR, "seed {seed}: asked for {lowest:.2e} below the floor {FLOOR}");
+        eprintln!("floor {FLOOR}, seed {seed}: {} rounds, {:.0} core-s", r.rounds, r.seconds);
+    }
 }
 
 #[test]
