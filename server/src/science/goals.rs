@@ -109,7 +109,8 @@ fn observe(stored: &Stored, rates: &Rates) -> Option<Observation> {
         return None;
     }
     let seconds = seconds_of(&stored.spec, stored.result.as_ref(), rates)?;
-    Some(Observation { gd: stored.spec.gd?, sigma, err, seconds, target: sigma_target(&stored.spec) })
+    let at_budget = stored.result.as_ref()?["convergence"]["stopped"] == "budget";
+    Some(Observation { gd: stored.spec.gd?, sigma, err, seconds, target: sigma_target(&stored.spec), at_budget })
 }
 
 /// Plans from the sweep's stored points (none for the initial design). Pure, and CPU work: the

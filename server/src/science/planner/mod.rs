@@ -14,8 +14,8 @@
 //!   rate's error or at half of it (a tighter per-point `target`); the points at one rate
 //!   combine by inverse variance.
 //!
-//! A target is never set below what the group's points that missed theirs reached (a point's
-//! strain budget caps its run, so a tighter target buys no smaller error): the candidate is
+//! A target is never set below what the group's points that stopped at their strain budget
+//! reached (the budget caps a run, so a tighter target buys no smaller error): the candidate is
 //! asked for, and expected to reach, no less than that floor.
 //!
 //! The variance comes from the fit's Fisher matrix at its optimum ([`design`]), with each
@@ -136,6 +136,9 @@ pub struct Observation {
     pub seconds: f64,
     /// The absolute error of sigma it was asked to reach, if it took a target.
     pub target: Option<f64>,
+    /// Whether its run stopped at its strain budget (`max_strain`): its error is then what the
+    /// budget gives, whatever its target.
+    pub at_budget: bool,
 }
 
 /// What the planner may choose, and what a point costs.
@@ -274,21 +277,21 @@ pub fn standing(goal: &Goal, observations: &[Observation]) -> Standing {
 
 /// The smallest error of sigma a point reaches when asked for less: its run stops at the
 /// point's strain budget (`max_strain`) whatever its target, so a target below what that budget
-/// gives buys the budget's error, not the target's. Learnt from the group's points that missed
-/// their target (their error above it): at a rate, the median of those near it, else of all.
-/// Without such points (every target met) nothing is assumed.
+/// gives buys the budget's error, not the target's. Learnt from the group's points that stopped
+/// at their budget: at a rate, the median error of those near it, else of all of them. (Not from
+/// the points that missed their target: those are the ones whose error came out high, and a
+/// floor from them climbs round after round.) Without such points nothing is assumed.
 #[derive(Debug, Clone)]
 struct Reach {
-    /// `(gd, error)` of each point that missed its target.
-    missed: Vec<(f64, f64)>,
+    /// `(gd, error)` of each point that stopped at its budget.
+    capped: Vec<(f64, f64)>,
     range: Range,
 }
 
 impl Reach {
     fn of(observations: &[Observation], range: &Range) -> Reach {
-        let missed =
-            observations.iter().filter(|o| o.target.is_some_and(|t| o.err > t)).map(|o| (o.gd, o.err)).collect();
-        Reach { missed, range: *range }
+        let capped = observations.iter().filter(|o| o.at_budget).map(|o| (o.gd, o.err)).collect();
+        Reach { capped, range: *range }
     }
 
     fn floor(&self, gd: f64) -> Option<f64> {
@@ -296,8 +299,8 @@ impl Reach {
             v.sort_by(f64::total_cmp);
             v.get(v.len() / 2).copied()
         };
-        let here: Vec<f64> = self.missed.iter().filter(|m| self.range.near(m.0, gd)).map(|m| m.1).collect();
-        median(here).or_else(|| median(self.missed.iter().map(|m| m.1).collect()))
+        let here: Vec<f64> = self.capped.iter().filter(|m| self.range.near(m.0, gd)).map(|m| m.1).collect();
+        median(here).or_else(|| median(self.capped.iter().map(|m| m.1).collect()))
     }
 
     /// The target to ask for `wanted` at `gd`, and the error the planner then expects: no less

@@ -85,14 +85,16 @@ fn run_to_floor(goal: &Goal, budget: f64, seed: u64, floor: f64, saw: &mut dyn F
             Decision::Round(points) => {
                 rounds += 1;
                 assert!(rounds < 60, "the planner never stops");
-                if done.iter().any(|o| o.target.is_some_and(|t| o.err > t)) {
+                if done.iter().any(|o| o.at_budget) {
                     saw(&points);
                 }
                 for p in points {
-                    let err = p.target.unwrap_or(LOOSE).max(floor);
+                    let asked = p.target.unwrap_or(LOOSE);
+                    let err = asked.max(floor);
                     let sigma = truth().sigma(p.gd) + err * noise.next();
                     let seconds = cost(p.gd, Some(err));
-                    done.push(Observation { gd: p.gd, sigma, err, seconds, target: p.target });
+                    let at_budget = asked < floor;
+                    done.push(Observation { gd: p.gd, sigma, err, seconds, target: p.target, at_budget });
                 }
             }
         }
@@ -126,6 +128,7 @@ fn cheapest_uniform(bound: f64) -> (f64, usize, f64) {
                         err: e,
                         seconds: 0.0,
                         target: Some(e),
+                        at_budget: false,
                     })
                     .collect();
                 fit::herschel_bulkley(&fit_data(&obs)).is_some_and(|hb| hb.sigma_c_err <= bound)
@@ -164,8 +167,8 @@ fn a_sigma_c_goal_is_met_for_less_than_the_cheapest_uniform_grid() {
 
 /// Points whose runs stop at a strain budget reach no error below it (draft lattice points at
 /// L = 32 stopped at 40 strain with errors of 0.01-0.05 when asked for 0.001; docs/ADAPTIVE.md):
-/// once a point has missed its target, the planner asks for no target below what the points
-/// that missed reached, and the goal is still met.
+/// once a point has stopped at its budget, the planner asks for no target below what such points
+/// reached, and the goal is still met.
 #[test]
 fn a_target_below_what_the_points_reach_is_not_asked_for() {
     const FLOOR: f64 = 0.012;
@@ -207,6 +210,7 @@ fn the_design_variance_is_the_core_fits_stated_error() {
             err: 0.01,
             seconds: 1.0,
             target: None,
+            at_budget: false,
         })
         .collect();
     let hb = fit::herschel_bulkley(&fit_data(&obs)).unwrap();
@@ -221,7 +225,14 @@ fn the_design_variance_is_the_core_fits_stated_error() {
 
 #[test]
 fn the_points_at_one_rate_combine_by_inverse_variance() {
-    let o = |target: Option<f64>, sigma: f64, err: f64| Observation { gd: 0.1, sigma, err, seconds: 1.0, target };
+    let o = |target: Option<f64>, sigma: f64, err: f64| Observation {
+        gd: 0.1,
+        sigma,
+        err,
+        seconds: 1.0,
+        target,
+        at_budget: false,
+    };
     let data = fit_data(&[o(None, 4.0, 0.02), o(Some(0.01), 3.9, 0.01)]);
     assert_eq!(data.len(), 1);
     // Weights 2500 and 10000.
