@@ -2,7 +2,7 @@
 with tokens of its own (given by environment, so it writes no token files), and JSON over HTTP
 with the API token.
 
-Used by scripts/continuation-study.
+Used by scripts/continuation-study and scripts/adaptive-study.
 """
 import json
 import os
