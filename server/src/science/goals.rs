@@ -109,7 +109,8 @@ fn observe(stored: &Stored, rates: &Rates) -> Option<Observation> {
         return None;
     }
     let seconds = seconds_of(&stored.spec, stored.result.as_ref(), rates)?;
-    Some(Observation { gd: stored.spec.gd?, sigma, err, seconds, target: sigma_target(&stored.spec) })
+    let at_budget = stored.result.as_ref()?["convergence"]["stopped"] == "budget";
+    Some(Observation { gd: stored.spec.gd?, sigma, err, seconds, target: sigma_target(&stored.spec), at_budget })
 }
 
 /// Plans from the sweep's stored points (none for the initial design). Pure, and CPU work: the
@@ -169,13 +170,15 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
             Decision::Stop(stop) => stops.push(stop),
             Decision::Round(proposals) => {
                 for p in proposals {
-                    // More at a rate done is another seed there (the seeds in use are 1..=n).
+                    // More at a rate done is another seed there (the seeds in use are
+                    // first_seed.. and one per point at that rate).
                     let seed = match p.why {
                         planner::Why::More { .. } => Some(
-                            1 + stored
-                                .iter()
-                                .filter(|s| group_of(&s.spec) == Some(g) && s.spec.gd == Some(p.gd))
-                                .count() as u64,
+                            goal.first_seed
+                                + stored
+                                    .iter()
+                                    .filter(|s| group_of(&s.spec) == Some(g) && s.spec.gd == Some(p.gd))
+                                    .count() as u64,
                         ),
                         _ => None,
                     };
