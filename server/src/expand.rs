@@ -23,7 +23,7 @@ use serde_json::{Map, Value};
 use yieldsweep_core::params::ParamError;
 use yieldsweep_core::spec::{ModelKind, NormalizedPoint, PointSpec, SceneKind, TargetValue};
 
-use crate::science::planner::{self, Goal, Parameter, Range, Scale};
+use crate::science::planner::{self, Range, Scale};
 
 mod goal;
 pub use goal::GoalSweep;
@@ -79,9 +79,9 @@ pub enum AxisSpec {
     Linspace(f64, f64, u64),
     /// `{"logspace": [start_exp, stop_exp, count]}`: `10^x` of a linspace of exponents.
     Logspace(f64, f64, u64),
-    /// `{"range": [lo, hi], "scale": "log" | "linear"}` (log unless given): the values a goal
-    /// sweep's planner chooses from.
-    Range(f64, f64, Scale),
+    /// `{"range": [lo, hi], "scale": "log" | "linear"}`: the values a goal sweep's planner
+    /// chooses from (the scale, when not given, is the goal's: log for `gd`, else linear).
+    Range(f64, f64, Option<Scale>),
 }
 
 /// The seeds of every combination: `N` for seeds `1..=N`, or a list.
@@ -128,9 +128,7 @@ impl<'de> Deserialize<'de> for AxisSpec {
                 }
                 match (axis, range, scale) {
                     (Some(axis), None, None) => Ok(axis),
-                    (None, Some((lo, hi)), scale) => {
-                        Ok(AxisSpec::Range(lo, hi, scale.map_or(Scale::Log, |ScaleName(s)| s)))
-                    }
+                    (None, Some((lo, hi)), scale) => Ok(AxisSpec::Range(lo, hi, scale.map(|ScaleName(s)| s))),
                     (None, None, Some(_)) => Err(de::Error::missing_field("range")),
                     _ => Err(de::Error::invalid_length(0, &self)),
                 }

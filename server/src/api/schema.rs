@@ -357,9 +357,7 @@ pub fn sweep_json_schema() -> Value {
         }
     };
     let axis_names: Vec<&str> = axes.keys().map(String::as_str).collect();
-    let mut goal_names: Vec<&str> = planner::GOALS.iter().flat_map(|(_, goals)| goals.iter().copied()).collect();
-    goal_names.sort_unstable();
-    goal_names.dedup();
+    let goal_names = planner::goal_names();
     json!({
         "type": "object",
         "additionalProperties": false,

@@ -1,10 +1,14 @@
-//! A goal sweep's spec: the goal, the budget and the range of `gd`, checked whole; and each point
-//! the planner asks for, made by the ordinary expansion of the spec with that one rate (and its
-//! target and seed), so a round's points are validated and keyed like any sweep's.
+//! A goal sweep's spec: the goal, the budget and the range of the goal's axis (`gd` for a flow
+//! curve, `p` for an envelope, `alpha` for a slip-angle slope or a crossing), checked whole; and
+//! each point the planner asks for, made by the ordinary expansion of the spec with that one
+//! value (and its target and seed), so a round's points are validated and keyed like any sweep's.
 
 use serde_json::{json, Value};
+use yieldsweep_core::potential::PotentialKind;
+use yieldsweep_core::spec::Tolerance;
 
 use super::*;
+use crate::science::planner::kind::Kind;
 
 /// What a goal sweep needs to plan its rounds: checked at submission and again from the stored
 /// spec whenever a round is planned.
@@ -12,20 +16,28 @@ use super::*;
 pub struct GoalSweep {
     /// The goal's name as written (`herschel_bulkley.sigma_c`).
     pub name: String,
-    pub goal: Goal,
+    /// Its planner, axis and observable.
+    pub kind: Kind,
+    pub tolerance: Tolerance,
+    /// The values of `kind.axis` the planner chooses from.
     pub range: Range,
     pub budget_core_hours: f64,
-    /// Whether its points take a per-point `target` (lattice points; one-site spans are fixed).
+    /// Whether its points take a per-point `target` of the observable (lattice points of a time
+    /// average; one-site spans are fixed).
     pub targets: bool,
-    /// One group per value of the alpha axis (one without it), each with its fit and goal: the
-    /// alpha axis's values, and each group's alpha as its points have it.
+    /// Whether another seed at a value done is another measurement (a lattice, or the
+    /// stochastic one-site potential; the smooth one draws no random number).
+    pub replicas: bool,
+    /// One group per value of the alpha axis (one without it, or when alpha is the goal's
+    /// axis), each with its fit and goal: the alpha axis's values, and each group's alpha as its
+    /// points have it.
     groups: Vec<(Option<Value>, f64)>,
     /// The spec without its goal, budget, range and alpha axis.
     template: Value,
 }
 
 fn goal_names() -> String {
-    planner::GOALS.iter().map(|(scene, goals)| format!("{scene}: {}", goals.join(", "))).collect::<Vec<_>>().join("; ")
+    planner::goals_by_scene()
 }
 
 impl GoalSweep {
@@ -56,7 +68,8 @@ impl GoalSweep {
                 SpecError::new(&field, format!("scene {} does not serve goal {name:?}", scene.name())).allowed(allowed)
             );
         }
-        let parameter = Parameter::of(name).expect("every goal a scene serves names a parameter");
+        let kind = Kind::of(name).expect("every goal a scene serves has a kind");
+        let axis_name = kind.axis;
         let tolerance = value.tolerance().map_err(|e| {
             SpecError::new(&field, e).allowed("a relative error \"x%\" in (0%, 100%] or an absolute error above 0")
         })?;
@@ -91,85 +104,110 @@ impl GoalSweep {
             return Err(SpecError::new("continue_along", "a goal sweep does not run as chains (yet)")
                 .allowed("leave continue_along out of a goal sweep"));
         }
-        for (set, what) in [
-            (parsed.base.seed.is_some(), "seed"),
-            (parsed.base.target.is_some(), "target"),
-            (parsed.base.gd.is_some(), "gd"),
-        ] {
+        let base_axis = match axis_name {
+            "gd" => parsed.base.gd.is_some(),
+            "p" => parsed.base.p.is_some(),
+            _ => parsed.base.alpha.is_some(),
+        };
+        for (set, what) in
+            [(parsed.base.seed.is_some(), "seed"), (parsed.base.target.is_some(), "target"), (base_axis, axis_name)]
+        {
             if set {
                 return Err(planner_sets(&format!("base.{what}"), &format!("each point's {what}")));
             }
         }
-        let range_allowed = "{\"range\": [lo, hi], \"scale\": \"log\" or \"linear\"} with 0 < lo < hi";
+        let default_scale = if axis_name == "gd" { Scale::Log } else { Scale::Linear };
+        let range_allowed = if axis_name == "gd" {
+            "{\"range\": [lo, hi], \"scale\": \"log\" or \"linear\"} with 0 < lo < hi".to_string()
+        } else {
+            format!("{{\"range\": [lo, hi]}} with lo < hi (\"scale\": \"linear\", or \"log\" with 0 < lo)")
+        };
+        let range_field = format!("axes.{axis_name}.range");
         let mut range = None;
         let mut alphas = vec![None];
         for (field, axis_spec) in &parsed.axes {
             match (field.as_str(), axis_spec) {
-                ("gd", AxisSpec::Range(lo, hi, scale)) => {
-                    if !(lo.is_finite() && hi.is_finite() && 0.0 < *lo && lo < hi) {
-                        return Err(SpecError::new("axes.gd.range", format!("[{lo}, {hi}] is not a range of rates"))
-                            .allowed(range_allowed));
+                (f, AxisSpec::Range(lo, hi, scale)) if f == axis_name => {
+                    let scale = scale.unwrap_or(default_scale);
+                    let positive = axis_name == "gd" || scale == Scale::Log;
+                    if !(lo.is_finite() && hi.is_finite() && lo < hi && (!positive || 0.0 < *lo)) {
+                        return Err(SpecError::new(
+                            &range_field,
+                            format!("[{lo}, {hi}] is not a range of {axis_name}"),
+                        )
+                        .allowed(range_allowed));
                     }
-                    range = Some(Range { lo: *lo, hi: *hi, scale: *scale });
+                    range = Some(Range { lo: *lo, hi: *hi, scale });
                 }
-                ("gd", _) => {
+                (f, _) if f == axis_name => {
                     return Err(SpecError::new(
-                        "axes.gd",
-                        "a goal sweep's planner chooses the rates: give their range",
+                        format!("axes.{axis_name}"),
+                        format!("a goal sweep's planner chooses the values of {axis_name}: give their range"),
                     )
                     .allowed(range_allowed));
                 }
                 (_, AxisSpec::Range(..)) => {
                     return Err(SpecError::new(
                         format!("axes.{field}.range"),
-                        "only gd takes a range (the rates the planner chooses)",
+                        format!("only {axis_name} takes a range (the values goal {name} chooses)"),
                     )
-                    .allowed("a range on axes.gd"));
+                    .allowed(format!("a range on axes.{axis_name}")));
                 }
-                ("alpha", spec) => alphas = axis("alpha", spec, usize::MAX)?.values.into_iter().map(Some).collect(),
+                ("alpha", spec) if kind.groups_by_alpha() => {
+                    alphas = axis("alpha", spec, usize::MAX)?.values.into_iter().map(Some).collect()
+                }
                 _ => {
-                    return Err(SpecError::new(
-                        format!("axes.{field}"),
-                        "a goal sweep varies only alpha (a fit per alpha) and gd (the range)",
-                    )
-                    .allowed("axes alpha and gd; other fields in base"));
+                    let allowed = if kind.groups_by_alpha() {
+                        format!("axes alpha (a fit per alpha) and {axis_name} (the range); other fields in base")
+                    } else {
+                        format!("axis {axis_name} (the range); other fields in base")
+                    };
+                    return Err(SpecError::new(format!("axes.{field}"), format!("goal {name} does not vary {field}"))
+                        .allowed(allowed));
                 }
             }
         }
         let range = range.ok_or_else(|| {
-            SpecError::new("axes.gd", "a goal sweep needs the range of rates its planner chooses from")
-                .allowed(range_allowed)
+            SpecError::new(
+                format!("axes.{axis_name}"),
+                format!("a goal sweep needs the range of {axis_name} its planner chooses from"),
+            )
+            .allowed(range_allowed.clone())
         })?;
         let mut template = spec.clone();
         let object = template.as_object_mut().expect("a sweep spec is an object");
         object.remove("goal");
         object.remove("budget");
         if let Some(Value::Object(axes)) = object.get_mut("axes") {
-            axes.remove("gd");
+            axes.remove(axis_name);
             axes.remove("alpha");
         }
         let mut sweep = GoalSweep {
             name: name.clone(),
-            goal: Goal { parameter, tolerance },
+            kind,
+            tolerance,
             range,
             budget_core_hours: budget,
             targets: false,
+            replicas: false,
             groups: Vec::new(),
             template,
         };
         // Each group's points at both ends of the range must be points the core accepts.
         for alpha in alphas {
             let mut group_alpha = 0.0;
-            for gd in [range.lo, range.hi] {
-                let point = sweep.make(alpha.as_ref(), gd, None, None).map_err(|e| {
-                    if e.field.starts_with("axes.gd") {
-                        SpecError::new("axes.gd.range", format!("gd = {gd}: {}", e.reason))
+            for x in [range.lo, range.hi] {
+                let point = sweep.make(alpha.as_ref(), x, None, None).map_err(|e| {
+                    if e.field.starts_with(&format!("axes.{axis_name}")) {
+                        SpecError::new(&range_field, format!("{axis_name} = {x}: {}", e.reason))
                             .allowed(e.allowed.unwrap_or_default())
                     } else {
                         e
                     }
                 })?;
-                sweep.targets = point.spec.model == Some(ModelKind::Lattice);
+                let lattice = point.spec.model == Some(ModelKind::Lattice);
+                sweep.targets = lattice && sweep.make(alpha.as_ref(), x, Some(1.0), None).is_ok();
+                sweep.replicas = lattice || point.spec.potential == Some(PotentialKind::Stochastic);
                 group_alpha = point.spec.alpha.unwrap_or_default();
             }
             sweep.groups.push((alpha, group_alpha));
@@ -182,35 +220,44 @@ impl GoalSweep {
         self.groups.iter().map(|g| g.1).collect()
     }
 
-    /// The point of group `group` at rate `gd`, with a per-point target of sigma (an absolute
-    /// error) and a seed when given.
+    /// The value of the goal's axis a point has (`None` if it has none).
+    pub fn x_of(&self, spec: &PointSpec) -> Option<f64> {
+        match self.kind.axis {
+            "gd" => spec.gd,
+            "p" => spec.p,
+            _ => spec.alpha,
+        }
+    }
+
+    /// The point of group `group` at `x` on the goal's axis, with a per-point target of its
+    /// observable (an absolute error) and a seed when given.
     pub fn point(
         &self,
         group: usize,
-        gd: f64,
+        x: f64,
         target: Option<f64>,
         seed: Option<u64>,
     ) -> Result<PlannedPoint, SpecError> {
-        self.make(self.groups[group].0.as_ref(), gd, target, seed)
+        self.make(self.groups[group].0.as_ref(), x, target, seed)
     }
 
     fn make(
         &self,
         alpha: Option<&Value>,
-        gd: f64,
+        x: f64,
         target: Option<f64>,
         seed: Option<u64>,
     ) -> Result<PlannedPoint, SpecError> {
         let mut spec = self.template.clone();
         let object = spec.as_object_mut().expect("a sweep spec is an object");
         let axes = object.entry("axes").or_insert_with(|| json!({}));
-        axes["gd"] = json!([gd]);
+        axes[self.kind.axis] = json!([x]);
         if let Some(alpha) = alpha {
             axes["alpha"] = json!([alpha]);
         }
         let base = object.entry("base").or_insert_with(|| json!({}));
         if let Some(target) = target {
-            base["target"] = json!({ "sigma": target });
+            base["target"] = json!({ self.kind.observable: target });
         }
         if let Some(seed) = seed {
             base["seed"] = json!(seed);
@@ -260,6 +307,61 @@ mod tests {
         let p = goal.point(0, 0.5, Some(0.01), Some(3)).unwrap();
         assert_eq!(p.seed, 3);
         assert_eq!(p.spec.target, Some([("sigma".to_string(), TargetValue::Absolute(0.01))].into()));
+    }
+
+    /// An envelope's goal ranges over p (linear unless told), a fit per alpha, lattice points
+    /// with targets of sigma; p in base is the planner's to set.
+    #[test]
+    fn an_envelope_goal_ranges_over_p_per_alpha() {
+        let spec = json!({
+            "scene": "failure_envelope", "base": { "preset": "draft", "L": 16, "gd": 0.01 },
+            "axes": { "alpha": [0.2, 0.4], "p": { "range": [0, 1] } },
+            "goal": { "envelope.sin_phi": 0.02 }, "budget": { "core_hours": 1 },
+        });
+        let goal = expand(&spec, 10).unwrap().goal.unwrap();
+        assert_eq!((goal.kind.axis, goal.kind.observable), ("p", "sigma"));
+        assert_eq!(goal.range, Range { lo: 0.0, hi: 1.0, scale: Scale::Linear });
+        assert_eq!((goal.group_alphas(), goal.targets, goal.replicas), (vec![0.2, 0.4], true, true));
+        let p = goal.point(1, 0.5, Some(0.01), Some(2)).unwrap();
+        assert_eq!((p.spec.alpha, p.spec.p, p.spec.gd, p.seed), (Some(0.4), Some(0.5), Some(0.01), 2));
+        assert_eq!(goal.x_of(&p.spec), Some(0.5));
+        let mut with_p = spec.clone();
+        with_p["base"]["p"] = json!(0.5);
+        assert_eq!(expand(&with_p, 10).unwrap_err().field, "base.p");
+        let mut log = spec.clone();
+        log["axes"]["p"]["scale"] = json!("log");
+        let e = expand(&log, 10).unwrap_err();
+        assert_eq!(e.field, "axes.p.range", "{e:?}");
+        let mut wrong = spec;
+        wrong["goal"] = json!({ "herschel_bulkley.sigma_c": "1%" });
+        let e = expand(&wrong, 10).unwrap_err();
+        assert_eq!(
+            (e.field.as_str(), e.allowed.as_deref()),
+            ("goal.herschel_bulkley.sigma_c", Some("one of: envelope.sin_phi"))
+        );
+    }
+
+    /// Non-uniform yielding's crossing ranges over alpha: one group, seeds but no targets (its
+    /// exponent takes none); a list of alphas is refused, as is a second axis.
+    #[test]
+    fn a_crossing_goal_ranges_over_alpha_in_one_group() {
+        let spec = json!({
+            "scene": "non_uniform_yielding", "base": { "preset": "draft", "L": 16, "window_strain": 1 },
+            "axes": { "alpha": { "range": [0, 0.5] } },
+            "goal": { "non_uniform.alpha_c": 0.02 }, "budget": { "core_hours": 1 },
+        });
+        let goal = expand(&spec, 10).unwrap().goal.unwrap();
+        assert_eq!((goal.kind.axis, goal.group_alphas().len()), ("alpha", 1));
+        assert_eq!((goal.targets, goal.replicas), (false, true));
+        assert_eq!(goal.point(0, 0.3, None, None).unwrap().spec.alpha, Some(0.3));
+        let mut list = spec.clone();
+        list["axes"]["alpha"] = json!([0.1, 0.2]);
+        assert_eq!(expand(&list, 10).unwrap_err().field, "axes.alpha");
+        let mut more = spec;
+        more["axes"]["gd"] = json!([0.1, 0.2]);
+        let e = expand(&more, 10).unwrap_err();
+        assert_eq!(e.field, "axes.gd");
+        assert!(e.allowed.unwrap_or_default().contains("axis alpha"));
     }
 
     #[test]

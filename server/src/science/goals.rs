@@ -4,9 +4,15 @@
 //!
 //! Every decision is made again from the database on each pass, so a server killed at any
 //! moment resumes where it was: a round is stored whole with its points or not at all
-//! (`store::rounds`), and the next is planned only once the last has landed.
+//! (`store::rounds`). The next round is planned once the last has landed, or earlier, while
+//! the last round's final points still run, when workers would otherwise idle; never two
+//! rounds ahead, and never at a value whose points are still waiting or running.
+//!
+//! One planner per kind of goal (`planner::kind`): the Herschel-Bulkley planner for flow
+//! curves, the slope planner for envelopes, local friction and slip angles, the bisection for
+//! a crossing. Each sees the group's done points as samples of its observable along its axis.
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::time::Duration;
 
 use serde_json::Value;
@@ -18,7 +24,9 @@ use crate::expand::{expand, GoalSweep, PlannedPoint};
 use crate::http::error::ApiError;
 use crate::http::events::Event;
 use crate::science::cost::{PointCost, Rates};
-use crate::science::planner::{self, Decision, Observation, Settings, Standing, Stop};
+use crate::science::planner::kind::Planner;
+use crate::science::planner::sample::{Levers, Pick, Plan, Sample};
+use crate::science::planner::{self, bisection, slope, Decision, Goal, Observation, Settings, Standing, Stop};
 use crate::store::points::{self, Links};
 use crate::store::status::{PointStatus, SweepStatus};
 use crate::store::{rounds, sweeps};
@@ -26,8 +34,10 @@ use crate::AppState;
 
 /// How often the background task looks at the running goal sweeps.
 pub const TICK: Duration = Duration::from_millis(250);
-/// Rates of the initial design, per alpha group.
+/// Rates of the initial design of a flow curve, per alpha group.
 pub const INITIAL_POINTS: usize = 5;
+/// Values of the initial design of a slope or a crossing: the range's ends and its middle.
+pub const INITIAL_VALUES: usize = 3;
 /// Points a round adds at most, per alpha group.
 pub const MAX_PER_ROUND: usize = 4;
 
@@ -76,9 +86,9 @@ impl Pass {
     }
 }
 
-/// The absolute target of sigma a point was run to, if it had one.
-fn sigma_target(spec: &PointSpec) -> Option<f64> {
-    match spec.target.as_ref()?.get("sigma")? {
+/// The absolute target of `observable` a point was run to, if it had one.
+fn target_of(spec: &PointSpec, observable: &str) -> Option<f64> {
+    match spec.target.as_ref()?.get(observable)? {
         TargetValue::Absolute(a) => Some(*a),
         TargetValue::Text(_) => None,
     }
@@ -101,38 +111,121 @@ fn seconds_of(spec: &PointSpec, result: Option<&Value>, rates: &Rates) -> Option
     Some(point_seconds(&point, result.and_then(|r| r["steps"].as_f64()), rates))
 }
 
-/// A done point's observation of sigma, if it has one with a positive error.
-fn observe(stored: &Stored, rates: &Rates) -> Option<Observation> {
-    let scalar = stored.result.as_ref()?["scalars"].as_array()?.iter().find(|s| s["name"] == "sigma")?.clone();
-    let (sigma, err) = (scalar["value"].as_f64()?, scalar["error"].as_f64()?);
-    if !(err > 0.0 && err.is_finite() && sigma.is_finite()) {
+/// A done point's sample of the goal's observable (with the target it was run to), if it has
+/// one with a positive error.
+fn observe(goal: &GoalSweep, stored: &Stored, rates: &Rates) -> Option<(Sample, Option<f64>)> {
+    let observable = goal.kind.observable;
+    let scalar = stored.result.as_ref()?["scalars"].as_array()?.iter().find(|s| s["name"] == observable)?.clone();
+    let (y, err) = (scalar["value"].as_f64()?, scalar["error"].as_f64()?);
+    if !(err > 0.0 && err.is_finite() && y.is_finite()) {
         return None;
     }
     let seconds = seconds_of(&stored.spec, stored.result.as_ref(), rates)?;
-    Some(Observation { gd: stored.spec.gd?, sigma, err, seconds, target: sigma_target(&stored.spec) })
+    let sample = Sample { x: goal.x_of(&stored.spec)?, y, err, seconds };
+    Some((sample, target_of(&stored.spec, observable)))
+}
+
+/// The planner of the goal's kind on one group's done points, its picks in one form.
+fn plan_group(
+    goal: &GoalSweep,
+    group: usize,
+    done: &[(Sample, Option<f64>)],
+    rates: &Rates,
+    left: f64,
+) -> (Standing, Plan) {
+    let hb = matches!(goal.kind.planner, Planner::HerschelBulkley(_));
+    // A time average's variance x core-seconds is fixed (for a flow curve, per unit of strain:
+    // x the rate), from the points run to a target: what a target costs.
+    let per = |x: f64| if hb { x } else { 1.0 };
+    let mut kappas: Vec<f64> =
+        done.iter().filter(|(_, t)| t.is_some()).map(|(s, _)| s.err * s.err * s.seconds * per(s.x)).collect();
+    kappas.sort_by(f64::total_cmp);
+    let kappa = kappas.get(kappas.len() / 2).copied();
+    let cost = |x: f64, target: Option<f64>| {
+        let point = goal.point(group, x, target, None).ok().and_then(|p| p.spec.validate().ok());
+        let estimate = point.map_or(f64::INFINITY, |point| point_seconds(&point, None, rates));
+        match (target, kappa) {
+            (Some(t), Some(k)) => estimate.max(k / (per(x) * t * t)),
+            _ => estimate,
+        }
+    };
+    let samples: Vec<Sample> = done.iter().map(|(s, _)| *s).collect();
+    let levers = Levers {
+        range: goal.range,
+        axis: goal.kind.axis,
+        targets: goal.targets,
+        replicas: goal.replicas,
+        initial_points: INITIAL_VALUES,
+        max_per_round: MAX_PER_ROUND,
+        cost: &cost,
+    };
+    match goal.kind.planner {
+        Planner::HerschelBulkley(parameter) => {
+            let settings = Settings {
+                range: goal.range,
+                targets: goal.targets,
+                initial_points: INITIAL_POINTS,
+                initial_target: None,
+                max_per_round: MAX_PER_ROUND,
+                cost: &cost,
+            };
+            let observations: Vec<Observation> = done
+                .iter()
+                .map(|(s, target)| Observation { gd: s.x, sigma: s.y, err: s.err, seconds: s.seconds, target: *target })
+                .collect();
+            let goal = Goal { parameter, tolerance: goal.tolerance };
+            let (standing, decision) = planner::plan_group(&goal, &settings, &observations, left);
+            let plan = match decision {
+                Decision::Stop(stop) => Plan::Stop(stop),
+                Decision::Round(proposals) => Plan::Round(
+                    proposals
+                        .into_iter()
+                        .map(|p| Pick {
+                            x: p.gd,
+                            target: p.target,
+                            another: matches!(p.why, planner::Why::More { .. }),
+                            why: p.why.to_string(),
+                            seconds: p.seconds,
+                        })
+                        .collect(),
+                ),
+            };
+            (standing, plan)
+        }
+        Planner::Slope => slope::plan(goal.tolerance, &levers, &samples, left),
+        Planner::Crossing { level } => bisection::plan(level, goal.tolerance, &levers, &samples, left),
+    }
 }
 
 /// Plans from the sweep's stored points (none for the initial design). Pure, and CPU work: the
-/// background task runs it off the async runtime.
+/// background task runs it off the async runtime. A pick at a value whose points still wait
+/// or run is left out: the planner does not see them, and would repeat what they will tell.
 pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
     let alphas = goal.group_alphas();
     let group_of = |spec: &PointSpec| {
+        if !goal.kind.groups_by_alpha() {
+            return Some(0);
+        }
         let key = AlphaKey::of(spec.alpha.unwrap_or_default());
         alphas.iter().position(|a| AlphaKey::of(*a) == key)
     };
-    let mut observations: Vec<Vec<Observation>> = vec![Vec::new(); alphas.len()];
+    let mut observations: Vec<Vec<(Sample, Option<f64>)>> = vec![Vec::new(); alphas.len()];
+    let mut busy: Vec<Vec<f64>> = vec![Vec::new(); alphas.len()];
     let (mut spent, mut in_flight) = (0.0, 0);
     for s in stored {
         match s.status {
             PointStatus::Done => {
                 spent += seconds_of(&s.spec, s.result.as_ref(), rates).unwrap_or_default();
-                if let (Some(g), Some(o)) = (group_of(&s.spec), observe(s, rates)) {
+                if let (Some(g), Some(o)) = (group_of(&s.spec), observe(goal, s, rates)) {
                     observations[g].push(o);
                 }
             }
             PointStatus::Queued | PointStatus::Leased => {
                 in_flight += 1;
                 spent += seconds_of(&s.spec, None, rates).unwrap_or_default();
+                if let (Some(g), Some(x)) = (group_of(&s.spec), goal.x_of(&s.spec)) {
+                    busy[g].push(x);
+                }
             }
             PointStatus::Failed | PointStatus::Cancelled => {}
         }
@@ -142,50 +235,26 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
     let (mut standings, mut stops) = (Vec::new(), Vec::new());
     let mut round = Round { points: Vec::new(), predicted_seconds: 0.0 };
     for (g, done) in observations.iter().enumerate() {
-        // Variance x core-seconds x rate of the points run to a target: what a target costs.
-        let mut kappas: Vec<f64> =
-            done.iter().filter(|o| o.target.is_some()).map(|o| o.err * o.err * o.seconds * o.gd).collect();
-        kappas.sort_by(f64::total_cmp);
-        let kappa = kappas.get(kappas.len() / 2).copied();
-        let cost = |gd: f64, target: Option<f64>| {
-            let point = goal.point(g, gd, target, None).ok().and_then(|p| p.spec.validate().ok());
-            let estimate = point.map_or(f64::INFINITY, |point| point_seconds(&point, None, rates));
-            match (target, kappa) {
-                (Some(t), Some(k)) => estimate.max(k / (gd * t * t)),
-                _ => estimate,
-            }
-        };
-        let settings = Settings {
-            range: goal.range,
-            targets: goal.targets,
-            initial_points: INITIAL_POINTS,
-            initial_target: None,
-            max_per_round: MAX_PER_ROUND,
-            cost: &cost,
-        };
-        let (standing, decision) = planner::plan_group(&goal.goal, &settings, done, left);
+        let (standing, decision) = plan_group(goal, g, done, rates, left);
         standings.push(standing);
         match decision {
-            Decision::Stop(stop) => stops.push(stop),
-            Decision::Round(proposals) => {
-                for p in proposals {
-                    // More at a rate done is another seed there (the seeds in use are 1..=n).
-                    let seed = match p.why {
-                        planner::Why::More { .. } => Some(
-                            1 + stored
-                                .iter()
-                                .filter(|s| group_of(&s.spec) == Some(g) && s.spec.gd == Some(p.gd))
-                                .count() as u64,
-                        ),
-                        _ => None,
-                    };
-                    let Ok(point) = goal.point(g, p.gd, p.target, seed) else { continue };
+            Plan::Stop(stop) => stops.push(stop),
+            Plan::Round(picks) => {
+                for p in picks.into_iter().filter(|p| !busy[g].contains(&p.x)) {
+                    // More at a value done is another seed there (the seeds in use are 1..=n).
+                    let seed = p.another.then(|| {
+                        1 + stored
+                            .iter()
+                            .filter(|s| group_of(&s.spec) == Some(g) && goal.x_of(&s.spec) == Some(p.x))
+                            .count() as u64
+                    });
+                    let Ok(point) = goal.point(g, p.x, p.target, seed) else { continue };
                     if keys.contains(point.key.as_str()) || round.points.iter().any(|(q, _)| q.key == point.key) {
                         continue;
                     }
                     left -= p.seconds;
                     round.predicted_seconds += p.seconds;
-                    round.points.push((point, p.why.to_string()));
+                    round.points.push((point, p.why));
                 }
             }
         }
@@ -246,7 +315,9 @@ async fn stored_points(state: &AppState, sweep_id: i64) -> Result<Vec<Stored>, A
 }
 
 /// One pass over a goal sweep: refit; stop it when its goal is met (cancelling what still waits)
-/// or its planner has no round left; else, once its last round has landed, queue the next.
+/// or its planner has no round left; else, once its last round has landed, queue the next, or
+/// before it has landed when fewer of its points wait than workers are live and
+/// `rounds::may_plan_ahead` allows (one round ahead at most, after one of the last has ended).
 pub async fn advance(state: &AppState, sweep_id: i64) -> Result<(), ApiError> {
     let spec: Value =
         serde_json::from_str(&sweeps::spec_json(&state.db.read, sweep_id).await?).map_err(anyhow::Error::from)?;
@@ -269,12 +340,19 @@ pub async fn advance(state: &AppState, sweep_id: i64) -> Result<(), ApiError> {
     let worst = pass.worst();
     let met = matches!(pass.next, Next::Stop(Stop::Met));
     let core_hours = pass.spent_seconds / 3600.0;
+    let mut ahead = false;
     if !met && pass.in_flight > 0 {
+        let workers = state.live_workers.count(now_ms(), state.config.lease_ms());
+        ahead = matches!(pass.next, Next::Round(_))
+            && rounds::activity(&state.db.read, sweep_id).await?.queued < workers
+            && rounds::may_plan_ahead(&state.db.read, sweep_id).await?;
         // Nothing landed since the last pass (the same standing and spend): nothing to write.
         let stored = rounds::goal(&state.db.read, sweep_id).await?;
-        if stored.is_some_and(|g| {
-            (g.value, g.error, g.bound, g.core_hours) == (worst.value, worst.error, worst.bound, core_hours)
-        }) {
+        if !ahead
+            && stored.is_some_and(|g| {
+                (g.value, g.error, g.bound, g.core_hours) == (worst.value, worst.error, worst.bound, core_hours)
+            })
+        {
             return Ok(());
         }
     }
@@ -288,13 +366,16 @@ pub async fn advance(state: &AppState, sweep_id: i64) -> Result<(), ApiError> {
     if met {
         stopped = rounds::stop(&mut tx, sweep_id, Stop::Met, now).await?;
         cancelled = points::cancel_in_sweep(&mut tx, sweep_id, now).await?;
-    } else if pass.in_flight == 0 {
+    } else if pass.in_flight == 0 || ahead {
         match &pass.next {
-            Next::Stop(reason) => stopped = rounds::stop(&mut tx, sweep_id, *reason, now).await?,
+            Next::Stop(reason) if pass.in_flight == 0 => {
+                stopped = rounds::stop(&mut tx, sweep_id, *reason, now).await?
+            }
+            Next::Stop(_) => {}
             Next::Round(round) => {
                 let number = rounds::last(&mut tx, sweep_id).await? + 1;
                 queued = store_round(&mut tx, sweep_id, number, round, existing, now).await?;
-                tracing::info!(sweep_id, round = number, points = round.points.len(), "goal round planned");
+                tracing::info!(sweep_id, round = number, points = round.points.len(), ahead, "goal round planned");
             }
         }
     }
@@ -320,11 +401,34 @@ pub async fn advance_all(state: &AppState) -> Result<(), ApiError> {
     Ok(())
 }
 
-/// The background task: [`advance_all`] every [`TICK`].
+/// What a pass over a goal sweep depends on that can change between ticks: its points'
+/// [`rounds::Activity`] and the live workers.
+type Seen = HashMap<i64, (rounds::Activity, i64)>;
+
+/// Advances each running goal sweep whose points or live workers changed since its last pass
+/// in `seen` (a cheap count per sweep first; a refit reads every done point's result).
+pub async fn advance_changed(state: &AppState, seen: &mut Seen) -> Result<(), ApiError> {
+    let running = rounds::running(&state.db.read).await?;
+    seen.retain(|id, _| running.contains(id));
+    for sweep_id in running {
+        let workers = state.live_workers.count(now_ms(), state.config.lease_ms());
+        let now = (rounds::activity(&state.db.read, sweep_id).await?, workers);
+        if seen.get(&sweep_id) == Some(&now) {
+            continue;
+        }
+        advance(state, sweep_id).await?;
+        // What the pass itself changed (a round queued, points cancelled) brings one more pass.
+        seen.insert(sweep_id, now);
+    }
+    Ok(())
+}
+
+/// The background task: [`advance_changed`] every [`TICK`].
 pub async fn advance_loop(state: AppState) {
+    let mut seen = Seen::new();
     loop {
         tokio::time::sleep(TICK).await;
-        if let Err(e) = advance_all(&state).await {
+        if let Err(e) = advance_changed(&state, &mut seen).await {
             tracing::error!(error = ?e, "advancing goal sweeps");
         }
     }
@@ -353,6 +457,54 @@ mod tests {
         });
         let spec = serde_json::from_value(serde_json::to_value(&p.spec).unwrap()).unwrap();
         Stored { status: PointStatus::Done, key: p.key.clone(), spec, result: Some(result) }
+    }
+
+    /// An envelope goal's rounds: the initial design at both ends of p and its middle per
+    /// alpha, then targets of sigma at the values the slope needs, none planned twice.
+    #[test]
+    fn an_envelope_round_adds_where_the_slope_needs_it() {
+        let spec = json!({
+            "scene": "failure_envelope", "base": { "preset": "draft", "L": 16 },
+            "axes": { "alpha": [0.2, 0.4], "p": { "range": [0, 1] } },
+            "goal": { "envelope.sin_phi": 0.005 }, "budget": { "core_hours": 10 },
+        });
+        let goal = expand(&spec, 10).unwrap().goal.unwrap();
+        let Next::Round(first) = plan(&goal, &[], &Rates::default()).next else { panic!("no initial design") };
+        let ps: Vec<(f64, f64)> =
+            first.points.iter().map(|(p, _)| (p.spec.alpha.unwrap(), p.spec.p.unwrap())).collect();
+        assert_eq!(ps, [(0.2, 0.0), (0.2, 0.5), (0.2, 1.0), (0.4, 0.0), (0.4, 0.5), (0.4, 1.0)]);
+        let done = |p: &PlannedPoint, err: f64| {
+            let (alpha, x) = (p.spec.alpha.unwrap(), p.spec.p.unwrap());
+            let result =
+                json!({ "steps": 1e6, "scalars": [{ "name": "sigma", "value": 3.6 + alpha * x, "error": err }] });
+            let spec = serde_json::from_value(serde_json::to_value(&p.spec).unwrap()).unwrap();
+            Stored { status: PointStatus::Done, key: p.key.clone(), spec, result: Some(result) }
+        };
+        let mut stored: Vec<Stored> = first.points.iter().map(|(p, _)| done(p, 0.02)).collect();
+        let pass = plan(&goal, &stored, &Rates::default());
+        let worst = pass.worst();
+        assert!((worst.error.unwrap() - 0.02 * 2f64.sqrt()).abs() < 1e-6, "{worst:?}");
+        let Next::Round(round) = pass.next else { panic!("stopped: {:?}", pass.next) };
+        for (p, why) in &round.points {
+            assert!(stored.iter().all(|s| s.key != p.key), "{why}: planned twice");
+            assert!(matches!(p.spec.target.as_ref().and_then(|t| t.get("sigma")), Some(TargetValue::Absolute(_))));
+            assert!(why.contains("p = "), "{why}");
+        }
+        // The round's points in flight: the next pass plans none at their values.
+        stored.extend(round.points.iter().map(|(p, _)| {
+            let mut s = done(p, 0.01);
+            s.status = PointStatus::Queued;
+            s.result = None;
+            s
+        }));
+        let pass = plan(&goal, &stored, &Rates::default());
+        assert_eq!(pass.in_flight, round.points.len());
+        if let Next::Round(ahead) = pass.next {
+            for (p, why) in &ahead.points {
+                let busy = round.points.iter().any(|(q, _)| q.spec.alpha == p.spec.alpha && q.spec.p == p.spec.p);
+                assert!(!busy, "{why}: at a value still in flight");
+            }
+        }
     }
 
     /// A lattice goal's second round: new points with targets of sigma, more at a rate done as

@@ -161,6 +161,67 @@ pub async fn stop(conn: &mut SqliteConnection, sweep_id: i64, reason: Stop, now:
     Ok(changed == 1)
 }
 
+/// What changes when a goal sweep's points land or start: how many of them have ended and the
+/// latest change among those, how many wait, and how many there are. The advance loop passes
+/// over a sweep again only when this (or the live workers) changed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Activity {
+    pub ended: i64,
+    pub last_ended_at: i64,
+    pub queued: i64,
+    pub points: i64,
+}
+
+/// The sweep's [`Activity`].
+pub async fn activity(pool: &SqlitePool, sweep_id: i64) -> Result<Activity, sqlx::Error> {
+    let (ended, last_ended_at, queued, points): (i64, i64, i64, i64) = sqlx::query_as(
+        "SELECT COALESCE(SUM(p.status NOT IN (?1, ?2)), 0),
+                COALESCE(MAX(CASE WHEN p.status NOT IN (?1, ?2) THEN p.updated_at END), 0),
+                COALESCE(SUM(p.status = ?1), 0), COUNT(*)
+         FROM sweep_points sp JOIN points p ON p.id = sp.point_id WHERE sp.sweep_id = ?3",
+    )
+    .bind(PointStatus::Queued)
+    .bind(PointStatus::Leased)
+    .bind(sweep_id)
+    .fetch_one(pool)
+    .await?;
+    Ok(Activity { ended, last_ended_at, queued, points })
+}
+
+/// Whether the planner may plan the sweep's next round before its last has landed: only the
+/// last round still has points waiting or running, and at least one of its points has ended
+/// (so the next round learns from something). A second round ahead is never planned.
+pub async fn may_plan_ahead(pool: &SqlitePool, sweep_id: i64) -> Result<bool, sqlx::Error> {
+    let (unlanded, last, last_ended): (i64, i64, i64) = sqlx::query_as(
+        "SELECT (SELECT COUNT(DISTINCT rp.number) FROM round_points rp JOIN points p ON p.id = rp.point_id
+                 WHERE rp.sweep_id = ?1 AND p.status IN (?2, ?3)),
+                (SELECT COALESCE(MAX(number), 0) FROM rounds WHERE sweep_id = ?1),
+                (SELECT COUNT(*) FROM round_points rp JOIN points p ON p.id = rp.point_id
+                 WHERE rp.sweep_id = ?1 AND p.status NOT IN (?2, ?3)
+                   AND rp.number = (SELECT MAX(number) FROM rounds WHERE sweep_id = ?1))",
+    )
+    .bind(sweep_id)
+    .bind(PointStatus::Queued)
+    .bind(PointStatus::Leased)
+    .fetch_one(pool)
+    .await?;
+    if unlanded != 1 || last_ended == 0 {
+        return Ok(false);
+    }
+    // The round in flight is the last one.
+    let (in_last,): (i64,) = sqlx::query_as(
+        "SELECT COUNT(*) FROM round_points rp JOIN points p ON p.id = rp.point_id
+         WHERE rp.sweep_id = ? AND rp.number = ? AND p.status IN (?, ?)",
+    )
+    .bind(sweep_id)
+    .bind(last)
+    .bind(PointStatus::Queued)
+    .bind(PointStatus::Leased)
+    .fetch_one(pool)
+    .await?;
+    Ok(in_last > 0)
+}
+
 /// The goal of a sweep, if it has one (`goal` and `budget` are read from its spec).
 pub async fn goal(pool: &SqlitePool, sweep_id: i64) -> Result<Option<GoalState>, sqlx::Error> {
     type Row = (Option<String>, Option<f64>, Option<f64>, Option<f64>, f64, i64, String);

@@ -24,7 +24,11 @@
 //! no candidate stops the group: `budget` when a candidate that would help costs more than is
 //! left, else `no_candidate`.
 
+pub mod bisection;
 pub mod design;
+pub mod kind;
+pub mod sample;
+pub mod slope;
 
 use std::fmt;
 
@@ -34,15 +38,32 @@ use yieldsweep_core::spec::Tolerance;
 use design::{Curve, Information};
 
 /// The sweep-level results a goal may name, by scene: what `/api/schema` lists and a goal is
-/// checked against.
-pub const GOALS: [(&str, &[&str]); 2] = [
+/// checked against ([`kind::Kind::of`] says what each is).
+pub const GOALS: [(&str, &[&str]); 6] = [
     ("flow_curve", &["herschel_bulkley.sigma_c", "herschel_bulkley.beta"]),
     ("one_site_flow_curve", &["herschel_bulkley.sigma_c", "herschel_bulkley.beta"]),
+    ("failure_envelope", &["envelope.sin_phi"]),
+    ("local_friction", &["local_friction.sin_phi"]),
+    ("slip_orientation", &["slip.slope"]),
+    ("non_uniform_yielding", &["non_uniform.alpha_c"]),
 ];
 
 /// The goals a scene serves (none for a scene whose result is not fitted by a planner yet).
 pub fn goals_of(scene: &str) -> &'static [&'static str] {
     GOALS.iter().find(|(s, _)| *s == scene).map_or(&[], |(_, g)| g)
+}
+
+/// Every goal's name, once each, sorted.
+pub fn goal_names() -> Vec<&'static str> {
+    let mut names: Vec<&str> = GOALS.iter().flat_map(|(_, goals)| goals.iter().copied()).collect();
+    names.sort_unstable();
+    names.dedup();
+    names
+}
+
+/// The goals by scene, as a refusal says what is allowed: `flow_curve: herschel_bulkley.sigma_c, ...; ...`.
+pub fn goals_by_scene() -> String {
+    GOALS.iter().map(|(scene, goals)| format!("{scene}: {}", goals.join(", "))).collect::<Vec<_>>().join("; ")
 }
 
 /// The fitted parameter a goal is about.

@@ -25,7 +25,7 @@ fn cost(gd: f64, target: Option<f64>) -> f64 {
 
 /// A deterministic standard normal stream (splitmix64 and Box-Muller), so the test needs no
 /// random-number crate.
-struct Normal(u64);
+pub(super) struct Normal(pub(super) u64);
 
 impl Normal {
     fn uniform(&mut self) -> f64 {
@@ -35,7 +35,7 @@ impl Normal {
         z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
         ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
     }
-    fn next(&mut self) -> f64 {
+    pub(super) fn next(&mut self) -> f64 {
         let u = 1.0 - self.uniform();
         (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * self.uniform()).cos()
     }
@@ -201,9 +201,11 @@ fn the_points_at_one_rate_combine_by_inverse_variance() {
 }
 
 #[test]
-fn every_goal_names_a_parameter() {
+fn every_goal_has_a_kind_and_a_name_once() {
     for (_, goals) in GOALS {
-        assert!(goals.iter().all(|g| Parameter::of(g).is_some()));
+        assert!(goals.iter().all(|g| kind::Kind::of(g).is_some()), "{goals:?}");
     }
     assert!(goals_of("annealed").is_empty());
+    assert_eq!(goal_names().len(), 6);
+    assert!(goals_by_scene().contains("non_uniform_yielding: non_uniform.alpha_c"));
 }

@@ -1,0 +1,46 @@
+//! What each goal a sweep may name is about: the planner that serves it, the axis whose range
+//! it chooses values from, and the observable it fits. [`super::GOALS`] says which scene
+//! serves which goal; this says what the goal is.
+
+use super::Parameter;
+
+/// The planner a goal takes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Planner {
+    /// A Herschel-Bulkley parameter of a flow curve (`super::plan_group`).
+    HerschelBulkley(Parameter),
+    /// The slope of a straight line (`super::slope`).
+    Slope,
+    /// Where the observable crosses `level` along the axis (`super::bisection`).
+    Crossing { level: f64 },
+}
+
+/// A goal's planner, axis and observable.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kind {
+    pub planner: Planner,
+    /// The point field whose range the planner chooses values from (`gd`, `p`, `alpha`).
+    pub axis: &'static str,
+    /// The scalar a point reports that the fit takes.
+    pub observable: &'static str,
+}
+
+impl Kind {
+    /// The goal named `name` (`envelope.sin_phi`).
+    pub fn of(name: &str) -> Option<Kind> {
+        let kind = |planner, axis, observable| Some(Kind { planner, axis, observable });
+        match name {
+            "envelope.sin_phi" | "local_friction.sin_phi" => kind(Planner::Slope, "p", "sigma"),
+            "slip.slope" => kind(Planner::Slope, "alpha", "delta"),
+            // Fig. 7: the spread dies out with the window above nu = 1/4 and persists below.
+            "non_uniform.alpha_c" => kind(Planner::Crossing { level: 0.25 }, "alpha", "strain_cv_exponent"),
+            _ => kind(Planner::HerschelBulkley(Parameter::of(name)?), "gd", "sigma"),
+        }
+    }
+
+    /// Whether each value of alpha is a group with its own fit and goal (not when alpha is
+    /// the axis the planner chooses along).
+    pub fn groups_by_alpha(&self) -> bool {
+        self.axis != "alpha"
+    }
+}

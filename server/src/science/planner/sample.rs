@@ -1,0 +1,141 @@
+//! What the planners of goals other than the Herschel-Bulkley fit share ([`super::slope`],
+//! [`super::bisection`]): a done point as one number `y` measured at the axis value `x` the
+//! planner chooses, the levers a planner may pull, and the points it picks.
+
+use std::fmt;
+
+use super::{Range, Stop};
+
+/// A done point of the goal's fit: `y` (with its stated error) at the axis value `x`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub x: f64,
+    pub y: f64,
+    /// Its stated error (positive).
+    pub err: f64,
+    /// Core-seconds it took.
+    pub seconds: f64,
+}
+
+/// The samples at one `x`, combined by inverse variance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Combined {
+    pub x: f64,
+    pub y: f64,
+    pub err: f64,
+    /// Samples combined.
+    pub count: usize,
+}
+
+/// The samples combined per `x`, in increasing `x`.
+pub fn combine(samples: &[Sample]) -> Vec<Combined> {
+    let mut xs: Vec<f64> = samples.iter().map(|s| s.x).collect();
+    xs.sort_by(f64::total_cmp);
+    xs.dedup();
+    xs.into_iter()
+        .map(|x| {
+            let (sw, swy, count) = samples.iter().filter(|s| s.x == x).fold((0.0, 0.0, 0), |(sw, swy, n), s| {
+                let w = 1.0 / (s.err * s.err);
+                (sw + w, swy + w * s.y, n + 1)
+            });
+            Combined { x, y: swy / sw, err: sw.sqrt().recip(), count }
+        })
+        .collect()
+}
+
+/// The median of the samples' own errors: what a new point is expected to reach.
+pub fn typical_error(samples: &[Sample]) -> f64 {
+    let mut errs: Vec<f64> = samples.iter().map(|s| s.err).collect();
+    errs.sort_by(f64::total_cmp);
+    errs[errs.len() / 2]
+}
+
+/// What a planner may choose, and what a point costs.
+pub struct Levers<'a> {
+    /// The values of the axis it chooses from.
+    pub range: Range,
+    /// The axis's field (`p`, `alpha`), for the reasons it gives.
+    pub axis: &'static str,
+    /// Whether points take a per-point `target` of `y` (lattice points of a time-averaged `y`).
+    pub targets: bool,
+    /// Whether another seed at a value done is another measurement (a lattice, or a one-site
+    /// point with the stochastic potential; the smooth one-site potential draws no random number).
+    pub replicas: bool,
+    /// Values of the initial design.
+    pub initial_points: usize,
+    /// Points a round adds at most (per group).
+    pub max_per_round: usize,
+    /// Predicted core-seconds of a point at `x` run to an absolute error `target` of `y`.
+    pub cost: &'a dyn Fn(f64, Option<f64>) -> f64,
+}
+
+impl fmt::Debug for Levers<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.debug_struct("Levers")
+            .field("range", &self.range)
+            .field("axis", &self.axis)
+            .field("targets", &self.targets)
+            .field("replicas", &self.replicas)
+            .field("initial_points", &self.initial_points)
+            .field("max_per_round", &self.max_per_round)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A point to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pick {
+    pub x: f64,
+    /// Its per-point target, an absolute error of `y` (`None`: the preset's).
+    pub target: Option<f64>,
+    /// Another point at a value done: it needs a seed of its own.
+    pub another: bool,
+    /// Why it was chosen, as the sweep's points show it.
+    pub why: String,
+    /// Core-seconds the planner expects it to cost.
+    pub seconds: f64,
+}
+
+/// What a planner says for a group.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Plan {
+    Stop(Stop),
+    Round(Vec<Pick>),
+}
+
+/// The initial design: `levers.initial_points` values spaced over the range, away from values
+/// done, or `budget` when the budget cannot pay for them.
+pub fn initial(levers: &Levers, done: &[Combined], budget_left: f64) -> Plan {
+    let mut round = Vec::new();
+    let mut left = budget_left;
+    for x in levers.range.grid(levers.initial_points) {
+        if done.iter().any(|d| levers.range.near(d.x, x)) {
+            continue;
+        }
+        let seconds = (levers.cost)(x, None);
+        if !(seconds.is_finite() && seconds <= left) {
+            return Plan::Stop(Stop::Budget);
+        }
+        left -= seconds;
+        round.push(Pick { x, target: None, another: false, why: "initial design".into(), seconds });
+    }
+    if round.is_empty() {
+        Plan::Stop(Stop::NoCandidate)
+    } else {
+        Plan::Round(round)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn samples_at_one_value_combine_by_inverse_variance() {
+        let s = |x: f64, y: f64, err: f64| Sample { x, y, err, seconds: 1.0 };
+        let c = combine(&[s(0.5, 4.0, 0.02), s(0.0, 1.0, 0.1), s(0.5, 3.9, 0.01)]);
+        assert_eq!((c.len(), c[0].x, c[1].count), (2, 0.0, 2));
+        assert!((c[1].y - (4.0 * 0.2 + 3.9 * 0.8)).abs() < 1e-12, "{c:?}");
+        assert!((c[1].err - 12500f64.sqrt().recip()).abs() < 1e-12);
+    }
+}
