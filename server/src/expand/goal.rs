@@ -4,7 +4,6 @@
 //! value (and its target and seed), so a round's points are validated and keyed like any sweep's.
 
 use serde_json::{json, Value};
-use yieldsweep_core::potential::PotentialKind;
 use yieldsweep_core::spec::Tolerance;
 
 use super::*;
@@ -25,8 +24,9 @@ pub struct GoalSweep {
     /// Whether its points take a per-point `target` of the observable (lattice points of a time
     /// average; one-site spans are fixed).
     pub targets: bool,
-    /// Whether another seed at a value done is another measurement (a lattice, or the
-    /// stochastic one-site potential; the smooth one draws no random number).
+    /// Whether another seed at a value done is another measurement: the core says whether the
+    /// point draws random numbers (a lattice does, a one-site point with the stochastic
+    /// potential does, the smooth one does not).
     pub replicas: bool,
     /// One group per value of the alpha axis (one without it, or when alpha is the goal's
     /// axis), each with its fit and goal: the alpha axis's values, and each group's alpha as its
@@ -207,7 +207,7 @@ impl GoalSweep {
                 })?;
                 let lattice = point.spec.model == Some(ModelKind::Lattice);
                 sweep.targets = lattice && sweep.make(alpha.as_ref(), x, Some(1.0), None).is_ok();
-                sweep.replicas = lattice || point.spec.potential == Some(PotentialKind::Stochastic);
+                sweep.replicas = point.spec.normalized().is_ok_and(|n| n.draws_random_numbers());
                 group_alpha = point.spec.alpha.unwrap_or_default();
             }
             sweep.groups.push((alpha, group_alpha));

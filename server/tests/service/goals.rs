@@ -1,6 +1,6 @@
 //! Goal sweeps (docs/ADAPTIVE.md): refusals that name the field, rounds planned in-process
-//! across a server restart with no point planned twice, and a one-site flow-curve goal run to
-//! `met` by a real server and its workers.
+//! across a server restart with no point planned twice, and a one-site flow-curve goal and a
+//! local-friction slope goal run to `met` by a real server and its workers.
 
 use std::collections::HashSet;
 
@@ -21,6 +21,19 @@ fn one_site_goal(alphas: &[f64], error: &str) -> Value {
         "base": { "preset": "draft" },
         "axes": { "alpha": alphas, "gd": { "range": [0.01, 1], "scale": "log" } },
         "goal": { "herschel_bulkley.sigma_c": error },
+        "budget": { "core_hours": 0.5 },
+    })
+}
+
+/// A local-friction goal: `sin phi0` to 0.05 at alpha 0.3, p chosen in [0, 1], one-site points
+/// with the stochastic potential at a fixed rate (a few seconds each; their seeds differ).
+fn local_friction_goal() -> Value {
+    json!({
+        "name": "sin phi0 to 0.05",
+        "scene": "local_friction",
+        "base": { "preset": "draft", "critical": "flow", "alpha": 0.3 },
+        "axes": { "p": { "range": [0, 1] } },
+        "goal": { "local_friction.sin_phi": 0.05 },
         "budget": { "core_hours": 0.5 },
     })
 }
@@ -169,4 +182,79 @@ async fn a_goal_met_mid_round_cancels_what_still_waits() {
     eprintln!("measured: met with counts {counts}");
     assert!(counts["cancelled"].as_i64().unwrap() >= 1, "{counts}");
     assert_eq!((counts["queued"].as_i64(), summary["status"].as_str()), (Some(0), Some("done")), "{summary}");
+}
+
+/// The real server and two workers run the local-friction slope goal to `met`: its stated error
+/// within the goal, and the fit `/fits` serves agreeing with the goal's value.
+#[test]
+fn a_local_friction_slope_goal_runs_to_met_through_real_workers() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 2, 5.0);
+    let (status, sweep) = server.post("/api/sweeps", &local_friction_goal());
+    assert_eq!((status, sweep["points"].as_i64()), (201, Some(3)), "the range's ends and middle: {sweep}");
+    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
+    let summary = yieldsweep_systest::wait_for(300, "the goal to stop", || {
+        Some(get(&url)).filter(|s| !s["goal"]["reason"].is_null() && s["status"] == "done")
+    });
+    let goal = &summary["goal"];
+    eprintln!("measured: local-friction slope goal through workers {goal}, counts {}", summary["counts"]);
+    assert_eq!(goal["reason"], "met", "{summary}");
+    let (value, error) = (goal["value"].as_f64().unwrap(), goal["error"].as_f64().unwrap());
+    assert!(error <= 0.05 && goal["rounds"].as_i64().unwrap() >= 2, "{goal}");
+    assert!(value > 0.0 && value < 1.0, "sin phi0 = {value}");
+    let points = get(&format!("{url}/points"));
+    let points = points.as_array().unwrap();
+    let keys: HashSet<String> = points.iter().map(|p| p["spec"].to_string()).collect();
+    assert_eq!(keys.len(), points.len(), "a point planned twice");
+    assert!(points.iter().any(|p| p["why"].as_str().is_some_and(|w| w.contains("p = "))), "{points:?}");
+    let fits = get(&format!("{url}/fits"));
+    let fit = fits["fits"].as_array().unwrap().iter().find(|f| f["name"] == "sin_phi").cloned().unwrap();
+    assert!((fit["value"].as_f64().unwrap() - value).abs() < 2.0 * error, "{fit} against {goal}");
+    assert!(server.terminate().success());
+}
+
+/// With one worker and round 1's last point running, the next round is planned ahead (the
+/// worker would idle otherwise); a restart then plans nothing again, and the planner stops with
+/// no point in the sweep twice. A local-friction slope goal (a few seconds a point): two of its
+/// three initial values do not meet it, while four rates of a one-site flow curve can.
+#[tokio::test]
+async fn a_round_is_planned_ahead_of_the_last_point_and_not_again_after_a_restart() {
+    let mut app = spawn_app().await;
+    let (status, sweep) = app.post("/api/sweeps", &local_friction_goal()).await;
+    assert_eq!(status, StatusCode::CREATED, "{sweep}");
+    let id = sweep["id"].as_i64().unwrap();
+    for _ in 0..2 {
+        let (status, lease) = app.lease("w").await;
+        assert_eq!(status, StatusCode::OK);
+        assert_eq!(app.complete(&lease).await.0, StatusCode::OK);
+        advance_all(&app.state).await.unwrap();
+        assert_eq!(points_of(&app, id).await.len(), 3, "planned ahead while points of round 1 still wait");
+    }
+    let (status, last) = app.lease("w").await;
+    let statuses: Vec<Value> = points_of(&app, id).await.iter().map(|p| p["status"].clone()).collect();
+    assert_eq!(status, StatusCode::OK, "{statuses:?}");
+    advance_all(&app.state).await.unwrap();
+    let points = points_of(&app, id).await;
+    assert!(points.len() > 3, "round 2 not planned while the last point of round 1 runs");
+    assert!(points.iter().any(|p| p["round"] == 1 && p["status"] == "leased"), "{points:?}");
+    assert!(points.iter().all(|p| p["round"] != 3), "two rounds ahead");
+    let planned = points.len();
+    advance_all(&app.state).await.unwrap();
+    assert_eq!(points_of(&app, id).await.len(), planned, "a second pass planned again");
+    drop(last);
+    app.restart().await;
+    advance_all(&app.state).await.unwrap();
+    assert_eq!(points_of(&app, id).await.len(), planned, "a restart planned again");
+    let summary = loop {
+        app.run_all().await;
+        advance_all(&app.state).await.unwrap();
+        let (_, summary) = app.get(&format!("/api/sweeps/{id}")).await;
+        if !summary["goal"]["reason"].is_null() {
+            break summary;
+        }
+    };
+    eprintln!("measured: planned ahead, then {}", summary["goal"]);
+    let points = points_of(&app, id).await;
+    let keys: HashSet<String> = points.iter().map(|p| p["spec"].to_string()).collect();
+    assert_eq!(keys.len(), points.len(), "a point planned twice");
 }
