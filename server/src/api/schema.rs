@@ -98,7 +98,7 @@ const SWEEP_MEANINGS: [SweepField; 9] = [
         kind: "object",
         meaning: "a sweep-level result and the error it must reach, {\"herschel_bulkley.sigma_c\": \"0.5%\"}: the planner chooses the points (docs/ADAPTIVE.md)",
         default: None,
-        allowed: Some("one of the scene's `goals`, to a relative error \"x%\" or an absolute one; with a budget and axes.gd a range, not with seeds, keep_state or continue_along"),
+        allowed: Some("one of the scene's `goals`, to a relative error \"x%\" or an absolute one; with a budget and the goal's axis (gd, p or alpha) a range, not with seeds, keep_state or continue_along"),
     },
     SweepField {
         name: "budget",
@@ -333,13 +333,17 @@ pub fn sweep_json_schema() -> Value {
                     json!({ "type": "object", "required": ["logspace"], "additionalProperties": false,
                       "properties": { "logspace": generator("start exponent", "stop exponent") } }),
                 ];
-                if f.name == "gd" {
-                    // A goal sweep's range of rates, which its planner chooses from.
+                if planner::kind::goal_axes().contains(&f.name) {
+                    // A goal sweep's range of the goal's axis, which its planner chooses from.
+                    let (items, description) = if f.name == "gd" {
+                        (json!({ "type": "number", "exclusiveMinimum": 0 }), "0 < lo < hi; log unless given")
+                    } else {
+                        (json!({ "type": "number" }), "lo < hi; linear unless given, 0 < lo for log")
+                    };
                     forms.push(json!({ "type": "object", "required": ["range"], "additionalProperties": false,
-                      "description": "a goal sweep's range of rates, 0 < lo < hi (only with a goal)",
+                      "description": format!("a goal sweep's range of {}, {description} (only with a goal on it)", f.name),
                       "properties": {
-                        "range": { "type": "array", "minItems": 2, "maxItems": 2,
-                                   "items": { "type": "number", "exclusiveMinimum": 0 } },
+                        "range": { "type": "array", "minItems": 2, "maxItems": 2, "items": items },
                         "scale": { "type": "string", "enum": ["log", "linear"] } } }));
                 }
                 json!({ "oneOf": forms })

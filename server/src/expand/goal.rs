@@ -120,7 +120,7 @@ impl GoalSweep {
         let range_allowed = if axis_name == "gd" {
             "{\"range\": [lo, hi], \"scale\": \"log\" or \"linear\"} with 0 < lo < hi".to_string()
         } else {
-            format!("{{\"range\": [lo, hi]}} with lo < hi (\"scale\": \"linear\", or \"log\" with 0 < lo)")
+            "{\"range\": [lo, hi]} with lo < hi (\"scale\": \"linear\", or \"log\" with 0 < lo)".to_string()
         };
         let range_field = format!("axes.{axis_name}.range");
         let mut range = None;

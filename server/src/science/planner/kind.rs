@@ -44,3 +44,11 @@ impl Kind {
         self.axis != "alpha"
     }
 }
+
+/// The axes some goal ranges over, once each (`gd`, `p`, `alpha`): where a spec may give a range.
+pub fn goal_axes() -> Vec<&'static str> {
+    let mut axes: Vec<&str> = super::goal_names().into_iter().filter_map(|g| Kind::of(g).map(|k| k.axis)).collect();
+    axes.sort_unstable();
+    axes.dedup();
+    axes
+}

@@ -165,7 +165,9 @@ pub fn plan(tolerance: Tolerance, levers: &Levers, samples: &[Sample], budget_le
         // variance removed per core-second. Greedy alone would creep up on the aim in small
         // steps (a variance falls as 1 / weight, so the first bit of weight is the most useful
         // per core-second), each paying a point's transient.
-        let (mut finish, mut best): (Option<(f64, Vec<usize>)>, Option<(f64, usize)>) = (None, None);
+        // The cheapest finish (its core-seconds and candidates), the best step (score, candidate).
+        let mut finish: Option<(f64, Vec<usize>)> = None;
+        let mut best: Option<(f64, usize)> = None;
         for (i, c) in candidates.iter().enumerate() {
             if c.seconds > left {
                 priced_out |= sums.variance_with(c.x, c.weight) < now * (1.0 - 1e-3);
