@@ -199,12 +199,7 @@ pub fn plan(
         left -= c.seconds;
         round.push(c);
     }
-    let decision = match (round.is_empty(), priced_out) {
-        (false, _) => Plan::Round(round),
-        (true, true) => Plan::Stop(Stop::Budget),
-        (true, false) => Plan::Stop(Stop::NoCandidate),
-    };
-    (standing, decision)
+    (standing, Plan::of(round, priced_out))
 }
 
 #[cfg(test)]

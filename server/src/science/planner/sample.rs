@@ -103,6 +103,18 @@ pub enum Plan {
     Round(Vec<Pick>),
 }
 
+impl Plan {
+    /// A round of the points chosen; with none, `budget` when one that would help was priced
+    /// out, else `no_candidate`.
+    pub fn of(round: Vec<Pick>, priced_out: bool) -> Plan {
+        match (round.is_empty(), priced_out) {
+            (false, _) => Plan::Round(round),
+            (true, true) => Plan::Stop(Stop::Budget),
+            (true, false) => Plan::Stop(Stop::NoCandidate),
+        }
+    }
+}
+
 /// The initial design: `levers.initial_points` values spaced over the range, away from values
 /// done, or `budget` when the budget cannot pay for them.
 pub fn initial(levers: &Levers, done: &[Combined], budget_left: f64) -> Plan {

@@ -223,12 +223,7 @@ pub fn plan(tolerance: Tolerance, levers: &Levers, samples: &[Sample], budget_le
         let xs: Vec<f64> = chosen.iter().map(|&i| candidates[i].x).collect();
         candidates.retain(|o| !xs.contains(&o.x));
     }
-    let decision = match (round.is_empty(), priced_out) {
-        (false, _) => Plan::Round(round),
-        (true, true) => Plan::Stop(Stop::Budget),
-        (true, false) => Plan::Stop(Stop::NoCandidate),
-    };
-    (standing, decision)
+    (standing, Plan::of(round, priced_out))
 }
 
 #[cfg(test)]
