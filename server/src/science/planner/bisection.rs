@@ -8,7 +8,9 @@
 //! range's low end before `hi`, the first on the other side. The goal's value is the
 //! bracket's middle and its stated error the bracket's half-width, a bound rather than a
 //! standard error: the crossing lies in the bracket unless one of its ends was told wrong (a
-//! chance of under 1 % for each value told at `Z = 2.5`). A round proposes:
+//! chance of under 1 % for each value told at `Z = 2.5`). Where seeds differ, the values'
+//! errors take the seeds' scatter where it is larger ([`super::sample::combine_seeds`]), and
+//! the goal is met only once each end of the bracket has two seeds. A round proposes:
 //!
 //! - another seed at an undecided value inside the bracket whose side at most [`MAX_SEEDS`]
 //!   seeds in all are predicted to tell (its combined error falls as `1 / sqrt(seeds)`; how far
@@ -30,7 +32,7 @@
 use yieldsweep_core::analysis::fit::{self, Datum};
 use yieldsweep_core::spec::Tolerance;
 
-use super::sample::{combine, initial, typical_error, Combined, Levers, Pick, Plan, Sample};
+use super::sample::{combine_seeds as combine, initial, typical_error, Combined, Levers, Pick, Plan, Sample};
 use super::{Standing, Stop};
 
 /// Stated errors from the level that tell a value's side.
@@ -114,7 +116,11 @@ pub fn plan(
     let mut candidates = Vec::new();
     match found {
         Some((lo, hi)) => {
-            if standing.error <= standing.bound {
+            // Where seeds differ, an end told on one seed is told on its stated error alone,
+            // blind to how realisations differ: another seed there first.
+            let single_ends: Vec<&Combined> =
+                data.iter().filter(|d| (d.x == lo || d.x == hi) && d.count < 2 && levers.replicas).collect();
+            if standing.error <= standing.bound && single_ends.is_empty() {
                 return (standing, Plan::Stop(Stop::Met));
             }
             let bound = standing.bound.unwrap_or_default();
@@ -132,7 +138,9 @@ pub fn plan(
             let shrink = |x: f64| (x - lo).min(hi - x);
             let one_seed = typical_error(samples);
             let mut scored: Vec<(f64, Pick)> = Vec::new();
-            if levers.replicas {
+            if standing.error <= standing.bound {
+                candidates.extend(single_ends.into_iter().map(another));
+            } else if levers.replicas {
                 for d in &inside {
                     let gap = (d.y - level).abs().max(expected_gap(d.x));
                     let needed = seeds_needed(gap, d.err * (d.count as f64).sqrt());
@@ -162,7 +170,8 @@ pub fn plan(
             let mut nodes: Vec<f64> = inside.iter().map(|d| d.x).collect();
             nodes.insert(0, lo);
             nodes.push(hi);
-            for w in nodes.windows(2).filter(|w| w[1] - w[0] > 0.5 * bound) {
+            let narrow = standing.error > standing.bound;
+            for w in nodes.windows(2).filter(|w| narrow && w[1] - w[0] > 0.5 * bound) {
                 let (a, b) = (w[0], w[1]);
                 let x = 0.5 * (a + b);
                 let why = format!("bisect [{a:.4}, {b:.4}]: the crossing lies in [{lo:.4}, {hi:.4}]");
@@ -259,13 +268,14 @@ mod tests {
         }
     }
 
-    /// A clean step: the initial design (3 values: a bracket of half-width 0.125) and three
-    /// halvings to 0.0156, 6 points, the crossing inside the stated bracket every time.
+    /// A clean step: the initial design (3 values: a bracket of half-width 0.125), three
+    /// halvings to 0.0156 and a second seed at each end of the bracket, 8 points, the crossing
+    /// inside the stated bracket every time.
     #[test]
-    fn a_step_in_alpha_is_bisected_to_the_goal_in_six_points() {
+    fn a_step_in_alpha_is_bisected_to_the_goal_in_eight_points() {
         for seed in 1..=10 {
             let (stop, standing, points) = run(&step, 0.01, 0.02, 1e9, seed);
-            assert_eq!((stop, points), (Stop::Met, 6), "seed {seed}: {standing:?}");
+            assert_eq!((stop, points), (Stop::Met, 8), "seed {seed}: {standing:?}");
             let (value, error) = (standing.value.unwrap(), standing.error.unwrap());
             assert!(error <= 0.02 && (value - ALPHA_C).abs() <= error, "seed {seed}: {value} ± {error}");
         }
@@ -274,7 +284,7 @@ mod tests {
     /// A gradual crossing, `nu = 1/4 - 0.6 (alpha - ALPHA_C)`, with errors of 0.01 a point (the
     /// lattice's at the draft preset, and about its slope, docs/PAPER.md): the values near the
     /// crossing need more seeds to tell. Met every time, the crossing inside the stated bracket
-    /// in at least 9 of 10 repeats, in at most 60 points.
+    /// in at least 9 of 10 repeats, in at most 80 points.
     #[test]
     fn a_noisy_gradual_crossing_is_met_with_more_seeds_near_it() {
         let nu = |alpha: f64| LEVEL - 0.6 * (alpha - ALPHA_C);
@@ -288,7 +298,7 @@ mod tests {
         }
         eprintln!("measured: gradual crossing met in {points:?} points, crossing inside the bracket {inside}/10");
         assert!(inside >= 9, "{inside}/10");
-        assert!(points.iter().all(|&n| n <= 60), "{points:?}");
+        assert!(points.iter().all(|&n| n <= 80), "{points:?}");
     }
 
     #[test]

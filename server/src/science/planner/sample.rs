@@ -27,7 +27,7 @@ pub struct Combined {
     pub count: usize,
 }
 
-/// The samples combined per `x`, in increasing `x`.
+/// The samples combined per `x` by inverse variance, in increasing `x`.
 pub fn combine(samples: &[Sample]) -> Vec<Combined> {
     let mut xs: Vec<f64> = samples.iter().map(|s| s.x).collect();
     xs.sort_by(f64::total_cmp);
@@ -41,6 +41,24 @@ pub fn combine(samples: &[Sample]) -> Vec<Combined> {
             Combined { x, y: swy / sw, err: sw.sqrt().recip(), count }
         })
         .collect()
+}
+
+/// [`combine`] for samples that differ by seed alone (no target of their own), each value's
+/// error the larger of its own and the seeds' scatter over `sqrt(count)`.
+///
+/// The scatter is pooled over every value with several samples (`sum (y - mean)^2 / sum (n - 1)`)
+/// and applies to every value, one sample or many: a run's stated error is of its time average
+/// and cannot see how disorder realisations differ, which on a small lattice is the larger part
+/// (`strain_cv_exponent` at L = 32: seeds 0.03 apart where each states 0.01). Without a value of
+/// several samples the stated errors stand.
+pub fn combine_seeds(samples: &[Sample]) -> Vec<Combined> {
+    let means = combine(samples);
+    let (squares, dof) = means.iter().filter(|m| m.count > 1).fold((0.0, 0usize), |(sq, dof), m| {
+        let here: f64 = samples.iter().filter(|s| s.x == m.x).map(|s| (s.y - m.y).powi(2)).sum();
+        (sq + here, dof + m.count - 1)
+    });
+    let scatter = if dof > 0 { squares / dof as f64 } else { 0.0 };
+    means.into_iter().map(|m| Combined { err: m.err.max((scatter / m.count as f64).sqrt()), ..m }).collect()
 }
 
 /// The median of the samples' own errors: what a new point is expected to reach.
@@ -145,9 +163,21 @@ mod tests {
     #[test]
     fn samples_at_one_value_combine_by_inverse_variance() {
         let s = |x: f64, y: f64, err: f64| Sample { x, y, err, seconds: 1.0 };
-        let c = combine(&[s(0.5, 4.0, 0.02), s(0.0, 1.0, 0.1), s(0.5, 3.9, 0.01)]);
+        let c = combine_seeds(&[s(0.5, 4.0, 0.2), s(0.0, 1.0, 0.1), s(0.5, 3.9, 0.1)]);
         assert_eq!((c.len(), c[0].x, c[1].count), (2, 0.0, 2));
         assert!((c[1].y - (4.0 * 0.2 + 3.9 * 0.8)).abs() < 1e-12, "{c:?}");
-        assert!((c[1].err - 12500f64.sqrt().recip()).abs() < 1e-12);
+        // Weights 25 and 100; the two seeds' scatter (0.0032 / 2 seeds) is smaller.
+        assert!((c[1].err - 125f64.sqrt().recip()).abs() < 1e-12, "{c:?}");
+    }
+
+    /// Seeds that scatter beyond their stated errors: the scatter, pooled, is every value's
+    /// floor, a value of one seed included.
+    #[test]
+    fn the_seeds_scatter_floors_every_values_error() {
+        let s = |x: f64, y: f64| Sample { x, y, err: 0.001, seconds: 1.0 };
+        let c = combine_seeds(&[s(0.0, 1.0), s(0.0, 1.2), s(0.5, 2.0), s(1.0, 3.0), s(1.0, 3.2)]);
+        // Pooled: (0.02 + 0.02) / 2 = 0.02 a seed.
+        assert!((c[0].err - 0.01f64.sqrt()).abs() < 1e-12, "{c:?}");
+        assert!((c[1].err - 0.02f64.sqrt()).abs() < 1e-12, "{c:?}");
     }
 }
