@@ -82,11 +82,6 @@ fn standing_of(tolerance: Tolerance, bracket: Option<(f64, f64)>) -> Standing {
     }
 }
 
-/// The goal's standing on the samples: the bracket's middle and half-width.
-pub fn standing(level: f64, tolerance: Tolerance, samples: &[Sample]) -> Standing {
-    standing_of(tolerance, bracket(level, &combine(samples)))
-}
-
 /// The next round, given the core-seconds of the budget still left.
 pub fn plan(
     level: f64,

@@ -85,8 +85,10 @@ fn line(data: &[Combined]) -> Option<fit::Line> {
     fit::line(&data)
 }
 
-/// The goal's standing on the group's samples: the slope and its stated error.
-pub fn standing(tolerance: Tolerance, samples: &[Sample]) -> Standing {
+/// The goal's standing on the group's samples: the slope and its stated error (what a uniform
+/// grid reaches, in the tests).
+#[cfg(test)]
+fn standing(tolerance: Tolerance, samples: &[Sample]) -> Standing {
     let data = combine(samples);
     match (data.len() >= 2).then(|| line(&data)).flatten() {
         Some(l) => Standing { value: Some(l.slope), error: Some(l.slope_err), bound: Some(tolerance.bound(l.slope)) },
