@@ -364,6 +364,21 @@ mod tests {
         assert!(e.allowed.unwrap_or_default().contains("axis alpha"));
     }
 
+    /// The slip angle's slope ranges over alpha (negative values too): one group, seeds (a
+    /// lattice) and no targets (`delta` is not a time average a target may name).
+    #[test]
+    fn a_slip_slope_goal_ranges_over_alpha_without_targets() {
+        let spec = json!({
+            "scene": "slip_orientation", "base": { "preset": "draft", "L": 32, "gd": 0.1 },
+            "axes": { "alpha": { "range": [-0.4, 0.4] } },
+            "goal": { "slip.slope": "5%" }, "budget": { "core_hours": 1 },
+        });
+        let goal = expand(&spec, 10).unwrap().goal.unwrap();
+        assert_eq!((goal.kind.axis, goal.kind.observable), ("alpha", "delta"));
+        assert_eq!(goal.range, Range { lo: -0.4, hi: 0.4, scale: Scale::Linear });
+        assert_eq!((goal.group_alphas().len(), goal.targets, goal.replicas), (1, false, true));
+    }
+
     #[test]
     fn refusals_name_the_field_and_what_is_allowed() {
         let refusal = |edit: &dyn Fn(&mut Value)| {
