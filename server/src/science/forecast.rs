@@ -192,7 +192,8 @@ mod tests {
         assert!(r.low_core_hours <= r.likely_core_hours && r.likely_core_hours <= r.high_core_hours, "{r:?}");
         assert!(r.high_core_hours <= 0.05, "{r:?}");
         let mut beta = goal("one_site_flow_curve", json!({ "preset": "draft" }), "1%", 0.5);
-        beta.goal.parameter = crate::science::planner::Parameter::Beta;
+        beta.kind.planner =
+            crate::science::planner::kind::Planner::HerschelBulkley(crate::science::planner::Parameter::Beta);
         let r = cost_range(&beta, &Rates::default(), &first(&beta)).unwrap();
         eprintln!("measured: one-site beta 1 %: {r:?}");
         assert!(r.low_core_hours <= r.likely_core_hours && r.high_core_hours <= 0.5, "{r:?}");
