@@ -576,7 +576,8 @@ fn expand_parsed(spec: SweepSpec, max_points: usize) -> Result<Sweep, SpecError>
     }
     let warnings = match (&seeds, seedless) {
         (Some(seeds), n) if n > 0 => vec![format!(
-            "seeds: the one-site model with the smooth or cuspy potential draws no random numbers, so seeds {} \
+            "seeds: these points draw no random numbers (the one-site model with the smooth or cuspy potential, \
+             or quasi-static local friction), so seeds {} \
              give the same bits as seed {}: {n} such points collapsed into those of seed {}",
             seeds[1..].iter().map(u64::to_string).collect::<Vec<_>>().join(", "),
             seeds[0],

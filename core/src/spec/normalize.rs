@@ -29,10 +29,17 @@ impl NormalizedSpec {
     }
 
     /// Whether its run draws random numbers, so that its seed matters: every lattice does (its
-    /// basins), the one-site model only with the stochastic potential; with the smooth or the
-    /// cuspy one, every seed gives the same bits.
+    /// basins), the one-site model only with the stochastic potential, and then not for local
+    /// friction's quasi-static critical stress (the equilibrium branch averaged over the basins,
+    /// with no stepping); otherwise every seed gives the same bits.
     pub fn draws_random_numbers(&self) -> bool {
-        self.0.model != Some(ModelKind::OneSite) || self.0.potential == Some(PotentialKind::Stochastic)
+        let s = &self.0;
+        if s.model != Some(ModelKind::OneSite) {
+            return true;
+        }
+        let quasi_static =
+            s.scene == Some(SceneKind::LocalFriction) && s.critical.unwrap_or_default() == Critical::QuasiStatic;
+        s.potential == Some(PotentialKind::Stochastic) && !quasi_static
     }
 }
 
@@ -451,6 +458,41 @@ mod tests {
     use super::*;
     use crate::integrator::Integrator;
     use crate::spec::target::TargetValue;
+
+    /// The claim holds against runs: a point that says it draws no random numbers gives the same
+    /// scalars for two seeds, and one that says it does gives others.
+    #[test]
+    fn a_point_draws_random_numbers_exactly_when_its_seeds_differ() {
+        use crate::potential::PotentialKind::{Smooth, Stochastic};
+        let one_site = |scene, potential, critical| {
+            let stepped = scene == SceneKind::OneSiteFlowCurve;
+            PointSpec {
+                scene: Some(scene),
+                model: Some(ModelKind::OneSite),
+                potential: Some(potential),
+                critical,
+                alpha: Some(0.3),
+                gd: stepped.then_some(1.0),
+                transient_strain: stepped.then_some(5.0),
+                window_strain: stepped.then_some(10.0),
+                ..Default::default()
+            }
+        };
+        for (spec, draws) in [
+            (one_site(SceneKind::OneSiteFlowCurve, Smooth, None), false),
+            (one_site(SceneKind::OneSiteFlowCurve, Stochastic, None), true),
+            (one_site(SceneKind::LocalFriction, Stochastic, None), false),
+            (one_site(SceneKind::LocalFriction, Stochastic, Some(Critical::QuasiStatic)), false),
+        ] {
+            assert_eq!(spec.normalized().unwrap().draws_random_numbers(), draws, "{spec:?}");
+            let scalars = |seed| {
+                let spec = PointSpec { seed: Some(seed), ..spec.clone() };
+                let out = crate::run::run_point(&spec, &mut crate::observe::Silent).unwrap();
+                out.scalars.iter().map(|x| x.value.to_bits()).collect::<Vec<_>>()
+            };
+            assert_eq!(scalars(1) != scalars(2), draws, "{spec:?}");
+        }
+    }
 
     fn flow(preset: Option<Preset>) -> NormalizedSpec {
         PointSpec { scene: Some(SceneKind::FlowCurve), preset, ..Default::default() }.normalized().expect("valid")
