@@ -69,10 +69,20 @@ fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let span = (hi - lo).max(1e-12);
     let raw = span / 5.0;
     let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| span / s <= 6.0).unwrap_or(10.0 * mag);
-    let first = (lo / step).ceil() as i64;
-    let last = (hi / step).floor() as i64;
-    (first..=last).map(|i| i as f64 * step).collect()
+    let steps = [1.0, 2.0, 5.0, 10.0].map(|m| m * mag);
+    let at = |step: f64| -> Vec<f64> {
+        let first = (lo / step).ceil() as i64;
+        let last = (hi / step).floor() as i64;
+        (first..=last).map(|i| i as f64 * step).collect()
+    };
+    let k = steps.iter().position(|s| span / s <= 6.0).unwrap_or(3);
+    let ticks = at(steps[k]);
+    // A span just over two steps can hold only two ticks (1.15e-4 and 1.2e-4 of 1.105e-4 to
+    // 1.235e-4): then the next smaller step, which gives at most eight.
+    if ticks.len() < 3 && k > 0 {
+        return at(steps[k - 1]);
+    }
+    ticks
 }
 
 /// The labels of ticks `values` (increasing), each printing its own value to the precision the
@@ -414,6 +424,15 @@ mod tests {
         assert!(svg.contains("<polyline") && svg.contains("stroke-dasharray"));
         assert!(svg.contains(">gd<") && svg.contains(">sigma<"));
         assert!(!svg.contains("NaN"));
+    }
+
+    #[test]
+    fn a_narrow_linear_axis_gets_three_ticks_or_more() {
+        for (lo, hi) in [(1.105e-4, 1.235e-4), (0.11, 0.235), (3.01, 4.24), (-1.2, 1.3)] {
+            let t = linear_ticks(lo, hi);
+            assert!(t.len() >= 3 && t.len() <= 8, "{lo} to {hi}: {t:?}");
+            assert!(t.iter().all(|v| (lo..=hi).contains(v)), "{lo} to {hi}: {t:?}");
+        }
     }
 
     #[test]
