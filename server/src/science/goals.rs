@@ -335,7 +335,9 @@ async fn stored_points(state: &AppState, sweep_id: i64) -> Result<Vec<Stored>, A
 /// or its planner has no round left; else, once its last round has landed, queue the next, or
 /// before it has landed when fewer of its points wait than workers are live and
 /// `rounds::may_plan_ahead` allows (one round ahead at most, after one of the last has ended).
-pub async fn advance(state: &AppState, sweep_id: i64) -> Result<(), ApiError> {
+/// `activity` and `workers` are the sweep's [`rounds::Activity`] and the live workers, as the
+/// caller just read them.
+async fn advance(state: &AppState, sweep_id: i64, activity: rounds::Activity, workers: i64) -> Result<(), ApiError> {
     let spec: Value =
         serde_json::from_str(&sweeps::spec_json(&state.db.read, sweep_id).await?).map_err(anyhow::Error::from)?;
     let goal = match expand(&spec, state.config.max_points) {
@@ -359,9 +361,8 @@ pub async fn advance(state: &AppState, sweep_id: i64) -> Result<(), ApiError> {
     let core_hours = pass.spent_seconds / 3600.0;
     let mut ahead = false;
     if !met && pass.in_flight > 0 {
-        let workers = state.live_workers.count(now_ms(), state.config.lease_ms());
         ahead = matches!(pass.next, Next::Round(_))
-            && rounds::activity(&state.db.read, sweep_id).await?.queued < workers
+            && activity.queued < workers
             && rounds::may_plan_ahead(&state.db.read, sweep_id).await?;
         // Nothing landed since the last pass (the same standing and spend): nothing to write.
         let stored = rounds::goal(&state.db.read, sweep_id).await?;
@@ -411,10 +412,18 @@ pub async fn advance(state: &AppState, sweep_id: i64) -> Result<(), ApiError> {
     Ok(())
 }
 
+/// What a pass over `sweep_id` depends on that can change between ticks: its points'
+/// [`rounds::Activity`] and the live workers.
+async fn activity(state: &AppState, sweep_id: i64) -> Result<(rounds::Activity, i64), ApiError> {
+    let workers = state.live_workers.count(now_ms(), state.config.lease_ms());
+    Ok((rounds::activity(&state.db.read, sweep_id).await?, workers))
+}
+
 /// Advances every running goal sweep once.
 pub async fn advance_all(state: &AppState) -> Result<(), ApiError> {
     for sweep_id in rounds::running(&state.db.read).await? {
-        advance(state, sweep_id).await?;
+        let (activity, workers) = activity(state, sweep_id).await?;
+        advance(state, sweep_id, activity, workers).await?;
     }
     Ok(())
 }
@@ -429,12 +438,11 @@ pub async fn advance_changed(state: &AppState, seen: &mut Seen) -> Result<(), Ap
     let running = rounds::running(&state.db.read).await?;
     seen.retain(|id, _| running.contains(id));
     for sweep_id in running {
-        let workers = state.live_workers.count(now_ms(), state.config.lease_ms());
-        let now = (rounds::activity(&state.db.read, sweep_id).await?, workers);
+        let now = activity(state, sweep_id).await?;
         if seen.get(&sweep_id) == Some(&now) {
             continue;
         }
-        advance(state, sweep_id).await?;
+        advance(state, sweep_id, now.0, now.1).await?;
         // What the pass itself changed (a round queued, points cancelled) brings one more pass.
         seen.insert(sweep_id, now);
     }
