@@ -111,10 +111,12 @@ function figure(kind, plot, caption) {
 
 /** A panel of `figure.json` drawn at most `most` px wide, with `extra` marks over its layers. */
 function panelPlot(p, extra = [], most = WIDTH) {
-  const longest = Math.max(...p.y.ticks.map((t) => t.label.length), 1);
+  const longest = (a) => Math.max(...a.ticks.map((t) => t.label.length), 1);
   const [x, y] = [axis("x", p.x), axis("y", p.y, { labelAnchor: "top" })];
+  // An x tick near either end has half its label beside the plot: the margins hold it.
   return Plot.plot({
-    width: fitted(most), height: HEIGHT, grid: true, style: TYPE, marginLeft: 16 + 8 * longest, marginBottom: 40,
+    width: fitted(most), height: HEIGHT, grid: true, style: TYPE, marginBottom: 40,
+    marginLeft: Math.max(16 + 8 * longest(p.y), 4 + 4.5 * longest(p.x)), marginRight: Math.max(20, 4 + 4.5 * longest(p.x)),
     x: x.scale, y: y.scale,
     marks: [...x.marks, ...y.marks, ...p.layers.flatMap((l) => marks(l, p.x.log, p.y.log)), ...extra],
   });
