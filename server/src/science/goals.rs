@@ -26,7 +26,7 @@ use crate::http::events::Event;
 use crate::science::cost::{PointCost, Rates};
 use crate::science::planner::kind::Planner;
 use crate::science::planner::sample::{Levers, Pick, Plan, Sample};
-use crate::science::planner::{self, bisection, slope, Decision, Goal, Observation, Settings, Standing, Stop};
+use crate::science::planner::{self, bisection, slope, Decision, Goal, Observation, Standing, Stop};
 use crate::store::points::{self, Links};
 use crate::store::status::{PointStatus, SweepStatus};
 use crate::store::{rounds, sweeps};
@@ -118,6 +118,8 @@ struct DonePoint {
     sample: Sample,
     target: Option<f64>,
     at_budget: bool,
+    /// The strain (or time) averaged, over all its replicas.
+    window: Option<f64>,
 }
 
 /// A done point's [`DonePoint`], if it has a sample of the goal's observable with a positive error.
@@ -131,8 +133,13 @@ fn observe(goal: &GoalSweep, stored: &Stored, rates: &Rates) -> Option<DonePoint
     let seconds = seconds_of(&stored.spec, stored.result.as_ref(), rates)?;
     let sample = Sample { x: goal.x_of(&stored.spec)?, y, err, seconds };
     // A point that stopped at its strain budget reached what it could, whatever its target.
-    let at_budget = stored.result.as_ref()?["convergence"]["stopped"] == "budget";
-    Some(DonePoint { sample, target: target_of(&stored.spec, observable), at_budget })
+    let convergence = &stored.result.as_ref()?["convergence"];
+    let at_budget = convergence["stopped"] == "budget";
+    let window = match (convergence["window"][0].as_f64(), convergence["window"][1].as_f64()) {
+        (Some(from), Some(to)) => Some((to - from) * convergence["replicas"].as_f64().unwrap_or(1.0)),
+        _ => None,
+    };
+    Some(DonePoint { sample, target: target_of(&stored.spec, observable), at_budget, window })
 }
 
 /// The planner of the goal's kind on one group's done points, its picks in one form.
@@ -163,33 +170,26 @@ fn plan_group(goal: &GoalSweep, group: usize, done: &[DonePoint], rates: &Rates,
         axis: goal.kind.axis,
         targets: goal.targets,
         replicas: goal.replicas,
-        initial_points: INITIAL_VALUES,
+        initial_points: if hb { INITIAL_POINTS } else { INITIAL_VALUES },
         max_per_round: MAX_PER_ROUND,
         cost: &cost,
     };
     match goal.kind.planner {
         Planner::HerschelBulkley(parameter) => {
-            let settings = Settings {
-                range: goal.range,
-                targets: goal.targets,
-                initial_points: INITIAL_POINTS,
-                initial_target: None,
-                max_per_round: MAX_PER_ROUND,
-                cost: &cost,
-            };
             let observations: Vec<Observation> = done
                 .iter()
-                .map(|&DonePoint { sample: s, target, at_budget }| Observation {
+                .map(|&DonePoint { sample: s, target, at_budget, window }| Observation {
                     gd: s.x,
                     sigma: s.y,
                     err: s.err,
                     seconds: s.seconds,
                     target,
                     at_budget,
+                    window,
                 })
                 .collect();
             let goal = Goal { parameter, tolerance: goal.tolerance };
-            let (standing, decision) = planner::plan_group(&goal, &settings, &observations, left);
+            let (standing, decision) = planner::plan_group(&goal, &levers, &observations, left);
             let plan = match decision {
                 Decision::Stop(stop) => Plan::Stop(stop),
                 Decision::Round(proposals) => Plan::Round(

@@ -22,13 +22,14 @@
 //! point's variance scaled as the core scales it (by the reduced chi-square when the scatter
 //! exceeds the error bars); the part of that scale the error bars do not explain is model misfit,
 //! which more points at a rate cannot remove, so it stays in the rate's variance. The cost is the
-//! server's prediction for the point ([`Settings`] takes it as a function). The round takes the
+//! server's prediction for the point ([`Levers`] takes it as a function). The round takes the
 //! best candidates one after another (each updating the design) until the predicted error is
 //! within the goal, the round is full, or the budget left cannot pay for the next. A round with
 //! no candidate stops the group: `budget` when a candidate that would help costs more than is
 //! left, else `no_candidate`.
 
 pub mod bisection;
+pub mod calibrate;
 pub mod design;
 pub mod kind;
 pub mod sample;
@@ -40,6 +41,7 @@ use yieldsweep_core::analysis::fit::{self, Datum, HerschelBulkley};
 use yieldsweep_core::spec::Tolerance;
 
 use design::{Curve, Information};
+use sample::Levers;
 
 /// The sweep-level results a goal may name, by scene: what `/api/schema` lists and a goal is
 /// checked against ([`kind::Kind::of`] says what each is).
@@ -160,34 +162,9 @@ pub struct Observation {
     /// Whether its run stopped at its strain budget (`max_strain`): its error is then what the
     /// budget gives, whatever its target.
     pub at_budget: bool,
-}
-
-/// What the planner may choose, and what a point costs.
-pub struct Settings<'a> {
-    pub range: Range,
-    /// Whether points take a per-point `target` (lattice points do; one-site points do not, their
-    /// spans are fixed).
-    pub targets: bool,
-    /// Rates of the initial design.
-    pub initial_points: usize,
-    /// The target of the initial design's points (`None`: the preset's).
-    pub initial_target: Option<f64>,
-    /// Points a round adds at most (per group).
-    pub max_per_round: usize,
-    /// Predicted core-seconds of a point at `gd` run to an absolute error `target` of sigma.
-    pub cost: &'a dyn Fn(f64, Option<f64>) -> f64,
-}
-
-impl fmt::Debug for Settings<'_> {
-    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
-        f.debug_struct("Settings")
-            .field("range", &self.range)
-            .field("targets", &self.targets)
-            .field("initial_points", &self.initial_points)
-            .field("initial_target", &self.initial_target)
-            .field("max_per_round", &self.max_per_round)
-            .finish_non_exhaustive()
-    }
+    /// The strain (or time) its mean is averaged over, summed over its replicas, if it says
+    /// ([`calibrate`]).
+    pub window: Option<f64>,
 }
 
 /// Why a proposal was chosen.
@@ -291,7 +268,9 @@ pub fn fit_data(observations: &[Observation]) -> Vec<Datum> {
 
 /// The goal's standing on the group's points.
 pub fn standing(goal: &Goal, observations: &[Observation]) -> Standing {
-    let Some(hb) = fit::herschel_bulkley(&fit_data(observations)) else { return Standing::default() };
+    let Some(hb) = fit::herschel_bulkley(&fit_data(&calibrate::calibrated(observations))) else {
+        return Standing::default();
+    };
     let (value, error) = goal.parameter.value_and_error(&hb);
     Standing { value: Some(value), error: Some(error), bound: Some(goal.tolerance.bound(value)) }
 }
@@ -346,10 +325,13 @@ struct Candidate {
 /// The next round for one group, given the core-seconds of the sweep's budget still left.
 pub fn plan_group(
     goal: &Goal,
-    settings: &Settings,
+    settings: &Levers,
     observations: &[Observation],
     budget_left: f64,
 ) -> (Standing, Decision) {
+    // What a point reaches at its strain budget is its stated error, which its target is held to.
+    let reach = Reach::of(observations, &settings.range);
+    let observations = &calibrate::calibrated(observations);
     let data = fit_data(observations);
     if data.len() < 4 {
         let mut round = Vec::new();
@@ -358,12 +340,12 @@ pub fn plan_group(
             if data.iter().any(|d| settings.range.near(d.x, gd)) {
                 continue;
             }
-            let seconds = (settings.cost)(gd, settings.initial_target);
+            let seconds = (settings.cost)(gd, None);
             if seconds > left {
                 return (Standing::default(), Decision::Stop(Stop::Budget));
             }
             left -= seconds;
-            round.push(Proposal { gd, target: settings.initial_target, why: Why::Initial, seconds });
+            round.push(Proposal { gd, target: None, why: Why::Initial, seconds });
         }
         let decision = if round.is_empty() { Decision::Stop(Stop::NoCandidate) } else { Decision::Round(round) };
         return (Standing::default(), decision);
@@ -389,7 +371,6 @@ pub fn plan_group(
     let mut sorted = errs.clone();
     sorted.sort_by(f64::total_cmp);
     let typical = sorted[sorted.len() / 2];
-    let reach = Reach::of(observations, &settings.range);
     let mut candidates = Vec::new();
     for gd in settings.range.grid(33) {
         if data.iter().any(|d| settings.range.near(d.x, gd)) {

@@ -1,6 +1,7 @@
-//! What the planners of goals other than the Herschel-Bulkley fit share ([`super::slope`],
-//! [`super::bisection`]): a done point as one number `y` measured at the axis value `x` the
-//! planner chooses, the levers a planner may pull, and the points it picks.
+//! What the planners share: the levers a planner may pull (every planner's, the
+//! Herschel-Bulkley one's included), and for the planners of the other goals
+//! ([`super::slope`], [`super::bisection`]) a done point as one number `y` measured at the axis
+//! value `x` the planner chooses, and the points it picks.
 
 use std::fmt;
 

@@ -41,12 +41,13 @@ impl Normal {
     }
 }
 
-fn settings(cost: &dyn Fn(f64, Option<f64>) -> f64) -> Settings<'_> {
-    Settings {
+fn settings(cost: &dyn Fn(f64, Option<f64>) -> f64) -> Levers<'_> {
+    Levers {
         range: Range { lo: 0.003, hi: 1.0, scale: Scale::Log },
+        axis: "gd",
         targets: true,
+        replicas: true,
         initial_points: 5,
-        initial_target: None,
         max_per_round: 4,
         cost,
     }
@@ -94,7 +95,15 @@ fn run_to_floor(goal: &Goal, budget: f64, seed: u64, floor: f64, saw: &mut dyn F
                     let sigma = truth().sigma(p.gd) + err * noise.next();
                     let seconds = cost(p.gd, Some(err));
                     let at_budget = asked < floor;
-                    done.push(Observation { gd: p.gd, sigma, err, seconds, target: p.target, at_budget });
+                    done.push(Observation {
+                        gd: p.gd,
+                        sigma,
+                        err,
+                        seconds,
+                        target: p.target,
+                        at_budget,
+                        window: Some(K / (err * err)),
+                    });
                 }
             }
         }
@@ -129,6 +138,7 @@ fn cheapest_uniform(bound: f64) -> (f64, usize, f64) {
                         seconds: 0.0,
                         target: Some(e),
                         at_budget: false,
+                        window: Some(K / (e * e)),
                     })
                     .collect();
                 fit::herschel_bulkley(&fit_data(&obs)).is_some_and(|hb| hb.sigma_c_err <= bound)
@@ -211,6 +221,7 @@ fn the_design_variance_is_the_core_fits_stated_error() {
             seconds: 1.0,
             target: None,
             at_budget: false,
+            window: None,
         })
         .collect();
     let hb = fit::herschel_bulkley(&fit_data(&obs)).unwrap();
@@ -232,6 +243,7 @@ fn the_points_at_one_rate_combine_by_inverse_variance() {
         seconds: 1.0,
         target,
         at_budget: false,
+        window: None,
     };
     let data = fit_data(&[o(None, 4.0, 0.02), o(Some(0.01), 3.9, 0.01)]);
     assert_eq!(data.len(), 1);
@@ -248,4 +260,79 @@ fn every_goal_has_a_kind_and_a_name_once() {
     assert!(goals_of("annealed").is_empty());
     assert_eq!(goal_names().len(), 6);
     assert!(goals_by_scene().contains("non_uniform_yielding: non_uniform.alpha_c"));
+}
+
+/// A goal sweep on a flow curve like the draft lattice's at L = 16, alpha = 0 (`sigma_c` 3.61,
+/// `beta` 2.43, `sigma(1)` 4.55, gd in [0.05, 1]) whose points state noisy errors: each point's
+/// sigma scatters by `ratio` times its true error, and it states that error times
+/// `sqrt(chi2_k / k)` (`k` = 2: the logarithm of the error scatters by about 1, as on the lattice).
+/// Its window is the one that true error needs.
+fn run_noisy(goal: &Goal, seed: u64, ratio: f64, k: usize) -> Run {
+    let curve = Curve::from_fit(3.61, 2.43, 0.94f64.powf(-2.43));
+    let mut noise = Normal(seed);
+    let mut settings = settings(&cost);
+    settings.range.lo = 0.05;
+    let mut done: Vec<Observation> = Vec::new();
+    let mut rounds = 0;
+    loop {
+        let spent: f64 = done.iter().map(|o| o.seconds).sum();
+        let (standing, decision) = plan_group(goal, &settings, &done, 1e9 - spent);
+        match decision {
+            Decision::Stop(stop) => return Run { stop, standing, rounds, seconds: spent },
+            Decision::Round(points) => {
+                rounds += 1;
+                assert!(rounds < 60, "the planner never stops");
+                for p in points {
+                    let e = p.target.unwrap_or(LOOSE);
+                    let sigma = curve.sigma(p.gd) + ratio * e * noise.next();
+                    let chi2: f64 = (0..k).map(|_| noise.next().powi(2)).sum();
+                    let err = e * (chi2 / k as f64).sqrt();
+                    let (seconds, window) = (cost(p.gd, Some(e)), Some(K / (e * e)));
+                    done.push(Observation {
+                        gd: p.gd,
+                        sigma,
+                        err,
+                        seconds,
+                        target: p.target,
+                        at_budget: false,
+                        window,
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// Over 300 repeats of [`run_noisy`] with honest errors (and with errors that state 1/0.7 of the
+/// scatter, as lattice points lean): the spread of the answers against their mean stated error
+/// lies in 0.8-1.25, and the truth lies within two stated errors in at least 90 % of repeats.
+/// Before the errors were calibrated (`calibrate`), with `k = 4` the ratios were 1.50 and 1.16,
+/// the truth within two errors in 82 % and 92 %.
+#[test]
+fn the_stated_error_is_honest_when_point_errors_are_noisy() {
+    const SIGMA_C: f64 = 3.61;
+    const REPEATS: u64 = 300;
+    for ratio in [1.0, 0.7] {
+        let (mut values, mut errors, mut within) = (Vec::new(), Vec::new(), 0);
+        for seed in 1..=REPEATS {
+            let r = run_noisy(&sigma_c_to(1.0), 7000 + seed, ratio, 2);
+            assert_eq!(r.stop, Stop::Met, "seed {seed}: {:?}", r.standing);
+            let (v, e) = (r.standing.value.unwrap(), r.standing.error.unwrap());
+            within += usize::from((v - SIGMA_C).abs() < 2.0 * e);
+            values.push(v);
+            errors.push(e);
+        }
+        let n = REPEATS as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let spread = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let stated = errors.iter().sum::<f64>() / n;
+        eprintln!(
+            "measured: scatter {ratio} x the true error, point errors noisy (k = 2): spread / stated {:.3}, \
+             truth within 2 stated errors {within} of {REPEATS}, bias {:+.2} stated errors",
+            spread / stated,
+            (mean - SIGMA_C) / stated
+        );
+        assert!((0.8..=1.25).contains(&(spread / stated)), "{}", spread / stated);
+        assert!(within as f64 >= 0.9 * n, "{within} of {REPEATS}");
+    }
 }
