@@ -18,8 +18,11 @@ pub struct GoalSweep {
     /// Its planner, axis and observable.
     pub kind: Kind,
     pub tolerance: Tolerance,
-    /// The values of `kind.axis` the planner chooses from.
+    /// The values of `kind.axis` the planner chooses from (for a mean, from the lowest of its
+    /// listed values to the highest).
     pub range: Range,
+    /// A mean's listed values of `kind.axis`, each given seeds (empty for the other goals).
+    pub values: Vec<f64>,
     pub budget_core_hours: f64,
     /// The seed of the first point at each value (`base.seed`, 1 by default); more points at a
     /// value take the seeds after it, so goal sweeps that differ only in it share no point.
@@ -125,9 +128,24 @@ impl GoalSweep {
         };
         let range_field = format!("axes.{axis_name}.range");
         let mut range = None;
+        let mut values = Vec::new();
         let mut alphas = vec![None];
         for (field, axis_spec) in &parsed.axes {
             match (field.as_str(), axis_spec) {
+                (f, AxisSpec::Range(..)) if f == axis_name && !kind.takes_range() => {
+                    return Err(SpecError::new(
+                        format!("axes.{axis_name}"),
+                        format!("goal {name} is a mean over seeds at each value of {axis_name}: list them"),
+                    )
+                    .allowed(format!("a list of values of {axis_name}, [0, 0.2, 0.4]")));
+                }
+                (f, spec) if f == axis_name && !kind.takes_range() => {
+                    let listed = axis(axis_name, spec, usize::MAX)?;
+                    values = listed.values.iter().filter_map(Value::as_f64).collect();
+                    values.sort_by(f64::total_cmp);
+                    values.dedup();
+                    range = Some(Range { lo: values[0], hi: values[values.len() - 1], scale: Scale::Linear });
+                }
                 (f, AxisSpec::Range(lo, hi, scale)) if f == axis_name => {
                     let scale = scale.unwrap_or(default_scale);
                     let positive = axis_name == "gd" || scale == Scale::Log;
@@ -160,8 +178,10 @@ impl GoalSweep {
                 _ => {
                     let allowed = if kind.groups_by_alpha() {
                         format!("axes alpha (a fit per alpha) and {axis_name} (the range); other fields in base")
-                    } else {
+                    } else if kind.takes_range() {
                         format!("axis {axis_name} (the range); other fields in base")
+                    } else {
+                        format!("axis {axis_name} (its values); other fields in base")
                     };
                     return Err(SpecError::new(format!("axes.{field}"), format!("goal {name} does not vary {field}"))
                         .allowed(allowed));
@@ -169,11 +189,19 @@ impl GoalSweep {
             }
         }
         let range = range.ok_or_else(|| {
-            SpecError::new(
-                format!("axes.{axis_name}"),
-                format!("a goal sweep needs the range of {axis_name} its planner chooses from"),
-            )
-            .allowed(range_allowed.clone())
+            if kind.takes_range() {
+                SpecError::new(
+                    format!("axes.{axis_name}"),
+                    format!("a goal sweep needs the range of {axis_name} its planner chooses from"),
+                )
+                .allowed(range_allowed.clone())
+            } else {
+                SpecError::new(
+                    format!("axes.{axis_name}"),
+                    format!("goal {name} needs the values of {axis_name} to give seeds"),
+                )
+                .allowed(format!("a list of values of {axis_name}, [0, 0.2, 0.4]"))
+            }
         })?;
         let mut template = spec.clone();
         let object = template.as_object_mut().expect("a sweep spec is an object");
@@ -188,6 +216,7 @@ impl GoalSweep {
             kind,
             tolerance,
             range,
+            values,
             budget_core_hours: budget,
             first_seed: parsed.base.seed.unwrap_or(1),
             targets: false,
@@ -198,7 +227,8 @@ impl GoalSweep {
         // Each group's points at both ends of the range must be points the core accepts.
         for alpha in alphas {
             let mut group_alpha = 0.0;
-            for x in [range.lo, range.hi] {
+            let ends = if sweep.values.is_empty() { vec![range.lo, range.hi] } else { sweep.values.clone() };
+            for x in ends {
                 let point = sweep.make(alpha.as_ref(), x, None, None).map_err(|e| {
                     if e.field.starts_with(&format!("axes.{axis_name}")) {
                         SpecError::new(&range_field, format!("{axis_name} = {x}: {}", e.reason))
@@ -379,6 +409,30 @@ mod tests {
         assert!(e.allowed.unwrap_or_default().contains("axis alpha"));
     }
 
+    /// The annealed overshoot's mean takes alpha's values as a list, not a range: one group,
+    /// seeds and no targets (the overshoot is one run's peak).
+    #[test]
+    fn an_annealed_overshoot_goal_lists_its_alphas() {
+        let spec = json!({
+            "scene": "annealed", "base": { "preset": "draft", "L": 16, "gd": 0.01, "prep_strain": 0.2,
+              "anneal_time": 1, "load_strain": 0.3, "map_window": 0.05 },
+            "axes": { "alpha": [0.4, 0, 0.2] },
+            "goal": { "annealed.overshoot": 0.02 }, "budget": { "core_hours": 1 },
+        });
+        let goal = expand(&spec, 10).unwrap().goal.unwrap();
+        assert_eq!((goal.values.clone(), goal.group_alphas().len()), (vec![0.0, 0.2, 0.4], 1));
+        assert_eq!((goal.targets, goal.replicas), (false, true));
+        assert_eq!(goal.point(0, 0.2, None, Some(7)).unwrap().spec.alpha, Some(0.2));
+        let mut range = spec.clone();
+        range["axes"]["alpha"] = json!({ "range": [0, 0.4] });
+        let e = expand(&range, 10).unwrap_err();
+        assert_eq!(e.field, "axes.alpha");
+        assert!(e.allowed.as_deref().unwrap_or_default().contains("a list of values"), "{e:?}");
+        let mut none = spec;
+        none["axes"] = json!({});
+        assert_eq!(expand(&none, 10).unwrap_err().field, "axes.alpha");
+    }
+
     /// The slip angle's slope ranges over alpha (negative values too): one group, seeds (a
     /// lattice) and no targets (`delta` is not a time average a target may name).
     #[test]
@@ -405,7 +459,7 @@ mod tests {
         let (field, allowed) = refusal(&|s| s["goal"] = json!({ "envelope.sin_phi": 0.02 }));
         assert_eq!(field, "goal.envelope.sin_phi");
         assert!(allowed.contains("herschel_bulkley.sigma_c") && allowed.contains("herschel_bulkley.beta"), "{allowed}");
-        let (field, allowed) = refusal(&|s| s["scene"] = json!("annealed"));
+        let (field, allowed) = refusal(&|s| s["scene"] = json!("steady_state"));
         assert_eq!(field, "goal.herschel_bulkley.sigma_c");
         assert!(allowed.contains("flow_curve"), "{allowed}");
         assert_eq!(

@@ -26,7 +26,7 @@ use crate::http::events::Event;
 use crate::science::cost::{PointCost, Rates};
 use crate::science::planner::kind::Planner;
 use crate::science::planner::sample::{Levers, Pick, Plan, Sample};
-use crate::science::planner::{self, bisection, slope, Decision, Goal, Observation, Standing, Stop};
+use crate::science::planner::{self, bisection, mean, slope, Decision, Goal, Observation, Standing, Stop};
 use crate::store::points::{self, Links};
 use crate::store::status::{PointStatus, SweepStatus};
 use crate::store::{rounds, sweeps};
@@ -209,6 +209,7 @@ fn plan_group(goal: &GoalSweep, group: usize, done: &[DonePoint], rates: &Rates,
         }
         Planner::Slope => slope::plan(goal.tolerance, &levers, &samples, left),
         Planner::Crossing { level } => bisection::plan(level, goal.tolerance, &levers, &samples, left),
+        Planner::Mean => mean::plan(goal.tolerance, &levers, &goal.values, &samples, left),
     }
 }
 
@@ -257,13 +258,12 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
             Plan::Round(picks) => {
                 for p in picks.into_iter().filter(|p| !busy[g].contains(&p.x)) {
                     // More at a value done is another seed there (the seeds in use are
-                    // first_seed.. and one per point at that value).
+                    // first_seed.. and one per point at that value, stored or in this round).
                     let seed = p.another.then(|| {
-                        goal.first_seed
-                            + stored
-                                .iter()
-                                .filter(|s| group_of(&s.spec) == Some(g) && goal.x_of(&s.spec) == Some(p.x))
-                                .count() as u64
+                        let here = |spec: &PointSpec| group_of(spec) == Some(g) && goal.x_of(spec) == Some(p.x);
+                        let stored = stored.iter().filter(|s| here(&s.spec)).count();
+                        let planned = round.points.iter().filter(|(q, _)| here(&q.spec)).count();
+                        goal.first_seed + (stored + planned) as u64
                     });
                     let Ok(point) = goal.point(g, p.x, p.target, seed) else { continue };
                     if keys.contains(point.key.as_str()) || round.points.iter().any(|(q, _)| q.key == point.key) {

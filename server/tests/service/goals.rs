@@ -222,6 +222,48 @@ fn a_crossing_goal_runs_to_its_stop_through_real_workers() {
     assert!(server.terminate().success());
 }
 
+/// The real server and two workers run the annealed overshoot's mean (`annealed.overshoot` to
+/// ±0.05 at alpha 0 and 0.4, tiny lattice samples of a tenth of a second each) to `met`: every
+/// alpha with its seeds all different, its mean within the goal as the sweep's own fits state
+/// it, and every point saying why it was chosen.
+#[test]
+fn an_annealed_overshoot_goal_gives_each_alpha_its_seeds_until_met() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 2, 5.0);
+    let spec = json!({
+        "name": "overshoot to 0.05",
+        "scene": "annealed",
+        "base": { "L": 16, "gd": 0.01, "prep_strain": 0.2, "anneal_time": 1, "anneal_diffusion": 0.2,
+                  "load_strain": 0.3, "map_window": 0.05 },
+        "axes": { "alpha": [0, 0.4] },
+        "goal": { "annealed.overshoot": 0.05 },
+        "budget": { "core_hours": 0.1 },
+    });
+    let (status, sweep) = server.post("/api/sweeps", &spec);
+    assert_eq!((status, sweep["points"].as_i64()), (201, Some(8)), "four seeds at each alpha: {sweep}");
+    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
+    let summary = yieldsweep_systest::wait_for(300, "the goal to stop", || {
+        Some(get(&url)).filter(|s| !s["goal"]["reason"].is_null() && s["status"] == "done")
+    });
+    let goal = &summary["goal"];
+    eprintln!("measured: overshoot goal through workers {goal}, counts {}", summary["counts"]);
+    assert_eq!(goal["reason"], "met", "{summary}");
+    assert!(goal["error"].as_f64().unwrap() <= 0.05, "{goal}");
+    let points = get(&format!("{url}/points"));
+    let points = points.as_array().unwrap();
+    for alpha in [0.0, 0.4] {
+        let here: Vec<&Value> = points.iter().filter(|p| p["spec"]["alpha"].as_f64() == Some(alpha)).collect();
+        let seeds: HashSet<i64> = here.iter().map(|p| p["spec"]["seed"].as_i64().unwrap()).collect();
+        assert!(seeds.len() == here.len() && here.len() >= 8, "alpha {alpha}: seeds {seeds:?}");
+    }
+    assert!(points.iter().all(|p| p["why"].as_str().is_some_and(|w| !w.is_empty())), "{points:?}");
+    let fits = get(&format!("{url}/fits"));
+    let overshoot: Vec<&Value> = fits["fits"].as_array().unwrap().iter().filter(|f| f["name"] == "overshoot").collect();
+    assert_eq!(overshoot.len(), 2, "{fits}");
+    assert!(overshoot.iter().all(|f| f["error"].as_f64().unwrap() <= 0.05), "{overshoot:?}");
+    assert!(server.terminate().success());
+}
+
 /// With one worker and round 1's last point running, the next round is planned ahead (the
 /// worker would idle otherwise); a restart then plans nothing again, and the planner stops with
 /// no point in the sweep twice. A local-friction slope goal (a few seconds a point): two of its

@@ -28,7 +28,8 @@
 //!    still raises.
 //!
 //! Points without an averaged window (none in the group may lack one), or fewer than
-//! [`MIN_POINTS`] of them, keep their stated errors.
+//! [`MIN_POINTS`] of them, keep their stated errors; so do points that draw no random numbers
+//! (the planner does not call this for them: their scatter about the fit is misfit, not noise).
 
 use yieldsweep_core::analysis::fit;
 

@@ -13,13 +13,16 @@ pub enum Planner {
     Slope,
     /// Where the observable crosses `level` along the axis (`super::bisection`).
     Crossing { level: f64 },
+    /// The observable's mean over seeds at each of the axis's listed values (`super::mean`).
+    Mean,
 }
 
 /// A goal's planner, axis and observable.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Kind {
     pub planner: Planner,
-    /// The point field whose range the planner chooses values from (`gd`, `p`, `alpha`).
+    /// The point field whose range the planner chooses values from (`gd`, `p`, `alpha`); for a
+    /// mean, the field whose listed values it gives seeds.
     pub axis: &'static str,
     /// The scalar a point reports that the fit takes.
     pub observable: &'static str,
@@ -34,6 +37,8 @@ impl Kind {
             "slip.slope" => kind(Planner::Slope, "alpha", "delta"),
             // Fig. 7: the spread dies out with the window above nu = 1/4 and persists below.
             "non_uniform.alpha_c" => kind(Planner::Crossing { level: 0.25 }, "alpha", "strain_cv_exponent"),
+            // Fig. 8-10: the stress overshoot of annealed samples, a mean over seeds per alpha.
+            "annealed.overshoot" => kind(Planner::Mean, "alpha", "overshoot"),
             _ => kind(Planner::HerschelBulkley(Parameter::of(name)?), "gd", "sigma"),
         }
     }
@@ -43,11 +48,18 @@ impl Kind {
     pub fn groups_by_alpha(&self) -> bool {
         self.axis != "alpha"
     }
+
+    /// Whether the goal's axis is a range the planner chooses values from (else a list of
+    /// values, each given seeds: a mean).
+    pub fn takes_range(&self) -> bool {
+        self.planner != Planner::Mean
+    }
 }
 
 /// The axes some goal ranges over, once each (`gd`, `p`, `alpha`): where a spec may give a range.
 pub fn goal_axes() -> Vec<&'static str> {
-    let mut axes: Vec<&str> = super::goal_names().into_iter().filter_map(|g| Kind::of(g).map(|k| k.axis)).collect();
+    let mut axes: Vec<&str> =
+        super::goal_names().into_iter().filter_map(|g| Kind::of(g).filter(Kind::takes_range).map(|k| k.axis)).collect();
     axes.sort_unstable();
     axes.dedup();
     axes

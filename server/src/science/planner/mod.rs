@@ -32,6 +32,7 @@ pub mod bisection;
 pub mod calibrate;
 pub mod design;
 pub mod kind;
+pub mod mean;
 pub mod sample;
 pub mod slope;
 
@@ -45,13 +46,14 @@ use sample::Levers;
 
 /// The sweep-level results a goal may name, by scene: what `/api/schema` lists and a goal is
 /// checked against ([`kind::Kind::of`] says what each is).
-pub const GOALS: [(&str, &[&str]); 6] = [
+pub const GOALS: [(&str, &[&str]); 7] = [
     ("flow_curve", &["herschel_bulkley.sigma_c", "herschel_bulkley.beta"]),
     ("one_site_flow_curve", &["herschel_bulkley.sigma_c", "herschel_bulkley.beta"]),
     ("failure_envelope", &["envelope.sin_phi"]),
     ("local_friction", &["local_friction.sin_phi"]),
     ("slip_orientation", &["slip.slope"]),
     ("non_uniform_yielding", &["non_uniform.alpha_c"]),
+    ("annealed", &["annealed.overshoot"]),
 ];
 
 /// The goals a scene serves (none for a scene whose result is not fitted by a planner yet).
@@ -266,15 +268,6 @@ pub fn fit_data(observations: &[Observation]) -> Vec<Datum> {
         .collect()
 }
 
-/// The goal's standing on the group's points.
-pub fn standing(goal: &Goal, observations: &[Observation]) -> Standing {
-    let Some(hb) = fit::herschel_bulkley(&fit_data(&calibrate::calibrated(observations))) else {
-        return Standing::default();
-    };
-    let (value, error) = goal.parameter.value_and_error(&hb);
-    Standing { value: Some(value), error: Some(error), bound: Some(goal.tolerance.bound(value)) }
-}
-
 /// The smallest error of sigma a point reaches when asked for less: its run stops at the
 /// point's strain budget (`max_strain`) whatever its target, so a target below what that budget
 /// gives buys the budget's error, not the target's. Learnt from the group's points that stopped
@@ -331,7 +324,9 @@ pub fn plan_group(
 ) -> (Standing, Decision) {
     // What a point reaches at its strain budget is its stated error, which its target is held to.
     let reach = Reach::of(observations, &settings.range);
-    let observations = &calibrate::calibrated(observations);
+    // Errors of points that draw no random numbers (the smooth one-site potential) are not
+    // estimates of a scatter over seeds, and their scatter about the fit is the form's misfit.
+    let observations = &if settings.replicas { calibrate::calibrated(observations) } else { observations.to_vec() };
     let data = fit_data(observations);
     if data.len() < 4 {
         let mut round = Vec::new();

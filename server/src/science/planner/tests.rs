@@ -257,8 +257,8 @@ fn every_goal_has_a_kind_and_a_name_once() {
     for (_, goals) in GOALS {
         assert!(goals.iter().all(|g| kind::Kind::of(g).is_some()), "{goals:?}");
     }
-    assert!(goals_of("annealed").is_empty());
-    assert_eq!(goal_names().len(), 6);
+    assert!(goals_of("steady_state").is_empty());
+    assert_eq!(goal_names().len(), 7);
     assert!(goals_by_scene().contains("non_uniform_yielding: non_uniform.alpha_c"));
 }
 
