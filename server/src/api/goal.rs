@@ -37,7 +37,7 @@ async fn goal(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
         serde_json::from_str(&sweeps::spec_json(&state.db.read, id).await?).map_err(anyhow::Error::from)?;
     // The stored spec expanded when it was submitted; the groups are its alpha axis's values.
     let goal = expand(&spec, state.config.max_points).ok().and_then(|s| s.goal);
-    let (alphas, name) = goal.map_or((Vec::new(), String::new()), |g| (g.group_alphas(), g.name));
+    let (groups, name) = goal.map_or((Vec::new(), String::new()), |g| (g.group_labels(), g.name));
     let mut history = rounds::history(&state.db.read, id).await?;
     // Each row's done points priced at the rates measured now: `spent[k]`, core-hours of the first k.
     let rates = Rates::measure(&state.db.read).await?;
@@ -53,5 +53,5 @@ async fn goal(State(state): State<AppState>, Path(id): Path<String>) -> Result<J
         row.core_hours = spent[(row.done_points.max(0) as usize).min(spent.len() - 1)];
     }
     let rounds = rounds::rounds_of(&state.db.read, id).await?;
-    Ok(Json(goal_view(standing, &alphas, &name, history, rounds)))
+    Ok(Json(goal_view(standing, &groups, &name, history, rounds)))
 }

@@ -252,6 +252,26 @@ impl GoalSweep {
         self.groups.iter().map(|g| g.1).collect()
     }
 
+    /// Each group's alpha and what its history is labelled: `α = 0.2` for a group per alpha;
+    /// for the one group of a goal along alpha, the goal's result (`alpha_c`; for a mean, at the
+    /// alpha farthest from its goal).
+    pub fn group_labels(&self) -> Vec<(f64, String)> {
+        let result = self.name.split_once('.').map_or(self.name.as_str(), |(_, r)| r);
+        self.groups
+            .iter()
+            .map(|&(_, alpha)| {
+                let label = if self.kind.groups_by_alpha() {
+                    format!("α = {}", yieldsweep_core::analysis::sweep::AlphaKey::of(alpha).alpha())
+                } else if self.kind.takes_range() {
+                    result.to_string()
+                } else {
+                    format!("{result} (the α farthest from its goal)")
+                };
+                (alpha, label)
+            })
+            .collect()
+    }
+
     /// The value of the goal's axis a point has (`None` if it has none).
     pub fn x_of(&self, spec: &PointSpec) -> Option<f64> {
         match self.kind.axis {
@@ -421,6 +441,7 @@ mod tests {
         });
         let goal = expand(&spec, 10).unwrap().goal.unwrap();
         assert_eq!((goal.values.clone(), goal.group_alphas().len()), (vec![0.0, 0.2, 0.4], 1));
+        assert_eq!(goal.group_labels()[0].1, "overshoot (the α farthest from its goal)");
         assert_eq!((goal.targets, goal.replicas), (false, true));
         assert_eq!(goal.point(0, 0.2, None, Some(7)).unwrap().spec.alpha, Some(0.2));
         let mut range = spec.clone();

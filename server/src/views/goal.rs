@@ -4,7 +4,6 @@
 //! dashboard draws as it draws the sweep's figure.
 
 use serde::Serialize;
-use yieldsweep_core::analysis::sweep::AlphaKey;
 use yieldsweep_figure::model::{FigureLayer, FigurePanel};
 use yieldsweep_figure::plot::{Axis, PALETTE};
 
@@ -45,19 +44,19 @@ pub struct GoalView {
     pub panel: Option<FigurePanel>,
 }
 
-/// The view of a goal `standing` with its groups' alphas (in the order of `history`'s groups),
-/// the goal's name (`herschel_bulkley.sigma_c`), its history and rounds.
+/// The view of a goal `standing` with its groups' alphas and labels (in the order of
+/// `history`'s groups), the goal's name (`herschel_bulkley.sigma_c`), its history and rounds.
 pub fn goal_view(
     standing: GoalState,
-    alphas: &[f64],
+    groups: &[(f64, String)],
     name: &str,
     history: Vec<HistoryRow>,
     rounds: Vec<RoundRow>,
 ) -> GoalView {
-    let groups: Vec<Group> = alphas
+    let groups: Vec<Group> = groups
         .iter()
         .enumerate()
-        .map(|(i, &alpha)| Group { group: i as i64, alpha, label: format!("α = {}", AlphaKey::of(alpha).alpha()) })
+        .map(|(i, (alpha, label))| Group { group: i as i64, alpha: *alpha, label: label.clone() })
         .collect();
     let rounds = rounds
         .into_iter()
@@ -142,6 +141,10 @@ mod tests {
         RoundRow { number, planned: 5, predicted_core_hours: 1e-4, state: "landed".into(), reason: None, planned_at: 0 }
     }
 
+    fn labels(alphas: &[f64]) -> Vec<(f64, String)> {
+        alphas.iter().map(|a| (*a, format!("α = {a}"))).collect()
+    }
+
     fn standing() -> GoalState {
         GoalState {
             goal: serde_json::json!({ "herschel_bulkley.sigma_c": "0.3%" }),
@@ -168,7 +171,8 @@ mod tests {
             row(0, 2, 3e-4, Some(1e-3)),
             row(1, 2, 4e-4, None),
         ];
-        let view = goal_view(standing(), &[0.0, 0.5], "herschel_bulkley.sigma_c", history, vec![round(1), round(2)]);
+        let view =
+            goal_view(standing(), &labels(&[0.0, 0.5]), "herschel_bulkley.sigma_c", history, vec![round(1), round(2)]);
         assert_eq!(view.groups[1].label, "α = 0.5");
         assert_eq!(view.rounds.iter().map(|r| r.core_hours).collect::<Vec<_>>(), [Some(0.0), Some(1e-4)]);
         let panel = view.panel.expect("a group has a fit");
@@ -190,7 +194,8 @@ mod tests {
 
     #[test]
     fn no_fit_yet_draws_no_panel() {
-        let view = goal_view(standing(), &[0.0], "herschel_bulkley.beta", vec![row(0, 1, 0.0, None)], vec![round(1)]);
+        let view =
+            goal_view(standing(), &labels(&[0.0]), "herschel_bulkley.beta", vec![row(0, 1, 0.0, None)], vec![round(1)]);
         assert!(view.panel.is_none());
     }
 }
