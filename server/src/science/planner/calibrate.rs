@@ -19,7 +19,8 @@
 //! 2. each point's error is `sqrt(kappa(gd) / W)`;
 //! 3. times `s`, from how the points scatter in those errors: `chi2` of the seeds at each rate
 //!    about their mean (points less rates degrees of freedom) and of the rates' means about the
-//!    group's Herschel-Bulkley fit (rates less 3), pooled, shrunk towards 1 by a prior of
+//!    group's Herschel-Bulkley fit (rates less 3; this part at most its degrees of freedom: a
+//!    scatter beyond the errors there is misfit, not noise), pooled, shrunk towards 1 by a prior of
 //!    [`PRIOR_DOF`] degrees of freedom: `s^2 = (chi2 + PRIOR_DOF) / (dof + PRIOR_DOF)`. The
 //!    stated errors of lattice points lean cautious (ACCURACY.md: the seeds of one setting
 //!    spread 0.7-0.9 times them), and the honesty a goal is held to is the spread of its
@@ -71,7 +72,13 @@ pub fn calibrated(observations: &[Observation]) -> Vec<Observation> {
 
 /// The chi-square of the points in their errors, and its degrees of freedom: of the seeds at
 /// each rate about their mean (points less rates), and of the rates' means about the group's
-/// Herschel-Bulkley fit (rates less 3, once there are four).
+/// Herschel-Bulkley fit (rates less 3, once there are four), this part at most its degrees of
+/// freedom. Seeds that scatter beyond their errors are noise, which more seeds average away;
+/// rates that scatter beyond them about the fit are the form's misfit, which no seed removes
+/// and the fit's own `max(chi2/dof, 1)` and the planner's misfit term already take. Counted as
+/// noise, the misfit of draft points at L = 64, alpha = 0.4 (the grids' chi2/dof up to 31) sent
+/// the goal to 281 rounds and 654 points, 1.9 times the cheapest uniform grid, its error
+/// falling as if the misfit averaged away.
 fn scatter(observations: &[Observation]) -> (f64, f64) {
     let data = fit_data(observations);
     let (mut chi2, mut dof) = (0.0, 0.0);
@@ -82,7 +89,7 @@ fn scatter(observations: &[Observation]) -> (f64, f64) {
     }
     if let Some(hb) = fit::herschel_bulkley(&data) {
         let rates = (data.len() - 3) as f64;
-        chi2 += hb.chi2_dof * rates;
+        chi2 += (hb.chi2_dof * rates).min(rates);
         dof += rates;
     }
     (chi2, dof)
