@@ -136,6 +136,22 @@ mod tests {
         assert!(out.iter().all(|o| (o.err - expect).abs() < 1e-12), "{:?} {expect}", out[0]);
     }
 
+    /// Rates far off the fit (a misfit of 10 errors) scale no error up: more seeds would not
+    /// remove a misfit, and the fit's own chi2/dof takes it.
+    #[test]
+    fn a_misfit_about_the_fit_scales_no_error_up() {
+        let obs: Vec<Observation> = [0.05, 0.1, 0.2, 0.4, 0.7, 1.0]
+            .iter()
+            .enumerate()
+            .map(|(i, &gd)| {
+                let off = if i % 2 == 0 { 0.1 } else { -0.1 };
+                point(gd, 3.6 + gd.powf(0.45) + off, 0.01, Some(10.0))
+            })
+            .collect();
+        let out = calibrated(&obs);
+        assert!(out.iter().all(|o| (o.err - 0.01).abs() < 1e-9), "{:?}", out[0]);
+    }
+
     #[test]
     fn without_windows_or_with_few_points_the_stated_errors_stand() {
         let obs = [point(0.1, 4.0, 0.01, None), point(0.2, 4.1, 0.02, Some(10.0)), point(0.3, 4.2, 0.03, Some(10.0))];
