@@ -70,44 +70,55 @@ fn run(goal: &Goal, budget: f64, seed: u64) -> Run {
     run_to_floor(goal, budget, seed, 0.0, &mut |_| {})
 }
 
-/// [`run`] where no point's error goes below `floor` whatever its target (its strain budget
-/// stops it there, at the cost of that floor); `saw` sees each round's proposals with the points
-/// done before it.
-fn run_to_floor(goal: &Goal, budget: f64, seed: u64, floor: f64, saw: &mut dyn FnMut(&[Proposal])) -> Run {
+/// Rounds of the planner on `settings` until it stops, each proposal landing as `land` makes it
+/// (from the proposal, the planner's error it was asked for, and the noise); `saw` sees each
+/// round's proposals with the points done before it.
+fn rounds(
+    goal: &Goal,
+    settings: &Levers,
+    budget: f64,
+    seed: u64,
+    land: &mut dyn FnMut(&Proposal, &mut Normal) -> Observation,
+    saw: &mut dyn FnMut(&[Proposal], &[Observation]),
+) -> Run {
     let mut noise = Normal(seed);
-    let settings = settings(&cost);
     let mut done: Vec<Observation> = Vec::new();
     let mut rounds = 0;
     loop {
         let spent: f64 = done.iter().map(|o| o.seconds).sum();
-        let (standing, decision) = plan_group(goal, &settings, &done, budget - spent);
+        let (standing, decision) = plan_group(goal, settings, &done, budget - spent);
         match decision {
             Decision::Stop(stop) => return Run { stop, standing, rounds, seconds: spent },
             Decision::Round(points) => {
                 rounds += 1;
                 assert!(rounds < 60, "the planner never stops");
-                if done.iter().any(|o| o.at_budget) {
-                    saw(&points);
-                }
-                for p in points {
-                    let asked = p.target.unwrap_or(LOOSE);
-                    let err = asked.max(floor);
-                    let sigma = truth().sigma(p.gd) + err * noise.next();
-                    let seconds = cost(p.gd, Some(err));
-                    let at_budget = asked < floor;
-                    done.push(Observation {
-                        gd: p.gd,
-                        sigma,
-                        err,
-                        seconds,
-                        target: p.target,
-                        at_budget,
-                        window: Some(K / (err * err)),
-                    });
+                saw(&points, &done);
+                for p in &points {
+                    let o = land(p, &mut noise);
+                    done.push(o);
                 }
             }
         }
     }
+}
+
+/// [`run`] where no point's error goes below `floor` whatever its target (its strain budget
+/// stops it there, at the cost of that floor); `saw` sees each round's proposals once a point
+/// has stopped at its budget.
+fn run_to_floor(goal: &Goal, budget: f64, seed: u64, floor: f64, saw: &mut dyn FnMut(&[Proposal])) -> Run {
+    let mut land = |p: &Proposal, noise: &mut Normal| {
+        let asked = p.target.unwrap_or(LOOSE);
+        let err = asked.max(floor);
+        let sigma = truth().sigma(p.gd) + err * noise.next();
+        let (seconds, window) = (cost(p.gd, Some(err)), Some(K / (err * err)));
+        Observation { gd: p.gd, sigma, err, seconds, target: p.target, at_budget: asked < floor, window }
+    };
+    let mut seen = |points: &[Proposal], done: &[Observation]| {
+        if done.iter().any(|o| o.at_budget) {
+            saw(points);
+        }
+    };
+    rounds(goal, &settings(&cost), budget, seed, &mut land, &mut seen)
 }
 
 /// Repeats of a uniform grid (or of a goal sweep) the comparison runs.
@@ -269,38 +280,17 @@ fn every_goal_has_a_kind_and_a_name_once() {
 /// Its window is the one that true error needs.
 fn run_noisy(goal: &Goal, seed: u64, ratio: f64, k: usize) -> Run {
     let curve = Curve::from_fit(3.61, 2.43, 0.94f64.powf(-2.43));
-    let mut noise = Normal(seed);
     let mut settings = settings(&cost);
     settings.range.lo = 0.05;
-    let mut done: Vec<Observation> = Vec::new();
-    let mut rounds = 0;
-    loop {
-        let spent: f64 = done.iter().map(|o| o.seconds).sum();
-        let (standing, decision) = plan_group(goal, &settings, &done, 1e9 - spent);
-        match decision {
-            Decision::Stop(stop) => return Run { stop, standing, rounds, seconds: spent },
-            Decision::Round(points) => {
-                rounds += 1;
-                assert!(rounds < 60, "the planner never stops");
-                for p in points {
-                    let e = p.target.unwrap_or(LOOSE);
-                    let sigma = curve.sigma(p.gd) + ratio * e * noise.next();
-                    let chi2: f64 = (0..k).map(|_| noise.next().powi(2)).sum();
-                    let err = e * (chi2 / k as f64).sqrt();
-                    let (seconds, window) = (cost(p.gd, Some(e)), Some(K / (e * e)));
-                    done.push(Observation {
-                        gd: p.gd,
-                        sigma,
-                        err,
-                        seconds,
-                        target: p.target,
-                        at_budget: false,
-                        window,
-                    });
-                }
-            }
-        }
-    }
+    let mut land = |p: &Proposal, noise: &mut Normal| {
+        let e = p.target.unwrap_or(LOOSE);
+        let sigma = curve.sigma(p.gd) + ratio * e * noise.next();
+        let chi2: f64 = (0..k).map(|_| noise.next().powi(2)).sum();
+        let err = e * (chi2 / k as f64).sqrt();
+        let (seconds, window) = (cost(p.gd, Some(e)), Some(K / (e * e)));
+        Observation { gd: p.gd, sigma, err, seconds, target: p.target, at_budget: false, window }
+    };
+    rounds(goal, &settings, 1e9, seed, &mut land, &mut |_, _| {})
 }
 
 /// Over 300 repeats of [`run_noisy`] with honest errors (and with errors that state 1/0.7 of the
