@@ -25,8 +25,8 @@ use crate::http::error::ApiError;
 use crate::http::events::Event;
 use crate::science::cost::{PointCost, Rates};
 use crate::science::planner::kind::Planner;
-use crate::science::planner::sample::{Levers, Pick, Plan, Sample};
-use crate::science::planner::{self, bisection, mean, slope, Decision, Goal, Observation, Standing, Stop};
+use crate::science::planner::sample::{Levers, Plan, Sample};
+use crate::science::planner::{self, bisection, mean, slope, Goal, Observation, Standing, Stop};
 use crate::store::points::{self, Links};
 use crate::store::status::{PointStatus, SweepStatus};
 use crate::store::{rounds, sweeps};
@@ -111,19 +111,10 @@ pub fn seconds_of(spec: &PointSpec, result: Option<&Value>, rates: &Rates) -> Op
     Some(point_seconds(&point, result.and_then(|r| r["steps"].as_f64()), rates))
 }
 
-/// A done point as the planners see it: its sample of the goal's observable, the target it was
-/// run to, and whether it stopped at its strain budget.
-#[derive(Debug, Clone, Copy)]
-struct DonePoint {
-    sample: Sample,
-    target: Option<f64>,
-    at_budget: bool,
-    /// The strain (or time) averaged, over all its replicas.
-    window: Option<f64>,
-}
-
-/// A done point's [`DonePoint`], if it has a sample of the goal's observable with a positive error.
-fn observe(goal: &GoalSweep, stored: &Stored, rates: &Rates) -> Option<DonePoint> {
+/// A done point as the planners see it (its value of the goal's observable at its value of the
+/// goal's axis, the target it was run to, whether it stopped at its strain budget and the window
+/// it averaged), if it has that observable with a positive error.
+fn observe(goal: &GoalSweep, stored: &Stored, rates: &Rates) -> Option<Observation> {
     let observable = goal.kind.observable;
     let scalar = stored.result.as_ref()?["scalars"].as_array()?.iter().find(|s| s["name"] == observable)?.clone();
     let (y, err) = (scalar["value"].as_f64()?, scalar["error"].as_f64()?);
@@ -131,7 +122,7 @@ fn observe(goal: &GoalSweep, stored: &Stored, rates: &Rates) -> Option<DonePoint
         return None;
     }
     let seconds = seconds_of(&stored.spec, stored.result.as_ref(), rates)?;
-    let sample = Sample { x: goal.x_of(&stored.spec)?, y, err, seconds };
+    let x = goal.x_of(&stored.spec)?;
     // A point that stopped at its strain budget reached what it could, whatever its target.
     let convergence = &stored.result.as_ref()?["convergence"];
     let at_budget = convergence["stopped"] == "budget";
@@ -139,21 +130,18 @@ fn observe(goal: &GoalSweep, stored: &Stored, rates: &Rates) -> Option<DonePoint
         (Some(from), Some(to)) => Some((to - from) * convergence["replicas"].as_f64().unwrap_or(1.0)),
         _ => None,
     };
-    Some(DonePoint { sample, target: target_of(&stored.spec, observable), at_budget, window })
+    let target = target_of(&stored.spec, observable);
+    Some(Observation { x, y, err, seconds, target, at_budget, window })
 }
 
 /// The planner of the goal's kind on one group's done points, its picks in one form.
-fn plan_group(goal: &GoalSweep, group: usize, done: &[DonePoint], rates: &Rates, left: f64) -> (Standing, Plan) {
+fn plan_group(goal: &GoalSweep, group: usize, done: &[Observation], rates: &Rates, left: f64) -> (Standing, Plan) {
     let hb = matches!(goal.kind.planner, Planner::HerschelBulkley(_));
     // A time average's variance x core-seconds is fixed (for a flow curve, per unit of strain:
     // x the rate), from the points run to a target: what a target costs.
     let per = |x: f64| if hb { x } else { 1.0 };
-    let mut kappas: Vec<f64> = done
-        .iter()
-        .filter(|d| d.target.is_some())
-        .map(|d| d.sample)
-        .map(|s| s.err * s.err * s.seconds * per(s.x))
-        .collect();
+    let mut kappas: Vec<f64> =
+        done.iter().filter(|o| o.target.is_some()).map(|o| o.err * o.err * o.seconds * per(o.x)).collect();
     kappas.sort_by(f64::total_cmp);
     let kappa = kappas.get(kappas.len() / 2).copied();
     let cost = |x: f64, target: Option<f64>| {
@@ -164,7 +152,7 @@ fn plan_group(goal: &GoalSweep, group: usize, done: &[DonePoint], rates: &Rates,
             _ => estimate,
         }
     };
-    let samples: Vec<Sample> = done.iter().map(|d| d.sample).collect();
+    let samples: Vec<Sample> = done.iter().map(Observation::sample).collect();
     let levers = Levers {
         range: goal.range,
         axis: goal.kind.axis,
@@ -176,36 +164,7 @@ fn plan_group(goal: &GoalSweep, group: usize, done: &[DonePoint], rates: &Rates,
     };
     match goal.kind.planner {
         Planner::HerschelBulkley(parameter) => {
-            let observations: Vec<Observation> = done
-                .iter()
-                .map(|&DonePoint { sample: s, target, at_budget, window }| Observation {
-                    gd: s.x,
-                    sigma: s.y,
-                    err: s.err,
-                    seconds: s.seconds,
-                    target,
-                    at_budget,
-                    window,
-                })
-                .collect();
-            let goal = Goal { parameter, tolerance: goal.tolerance };
-            let (standing, decision) = planner::plan_group(&goal, &levers, &observations, left);
-            let plan = match decision {
-                Decision::Stop(stop) => Plan::Stop(stop),
-                Decision::Round(proposals) => Plan::Round(
-                    proposals
-                        .into_iter()
-                        .map(|p| Pick {
-                            x: p.gd,
-                            target: p.target,
-                            another: matches!(p.why, planner::Why::More { .. }),
-                            why: p.why.to_string(),
-                            seconds: p.seconds,
-                        })
-                        .collect(),
-                ),
-            };
-            (standing, plan)
+            planner::plan_group(&Goal { parameter, tolerance: goal.tolerance }, &levers, done, left)
         }
         Planner::Slope => slope::plan(goal.tolerance, &levers, &samples, left),
         Planner::Crossing { level } => bisection::plan(level, goal.tolerance, &levers, &samples, left),
@@ -225,7 +184,7 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
         let key = AlphaKey::of(spec.alpha.unwrap_or_default());
         alphas.iter().position(|a| AlphaKey::of(*a) == key)
     };
-    let mut observations: Vec<Vec<DonePoint>> = vec![Vec::new(); alphas.len()];
+    let mut observations: Vec<Vec<Observation>> = vec![Vec::new(); alphas.len()];
     let mut busy: Vec<Vec<f64>> = vec![Vec::new(); alphas.len()];
     let (mut spent, mut in_flight) = (0.0, 0);
     for s in stored {
@@ -276,7 +235,7 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
             }
         }
     }
-    // Met only when every group is: a group whose proposals are all in the sweep already (its
+    // Met only when every group is: a group whose picks are all in the sweep already (its
     // round still in flight) is not.
     let next = if !round.points.is_empty() {
         Next::Round(round)
@@ -428,8 +387,7 @@ pub async fn advance_all(state: &AppState) -> Result<(), ApiError> {
     Ok(())
 }
 
-/// What a pass over a goal sweep depends on that can change between ticks: its points'
-/// [`rounds::Activity`] and the live workers.
+/// Each running goal sweep's [`activity`] at its last pass.
 type Seen = HashMap<i64, (rounds::Activity, i64)>;
 
 /// Advances each running goal sweep whose points or live workers changed since its last pass

@@ -94,7 +94,7 @@ pub fn plan(
     let range = levers.range;
     let has = |x: f64| data.iter().any(|d| range.near(d.x, x));
     if !(has(range.lo) && has(range.hi)) {
-        return (Standing::default(), initial(levers, &data, budget_left));
+        return (Standing::default(), initial(levers, &data.iter().map(|d| d.x).collect::<Vec<_>>(), budget_left));
     }
     let another = |d: &Combined| Pick {
         x: d.x,

@@ -50,17 +50,17 @@ pub fn calibrated(observations: &[Observation]) -> Vec<Observation> {
     if observations.len() < MIN_POINTS {
         return observations.to_vec();
     }
-    let xs: Vec<f64> = observations.iter().map(|o| o.gd.ln()).collect();
+    let xs: Vec<f64> = observations.iter().map(|o| o.x.ln()).collect();
     let ys: Vec<f64> = observations.iter().zip(&windows).map(|(o, w)| (o.err * o.err * w).ln()).collect();
     let n = xs.len() as f64;
     let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
     let sxx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
     let b = if sxx > 1e-12 { xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum::<f64>() / sxx } else { 0.0 };
-    let k = observations.iter().zip(&windows).map(|(o, w)| o.err * o.err * w / o.gd.powf(b)).sum::<f64>() / n;
+    let k = observations.iter().zip(&windows).map(|(o, w)| o.err * o.err * w / o.x.powf(b)).sum::<f64>() / n;
     let mut smooth: Vec<Observation> = observations
         .iter()
         .zip(&windows)
-        .map(|(o, w)| Observation { err: (k * o.gd.powf(b) / w).sqrt(), ..*o })
+        .map(|(o, w)| Observation { err: (k * o.x.powf(b) / w).sqrt(), ..*o })
         .collect();
     let (chi2, dof) = scatter(&smooth);
     let scale = ((chi2 + PRIOR_DOF) / (dof + PRIOR_DOF)).sqrt();
@@ -83,8 +83,8 @@ fn scatter(observations: &[Observation]) -> (f64, f64) {
     let data = fit_data(observations);
     let (mut chi2, mut dof) = (0.0, 0.0);
     for d in &data {
-        let here: Vec<&Observation> = observations.iter().filter(|o| o.gd == d.x).collect();
-        chi2 += here.iter().map(|o| ((o.sigma - d.y) / o.err).powi(2)).sum::<f64>();
+        let here: Vec<&Observation> = observations.iter().filter(|o| o.x == d.x).collect();
+        chi2 += here.iter().map(|o| ((o.y - d.y) / o.err).powi(2)).sum::<f64>();
         dof += (here.len() - 1) as f64;
     }
     if let Some(hb) = fit::herschel_bulkley(&data) {
@@ -100,7 +100,7 @@ mod tests {
     use super::*;
 
     fn point(gd: f64, sigma: f64, err: f64, window: Option<f64>) -> Observation {
-        Observation { gd, sigma, err, seconds: 1.0, target: None, at_budget: false, window }
+        Observation { x: gd, y: sigma, err, seconds: 1.0, target: None, at_budget: false, window }
     }
 
     #[test]

@@ -36,13 +36,11 @@ pub mod mean;
 pub mod sample;
 pub mod slope;
 
-use std::fmt;
-
 use yieldsweep_core::analysis::fit::{self, Datum, HerschelBulkley};
 use yieldsweep_core::spec::Tolerance;
 
 use design::{Curve, Information};
-use sample::Levers;
+use sample::{Levers, Pick, Plan};
 
 /// The sweep-level results a goal may name, by scene: what `/api/schema` lists and a goal is
 /// checked against ([`kind::Kind::of`] says what each is).
@@ -150,11 +148,12 @@ impl Range {
     }
 }
 
-/// A done point of the goal's fit.
+/// A done point of the goal's fit: its value `y` of the goal's observable at its value `x` of
+/// the goal's axis (for a flow curve, sigma at the rate gd).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observation {
-    pub gd: f64,
-    pub sigma: f64,
+    pub x: f64,
+    pub y: f64,
     /// Its stated error (positive).
     pub err: f64,
     /// Core-seconds it took.
@@ -169,42 +168,11 @@ pub struct Observation {
     pub window: Option<f64>,
 }
 
-/// Why a proposal was chosen.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Why {
-    Initial,
-    /// A new rate; the goal's error predicted once it is in.
-    NewRate {
-        predicted_error: f64,
-    },
-    /// Another point at a rate done (the error the rate had).
-    More {
-        had: f64,
-        predicted_error: f64,
-    },
-}
-
-impl fmt::Display for Why {
-    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
-        match *self {
-            Why::Initial => f.write_str("initial design"),
-            Why::NewRate { predicted_error } => write!(f, "new rate: goal error predicted {predicted_error:.3e}"),
-            Why::More { had, predicted_error } => {
-                write!(f, "more at this rate (its error was {had:.3e}): goal error predicted {predicted_error:.3e}")
-            }
-        }
+impl Observation {
+    /// It as the other planners see a done point.
+    pub fn sample(&self) -> sample::Sample {
+        sample::Sample { x: self.x, y: self.y, err: self.err, seconds: self.seconds }
     }
-}
-
-/// A point to run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Proposal {
-    pub gd: f64,
-    /// Its per-point target, an absolute error of sigma (`None`: the preset's).
-    pub target: Option<f64>,
-    pub why: Why,
-    /// Core-seconds the planner expects it to cost.
-    pub seconds: f64,
 }
 
 /// Why a goal stopped.
@@ -242,26 +210,19 @@ pub struct Standing {
     pub bound: Option<f64>,
 }
 
-/// What the planner says for a group.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Decision {
-    Stop(Stop),
-    Round(Vec<Proposal>),
-}
-
 /// The group's fit data: per rate, its points combined by inverse variance (a tight point and a
 /// loose one at one rate are one better measurement, not two replicas of equal weight).
 pub fn fit_data(observations: &[Observation]) -> Vec<Datum> {
-    let mut rates: Vec<f64> = observations.iter().map(|o| o.gd).collect();
+    let mut rates: Vec<f64> = observations.iter().map(|o| o.x).collect();
     rates.sort_by(f64::total_cmp);
     rates.dedup();
     rates
         .into_iter()
         .map(|gd| {
-            let here = observations.iter().filter(|o| o.gd == gd);
+            let here = observations.iter().filter(|o| o.x == gd);
             let (sw, swy) = here.fold((0.0, 0.0), |(sw, swy), o| {
                 let w = 1.0 / (o.err * o.err);
-                (sw + w, swy + w * o.sigma)
+                (sw + w, swy + w * o.y)
             });
             Datum { x: gd, y: swy / sw, err: Some(sw.sqrt().recip()) }
         })
@@ -283,7 +244,7 @@ struct Reach {
 
 impl Reach {
     fn of(observations: &[Observation], range: &Range) -> Reach {
-        let capped = observations.iter().filter(|o| o.at_budget).map(|o| (o.gd, o.err)).collect();
+        let capped = observations.iter().filter(|o| o.at_budget).map(|o| (o.x, o.err)).collect();
         Reach { capped, range: *range }
     }
 
@@ -316,12 +277,7 @@ struct Candidate {
 }
 
 /// The next round for one group, given the core-seconds of the sweep's budget still left.
-pub fn plan_group(
-    goal: &Goal,
-    settings: &Levers,
-    observations: &[Observation],
-    budget_left: f64,
-) -> (Standing, Decision) {
+pub fn plan_group(goal: &Goal, settings: &Levers, observations: &[Observation], budget_left: f64) -> (Standing, Plan) {
     // What a point reaches at its strain budget is its stated error, which its target is held to.
     let reach = Reach::of(observations, &settings.range);
     // Errors of points that draw no random numbers (the smooth one-site potential) are not
@@ -329,30 +285,17 @@ pub fn plan_group(
     let observations = &if settings.replicas { calibrate::calibrated(observations) } else { observations.to_vec() };
     let data = fit_data(observations);
     if data.len() < 4 {
-        let mut round = Vec::new();
-        let mut left = budget_left;
-        for gd in settings.range.grid(settings.initial_points) {
-            if data.iter().any(|d| settings.range.near(d.x, gd)) {
-                continue;
-            }
-            let seconds = (settings.cost)(gd, None);
-            if seconds > left {
-                return (Standing::default(), Decision::Stop(Stop::Budget));
-            }
-            left -= seconds;
-            round.push(Proposal { gd, target: None, why: Why::Initial, seconds });
-        }
-        let decision = if round.is_empty() { Decision::Stop(Stop::NoCandidate) } else { Decision::Round(round) };
-        return (Standing::default(), decision);
+        let done: Vec<f64> = data.iter().map(|d| d.x).collect();
+        return (Standing::default(), sample::initial(settings, &done, budget_left));
     }
     let Some(hb) = fit::herschel_bulkley(&data) else {
-        return (Standing::default(), Decision::Stop(Stop::NoCandidate));
+        return (Standing::default(), Plan::Stop(Stop::NoCandidate));
     };
     let (value, error) = goal.parameter.value_and_error(&hb);
     let bound = goal.tolerance.bound(value);
     let standing = Standing { value: Some(value), error: Some(error), bound: Some(bound) };
     if error <= bound {
-        return (standing, Decision::Stop(Stop::Met));
+        return (standing, Plan::Stop(Stop::Met));
     }
     let curve = Curve::from_fit(hb.sigma_c, hb.beta, hb.a);
     // The core scales the covariance by max(chi2/dof, 1); the part beyond the error bars is misfit.
@@ -360,7 +303,7 @@ pub fn plan_group(
     let errs: Vec<f64> = data.iter().map(|d| d.err.expect("fit data carry errors")).collect();
     let design: Vec<(f64, f64)> = data.iter().zip(&errs).map(|(d, e)| (d.x, e * e * scale)).collect();
     let Some(mut info) = Information::new(curve, goal.parameter.gradient(&curve), &design) else {
-        return (standing, Decision::Stop(Stop::NoCandidate));
+        return (standing, Plan::Stop(Stop::NoCandidate));
     };
     let misfit = |e: f64| e * e * (scale - 1.0);
     let mut sorted = errs.clone();
@@ -425,19 +368,17 @@ pub fn plan_group(
         left -= c.seconds;
         let predicted_error = after.sqrt();
         let why = match c.more_of {
-            Some(had) => Why::More { had, predicted_error },
-            None => Why::NewRate { predicted_error },
+            Some(had) => {
+                format!("more at this rate (its error was {had:.3e}): goal error predicted {predicted_error:.3e}")
+            }
+            None => format!("new rate: goal error predicted {predicted_error:.3e}"),
         };
-        round.push(Proposal { gd: c.gd, target: c.target, why, seconds: c.seconds });
+        let another = c.more_of.is_some();
+        round.push(Pick { x: c.gd, target: c.target, another, why, seconds: c.seconds });
         // One choice per rate a round: another at the same rate would be a replica of this one.
         candidates.retain(|o| o.gd != c.gd);
     }
-    let decision = match (round.is_empty(), priced_out) {
-        (false, _) => Decision::Round(round),
-        (true, true) => Decision::Stop(Stop::Budget),
-        (true, false) => Decision::Stop(Stop::NoCandidate),
-    };
-    (standing, decision)
+    (standing, Plan::of(round, priced_out))
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
-//! What the planners share: the levers a planner may pull (every planner's, the
-//! Herschel-Bulkley one's included), and for the planners of the other goals
-//! ([`super::slope`], [`super::bisection`]) a done point as one number `y` measured at the axis
-//! value `x` the planner chooses, and the points it picks.
+//! What the planners share: the levers a planner may pull, the points it picks (a round, or why
+//! it stops) and the initial design, for every planner; and for the planners of the goals other
+//! than the Herschel-Bulkley fit ([`super::slope`], [`super::bisection`], [`super::mean`]) a
+//! done point as one number `y` measured at the axis value `x` the planner chooses.
 
 use std::fmt;
 
@@ -134,13 +134,13 @@ impl Plan {
     }
 }
 
-/// The initial design: `levers.initial_points` values spaced over the range, away from values
-/// done, or `budget` when the budget cannot pay for them.
-pub fn initial(levers: &Levers, done: &[Combined], budget_left: f64) -> Plan {
+/// The initial design: `levers.initial_points` values spaced over the range, away from the
+/// values `done`, or `budget` when the budget cannot pay for them.
+pub fn initial(levers: &Levers, done: &[f64], budget_left: f64) -> Plan {
     let mut round = Vec::new();
     let mut left = budget_left;
     for x in levers.range.grid(levers.initial_points) {
-        if done.iter().any(|d| levers.range.near(d.x, x)) {
+        if done.iter().any(|&d| levers.range.near(d, x)) {
             continue;
         }
         let seconds = (levers.cost)(x, None);

@@ -111,7 +111,7 @@ struct Candidate {
 pub fn plan(tolerance: Tolerance, levers: &Levers, samples: &[Sample], budget_left: f64) -> (Standing, Plan) {
     let data = combine(samples);
     if data.len() < 2 {
-        return (Standing::default(), initial(levers, &data, budget_left));
+        return (Standing::default(), initial(levers, &data.iter().map(|d| d.x).collect::<Vec<_>>(), budget_left));
     }
     let Some(l) = line(&data) else { return (Standing::default(), Plan::Stop(Stop::NoCandidate)) };
     let bound = tolerance.bound(l.slope);

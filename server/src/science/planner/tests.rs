@@ -70,16 +70,15 @@ fn run(goal: &Goal, budget: f64, seed: u64) -> Run {
     run_to_floor(goal, budget, seed, 0.0, &mut |_| {})
 }
 
-/// Rounds of the planner on `settings` until it stops, each proposal landing as `land` makes it
-/// (from the proposal, the planner's error it was asked for, and the noise); `saw` sees each
-/// round's proposals with the points done before it.
+/// Rounds of the planner on `settings` until it stops, each pick landing as `land` makes it
+/// (from the pick and the noise); `saw` sees each round's picks with the points done before it.
 fn rounds(
     goal: &Goal,
     settings: &Levers,
     budget: f64,
     seed: u64,
-    land: &mut dyn FnMut(&Proposal, &mut Normal) -> Observation,
-    saw: &mut dyn FnMut(&[Proposal], &[Observation]),
+    land: &mut dyn FnMut(&Pick, &mut Normal) -> Observation,
+    saw: &mut dyn FnMut(&[Pick], &[Observation]),
 ) -> Run {
     let mut noise = Normal(seed);
     let mut done: Vec<Observation> = Vec::new();
@@ -88,8 +87,8 @@ fn rounds(
         let spent: f64 = done.iter().map(|o| o.seconds).sum();
         let (standing, decision) = plan_group(goal, settings, &done, budget - spent);
         match decision {
-            Decision::Stop(stop) => return Run { stop, standing, rounds, seconds: spent },
-            Decision::Round(points) => {
+            Plan::Stop(stop) => return Run { stop, standing, rounds, seconds: spent },
+            Plan::Round(points) => {
                 rounds += 1;
                 assert!(rounds < 60, "the planner never stops");
                 saw(&points, &done);
@@ -103,17 +102,17 @@ fn rounds(
 }
 
 /// [`run`] where no point's error goes below `floor` whatever its target (its strain budget
-/// stops it there, at the cost of that floor); `saw` sees each round's proposals once a point
+/// stops it there, at the cost of that floor); `saw` sees each round's picks once a point
 /// has stopped at its budget.
-fn run_to_floor(goal: &Goal, budget: f64, seed: u64, floor: f64, saw: &mut dyn FnMut(&[Proposal])) -> Run {
-    let mut land = |p: &Proposal, noise: &mut Normal| {
+fn run_to_floor(goal: &Goal, budget: f64, seed: u64, floor: f64, saw: &mut dyn FnMut(&[Pick])) -> Run {
+    let mut land = |p: &Pick, noise: &mut Normal| {
         let asked = p.target.unwrap_or(LOOSE);
         let err = asked.max(floor);
-        let sigma = truth().sigma(p.gd) + err * noise.next();
-        let (seconds, window) = (cost(p.gd, Some(err)), Some(K / (err * err)));
-        Observation { gd: p.gd, sigma, err, seconds, target: p.target, at_budget: asked < floor, window }
+        let sigma = truth().sigma(p.x) + err * noise.next();
+        let (seconds, window) = (cost(p.x, Some(err)), Some(K / (err * err)));
+        Observation { x: p.x, y: sigma, err, seconds, target: p.target, at_budget: asked < floor, window }
     };
-    let mut seen = |points: &[Proposal], done: &[Observation]| {
+    let mut seen = |points: &[Pick], done: &[Observation]| {
         if done.iter().any(|o| o.at_budget) {
             saw(points);
         }
@@ -143,8 +142,8 @@ fn cheapest_uniform(bound: f64) -> (f64, usize, f64) {
                     .grid(count)
                     .into_iter()
                     .map(|gd| Observation {
-                        gd,
-                        sigma: truth().sigma(gd) + e * noise.next(),
+                        x: gd,
+                        y: truth().sigma(gd) + e * noise.next(),
                         err: e,
                         seconds: 0.0,
                         target: Some(e),
@@ -226,8 +225,8 @@ fn the_design_variance_is_the_core_fits_stated_error() {
         .grid(6)
         .into_iter()
         .map(|gd| Observation {
-            gd,
-            sigma: truth().sigma(gd) + 0.01 * noise.next(),
+            x: gd,
+            y: truth().sigma(gd) + 0.01 * noise.next(),
             err: 0.01,
             seconds: 1.0,
             target: None,
@@ -238,7 +237,7 @@ fn the_design_variance_is_the_core_fits_stated_error() {
     let hb = fit::herschel_bulkley(&fit_data(&obs)).unwrap();
     let curve = Curve::from_fit(hb.sigma_c, hb.beta, hb.a);
     let scale = hb.chi2_dof.max(1.0);
-    let design: Vec<(f64, f64)> = obs.iter().map(|o| (o.gd, o.err * o.err * scale)).collect();
+    let design: Vec<(f64, f64)> = obs.iter().map(|o| (o.x, o.err * o.err * scale)).collect();
     for (parameter, stated) in [(Parameter::SigmaC, hb.sigma_c_err), (Parameter::Beta, hb.beta_err)] {
         let info = Information::new(curve, parameter.gradient(&curve), &design).unwrap();
         assert!((info.variance().sqrt() / stated - 1.0).abs() < 1e-6, "{parameter:?}: {} {stated}", info.variance());
@@ -248,8 +247,8 @@ fn the_design_variance_is_the_core_fits_stated_error() {
 #[test]
 fn the_points_at_one_rate_combine_by_inverse_variance() {
     let o = |target: Option<f64>, sigma: f64, err: f64| Observation {
-        gd: 0.1,
-        sigma,
+        x: 0.1,
+        y: sigma,
         err,
         seconds: 1.0,
         target,
@@ -282,13 +281,13 @@ fn run_noisy(goal: &Goal, seed: u64, ratio: f64, k: usize) -> Run {
     let curve = Curve::from_fit(3.61, 2.43, 0.94f64.powf(-2.43));
     let mut settings = settings(&cost);
     settings.range.lo = 0.05;
-    let mut land = |p: &Proposal, noise: &mut Normal| {
+    let mut land = |p: &Pick, noise: &mut Normal| {
         let e = p.target.unwrap_or(LOOSE);
-        let sigma = curve.sigma(p.gd) + ratio * e * noise.next();
+        let sigma = curve.sigma(p.x) + ratio * e * noise.next();
         let chi2: f64 = (0..k).map(|_| noise.next().powi(2)).sum();
         let err = e * (chi2 / k as f64).sqrt();
-        let (seconds, window) = (cost(p.gd, Some(e)), Some(K / (e * e)));
-        Observation { gd: p.gd, sigma, err, seconds, target: p.target, at_budget: false, window }
+        let (seconds, window) = (cost(p.x, Some(e)), Some(K / (e * e)));
+        Observation { x: p.x, y: sigma, err, seconds, target: p.target, at_budget: false, window }
     };
     rounds(goal, &settings, 1e9, seed, &mut land, &mut |_, _| {})
 }
