@@ -171,10 +171,9 @@ async fn create_goal(
 ) -> Result<(StatusCode, Json<Value>), ApiError> {
     let rates = Rates::measure(&state.db.read).await?;
     let Next::Round(round) = goals::plan(goal, &[], &rates).next else {
-        let values = if goal.kind.axis == "gd" { goals::INITIAL_POINTS } else { goals::INITIAL_VALUES };
         let reason = format!(
-            "the initial design ({values} values of {} per group) is predicted to cost more than the budget",
-            goal.kind.axis
+            "the initial design ({} per group) is predicted to cost more than the budget",
+            goals::initial_design(goal)
         );
         return Err(SpecError::new("budget.core_hours", reason)
             .allowed(format!("a larger budget, a narrower range of {} or a smaller system", goal.kind.axis))

@@ -38,6 +38,24 @@ pub const TICK: Duration = Duration::from_millis(250);
 pub const INITIAL_POINTS: usize = 5;
 /// Values of the initial design of a slope or a crossing: the range's ends and its middle.
 pub const INITIAL_VALUES: usize = 3;
+/// The values of the initial design a goal's planner proposes per group.
+pub fn initial_values(goal: &GoalSweep) -> usize {
+    if matches!(goal.kind.planner, Planner::HerschelBulkley(_)) {
+        INITIAL_POINTS
+    } else {
+        INITIAL_VALUES
+    }
+}
+
+/// The initial design per group, as a refusal says it: `5 values of gd`, or for a mean
+/// `4 seeds at each value of alpha`.
+pub fn initial_design(goal: &GoalSweep) -> String {
+    match goal.kind.planner {
+        Planner::Mean => format!("{} seeds at each value of {}", mean::MIN_SEEDS, goal.kind.axis),
+        _ => format!("{} values of {}", initial_values(goal), goal.kind.axis),
+    }
+}
+
 /// Points a round adds at most, per alpha group.
 pub const MAX_PER_ROUND: usize = 4;
 
@@ -158,7 +176,7 @@ fn plan_group(goal: &GoalSweep, group: usize, done: &[Observation], rates: &Rate
         axis: goal.kind.axis,
         targets: goal.targets,
         replicas: goal.replicas,
-        initial_points: if hb { INITIAL_POINTS } else { INITIAL_VALUES },
+        initial_points: initial_values(goal),
         max_per_round: MAX_PER_ROUND,
         cost: &cost,
     };
