@@ -419,6 +419,10 @@ pub fn plan(spec: NormalizedPoint) -> PlannedPoint {
 /// Validates a whole sweep spec and expands it into its points (at most `max_points`).
 pub fn expand(spec: &Value, max_points: usize) -> Result<Sweep, SpecError> {
     let parsed = parse_sweep(spec)?;
+    if parsed.base.start_from.is_some() {
+        return Err(SpecError::new("base.start_from", "set for each point of a chain by the server")
+            .allowed("\"continue_along\": an axis, to run its points as chains"));
+    }
     if parsed.goal.is_some() || parsed.budget.is_some() {
         let goal = GoalSweep::of(spec, &parsed)?;
         return Ok(Sweep {
@@ -440,10 +444,6 @@ fn expand_parsed(spec: SweepSpec, max_points: usize) -> Result<Sweep, SpecError>
         );
     }
     let base = &spec.base;
-    if base.start_from.is_some() {
-        return Err(SpecError::new("base.start_from", "set for each point of a chain by the server")
-            .allowed("\"continue_along\": an axis, to run its points as chains"));
-    }
     if base.scene.is_some() {
         return Err(
             SpecError::new("base.scene", "the scene is set once, at the top level").allowed("top-level \"scene\"")

@@ -98,7 +98,7 @@ const SWEEP_MEANINGS: [SweepField; 9] = [
         kind: "object",
         meaning: "a sweep-level result and the error it must reach, {\"herschel_bulkley.sigma_c\": \"0.5%\"}: the planner chooses the points (docs/ADAPTIVE.md)",
         default: None,
-        allowed: Some("one of the scene's `goals`, to a relative error \"x%\" or an absolute one; with a budget and the goal's axis (gd, p or alpha) a range (for a mean, annealed.overshoot, alpha's values listed), not with seeds, keep_state or continue_along"),
+        allowed: Some("one of the scene's `goals`, to a relative error \"x%\" or an absolute one; with a budget and the goal's axis (gd, p or alpha) a range (for a mean, annealed.overshoot, alpha's values listed), not with seeds or keep_state; continue_along only along the goal's axis, where the scene chains (flow_curve along gd, failure_envelope along p, non_uniform_yielding along alpha)"),
     },
     SweepField {
         name: "budget",

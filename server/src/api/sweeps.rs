@@ -20,7 +20,7 @@ use crate::science::goals::{self, Next};
 use crate::store::points::{self, Links};
 use crate::store::status::{PointStatus, SweepStatus};
 use crate::store::sweeps::{self, summary, Joined, Summary};
-use crate::store::{files, rounds, tags};
+use crate::store::{rounds, tags};
 use crate::AppState;
 
 pub fn routes() -> Routes {
@@ -124,13 +124,7 @@ async fn create(
             points::keep_state(&mut tx, point_id).await?;
         }
         if let (Some(a), false) = (p.after, was_done) {
-            // The point before in the chain hands on its end state; done without one kept (it
-            // was run before this chain asked), it runs again: same bits, and its end state.
-            let (before, before_done) = stored[a];
-            points::hand_on(&mut tx, before, true).await?;
-            if before_done && files::end_state(&state.config.data_dir, before).is_none() {
-                points::rerun(&mut tx, before, now).await?;
-                sweeps::not_reused(&mut tx, sweep_id, before).await?;
+            if sweeps::link_after(&mut tx, &state.config.data_dir, sweep_id, stored[a], now).await? {
                 stored[a].1 = false;
                 (reused, requeued) = (reused - 1, requeued + 1);
             }
@@ -199,7 +193,7 @@ async fn create_goal(
     let mut tx = state.db.write.begin().await?;
     let sweep_id = sweeps::insert(&mut tx, &sweep.name, &spec.to_string(), now).await?;
     rounds::start(&mut tx, sweep_id, now).await?;
-    let queued = goals::store_round(&mut tx, sweep_id, 1, &round, 0, now).await?;
+    let queued = goals::store_round(&mut tx, &state.config.data_dir, sweep_id, 1, &round, 0, now).await?;
     tx.commit().await?;
     tracing::info!(sweep_id, points = round.points.len(), queued, "goal sweep submitted");
     let body = json!({

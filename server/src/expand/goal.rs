@@ -34,6 +34,10 @@ pub struct GoalSweep {
     /// point draws random numbers (a lattice does, a one-site point with the stochastic
     /// potential does, the smooth one does not).
     pub replicas: bool,
+    /// Whether its points run as chains along the goal's axis (`"continue_along"`): each new
+    /// point starts from the end state of the nearest point before it of its seed (for `gd`, at
+    /// the slowest rate faster than it).
+    pub chained: bool,
     /// One group per value of the alpha axis (one without it, or when alpha is the goal's
     /// axis), each with its fit and goal: the alpha axis's values, and each group's alpha as its
     /// points have it.
@@ -106,10 +110,24 @@ impl GoalSweep {
             return Err(SpecError::new("keep_state", "a goal sweep keeps no final states (yet)")
                 .allowed("leave keep_state out of a goal sweep"));
         }
-        if parsed.continue_along.is_some() {
-            return Err(SpecError::new("continue_along", "a goal sweep does not run as chains (yet)")
-                .allowed("leave continue_along out of a goal sweep"));
-        }
+        let chained = match &parsed.continue_along {
+            None => false,
+            Some(f) if f == axis_name && kind.takes_range() => true,
+            Some(f) => {
+                let (why, allowed) = if kind.takes_range() {
+                    (
+                        format!("goal {name} chooses the values of {axis_name}: its points run as chains along it, not {f:?}"),
+                        format!("\"continue_along\": \"{axis_name}\", or leave it out"),
+                    )
+                } else {
+                    (
+                        format!("goal {name} is a mean over seeds: its points do not run as chains"),
+                        "leave continue_along out".to_string(),
+                    )
+                };
+                return Err(SpecError::new("continue_along", why).allowed(allowed));
+            }
+        };
         let base_axis = match axis_name {
             "gd" => parsed.base.gd.is_some(),
             "p" => parsed.base.p.is_some(),
@@ -207,6 +225,7 @@ impl GoalSweep {
         let object = template.as_object_mut().expect("a sweep spec is an object");
         object.remove("goal");
         object.remove("budget");
+        object.remove("continue_along");
         if let Some(Value::Object(axes)) = object.get_mut("axes") {
             axes.remove(axis_name);
             axes.remove("alpha");
@@ -221,6 +240,7 @@ impl GoalSweep {
             first_seed: parsed.base.seed.unwrap_or(1),
             targets: false,
             replicas: false,
+            chained,
             groups: Vec::new(),
             template,
         };
@@ -229,7 +249,7 @@ impl GoalSweep {
             let mut group_alpha = 0.0;
             let ends = if sweep.values.is_empty() { vec![range.lo, range.hi] } else { sweep.values.clone() };
             for x in ends {
-                let point = sweep.make(alpha.as_ref(), x, None, None).map_err(|e| {
+                let point = sweep.make(alpha.as_ref(), x, None, None, None).map_err(|e| {
                     if e.field.starts_with(&format!("axes.{axis_name}")) {
                         SpecError::new(&range_field, format!("{axis_name} = {x}: {}", e.reason))
                             .allowed(e.allowed.unwrap_or_default())
@@ -237,8 +257,13 @@ impl GoalSweep {
                         e
                     }
                 })?;
-                let lattice = point.spec.model == Some(ModelKind::Lattice);
-                sweep.targets = lattice && sweep.make(alpha.as_ref(), x, Some(1.0), None).is_ok();
+                let (scene, model) = (point.spec.scene.unwrap_or_default(), point.spec.model.expect("normalized"));
+                if chained {
+                    yieldsweep_core::spec::can_chain(scene, model)
+                        .map_err(|e| SpecError::new("continue_along", e.reason).allowed("leave continue_along out"))?;
+                }
+                sweep.targets =
+                    model == ModelKind::Lattice && sweep.make(alpha.as_ref(), x, Some(1.0), None, None).is_ok();
                 sweep.replicas = point.spec.normalized().is_ok_and(|n| n.draws_random_numbers());
                 group_alpha = point.spec.alpha.unwrap_or_default();
             }
@@ -290,7 +315,20 @@ impl GoalSweep {
         target: Option<f64>,
         seed: Option<u64>,
     ) -> Result<PlannedPoint, SpecError> {
-        self.make(self.groups[group].0.as_ref(), x, target, seed)
+        self.make(self.groups[group].0.as_ref(), x, target, seed, None)
+    }
+
+    /// [`GoalSweep::point`] of a chain: starting from the end state of the point whose identity
+    /// (`yieldsweep_core::snapshot::identity_of`) is `from`.
+    pub fn point_after(
+        &self,
+        group: usize,
+        x: f64,
+        target: Option<f64>,
+        seed: Option<u64>,
+        from: &str,
+    ) -> Result<PlannedPoint, SpecError> {
+        self.make(self.groups[group].0.as_ref(), x, target, seed, Some(from))
     }
 
     fn make(
@@ -299,6 +337,7 @@ impl GoalSweep {
         x: f64,
         target: Option<f64>,
         seed: Option<u64>,
+        from: Option<&str>,
     ) -> Result<PlannedPoint, SpecError> {
         let mut spec = self.template.clone();
         let object = spec.as_object_mut().expect("a sweep spec is an object");
@@ -314,7 +353,15 @@ impl GoalSweep {
         if let Some(seed) = seed {
             base["seed"] = json!(seed);
         }
-        let mut sweep = expand(&spec, 1)?;
+        let mut sweep = match from {
+            None => expand(&spec, 1)?,
+            // The ordinary expansion refuses a start_from it was given: the planner sets it.
+            Some(from) => {
+                let mut parsed = parse_sweep(&spec)?;
+                parsed.base.start_from = Some(from.to_string());
+                expand_parsed(parsed, 1)?
+            }
+        };
         Ok(sweep.points.remove(0))
     }
 }
@@ -467,6 +514,58 @@ mod tests {
         assert_eq!((goal.kind.axis, goal.kind.observable), ("alpha", "delta"));
         assert_eq!(goal.range, Range { lo: -0.4, hi: 0.4, scale: Scale::Linear });
         assert_eq!((goal.group_alphas().len(), goal.targets, goal.replicas), (1, false, true));
+    }
+
+    /// A flow-curve goal runs as chains along its rate (`continue_along: "gd"`): a point after
+    /// another names it as `start_from`, with the chained first run; chains along another axis,
+    /// of a scene that cannot chain, or of a mean are refused naming `continue_along`.
+    #[test]
+    fn a_goal_sweep_runs_as_chains_along_its_axis_only() {
+        let spec = json!({
+            "scene": "flow_curve", "base": { "preset": "draft", "L": 16 },
+            "axes": { "alpha": [0, 0.2], "gd": { "range": [0.05, 1] } }, "continue_along": "gd",
+            "goal": { "herschel_bulkley.sigma_c": "1%" }, "budget": { "core_hours": 1 },
+        });
+        let goal = expand(&spec, 10).unwrap().goal.unwrap();
+        assert!(goal.chained && goal.targets);
+        let head = goal.point(0, 1.0, None, None).unwrap();
+        assert_eq!((head.spec.start_from.as_ref(), head.spec.min_strain), (None, Some(20.0)));
+        let identity = yieldsweep_core::snapshot::identity_of(&head.spec);
+        let next = goal.point_after(0, 0.5, Some(0.01), None, &identity).unwrap();
+        assert_eq!(next.spec.start_from.as_deref(), Some(identity.as_str()));
+        assert_eq!((next.spec.gd, next.spec.min_strain), (Some(0.5), Some(5.0)), "a quarter of the first run");
+        assert_ne!(next.key, goal.point(0, 0.5, Some(0.01), None).unwrap().key);
+        // Not chained: the same points as before, keyed alike.
+        let mut plain = spec.clone();
+        plain.as_object_mut().unwrap().remove("continue_along");
+        let plain = expand(&plain, 10).unwrap().goal.unwrap();
+        assert!(!plain.chained);
+        assert_eq!(plain.point(0, 1.0, None, None).unwrap().key, head.key);
+        let refused = |edit: &dyn Fn(&mut Value)| {
+            let mut s = spec.clone();
+            edit(&mut s);
+            let e = expand(&s, 10).unwrap_err();
+            (e.field, e.reason, e.allowed.unwrap_or_default())
+        };
+        let (field, _, allowed) = refused(&|s| s["continue_along"] = json!("alpha"));
+        assert_eq!(
+            (field.as_str(), allowed.as_str()),
+            ("continue_along", "\"continue_along\": \"gd\", or leave it out")
+        );
+        let (field, reason, _) = refused(&|s| {
+            s["scene"] = json!("one_site_flow_curve");
+            s["base"] = json!({ "preset": "draft" });
+        });
+        assert!(field == "continue_along" && reason.contains("continue from another"), "{field}: {reason}");
+        let (field, _, _) = refused(&|s| s["base"]["start_from"] = json!("point 0123456789abcdef"));
+        assert_eq!(field, "base.start_from");
+        let mean = json!({
+            "scene": "annealed", "base": { "preset": "draft", "L": 16, "gd": 0.01, "prep_strain": 0.2,
+              "anneal_time": 1, "load_strain": 0.3, "map_window": 0.05 },
+            "axes": { "alpha": [0, 0.2] }, "continue_along": "alpha",
+            "goal": { "annealed.overshoot": 0.02 }, "budget": { "core_hours": 1 },
+        });
+        assert_eq!(expand(&mean, 10).unwrap_err().field, "continue_along");
     }
 
     #[test]

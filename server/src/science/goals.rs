@@ -17,7 +17,7 @@ use std::time::Duration;
 
 use serde_json::Value;
 use yieldsweep_core::analysis::sweep::AlphaKey;
-use yieldsweep_core::spec::{Point, PointSpec, TargetValue};
+use yieldsweep_core::spec::{NormalizedPoint, Point, PointSpec, TargetValue};
 
 use crate::db::now_ms;
 use crate::expand::{expand, GoalSweep, PlannedPoint};
@@ -74,6 +74,8 @@ pub struct Stored {
 pub struct Round {
     pub points: Vec<(PlannedPoint, String)>,
     pub predicted_seconds: f64,
+    /// Its points run as chains ([`GoalSweep::chained`]): each hands on its end state.
+    pub chained: bool,
 }
 
 /// What the planner says for the whole sweep.
@@ -152,8 +154,98 @@ fn observe(goal: &GoalSweep, stored: &Stored, rates: &Rates) -> Option<Observati
     Some(Observation { x, y, err, seconds, target, at_budget, window })
 }
 
+/// A point of a chained goal sweep (done, waiting or running) that a new point may start from.
+#[derive(Debug, Clone)]
+struct Link {
+    group: usize,
+    /// Its value of the goal's axis and its seed.
+    x: f64,
+    seed: u64,
+    /// Its position in the sweep, and its identity (`yieldsweep_core::snapshot::identity_of`).
+    position: usize,
+    identity: String,
+}
+
+/// The points of a chained goal sweep a new point may start from (none for a sweep that does
+/// not run as chains), and how a new point's seed and start are chosen.
+struct Chains<'a> {
+    goal: &'a GoalSweep,
+    links: Vec<Link>,
+}
+
+impl Chains<'_> {
+    /// Whether a point at `a` comes before one at `b` in a chain: `gd` from the fastest rate
+    /// down (as a sweep's chains run), any other axis upwards.
+    fn comes_before(&self, a: f64, b: f64) -> bool {
+        if self.goal.kind.axis == "gd" {
+            a > b
+        } else {
+            a < b
+        }
+    }
+
+    /// The order of two values in a chain ([`Chains::comes_before`]).
+    fn order(&self, a: f64, b: f64) -> std::cmp::Ordering {
+        if self.goal.kind.axis == "gd" {
+            b.total_cmp(&a)
+        } else {
+            a.total_cmp(&b)
+        }
+    }
+
+    /// The nearest point of `seed` in `group` before `x`: the one a new point there starts from.
+    fn before(&self, group: usize, x: f64, seed: u64) -> Option<&Link> {
+        let here = self.links.iter().filter(|l| l.group == group && l.seed == seed && self.comes_before(l.x, x));
+        here.min_by(|a, b| (a.x - x).abs().total_cmp(&(b.x - x).abs()))
+    }
+
+    /// The seed of another point at `x` (`used` the seeds there already): in a chain, the lowest
+    /// seed not there that has a point before it to start from, so that it need not start
+    /// uniform; else (and without chains) the next after the `used.len()` there.
+    fn another_seed(&self, group: usize, x: f64, used: &[u64]) -> u64 {
+        let chained = self
+            .links
+            .iter()
+            .filter(|l| l.group == group && !used.contains(&l.seed) && self.comes_before(l.x, x))
+            .map(|l| l.seed)
+            .min();
+        chained.unwrap_or(self.goal.first_seed + used.len() as u64)
+    }
+
+    /// The point at `x` of `group` with `target`: at a new value of the first seed, as another
+    /// (`another`, `used` the seeds at `x`) of [`Chains::another_seed`]; in a chain from the end
+    /// state of [`Chains::before`] of its seed, when there is one.
+    fn point(&self, group: usize, x: f64, target: Option<f64>, another: Option<&[u64]>) -> Option<PlannedPoint> {
+        let seed = another.map(|used| self.another_seed(group, x, used));
+        let from = self.before(group, x, seed.unwrap_or(self.goal.first_seed));
+        match from {
+            None => self.goal.point(group, x, target, seed).ok(),
+            Some(link) => {
+                let mut point = self.goal.point_after(group, x, target, seed, &link.identity).ok()?;
+                point.after = Some(link.position);
+                Some(point)
+            }
+        }
+    }
+
+    /// A point of the sweep at `position`, to start later points from.
+    fn add(&mut self, group: usize, position: usize, spec: &PointSpec) {
+        let (Some(x), Some(seed)) = (self.goal.x_of(spec), spec.seed) else { return };
+        let Ok(normalized) = NormalizedPoint::from_normalized(spec.clone()) else { return };
+        let identity = yieldsweep_core::snapshot::identity_of(&normalized);
+        self.links.push(Link { group, x, seed, position, identity });
+    }
+}
+
 /// The planner of the goal's kind on one group's done points, its picks in one form.
-fn plan_group(goal: &GoalSweep, group: usize, done: &[Observation], rates: &Rates, left: f64) -> (Standing, Plan) {
+fn plan_group(
+    goal: &GoalSweep,
+    group: usize,
+    done: &[Observation],
+    chains: &Chains,
+    rates: &Rates,
+    left: f64,
+) -> (Standing, Plan) {
     let hb = matches!(goal.kind.planner, Planner::HerschelBulkley(_));
     // A time average's variance x core-seconds is fixed (for a flow curve, per unit of strain:
     // x the rate), from the points run to a target: what a target costs.
@@ -163,7 +255,15 @@ fn plan_group(goal: &GoalSweep, group: usize, done: &[Observation], rates: &Rate
     kappas.sort_by(f64::total_cmp);
     let kappa = kappas.get(kappas.len() / 2).copied();
     let cost = |x: f64, target: Option<f64>| {
-        let point = goal.point(group, x, target, None).ok().and_then(|p| p.spec.validate().ok());
+        // In a chain, priced as the point it would be: another seed at a value done, starting
+        // from a point before it where there is one.
+        let point = if goal.chained {
+            let used: Vec<u64> = chains.links.iter().filter(|l| l.group == group && l.x == x).map(|l| l.seed).collect();
+            chains.point(group, x, target, (!used.is_empty()).then_some(used.as_slice()))
+        } else {
+            goal.point(group, x, target, None).ok()
+        };
+        let point = point.and_then(|p| p.spec.validate().ok());
         let estimate = point.map_or(f64::INFINITY, |point| point_seconds(&point, None, rates));
         match (target, kappa) {
             (Some(t), Some(k)) => estimate.max(k / (per(x) * t * t)),
@@ -224,27 +324,51 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
         }
     }
     let keys: HashSet<&str> = stored.iter().map(|s| s.key.as_str()).collect();
+    let mut chains = Chains { goal, links: Vec::new() };
+    if goal.chained {
+        for (position, s) in stored.iter().enumerate() {
+            let live = matches!(s.status, PointStatus::Done | PointStatus::Queued | PointStatus::Leased);
+            if let (true, Some(g)) = (live, group_of(&s.spec)) {
+                chains.add(g, position, &s.spec);
+            }
+        }
+    }
     let mut left = goal.budget_core_hours * 3600.0 - spent;
     let (mut standings, mut stops) = (Vec::new(), Vec::new());
-    let mut round = Round { points: Vec::new(), predicted_seconds: 0.0 };
+    let mut round = Round { points: Vec::new(), predicted_seconds: 0.0, chained: goal.chained };
     for (g, done) in observations.iter().enumerate() {
-        let (standing, decision) = plan_group(goal, g, done, rates, left);
+        let (standing, decision) = plan_group(goal, g, done, &chains, rates, left);
         standings.push(standing);
         match decision {
             Plan::Stop(stop) => stops.push(stop),
-            Plan::Round(picks) => {
+            Plan::Round(mut picks) => {
+                if goal.chained {
+                    // In the order a chain runs, so that each can start from the one before.
+                    picks.sort_by(|a, b| chains.order(a.x, b.x));
+                }
                 for p in picks.into_iter().filter(|p| !busy[g].contains(&p.x)) {
                     // More at a value done is another seed there (the seeds in use are
                     // first_seed.. and one per point at that value, stored or in this round).
-                    let seed = p.another.then(|| {
-                        let here = |spec: &PointSpec| group_of(spec) == Some(g) && goal.x_of(spec) == Some(p.x);
-                        let stored = stored.iter().filter(|s| here(&s.spec)).count();
-                        let planned = round.points.iter().filter(|(q, _)| here(&q.spec)).count();
-                        goal.first_seed + (stored + planned) as u64
-                    });
-                    let Ok(point) = goal.point(g, p.x, p.target, seed) else { continue };
+                    let here = |spec: &PointSpec| group_of(spec) == Some(g) && goal.x_of(spec) == Some(p.x);
+                    let used: Vec<u64> = stored
+                        .iter()
+                        .map(|s| &s.spec)
+                        .chain(round.points.iter().map(|(q, _)| &**q.spec))
+                        .filter(|spec| here(spec))
+                        .map(|spec| spec.seed.unwrap_or(goal.first_seed))
+                        .collect();
+                    let point = if goal.chained {
+                        chains.point(g, p.x, p.target, p.another.then_some(used.as_slice()))
+                    } else {
+                        let seed = p.another.then(|| goal.first_seed + used.len() as u64);
+                        goal.point(g, p.x, p.target, seed).ok()
+                    };
+                    let Some(point) = point else { continue };
                     if keys.contains(point.key.as_str()) || round.points.iter().any(|(q, _)| q.key == point.key) {
                         continue;
+                    }
+                    if goal.chained {
+                        chains.add(g, stored.len() + round.points.len(), &point.spec);
                     }
                     left -= p.seconds;
                     round.predicted_seconds += p.seconds;
@@ -268,9 +392,13 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
 }
 
 /// Adds a round's points to the sweep after its `existing` points, and the round's row, in the
-/// caller's transaction; returns the points newly queued.
+/// caller's transaction; returns the points newly queued. A point of a chain (`after`, a
+/// position in the sweep) waits for the point it starts from, and every new point of a chained
+/// goal sweep hands on its end state: a later round may start a point from it
+/// (`rounds::keeps_end_state` keeps it while the goal runs).
 pub async fn store_round(
     conn: &mut sqlx::SqliteConnection,
+    data_dir: &std::path::Path,
     sweep_id: i64,
     number: i64,
     round: &Round,
@@ -278,12 +406,32 @@ pub async fn store_round(
     now: i64,
 ) -> Result<usize, sqlx::Error> {
     let mut rows = Vec::with_capacity(round.points.len());
+    // This round's points: id, and whether done.
+    let mut stored: Vec<(i64, bool)> = Vec::with_capacity(round.points.len());
     let mut queued = 0;
     for (i, (p, why)) in round.points.iter().enumerate() {
-        let (point_id, joined) = sweeps::join(&mut *conn, p, now, Links::default()).await?;
+        let before = match p.after {
+            None => None,
+            Some(at) if at >= existing => Some(stored[at - existing]),
+            Some(at) => Some(sweeps::point_at(&mut *conn, sweep_id, at).await?),
+        };
+        let links = Links { after_point: before.map(|b| b.0), ..Links::default() };
+        let (point_id, joined) = sweeps::join(&mut *conn, p, now, links).await?;
         let reused = joined == sweeps::Joined::Reused;
         queued += usize::from(!reused);
         sweeps::add_point(&mut *conn, sweep_id, point_id, existing + i, reused).await?;
+        if let (Some(before), false) = (before, reused) {
+            if sweeps::link_after(&mut *conn, data_dir, sweep_id, before, now).await? {
+                queued += 1;
+                if let Some(b) = stored.iter_mut().find(|b| b.0 == before.0) {
+                    b.1 = false;
+                }
+            }
+        }
+        if round.chained && !reused {
+            points::hand_on(&mut *conn, point_id, true).await?;
+        }
+        stored.push((point_id, reused));
         rows.push((point_id, why.clone()));
     }
     rounds::insert_round(conn, sweep_id, number, &rows, round.predicted_seconds / 3600.0, now).await?;
@@ -369,13 +517,20 @@ async fn advance(state: &AppState, sweep_id: i64, activity: rounds::Activity, wo
             Next::Stop(_) => {}
             Next::Round(round) => {
                 let number = rounds::last(&mut tx, sweep_id).await? + 1;
-                queued = store_round(&mut tx, sweep_id, number, round, existing, now).await?;
+                queued = store_round(&mut tx, &state.config.data_dir, sweep_id, number, round, existing, now).await?;
                 tracing::info!(sweep_id, round = number, points = round.points.len(), ahead, "goal round planned");
             }
         }
     }
     rounds::record_history(&mut tx, sweep_id, &pass.standings, now).await?;
+    // A chained goal kept its points' end states for later rounds: there are none now.
+    let released = if stopped { rounds::release_end_states(&mut tx, sweep_id).await? } else { Vec::new() };
     tx.commit().await?;
+    for point_id in released {
+        if let Err(e) = crate::store::files::forget_end_state(&state.config.data_dir, point_id) {
+            tracing::error!(point_id, error = %e, "removing an end state");
+        }
+    }
     for (point_id, _, attempts) in cancelled {
         state.events.send(Event::Point { point_id, status: PointStatus::Cancelled, progress: 0.0, attempts });
     }
@@ -459,6 +614,68 @@ mod tests {
         });
         let spec = serde_json::from_value(serde_json::to_value(&p.spec).unwrap()).unwrap();
         Stored { status: PointStatus::Done, key: p.key.clone(), spec, result: Some(result) }
+    }
+
+    /// A chained goal's rounds: the initial design is one chain of the first seed down the
+    /// rates; after it every point starts from the nearest faster point of its seed, and only a
+    /// point with none starts uniform, its seed a fresh one.
+    #[test]
+    fn a_chained_goal_starts_each_point_from_the_nearest_faster_one_of_its_seed() {
+        let spec = json!({
+            "scene": "flow_curve", "base": { "preset": "draft", "L": 16 },
+            "axes": { "gd": { "range": [0.01, 1] } }, "continue_along": "gd",
+            "goal": { "herschel_bulkley.sigma_c": "0.5%" }, "budget": { "core_hours": 10 },
+        });
+        let goal = expand(&spec, 10).unwrap().goal.unwrap();
+        let Next::Round(first) = plan(&goal, &[], &Rates::default()).next else { panic!("no initial design") };
+        assert!(first.chained);
+        let gds: Vec<f64> = first.points.iter().map(|(p, _)| p.spec.gd.unwrap()).collect();
+        assert!(gds.windows(2).all(|w| w[0] > w[1]), "from the fastest rate down: {gds:?}");
+        let afters: Vec<Option<usize>> = first.points.iter().map(|(p, _)| p.after).collect();
+        assert_eq!(afters, [None, Some(0), Some(1), Some(2), Some(3)]);
+        let mut stored: Vec<Stored> = first.points.iter().map(|(p, _)| done(p, 0.02)).collect();
+        let identity = |s: &Stored| {
+            yieldsweep_core::snapshot::identity_of(&NormalizedPoint::from_normalized(s.spec.clone()).unwrap())
+        };
+        let (mut chained, mut heads) = (0, 0);
+        for _ in 0..4 {
+            let Next::Round(round) = plan(&goal, &stored, &Rates::default()).next else { break };
+            for (p, why) in &round.points {
+                let (gd, seed) = (p.spec.gd.unwrap(), p.seed);
+                // Points before it in the sweep (stored or earlier in this round) of its seed, faster.
+                let faster: Vec<(usize, f64)> = stored
+                    .iter()
+                    .map(|s| (s.spec.gd.unwrap(), s.spec.seed.unwrap()))
+                    .chain(round.points.iter().map(|(q, _)| (q.spec.gd.unwrap(), q.seed)))
+                    .enumerate()
+                    .filter(|&(_, (g, s))| s == seed && g > gd)
+                    .map(|(i, (g, _))| (i, g))
+                    .collect();
+                match p.after {
+                    Some(at) => {
+                        chained += 1;
+                        let nearest = faster.iter().map(|f| f.1).fold(f64::INFINITY, f64::min);
+                        let from = stored.get(at).map(identity);
+                        let from = from.unwrap_or_else(|| {
+                            let q = &round.points[at - stored.len()].0;
+                            yieldsweep_core::snapshot::identity_of(&q.spec)
+                        });
+                        assert_eq!(p.spec.start_from.as_deref(), Some(from.as_str()), "{why}");
+                        assert!(
+                            faster.iter().any(|&(i, g)| i == at && g == nearest),
+                            "{why}: after {at} of {faster:?}"
+                        );
+                    }
+                    None => {
+                        heads += 1;
+                        assert!(faster.is_empty() && p.spec.start_from.is_none(), "{why}: {faster:?}");
+                    }
+                }
+            }
+            stored.extend(round.points.iter().map(|(p, _)| done(p, 0.02)));
+        }
+        eprintln!("measured: {chained} chained points and {heads} heads after the initial design");
+        assert!(chained > 0, "no later point started from an earlier one");
     }
 
     /// An envelope goal's rounds: the initial design at both ends of p and its middle per

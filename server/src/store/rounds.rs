@@ -162,6 +162,40 @@ pub async fn stop(conn: &mut SqliteConnection, sweep_id: i64, reason: Stop, now:
     Ok(changed == 1)
 }
 
+/// Whether point `?1` is of a goal sweep that runs as chains and has not stopped: a later round
+/// may start a point from its end state, which is therefore kept.
+const KEPT_FOR_A_ROUND: &str = "EXISTS (SELECT 1 FROM sweep_points k JOIN goal_sweeps g ON g.sweep_id = k.sweep_id
+       JOIN sweeps s ON s.id = k.sweep_id
+       WHERE k.point_id = ?1 AND g.reason IS NULL AND s.cancelled_at IS NULL
+         AND json_extract(s.spec_json, '$.continue_along') IS NOT NULL)";
+
+/// Whether the point's end state is kept for a later round of a chained goal sweep
+/// ([`KEPT_FOR_A_ROUND`]), though no successor waits for it now.
+pub async fn keeps_end_state(conn: &mut SqliteConnection, point_id: i64) -> Result<bool, sqlx::Error> {
+    let (kept,): (bool,) = sqlx::query_as(&format!("SELECT {KEPT_FOR_A_ROUND}")).bind(point_id).fetch_one(conn).await?;
+    Ok(kept)
+}
+
+/// A chained goal sweep stopped: its points hand on their end states no longer, except to a
+/// successor that still waits or for another running chained goal sweep. Returns the points whose
+/// end state can go.
+pub async fn release_end_states(conn: &mut SqliteConnection, sweep_id: i64) -> Result<Vec<i64>, sqlx::Error> {
+    let kept = KEPT_FOR_A_ROUND.replace("?1", "points.id");
+    let released: Vec<(i64,)> = sqlx::query_as(&format!(
+        "UPDATE points SET hand_on = 0 WHERE hand_on = 1
+           AND id IN (SELECT point_id FROM sweep_points WHERE sweep_id = ?1)
+           AND NOT EXISTS (SELECT 1 FROM points q WHERE q.after_point = points.id AND q.status IN (?2, ?3))
+           AND NOT {kept}
+         RETURNING id"
+    ))
+    .bind(sweep_id)
+    .bind(PointStatus::Queued)
+    .bind(PointStatus::Leased)
+    .fetch_all(conn)
+    .await?;
+    Ok(released.into_iter().map(|(id,)| id).collect())
+}
+
 /// What changes when a goal sweep's points land or start: how many of them have ended and the
 /// latest change among those, how many wait, and how many there are. The advance loop passes
 /// over a sweep again only when this (or the live workers) changed.

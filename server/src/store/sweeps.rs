@@ -211,6 +211,39 @@ pub async fn not_reused(conn: &mut SqliteConnection, sweep_id: i64, point_id: i6
     Ok(())
 }
 
+/// Links a new point of a chain to the point before it, `before` (`done` if it is): that point
+/// hands on its end state; done without one kept (it ran before a chain asked for it), it runs
+/// again (same bits, and its end state), and the sweep counts it as not reused. Returns whether
+/// it runs again.
+pub async fn link_after(
+    conn: &mut SqliteConnection,
+    data_dir: &std::path::Path,
+    sweep_id: i64,
+    (before, done): (i64, bool),
+    now: i64,
+) -> Result<bool, sqlx::Error> {
+    points::hand_on(&mut *conn, before, true).await?;
+    if done && crate::store::files::end_state(data_dir, before).is_none() {
+        points::rerun(&mut *conn, before, now).await?;
+        not_reused(conn, sweep_id, before).await?;
+        return Ok(true);
+    }
+    Ok(false)
+}
+
+/// The point at `position` in the sweep, and whether it is done.
+pub async fn point_at(conn: &mut SqliteConnection, sweep_id: i64, position: usize) -> Result<(i64, bool), sqlx::Error> {
+    let (id, status): (i64, PointStatus) = sqlx::query_as(
+        "SELECT p.id, p.status FROM sweep_points sp JOIN points p ON p.id = sp.point_id
+         WHERE sp.sweep_id = ? AND sp.position = ?",
+    )
+    .bind(sweep_id)
+    .bind(position as i64)
+    .fetch_one(conn)
+    .await?;
+    Ok((id, status == PointStatus::Done))
+}
+
 /// The ids of the sweeps the list shows, oldest first: `archived` `Some(false)` those not
 /// archived, `Some(true)` archived ones only, `None` all; with `tag`, those tagged so.
 pub async fn list(pool: &SqlitePool, archived: Option<bool>, tag: Option<&str>) -> Result<Vec<i64>, sqlx::Error> {

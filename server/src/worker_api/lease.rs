@@ -364,7 +364,10 @@ async fn chain_links(
     }
     let mut done_with = None;
     if let Some(before) = after {
-        if points::waiting_on(tx, before, point_id).await? == 0 && now_status.0 == PointStatus::Done {
+        if points::waiting_on(tx, before, point_id).await? == 0
+            && now_status.0 == PointStatus::Done
+            && !rounds::keeps_end_state(tx, before).await?
+        {
             points::hand_on(tx, before, false).await?;
             done_with = Some(before);
         }

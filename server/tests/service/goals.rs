@@ -156,6 +156,58 @@ fn a_one_site_goal_sweep_runs_to_met_through_real_workers() {
     assert!(server.terminate().success());
 }
 
+/// The real server and two workers run a flow-curve goal as chains (`continue_along: "gd"`,
+/// tiny L = 16 points) to its stop: points of later rounds start from the end states of earlier
+/// ones, every point ran once (no point ran again to hand on an end state a later round
+/// needed), and once the goal stopped no end state is left kept.
+#[test]
+fn a_chained_goal_sweep_starts_later_rounds_from_kept_end_states() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path(), 2, 5.0);
+    let spec = json!({
+        "name": "chained sigma_c",
+        "scene": "flow_curve",
+        "base": { "preset": "draft", "L": 16, "series_points": 0 },
+        "axes": { "gd": { "range": [0.05, 1], "scale": "log" } },
+        "continue_along": "gd",
+        "goal": { "herschel_bulkley.sigma_c": "1%" },
+        "budget": { "core_hours": 0.05 },
+    });
+    let (status, sweep) = server.post("/api/sweeps", &spec);
+    assert_eq!((status, sweep["points"].as_i64()), (201, Some(5)), "{sweep}");
+    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
+    let summary = yieldsweep_systest::wait_for(300, "the goal to stop", || {
+        Some(get(&url)).filter(|s| !s["goal"]["reason"].is_null() && s["status"] == "done")
+    });
+    let goal = &summary["goal"];
+    eprintln!("measured: chained goal through workers {goal}, counts {}", summary["counts"]);
+    assert!(["met", "budget", "no_candidate"].contains(&goal["reason"].as_str().unwrap()), "{summary}");
+    assert!(goal["rounds"].as_i64().unwrap() >= 2, "{goal}");
+    let points = get(&format!("{url}/points"));
+    let points = points.as_array().unwrap();
+    let (mut later, mut chained_later) = (0, 0);
+    for p in points.iter().filter(|p| p["status"] == "done") {
+        let page = get(&server.api(&format!("/api/points/{}", p["id"])));
+        let leases = page["leases"].as_array().unwrap();
+        assert_eq!(leases.len(), 1, "point {} ran {} times: {leases:?}", p["id"], leases.len());
+        let from = p["spec"]["start_from"].as_str();
+        assert_eq!(from.is_some(), !page["after_point"].is_null(), "{page}");
+        if p["round"].as_i64() > Some(1) {
+            later += 1;
+            chained_later += usize::from(from.is_some());
+        }
+    }
+    eprintln!("measured: {chained_later} of {later} points of later rounds started from an earlier point");
+    assert!(chained_later > 0, "no later point was chained");
+    let kept: Vec<_> = std::fs::read_dir(dir.path().join("states"))
+        .map(|d| {
+            d.filter_map(Result::ok).map(|e| e.file_name()).filter(|n| n.to_string_lossy().ends_with(".end")).collect()
+        })
+        .unwrap_or_default();
+    assert!(kept.is_empty(), "end states left after the goal stopped: {kept:?}");
+    assert!(server.terminate().success());
+}
+
 /// The goal met while some of a round's points still wait: they are cancelled, and the sweep is
 /// done. The points of round 2 land one at a time, the server refitting after each.
 #[tokio::test]
