@@ -370,9 +370,14 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
                     if goal.chained {
                         chains.add(g, stored.len() + round.points.len(), &point.spec);
                     }
+                    let why = match point.after.and_then(|at| chains.links.iter().find(|l| l.position == at)) {
+                        Some(from) => format!("{}; from the end state at {} = {:.4}", p.why, goal.kind.axis, from.x),
+                        None if goal.chained => format!("{}; from the uniform start", p.why),
+                        None => p.why,
+                    };
                     left -= p.seconds;
                     round.predicted_seconds += p.seconds;
-                    round.points.push((point, p.why));
+                    round.points.push((point, why));
                 }
             }
         }
@@ -661,6 +666,7 @@ mod tests {
                             yieldsweep_core::snapshot::identity_of(&q.spec)
                         });
                         assert_eq!(p.spec.start_from.as_deref(), Some(from.as_str()), "{why}");
+                        assert!(why.contains(&format!("; from the end state at gd = {:.4}", nearest)), "{why}");
                         assert!(
                             faster.iter().any(|&(i, g)| i == at && g == nearest),
                             "{why}: after {at} of {faster:?}"
@@ -669,6 +675,7 @@ mod tests {
                     None => {
                         heads += 1;
                         assert!(faster.is_empty() && p.spec.start_from.is_none(), "{why}: {faster:?}");
+                        assert!(why.ends_with("; from the uniform start"), "{why}");
                     }
                 }
             }
