@@ -123,6 +123,119 @@ mod tests {
         assert!(fresh < Information::new(curve, gradient, &design).unwrap().variance());
     }
 
+    /// The goal's variance `g^T M^-1 g` of the design `(gd_i, information weight_i)`, and
+    /// `j(gd)^T M^-1 g` at each of `at`.
+    fn variance_and_sensitivities(curve: &Curve, g: &[f64; 3], design: &[(f64, f64)], at: &[f64]) -> (f64, Vec<f64>) {
+        let mut m = [[0.0; 3]; 3];
+        for &(gd, w) in design {
+            let j = curve.jacobian(gd);
+            for (a, row) in m.iter_mut().enumerate() {
+                for (b, x) in row.iter_mut().enumerate() {
+                    *x += w * j[a] * j[b];
+                }
+            }
+        }
+        let mg = mul(&inverse(m).expect("a design of three rates or more"), g);
+        (dot(g, &mg), at.iter().map(|&gd| dot(&curve.jacobian(gd), &mg)).collect())
+    }
+
+    /// `u` with `m^T u = g`, by Cramer's rule; `None` when `m` is singular.
+    fn solve_transposed(m: [[f64; 3]; 3], g: [f64; 3]) -> Option<[f64; 3]> {
+        let t: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| m[j][i]));
+        let det = |a: &[[f64; 3]; 3]| {
+            a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+                + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+        };
+        let d = det(&t);
+        (d.abs() > 1e-14).then(|| {
+            std::array::from_fn(|k| {
+                let mut a = t;
+                for (row, gi) in a.iter_mut().zip(&g) {
+                    row[k] = *gi;
+                }
+                det(&a) / d
+            })
+        })
+    }
+
+    /// What any choice of points can gain over the best uniform grid, for `sigma_c`: a point at
+    /// `gd` that costs `C` states a variance `kappa / (gd C)` (a time average's variance falls as
+    /// 1/strain, and a unit of strain costs 1/gd), so a cost fraction `w` at `gd` carries the
+    /// information `gd w j j^T / kappa`. A uniform grid of N rates, log-spaced, each run to the
+    /// same strain (or target) carries equal information at every rate. The best design is the
+    /// c-optimal one over a grid of 120 rates, found exactly (every three rates, with their
+    /// best weights) and checked by the equivalence theorem (no rate would add more than the
+    /// design's variance). The ratio of the two variances at equal cost is the most a planner
+    /// can save, before any point's fixed cost (its transient) and with errors known exactly:
+    /// the 3x is out of its reach for these curves.
+    #[test]
+    fn no_design_beats_the_best_uniform_grid_by_3x() {
+        // The draft lattice's curves over the studies' range (docs/adaptive; at alpha = 0 through
+        // the references' sigma_c and the mean sigma at two rates, at alpha = 0.2 fitted to the
+        // mean sigma at each rate of the studies' independent points), and the planner's
+        // synthetic curve over its range.
+        let cases = [
+            ("L = 16, alpha = 0", Curve { sigma_c: 3.6053, c: 0.9435, n: 0.4061 }, (0.05, 1.0)),
+            ("L = 32, alpha = 0", Curve { sigma_c: 3.7169, c: 0.850, n: 0.4636 }, (0.05, 1.0)),
+            ("L = 16, alpha = 0.2", Curve { sigma_c: 3.558, c: 0.964, n: 0.45 }, (0.05, 1.0)),
+            ("L = 32, alpha = 0.2", Curve { sigma_c: 3.650, c: 0.890, n: 0.495 }, (0.05, 1.0)),
+            ("synthetic", Curve { sigma_c: 3.4, c: 1.0, n: 1.0 / 2.2 }, (0.003, 1.0)),
+        ];
+        let g = [1.0, 0.0, 0.0];
+        for (name, curve, (lo, hi)) in cases {
+            let (lo, hi): (f64, f64) = (lo, hi);
+            let log_spaced = |n: usize| -> Vec<f64> {
+                (0..n).map(|i| lo * (hi / lo).powf(i as f64 / (n - 1) as f64)).collect()
+            };
+            // A uniform grid at unit cost: each rate's cost fraction is 1/gd over their sum.
+            let (best_n, uniform) = (3..=40)
+                .map(|n| {
+                    let rates = log_spaced(n);
+                    let total: f64 = rates.iter().map(|gd| 1.0 / gd).sum();
+                    let design: Vec<(f64, f64)> = rates.iter().map(|&gd| (gd, gd * (1.0 / gd) / total)).collect();
+                    (n, variance_and_sensitivities(&curve, &g, &design, &[]).0)
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap();
+            // A c-optimal design needs at most three rates (Elfving): over every three of the
+            // grid, with `u = J^-T g` (`J`'s rows the three Jacobians), the best weights are
+            // `w_i ~ |u_i| / sqrt(gd_i)` and the variance `(sum |u_i| / sqrt(gd_i))^2`.
+            let rates = log_spaced(120);
+            let mut best = (f64::INFINITY, [0usize; 3], [0.0; 3]);
+            for a in 0..rates.len() {
+                for b in a + 1..rates.len() {
+                    for c in b + 1..rates.len() {
+                        let three = [rates[a], rates[b], rates[c]];
+                        let Some(u) = solve_transposed(three.map(|gd| curve.jacobian(gd)), g) else { continue };
+                        let r: [f64; 3] = std::array::from_fn(|i| u[i].abs() / three[i].sqrt());
+                        let v = r.iter().sum::<f64>().powi(2);
+                        if v < best.0 {
+                            let total: f64 = r.iter().sum();
+                            best = (v, [a, b, c], r.map(|r| r / total));
+                        }
+                    }
+                }
+            }
+            let (optimum, support, weights) = best;
+            // Its check: at the optimum no rate of the grid adds more than the variance itself.
+            let design: Vec<(f64, f64)> = support.iter().zip(&weights).map(|(&i, &w)| (rates[i], rates[i] * w)).collect();
+            let (v, s) = variance_and_sensitivities(&curve, &g, &design, &rates);
+            let worst = rates.iter().zip(&s).map(|(gd, s)| gd * s * s / v).fold(0.0, f64::max);
+            assert!((v - optimum).abs() < 1e-9 * optimum && worst < 1.0 + 1e-6, "{name}: {v} {optimum} {worst}");
+            let support: Vec<String> = support
+                .iter()
+                .zip(&weights)
+                .map(|(&i, w)| format!("{:.3} ({:.0} % of the cost)", rates[i], 100.0 * w))
+                .collect();
+            let gain = uniform / optimum;
+            eprintln!(
+                "measured: {name}: best uniform grid {best_n} rates; best design {}; gain at most {gain:.2}",
+                support.join(", ")
+            );
+            assert!(gain > 1.0 && gain < 3.0, "{name}: {gain}");
+        }
+    }
+
     #[test]
     fn two_rates_cannot_determine_three_parameters() {
         let curve = Curve { sigma_c: 1.0, c: 1.0, n: 0.5 };
