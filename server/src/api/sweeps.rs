@@ -20,7 +20,7 @@ use crate::science::goals::{self, Next};
 use crate::store::points::{self, Links};
 use crate::store::status::{PointStatus, SweepStatus};
 use crate::store::sweeps::{self, summary, Joined, Summary};
-use crate::store::{rounds, tags};
+use crate::store::{files, rounds, tags};
 use crate::AppState;
 
 pub fn routes() -> Routes {
@@ -274,7 +274,14 @@ async fn cancel(State(state): State<AppState>, Path(id): Path<String>) -> Result
     let mut tx = state.db.write.begin().await?;
     sweeps::mark_cancelled(&mut tx, id, now).await?;
     let cancelled = points::cancel_in_sweep(&mut tx, id, now).await?;
+    // End states kept for successors that no longer wait (nor a later round of a goal).
+    let released = rounds::release_end_states(&mut tx, id).await?;
     tx.commit().await?;
+    for point_id in released {
+        if let Err(e) = files::forget_end_state(&state.config.data_dir, point_id) {
+            tracing::error!(point_id, error = %e, "removing an end state");
+        }
+    }
     let cancelled_count = cancelled.len();
     for (point_id, _, attempts) in cancelled {
         state.events.send(Event::Point { point_id, status: PointStatus::Cancelled, progress: 0.0, attempts });

@@ -176,9 +176,9 @@ pub async fn keeps_end_state(conn: &mut SqliteConnection, point_id: i64) -> Resu
     Ok(kept)
 }
 
-/// A chained goal sweep stopped: its points hand on their end states no longer, except to a
-/// successor that still waits or for another running chained goal sweep. Returns the points whose
-/// end state can go.
+/// A chained goal sweep stopped, or a sweep was cancelled: its points hand on their end states
+/// no longer, except to a successor that still waits or for another running chained goal sweep.
+/// Returns the points whose end state can go.
 pub async fn release_end_states(conn: &mut SqliteConnection, sweep_id: i64) -> Result<Vec<i64>, sqlx::Error> {
     let kept = KEPT_FOR_A_ROUND.replace("?1", "points.id");
     let released: Vec<(i64,)> = sqlx::query_as(&format!(

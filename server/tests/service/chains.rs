@@ -165,3 +165,20 @@ async fn chain_specs_are_checked() {
     assert_eq!((status, body["field"].as_str()), (StatusCode::UNPROCESSABLE_ENTITY, Some("base.start_from")), "{body}");
     assert_eq!(app.fingerprint().await, before, "a refused sweep writes nothing");
 }
+
+/// A chain cancelled after its head handed on its end state: no successor waits any more, so
+/// the end state goes with the cancel, not with the database.
+#[tokio::test]
+async fn a_cancelled_chain_lets_its_end_states_go() {
+    let app = spawn_app().await;
+    let (_, sweep) = app.post("/api/sweeps", &chain_sweep()).await;
+    let (_, head) = app.lease("a").await;
+    assert_eq!(run_lease(&app, &head, true).await.0, StatusCode::OK);
+    let end_file = app.dir.path().join("states").join(format!("{}.end", head["point_id"]));
+    assert!(end_file.exists(), "kept for the successor that waits");
+    let (status, summary) = app.post(&format!("/api/sweeps/{}/cancel", sweep["id"]), &json!({})).await;
+    assert_eq!(status, StatusCode::OK, "{summary}");
+    assert!(!end_file.exists(), "no successor waits: the end state is gone");
+    let (_, point) = app.get(&format!("/api/points/{}", head["point_id"])).await;
+    assert_eq!(point["status"], "done", "the head keeps its result");
+}

@@ -173,6 +173,14 @@ fn a_chained_goal_sweep_starts_later_rounds_from_kept_end_states() {
         "goal": { "herschel_bulkley.sigma_c": "1%" },
         "budget": { "core_hours": 0.05 },
     });
+    // The dry run shows the initial design as one chain down the rates, and a cost range.
+    let (status, dry) = server.post("/api/sweeps?dry_run=true", &spec);
+    assert_eq!(status, 200, "{dry}");
+    let afters: Vec<Value> = dry["points"].as_array().unwrap().iter().map(|p| p["after"].clone()).collect();
+    assert_eq!(afters, [json!(null), json!(0), json!(1), json!(2), json!(3)], "{dry}");
+    let range = &dry["goal"]["cost_range"];
+    let (low, high) = (range["low_core_hours"].as_f64().unwrap(), range["high_core_hours"].as_f64().unwrap());
+    assert!(low > 0.0 && high >= low && range["runs"].as_u64() > Some(0), "{range}");
     let (status, sweep) = server.post("/api/sweeps", &spec);
     assert_eq!((status, sweep["points"].as_i64()), (201, Some(5)), "{sweep}");
     let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
@@ -180,7 +188,7 @@ fn a_chained_goal_sweep_starts_later_rounds_from_kept_end_states() {
         Some(get(&url)).filter(|s| !s["goal"]["reason"].is_null() && s["status"] == "done")
     });
     let goal = &summary["goal"];
-    eprintln!("measured: chained goal through workers {goal}, counts {}", summary["counts"]);
+    eprintln!("measured: chained goal through workers {goal}, counts {}, dry run's range {range}", summary["counts"]);
     assert!(["met", "budget", "no_candidate"].contains(&goal["reason"].as_str().unwrap()), "{summary}");
     assert!(goal["rounds"].as_i64().unwrap() >= 2, "{goal}");
     let points = get(&format!("{url}/points"));

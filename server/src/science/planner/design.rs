@@ -184,9 +184,8 @@ mod tests {
         let g = [1.0, 0.0, 0.0];
         for (name, curve, (lo, hi)) in cases {
             let (lo, hi): (f64, f64) = (lo, hi);
-            let log_spaced = |n: usize| -> Vec<f64> {
-                (0..n).map(|i| lo * (hi / lo).powf(i as f64 / (n - 1) as f64)).collect()
-            };
+            let log_spaced =
+                |n: usize| -> Vec<f64> { (0..n).map(|i| lo * (hi / lo).powf(i as f64 / (n - 1) as f64)).collect() };
             // A uniform grid at unit cost: each rate's cost fraction is 1/gd over their sum.
             let (best_n, uniform) = (3..=40)
                 .map(|n| {
@@ -218,7 +217,8 @@ mod tests {
             }
             let (optimum, support, weights) = best;
             // Its check: at the optimum no rate of the grid adds more than the variance itself.
-            let design: Vec<(f64, f64)> = support.iter().zip(&weights).map(|(&i, &w)| (rates[i], rates[i] * w)).collect();
+            let design: Vec<(f64, f64)> =
+                support.iter().zip(&weights).map(|(&i, &w)| (rates[i], rates[i] * w)).collect();
             let (v, s) = variance_and_sensitivities(&curve, &g, &design, &rates);
             let worst = rates.iter().zip(&s).map(|(gd, s)| gd * s * s / v).fold(0.0, f64::max);
             assert!((v - optimum).abs() < 1e-9 * optimum && worst < 1.0 + 1e-6, "{name}: {v} {optimum} {worst}");
