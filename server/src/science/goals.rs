@@ -685,6 +685,35 @@ mod tests {
         assert!(chained > 0, "no later point started from an earlier one");
     }
 
+    /// An envelope goal chained along p runs upwards: its initial design at each alpha is one
+    /// chain 0 -> 0.5 -> 1, each point naming the one before as it starts.
+    #[test]
+    fn a_chained_envelope_goal_runs_up_in_p() {
+        let spec = json!({
+            "scene": "failure_envelope", "base": { "preset": "draft", "L": 16 },
+            "axes": { "alpha": [0.2, 0.4], "p": { "range": [0, 1] } }, "continue_along": "p",
+            "goal": { "envelope.sin_phi": 0.005 }, "budget": { "core_hours": 10 },
+        });
+        let goal = expand(&spec, 10).unwrap().goal.unwrap();
+        let Next::Round(first) = plan(&goal, &[], &Rates::default()).next else { panic!("no initial design") };
+        let shown: Vec<(f64, f64, Option<usize>)> =
+            first.points.iter().map(|(p, _)| (p.spec.alpha.unwrap(), p.spec.p.unwrap(), p.after)).collect();
+        assert_eq!(
+            shown,
+            [
+                (0.2, 0.0, None),
+                (0.2, 0.5, Some(0)),
+                (0.2, 1.0, Some(1)),
+                (0.4, 0.0, None),
+                (0.4, 0.5, Some(3)),
+                (0.4, 1.0, Some(4))
+            ]
+        );
+        for (p, why) in &first.points[1..3] {
+            assert!(p.spec.start_from.is_some() && why.contains("from the end state at p = "), "{why}");
+        }
+    }
+
     /// An envelope goal's rounds: the initial design at both ends of p and its middle per
     /// alpha, then targets of sigma at the values the slope needs, none planned twice.
     #[test]
