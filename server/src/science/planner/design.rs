@@ -182,8 +182,13 @@ mod tests {
             ("synthetic", Curve { sigma_c: 3.4, c: 1.0, n: 1.0 / 2.2 }, (0.003, 1.0)),
         ];
         let g = [1.0, 0.0, 0.0];
-        for (name, curve, (lo, hi)) in cases {
+        // `b` of the calibration (`err^2 W ~ gd^b`): fitted on the lattice studies' independent
+        // points it is 0.06 or less in size; a point's information per cost goes as
+        // `gd^(1 - b)`. The synthetic curve's points have b = 0.
+        let bs = |name: &str| if name == "synthetic" { vec![0.0] } else { vec![-0.1, 0.0, 0.1] };
+        for ((name, curve, (lo, hi)), b) in cases.into_iter().flat_map(|c| bs(c.0).into_iter().map(move |b| (c, b))) {
             let (lo, hi): (f64, f64) = (lo, hi);
+            let per_cost = |gd: f64| gd.powf(1.0 - b);
             let log_spaced =
                 |n: usize| -> Vec<f64> { (0..n).map(|i| lo * (hi / lo).powf(i as f64 / (n - 1) as f64)).collect() };
             // A uniform grid at unit cost: each rate's cost fraction is 1/gd over their sum.
@@ -191,7 +196,7 @@ mod tests {
                 .map(|n| {
                     let rates = log_spaced(n);
                     let total: f64 = rates.iter().map(|gd| 1.0 / gd).sum();
-                    let design: Vec<(f64, f64)> = rates.iter().map(|&gd| (gd, gd * (1.0 / gd) / total)).collect();
+                    let design: Vec<(f64, f64)> = rates.iter().map(|&gd| (gd, per_cost(gd) / gd / total)).collect();
                     (n, variance_and_sensitivities(&curve, &g, &design, &[]).0)
                 })
                 .min_by(|a, b| a.1.total_cmp(&b.1))
@@ -206,7 +211,7 @@ mod tests {
                     for c in b + 1..rates.len() {
                         let three = [rates[a], rates[b], rates[c]];
                         let Some(u) = solve_transposed(three.map(|gd| curve.jacobian(gd)), g) else { continue };
-                        let r: [f64; 3] = std::array::from_fn(|i| u[i].abs() / three[i].sqrt());
+                        let r: [f64; 3] = std::array::from_fn(|i| u[i].abs() / per_cost(three[i]).sqrt());
                         let v = r.iter().sum::<f64>().powi(2);
                         if v < best.0 {
                             let total: f64 = r.iter().sum();
@@ -218,10 +223,13 @@ mod tests {
             let (optimum, support, weights) = best;
             // Its check: at the optimum no rate of the grid adds more than the variance itself.
             let design: Vec<(f64, f64)> =
-                support.iter().zip(&weights).map(|(&i, &w)| (rates[i], rates[i] * w)).collect();
+                support.iter().zip(&weights).map(|(&i, &w)| (rates[i], per_cost(rates[i]) * w)).collect();
             let (v, s) = variance_and_sensitivities(&curve, &g, &design, &rates);
-            let worst = rates.iter().zip(&s).map(|(gd, s)| gd * s * s / v).fold(0.0, f64::max);
-            assert!((v - optimum).abs() < 1e-9 * optimum && worst < 1.0 + 1e-6, "{name}: {v} {optimum} {worst}");
+            let worst = rates.iter().zip(&s).map(|(&gd, s)| per_cost(gd) * s * s / v).fold(0.0, f64::max);
+            assert!(
+                (v - optimum).abs() < 1e-9 * optimum && worst < 1.0 + 1e-6,
+                "{name}, b = {b}: {v} {optimum} {worst}"
+            );
             let support: Vec<String> = support
                 .iter()
                 .zip(&weights)
@@ -229,10 +237,10 @@ mod tests {
                 .collect();
             let gain = uniform / optimum;
             eprintln!(
-                "measured: {name}: best uniform grid {best_n} rates; best design {}; gain at most {gain:.2}",
+                "measured: {name}, b = {b}: best uniform grid {best_n} rates; best design {}; gain at most {gain:.2}",
                 support.join(", ")
             );
-            assert!(gain > 1.0 && gain < 3.0, "{name}: {gain}");
+            assert!(gain > 1.0 && gain < 3.0, "{name}, b = {b}: {gain}");
         }
     }
 
