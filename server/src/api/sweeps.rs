@@ -277,11 +277,7 @@ async fn cancel(State(state): State<AppState>, Path(id): Path<String>) -> Result
     // End states kept for successors that no longer wait (nor a later round of a goal).
     let released = rounds::release_end_states(&mut tx, id).await?;
     tx.commit().await?;
-    for point_id in released {
-        if let Err(e) = files::forget_end_state(&state.config.data_dir, point_id) {
-            tracing::error!(point_id, error = %e, "removing an end state");
-        }
-    }
+    files::forget_end_states(&state.config.data_dir, released);
     let cancelled_count = cancelled.len();
     for (point_id, _, attempts) in cancelled {
         state.events.send(Event::Point { point_id, status: PointStatus::Cancelled, progress: 0.0, attempts });

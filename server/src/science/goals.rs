@@ -177,14 +177,10 @@ impl Chains<'_> {
     /// Whether a point at `a` comes before one at `b` in a chain: `gd` from the fastest rate
     /// down (as a sweep's chains run), any other axis upwards.
     fn comes_before(&self, a: f64, b: f64) -> bool {
-        if self.goal.kind.axis == "gd" {
-            a > b
-        } else {
-            a < b
-        }
+        self.order(a, b).is_lt()
     }
 
-    /// The order of two values in a chain ([`Chains::comes_before`]).
+    /// The order of two values in a chain.
     fn order(&self, a: f64, b: f64) -> std::cmp::Ordering {
         if self.goal.kind.axis == "gd" {
             b.total_cmp(&a)
@@ -214,22 +210,32 @@ impl Chains<'_> {
 
     /// The point at `x` of `group` with `target`: at a new value of the first seed, as another
     /// (`another`, `used` the seeds at `x`) of [`Chains::another_seed`]; in a chain from the end
-    /// state of [`Chains::before`] of its seed, when there is one.
-    fn point(&self, group: usize, x: f64, target: Option<f64>, another: Option<&[u64]>) -> Option<PlannedPoint> {
+    /// state of [`Chains::before`] of its seed, when there is one, whose value it returns too.
+    /// Without chains (no links) it is the point of the first seed or the next.
+    fn point(
+        &self,
+        group: usize,
+        x: f64,
+        target: Option<f64>,
+        another: Option<&[u64]>,
+    ) -> Option<(PlannedPoint, Option<f64>)> {
         let seed = another.map(|used| self.another_seed(group, x, used));
         let from = self.before(group, x, seed.unwrap_or(self.goal.first_seed));
         match from {
-            None => self.goal.point(group, x, target, seed).ok(),
+            None => Some((self.goal.point(group, x, target, seed).ok()?, None)),
             Some(link) => {
                 let mut point = self.goal.point_after(group, x, target, seed, &link.identity).ok()?;
                 point.after = Some(link.position);
-                Some(point)
+                Some((point, Some(link.x)))
             }
         }
     }
 
-    /// A point of the sweep at `position`, to start later points from.
+    /// A point of the sweep at `position`, to start later points from (of a chained goal only).
     fn add(&mut self, group: usize, position: usize, spec: &PointSpec) {
+        if !self.goal.chained {
+            return;
+        }
         let (Some(x), Some(seed)) = (self.goal.x_of(spec), spec.seed) else { return };
         let Ok(normalized) = NormalizedPoint::from_normalized(spec.clone()) else { return };
         let identity = yieldsweep_core::snapshot::identity_of(&normalized);
@@ -257,13 +263,9 @@ fn plan_group(
     let cost = |x: f64, target: Option<f64>| {
         // In a chain, priced as the point it would be: another seed at a value done, starting
         // from a point before it where there is one.
-        let point = if goal.chained {
-            let used: Vec<u64> = chains.links.iter().filter(|l| l.group == group && l.x == x).map(|l| l.seed).collect();
-            chains.point(group, x, target, (!used.is_empty()).then_some(used.as_slice()))
-        } else {
-            goal.point(group, x, target, None).ok()
-        };
-        let point = point.and_then(|p| p.spec.validate().ok());
+        let used: Vec<u64> = chains.links.iter().filter(|l| l.group == group && l.x == x).map(|l| l.seed).collect();
+        let point = chains.point(group, x, target, (!used.is_empty()).then_some(used.as_slice()));
+        let point = point.and_then(|(p, _)| p.spec.validate().ok());
         let estimate = point.map_or(f64::INFINITY, |point| point_seconds(&point, None, rates));
         match (target, kappa) {
             (Some(t), Some(k)) => estimate.max(k / (per(x) * t * t)),
@@ -325,12 +327,10 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
     }
     let keys: HashSet<&str> = stored.iter().map(|s| s.key.as_str()).collect();
     let mut chains = Chains { goal, links: Vec::new() };
-    if goal.chained {
-        for (position, s) in stored.iter().enumerate() {
-            let live = matches!(s.status, PointStatus::Done | PointStatus::Queued | PointStatus::Leased);
-            if let (true, Some(g)) = (live, group_of(&s.spec)) {
-                chains.add(g, position, &s.spec);
-            }
+    for (position, s) in stored.iter().enumerate() {
+        let live = matches!(s.status, PointStatus::Done | PointStatus::Queued | PointStatus::Leased);
+        if let (true, Some(g)) = (live, group_of(&s.spec)) {
+            chains.add(g, position, &s.spec);
         }
     }
     let mut left = goal.budget_core_hours * 3600.0 - spent;
@@ -357,21 +357,16 @@ pub fn plan(goal: &GoalSweep, stored: &[Stored], rates: &Rates) -> Pass {
                         .filter(|spec| here(spec))
                         .map(|spec| spec.seed.unwrap_or(goal.first_seed))
                         .collect();
-                    let point = if goal.chained {
-                        chains.point(g, p.x, p.target, p.another.then_some(used.as_slice()))
-                    } else {
-                        let seed = p.another.then(|| goal.first_seed + used.len() as u64);
-                        goal.point(g, p.x, p.target, seed).ok()
+                    let Some((point, from)) = chains.point(g, p.x, p.target, p.another.then_some(used.as_slice()))
+                    else {
+                        continue;
                     };
-                    let Some(point) = point else { continue };
                     if keys.contains(point.key.as_str()) || round.points.iter().any(|(q, _)| q.key == point.key) {
                         continue;
                     }
-                    if goal.chained {
-                        chains.add(g, stored.len() + round.points.len(), &point.spec);
-                    }
-                    let why = match point.after.and_then(|at| chains.links.iter().find(|l| l.position == at)) {
-                        Some(from) => format!("{}; from the end state at {} = {:.4}", p.why, goal.kind.axis, from.x),
+                    chains.add(g, stored.len() + round.points.len(), &point.spec);
+                    let why = match from {
+                        Some(x) => format!("{}; from the end state at {} = {:.4}", p.why, goal.kind.axis, x),
                         None if goal.chained => format!("{}; from the uniform start", p.why),
                         None => p.why,
                     };
@@ -531,11 +526,7 @@ async fn advance(state: &AppState, sweep_id: i64, activity: rounds::Activity, wo
     // A chained goal kept its points' end states for later rounds: there are none now.
     let released = if stopped { rounds::release_end_states(&mut tx, sweep_id).await? } else { Vec::new() };
     tx.commit().await?;
-    for point_id in released {
-        if let Err(e) = crate::store::files::forget_end_state(&state.config.data_dir, point_id) {
-            tracing::error!(point_id, error = %e, "removing an end state");
-        }
-    }
+    crate::store::files::forget_end_states(&state.config.data_dir, released);
     for (point_id, _, attempts) in cancelled {
         state.events.send(Event::Point { point_id, status: PointStatus::Cancelled, progress: 0.0, attempts });
     }

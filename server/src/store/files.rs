@@ -45,10 +45,15 @@ fn size(path: PathBuf) -> Option<u64> {
     std::fs::metadata(path).ok().map(|m| m.len())
 }
 
-/// Removes a point's end state once no successor waits for it.
-pub fn forget_end_state(data_dir: &FsPath, point_id: i64) -> std::io::Result<()> {
-    match std::fs::remove_file(end_file(data_dir, point_id)) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
-        _ => Ok(()),
+/// Removes the end states of `points` once no successor waits for them (after the transaction
+/// that said so); a file that will not go is logged, not an error of the request.
+pub fn forget_end_states(data_dir: &FsPath, points: impl IntoIterator<Item = i64>) {
+    for point_id in points {
+        match std::fs::remove_file(end_file(data_dir, point_id)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                tracing::error!(point_id, error = %e, "removing an end state");
+            }
+            _ => {}
+        }
     }
 }

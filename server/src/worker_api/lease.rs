@@ -330,11 +330,7 @@ async fn result(
     snapshots::forget(&mut tx, &state.config.data_dir, point_id).await?;
     let (status, attempts, handed_on) = chain_links(&mut tx, &state.config, point_id, attempts, now).await?;
     tx.commit().await?;
-    if let Some(before) = handed_on {
-        if let Err(e) = files::forget_end_state(&state.config.data_dir, before) {
-            tracing::error!(point_id = before, error = %e, "removing an end state");
-        }
-    }
+    files::forget_end_states(&state.config.data_dir, handed_on);
     state.metrics.result_accepted();
     let sweep_id = first_sweep(&state.db.read, point_id).await;
     tracing::info!(point_id, lease_id = report.lease_id, worker, sweep_id, %status, "done");
