@@ -126,17 +126,11 @@ mod tests {
     /// The goal's variance `g^T M^-1 g` of the design `(gd_i, information weight_i)`, and
     /// `j(gd)^T M^-1 g` at each of `at`.
     fn variance_and_sensitivities(curve: &Curve, g: &[f64; 3], design: &[(f64, f64)], at: &[f64]) -> (f64, Vec<f64>) {
-        let mut m = [[0.0; 3]; 3];
-        for &(gd, w) in design {
-            let j = curve.jacobian(gd);
-            for (a, row) in m.iter_mut().enumerate() {
-                for (b, x) in row.iter_mut().enumerate() {
-                    *x += w * j[a] * j[b];
-                }
-            }
-        }
-        let mg = mul(&inverse(m).expect("a design of three rates or more"), g);
-        (dot(g, &mg), at.iter().map(|&gd| dot(&curve.jacobian(gd), &mg)).collect())
+        // An information weight w is a point of variance 1 / w.
+        let design: Vec<(f64, f64)> = design.iter().map(|&(gd, w)| (gd, 1.0 / w)).collect();
+        let info = Information::new(*curve, *g, &design).expect("a design of three rates or more");
+        let mg = mul(&info.inverse, g);
+        (info.variance(), at.iter().map(|&gd| dot(&curve.jacobian(gd), &mg)).collect())
     }
 
     /// `u` with `m^T u = g`, by Cramer's rule; `None` when `m` is singular.
