@@ -39,6 +39,16 @@ fn local_friction_goal() -> Value {
     })
 }
 
+/// Waits until the goal sweep's planner has stopped and its points have ended: its URL and
+/// summary.
+fn wait_stopped(server: &Server, sweep: &Value, seconds: u64) -> (String, Value) {
+    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
+    let summary = yieldsweep_systest::wait_for(seconds, "the goal to stop", || {
+        Some(get(&url)).filter(|s| !s["goal"]["reason"].is_null() && s["status"] == "done")
+    });
+    (url, summary)
+}
+
 async fn points_of(app: &TestApp, id: i64) -> Vec<Value> {
     let (status, points) = app.get(&format!("/api/sweeps/{id}/points")).await;
     assert_eq!(status, StatusCode::OK);
@@ -140,10 +150,7 @@ fn a_one_site_goal_sweep_runs_to_met_through_real_workers() {
     let server = Server::start(dir.path(), 2, 5.0);
     let (status, sweep) = server.post("/api/sweeps", &one_site_goal(&[0.0, 0.5], "0.3%"));
     assert_eq!(status, 201, "{sweep}");
-    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
-    let summary = yieldsweep_systest::wait_for(120, "the goal to stop", || {
-        Some(get(&url)).filter(|s| !s["goal"]["reason"].is_null() && s["status"] == "done")
-    });
+    let (url, summary) = wait_stopped(&server, &sweep, 120);
     let goal = &summary["goal"];
     eprintln!("measured: two-alpha one-site goal through workers {goal}, counts {}", summary["counts"]);
     assert_eq!(goal["reason"], "met", "{summary}");
@@ -183,10 +190,7 @@ fn a_chained_goal_sweep_starts_later_rounds_from_kept_end_states() {
     assert!(low > 0.0 && high >= low && range["runs"].as_u64() > Some(0), "{range}");
     let (status, sweep) = server.post("/api/sweeps", &spec);
     assert_eq!((status, sweep["points"].as_i64()), (201, Some(5)), "{sweep}");
-    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
-    let summary = yieldsweep_systest::wait_for(300, "the goal to stop", || {
-        Some(get(&url)).filter(|s| !s["goal"]["reason"].is_null() && s["status"] == "done")
-    });
+    let (url, summary) = wait_stopped(&server, &sweep, 300);
     let goal = &summary["goal"];
     eprintln!("measured: chained goal through workers {goal}, counts {}, dry run's range {range}", summary["counts"]);
     assert!(["met", "budget", "no_candidate"].contains(&goal["reason"].as_str().unwrap()), "{summary}");
@@ -263,10 +267,7 @@ fn a_crossing_goal_runs_to_its_stop_through_real_workers() {
     });
     let (status, sweep) = server.post("/api/sweeps", &spec);
     assert_eq!((status, sweep["points"].as_i64()), (201, Some(3)), "the range's ends and middle: {sweep}");
-    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
-    let summary = yieldsweep_systest::wait_for(300, "the goal to stop", || {
-        Some(get(&url)).filter(|s| !s["goal"]["reason"].is_null() && s["status"] == "done")
-    });
+    let (url, summary) = wait_stopped(&server, &sweep, 300);
     let goal = &summary["goal"];
     eprintln!("measured: alpha_c goal through workers {goal}, counts {}", summary["counts"]);
     let (value, error) = (goal["value"].as_f64().unwrap(), goal["error"].as_f64().unwrap());
@@ -301,10 +302,7 @@ fn an_annealed_overshoot_goal_gives_each_alpha_its_seeds_until_met() {
     });
     let (status, sweep) = server.post("/api/sweeps", &spec);
     assert_eq!((status, sweep["points"].as_i64()), (201, Some(8)), "four seeds at each alpha: {sweep}");
-    let url = server.api(&format!("/api/sweeps/{}", sweep["id"]));
-    let summary = yieldsweep_systest::wait_for(300, "the goal to stop", || {
-        Some(get(&url)).filter(|s| !s["goal"]["reason"].is_null() && s["status"] == "done")
-    });
+    let (url, summary) = wait_stopped(&server, &sweep, 300);
     let goal = &summary["goal"];
     eprintln!("measured: overshoot goal through workers {goal}, counts {}", summary["counts"]);
     assert_eq!(goal["reason"], "met", "{summary}");
