@@ -405,11 +405,10 @@ pub async fn store_round(
     existing: usize,
     now: i64,
 ) -> Result<usize, sqlx::Error> {
-    let mut rows = Vec::with_capacity(round.points.len());
     // This round's points: id, and whether done.
     let mut stored: Vec<(i64, bool)> = Vec::with_capacity(round.points.len());
     let mut queued = 0;
-    for (i, (p, why)) in round.points.iter().enumerate() {
+    for (i, (p, _)) in round.points.iter().enumerate() {
         let before = match p.after {
             None => None,
             Some(at) if at >= existing => Some(stored[at - existing]),
@@ -432,8 +431,9 @@ pub async fn store_round(
             points::hand_on(&mut *conn, point_id, true).await?;
         }
         stored.push((point_id, reused));
-        rows.push((point_id, why.clone()));
     }
+    let rows: Vec<(i64, String)> =
+        stored.iter().zip(&round.points).map(|(&(id, _), (_, why))| (id, why.clone())).collect();
     rounds::insert_round(conn, sweep_id, number, &rows, round.predicted_seconds / 3600.0, now).await?;
     Ok(queued)
 }
